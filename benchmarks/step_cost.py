@@ -1,0 +1,118 @@
+"""Cost of an mj_step with hill_mj muscles, as a ratio to a bare mj_step of the same model.
+
+Every variant is the same rig (N slider MTUs, each with its fixed tendon) with a different
+actuator on each tendon, all measured in one run, interleaved, median over repetitions:
+
+* bare      a motor with constant ctrl (no callback): the reference
+* native    MuJoCo's own <muscle> actuator (rigid tendon, no heat), for comparison
+* empty-cb  the motor plus a Python mjcb_control that does nothing: the floor any Python
+            callback pays for MuJoCo calling into Python
+* hill_mj   the Hill muscle with hill_mj's callback installed
+
+    python benchmarks/step_cost.py                 # N = 1, Euler
+    python benchmarks/step_cost.py --muscles 1 8 16 100 --integrator rk4
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import mujoco
+
+import hill_mj
+from hill_mj.model import INTEGRATORS
+from hill_mj.models import mtu
+
+
+def rig(n: int, actuator: str, integrator: str) -> mujoco.MjModel:
+    """N copies of the slider MTU, each tendon driven by ``actuator``."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.001
+    spec.option.integrator = INTEGRATORS[integrator]
+    spec.option.gravity = [0, 0, 0]
+    params = hill_mj.HillParams.soleus()
+    for i in range(n):
+        body = spec.worldbody.add_body(name=f"end{i}", pos=[1, 0.1 * i, 0])
+        # A spring keeps the free end near L0 when the muscle pulls.
+        body.add_joint(name=f"length{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], ref=1.0,
+                       stiffness=1e4, springref=1.0)
+        body.add_geom(size=[0.02, 0, 0], mass=1.0)
+        tendon = spec.add_tendon(name=f"mtu{i}")
+        tendon.wrap_joint(f"length{i}", 1.0)
+        if actuator == "hill":
+            hill_mj.add_muscle(spec, params, name=f"muscle{i}", tendon=f"mtu{i}")
+        elif actuator == "native":
+            native = spec.add_actuator(name=f"muscle{i}", trntype=mujoco.mjtTrn.mjTRN_TENDON, target=f"mtu{i}",
+                                       lengthrange=[0.8, 1.2])
+            native.set_to_muscle(
+                timeconst=[0.01, 0.04], tausmooth=0.0, range=[0.75, 1.05], force=params.P0_mN_mm2,
+                scale=200.0, lmin=0.5, lmax=1.6, vmax=1.5, fpmax=1.3, fvmax=1.2)
+        else:
+            spec.add_actuator(name=f"motor{i}", trntype=mujoco.mjtTrn.mjTRN_TENDON, target=f"mtu{i}")
+    return spec.compile()
+
+
+def _empty_callback(m, d):
+    pass
+
+
+def seconds_per_step(m: mujoco.MjModel, d: mujoco.MjData, callback, steps: int) -> float:
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(callback)
+    try:
+        start = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+        return (time.perf_counter() - start) / steps
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
+def measure(n: int, integrator: str, steps: int, repeats: int) -> dict[str, float]:
+    variants = {}
+    for name, actuator, callback in (
+        ("bare", "motor", None),
+        ("native", "native", None),
+        ("empty-cb", "motor", _empty_callback),
+        ("hill_mj", "hill", hill_mj.control),
+    ):
+        m = rig(n, actuator, integrator)
+        d = mujoco.MjData(m)
+        d.ctrl[:] = -100.0 if actuator == "motor" else (1.0 if actuator == "native" else 0.0)
+        variants[name] = (m, d, callback)
+    times = {name: [] for name in variants}
+    for name, (m, d, cb) in variants.items():  # warm up, and build hill_mj's cache
+        seconds_per_step(m, d, cb, steps // 10)
+    for _ in range(repeats):
+        for name, (m, d, cb) in variants.items():
+            times[name].append(seconds_per_step(m, d, cb, steps))
+    bare = times["bare"]
+    result = {"bare_us": statistics.median(bare) * 1e6}
+    for name, t in times.items():
+        result[name] = statistics.median(x / b for x, b in zip(t, bare))
+    result["hill_ns_per_muscle_step"] = statistics.median(
+        (h - b) / n * 1e9 for h, b in zip(times["hill_mj"], bare)
+    )
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--muscles", type=int, nargs="+", default=[1])
+    parser.add_argument("--integrator", choices=sorted(INTEGRATORS), default="euler")
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--repeats", type=int, default=15)
+    args = parser.parse_args()
+    print(f"mujoco {mujoco.__version__}, integrator {args.integrator}, {args.steps} steps x {args.repeats} repeats, "
+          f"median of per-repeat ratios to the bare step")
+    print(f"{'N':>5} {'bare µs':>9} {'native':>8} {'empty-cb':>9} {'hill_mj':>8} {'ns/muscle-step':>15}")
+    for n in args.muscles:
+        r = measure(n, args.integrator, max(args.steps // n, 200), args.repeats)
+        print(f"{n:>5} {r['bare_us']:>9.3f} {r['native']:>7.2f}x {r['empty-cb']:>8.2f}x {r['hill_mj']:>7.2f}x "
+              f"{r['hill_ns_per_muscle_step']:>15.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,74 @@
+"""hill_mj: the classical Hill muscle–tendon model as a real actuator in stock MuJoCo.
+
+Quick start::
+
+    import hill_mj
+    trace = hill_mj.isometric(hill_mj.HillParams.soleus(), duration_s=2.0)
+    trace.to_csv("soleus_isometric.csv")
+
+The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`~hill_mj.hill`
+(closed forms), :mod:`~hill_mj.energetics`; :mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator`
+(the callback), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.protocols`; :mod:`~hill_mj.trace`,
+:mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`.
+"""
+
+from hill_mj import energetics, hill, units
+from hill_mj._io import OutputError
+from hill_mj.actuator import control, forget, install, installed, is_installed, uninstall
+from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
+from hill_mj.model import ModelError, Muscle, add_muscle, muscle, muscles
+from hill_mj.params import PRESETS, HillParams, ParameterError, preset
+from hill_mj.protocols import (
+    NotSettledError,
+    ProtocolError,
+    Simulation,
+    SimulationError,
+    force_velocity,
+    isometric,
+    isovelocity,
+    velocities_for_points,
+)
+from hill_mj.trace import ForceVelocityCurve, Trace
+
+__version__ = "0.1.0"
+
+__all__ = [
+    # physics without MuJoCo
+    "units",
+    "hill",
+    "energetics",
+    "HillParams",
+    "PRESETS",
+    "preset",
+    # MuJoCo binding
+    "add_muscle",
+    "muscles",
+    "muscle",
+    "Muscle",
+    "control",
+    "install",
+    "uninstall",
+    "installed",
+    "is_installed",
+    "forget",
+    # clamps and protocols
+    "Isometric",
+    "ConstantVelocity",
+    "LengthTrajectory",
+    "Simulation",
+    "isometric",
+    "isovelocity",
+    "force_velocity",
+    "velocities_for_points",
+    # results
+    "Trace",
+    "ForceVelocityCurve",
+    # errors
+    "ParameterError",
+    "ModelError",
+    "ClampError",
+    "ProtocolError",
+    "SimulationError",
+    "NotSettledError",
+    "OutputError",
+]

@@ -1,0 +1,205 @@
+"""The Hill control callback: one stateless function serving every model, chained with the user's.
+
+Each time MuJoCo calls ``mjcb_control`` (once per Euler step, four times per RK4 step, and from
+``mj_forward``), :func:`control` reads, for every Hill muscle of the model, the MTU length L and
+the CE state x = Lce - Lce_ref from ``d.actuator_length`` and ``d.act``, and writes
+
+    ctrl[name]      = dx/dt = -v_ce,   v_ce = b (P0 - P) / (a + P),   P = max(alpha (L - L_ref - x), 0)
+    ctrl[name/heat] = dH/dt = k + a v_ce                                       (Hill 1938 heat)
+
+MuJoCo then integrates x and H in ``d.act`` and applies the SE force -P itself (see
+:mod:`hill_mj.model`). Nothing about the muscle is kept in Python: the parameters come from the
+model and the state from ``d``, so the callback may be called any number of times per step.
+
+What *is* cached, per ``MjData``, is how to reach its arrays and the model's parameters as plain
+floats, because building them costs more than the whole update. The cache entry is dropped when
+the ``MjData`` is garbage collected; call :func:`forget` after editing a model's Hill numerics.
+
+The formulas are those of :func:`hill_mj.hill.ce_velocity` and :func:`hill_mj.energetics.heat_rate`,
+written out inline because a function call costs as much as the arithmetic; the tests check
+that they agree.
+
+``mjcb_control`` is a single global slot. :func:`install` keeps whatever callback was there and
+calls it first, on every call; :func:`uninstall` puts it back.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import weakref
+from typing import Callable, Iterator
+
+import mujoco
+import numpy as np
+
+from hill_mj.model import muscles
+
+__all__ = ["control", "install", "uninstall", "installed", "is_installed", "forget", "SCALAR_MAX_MUSCLES"]
+
+#: Models with at most this many Hill muscles use the scalar loop, more use numpy. The crossover
+#: is measured by ``benchmarks/step_cost.py``.
+SCALAR_MAX_MUSCLES = 8
+
+# Cache: id(MjData) -> what the update needs, see _build. Models with exactly one Hill muscle
+# (the common case, and the one whose per-step cost matters most) get their own flat entry.
+_single: dict[int, tuple] = {}
+_cache: dict[int, tuple] = {}
+
+
+def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """Cache for ``d``: views of its arrays and the model's muscles as flat parameters."""
+    table = muscles(m)
+    key = id(d)
+    # memoryviews index to plain Python floats, faster than numpy scalars.
+    length, act, ctrl = memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl)
+    rows = tuple(
+        (
+            mu.force_actuator,
+            mu.heat_actuator,
+            mu.ce_adr,
+            mu.params.alpha_mN_mm2_per_L0,
+            mu.length_ref_L0,
+            mu.params.P0_mN_mm2,
+            mu.params.a_mN_mm2,
+            mu.params.b_L0_s,
+            mu.params.k_power_density,
+        )
+        for mu in table
+    )
+    if len(rows) == 1:
+        _single[key] = (length, act, ctrl, *rows[0])
+    elif len(rows) <= SCALAR_MAX_MUSCLES:
+        _cache[key] = (length, act, ctrl, rows)
+    else:
+        columns = tuple(np.array(c) for c in zip(*rows))
+        _cache[key] = (d.actuator_length, d.act, d.ctrl, columns)
+    # Dropped when d dies, before its id can be reused by another MjData.
+    weakref.finalize(d, forget_id, key)
+
+
+def forget_id(key: int) -> None:
+    _single.pop(key, None)
+    _cache.pop(key, None)
+
+
+def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: Callable = id) -> None:
+    """Write the Hill muscles' ctrl (dx/dt and heat rate) for the state in ``d``.
+
+    This is the whole muscle update; :func:`install` makes MuJoCo call it. Call it yourself from
+    your own ``mjcb_control`` if you prefer to manage the slot.
+    """
+    try:
+        length, act, ctrl, i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k = _single[_id(d)]
+    except KeyError:
+        _control_many(m, d)
+        return
+    P = alpha * (length[i_force] - l_ref - act[j_ce])
+    if P < 0.0:
+        P = 0.0
+    v = b * (P0 - P) / (a + P)
+    ctrl[i_force] = -v
+    ctrl[i_heat] = k + a * v
+
+
+def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """:func:`control` for models with zero or several Hill muscles (or not yet cached)."""
+    key = id(d)
+    if key not in _cache:
+        if key not in _single:
+            _build(m, d)
+        if key in _single:
+            control(m, d)
+            return
+    length, act, ctrl, rows = _cache[key]
+    if not rows or type(rows[0]) is tuple:
+        for i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k in rows:
+            P = alpha * (length[i_force] - l_ref - act[j_ce])
+            if P < 0.0:
+                P = 0.0
+            v = b * (P0 - P) / (a + P)
+            ctrl[i_force] = -v
+            ctrl[i_heat] = k + a * v
+    else:
+        i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k = rows
+        P = alpha * (length[i_force] - l_ref - act[j_ce])
+        np.maximum(P, 0.0, out=P)
+        v = b * (P0 - P) / (a + P)
+        ctrl[i_force] = -v
+        ctrl[i_heat] = k + a * v
+
+
+def forget(d: mujoco.MjData | None = None) -> None:
+    """Drop the cached parameters of ``d`` (all data if None), e.g. after editing Hill numerics."""
+    if d is None:
+        _single.clear()
+        _cache.clear()
+    else:
+        forget_id(id(d))
+
+
+# --- the global slot -------------------------------------------------------------------------
+
+_installed: list = []  # stack of (our function, the callback it replaced)
+
+
+def _chain(previous) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+    """A callback calling ``previous`` (Python or ctypes) first, then :func:`control`."""
+    if isinstance(previous, ctypes._CFuncPtr):  # a compiled callback takes raw pointers
+
+        def chained(m, d, _prev=previous):
+            _prev(m._address, d._address)
+            control(m, d)
+
+    else:
+
+        def chained(m, d, _prev=previous):
+            _prev(m, d)
+            control(m, d)
+
+    return chained
+
+
+def install() -> None:
+    """Make MuJoCo call :func:`control` from ``mjcb_control``, after any callback already there.
+
+    Installing again while installed is a no-op apart from counting, so that nested
+    :func:`installed` blocks work; each :func:`install` needs one :func:`uninstall`.
+    """
+    current = mujoco.get_mjcb_control()
+    if _installed and current is _installed[-1][0]:
+        _installed.append((current, _installed[-1][1]))
+        return
+    ours = control if current is None else _chain(current)
+    mujoco.set_mjcb_control(ours)
+    _installed.append((ours, current))
+
+
+def uninstall() -> None:
+    """Undo one :func:`install`; the last one restores the callback that was there before."""
+    if not _installed:
+        raise RuntimeError("hill_mj.uninstall(): the hill_mj callback is not installed")
+    ours, previous = _installed[-1]
+    if mujoco.get_mjcb_control() is not ours:
+        raise RuntimeError(
+            "hill_mj.uninstall(): mjcb_control was replaced after hill_mj installed its callback; "
+            "restore that callback first (hill_mj will not overwrite it)"
+        )
+    _installed.pop()
+    if not _installed or _installed[-1][0] is not ours:
+        mujoco.set_mjcb_control(previous)
+
+
+def is_installed() -> bool:
+    """Whether MuJoCo's ``mjcb_control`` currently calls hill_mj's update."""
+    return bool(_installed) and mujoco.get_mjcb_control() is _installed[-1][0]
+
+
+@contextlib.contextmanager
+def installed() -> Iterator[None]:
+    """``with hill_mj.installed(): ...`` installs the callback and always uninstalls it."""
+    install()
+    try:
+        yield
+    finally:
+        uninstall()

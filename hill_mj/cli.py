@@ -1,0 +1,224 @@
+"""The ``hill-mj`` command line: isometric, isovelocity and force–velocity experiments on the MTU rig.
+
+Arguments are all checked before any simulation runs; output files are written atomically at the
+end. Errors go to stderr with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from typing import Callable, Sequence, TextIO
+
+import numpy as np
+
+from hill_mj import hill
+from hill_mj._io import OutputError, check_writable
+from hill_mj.clamps import ClampError
+from hill_mj.model import INTEGRATORS, ModelError
+from hill_mj.params import PRESETS, HillParams, ParameterError, preset
+from hill_mj.protocols import (
+    DEFAULT_DT_S,
+    DEFAULT_INTEGRATOR,
+    FV_MAX_FRACTION_OF_VMAX,
+    ProtocolError,
+    SimulationError,
+    force_velocity,
+    isometric,
+    isovelocity,
+    velocities_for_points,
+)
+from hill_mj.trace import ForceVelocityCurve, Trace
+
+__all__ = ["main", "build_parser"]
+
+_USER_ERRORS = (ParameterError, ProtocolError, ClampError, ModelError, OutputError, SimulationError)
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """argparse that reports errors on our stderr stream (exit code 2, as argparse does)."""
+
+    errors: TextIO = sys.stderr
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.print_usage(self.errors)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+    def exit(self, status: int = 0, message: str | None = None):
+        if message:
+            self.errors.write(message)
+        raise SystemExit(status)
+
+
+def _assignment(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE (e.g. b=0.5)")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: value {value!r} is not a number") from None
+
+
+def _velocity_list(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers (L0/s)") from None
+    if not values:
+        raise argparse.ArgumentTypeError("the velocity list is empty")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _ArgumentParser(add_help=False)
+    group = common.add_argument_group("muscle and simulation")
+    group.add_argument("--fiber", choices=list(PRESETS), default="soleus",
+                       help="parameter preset (default: %(default)s)")
+    symbols = ", ".join(f"{s} [{HillParams.UNITS[f]}]" for s, f in HillParams.SYMBOLS.items())
+    group.add_argument("--set", dest="overrides", metavar="NAME=VALUE", type=_assignment, action="append",
+                       default=[], help=f"override a preset parameter; NAME is one of {symbols}")
+    group.add_argument("--dt", type=float, default=DEFAULT_DT_S, metavar="S",
+                       help="MuJoCo time step, s (default: %(default)s)")
+    group.add_argument("--integrator", choices=list(INTEGRATORS), default=DEFAULT_INTEGRATOR,
+                       help="MuJoCo integrator (default: %(default)s)")
+    out = common.add_argument_group("outputs")
+    out.add_argument("--csv", metavar="PATH", help="write the results as CSV")
+    out.add_argument("--rrd", metavar="PATH", help="write a rerun recording of every run")
+    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    parser = _ArgumentParser(prog="hill-mj", description="Hill muscle–tendon experiments in MuJoCo.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
+
+    p = sub.add_parser("isometric", parents=[common], help="isometric tetanus at L0",
+                       description="Isometric tetanus: the MTU held at L0 from rest.")
+    p.add_argument("--duration", type=float, default=2.0, metavar="S", help="run length, s (default: %(default)s)")
+
+    p = sub.add_parser("isovelocity", parents=[common], help="isometric hold, then constant-velocity shortening",
+                       description="Isometric until the force reaches 0.99 P0 (or for --hold s), then "
+                                   "shortening at --velocity until the force is steady (or for --duration s).")
+    p.add_argument("--velocity", type=float, required=True, metavar="V", help="shortening velocity, L0/s (>= 0)")
+    p.add_argument("--hold", type=float, default=None, metavar="S", help="isometric hold, s (default: until 0.99 P0)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="shortening time, s (default: until the force is steady)")
+
+    p = sub.add_parser("force-velocity", parents=[common], help="steady force at several shortening velocities",
+                       description="One isovelocity clamp per velocity; the steady force of each.")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--velocities", type=_velocity_list, metavar="V1,V2,...", help="velocities, L0/s")
+    which.add_argument("--points", type=int, default=None, metavar="N",
+                       help=f"N velocities spread over 0–{FV_MAX_FRACTION_OF_VMAX} Vmax (default: 10)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="shortening time per velocity, s (default: until each force is steady)")
+    return parser
+
+
+def _params(args: argparse.Namespace) -> HillParams:
+    params = preset(args.fiber)
+    return params.replace(**dict(args.overrides)) if args.overrides else params
+
+
+def _print_trace_summary(trace: Trace, out: TextIO) -> None:
+    p = trace.params
+    P = trace.force_mN_mm2
+    out.write(f"{len(trace)} samples, t = 0 … {trace.time_s[-1]:.4g} s, dt = {trace.meta['dt_s']:g} s "
+              f"({trace.meta['integrator']}); clamp held the length to {trace.meta['clamp_max_deviation_L0']:.2g} L0\n")
+    if trace.meta["protocol"] == "isometric":
+        closed = hill.isometric_force(p, trace.time_s[-1])
+        out.write(f"final force {P[-1]:.6g} mN/mm² (closed form {closed:.6g}, P0 = {p.P0_mN_mm2:.6g})\n")
+        for fraction in (0.5, 0.9):
+            level = fraction * p.P0_mN_mm2
+            if P[-1] >= level:
+                t_sim = float(np.interp(level, P, trace.time_s))
+                out.write(f"time to {fraction:g} P0: {t_sim:.5g} s (closed form {hill.isometric_rise_time(p, level):.5g} s)\n")
+    else:
+        m = trace.meta
+        v = m["velocity_L0_s"]
+        closed = float(hill.steady_force(p, v))
+        rel = (m["steady_force_mN_mm2"] - closed) / closed if closed else m["steady_force_mN_mm2"]
+        out.write(
+            f"held {m['hold_s']:.4g} s, then shortened at {v:g} L0/s for {m['settle_time_s']:.4g} s "
+            f"({m['shortening_distance_L0']:.4g} L0); force {'steady' if m['steady'] else 'NOT steady'} "
+            f"(estimated error {m['steady_error_estimate']:.2g})\n"
+            f"steady force {m['steady_force_mN_mm2']:.8g} mN/mm² (closed form {closed:.8g}, relative difference {rel:.2g})\n"
+        )
+    out.write(f"heat {trace.heat_mJ_g[-1]:.5g} mJ/g; heat rate at the end {trace.heat_rate_mW_g[-1]:.5g} mW/g "
+              f"(k = {p.k_mW_g:.5g} mW/g)\n")
+
+
+def _print_curve_summary(curve: ForceVelocityCurve, out: TextIO) -> None:
+    p = curve.params
+    closed = hill.steady_force(p, curve.velocity_L0_s)
+    out.write(f"Vmax = {p.Vmax_L0_s:.5g} L0/s, P0 = {p.P0_mN_mm2:.5g} mN/mm²\n")
+    out.write(f"{'v [L0/s]':>10} {'v/Vmax':>8} {'P [mN/mm²]':>13} {'closed form':>13} {'rel. diff':>10} "
+              f"{'power [mW/g]':>13} {'settle [s]':>10} {'distance [L0]':>14}\n")
+    for i in range(len(curve)):
+        c = closed[i]
+        rel = (curve.force_mN_mm2[i] - c) / c if c else curve.force_mN_mm2[i]
+        out.write(f"{curve.velocity_L0_s[i]:>10.4g} {curve.velocity_rel[i]:>8.3f} {curve.force_mN_mm2[i]:>13.7g} "
+                  f"{c:>13.7g} {rel:>10.2g} {curve.power_mW_g[i]:>13.5g} {curve.settle_time_s[i]:>10.4g} "
+                  f"{curve.shortening_distance_L0[i]:>14.4g}\n")
+
+
+def _run(args: argparse.Namespace, out: TextIO) -> None:
+    params = _params(args)
+    csv_path = check_writable(args.csv, "CSV") if args.csv else None
+    rrd_path = check_writable(args.rrd, "rerun recording") if args.rrd else None
+    common = dict(dt_s=args.dt, integrator=args.integrator, meta={"fiber": args.fiber})
+    say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
+
+    if args.command == "isometric":
+        result: Trace | ForceVelocityCurve = isometric(params, duration_s=args.duration, **common)
+    elif args.command == "isovelocity":
+        result = isovelocity(params, args.velocity, hold_s=args.hold, duration_s=args.duration, **common)
+    else:
+        if args.velocities is not None:
+            velocities = args.velocities
+        else:
+            velocities = velocities_for_points(params, 10 if args.points is None else args.points)
+        progress = None if args.quiet else (
+            lambda i, n, v: out.write(f"\rforce-velocity: {i + 1}/{n} at {v:.4g} L0/s ") or out.flush())
+        result = force_velocity(params, velocities, duration_s=args.duration, progress=progress, **common)
+        say("\n")
+
+    if not args.quiet:
+        (_print_curve_summary if isinstance(result, ForceVelocityCurve) else _print_trace_summary)(result, out)
+    if csv_path:
+        result.to_csv(csv_path)
+        say(f"wrote {csv_path}\n")
+    if rrd_path:
+        from hill_mj.recording import write_rrd  # rerun is only imported when a recording is asked for
+
+        write_rrd(rrd_path, [result])
+        say(f"wrote {rrd_path}\n")
+
+
+def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, errors: TextIO | None = None) -> int:
+    """Run the command line; returns the exit code (0, or 2 for bad input or a failed run)."""
+    out = output or sys.stdout
+    err = errors or sys.stderr
+    parser = build_parser()
+    _ArgumentParser.errors = err
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = lambda message, *_, **__: err.write(
+                f"hill-mj {args.command}: warning: {message}\n"
+            )
+            _run(args, out)
+    except _USER_ERRORS as exc:
+        err.write(f"hill-mj {args.command}: error: {exc}\n")
+        if isinstance(exc, SimulationError) and len(exc.trace):
+            err.write(f"hill-mj {args.command}: the run stopped at t = {exc.trace.time_s[-1]:.6g} s; "
+                      f"nothing was written\n")
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

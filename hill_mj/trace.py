@@ -1,0 +1,154 @@
+"""Results of protocols, with units: a time series (Trace) and a force–velocity table, and their CSVs."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hill_mj import energetics, hill
+from hill_mj._io import atomic_open
+from hill_mj.params import HillParams
+
+__all__ = ["Trace", "ForceVelocityCurve", "TRACE_COLUMNS", "FORCE_VELOCITY_COLUMNS"]
+
+#: CSV columns of a time series, in order.
+TRACE_COLUMNS = (
+    "time_s",
+    "length_L0",
+    "ce_length_L0",
+    "se_length_L0",
+    "force_mN_mm2",
+    "ce_velocity_L0_s",
+    "heat_mJ_g",
+    "power_mW_g",
+)
+#: CSV columns of a force–velocity table, in order.
+FORCE_VELOCITY_COLUMNS = ("velocity_L0_s", "velocity_rel", "force_mN_mm2", "force_rel", "power_mW_g")
+
+_CSV_FORMAT = "{:.12g}"
+
+
+def _write_csv(path: str | os.PathLike, columns: tuple[str, ...], arrays: list[np.ndarray], what: str) -> Path:
+    with atomic_open(path, what, newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for row in zip(*arrays):
+            writer.writerow([_CSV_FORMAT.format(x) for x in row])
+    return Path(path)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Trace:
+    """The state of one MTU sampled at every step start (and after the last step).
+
+    Arrays are 1-D, one entry per sample. ``velocity_L0_s`` is the MTU shortening velocity the
+    clamp imposed over the step that follows each sample (-dL/dt); power is P times it.
+    Energies and powers are per unit mass, converted with the muscle's density.
+    """
+
+    params: HillParams
+    time_s: np.ndarray
+    length_L0: np.ndarray
+    ce_length_L0: np.ndarray
+    force_mN_mm2: np.ndarray
+    velocity_L0_s: np.ndarray
+    heat_density: np.ndarray  # mN/mm²·L0 (kJ/m³), as MuJoCo integrated it in d.act
+    meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    # --- derived, all in the units their names carry -------------------------------------------
+    @property
+    def se_length_L0(self) -> np.ndarray:
+        return self.length_L0 - self.ce_length_L0
+
+    @property
+    def ce_velocity_L0_s(self) -> np.ndarray:
+        """CE shortening velocity on Hill's curve at the sampled force, L0/s."""
+        return hill.ce_velocity(self.params, self.force_mN_mm2)
+
+    @property
+    def heat_mJ_g(self) -> np.ndarray:
+        """Heat produced since t = 0, mJ/g."""
+        return energetics.to_mJ_per_g(self.params, self.heat_density)
+
+    @property
+    def heat_rate_mW_g(self) -> np.ndarray:
+        """Hill heat rate k + a v_ce, mW/g."""
+        return energetics.to_mW_per_g(self.params, energetics.heat_rate(self.params, self.ce_velocity_L0_s))
+
+    @property
+    def power_mW_g(self) -> np.ndarray:
+        """Mechanical power delivered at the MTU ends, P·v, mW/g."""
+        return energetics.to_mW_per_g(self.params, self.force_mN_mm2 * self.velocity_L0_s)
+
+    @property
+    def work_mJ_g(self) -> np.ndarray:
+        """Work delivered at the MTU ends since t = 0 (left Riemann sum of P·v over steps), mJ/g."""
+        dt = np.diff(self.time_s)
+        steps = self.power_mW_g[:-1] * dt
+        return np.concatenate([[0.0], np.cumsum(steps)])
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    def column(self, name: str) -> np.ndarray:
+        """One of :data:`TRACE_COLUMNS` by name."""
+        if name not in TRACE_COLUMNS:
+            raise KeyError(f"unknown trace column {name!r}; columns are {', '.join(TRACE_COLUMNS)}")
+        return np.asarray(getattr(self, name))
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write :data:`TRACE_COLUMNS` to ``path`` atomically."""
+        return _write_csv(path, TRACE_COLUMNS, [self.column(c) for c in TRACE_COLUMNS], "time-series CSV")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ForceVelocityCurve:
+    """Steady forces of constant-velocity clamps, one row per velocity.
+
+    ``settle_time_s`` is how long each clamp shortened before its force was steady and
+    ``shortening_distance_L0`` how far; ``steady_error_estimate`` is the criterion's estimate of
+    the remaining |P - P_steady| / P (see :func:`hill_mj.protocols.isovelocity`).
+    """
+
+    params: HillParams
+    velocity_L0_s: np.ndarray
+    force_mN_mm2: np.ndarray
+    settle_time_s: np.ndarray
+    shortening_distance_L0: np.ndarray
+    steady_error_estimate: np.ndarray
+    traces: tuple[Trace, ...] = ()
+    meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def velocity_rel(self) -> np.ndarray:
+        """v / Vmax."""
+        return self.velocity_L0_s / self.params.Vmax_L0_s
+
+    @property
+    def force_rel(self) -> np.ndarray:
+        """P / P0."""
+        return self.force_mN_mm2 / self.params.P0_mN_mm2
+
+    @property
+    def power_mW_g(self) -> np.ndarray:
+        """Steady power P·v, mW/g."""
+        return energetics.to_mW_per_g(self.params, self.force_mN_mm2 * self.velocity_L0_s)
+
+    def __len__(self) -> int:
+        return len(self.velocity_L0_s)
+
+    def column(self, name: str) -> np.ndarray:
+        """One of :data:`FORCE_VELOCITY_COLUMNS` by name."""
+        if name not in FORCE_VELOCITY_COLUMNS:
+            raise KeyError(f"unknown column {name!r}; columns are {', '.join(FORCE_VELOCITY_COLUMNS)}")
+        return np.asarray(getattr(self, name))
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write :data:`FORCE_VELOCITY_COLUMNS` to ``path`` atomically."""
+        arrays = [self.column(c) for c in FORCE_VELOCITY_COLUMNS]
+        return _write_csv(path, FORCE_VELOCITY_COLUMNS, arrays, "force-velocity CSV")

@@ -1,0 +1,42 @@
+"""The slider muscle–tendon rig (``mtu.xml``) with one Hill muscle on its tendon."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+
+from hill_mj.model import INTEGRATORS, add_muscle
+from hill_mj.params import HillParams
+
+__all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "spec", "compile_model"]
+
+XML_PATH = Path(__file__).with_name("mtu.xml")
+JOINT = "length"  # slide joint; qpos = MTU length in L0
+TENDON = "mtu"  # fixed tendon on JOINT; its length is the MTU length
+MUSCLE = "muscle"  # name of the Hill muscle the rig carries
+REST_KEY = "rest"  # keyframe: MTU at L0, CE at its initial length, no heat
+
+
+def spec(
+    params: HillParams,
+    *,
+    timestep_s: float = 0.001,
+    integrator: str = "rk4",
+) -> mujoco.MjSpec:
+    """The rig as an MjSpec, with a Hill muscle of ``params`` on its tendon and a ``rest`` key."""
+    if not (isinstance(timestep_s, (int, float)) and 0 < timestep_s < float("inf")):
+        raise ValueError(f"timestep_s = {timestep_s!r} s: must be positive and finite")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator = {integrator!r}: choose one of {', '.join(INTEGRATORS)}")
+    s = mujoco.MjSpec.from_file(str(XML_PATH))
+    s.option.timestep = float(timestep_s)
+    s.option.integrator = INTEGRATORS[integrator]
+    add_muscle(s, params, name=MUSCLE, tendon=TENDON, length_ref_L0=1.0)
+    s.add_key(name=REST_KEY, qpos=[1.0])
+    return s
+
+
+def compile_model(params: HillParams, **options) -> mujoco.MjModel:
+    """The compiled rig; keyword options as for :func:`spec`."""
+    return spec(params, **options).compile()
