@@ -60,6 +60,9 @@ class Isometric:
     def lengths(self, time_s: np.ndarray) -> np.ndarray:
         return np.full(np.shape(time_s), float(self.length_L0))
 
+    def __str__(self) -> str:
+        return f"isometric at {self.length_L0:g} L0"
+
 
 @dataclasses.dataclass(frozen=True)
 class ConstantVelocity:
@@ -81,6 +84,9 @@ class ConstantVelocity:
     def lengths(self, time_s: np.ndarray) -> np.ndarray:
         t = np.asarray(time_s, dtype=float)
         return self.length_L0 - self.velocity_L0_s * np.maximum(t - self.start_s, 0.0)
+
+    def __str__(self) -> str:
+        return f"shortening at {self.velocity_L0_s:g} L0/s from {self.length_L0:g} L0 at t = {self.start_s:g} s"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,18 +124,21 @@ class LengthTrajectory:
             )
         return L
 
+    def __str__(self) -> str:
+        return f"length trajectory {self.description}"
+
 
 def check_lengths(p: HillParams, time_s: np.ndarray, length_L0: np.ndarray, clamp: object) -> None:
     """Refuse clamp samples that are not finite or reach the SE slack length Lse0."""
     bad = ~np.isfinite(length_L0)
     if np.any(bad):
         i = int(np.argmax(bad))
-        raise ClampError(f"{clamp!r} gives a non-finite length {length_L0[i]!r} at t = {time_s[i]:.6g} s")
+        raise ClampError(f"the clamp ({clamp}) gives a non-finite length {float(length_L0[i])!r} at t = {time_s[i]:.6g} s")
     short = length_L0 <= p.Lse0_L0
     if np.any(short):
         i = int(np.argmax(short))
         raise ClampError(
-            f"{clamp!r} would take the MTU to L = {length_L0[i]:.6g} L0 at t = {time_s[i]:.6g} s, "
+            f"the clamp ({clamp}) would take the MTU to L = {length_L0[i]:.6g} L0 at t = {time_s[i]:.6g} s, "
             f"at or below the SE slack length Lse0 = {p.Lse0_L0:g} L0, where the CE would have no "
             f"length left; shorten less (smaller velocity or duration) or start longer"
         )

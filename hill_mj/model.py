@@ -49,6 +49,9 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + ("lengt
 #: Lower end of the force actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
+#: MJCF files store numbers to 6 significant digits (MjSpec.to_xml), so copies of one value in a
+#: saved model may differ by this much.
+_MJCF_RTOL = 1e-5
 
 #: Integrator names accepted across hill_mj, mapped to MuJoCo's.
 INTEGRATORS = {
@@ -195,17 +198,27 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         for act_id in (force_id, heat_id):
             if model.actuator_dyntype[act_id] != mujoco.mjtDyn.mjDYN_INTEGRATOR:
                 raise ModelError(f"Hill actuator {model.actuator(act_id).name!r} must have dyntype integrator")
-        alpha = params.alpha_mN_mm2_per_L0
-        expected_bias = np.array([alpha * length_ref, -alpha, 0.0])
-        if model.actuator_gainprm[force_id, 0] != alpha or not np.array_equal(
-            model.actuator_biasprm[force_id, :3], expected_bias
+        # The SE is what MuJoCo applies: take its stiffness and reference length from the
+        # actuator, and require the numeric's copies to agree to MJCF's 6 significant digits.
+        gain = float(model.actuator_gainprm[force_id, 0])
+        bias = model.actuator_biasprm[force_id, :3]
+        length_ref_act = float(bias[0]) / gain if gain > 0 else math.nan
+        if not (
+            gain > 0
+            and bias[1] == -gain
+            and bias[2] == 0.0
+            and math.isclose(gain, params.alpha_mN_mm2_per_L0, rel_tol=_MJCF_RTOL)
+            and math.isclose(length_ref_act, length_ref, rel_tol=_MJCF_RTOL)
         ):
             raise ModelError(
-                f"actuator {name!r}: gainprm[0] = {model.actuator_gainprm[force_id, 0]!r} and "
-                f"biasprm[:3] = {model.actuator_biasprm[force_id, :3].tolist()} do not match its Hill "
-                f"parameters (alpha = {alpha!r}, L_ref = {length_ref!r}); build the muscle with "
-                f"hill_mj.model.add_muscle instead of editing the actuator"
+                f"actuator {name!r}: gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not "
+                f"match its Hill parameters (alpha = {params.alpha_mN_mm2_per_L0!r}, L_ref = "
+                f"{length_ref!r}: expected gainprm[0] = alpha, biasprm = [alpha L_ref, -alpha, 0]); "
+                f"build the muscle with hill_mj.add_muscle instead of editing the actuator"
             )
+        if gain != params.alpha_mN_mm2_per_L0:
+            params = dataclasses.replace(params, alpha_mN_mm2_per_L0=gain)
+        length_ref = length_ref_act
         found.append(
             Muscle(
                 name=name,

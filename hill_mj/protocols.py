@@ -8,8 +8,8 @@ Steady state is detected, not assumed. In a constant-velocity clamp the force re
 Hill's P(v) geometrically (at the rate :func:`hill_mj.hill.relaxation_rate`), so the changes of
 the force over successive windows shrink by a constant ratio rho; their geometric tail
 |dP| rho / (1 - rho) estimates how far the force still is from its steady value. The force is
-steady when that estimate, relative to the force, is below ``steady_rtol`` at two checks in a
-row. Both MuJoCo's Euler and RK4 keep Hill's P(v) as their exact fixed point, so the steady force
+steady when that estimate, relative to the force, is below ``steady_rtol``, having been below
+10 × ``steady_rtol`` one window earlier. Both MuJoCo's Euler and RK4 keep Hill's P(v) as their exact fixed point, so the steady force
 does not depend on the time step.
 
 A run that goes wrong stops with :class:`SimulationError`, whose ``trace`` holds everything
@@ -376,7 +376,8 @@ def _shorten(
 
     def steady(force: np.ndarray) -> bool:
         last_errors.append(_steady_error(force, window))
-        return len(last_errors) >= 2 and max(last_errors[-2:]) <= steady_rtol
+        # Below tolerance now, and already decaying geometrically one window earlier.
+        return len(last_errors) >= 2 and last_errors[-1] <= steady_rtol and last_errors[-2] <= 10 * steady_rtol
 
     if duration_s is not None:
         sim.run(clamp, _positive_finite("duration_s", duration_s, "s"))

@@ -55,7 +55,8 @@ def _series(rec: rr.RecordingStream, root: str, series, source, index: rr.TimeCo
         path = f"{root}/{leaf}"
         rec.log(path, rr.SeriesLines(colors=[colour], names=[name]), static=True)
         values = np.asarray(getattr(source, attribute), dtype=np.float64)
-        rec.send_columns(path, indexes=[index], columns=rr.Scalars.columns(scalars=values))
+        # strict: a malformed column raises instead of becoming a warning and a gap in the file.
+        rec.send_columns(path, indexes=[index], columns=rr.Scalars.columns(scalars=values), strict=True)
 
 
 def log_trace(rec: rr.RecordingStream, trace: Trace, root: str | None = None) -> str:

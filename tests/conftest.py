@@ -1,0 +1,64 @@
+"""Shared fixtures: presets, inline MJCF models, and a guard that no test leaks a callback."""
+
+from __future__ import annotations
+
+import mujoco
+import pytest
+
+import hill_mj
+
+PRESET_NAMES = tuple(hill_mj.PRESETS)
+
+# A slider MTU written inline, as MuJoCo's own tests do: joint qpos = tendon length (ref = 1).
+SLIDER_XML = """
+<mujoco>
+  <option timestep="0.001" integrator="{integrator}" gravity="0 0 0"/>
+  <worldbody>
+    <body name="end{i}" pos="1 {y} 0">
+      <joint name="slide{i}" type="slide" axis="1 0 0" ref="1" armature="1e9"/>
+      <geom size="0.02" mass="0.001"/>
+    </body>
+  </worldbody>
+  <tendon>
+    <fixed name="mtu{i}"><joint joint="slide{i}" coef="1"/></fixed>
+  </tendon>
+</mujoco>
+"""
+
+
+def slider_spec(n: int = 1, integrator: str = "Euler") -> mujoco.MjSpec:
+    """``n`` independent slider MTUs (bodies end0.., joints slide0.., tendons mtu0..), no actuators."""
+    spec = mujoco.MjSpec.from_string(SLIDER_XML.format(i=0, y=0, integrator=integrator))
+    for i in range(1, n):
+        body = spec.worldbody.add_body(name=f"end{i}", pos=[1, 0.1 * i, 0])
+        body.add_joint(name=f"slide{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], ref=1.0, armature=1e9)
+        body.add_geom(size=[0.02, 0, 0], mass=0.001)
+        spec.add_tendon(name=f"mtu{i}").wrap_joint(f"slide{i}", 1.0)
+    return spec
+
+
+def one_muscle_model(params: hill_mj.HillParams, integrator: str = "Euler") -> mujoco.MjModel:
+    spec = slider_spec(1, integrator)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    return spec.compile()
+
+
+@pytest.fixture(params=PRESET_NAMES)
+def preset_name(request) -> str:
+    return request.param
+
+
+@pytest.fixture
+def params(preset_name) -> hill_mj.HillParams:
+    return hill_mj.preset(preset_name)
+
+
+@pytest.fixture(autouse=True)
+def no_leftover_callback():
+    """Every test starts and ends with MuJoCo's control slot empty."""
+    mujoco.set_mjcb_control(None)
+    yield
+    leftover = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    hill_mj.actuator._installed.clear()
+    assert leftover is None, f"a test left mjcb_control = {leftover!r} installed"

@@ -1,0 +1,289 @@
+"""The Hill callback: formulas, statelessness, reset and state round trips, chaining, several models."""
+
+import ctypes
+import gc
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from conftest import one_muscle_model, slider_spec
+from hill_mj import actuator, energetics, hill
+
+
+def _set_state(m, d, length_L0, ce_length_L0):
+    mu = hill_mj.muscle(m, "m")
+    d.qpos[0] = length_L0
+    d.act[mu.ce_adr] = ce_length_L0 - mu.ce_length_ref_L0
+    return mu
+
+
+@pytest.mark.parametrize("length, ce_length", [(1.0, 0.69), (1.0, 0.62), (0.95, 0.6), (1.02, 0.55)])
+def test_force_and_rates_match_the_closed_form(params, length, ce_length):
+    m = one_muscle_model(params)
+    d = mujoco.MjData(m)
+    mu = _set_state(m, d, length, ce_length)
+    with hill_mj.installed():
+        mujoco.mj_forward(m, d)
+    P = params.alpha_mN_mm2_per_L0 * (length - ce_length - params.Lse0_L0)
+    assert mu.force(d) == pytest.approx(P, rel=1e-13)
+    v = float(hill.ce_velocity(params, P))
+    assert d.ctrl[mu.force_actuator] == pytest.approx(-v, rel=1e-13)
+    assert d.ctrl[mu.heat_actuator] == pytest.approx(float(energetics.heat_rate(params, v)), rel=1e-13)
+    assert mu.se_length(d) == pytest.approx(length - ce_length, rel=1e-14)
+
+
+def test_slack_se_carries_no_force(params):
+    m = one_muscle_model(params)
+    d = mujoco.MjData(m)
+    mu = _set_state(m, d, 0.9, 0.7)  # SE length 0.2 < Lse0 = 0.3
+    with hill_mj.installed():
+        mujoco.mj_forward(m, d)
+    assert d.actuator_force[mu.force_actuator] == 0.0
+    assert d.ctrl[mu.force_actuator] == pytest.approx(-params.Vmax_L0_s, rel=1e-14)
+
+
+def test_forward_is_idempotent(params):
+    m = one_muscle_model(params)
+    d = mujoco.MjData(m)
+    with hill_mj.installed():
+        for _ in range(50):
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)
+        first = (d.actuator_force.copy(), d.ctrl.copy(), d.act.copy(), d.act_dot.copy())
+        mujoco.mj_forward(m, d)
+        mujoco.mj_forward(m, d)
+    for a, b in zip(first, (d.actuator_force, d.ctrl, d.act, d.act_dot)):
+        np.testing.assert_array_equal(a, b)
+    assert first[0][0] < 0  # the muscle is pulling
+
+
+def test_reset_and_keyframe_restore_the_initial_state(params):
+    from hill_mj.models import mtu
+
+    m = mtu.compile_model(params)
+    d = mujoco.MjData(m)
+    fresh = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, mtu.MUSCLE)
+    with hill_mj.installed():
+        mujoco.mj_forward(m, fresh)
+        for _ in range(100):
+            mujoco.mj_step(m, d)
+        assert mu.force(d) > 0 and mu.heat(d) > 0
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_forward(m, d)
+        for field in ("qpos", "qvel", "act", "ctrl", "actuator_force", "time"):
+            np.testing.assert_array_equal(getattr(d, field), getattr(fresh, field), err_msg=field)
+        assert mu.ce_length(d) == pytest.approx(params.Lce0_L0, rel=1e-15) and mu.force(d) == 0.0
+        for _ in range(100):
+            mujoco.mj_step(m, d)
+        mujoco.mj_resetDataKeyframe(m, d, m.key(mtu.REST_KEY).id)
+        mujoco.mj_forward(m, d)
+        for field in ("qpos", "act", "actuator_force", "time"):
+            np.testing.assert_array_equal(getattr(d, field), getattr(fresh, field), err_msg=field)
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "RK4", "implicitfast"])
+def test_get_set_state_round_trips_a_run(params, integrator):
+    m = one_muscle_model(params, integrator)
+    d = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+
+    def run(n):
+        forces = []
+        for _ in range(n):
+            d.qpos[0] = 1.0 - 0.1 * d.time  # a length clamp, written each step
+            d.qvel[0] = -0.1
+            mujoco.mj_step(m, d)
+            forces.append(d.actuator_force[0])
+        return np.array(forces)
+
+    with hill_mj.installed():
+        run(200)
+        mujoco.mj_getState(m, d, state, spec)
+        first = run(300)
+        mujoco.mj_setState(m, d, state, spec)
+        second = run(300)
+    np.testing.assert_array_equal(first, second)
+
+
+@pytest.mark.parametrize("integrator, calls_per_step", [("Euler", 1), ("implicitfast", 1), ("RK4", 4)])
+def test_callback_calls_per_step(params, integrator, calls_per_step):
+    # The callback is stateless, so being called 4 times per RK4 step is harmless; count to be sure.
+    m = one_muscle_model(params, integrator)
+    d = mujoco.MjData(m)
+    calls = []
+    mujoco.set_mjcb_control(lambda m_, d_: calls.append(d_.time))
+    with hill_mj.installed():
+        for _ in range(10):
+            mujoco.mj_step(m, d)
+    mujoco.set_mjcb_control(None)
+    assert len(calls) == 10 * calls_per_step
+
+
+def test_install_chains_and_restores_the_users_callback(params):
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    spec.add_actuator(name="motor", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0")
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    seen = []
+
+    def user(m_, d_):
+        seen.append(d_.ctrl[0])  # hill_mj has not written yet this call
+        d_.ctrl[m_.actuator("motor").id] = 3.0
+
+    mujoco.set_mjcb_control(user)
+    hill_mj.install()
+    assert hill_mj.is_installed() and mujoco.get_mjcb_control() is not user
+    mujoco.mj_forward(m, d)
+    assert seen == [0.0]  # the user's callback ran first
+    assert d.ctrl[m.actuator("motor").id] == 3.0  # and its ctrl was kept
+    assert d.ctrl[0] == pytest.approx(-params.Vmax_L0_s, rel=1e-14)  # hill_mj ran after it
+    hill_mj.uninstall()
+    assert mujoco.get_mjcb_control() is user and not hill_mj.is_installed()
+    mujoco.set_mjcb_control(None)
+
+
+def test_chains_a_compiled_callback(params):
+    m = one_muscle_model(params)
+    d = mujoco.MjData(m)
+    addresses = []
+    prototype = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+    compiled = prototype(lambda mp, dp: addresses.append((mp, dp)))
+    mujoco.set_mjcb_control(compiled)
+    with hill_mj.installed():
+        mujoco.mj_forward(m, d)
+    assert addresses == [(m._address, d._address)]
+    assert d.ctrl[0] == pytest.approx(-params.Vmax_L0_s, rel=1e-14)
+    assert mujoco.get_mjcb_control() is compiled
+    mujoco.set_mjcb_control(None)
+
+
+def test_nested_install(params):
+    with hill_mj.installed():
+        ours = mujoco.get_mjcb_control()
+        with hill_mj.installed():
+            assert mujoco.get_mjcb_control() is ours
+        assert mujoco.get_mjcb_control() is ours
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_uninstall_refuses_to_clobber_a_later_callback():
+    hill_mj.install()
+    later = lambda m, d: None  # noqa: E731
+    mujoco.set_mjcb_control(later)
+    with pytest.raises(RuntimeError, match="mjcb_control was replaced after hill_mj installed"):
+        hill_mj.uninstall()
+    assert mujoco.get_mjcb_control() is later
+    mujoco.set_mjcb_control(None)
+    hill_mj.actuator._installed.clear()
+
+
+def test_uninstall_without_install():
+    with pytest.raises(RuntimeError, match="not installed"):
+        hill_mj.uninstall()
+
+
+def _clamped_forces(m, d, steps):
+    forces = []
+    for _ in range(steps):
+        d.qpos[0] = 1.0 - 0.2 * d.time
+        d.qvel[0] = -0.2
+        mujoco.mj_step(m, d)
+        forces.append(d.actuator_force[0])
+    return np.array(forces)
+
+
+def test_two_models_in_one_process():
+    # Different muscles, integrators and time steps, stepped alternately, match each stepped alone.
+    ma = one_muscle_model(hill_mj.HillParams.soleus(), "RK4")
+    mb = one_muscle_model(hill_mj.HillParams.edl(), "Euler")
+    mb.opt.timestep = 0.0005
+    with hill_mj.installed():
+        alone_a = _clamped_forces(ma, mujoco.MjData(ma), 300)
+        alone_b = _clamped_forces(mb, mujoco.MjData(mb), 300)
+        da, db = mujoco.MjData(ma), mujoco.MjData(mb)
+        together_a, together_b = [], []
+        for _ in range(300):
+            together_a.append(_clamped_forces(ma, da, 1)[0])
+            together_b.append(_clamped_forces(mb, db, 1)[0])
+    np.testing.assert_array_equal(alone_a, together_a)
+    np.testing.assert_array_equal(alone_b, together_b)
+    assert not np.array_equal(alone_a, alone_b)
+
+
+def _many_muscle_model(n):
+    spec = slider_spec(n)
+    base = hill_mj.HillParams.edl()
+    for i in range(n):
+        p = base.replace(P0=150.0 + 10 * i, a=40.0 + i, b=1.0 + 0.1 * i, alpha=2000.0 + 50 * i, k=10.0 * i)
+        hill_mj.add_muscle(spec, p, name=f"m{i}", tendon=f"mtu{i}")
+    return spec.compile()
+
+
+@pytest.mark.parametrize("n", [3, actuator.SCALAR_MAX_MUSCLES + 4])
+def test_every_muscle_of_a_model_is_updated(n):
+    m = _many_muscle_model(n)
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.linspace(0.95, 1.03, n)
+    with hill_mj.installed():
+        for _ in range(5):
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)
+    for mu in hill_mj.muscles(m):
+        P = max(mu.params.alpha_mN_mm2_per_L0 * (mu.length(d) - mu.ce_length(d) - mu.params.Lse0_L0), 0.0)
+        v = float(hill.ce_velocity(mu.params, P))
+        assert mu.force(d) == pytest.approx(P, rel=1e-12, abs=1e-12)
+        assert d.ctrl[mu.force_actuator] == pytest.approx(-v, rel=1e-13)
+        assert d.ctrl[mu.heat_actuator] == pytest.approx(float(energetics.heat_rate(mu.params, v)), rel=1e-13)
+
+
+def test_numpy_path_equals_scalar_path_bit_for_bit(monkeypatch):
+    n = 12
+    m = _many_muscle_model(n)
+    results = []
+    for scalar_max in (n, 1):  # first the pure-Python loop, then numpy
+        monkeypatch.setattr(actuator, "SCALAR_MAX_MUSCLES", scalar_max)
+        d = mujoco.MjData(m)
+        d.qpos[:] = np.linspace(0.9, 1.05, n)  # some slack, some taut
+        with hill_mj.installed():
+            for _ in range(20):
+                mujoco.mj_step(m, d)
+        results.append((d.act.copy(), d.ctrl.copy()))
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    np.testing.assert_array_equal(results[0][1], results[1][1])
+
+
+def test_model_without_muscles_is_left_alone():
+    m = slider_spec(1).compile()
+    d = mujoco.MjData(m)
+    with hill_mj.installed():
+        mujoco.mj_step(m, d)
+    assert d.time > 0
+
+
+def test_cache_entry_dies_with_its_data(params):
+    m = one_muscle_model(params)
+    d = mujoco.MjData(m)
+    hill_mj.control(m, d)
+    key = id(d)
+    assert key in actuator._single
+    del d
+    gc.collect()
+    assert key not in actuator._single
+
+
+def test_forget_rereads_the_model(params):
+    m = one_muscle_model(params)
+    d = mujoco.MjData(m)
+    hill_mj.control(m, d)
+    v_before = d.ctrl[0]
+    m.numeric_data[1 + 2] *= 2.0  # b, the third field, doubled: Vmax doubles
+    hill_mj.control(m, d)
+    assert d.ctrl[0] == v_before  # cached
+    hill_mj.forget(d)
+    hill_mj.control(m, d)
+    assert d.ctrl[0] == pytest.approx(2 * v_before, rel=1e-14)

@@ -1,0 +1,128 @@
+"""The command line, run in-process: outputs against the closed forms, and every bad input refused."""
+
+import csv
+import io
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj import hill
+from hill_mj.cli import main
+from test_recording import read_scalars
+
+
+def run(*argv):
+    out, err = io.StringIO(), io.StringIO()
+    code = main(list(argv), output=out, errors=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_isometric_csv_against_the_closed_form(tmp_path):
+    # A parameter set no other test uses.
+    code, out, err = run("isometric", "--fiber", "edl", "--set", "b=1.3", "--set", "a=45",
+                         "--duration", "1.0", "--csv", str(tmp_path / "iso.csv"))
+    assert code == 0, err
+    p = hill_mj.HillParams.edl().replace(b=1.3, a=45.0)
+    header, data = read_csv(tmp_path / "iso.csv")
+    assert header[:5] == ["time_s", "length_L0", "ce_length_L0", "se_length_L0", "force_mN_mm2"]
+    t, P = data[:, 0], data[:, 4]
+    assert np.max(np.abs(P - hill.isometric_force(p, t))) / p.P0_mN_mm2 < 1e-5
+    np.testing.assert_allclose(data[:, 1], 1.0)
+    assert "time to 0.5 P0" in out and f"wrote {tmp_path / 'iso.csv'}" in out
+
+
+def test_isovelocity_steady_force(tmp_path):
+    code, out, err = run("isovelocity", "--fiber", "holmes2006", "--velocity", "0.77",
+                         "--csv", str(tmp_path / "iv.csv"), "--quiet")
+    assert code == 0, err
+    assert out == ""
+    p = hill_mj.HillParams.holmes2006()
+    header, data = read_csv(tmp_path / "iv.csv")
+    assert data[-1, header.index("force_mN_mm2")] == pytest.approx(float(hill.steady_force(p, 0.77)), rel=1e-6)
+    assert data[-1, header.index("ce_velocity_L0_s")] == pytest.approx(0.77, rel=1e-6)
+
+
+def test_force_velocity_list(tmp_path):
+    code, out, err = run("force-velocity", "--fiber", "soleus", "--set", "P0=250", "--velocities", "0.1,0.45,1.7",
+                         "--csv", str(tmp_path / "fv.csv"), "--dt", "0.0005", "--integrator", "euler")
+    assert code == 0, err
+    p = hill_mj.HillParams.soleus().replace(P0=250.0)
+    header, data = read_csv(tmp_path / "fv.csv")
+    assert header == ["velocity_L0_s", "velocity_rel", "force_mN_mm2", "force_rel", "power_mW_g"]
+    np.testing.assert_allclose(data[:, 2], hill.steady_force(p, data[:, 0]), rtol=1e-6)
+    np.testing.assert_allclose(data[:, 4], data[:, 2] * data[:, 0] / 1.06, rtol=1e-10)
+    assert "closed form" in out
+
+
+def test_force_velocity_points_and_recording(tmp_path):
+    rrd = tmp_path / "fv.rrd"
+    code, _, err = run("force-velocity", "--fiber", "edl", "--points", "4", "--csv", str(tmp_path / "fv.csv"),
+                       "--rrd", str(rrd))
+    assert code == 0, err
+    p = hill_mj.HillParams.edl()
+    _, data = read_csv(tmp_path / "fv.csv")
+    np.testing.assert_allclose(data[:, 1], [0, 0.95 / 3, 2 * 0.95 / 3, 0.95], rtol=1e-10)
+    series, _ = read_scalars(rrd)
+    np.testing.assert_allclose(series["/edl/force_velocity/force"][1], data[:, 2], rtol=1e-11)
+    assert sum(1 for e in series if e.startswith("/edl/isovelocity/") and e.endswith("/force")) == 4
+
+
+def test_fixed_duration_and_hold(tmp_path):
+    code, out, err = run("isovelocity", "--velocity", "0.3", "--hold", "0.2", "--duration", "0.1",
+                         "--csv", str(tmp_path / "x.csv"))
+    assert code == 0, err
+    _, data = read_csv(tmp_path / "x.csv")
+    assert data[-1, 0] == pytest.approx(0.3, abs=1e-9) and data[-1, 1] == pytest.approx(0.97, abs=1e-9)
+    assert "NOT steady" in out  # 0.1 s is not long enough, and the summary says so
+
+
+BAD_INPUTS = [
+    (["isometric", "--fiber", "gastroc"], "invalid choice: 'gastroc'"),
+    (["isometric", "--set", "b=-1"], "b_L0_s = -1.0 L0/s is not allowed: it must be positive"),
+    (["isometric", "--set", "zz=1"], "unknown Hill parameter 'zz'"),
+    (["isometric", "--set", "b"], "'b' is not NAME=VALUE"),
+    (["isometric", "--set", "b=fast"], "value 'fast' is not a number"),
+    (["isometric", "--dt", "0"], "dt_s = 0.0 s: must be positive and finite"),
+    (["isometric", "--dt", "nan"], "dt_s = nan s"),
+    (["isometric", "--duration", "-2"], "duration_s = -2.0 s"),
+    (["isometric", "--integrator", "verlet"], "invalid choice: 'verlet'"),
+    (["isovelocity"], "the following arguments are required: --velocity"),
+    (["isovelocity", "--velocity", "-0.5"], "velocity_L0_s = -0.5 L0/s: must be >= 0"),
+    (["isovelocity", "--velocity", "1", "--duration", "5"], "would take the MTU to L = -4 L0"),
+    (["force-velocity", "--points", "1"], "points = 1: must be an integer >= 2"),
+    (["force-velocity", "--velocities", "a,b"], "is not a comma-separated list of numbers"),
+    (["force-velocity", "--velocities", "1", "--points", "3"], "not allowed with argument"),
+    (["isometric", "--csv", "/nonexistent-dir/x.csv"], "directory '/nonexistent-dir' does not exist"),
+    (["isometric", "--fiber", "edl", "--set", "alpha=1e6", "--integrator", "euler", "--csv", "{tmp}/d.csv"],
+     "diverged at t = "),
+    ([], "the following arguments are required: command"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD_INPUTS)
+def test_bad_input_exit_code_2_and_nothing_written(argv, message, tmp_path):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    code, out, err = run(*argv, "--rrd", str(tmp_path / "r.rrd")) if argv else run()
+    assert code == 2
+    assert message in err
+    assert os.listdir(tmp_path) == []
+
+
+def test_console_entry_point(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "hill_mj", "isometric", "--duration", "0.05", "--quiet",
+                             "--csv", str(tmp_path / "x.csv")], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "x.csv").exists()
+    result = subprocess.run([sys.executable, "-m", "hill_mj", "isovelocity", "--velocity", "-1"],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "must be >= 0" in result.stderr and result.stdout == ""

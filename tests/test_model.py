@@ -1,0 +1,97 @@
+"""Adding Hill muscles with MjSpec and reading them back from compiled models."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from conftest import one_muscle_model, slider_spec
+from hill_mj import ModelError, ParameterError
+from hill_mj.model import HEAT_SUFFIX, NUMERIC_PREFIX
+
+
+def test_layout(params):
+    m = one_muscle_model(params)
+    (mu,) = hill_mj.muscles(m)
+    assert mu.name == "m" and mu.params == params and mu.length_ref_L0 == 1.0
+    assert m.actuator(mu.force_actuator).name == "m"
+    assert m.actuator(mu.heat_actuator).name == "m" + HEAT_SUFFIX
+    assert m.na == 2 and {mu.ce_adr, mu.heat_adr} == {0, 1}
+    assert mu.ce_length_ref_L0 == pytest.approx(params.Lce0_L0, rel=1e-15)
+
+
+def test_parameters_survive_an_xml_round_trip(params):
+    # MjSpec.to_xml writes 6 significant digits; the saved model must still be a consistent muscle.
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0", length_ref_L0=1.0 / 3.0 + 0.5)
+    again = mujoco.MjModel.from_xml_string(spec.to_xml())
+    (mu,) = hill_mj.muscles(again)
+    for field, value in params.as_dict().items():
+        assert getattr(mu.params, field) == pytest.approx(value, rel=5e-6), field
+    assert mu.length_ref_L0 == pytest.approx(1.0 / 3.0 + 0.5, rel=5e-6)
+    # The callback's SE force and MuJoCo's are then the same numbers.
+    assert mu.params.alpha_mN_mm2_per_L0 == again.actuator_gainprm[mu.force_actuator, 0]
+    assert again.actuator_forcerange[mu.force_actuator, 1] == 0.0  # tension only, still
+
+
+def test_unknown_tendon_lists_the_tendons(params):
+    with pytest.raises(ModelError, match=r"tendon 'nope' not in the model; its tendons are: 'mtu0'"):
+        hill_mj.add_muscle(slider_spec(1), params, name="m", tendon="nope")
+
+
+def test_duplicate_name(params):
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    with pytest.raises(ModelError, match="actuator name 'm' is empty or already in the model"):
+        hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+
+
+def test_reference_length_must_exceed_slack_length(params):
+    with pytest.raises(ParameterError, match=r"length_ref_L0 = 0.2 must be finite and longer than the SE slack"):
+        hill_mj.add_muscle(slider_spec(1), params, name="m", tendon="mtu0", length_ref_L0=0.2)
+
+
+def test_params_type_checked():
+    with pytest.raises(TypeError, match="params must be a HillParams"):
+        hill_mj.add_muscle(slider_spec(1), {"P0": 1}, name="m", tendon="mtu0")
+
+
+def test_edited_gain_is_detected(params):
+    m = one_muscle_model(params)
+    m.actuator_gainprm[0, 0] *= 2
+    with pytest.raises(ModelError, match=r"actuator 'm': gainprm\[0\] = .* do not match its Hill parameters"):
+        hill_mj.muscles(m)
+
+
+def test_wrong_numeric_size_is_detected(params):
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    spec.numeric(NUMERIC_PREFIX + "m").data = [1.0, 2.0]
+    with pytest.raises(ModelError, match=r"numeric 'hill_mj/m' has 2 values"):
+        hill_mj.muscles(spec.compile())
+
+
+def test_missing_heat_actuator_is_detected(params):
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    spec.delete(spec.actuator("m" + HEAT_SUFFIX))
+    with pytest.raises(ModelError, match="actuator 'm/heat' is missing"):
+        hill_mj.muscles(spec.compile())
+
+
+def test_unknown_muscle_lists_the_muscles(params):
+    with pytest.raises(ModelError, match=r"no Hill muscle 'x' in the model; its Hill muscles are: 'm'"):
+        hill_mj.muscle(one_muscle_model(params), "x")
+
+
+def test_model_without_hill_muscles():
+    m = slider_spec(1).compile()
+    assert hill_mj.muscles(m) == ()
+
+
+def test_rig_model_has_rest_key(params):
+    from hill_mj.models import mtu
+
+    m = mtu.compile_model(params)
+    assert m.nkey == 1 and m.key(mtu.REST_KEY).qpos[0] == 1.0
+    np.testing.assert_array_equal(m.key(mtu.REST_KEY).act, np.zeros(m.na))

@@ -1,0 +1,213 @@
+"""The protocols against closed-form Hill results: steady force, isometric rise, heat, energy balance."""
+
+import math
+
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj import NotSettledError, ProtocolError, SimulationError, energetics, hill
+from hill_mj.protocols import DEFAULT_STEADY_RTOL
+
+# Ten velocities from 0.05 to 0.95 Vmax. The steady force is read where the criterion of
+# hill_mj.protocols says it has settled (estimated remaining error < 1e-7 of P), so the
+# 1e-6 tolerance below leaves a factor of 10 for the estimate.
+FRACTIONS_OF_VMAX = np.linspace(0.05, 0.95, 10)
+STEADY_RTOL_IN_TESTS = 1e-6
+
+
+def test_steady_force_matches_hill_at_ten_velocities(params, record_property):
+    v = FRACTIONS_OF_VMAX * params.Vmax_L0_s
+    curve = hill_mj.force_velocity(params, v)
+    expected = hill.steady_force(params, v)
+    rel = np.abs(curve.force_mN_mm2 - expected) / expected
+    record_property("max_relative_error", float(rel.max()))
+    record_property("max_shortening_distance_L0", float(curve.shortening_distance_L0.max()))
+    assert np.all(rel < STEADY_RTOL_IN_TESTS), rel
+    assert np.all(curve.steady_error_estimate <= DEFAULT_STEADY_RTOL)
+    # Each run needed a stated distance, and never more than the MTU has before L reaches Lse0.
+    assert np.all((curve.shortening_distance_L0 > 0) & (curve.shortening_distance_L0 < 1 - params.Lse0_L0))
+    np.testing.assert_allclose(curve.force_rel, expected / params.P0_mN_mm2, rtol=STEADY_RTOL_IN_TESTS)
+    np.testing.assert_allclose(curve.velocity_rel, FRACTIONS_OF_VMAX, rtol=1e-14)
+
+
+@pytest.mark.parametrize("integrator", ["euler", "implicitfast"])
+def test_other_integrators_give_the_same_steady_forces(integrator):
+    # Euler and implicitfast integrate act explicitly; their fixed point is Hill's P(v) too.
+    p = hill_mj.HillParams.edl()
+    v = np.array([0.1, 0.5, 0.9]) * p.Vmax_L0_s
+    rk4 = hill_mj.force_velocity(p, v, integrator="rk4").force_mN_mm2
+    other = hill_mj.force_velocity(p, v, integrator=integrator).force_mN_mm2
+    np.testing.assert_allclose(other, hill.steady_force(p, v), rtol=STEADY_RTOL_IN_TESTS)
+    np.testing.assert_allclose(other, rk4, rtol=STEADY_RTOL_IN_TESTS)
+
+
+def test_steady_force_does_not_depend_on_the_time_step():
+    p = hill_mj.HillParams.soleus()
+    v = 0.3 * p.Vmax_L0_s
+    forces = [hill_mj.isovelocity(p, v, dt_s=dt, integrator="euler").meta["steady_force_mN_mm2"]
+              for dt in (0.002, 0.001, 0.0005)]
+    np.testing.assert_allclose(forces, float(hill.steady_force(p, v)), rtol=STEADY_RTOL_IN_TESTS)
+
+
+def _rise_error(p, dt, integrator, duration=0.5):
+    tr = hill_mj.isometric(p, duration_s=duration, dt_s=dt, integrator=integrator)
+    return float(np.max(np.abs(tr.force_mN_mm2 - hill.isometric_force(p, tr.time_s)))) / p.P0_mN_mm2
+
+
+def test_isometric_rise_within_one_percent_at_1ms(params, record_property):
+    # The default integrator (RK4) at 1 ms: max |P - P(t)| over the rise, relative to P0.
+    error = _rise_error(params, 0.001, "rk4")
+    record_property("rk4_1ms_max_error_rel_P0", error)
+    assert error < 0.01
+    assert error < 1e-5  # in fact far inside it
+
+
+def test_isometric_rise_times_match_the_closed_form(params):
+    # 0.1 ms samples, so that interpolating between them costs less than the tolerance.
+    tr = hill_mj.isometric(params, duration_s=2.0, dt_s=1e-4)
+    for fraction in (0.1, 0.5, 0.9, 0.99):
+        level = fraction * params.P0_mN_mm2
+        t_sim = float(np.interp(level, tr.force_mN_mm2, tr.time_s))
+        assert t_sim == pytest.approx(float(hill.isometric_rise_time(params, level)), rel=1e-3)
+
+
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("rk4", 4)])
+def test_isometric_rise_converges_as_dt_shrinks(params, integrator, order, record_property):
+    dts = (0.002, 0.001, 0.0005)
+    errors = [_rise_error(params, dt, integrator) for dt in dts]
+    record_property("errors", errors)
+    ratios = [errors[i] / errors[i + 1] for i in range(2)]
+    # Halving dt divides the error by about 2**order (allow 20 %).
+    for r in ratios:
+        assert 0.8 * 2**order < r < 1.25 * 2**order, (errors, ratios)
+    if integrator == "euler":
+        # Explicit Euler at 1 ms: within 1 % of P0 for soleus and Holmes, 1.1 % for EDL (stated in README).
+        assert errors[1] < 0.012
+
+
+def test_isometric_heat_slope_is_k(params):
+    tr = hill_mj.isometric(params, duration_s=8.0)
+    late = tr.time_s > 6.0
+    assert tr.force_mN_mm2[late].min() > 0.999 * params.P0_mN_mm2
+    slope = np.polyfit(tr.time_s[late], tr.heat_mJ_g[late], 1)[0]
+    assert slope == pytest.approx(params.k_mW_g, rel=1e-4)
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4", "implicitfast"])
+def test_heat_is_maintenance_plus_a_times_shortening(params, integrator):
+    """H = k t + a (Lce0 - Lce) exactly: MuJoCo integrates heat and CE length with one scheme."""
+    v = 0.3 * params.Vmax_L0_s
+    tr = hill_mj.isovelocity(params, v, duration_s=0.3 / v, hold_s=0.2, integrator=integrator)
+    expected = params.k_power_density * tr.time_s + params.a_mN_mm2 * (params.Lce0_L0 - tr.ce_length_L0)
+    np.testing.assert_allclose(tr.heat_density, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_energy_balance_to_round_off_under_euler(params):
+    """Heat + CE work equals the integrated total energy rate k + b (P0 - P), to round-off.
+
+    Under explicit Euler each step adds dt × the rates at its start, so the left sums below are
+    exactly what MuJoCo integrated.
+    """
+    v = 0.4 * params.Vmax_L0_s
+    tr = hill_mj.isovelocity(params, v, duration_s=0.3 / v, hold_s=0.3, integrator="euler")
+    dt = np.diff(tr.time_s)
+    P, v_ce = tr.force_mN_mm2[:-1], tr.ce_velocity_L0_s[:-1]
+    ce_work = np.sum(P * v_ce * dt)
+    total = np.sum(energetics.total_energy_rate(params, P) * dt)
+    assert tr.heat_density[-1] + ce_work == pytest.approx(total, rel=1e-12)
+
+
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("rk4", 2)])
+def test_energy_balance_through_the_series_elastic_element(integrator, order):
+    """Heat + work at the MTU ends + SE energy = integral of k + b (P0 - P), as dt -> 0.
+
+    The work and the integral are trapezoid sums of the sampled rates, so the residual shrinks
+    with the integrator's order (RK4's is limited by the trapezoid rule, order 2).
+    """
+    p = hill_mj.HillParams.soleus()
+    residuals = []
+    for dt in (0.001, 0.0005):
+        tr = hill_mj.isovelocity(p, 0.5, duration_s=0.5, hold_s=0.3, dt_s=dt, integrator=integrator)
+        t, P, v = tr.time_s, tr.force_mN_mm2, tr.velocity_L0_s
+        trap = lambda y: np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))  # noqa: E731
+        work = np.sum(0.5 * (P[1:] + P[:-1]) * v[:-1] * np.diff(t))  # v is constant over each step
+        total = trap(energetics.total_energy_rate(p, P))
+        se = float(energetics.se_energy(p, P[-1] - 0.0) - energetics.se_energy(p, P[0]))
+        residuals.append(abs(tr.heat_density[-1] + work + se - total) / total)
+    assert residuals[0] < 2e-3
+    assert residuals[0] / residuals[1] > 0.8 * 2**order
+
+
+def test_divergence_stops_with_when_and_why_and_keeps_the_trace():
+    p = hill_mj.HillParams.edl().replace(alpha=1e6)  # a loop 500x stiffer than Euler at 1 ms can take
+    with pytest.warns(RuntimeWarning, match="longer than the fastest CE–SE time constant"):
+        with pytest.raises(SimulationError, match=r"diverged at t = 0\.\d+ s \(step \d+\): the force keeps swinging") as info:
+            hill_mj.isometric(p, duration_s=1.0, integrator="euler")
+    trace = info.value.trace
+    assert 10 < len(trace) < 1000 and np.all(np.isfinite(trace.force_mN_mm2))
+    assert "use a smaller dt" in str(info.value)
+
+
+def test_a_settling_criterion_that_cannot_be_met_says_so():
+    p = hill_mj.HillParams.edl()
+    with pytest.raises(NotSettledError, match=r"not steady .* before the MTU ran out of length") as info:
+        hill_mj.isovelocity(p, 0.5 * p.Vmax_L0_s, steady_rtol=1e-15)
+    assert len(info.value.trace) > 100
+
+
+def test_isovelocity_records_its_protocol():
+    p = hill_mj.HillParams.soleus()
+    tr = hill_mj.isovelocity(p, 0.6)
+    m = tr.meta
+    assert m["protocol"] == "isovelocity" and m["steady"] and m["velocity_L0_s"] == 0.6
+    assert tr.force_mN_mm2[int(np.searchsorted(tr.time_s, m["hold_s"]))] >= 0.99 * p.P0_mN_mm2
+    assert m["shortening_distance_L0"] == pytest.approx(0.6 * m["settle_time_s"], rel=1e-12)
+    assert 1.0 - tr.length_L0[-1] == pytest.approx(m["shortening_distance_L0"], rel=1e-9)
+
+
+def test_fixed_hold_and_duration():
+    p = hill_mj.HillParams.soleus()
+    tr = hill_mj.isovelocity(p, 0.5, hold_s=0.25, duration_s=0.5)
+    assert tr.time_s[-1] == pytest.approx(0.75, abs=1e-9)
+    assert tr.length_L0[-1] == pytest.approx(0.75, abs=1e-9)
+    assert tr.meta["hold_s"] == pytest.approx(0.25, abs=1e-9)
+
+
+def test_velocities_for_points():
+    p = hill_mj.HillParams.edl()
+    np.testing.assert_allclose(hill_mj.velocities_for_points(p, 3), [0, 0.475 * p.Vmax_L0_s, 0.95 * p.Vmax_L0_s])
+
+
+def test_fork_is_independent():
+    sim = hill_mj.Simulation(hill_mj.HillParams.soleus())
+    sim.run(hill_mj.Isometric(), 0.1)
+    twin = sim.fork()
+    twin.run(hill_mj.ConstantVelocity(0.5, start_s=twin.time_s), 0.1)
+    assert sim.time_s == pytest.approx(0.1) and twin.time_s == pytest.approx(0.2)
+    sim.run(hill_mj.Isometric(), 0.1)
+    assert sim.trace().length_L0[-1] == 1.0 and twin.trace().length_L0[-1] == pytest.approx(0.95)
+
+
+@pytest.mark.parametrize(
+    "call, error, match",
+    [
+        (lambda p: hill_mj.isovelocity(p, -0.1), ProtocolError, r"velocity_L0_s = -0.1 L0/s: must be >= 0"),
+        (lambda p: hill_mj.isovelocity(p, math.nan), ProtocolError, r"velocity_L0_s = nan L0/s: must be a finite"),
+        (lambda p: hill_mj.isovelocity(p, 1.0, duration_s=5.0), hill_mj.ClampError,
+         r"shortening at 1 L0/s for 5 s would take the MTU to L = -4 L0"),
+        (lambda p: hill_mj.isometric(p, dt_s=0.0), ProtocolError, r"dt_s = 0.0 s: must be positive and finite"),
+        (lambda p: hill_mj.isometric(p, dt_s=math.inf), ProtocolError, r"dt_s = inf s"),
+        (lambda p: hill_mj.isometric(p, duration_s=-1.0), ProtocolError, r"duration_s = -1.0 s"),
+        (lambda p: hill_mj.isometric(p, duration_s=1e-5), ProtocolError, r"shorter than one step"),
+        (lambda p: hill_mj.isometric(p, integrator="leapfrog"), ProtocolError, r"integrator = 'leapfrog': choose one of euler"),
+        (lambda p: hill_mj.isovelocity(p, 0.5, hold_s=0.0), ProtocolError, r"hold_s = 0.0 s"),
+        (lambda p: hill_mj.isovelocity(p, 0.5, steady_rtol=0.0), ProtocolError, r"steady_rtol = 0.0"),
+        (lambda p: hill_mj.isovelocity(p, 0.5, plateau_fraction=1.0), ProtocolError, r"plateau_fraction = 1.0"),
+        (lambda p: hill_mj.force_velocity(p, []), ProtocolError, r"velocities_L0_s is empty"),
+        (lambda p: hill_mj.velocities_for_points(p, 1), ProtocolError, r"points = 1: must be an integer >= 2"),
+    ],
+)
+def test_bad_protocol_arguments(call, error, match):
+    with pytest.raises(error, match=match):
+        call(hill_mj.HillParams.soleus())

@@ -1,0 +1,78 @@
+"""rerun recordings: they verify, and read back to the numbers the Traces (and CSVs) hold."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+import hill_mj
+from hill_mj.recording import FORCE_VELOCITY_SERIES, TRACE_SERIES, write_rrd
+
+
+def read_scalars(path):
+    """{entity path: (time or sequence index, values)} and {entity path: series name} from an .rrd."""
+    series, names = {}, {}
+    for chunk in RrdReader(str(path)).stream():
+        batch = chunk.to_record_batch()
+        columns = batch.schema.names
+        if "Scalars:scalars" in columns:
+            index_name = next(c for c in columns if c in ("time", "velocity_point"))
+            index = batch.column(index_name).cast(pa.int64()).to_pylist()
+            if index_name == "time":
+                index = [ns * 1e-9 for ns in index]
+            values = [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+            old = series.get(chunk.entity_path, ([], []))
+            series[chunk.entity_path] = (old[0] + index, old[1] + values)
+        if "SeriesLines:names" in columns:
+            names[chunk.entity_path] = batch.column("SeriesLines:names").to_pylist()[0][0]
+    return {k: (np.array(t), np.array(v)) for k, (t, v) in series.items()}, names
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    p = hill_mj.HillParams.soleus()
+    trace = hill_mj.isometric(p, duration_s=0.3, meta={"fiber": "soleus"})
+    curve = hill_mj.force_velocity(p, [0.3, 1.2], meta={"fiber": "soleus"})
+    path = write_rrd(tmp_path_factory.mktemp("rrd") / "runs.rrd", [trace, curve])
+    return path, trace, curve
+
+
+def test_recording_reads_back_to_the_trace(recorded):
+    path, trace, _ = recorded
+    series, names = read_scalars(path)
+    for leaf, attribute, name, _ in TRACE_SERIES:
+        entity = f"/soleus/isometric/{leaf}"
+        t, values = series[entity]
+        np.testing.assert_allclose(t, trace.time_s, atol=1e-9)  # rerun stores durations in ns
+        np.testing.assert_array_equal(values, getattr(trace, attribute))
+        assert names[entity] == name and "[" in name  # every series carries its unit
+
+
+def test_force_velocity_table_and_runs_are_recorded(recorded):
+    path, _, curve = recorded
+    series, _ = read_scalars(path)
+    for leaf, attribute, _, _ in FORCE_VELOCITY_SERIES:
+        np.testing.assert_array_equal(series[f"/soleus/force_velocity/{leaf}"][1], getattr(curve, attribute))
+    for trace in curve.traces:
+        v = trace.meta["velocity_L0_s"]
+        np.testing.assert_array_equal(series[f"/soleus/isovelocity/v{v:.4g}/force"][1], trace.force_mN_mm2)
+
+
+def test_rerun_verifies_the_file(recorded):
+    result = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(recorded[0])],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "verified without error" in result.stdout + result.stderr
+
+
+def test_failed_recording_leaves_nothing(tmp_path):
+    trace = hill_mj.isometric(hill_mj.HillParams.soleus(), duration_s=0.01)
+    broken = hill_mj.Trace(trace.params, trace.time_s, trace.length_L0[:-1], trace.ce_length_L0,
+                           trace.force_mN_mm2, trace.velocity_L0_s, trace.heat_density)
+    with pytest.raises(ValueError, match="same length"):
+        write_rrd(tmp_path / "x.rrd", [broken])
+    assert os.listdir(tmp_path) == []
