@@ -39,7 +39,7 @@ __all__ = ["control", "install", "uninstall", "installed", "is_installed", "forg
 
 #: Models with at most this many Hill muscles use the scalar loop, more use numpy. The crossover
 #: is measured by ``benchmarks/step_cost.py``.
-SCALAR_MAX_MUSCLES = 8
+SCALAR_MAX_MUSCLES = 32
 
 # Cache: id(MjData) -> what the update needs, see _build. Models with exactly one Hill muscle
 # (the common case, and the one whose per-step cost matters most) get their own flat entry.
@@ -72,10 +72,21 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     elif len(rows) <= SCALAR_MAX_MUSCLES:
         _cache[key] = (length, act, ctrl, rows)
     else:
-        columns = tuple(np.array(c) for c in zip(*rows))
-        _cache[key] = (d.actuator_length, d.act, d.ctrl, columns)
+        i_force, i_heat, j_ce, *constants = (np.array(c) for c in zip(*rows))
+        work = np.empty((2, len(rows)))  # scratch for P and v_ce
+        _cache[key] = (d.actuator_length, d.act, d.ctrl,
+                       (_index(i_force), _index(i_heat), _index(j_ce), *constants, work))
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, key)
+
+
+def _index(ids: np.ndarray) -> slice | np.ndarray:
+    """A basic slice (a view, no copy) when the indices are evenly spaced, else the index array."""
+    if len(ids) > 1:
+        step = ids[1] - ids[0]
+        if step > 0 and np.all(np.diff(ids) == step):
+            return slice(int(ids[0]), int(ids[-1]) + 1, int(step))
+    return ids
 
 
 def forget_id(key: int) -> None:
@@ -120,11 +131,15 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             v = b * (P0 - P) / (a + P)
             ctrl[i_force] = -v
             ctrl[i_heat] = k + a * v
-    else:
-        i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k = rows
-        P = alpha * (length[i_force] - l_ref - act[j_ce])
+    else:  # the same arithmetic, vectorised, in preallocated scratch arrays
+        i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k, (P, v) = rows
+        np.subtract(length[i_force], l_ref, out=P)
+        P -= act[j_ce]
+        P *= alpha
         np.maximum(P, 0.0, out=P)
-        v = b * (P0 - P) / (a + P)
+        np.subtract(P0, P, out=v)
+        v *= b
+        v /= np.add(a, P)
         ctrl[i_force] = -v
         ctrl[i_heat] = k + a * v
 
