@@ -16,6 +16,7 @@ import numpy as np
 from hill_mj import hill
 from hill_mj._io import OutputError, check_writable
 from hill_mj.clamps import ClampError
+from hill_mj.fit import FitError
 from hill_mj.model import INTEGRATORS, ModelError
 from hill_mj.params import PRESETS, HillParams, ParameterError, preset
 from hill_mj.protocols import (
@@ -33,7 +34,7 @@ from hill_mj.trace import ForceVelocityCurve, Trace
 
 __all__ = ["main", "build_parser"]
 
-_USER_ERRORS = (ParameterError, ProtocolError, ClampError, ModelError, OutputError, SimulationError)
+_USER_ERRORS = (ParameterError, ProtocolError, ClampError, ModelError, OutputError, SimulationError, FitError)
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -59,6 +60,15 @@ def _assignment(text: str) -> tuple[str, float]:
         return name.strip(), float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r}: value {value!r} is not a number") from None
+
+
+def _fiber_assignment(text: str) -> tuple[str, str, float]:
+    target, sep, _ = text.partition("=")
+    fiber, dot, _ = target.partition(".")
+    if not sep or not dot or not fiber:
+        raise argparse.ArgumentTypeError(f"{text!r} is not FIBER.NAME=VALUE (e.g. soleus.b=0.4)")
+    name, value = _assignment(text[len(fiber) + 1:])
+    return fiber.strip(), name, value
 
 
 def _velocity_list(text: str) -> list[float]:
@@ -111,6 +121,22 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"N velocities spread over 0–{FV_MAX_FRACTION_OF_VMAX} Vmax (default: 10)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="shortening time per velocity, s (default: until each force is steady)")
+
+    p = sub.add_parser("reproduce", help="the paper's reproduction: figures, tables, report, rerun recording",
+                       description="Run every simulation of Barclay, Constable & Gibbs 1993 (Figs 2-4) and "
+                                   "Holmes 2006 (Table 1) in MuJoCo and write figures, CSVs, validation.md/.csv "
+                                   "and runs.rrd into --out.")
+    p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: %(default)s)")
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="force-velocity clamps per fibre, over 0.02-0.95 Vmax (default: 15)")
+    p.add_argument("--set", dest="overrides", metavar="FIBER.NAME=VALUE", type=_fiber_assignment,
+                   action="append", default=[],
+                   help="change a parameter of one fibre (soleus, edl or holmes2006), e.g. soleus.b=0.4")
+    p.add_argument("--dt", type=float, default=DEFAULT_DT_S, metavar="S", help="time step, s (default: %(default)s)")
+    p.add_argument("--integrator", choices=list(INTEGRATORS), default=DEFAULT_INTEGRATOR,
+                   help="integrator of the Barclay runs (Holmes's runs use Euler, as he did)")
+    p.add_argument("--no-recording", dest="record", action="store_false", help="skip runs.rrd")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -161,7 +187,21 @@ def _print_curve_summary(curve: ForceVelocityCurve, out: TextIO) -> None:
                   f"{curve.shortening_distance_L0[i]:>14.4g}\n")
 
 
+def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
+    from hill_mj.reproduce import DEFAULT_POINTS, reproduce
+
+    overrides: dict[str, dict[str, float]] = {}
+    for fiber, name, value in args.overrides:
+        overrides.setdefault(fiber, {})[name] = value
+    points = DEFAULT_POINTS if args.points is None else args.points
+    reproduce(args.out, points=points, overrides=overrides, dt_s=args.dt, integrator=args.integrator,
+              record=args.record, output=out, quiet=args.quiet)
+
+
 def _run(args: argparse.Namespace, out: TextIO) -> None:
+    if args.command == "reproduce":
+        _reproduce(args, out)
+        return
     params = _params(args)
     csv_path = check_writable(args.csv, "CSV") if args.csv else None
     rrd_path = check_writable(args.rrd, "rerun recording") if args.rrd else None

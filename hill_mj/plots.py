@@ -70,3 +70,91 @@ def plot_force_velocity(curve: ForceVelocityCurve, path: str | os.PathLike, *, t
     ax_p.legend(loc="best")
     fig.suptitle(title or f"{curve.meta.get('fiber', '')} force–velocity".strip())
     return save_figure(fig, path)
+
+
+# --- the paper's figures -----------------------------------------------------------------------
+
+_FIBER_COLOURS = {"soleus": "tab:red", "edl": "tab:blue"}
+_FIBER_NAMES = {"soleus": "soleus (slow)", "edl": "EDL (fast)"}
+
+
+def figure2_force_velocity(fibers, path: str | os.PathLike) -> Path:
+    """Fig. 2: P/P0 against V/Vmax, simulated steady forces over Hill's hyperbola from Barclay's constants."""
+    from hill_mj.params import preset
+
+    fig, axes = plt.subplots(1, len(fibers), figsize=(5 * len(fibers), 4.2), sharey=True, squeeze=False)
+    for ax, (letter, (fiber, r)) in zip(axes[0], zip("AB", fibers.items())):
+        ref = preset(fiber)
+        x = np.linspace(0, 1, 400)
+        ax.plot(x, hill.steady_force(ref, x * ref.Vmax_L0_s) / ref.P0_mN_mm2, "k-", lw=1,
+                label=f"Hill's hyperbola, Barclay 1993 constants\n(a/P0 = {ref.a_rel:g}, b = {ref.b_L0_s:g} L0/s)")
+        ax.plot(r.curve.velocity_L0_s / ref.Vmax_L0_s, r.curve.force_mN_mm2 / ref.P0_mN_mm2, "o",
+                color=_FIBER_COLOURS.get(fiber), label=f"MuJoCo, steady force ({len(r.curve)} clamps)")
+        ax.set_title(f"{letter}  {_FIBER_NAMES.get(fiber, fiber)}", loc="left")
+        ax.set_xlabel(f"V / Vmax  (Vmax = {ref.Vmax_L0_s:.3g} L0/s)")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1.05)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0][0].set_ylabel("P / P0")
+    fig.suptitle("Force–velocity: simulated isovelocity clamps against Hill's hyperbola")
+    return save_figure(fig, path)
+
+
+def figure3_power_velocity(fibers, path: str | os.PathLike) -> Path:
+    """Fig. 3: power in mW/g (from the physics) against V/Vmax; model peak and reported peaks marked."""
+    from hill_mj.params import preset
+    from hill_mj.references import BARCLAY_1993
+
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    for fiber, r in fibers.items():
+        ref, colour = preset(fiber), _FIBER_COLOURS.get(fiber)
+        x = np.linspace(0, 1, 400)
+        ax.plot(x, energetics.to_mW_per_g(r.params, r.fit.force(x * ref.Vmax_L0_s) * x * ref.Vmax_L0_s), "-",
+                color=colour, lw=1, alpha=0.7)
+        ax.plot(r.curve.velocity_L0_s / ref.Vmax_L0_s, r.curve.power_mW_g, "o", color=colour,
+                label=f"{_FIBER_NAMES.get(fiber, fiber)}: MuJoCo (line: fitted hyperbola)")
+        ax.plot([r.peak_velocity_L0_s / ref.Vmax_L0_s], [r.peak_power_mW_g], "*", ms=14, color=colour, mec="k",
+                label=f"model peak {r.peak_power_mW_g:.1f} mW/g")
+        reported = BARCLAY_1993.get(fiber, {}).get("peak_power")
+        if reported is not None:
+            ax.axhline(reported.value, color=colour, ls="--", lw=1.2,
+                       label=f"reported peak {reported.value:g} mW/g "
+                             f"(model {100 * (r.peak_power_mW_g / reported.value - 1):+.0f} %)")
+    ax.set_xlabel("V / Vmax  (Vmax from Barclay 1993 constants)")
+    ax.set_ylabel("power [mW/g]  (stress × strain rate ÷ 1060 kg/m³)")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title("Power–velocity: not rescaled to the reported peaks")
+    return save_figure(fig, path)
+
+
+def figure4_isometric(fibers, path: str | os.PathLike) -> Path:
+    """Fig. 4: isometric tetanus force (A) and heat (B); heat slopes after the plateau vs measured rates."""
+    from hill_mj.references import BARCLAY_1993
+
+    fig, (ax_f, ax_h) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for fiber, r in fibers.items():
+        tr, colour = r.isometric, _FIBER_COLOURS.get(fiber)
+        ax_f.plot(tr.time_s, tr.force_mN_mm2, color=colour, label=f"{_FIBER_NAMES.get(fiber, fiber)}, MuJoCo")
+        ax_f.plot(tr.time_s, hill.isometric_force(r.params, tr.time_s), "k:", lw=1)
+        ax_h.plot(tr.time_s, tr.heat_mJ_g, color=colour,
+                  label=f"{_FIBER_NAMES.get(fiber, fiber)}: slope {r.isometric_heat_rate_mW_g:.1f} mW/g")
+        reported = BARCLAY_1993.get(fiber, {}).get("isometric_heat_rate")
+        if reported is not None:
+            t0, t1 = r.heat_slope_window_s
+            h0 = float(np.interp(t0, tr.time_s, tr.heat_mJ_g))
+            h1 = h0 + reported.value * (t1 - t0)
+            ax_h.plot([t0, t1], [h0, h1], "--", color="k", lw=1.2)
+            ax_h.annotate(f"measured {reported.value:g} mW/g", (t0, h0), textcoords="offset points",
+                          xytext=(-6, 6), ha="right", fontsize=8)
+    ax_f.plot([], [], "k:", lw=1, label="closed form t(P)")
+    ax_f.set_title("A  isometric tetanus force", loc="left")
+    ax_f.set_xlabel("time [s]")
+    ax_f.set_ylabel("force P [mN/mm²]")
+    ax_f.legend(fontsize=8, loc="lower right")
+    ax_h.set_title("B  heat (dashed: measured isometric heat rate after the plateau)", loc="left", fontsize=10)
+    ax_h.set_xlabel("time [s]")
+    ax_h.set_ylabel("heat [mJ/g]")
+    ax_h.legend(fontsize=8, loc="upper left")
+    return save_figure(fig, path)

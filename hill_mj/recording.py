@@ -99,3 +99,109 @@ def write_rrd(
         rec.flush()
         rec.disconnect()
     return Path(path)
+
+
+# --- the reproduction's recording --------------------------------------------------------------
+
+#: Sequence timeline of the force–velocity panels: velocity in thousandths of Barclay's Vmax.
+VELOCITY_TIMELINE = "velocity_per_mille_of_vmax"
+_COLOURS = {"soleus": (214, 39, 40), "edl": (31, 119, 180)}
+
+
+def _velocity_series(rec, path: str, per_mille: np.ndarray, values: np.ndarray, name: str, colour, points: bool):
+    style = rr.SeriesPoints(colors=[colour], names=[name], marker_sizes=[4.0]) if points else \
+        rr.SeriesLines(colors=[colour], names=[name])
+    rec.log(path, style, static=True)
+    rec.send_columns(path, indexes=[rr.TimeColumn(VELOCITY_TIMELINE, sequence=per_mille)],
+                     columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)), strict=True)
+
+
+def _log_figure_panels(rec, fibers) -> None:
+    from hill_mj import energetics, hill
+    from hill_mj.params import preset
+    from hill_mj.references import BARCLAY_1993
+
+    dense = np.arange(0, 1001)
+    for fiber, r in fibers.items():
+        ref, colour = preset(fiber), _COLOURS.get(fiber, (80, 80, 80))
+        vmax = ref.Vmax_L0_s
+        sim = np.rint(r.curve.velocity_L0_s / vmax * 1000).astype(np.int64)
+        _velocity_series(rec, f"fig2/{fiber}/simulated", sim, r.curve.force_mN_mm2 / ref.P0_mN_mm2,
+                         f"{fiber}: MuJoCo steady P/P0", colour, points=True)
+        _velocity_series(rec, f"fig2/{fiber}/hill_reference", dense,
+                         hill.steady_force(ref, dense / 1000 * vmax) / ref.P0_mN_mm2,
+                         f"{fiber}: Hill's hyperbola, Barclay 1993 constants", (0, 0, 0), points=False)
+        _velocity_series(rec, f"fig3/{fiber}/simulated", sim, r.curve.power_mW_g,
+                         f"{fiber}: MuJoCo power [mW/g]", colour, points=True)
+        v = dense / 1000 * vmax
+        _velocity_series(rec, f"fig3/{fiber}/fitted", dense, energetics.to_mW_per_g(r.params, r.fit.force(v) * v),
+                         f"{fiber}: fitted hyperbola power [mW/g]", colour, points=False)
+        peak = np.array([int(round(r.peak_velocity_L0_s / vmax * 1000))])
+        _velocity_series(rec, f"fig3/{fiber}/model_peak", peak, np.array([r.peak_power_mW_g]),
+                         f"{fiber}: model peak {r.peak_power_mW_g:.1f} mW/g", colour, points=True)
+        reported = BARCLAY_1993.get(fiber, {}).get("peak_power")
+        if reported is not None:
+            _velocity_series(rec, f"fig3/{fiber}/reported_peak", np.array([0, 1000]), np.full(2, reported.value),
+                             f"{fiber}: reported peak {reported.value:g} mW/g", (120, 120, 120), points=False)
+        heat_ref = BARCLAY_1993.get(fiber, {}).get("isometric_heat_rate")
+        if heat_ref is not None:
+            t0, t1 = r.heat_slope_window_s
+            h0 = float(np.interp(t0, r.isometric.time_s, r.isometric.heat_mJ_g))
+            path = f"fig4/{fiber}/measured_heat_rate"
+            rec.log(path, rr.SeriesLines(colors=[(0, 0, 0)], names=[f"{fiber}: measured {heat_ref.value:g} mW/g"]),
+                    static=True)
+            rec.send_columns(path, indexes=[rr.TimeColumn("time", duration=np.array([t0, t1]))],
+                             columns=rr.Scalars.columns(scalars=np.array([h0, h0 + heat_ref.value * (t1 - t0)])),
+                             strict=True)
+
+
+def reproduction_blueprint(fibers):
+    """Tabs that open on the panels of Figs 2–4, then every run."""
+    import rerun.blueprint as rrb
+
+    hint = rrb.TextDocumentView(origin="/about", name="how to read")
+    fig2 = rrb.Horizontal(
+        *[rrb.TimeSeriesView(origin=f"/fig2/{f}", name=f"Fig 2{letter} {f}: P/P0 vs V/Vmax (‰)")
+          for letter, f in zip("AB", fibers)],
+        name="Fig 2 force–velocity",
+    )
+    fig3 = rrb.TimeSeriesView(origin="/fig3", name="Fig 3 power [mW/g] vs V/Vmax (‰)")
+    fig4 = rrb.Horizontal(
+        rrb.TimeSeriesView(name="Fig 4A isometric force [mN/mm²]", contents=[f"/{f}/isometric/force" for f in fibers]),
+        rrb.TimeSeriesView(name="Fig 4B heat [mJ/g]",
+                           contents=[f"/{f}/isometric/heat" for f in fibers] + ["/fig4/**"]),
+        name="Fig 4 isometric",
+    )
+    runs = rrb.Grid(
+        *[rrb.TimeSeriesView(origin=f"/{f}/isovelocity", contents=["$origin/*/force"], name=f"{f} isovelocity force")
+          for f in fibers],
+        rrb.TimeSeriesView(origin="/holmes2006", name="holmes2006 isometric"),
+        name="runs",
+    )
+    return rrb.Blueprint(
+        rrb.Vertical(rrb.Tabs(fig2, fig3, fig4, runs), hint, row_shares=[5, 1]),
+        rrb.TimePanel(timeline=VELOCITY_TIMELINE),
+        collapse_panels=False,
+    )
+
+
+def write_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Path:
+    """Every run of the reproduction, the figure panels and a blueprint, in one .rrd file."""
+    blueprint = reproduction_blueprint(list(fibers))
+    with atomic_path(path, "rerun recording") as tmp:
+        rec = rr.RecordingStream("hill_mj reproduce")
+        rec.save(tmp, default_blueprint=blueprint)
+        rec.log("about", rr.TextDocument(
+            "Figs 2 and 3 are plotted against the timeline `" + VELOCITY_TIMELINE + "` (velocity in "
+            "thousandths of Barclay's Vmax); Fig 4 and every run against `time` (s). Pick the timeline "
+            "in the time panel at the bottom.", media_type="text/markdown"), static=True)
+        for fiber, r in fibers.items():
+            log_force_velocity(rec, r.curve)
+            for trace in r.curve.traces:
+                log_trace(rec, trace)
+            log_trace(rec, r.isometric)
+        log_trace(rec, holmes)
+        _log_figure_panels(rec, fibers)
+        rec.flush()
+        rec.disconnect()
+    return Path(path)
