@@ -11,10 +11,11 @@ hyperbola and are left out.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import curve_fit
+from scipy.optimize import OptimizeWarning, curve_fit
 
 from hill_mj.params import HillParams
 
@@ -83,10 +84,13 @@ def fit_hyperbola(
     (c, b0, a0), *_ = np.linalg.lstsq(design, P * v, rcond=None)
     guess = (c / b0 if b0 > 0 else P.max(), max(a0, 1e-6 * P.max()), max(b0, 1e-6))
     try:
-        popt, pcov = curve_fit(_hyperbola, v, P, p0=guess, sigma=sd, absolute_sigma=sd is not None,
-                               bounds=(0.0, np.inf), xtol=1e-15, ftol=1e-15, gtol=1e-15, maxfev=10000)
+        with warnings.catch_warnings():
+            # With exactly 3 points there are no degrees of freedom left for the covariance.
+            warnings.simplefilter("ignore", OptimizeWarning)
+            popt, pcov = curve_fit(_hyperbola, v, P, p0=guess, sigma=sd, absolute_sigma=sd is not None,
+                                   bounds=(0.0, np.inf), xtol=1e-15, ftol=1e-15, gtol=1e-15, maxfev=10000)
     except RuntimeError as exc:
         raise FitError(f"the hyperbola fit did not converge: {exc}") from None
-    se = np.sqrt(np.clip(np.diag(pcov), 0.0, np.inf))
+    se = np.sqrt(np.clip(np.diag(pcov), 0.0, np.inf))  # inf (undetermined) with 3 points
     residuals = P - _hyperbola(v, *popt)
     return HyperbolaFit(*(float(x) for x in popt), *(float(x) for x in se), residuals, int(v.size))

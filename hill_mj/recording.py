@@ -2,39 +2,48 @@
 
 Entity paths are ``<fiber>/<protocol>[/v<velocity>]/<quantity>``, e.g.
 ``soleus/isovelocity/v0.42/force``; each quantity is a scalar series on the ``time`` timeline
-(a duration, s) with its unit in its name. A force–velocity table goes under
-``<fiber>/force_velocity/<quantity>`` on the ``velocity_point`` sequence timeline.
+(a duration, s) with its unit in its name; the three lengths share the entity ``lengths``. A
+force–velocity table goes under ``<fiber>/force_velocity/<quantity>`` on the ``velocity_point``
+sequence timeline. Its clamps all continue one simulated isometric hold, so the hold is recorded
+once, as ``<fiber>/isovelocity/hold``, and each run from the moment it starts to shorten.
+
+Everything is built as rerun chunks (one static style and one data chunk per entity) and sent in
+one call, which keeps the recording's cost well below the simulation's.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 from typing import Iterable, Union
 
 import numpy as np
 import rerun as rr
+from rerun.chunk import Chunk
 
 from hill_mj._io import atomic_path
 from hill_mj.trace import ForceVelocityCurve, Trace
 
-__all__ = ["TRACE_SERIES", "FORCE_VELOCITY_SERIES", "entity_root", "log_trace", "log_force_velocity", "write_rrd"]
+__all__ = ["TRACE_SERIES", "FORCE_VELOCITY_SERIES", "entity_root", "trace_chunks", "curve_chunks", "write_rrd",
+           "write_reproduction", "VELOCITY_TIMELINE"]
 
-#: (entity leaf, Trace attribute, series name with unit, RGB colour) for every time series.
+#: Every time series of a Trace: (entity leaf, Trace attributes, series names with units, RGB
+#: colours). Quantities sharing a unit share an entity, one series (instance) each.
 TRACE_SERIES = (
-    ("length", "length_L0", "MTU length L [L0]", (31, 119, 180)),
-    ("ce_length", "ce_length_L0", "CE length Lce [L0]", (255, 127, 14)),
-    ("se_length", "se_length_L0", "SE length Lse [L0]", (44, 160, 44)),
-    ("force", "force_mN_mm2", "force P [mN/mm²]", (214, 39, 40)),
-    ("ce_velocity", "ce_velocity_L0_s", "CE shortening velocity v_ce [L0/s]", (148, 103, 189)),
-    ("heat", "heat_mJ_g", "heat H [mJ/g]", (140, 86, 75)),
-    ("power", "power_mW_g", "power P·v [mW/g]", (227, 119, 194)),
+    ("lengths", ("length_L0", "ce_length_L0", "se_length_L0"),
+     ("MTU length L [L0]", "CE length Lce [L0]", "SE length Lse [L0]"),
+     ((31, 119, 180), (255, 127, 14), (44, 160, 44))),
+    ("force", ("force_mN_mm2",), ("force P [mN/mm²]",), ((214, 39, 40),)),
+    ("ce_velocity", ("ce_velocity_L0_s",), ("CE shortening velocity v_ce [L0/s]",), ((148, 103, 189),)),
+    ("heat", ("heat_mJ_g",), ("heat H [mJ/g]",), ((140, 86, 75),)),
+    ("power", ("power_mW_g",), ("power P·v [mW/g]",), ((227, 119, 194),)),
 )
 #: The same for the columns of a force–velocity table.
 FORCE_VELOCITY_SERIES = (
-    ("velocity", "velocity_L0_s", "shortening velocity v [L0/s]", (31, 119, 180)),
-    ("force", "force_mN_mm2", "steady force P [mN/mm²]", (214, 39, 40)),
-    ("power", "power_mW_g", "steady power P·v [mW/g]", (227, 119, 194)),
+    ("velocity", ("velocity_L0_s",), ("shortening velocity v [L0/s]",), ((31, 119, 180),)),
+    ("force", ("force_mN_mm2",), ("steady force P [mN/mm²]",), ((214, 39, 40),)),
+    ("power", ("power_mW_g",), ("steady power P·v [mW/g]",), ((227, 119, 194),)),
 )
 
 Recordable = Union[Trace, ForceVelocityCurve]
@@ -50,55 +59,71 @@ def entity_root(item: Recordable) -> str:
     return root
 
 
-def _series(rec: rr.RecordingStream, root: str, series, source, index: rr.TimeColumn) -> None:
-    for leaf, attribute, name, colour in series:
-        path = f"{root}/{leaf}"
-        rec.log(path, rr.SeriesLines(colors=[colour], names=[name]), static=True)
-        values = np.asarray(getattr(source, attribute), dtype=np.float64)
-        # strict: a malformed column raises instead of becoming a warning and a gap in the file.
-        rec.send_columns(path, indexes=[index], columns=rr.Scalars.columns(scalars=values), strict=True)
+@functools.lru_cache(maxsize=None)
+def _style(names: tuple[str, ...], colours: tuple, points: bool = False):
+    """The static style columns of one kind of series, built once and sent to every entity of that kind."""
+    n = [len(names)]  # one static row holding one instance per series
+    if points:
+        return rr.SeriesPoints.columns(colors=list(colours), names=list(names), marker_sizes=[5.0] * n[0]).partition(n)
+    return rr.SeriesLines.columns(colors=list(colours), names=list(names)).partition(n)
 
 
-def log_trace(rec: rr.RecordingStream, trace: Trace, root: str | None = None) -> str:
-    """Send every series of ``trace`` to ``rec`` in one call per series; returns the entity root."""
-    root = root or entity_root(trace)
-    _series(rec, root, TRACE_SERIES, trace, rr.TimeColumn("time", duration=np.asarray(trace.time_s)))
-    return root
+def _entity(path: str, index: rr.TimeColumn, values: np.ndarray, names: tuple, colours: tuple,
+            points: bool = False) -> list[Chunk]:
+    return [Chunk.from_columns(path, [], _style(names, colours, points)),
+            Chunk.from_columns(path, [index], rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))]
 
 
-def log_force_velocity(rec: rr.RecordingStream, curve: ForceVelocityCurve, root: str | None = None) -> str:
-    """Send the steady-state table of ``curve`` (not its runs) to ``rec``; returns the entity root."""
-    root = root or entity_root(curve)
+def _chunks(root: str, series, source, index: rr.TimeColumn, rows: slice = slice(None)) -> list[Chunk]:
+    chunks = []
+    for leaf, attributes, names, colours in series:
+        columns = [np.asarray(getattr(source, a), dtype=np.float64)[rows] for a in attributes]
+        values = columns[0] if len(columns) == 1 else np.column_stack(columns)
+        chunks += _entity(f"{root}/{leaf}", index, values, names, colours)
+    return chunks
+
+
+def trace_chunks(trace: Trace, root: str | None = None, start_s: float | None = None) -> list[Chunk]:
+    """Every series of ``trace`` (from ``start_s`` on, if given) under ``root``."""
+    rows = slice(None) if start_s is None else slice(int(np.searchsorted(trace.time_s, start_s - 1e-12)), None)
+    index = rr.TimeColumn("time", duration=np.asarray(trace.time_s[rows]))
+    return _chunks(root or entity_root(trace), TRACE_SERIES, trace, index, rows)
+
+
+def curve_chunks(curve: ForceVelocityCurve) -> list[Chunk]:
+    """A force–velocity table, its shared isometric hold once, and each run from its start of shortening."""
     index = rr.TimeColumn("velocity_point", sequence=np.arange(len(curve)))
-    _series(rec, root, FORCE_VELOCITY_SERIES, curve, index)
-    return root
+    chunks = _chunks(entity_root(curve), FORCE_VELOCITY_SERIES, curve, index)
+    if curve.traces:
+        first = curve.traces[0]
+        hold_end = first.meta["hold_s"]
+        held = slice(0, int(np.searchsorted(first.time_s, hold_end + 1e-12)))
+        index = rr.TimeColumn("time", duration=np.asarray(first.time_s[held]))
+        chunks += _chunks(f"{entity_root(first).rsplit('/', 1)[0]}/hold", TRACE_SERIES, first, index, held)
+        for trace in curve.traces:
+            chunks += trace_chunks(trace, start_s=trace.meta["hold_s"])
+    return chunks
 
 
-def write_rrd(
-    path: str | os.PathLike,
-    items: Iterable[Recordable],
-    *,
-    application_id: str = "hill_mj",
-    blueprint=None,
-) -> Path:
+def _write(path: str | os.PathLike, chunks: list[Chunk], application_id: str, blueprint=None) -> Path:
+    with atomic_path(path, "rerun recording") as tmp:
+        rec = rr.RecordingStream(application_id)
+        rec.save(tmp, default_blueprint=blueprint)
+        rec.send_chunks(chunks)
+        rec.disconnect()  # flushes everything to the file
+    return Path(path)
+
+
+def write_rrd(path: str | os.PathLike, items: Iterable[Recordable], *, application_id: str = "hill_mj",
+              blueprint=None) -> Path:
     """Write ``items`` (Traces, and force–velocity tables with all their runs) to an .rrd file.
 
     The file appears only once it is complete.
     """
-    items = list(items)
-    with atomic_path(path, "rerun recording") as tmp:
-        rec = rr.RecordingStream(application_id)
-        rec.save(tmp, default_blueprint=blueprint)
-        for item in items:
-            if isinstance(item, ForceVelocityCurve):
-                log_force_velocity(rec, item)
-                for trace in item.traces:
-                    log_trace(rec, trace)
-            else:
-                log_trace(rec, item)
-        rec.flush()
-        rec.disconnect()
-    return Path(path)
+    chunks: list[Chunk] = []
+    for item in items:
+        chunks += curve_chunks(item) if isinstance(item, ForceVelocityCurve) else trace_chunks(item)
+    return _write(path, chunks, application_id, blueprint)
 
 
 # --- the reproduction's recording --------------------------------------------------------------
@@ -108,51 +133,48 @@ VELOCITY_TIMELINE = "velocity_per_mille_of_vmax"
 _COLOURS = {"soleus": (214, 39, 40), "edl": (31, 119, 180)}
 
 
-def _velocity_series(rec, path: str, per_mille: np.ndarray, values: np.ndarray, name: str, colour, points: bool):
-    style = rr.SeriesPoints(colors=[colour], names=[name], marker_sizes=[4.0]) if points else \
-        rr.SeriesLines(colors=[colour], names=[name])
-    rec.log(path, style, static=True)
-    rec.send_columns(path, indexes=[rr.TimeColumn(VELOCITY_TIMELINE, sequence=per_mille)],
-                     columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)), strict=True)
+def _velocity_chunks(path: str, per_mille: np.ndarray, values: np.ndarray, name: str, colour,
+                     points: bool) -> list[Chunk]:
+    index = rr.TimeColumn(VELOCITY_TIMELINE, sequence=np.asarray(per_mille, dtype=np.int64))
+    return _entity(path, index, values, (name,), (tuple(colour),), points)
 
 
-def _log_figure_panels(rec, fibers) -> None:
+def _figure_chunks(fibers) -> list[Chunk]:
+    """The panels of Figs 2–4 as series, on the velocity timeline (Figs 2, 3) or on time (Fig 4)."""
     from hill_mj import energetics, hill
     from hill_mj.params import preset
     from hill_mj.references import BARCLAY_1993
 
+    chunks: list[Chunk] = []
     dense = np.arange(0, 1001)
     for fiber, r in fibers.items():
         ref, colour = preset(fiber), _COLOURS.get(fiber, (80, 80, 80))
         vmax = ref.Vmax_L0_s
-        sim = np.rint(r.curve.velocity_L0_s / vmax * 1000).astype(np.int64)
-        _velocity_series(rec, f"fig2/{fiber}/simulated", sim, r.curve.force_mN_mm2 / ref.P0_mN_mm2,
-                         f"{fiber}: MuJoCo steady P/P0", colour, points=True)
-        _velocity_series(rec, f"fig2/{fiber}/hill_reference", dense,
-                         hill.steady_force(ref, dense / 1000 * vmax) / ref.P0_mN_mm2,
-                         f"{fiber}: Hill's hyperbola, Barclay 1993 constants", (0, 0, 0), points=False)
-        _velocity_series(rec, f"fig3/{fiber}/simulated", sim, r.curve.power_mW_g,
-                         f"{fiber}: MuJoCo power [mW/g]", colour, points=True)
+        sim = np.rint(r.curve.velocity_L0_s / vmax * 1000)
         v = dense / 1000 * vmax
-        _velocity_series(rec, f"fig3/{fiber}/fitted", dense, energetics.to_mW_per_g(r.params, r.fit.force(v) * v),
-                         f"{fiber}: fitted hyperbola power [mW/g]", colour, points=False)
-        peak = np.array([int(round(r.peak_velocity_L0_s / vmax * 1000))])
-        _velocity_series(rec, f"fig3/{fiber}/model_peak", peak, np.array([r.peak_power_mW_g]),
-                         f"{fiber}: model peak {r.peak_power_mW_g:.1f} mW/g", colour, points=True)
+        chunks += _velocity_chunks(f"fig2/{fiber}/simulated", sim, r.curve.force_mN_mm2 / ref.P0_mN_mm2,
+                                   f"{fiber}: MuJoCo steady P/P0", colour, points=True)
+        chunks += _velocity_chunks(f"fig2/{fiber}/hill_reference", dense, hill.steady_force(ref, v) / ref.P0_mN_mm2,
+                                   f"{fiber}: Hill's hyperbola, Barclay 1993 constants", (0, 0, 0), points=False)
+        chunks += _velocity_chunks(f"fig3/{fiber}/simulated", sim, r.curve.power_mW_g,
+                                   f"{fiber}: MuJoCo power [mW/g]", colour, points=True)
+        chunks += _velocity_chunks(f"fig3/{fiber}/fitted", dense, energetics.to_mW_per_g(r.params, r.fit.force(v) * v),
+                                   f"{fiber}: fitted hyperbola power [mW/g]", colour, points=False)
+        chunks += _velocity_chunks(f"fig3/{fiber}/model_peak", [round(r.peak_velocity_L0_s / vmax * 1000)],
+                                   [r.peak_power_mW_g], f"{fiber}: model peak {r.peak_power_mW_g:.1f} mW/g", colour,
+                                   points=True)
         reported = BARCLAY_1993.get(fiber, {}).get("peak_power")
         if reported is not None:
-            _velocity_series(rec, f"fig3/{fiber}/reported_peak", np.array([0, 1000]), np.full(2, reported.value),
-                             f"{fiber}: reported peak {reported.value:g} mW/g", (120, 120, 120), points=False)
-        heat_ref = BARCLAY_1993.get(fiber, {}).get("isometric_heat_rate")
-        if heat_ref is not None:
+            chunks += _velocity_chunks(f"fig3/{fiber}/reported_peak", [0, 1000], [reported.value] * 2,
+                                       f"{fiber}: reported peak {reported.value:g} mW/g", (120, 120, 120), points=False)
+        heat = BARCLAY_1993.get(fiber, {}).get("isometric_heat_rate")
+        if heat is not None:
             t0, t1 = r.heat_slope_window_s
             h0 = float(np.interp(t0, r.isometric.time_s, r.isometric.heat_mJ_g))
-            path = f"fig4/{fiber}/measured_heat_rate"
-            rec.log(path, rr.SeriesLines(colors=[(0, 0, 0)], names=[f"{fiber}: measured {heat_ref.value:g} mW/g"]),
-                    static=True)
-            rec.send_columns(path, indexes=[rr.TimeColumn("time", duration=np.array([t0, t1]))],
-                             columns=rr.Scalars.columns(scalars=np.array([h0, h0 + heat_ref.value * (t1 - t0)])),
-                             strict=True)
+            chunks += _entity(f"fig4/{fiber}/measured_heat_rate", rr.TimeColumn("time", duration=[t0, t1]),
+                              [h0, h0 + heat.value * (t1 - t0)], (f"{fiber}: measured {heat.value:g} mW/g",),
+                              ((0, 0, 0),))
+    return chunks
 
 
 def reproduction_blueprint(fibers):
@@ -187,21 +209,11 @@ def reproduction_blueprint(fibers):
 
 def write_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Path:
     """Every run of the reproduction, the figure panels and a blueprint, in one .rrd file."""
-    blueprint = reproduction_blueprint(list(fibers))
-    with atomic_path(path, "rerun recording") as tmp:
-        rec = rr.RecordingStream("hill_mj reproduce")
-        rec.save(tmp, default_blueprint=blueprint)
-        rec.log("about", rr.TextDocument(
-            "Figs 2 and 3 are plotted against the timeline `" + VELOCITY_TIMELINE + "` (velocity in "
-            "thousandths of Barclay's Vmax); Fig 4 and every run against `time` (s). Pick the timeline "
-            "in the time panel at the bottom.", media_type="text/markdown"), static=True)
-        for fiber, r in fibers.items():
-            log_force_velocity(rec, r.curve)
-            for trace in r.curve.traces:
-                log_trace(rec, trace)
-            log_trace(rec, r.isometric)
-        log_trace(rec, holmes)
-        _log_figure_panels(rec, fibers)
-        rec.flush()
-        rec.disconnect()
-    return Path(path)
+    about = ("Figs 2 and 3 are plotted against the timeline `" + VELOCITY_TIMELINE + "` (velocity in "
+             "thousandths of Barclay's Vmax); Fig 4 and every run against `time` (s). Pick the timeline "
+             "in the time panel at the bottom.")
+    chunks = [Chunk.from_columns("about", [], rr.TextDocument.columns(text=[about], media_type=["text/markdown"]))]
+    for r in fibers.values():
+        chunks += curve_chunks(r.curve) + trace_chunks(r.isometric)
+    chunks += trace_chunks(holmes) + _figure_chunks(fibers)
+    return _write(path, chunks, "hill_mj reproduce", reproduction_blueprint(list(fibers)))

@@ -74,7 +74,7 @@ def test_force_velocity_points_and_recording(tmp_path):
     np.testing.assert_allclose(data[:, 1], [0, 0.95 / 3, 2 * 0.95 / 3, 0.95], rtol=1e-10)
     series, _ = read_scalars(rrd)
     np.testing.assert_allclose(series["/edl/force_velocity/force"][1], data[:, 2], rtol=1e-11)
-    assert sum(1 for e in series if e.startswith("/edl/isovelocity/") and e.endswith("/force")) == 4
+    assert sum(1 for e in series if e.startswith("/edl/isovelocity/v") and e.endswith("/force")) == 4
 
 
 def test_fixed_duration_and_hold(tmp_path):

@@ -20,15 +20,15 @@ def read_scalars(path):
         batch = chunk.to_record_batch()
         columns = batch.schema.names
         if "Scalars:scalars" in columns:
-            index_name = next(c for c in columns if c in ("time", "velocity_point"))
+            index_name = next(c for c in columns if c not in ("rerun.controls.RowId", "Scalars:scalars"))
             index = batch.column(index_name).cast(pa.int64()).to_pylist()
             if index_name == "time":
                 index = [ns * 1e-9 for ns in index]
-            values = [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+            values = [v[0] if len(v) == 1 else v for v in batch.column("Scalars:scalars").to_pylist()]
             old = series.get(chunk.entity_path, ([], []))
             series[chunk.entity_path] = (old[0] + index, old[1] + values)
         if "SeriesLines:names" in columns:
-            names[chunk.entity_path] = batch.column("SeriesLines:names").to_pylist()[0][0]
+            names[chunk.entity_path] = tuple(batch.column("SeriesLines:names").to_pylist()[0])
     return {k: (np.array(t), np.array(v)) for k, (t, v) in series.items()}, names
 
 
@@ -44,22 +44,31 @@ def recorded(tmp_path_factory):
 def test_recording_reads_back_to_the_trace(recorded):
     path, trace, _ = recorded
     series, names = read_scalars(path)
-    for leaf, attribute, name, _ in TRACE_SERIES:
+    for leaf, attributes, series_names, _ in TRACE_SERIES:
         entity = f"/soleus/isometric/{leaf}"
         t, values = series[entity]
         np.testing.assert_allclose(t, trace.time_s, atol=1e-9)  # rerun stores durations in ns
-        np.testing.assert_array_equal(values, getattr(trace, attribute))
-        assert names[entity] == name and "[" in name  # every series carries its unit
+        expected = np.column_stack([getattr(trace, a) for a in attributes])
+        np.testing.assert_array_equal(values.reshape(len(t), -1), expected)
+        assert names[entity] == series_names and all("[" in n for n in series_names)  # units in every name
 
 
 def test_force_velocity_table_and_runs_are_recorded(recorded):
     path, _, curve = recorded
     series, _ = read_scalars(path)
-    for leaf, attribute, _, _ in FORCE_VELOCITY_SERIES:
+    for leaf, (attribute,), _, _ in FORCE_VELOCITY_SERIES:
         np.testing.assert_array_equal(series[f"/soleus/force_velocity/{leaf}"][1], getattr(curve, attribute))
+    # The shared isometric hold is recorded once, each run from the moment it starts to shorten.
+    first = curve.traces[0]
+    t_hold, hold = series["/soleus/isovelocity/hold/force"]
+    assert t_hold[-1] == pytest.approx(first.meta["hold_s"], abs=1e-9)
+    np.testing.assert_array_equal(hold, first.force_mN_mm2[: len(hold)])
     for trace in curve.traces:
         v = trace.meta["velocity_L0_s"]
-        np.testing.assert_array_equal(series[f"/soleus/isovelocity/v{v:.4g}/force"][1], trace.force_mN_mm2)
+        t, force = series[f"/soleus/isovelocity/v{v:.4g}/force"]
+        assert t[0] == pytest.approx(trace.meta["hold_s"], abs=1e-9) and t[-1] == pytest.approx(trace.time_s[-1])
+        np.testing.assert_array_equal(force, trace.force_mN_mm2[-len(force):])
+        np.testing.assert_array_equal(hold[-1], force[0])  # the run continues the hold
 
 
 def test_rerun_verifies_the_file(recorded):
@@ -71,7 +80,7 @@ def test_rerun_verifies_the_file(recorded):
 
 def test_failed_recording_leaves_nothing(tmp_path):
     trace = hill_mj.isometric(hill_mj.HillParams.soleus(), duration_s=0.01)
-    broken = hill_mj.Trace(trace.params, trace.time_s, trace.length_L0[:-1], trace.ce_length_L0,
+    broken = hill_mj.Trace(trace.params, trace.time_s[:-1], trace.length_L0, trace.ce_length_L0,
                            trace.force_mN_mm2, trace.velocity_L0_s, trace.heat_density)
     with pytest.raises(ValueError, match="same length"):
         write_rrd(tmp_path / "x.rrd", [broken])

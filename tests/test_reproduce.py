@@ -1,0 +1,182 @@
+"""The paper's reproduction, end to end on a small --points setting, recomputed from closed forms."""
+
+import csv
+import io
+import os
+
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj import OutputError, hill, reproduce
+from hill_mj.cli import main
+from test_recording import read_scalars
+
+FILES = {
+    "fig2_force_velocity.png", "fig3_power_velocity.png", "fig4_isometric.png", "validation.md", "validation.csv",
+    "runs.rrd", "soleus_force_velocity.csv", "edl_force_velocity.csv", "soleus_isometric.csv", "edl_isometric.csv",
+    "holmes2006_isometric.csv", "shortening_runs.csv",
+}
+POINTS = 5
+
+
+def rows_of(out):
+    with open(out / "validation.csv", newline="") as f:
+        return {(r["quantity"], r["fiber"]): r for r in csv.DictReader(f)}
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro") / "results"
+    stream = io.StringIO()
+    result, files = reproduce.reproduce(out, points=POINTS, output=stream)
+    return out, result, files, stream.getvalue()
+
+
+def test_every_file_is_written_and_listed(default_run):
+    out, _, files, printed = default_run
+    assert {p.name for p in files} == FILES
+    assert set(os.listdir(out)) == FILES  # and no staging directory left behind
+    for name in FILES:
+        assert name in printed
+    assert "soleus force–velocity (5 clamps)" in printed and "done in" in printed
+
+
+def test_report_agrees_with_the_closed_forms(default_run):
+    """Recompute the report's numbers from Hill's closed forms, independently of the simulation."""
+    out, _, _, _ = default_run
+    rows = rows_of(out)
+    for fiber in ("soleus", "edl"):
+        p = hill_mj.preset(fiber)
+        val = lambda q: float(rows[(q, fiber)]["model_value"])  # noqa: E731
+        assert val("Vmax (fitted hyperbola)") == pytest.approx(p.Vmax_L0_s, rel=1e-5)
+        assert val("a/P0 (fitted hyperbola)") == pytest.approx(p.a_rel, rel=1e-5)
+        assert val("b (fitted hyperbola)") == pytest.approx(p.b_L0_s, rel=1e-5)
+        s = np.sqrt(1 + p.P0_mN_mm2 / p.a_mN_mm2)
+        assert val("peak power") == pytest.approx(p.a_mN_mm2 * p.b_L0_s * (s - 1) ** 2 / 1.06, rel=1e-5)
+        P95 = float(hill.steady_force(p, 0.95 * p.Vmax_L0_s))
+        k = p.k_mW_g * 1.06
+        expected_ratio = (k + p.b_L0_s * (p.P0_mN_mm2 - P95)) / k
+        # The simulated isometric heat rate, read 2-3 s into the tetanus, still carries a·v_ce of the
+        # last 0.1 % of the force rise (+1e-4 of k for soleus); hence 1e-3 rather than round-off.
+        assert val("(heat rate + power) / isometric heat rate at 0.95 Vmax") == pytest.approx(expected_ratio, rel=1e-3)
+        assert val("isometric heat rate") == pytest.approx(p.k_mW_g, rel=1e-3)
+        assert val("time to 0.5 P0 (isometric)") == pytest.approx(
+            float(hill.isometric_rise_time(p, 0.5 * p.P0_mN_mm2)), rel=1e-3)
+    # The model and the data disagree on peak power and energy; the report says so.
+    assert rows[("peak power", "soleus")]["verdict"] == "differs"
+    assert rows[("(heat rate + power) / isometric heat rate at 0.95 Vmax", "edl")]["verdict"] == "differs"
+    assert rows[("EDL/soleus ratio of isometric heat rate", "edl/soleus")]["verdict"] == "pass"
+
+
+def test_holmes_table1(default_run):
+    out, result, _, _ = default_run
+    rows = rows_of(out)
+    assert float(rows[("SE length at t = 5 s", "holmes2006")]["model_value"]) == pytest.approx(0.400, abs=5e-4)
+    assert float(rows[("CE length at t = 5 s", "holmes2006")]["model_value"]) == pytest.approx(0.600, abs=5e-4)
+    sd = 0.01 * hill_mj.HillParams.holmes2006().P0_mN_mm2
+    for t, printed, noise_free in ((0.005, 8.93, 9.16), (5.0, 145.99, 144.90)):
+        r = rows[(f"force at t = {t:g} s", "holmes2006")]
+        model = float(r["model_value"])
+        assert model == pytest.approx(noise_free, abs=0.005)
+        assert abs(model - printed) <= 2 * sd and r["verdict"] == "pass"
+    assert len(result.holmes) == 1001 and result.holmes.meta["integrator"] == "euler"
+
+
+def test_recording_reads_back_to_the_csvs(default_run):
+    out, _, _, _ = default_run
+    series, names = read_scalars(out / "runs.rrd")
+    for fiber in ("soleus", "edl"):
+        with open(out / f"{fiber}_force_velocity.csv", newline="") as f:
+            fv = np.array([[float(x) for x in r] for r in list(csv.reader(f))[1:]])
+        np.testing.assert_allclose(series[f"/{fiber}/force_velocity/force"][1], fv[:, 2], rtol=1e-11)
+        with open(out / f"{fiber}_isometric.csv", newline="") as f:
+            iso = np.array([[float(x) for x in r] for r in list(csv.reader(f))[1:]])
+        t, force = series[f"/{fiber}/isometric/force"]
+        np.testing.assert_allclose(t, iso[:, 0], atol=1e-9)
+        np.testing.assert_allclose(force, iso[:, 4], rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(series[f"/{fiber}/isometric/heat"][1], iso[:, 6], rtol=1e-11, atol=1e-12)
+        assert len(series[f"/fig2/{fiber}/simulated"][1]) == POINTS
+        assert f"/fig4/{fiber}/measured_heat_rate" in series
+    assert "/holmes2006/isometric/force" in series
+
+
+def test_a_changed_parameter_changes_the_report(default_run, tmp_path):
+    out, result, _, _ = default_run
+    changed, _ = reproduce.reproduce(tmp_path / "b", points=POINTS, overrides={"soleus": {"b": 0.5}}, quiet=True,
+                                     record=False)
+    rows = rows_of(tmp_path / "b")
+    sol = changed.fibers["soleus"]
+    assert sol.fit.b_L0_s == pytest.approx(0.5, rel=0.005)  # the fit recovers the input
+    assert sol.fit.a_rel == pytest.approx(0.142, rel=0.005)
+    vmax = rows[("Vmax (fitted hyperbola)", "soleus")]
+    assert float(vmax["model_value"]) == pytest.approx(0.5 / 0.142, rel=0.005)
+    assert vmax["verdict"] == "differs"  # Barclay's Vmax is still the reference
+    assert float(rows[("peak power", "soleus")]["model_value"]) != pytest.approx(
+        result.fibers["soleus"].peak_power_mW_g, rel=0.01)
+    assert "b_L0_s changed from the preset" in (tmp_path / "b" / "validation.md").read_text()
+    assert "runs.rrd" not in os.listdir(tmp_path / "b")
+
+
+def test_quiet_prints_nothing(tmp_path):
+    stream = io.StringIO()
+    reproduce.reproduce(tmp_path / "q", points=3, output=stream, quiet=True, record=False)
+    assert stream.getvalue() == ""
+
+
+def test_missing_parent_directory(tmp_path):
+    with pytest.raises(OutputError, match=r"directory '.*nope' does not exist"):
+        reproduce.reproduce(tmp_path / "nope" / "out", points=3, quiet=True)
+    assert os.listdir(tmp_path) == []
+
+
+def test_read_only_directory(tmp_path, monkeypatch):
+    out = tmp_path / "ro"
+    out.mkdir()
+    monkeypatch.setattr(os, "access", lambda path, mode: False)
+    with pytest.raises(OutputError, match="is not writable"):
+        reproduce.reproduce(out, points=3, quiet=True)
+    assert os.listdir(out) == []
+
+
+def test_a_failure_while_writing_leaves_the_directory_as_it_was(tmp_path, monkeypatch):
+    from hill_mj import plots
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "validation.md").write_text("an earlier report\n")
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(plots, "figure3_power_velocity", broken)
+    with pytest.raises(OSError, match="disk full"):
+        reproduce.reproduce(out, points=3, quiet=True)
+    assert os.listdir(out) == ["validation.md"]
+    assert (out / "validation.md").read_text() == "an earlier report\n"
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--set", "soleus.zz=1"], "unknown Hill parameter 'zz'"),
+        (["--set", "gastroc.b=1"], "unknown fibre(s) 'gastroc'"),
+        (["--set", "b=1"], "is not FIBER.NAME=VALUE"),
+        (["--points", "2"], "points = 2: must be an integer >= 3"),
+        (["--dt", "-1"], "dt_s = -1.0 s"),
+    ],
+)
+def test_cli_bad_input(argv, message, tmp_path):
+    err = io.StringIO()
+    code = main(["reproduce", "--out", str(tmp_path / "x"), *argv], output=io.StringIO(), errors=err)
+    assert code == 2 and message in err.getvalue()
+    assert os.listdir(tmp_path) == []
+
+
+def test_cli_reproduce(tmp_path):
+    out = io.StringIO()
+    code = main(["reproduce", "--out", str(tmp_path / "r"), "--points", "3", "--no-recording"], output=out,
+                errors=io.StringIO())
+    assert code == 0
+    assert set(os.listdir(tmp_path / "r")) == FILES - {"runs.rrd"}
+    assert "wrote 11 files" in out.getvalue()
