@@ -24,7 +24,7 @@ def run(out: Path, points: int, record: bool) -> tuple[float, dict[str, float]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--points", type=int, default=DEFAULT_POINTS)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -40,14 +40,17 @@ def main() -> None:
                         splits.setdefault(k, []).append(v)
     med = {k: statistics.median(v) for k, v in splits.items()}
     with_rec, without = statistics.median(totals[True]), statistics.median(totals[False])
+    plotting = splits["plotting"]
     print(f"hill-mj reproduce, {args.points} clamps per fibre, median of {args.repeats} runs in one process")
-    print(f"  total with recording     {with_rec:6.2f} s")
+    print(f"  total with recording     {with_rec:6.3f} s")
     for k, v in med.items():
         print(f"    {k:<22} {v:6.3f} s")
-    print(f"  total without recording  {without:6.2f} s")
-    added = with_rec - without
-    print(f"  recording adds {added:.3f} s = {100 * added / med['simulation']:.0f} % of the simulation time "
-          f"({100 * med['recording'] / med['simulation']:.0f} % counting the recording step alone)")
+    print(f"  total without recording  {without:6.3f} s")
+    share = med["recording"] / med["simulation"]
+    print(f"  recording: {med['recording'] * 1e3:.0f} ms in the process = {100 * share:.1f} % of the simulation time "
+          f"(rerun writes the file in its own threads while the figures are drawn)")
+    print(f"  totals differ by {1e3 * (with_rec - without):+.0f} ms; plotting alone varies over "
+          f"{1e3 * (max(plotting) - min(plotting)):.0f} ms between runs")
 
 
 if __name__ == "__main__":

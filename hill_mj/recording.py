@@ -7,8 +7,9 @@ force–velocity table goes under ``<fiber>/force_velocity/<quantity>`` on the `
 sequence timeline. Its clamps all continue one simulated isometric hold, so the hold is recorded
 once, as ``<fiber>/isovelocity/hold``, and each run from the moment it starts to shorten.
 
-Everything is built as rerun chunks (one static style and one data chunk per entity) and sent in
-one call, which keeps the recording's cost well below the simulation's.
+Everything is built as rerun chunks and sent in one call: the series of one run share one Arrow
+batch (split per entity by rerun's ``Chunk.from_record_batch``), and each entity gets one static
+style chunk, which keeps the recording's cost an order of magnitude below the simulation's.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 from typing import Iterable, Union
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk
 
@@ -26,7 +28,7 @@ from hill_mj._io import atomic_path
 from hill_mj.trace import ForceVelocityCurve, Trace
 
 __all__ = ["TRACE_SERIES", "FORCE_VELOCITY_SERIES", "entity_root", "trace_chunks", "curve_chunks", "write_rrd",
-           "write_reproduction", "VELOCITY_TIMELINE"]
+           "PendingRecording", "start_reproduction", "write_reproduction", "VELOCITY_TIMELINE"]
 
 #: Every time series of a Trace: (entity leaf, Trace attributes, series names with units, RGB
 #: colours). Quantities sharing a unit share an entity, one series (instance) each.
@@ -68,49 +70,87 @@ def _style(names: tuple[str, ...], colours: tuple, points: bool = False):
     return rr.SeriesLines.columns(colors=list(colours), names=list(names)).partition(n)
 
 
-def _entity(path: str, index: rr.TimeColumn, values: np.ndarray, names: tuple, colours: tuple,
-            points: bool = False) -> list[Chunk]:
-    return [Chunk.from_columns(path, [], _style(names, colours, points)),
-            Chunk.from_columns(path, [index], rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))]
+def _index(timeline: str, values) -> tuple[pa.Field, pa.Array]:
+    """An index column: ``time`` as a duration (given in s), anything else as an integer sequence."""
+    meta = {"rerun:kind": "index", "rerun:index_name": timeline}
+    if timeline == "time":
+        ns = np.rint(np.asarray(values, dtype=np.float64) * 1e9).astype(np.int64)
+        return pa.field(timeline, pa.duration("ns"), metadata=meta), pa.array(ns, pa.duration("ns"))
+    return pa.field(timeline, pa.int64(), metadata=meta), pa.array(np.asarray(values, dtype=np.int64))
 
 
-def _chunks(root: str, series, source, index: rr.TimeColumn, rows: slice = slice(None)) -> list[Chunk]:
-    chunks = []
+_SCALARS = {"rerun:archetype": "rerun.archetypes.Scalars", "rerun:component": "Scalars:scalars",
+            "rerun:component_type": "rerun.components.Scalar", "rerun:kind": "data"}
+
+
+def _scalar_chunks(index: tuple[pa.Field, pa.Array], entities: list[tuple[str, np.ndarray, tuple, tuple, bool]]
+                   ) -> list[Chunk]:
+    """Chunks for several scalar entities sharing one index: one Arrow batch, split per entity by rerun.
+
+    ``entities`` holds (entity path, values (n,) or (n, k), series names, colours, as points?).
+    """
+    fields, arrays, chunks = [index[0]], [index[1]], []
+    for path, values, names, colours, points in entities:
+        path = "/" + path.lstrip("/")
+        values = np.asarray(values, dtype=np.float64)
+        if values.ndim == 1:
+            array = pa.array(values)
+        else:  # k instances per row: one series each
+            k = values.shape[1]
+            array = pa.ListArray.from_arrays(pa.array(np.arange(0, values.size + 1, k, dtype=np.int32)),
+                                             pa.array(values.ravel()))
+        fields.append(pa.field(f"{path}:Scalars:scalars", array.type, metadata={"rerun:entity_path": path, **_SCALARS}))
+        arrays.append(array)
+        chunks.append(Chunk.from_columns(path, [], _style(names, colours, points)))
+    return Chunk.from_record_batch(pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))) + chunks
+
+
+def _chunks(root: str, series, source, timeline: str, index_values, rows: slice = slice(None)) -> list[Chunk]:
+    entities = []
     for leaf, attributes, names, colours in series:
         columns = [np.asarray(getattr(source, a), dtype=np.float64)[rows] for a in attributes]
         values = columns[0] if len(columns) == 1 else np.column_stack(columns)
-        chunks += _entity(f"{root}/{leaf}", index, values, names, colours)
-    return chunks
+        entities.append((f"{root}/{leaf}", values, names, colours, False))
+    return _scalar_chunks(_index(timeline, index_values), entities)
 
 
 def trace_chunks(trace: Trace, root: str | None = None, start_s: float | None = None) -> list[Chunk]:
     """Every series of ``trace`` (from ``start_s`` on, if given) under ``root``."""
     rows = slice(None) if start_s is None else slice(int(np.searchsorted(trace.time_s, start_s - 1e-12)), None)
-    index = rr.TimeColumn("time", duration=np.asarray(trace.time_s[rows]))
-    return _chunks(root or entity_root(trace), TRACE_SERIES, trace, index, rows)
+    return _chunks(root or entity_root(trace), TRACE_SERIES, trace, "time", trace.time_s[rows], rows)
 
 
 def curve_chunks(curve: ForceVelocityCurve) -> list[Chunk]:
     """A force–velocity table, its shared isometric hold once, and each run from its start of shortening."""
-    index = rr.TimeColumn("velocity_point", sequence=np.arange(len(curve)))
-    chunks = _chunks(entity_root(curve), FORCE_VELOCITY_SERIES, curve, index)
+    chunks = _chunks(entity_root(curve), FORCE_VELOCITY_SERIES, curve, "velocity_point", np.arange(len(curve)))
     if curve.traces:
         first = curve.traces[0]
-        hold_end = first.meta["hold_s"]
-        held = slice(0, int(np.searchsorted(first.time_s, hold_end + 1e-12)))
-        index = rr.TimeColumn("time", duration=np.asarray(first.time_s[held]))
-        chunks += _chunks(f"{entity_root(first).rsplit('/', 1)[0]}/hold", TRACE_SERIES, first, index, held)
+        held = slice(0, int(np.searchsorted(first.time_s, first.meta["hold_s"] + 1e-12)))
+        hold_root = f"{entity_root(first).rsplit('/', 1)[0]}/hold"
+        chunks += _chunks(hold_root, TRACE_SERIES, first, "time", first.time_s[held], held)
         for trace in curve.traces:
             chunks += trace_chunks(trace, start_s=trace.meta["hold_s"])
     return chunks
 
 
+class PendingRecording:
+    """An .rrd file that rerun's own threads are still encoding and writing; :meth:`finish` waits."""
+
+    def __init__(self, path: str | os.PathLike, chunks: list[Chunk], application_id: str, blueprint=None):
+        self.path = Path(path)
+        self._rec = rr.RecordingStream(application_id)
+        self._rec.save(self.path, default_blueprint=blueprint)
+        self._rec.send_chunks(chunks)  # returns once queued; encoding and writing go on in the background
+
+    def finish(self) -> Path:
+        """Block until every chunk is in the file, and close it."""
+        self._rec.disconnect()
+        return self.path
+
+
 def _write(path: str | os.PathLike, chunks: list[Chunk], application_id: str, blueprint=None) -> Path:
     with atomic_path(path, "rerun recording") as tmp:
-        rec = rr.RecordingStream(application_id)
-        rec.save(tmp, default_blueprint=blueprint)
-        rec.send_chunks(chunks)
-        rec.disconnect()  # flushes everything to the file
+        PendingRecording(tmp, chunks, application_id, blueprint).finish()
     return Path(path)
 
 
@@ -133,10 +173,8 @@ VELOCITY_TIMELINE = "velocity_per_mille_of_vmax"
 _COLOURS = {"soleus": (214, 39, 40), "edl": (31, 119, 180)}
 
 
-def _velocity_chunks(path: str, per_mille: np.ndarray, values: np.ndarray, name: str, colour,
-                     points: bool) -> list[Chunk]:
-    index = rr.TimeColumn(VELOCITY_TIMELINE, sequence=np.asarray(per_mille, dtype=np.int64))
-    return _entity(path, index, values, (name,), (tuple(colour),), points)
+def _velocity_chunks(path: str, per_mille, values, name: str, colour, points: bool) -> list[Chunk]:
+    return _scalar_chunks(_index(VELOCITY_TIMELINE, per_mille), [(path, values, (name,), (tuple(colour),), points)])
 
 
 def _figure_chunks(fibers) -> list[Chunk]:
@@ -171,9 +209,9 @@ def _figure_chunks(fibers) -> list[Chunk]:
         if heat is not None:
             t0, t1 = r.heat_slope_window_s
             h0 = float(np.interp(t0, r.isometric.time_s, r.isometric.heat_mJ_g))
-            chunks += _entity(f"fig4/{fiber}/measured_heat_rate", rr.TimeColumn("time", duration=[t0, t1]),
-                              [h0, h0 + heat.value * (t1 - t0)], (f"{fiber}: measured {heat.value:g} mW/g",),
-                              ((0, 0, 0),))
+            chunks += _scalar_chunks(_index("time", [t0, t1]), [(
+                f"fig4/{fiber}/measured_heat_rate", [h0, h0 + heat.value * (t1 - t0)],
+                (f"{fiber}: measured {heat.value:g} mW/g",), ((0, 0, 0),), False)])
     return chunks
 
 
@@ -207,8 +245,12 @@ def reproduction_blueprint(fibers):
     )
 
 
-def write_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Path:
-    """Every run of the reproduction, the figure panels and a blueprint, in one .rrd file."""
+def start_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> PendingRecording:
+    """Begin writing every run of the reproduction, the figure panels and a blueprint to ``path``.
+
+    The caller does other work (the figures) while rerun writes, then calls ``finish()``; the
+    file is complete only after that, so write it somewhere temporary first.
+    """
     about = ("Figs 2 and 3 are plotted against the timeline `" + VELOCITY_TIMELINE + "` (velocity in "
              "thousandths of Barclay's Vmax); Fig 4 and every run against `time` (s). Pick the timeline "
              "in the time panel at the bottom.")
@@ -216,4 +258,11 @@ def write_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Path:
     for r in fibers.values():
         chunks += curve_chunks(r.curve) + trace_chunks(r.isometric)
     chunks += trace_chunks(holmes) + _figure_chunks(fibers)
-    return _write(path, chunks, "hill_mj reproduce", reproduction_blueprint(list(fibers)))
+    return PendingRecording(path, chunks, "hill_mj reproduce", reproduction_blueprint(list(fibers)))
+
+
+def write_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Path:
+    """:func:`start_reproduction` and wait for it, atomically."""
+    with atomic_path(path, "rerun recording") as tmp:
+        start_reproduction(tmp, fibers, holmes).finish()
+    return Path(path)

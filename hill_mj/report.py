@@ -199,8 +199,8 @@ def departures(fibers: Mapping[str, "FiberResults"]) -> str:
         f"reproduction cannot settle: b may be per a different reference length (fibre or fibre-bundle "
         f"length, or a length at another sarcomere spacing) than the one power is divided by; the mass in "
         f"mW/g is that of the whole preparation, not all of which is shortening fibre, while the model "
-        f"treats every gram as contractile; and the reported peak is read from measured points, which for "
-        f"mammalian muscle fall below Hill's hyperbola at high velocities, where the fit is weakest.\n\n"
+        f"treats every gram as contractile; and a peak read from measured points need not equal the "
+        f"maximum of a hyperbola fitted to them.\n\n"
         f"**Energy.** With Hill's (1938) heat of shortening a·v, the CE's total energy rate is k + b (P0 − P), "
         f"so at 0.95 Vmax it is {s.energy_rate_ratio_095:.2f} times the isometric heat rate for soleus and "
         f"{e.energy_rate_ratio_095:.2f} times for EDL. Barclay measured {sr:g} and {er:g}: soleus liberates "
@@ -208,9 +208,9 @@ def departures(fibers: Mapping[str, "FiberResults"]) -> str:
         f"shared by the force–velocity curve and the shortening heat cannot give both; mammalian fibres need "
         f"a shortening-heat coefficient of their own.\n\n"
         f"**Protocol.** The model has no force–length relation, so each clamp shortens for as long as its "
-        f"force needs to settle (up to {longest:.2f} L0 here) without the excursion changing the force; "
-        f"Barclay's bundles shortened by only a fraction of that, within the plateau of their force–length "
-        f"curve."
+        f"force needs to settle (up to {longest:.2f} L0 here) without the excursion changing the force. A real "
+        f"fibre bundle shortening that far would leave the plateau of its force–length curve; a model with a "
+        f"force–length relation would need shorter clamps or a looser steady-state criterion."
     )
 
 

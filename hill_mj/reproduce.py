@@ -290,7 +290,16 @@ def reproduce(
     out.mkdir(exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".reproduce-", dir=out))
     written: list[str] = []
+    pending = None
     try:
+        if record:
+            from hill_mj import recording
+
+            # rerun encodes and writes the file in its own threads while the figures are drawn.
+            t0 = time.perf_counter()
+            pending = recording.start_reproduction(staging / "runs.rrd", fibers, holmes)
+            timings["recording"] = time.perf_counter() - t0
+
         t0 = time.perf_counter()
         label = "figures"
         started = progress.start(label)
@@ -310,20 +319,18 @@ def reproduce(
         report.write_validation_md(result, rows, staging / "validation.md")
         timings["tables"] = time.perf_counter() - t0
 
-        if record:
-            from hill_mj import recording
-
+        if pending is not None:
             t0 = time.perf_counter()
-            label = "rerun recording"
-            started = progress.start(label)
-            recording.write_reproduction(staging / "runs.rrd", fibers, holmes)
-            progress.done(label, started)
-            timings["recording"] = time.perf_counter() - t0
+            pending.finish()
+            pending = None
+            timings["recording"] += time.perf_counter() - t0
 
         for path in sorted(staging.iterdir()):
             os.replace(path, out / path.name)
             written.append(path.name)
     finally:
+        if pending is not None:
+            pending.finish()  # close the file before its directory goes
         shutil.rmtree(staging, ignore_errors=True)
 
     files = [out / name for name in written]
