@@ -105,6 +105,8 @@ def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: C
     except KeyError:
         _control_many(m, d)
         return
+    # The loop body of _control_many, unrolled for the one-muscle case: this function is the
+    # per-step cost of every single-muscle model (benchmarks/step_cost.py).
     P = alpha * (length[i_force] - l_ref - act[j_ce])
     if P < 0.0:
         P = 0.0

@@ -316,6 +316,11 @@ def _check_velocity(params: HillParams, velocity_L0_s: object) -> float:
     return float(velocity_L0_s)
 
 
+def _check_rtol(steady_rtol: object) -> None:
+    if isinstance(steady_rtol, bool) or not isinstance(steady_rtol, (int, float)) or not 0 < steady_rtol < 1:
+        raise ProtocolError(f"steady_rtol = {steady_rtol!r}: must be in (0, 1)")
+
+
 def _check_shortening(params: HillParams, velocity: float, duration_s: float) -> None:
     """Refuse, before any step, a shortening that would take the MTU to Lse0 or below."""
     end = 1.0 - velocity * duration_s
@@ -440,8 +445,7 @@ def isovelocity(
     ``steady``, ``steady_error_estimate`` and ``steady_force_mN_mm2``.
     """
     velocity = _check_velocity(params, velocity_L0_s)
-    if not (isinstance(steady_rtol, (int, float)) and 0 < steady_rtol < 1):
-        raise ProtocolError(f"steady_rtol = {steady_rtol!r}: must be in (0, 1)")
+    _check_rtol(steady_rtol)
     if duration_s is not None:
         _check_shortening(params, velocity, _positive_finite("duration_s", duration_s, "s"))
     sim = Simulation(
@@ -479,6 +483,7 @@ def force_velocity(
     its end. ``progress(i, n, v)`` is called before each velocity.
     """
     velocities = [_check_velocity(params, v) for v in velocities_L0_s]
+    _check_rtol(steady_rtol)
     if not velocities:
         raise ProtocolError("velocities_L0_s is empty: give at least one velocity")
     if duration_s is not None:

@@ -205,6 +205,7 @@ def test_fork_is_independent():
         (lambda p: hill_mj.isovelocity(p, 0.5, steady_rtol=0.0), ProtocolError, r"steady_rtol = 0.0"),
         (lambda p: hill_mj.isovelocity(p, 0.5, plateau_fraction=1.0), ProtocolError, r"plateau_fraction = 1.0"),
         (lambda p: hill_mj.force_velocity(p, []), ProtocolError, r"velocities_L0_s is empty"),
+        (lambda p: hill_mj.force_velocity(p, [0.5], steady_rtol=2.0), ProtocolError, r"steady_rtol = 2.0"),
         (lambda p: hill_mj.velocities_for_points(p, 1), ProtocolError, r"points = 1: must be an integer >= 2"),
     ],
 )
