@@ -163,7 +163,7 @@ def test_isovelocity_records_its_protocol():
     assert m["protocol"] == "isovelocity" and m["steady"] and m["velocity_L0_s"] == 0.6
     assert tr.force_mN_mm2[int(np.searchsorted(tr.time_s, m["hold_s"]))] >= 0.99 * p.P0_mN_mm2
     assert m["shortening_distance_L0"] == pytest.approx(0.6 * m["settle_time_s"], rel=1e-12)
-    assert 1.0 - tr.length_L0[-1] == pytest.approx(m["shortening_distance_L0"], rel=1e-9)
+    assert tr.length_L0[-1] == pytest.approx(1.0 - m["shortening_distance_L0"], rel=1e-9)
 
 
 def test_fixed_hold_and_duration():
