@@ -102,8 +102,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--muscles", type=int, nargs="+", default=[1])
     parser.add_argument("--integrator", choices=sorted(INTEGRATORS), default="euler")
-    parser.add_argument("--steps", type=int, default=20000)
-    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--steps", type=int, default=30000)
+    parser.add_argument("--repeats", type=int, default=21)
     args = parser.parse_args()
     print(f"mujoco {mujoco.__version__}, integrator {args.integrator}, {args.steps} steps x {args.repeats} repeats, "
           f"median of per-repeat ratios to the bare step")

@@ -2,12 +2,12 @@
 
 Each time MuJoCo calls ``mjcb_control`` (once per Euler step, four times per RK4 step, and from
 ``mj_forward``), :func:`control` reads, for every Hill muscle of the model, the MTU length L and
-the CE state x = Lce - Lce_ref from ``d.actuator_length`` and ``d.act``, and writes
+the CE shortening s = Lce_ref - Lce from ``d.actuator_length`` and ``d.act``, and writes
 
-    ctrl[name]      = dx/dt = -v_ce,   v_ce = b (P0 - P) / (a + P),   P = max(alpha (L - L_ref - x), 0)
+    ctrl[name]      = ds/dt = v_ce,    v_ce = b (P0 - P) / (a + P),   P = max(alpha (L - L_ref + s), 0)
     ctrl[name/heat] = dH/dt = k + a v_ce                                       (Hill 1938 heat)
 
-MuJoCo then integrates x and H in ``d.act`` and applies the SE force -P itself (see
+MuJoCo then integrates s and H in ``d.act`` and applies the SE force -P itself (see
 :mod:`hill_mj.model`). Nothing about the muscle is kept in Python: the parameters come from the
 model and the state from ``d``, so the callback may be called any number of times per step.
 
@@ -95,7 +95,7 @@ def forget_id(key: int) -> None:
 
 
 def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: Callable = id) -> None:
-    """Write the Hill muscles' ctrl (dx/dt and heat rate) for the state in ``d``.
+    """Write the Hill muscles' ctrl (CE velocity and heat rate) for the state in ``d``.
 
     This is the whole muscle update; :func:`install` makes MuJoCo call it. Call it yourself from
     your own ``mjcb_control`` if you prefer to manage the slot.
@@ -107,11 +107,11 @@ def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: C
         return
     # The loop body of _control_many, unrolled for the one-muscle case: this function is the
     # per-step cost of every single-muscle model (benchmarks/step_cost.py).
-    P = alpha * (length[i_force] - l_ref - act[j_ce])
+    P = alpha * (length[i_force] - l_ref + act[j_ce])
     if P < 0.0:
         P = 0.0
     v = b * (P0 - P) / (a + P)
-    ctrl[i_force] = -v
+    ctrl[i_force] = v
     ctrl[i_heat] = k + a * v
 
 
@@ -127,22 +127,22 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     length, act, ctrl, rows = _cache[key]
     if not rows or type(rows[0]) is tuple:
         for i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k in rows:
-            P = alpha * (length[i_force] - l_ref - act[j_ce])
+            P = alpha * (length[i_force] - l_ref + act[j_ce])
             if P < 0.0:
                 P = 0.0
             v = b * (P0 - P) / (a + P)
-            ctrl[i_force] = -v
+            ctrl[i_force] = v
             ctrl[i_heat] = k + a * v
     else:  # the same arithmetic, vectorised, in preallocated scratch arrays
         i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k, (P, v) = rows
         np.subtract(length[i_force], l_ref, out=P)
-        P -= act[j_ce]
+        P += act[j_ce]
         P *= alpha
         np.maximum(P, 0.0, out=P)
         np.subtract(P0, P, out=v)
         v *= b
         v /= np.add(a, P)
-        ctrl[i_force] = -v
+        ctrl[i_force] = v
         ctrl[i_heat] = k + a * v
 
 

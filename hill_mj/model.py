@@ -3,19 +3,19 @@
 A Hill muscle called ``name`` on a tendon is two MuJoCo actuators and one custom numeric:
 
 ``name`` (general actuator, dyntype integrator)
-    Its activation ``act`` is the CE length change x = Lce - Lce_ref (0 at reset, negative when
-    the CE has shortened). MuJoCo itself computes the SE force from it: with gain alpha and an
-    affine bias (alpha L_ref, -alpha, 0) the actuator force is alpha (x + L_ref - L) = -P, a pull
-    of P = alpha (L - Lce - Lse0) on the tendon, and ``forcerange = [-FORCE_LIMIT, 0]`` makes the
-    SE tension-only (a slack SE pushes nothing). Its ctrl is dx/dt = -v_ce, written each step by
-    the control callback (:mod:`hill_mj.actuator`).
+    Its activation ``act`` is the CE shortening since reset, s = Lce_ref - Lce (0 at reset,
+    positive when the CE has shortened, like every velocity here). MuJoCo itself computes the SE
+    force from it: with gain -alpha and an affine bias (alpha L_ref, -alpha, 0) the actuator force
+    is -alpha (L - L_ref + s) = -P, a pull of P = alpha (L - Lce - Lse0) on the tendon, and
+    ``forcerange = [-FORCE_LIMIT, 0]`` makes the SE tension-only (a slack SE pushes nothing). Its
+    ctrl is ds/dt = v_ce, written each step by the control callback (:mod:`hill_mj.actuator`).
 ``name/heat`` (general actuator, dyntype integrator, zero gain: no force)
     Its ``act`` is the heat produced since reset, H, in mN/mm²·L0; its ctrl is the heat rate.
 ``hill_mj/name`` (custom numeric)
     The parameters, in the order of :data:`NUMERIC_FIELDS`; the single source the callback reads.
 
 ``L_ref`` is the MTU length at which the SE is just taut while the CE has its reference length
-``L_ref - Lse0``; in the slider rig of ``hill_mj.models.mtu`` it is L0 = 1. Storing x rather than
+``L_ref - Lse0``; in the slider rig of ``hill_mj.models.mtu`` it is L0 = 1. Storing s rather than
 Lce in ``act`` makes ``mj_resetData`` (which zeroes ``act``) restore the initial state.
 """
 
@@ -102,7 +102,7 @@ def add_muscle(
         gaintype=mujoco.mjtGain.mjGAIN_FIXED,
         biastype=mujoco.mjtBias.mjBIAS_AFFINE,
     )
-    force.gainprm[0] = alpha
+    force.gainprm[0] = -alpha
     force.biasprm[:3] = [alpha * length_ref_L0, -alpha, 0.0]
     force.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     force.forcerange = [-FORCE_LIMIT, 0.0]
@@ -134,14 +134,14 @@ class Muscle:
     name: str
     params: HillParams
     length_ref_L0: float
-    force_actuator: int  # actuator id of ``name``; ctrl index of dx/dt
+    force_actuator: int  # actuator id of ``name``; ctrl index of ds/dt = v_ce
     heat_actuator: int  # actuator id of ``name/heat``; ctrl index of dH/dt
-    ce_adr: int  # index in d.act of x = Lce - Lce_ref
+    ce_adr: int  # index in d.act of the CE shortening s = Lce_ref - Lce
     heat_adr: int  # index in d.act of H
 
     @property
     def ce_length_ref_L0(self) -> float:
-        """CE length when x = 0, L0."""
+        """CE length at reset (s = 0), L0."""
         return self.length_ref_L0 - self.params.Lse0_L0
 
     def length(self, d: mujoco.MjData) -> float:
@@ -150,7 +150,7 @@ class Muscle:
 
     def ce_length(self, d: mujoco.MjData) -> float:
         """CE length Lce, L0."""
-        return self.ce_length_ref_L0 + float(d.act[self.ce_adr])
+        return self.ce_length_ref_L0 - float(d.act[self.ce_adr])
 
     def se_length(self, d: mujoco.MjData) -> float:
         """SE length Lse = L - Lce, L0."""
@@ -200,7 +200,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 raise ModelError(f"Hill actuator {model.actuator(act_id).name!r} must have dyntype integrator")
         # The SE is what MuJoCo applies: take its stiffness and reference length from the
         # actuator, and require the numeric's copies to agree to MJCF's 6 significant digits.
-        gain = float(model.actuator_gainprm[force_id, 0])
+        gain = -float(model.actuator_gainprm[force_id, 0])  # = alpha
         bias = model.actuator_biasprm[force_id, :3]
         length_ref_act = float(bias[0]) / gain if gain > 0 else math.nan
         if not (
@@ -211,9 +211,9 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
             and math.isclose(length_ref_act, length_ref, rel_tol=_MJCF_RTOL)
         ):
             raise ModelError(
-                f"actuator {name!r}: gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not "
+                f"actuator {name!r}: gainprm[0] = {-gain!r} and biasprm[:3] = {bias.tolist()} do not "
                 f"match its Hill parameters (alpha = {params.alpha_mN_mm2_per_L0!r}, L_ref = "
-                f"{length_ref!r}: expected gainprm[0] = alpha, biasprm = [alpha L_ref, -alpha, 0]); "
+                f"{length_ref!r}: expected gainprm[0] = -alpha, biasprm = [alpha L_ref, -alpha, 0]); "
                 f"build the muscle with hill_mj.add_muscle instead of editing the actuator"
             )
         if gain != params.alpha_mN_mm2_per_L0:

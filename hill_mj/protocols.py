@@ -132,7 +132,7 @@ class Simulation:
         self.data = mujoco.MjData(self.model)
         self.muscle = muscle(self.model, mtu.MUSCLE)
         self.meta = {"dt_s": dt_s, "integrator": integrator, **(meta or {})}
-        self._chunks: list[tuple[np.ndarray, ...]] = []  # (time, L, x, H, v) per segment
+        self._chunks: list[tuple[np.ndarray, ...]] = []  # (time, L, CE shortening s, heat, v) per segment
         self._target_L0 = 1.0  # where the clamp has put the MTU at the current time
         self._max_deviation_L0 = 0.0
 
@@ -151,7 +151,7 @@ class Simulation:
     def force(self) -> float:
         """SE force of the current state, mN/mm² (the formula MuJoCo's actuator evaluates)."""
         mu, p = self.muscle, self.params
-        P = p.alpha_mN_mm2_per_L0 * (self._target_L0 - mu.length_ref_L0 - self.data.act[mu.ce_adr])
+        P = p.alpha_mN_mm2_per_L0 * (self._target_L0 - mu.length_ref_L0 + self.data.act[mu.ce_adr])
         return max(float(P), 0.0)
 
     def run(
@@ -182,7 +182,7 @@ class Simulation:
         qvel_next = -velocity
         check = check_every_steps or max(10, int(round(STEADY_WINDOW_S / dt)))
 
-        t_rec, x_rec, h_rec = np.empty(n), np.empty(n), np.empty(n)
+        t_rec, s_rec, h_rec = np.empty(n), np.empty(n), np.empty(n)  # time, CE shortening, heat
         qpos, qvel, act = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.act)
         j = m.jnt_qposadr[m.joint(mtu.JOINT).id]
         jv = m.jnt_dofadr[m.joint(mtu.JOINT).id]
@@ -194,44 +194,45 @@ class Simulation:
             for i in range(n):
                 qpos[j] = L[i]
                 qvel[jv] = qvel_next[i]
-                t_rec[i], x_rec[i], h_rec[i] = d.time, act[ce], act[heat]
+                t_rec[i], s_rec[i], h_rec[i] = d.time, act[ce], act[heat]
                 mujoco.mj_step(m, d)
                 done = i + 1
                 dev = abs(qpos[j] - L[i + 1])
                 if dev > max_dev:
                     max_dev = dev
-                if until_force_mN_mm2 is not None and alpha * (L[i + 1] - l_ref - act[ce]) >= until_force_mN_mm2:
+                if until_force_mN_mm2 is not None and alpha * (L[i + 1] - l_ref + act[ce]) >= until_force_mN_mm2:
                     stopped = True
                     break
                 if done % check == 0 or done == n:
-                    error = self._health(t_rec, L, x_rec, h_rec, times, checked, done)
+                    error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
                     checked = done
                     if error is not None:
                         break
                     recent = slice(max(0, done - 2 * check - 1), done)
-                    if until is not None and until(self._forces(L[recent], x_rec[recent])):
+                    if until is not None and until(self._forces(L[recent], s_rec[recent])):
                         stopped = True
                         break
 
         if error is None and checked < done:
-            error = self._health(t_rec, L, x_rec, h_rec, times, checked, done)
+            error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
         if error is not None:
             good, message = error
-            self._chunks.append((t_rec[:good], L[:good], x_rec[:good], h_rec[:good], velocity[:good]))
+            self._chunks.append((t_rec[:good], L[:good], s_rec[:good], h_rec[:good], velocity[:good]))
             raise SimulationError(message, self.trace(final=False))
-        self._chunks.append((t_rec[:done], L[:done], x_rec[:done], h_rec[:done], velocity[:done]))
+        self._chunks.append((t_rec[:done], L[:done], s_rec[:done], h_rec[:done], velocity[:done]))
         self._target_L0 = float(L[done])
         self._max_deviation_L0 = max(self._max_deviation_L0, max_dev)
         return stopped
 
-    def _forces(self, L: np.ndarray, x: np.ndarray) -> np.ndarray:
-        return np.maximum(self.params.alpha_mN_mm2_per_L0 * (L - self.muscle.length_ref_L0 - x), 0.0)
+    def _forces(self, L: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """SE force at MTU lengths L and CE shortenings s, mN/mm²."""
+        return np.maximum(self.params.alpha_mN_mm2_per_L0 * (L - self.muscle.length_ref_L0 + s), 0.0)
 
-    def _health(self, t, L, x, h, times, start: int, stop: int) -> tuple[int, str] | None:
+    def _health(self, t, L, s, h, times, start: int, stop: int) -> tuple[int, str] | None:
         """(index of the first bad sample, why) if samples ``start:stop`` show the run went wrong."""
         p, mu = self.params, self.muscle
         new = slice(start, stop)
-        bad = ~(np.isfinite(x[new]) & np.isfinite(h[new]))
+        bad = ~(np.isfinite(s[new]) & np.isfinite(h[new]))
         if np.any(bad):
             i = start + int(np.argmax(bad))
             return i, f"simulation diverged at t = {t[i]:.6g} s (step {i}): the muscle state is not finite"
@@ -239,7 +240,7 @@ class Simulation:
         if np.any(slip):  # MuJoCo resets the data (and its clock) when accelerations blow up
             i = start + int(np.argmax(slip))
             return i, f"simulation diverged at t = {times[i]:.6g} s (step {i}): MuJoCo reset the data"
-        lce = mu.ce_length_ref_L0 + x[new]
+        lce = mu.ce_length_ref_L0 - s[new]
         gone = lce <= 0
         if np.any(gone):
             i = start + int(np.argmax(gone))
@@ -248,7 +249,7 @@ class Simulation:
                 f"clamp shortened the MTU (L = {L[i]:.4g} L0) further than the CE can take up"
             )
         tail = slice(max(0, stop - 2 * _OSCILLATION_STEPS), stop)
-        P = self._forces(L[tail], x[tail])
+        P = self._forces(L[tail], s[tail])
         if len(P) == 2 * _OSCILLATION_STEPS:
             dP = np.diff(P)
             reversals = int(np.count_nonzero(dP[1:] * dP[:-1] < 0))
@@ -267,20 +268,20 @@ class Simulation:
 
     def trace(self, *, final: bool = True, **meta) -> Trace:
         """Everything sampled so far, plus (if ``final``) the current state, as a Trace."""
-        t, L, x, h, v = (np.concatenate([c[k] for c in self._chunks]) if self._chunks else np.empty(0) for k in range(5))
+        t, L, s, h, v = (np.concatenate([c[k] for c in self._chunks]) if self._chunks else np.empty(0) for k in range(5))
         if final:
             d, mu = self.data, self.muscle
             t = np.append(t, d.time)
             L = np.append(L, self._target_L0)
-            x = np.append(x, d.act[mu.ce_adr])
+            s = np.append(s, d.act[mu.ce_adr])
             h = np.append(h, d.act[mu.heat_adr])
             v = np.append(v, v[-1] if len(v) else 0.0)
         return Trace(
             params=self.params,
             time_s=t,
             length_L0=L,
-            ce_length_L0=self.muscle.ce_length_ref_L0 + x,
-            force_mN_mm2=self._forces(L, x),
+            ce_length_L0=self.muscle.ce_length_ref_L0 - s,
+            force_mN_mm2=self._forces(L, s),
             velocity_L0_s=v,
             heat_density=h,
             meta={**self.meta, "clamp_max_deviation_L0": self._max_deviation_L0, **meta},

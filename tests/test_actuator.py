@@ -15,7 +15,7 @@ from hill_mj import actuator, energetics, hill
 def _set_state(m, d, length_L0, ce_length_L0):
     mu = hill_mj.muscle(m, "m")
     d.qpos[0] = length_L0
-    d.act[mu.ce_adr] = ce_length_L0 - mu.ce_length_ref_L0
+    d.act[mu.ce_adr] = mu.ce_length_ref_L0 - ce_length_L0  # CE shortening since reset
     return mu
 
 
@@ -29,7 +29,7 @@ def test_force_and_rates_match_the_closed_form(params, length, ce_length):
     P = params.alpha_mN_mm2_per_L0 * (length - ce_length - params.Lse0_L0)
     assert mu.force(d) == pytest.approx(P, rel=1e-13)
     v = float(hill.ce_velocity(params, P))
-    assert d.ctrl[mu.force_actuator] == pytest.approx(-v, rel=1e-13)
+    assert d.ctrl[mu.force_actuator] == pytest.approx(v, rel=1e-13)
     assert d.ctrl[mu.heat_actuator] == pytest.approx(float(energetics.heat_rate(params, v)), rel=1e-13)
     assert mu.se_length(d) == pytest.approx(length - ce_length, rel=1e-14)
 
@@ -41,7 +41,7 @@ def test_slack_se_carries_no_force(params):
     with hill_mj.installed():
         mujoco.mj_forward(m, d)
     assert d.actuator_force[mu.force_actuator] == 0.0
-    assert d.ctrl[mu.force_actuator] == pytest.approx(-params.Vmax_L0_s, rel=1e-14)
+    assert d.ctrl[mu.force_actuator] == pytest.approx(params.Vmax_L0_s, rel=1e-14)
 
 
 def test_forward_is_idempotent(params):
@@ -141,7 +141,7 @@ def test_install_chains_and_restores_the_users_callback(params):
     mujoco.mj_forward(m, d)
     assert seen == [0.0]  # the user's callback ran first
     assert d.ctrl[m.actuator("motor").id] == 3.0  # and its ctrl was kept
-    assert d.ctrl[0] == pytest.approx(-params.Vmax_L0_s, rel=1e-14)  # hill_mj ran after it
+    assert d.ctrl[0] == pytest.approx(params.Vmax_L0_s, rel=1e-14)  # hill_mj ran after it
     hill_mj.uninstall()
     assert mujoco.get_mjcb_control() is user and not hill_mj.is_installed()
     mujoco.set_mjcb_control(None)
@@ -157,7 +157,7 @@ def test_chains_a_compiled_callback(params):
     with hill_mj.installed():
         mujoco.mj_forward(m, d)
     assert addresses == [(m._address, d._address)]
-    assert d.ctrl[0] == pytest.approx(-params.Vmax_L0_s, rel=1e-14)
+    assert d.ctrl[0] == pytest.approx(params.Vmax_L0_s, rel=1e-14)
     assert mujoco.get_mjcb_control() is compiled
     mujoco.set_mjcb_control(None)
 
@@ -237,7 +237,7 @@ def test_every_muscle_of_a_model_is_updated(n):
         P = max(mu.params.alpha_mN_mm2_per_L0 * (mu.length(d) - mu.ce_length(d) - mu.params.Lse0_L0), 0.0)
         v = float(hill.ce_velocity(mu.params, P))
         assert mu.force(d) == pytest.approx(P, rel=1e-12, abs=1e-12)
-        assert d.ctrl[mu.force_actuator] == pytest.approx(-v, rel=1e-13)
+        assert d.ctrl[mu.force_actuator] == pytest.approx(v, rel=1e-13)
         assert d.ctrl[mu.heat_actuator] == pytest.approx(float(energetics.heat_rate(mu.params, v)), rel=1e-13)
 
 

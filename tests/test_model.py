@@ -30,7 +30,7 @@ def test_parameters_survive_an_xml_round_trip(params):
         assert getattr(mu.params, field) == pytest.approx(value, rel=5e-6), field
     assert mu.length_ref_L0 == pytest.approx(1.0 / 3.0 + 0.5, rel=5e-6)
     # The callback's SE force and MuJoCo's are then the same numbers.
-    assert mu.params.alpha_mN_mm2_per_L0 == again.actuator_gainprm[mu.force_actuator, 0]
+    assert mu.params.alpha_mN_mm2_per_L0 == -again.actuator_gainprm[mu.force_actuator, 0]
     assert again.actuator_forcerange[mu.force_actuator, 1] == 0.0  # tension only, still
 
 
