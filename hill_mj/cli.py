@@ -18,7 +18,7 @@ from hill_mj._io import OutputError, check_writable
 from hill_mj.clamps import ClampError
 from hill_mj.fit import FitError
 from hill_mj.model import INTEGRATORS, ModelError
-from hill_mj.params import PRESETS, HillParams, ParameterError, preset
+from hill_mj.params import PRESETS, HillParams, ParameterError, load_params, preset, save_params
 from hill_mj.protocols import (
     DEFAULT_DT_S,
     DEFAULT_INTEGRATOR,
@@ -71,6 +71,13 @@ def _fiber_assignment(text: str) -> tuple[str, str, float]:
     return fiber.strip(), name, value
 
 
+def _fiber_file(text: str) -> tuple[str, str]:
+    fiber, sep, path = text.partition("=")
+    if not sep or not fiber or not path:
+        raise argparse.ArgumentTypeError(f"{text!r} is not FIBER=FILE (e.g. soleus=fit.json)")
+    return fiber.strip(), path
+
+
 def _velocity_list(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",") if x.strip()]
@@ -84,8 +91,11 @@ def _velocity_list(text: str) -> list[float]:
 def build_parser() -> argparse.ArgumentParser:
     common = _ArgumentParser(add_help=False)
     group = common.add_argument_group("muscle and simulation")
-    group.add_argument("--fiber", choices=list(PRESETS), default="soleus",
-                       help="parameter preset (default: %(default)s)")
+    which_params = group.add_mutually_exclusive_group()
+    which_params.add_argument("--fiber", choices=list(PRESETS), default="soleus",
+                              help="parameter preset (default: %(default)s)")
+    which_params.add_argument("--params", dest="params_file", metavar="FILE",
+                       help="parameters from a file written by `hill-mj fit --params-out` (instead of --fiber)")
     symbols = ", ".join(f"{s} [{HillParams.UNITS[f]}]" for s, f in HillParams.SYMBOLS.items())
     group.add_argument("--set", dest="overrides", metavar="NAME=VALUE", type=_assignment, action="append",
                        default=[], help=f"override a preset parameter; NAME is one of {symbols}")
@@ -122,6 +132,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="shortening time per velocity, s (default: until each force is steady)")
 
+    p = sub.add_parser("fit", help="fit Hill's P0, a, b to force-velocity data",
+                       description="Weighted nonlinear least squares of Hill's hyperbola to a CSV with columns "
+                                   "velocity_L0_s, force_mN_mm2 and optionally force_sd; prints each constant with "
+                                   "its standard error and 95 % confidence interval, and the residuals.")
+    p.add_argument("data", metavar="DATA.csv", help="force-velocity points")
+    p.add_argument("--like", choices=list(PRESETS), default="soleus",
+                   help="preset giving the constants the data cannot (Lse0, k, density; alpha = P0/0.1) "
+                        "(default: %(default)s)")
+    p.add_argument("--params-out", metavar="FILE", help="write the fitted parameters as a parameter file (JSON)")
+    p.add_argument("--plot", metavar="PNG", help="write a figure of the data, the fit and the residuals")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
     p = sub.add_parser("reproduce", help="the paper's reproduction: figures, tables, report, rerun recording",
                        description="Run every simulation of Barclay, Constable & Gibbs 1993 (Figs 2-4) and "
                                    "Holmes 2006 (Table 1) in MuJoCo and write figures, CSVs, validation.md/.csv "
@@ -129,6 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: %(default)s)")
     p.add_argument("--points", type=int, default=None, metavar="N",
                    help="force-velocity clamps per fibre, over 0.02-0.95 Vmax (default: 15)")
+    p.add_argument("--params", dest="params_files", metavar="FIBER=FILE", type=_fiber_file, action="append",
+                   default=[], help="take one fibre's parameters from a parameter file (e.g. soleus=fit.json)")
     p.add_argument("--set", dest="overrides", metavar="FIBER.NAME=VALUE", type=_fiber_assignment,
                    action="append", default=[],
                    help="change a parameter of one fibre (soleus, edl or holmes2006), e.g. soleus.b=0.4")
@@ -141,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _params(args: argparse.Namespace) -> HillParams:
-    params = preset(args.fiber)
+    params = load_params(args.params_file) if args.params_file else preset(args.fiber)
     return params.replace(**dict(args.overrides)) if args.overrides else params
 
 
@@ -191,6 +215,8 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
     from hill_mj.reproduce import DEFAULT_POINTS, reproduce
 
     overrides: dict[str, dict[str, float]] = {}
+    for fiber, path in args.params_files:
+        overrides.setdefault(fiber, {}).update(load_params(path).as_dict())
     for fiber, name, value in args.overrides:
         overrides.setdefault(fiber, {})[name] = value
     points = DEFAULT_POINTS if args.points is None else args.points
@@ -198,14 +224,50 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
               record=args.record, output=out, quiet=args.quiet)
 
 
+def _fit(args: argparse.Namespace, out: TextIO) -> None:
+    from hill_mj.fit import fit_hyperbola, read_force_velocity_csv
+
+    params_out = check_writable(args.params_out, "parameter file") if args.params_out else None
+    plot = check_writable(args.plot, "figure") if args.plot else None
+    v, P, sd = read_force_velocity_csv(args.data)
+    fit = fit_hyperbola(v, P, sd)
+    if not args.quiet:
+        weighting = "weighted by 1/force_sd²" if sd is not None else "unweighted; SEs from the residual scatter"
+        out.write(f"{fit.points_used} points ({weighting}), {fit.dof} degrees of freedom\n")
+        out.write(f"{'':6} {'value':>12} {'SE':>10} {'95 % confidence interval':>28}  unit\n")
+        for name, (value, se, (lo, hi), unit) in fit.summary().items():
+            out.write(f"{name:6} {value:>12.6g} {se:>10.3g}   [{lo:>11.6g}, {hi:>11.6g}]  {unit}\n")
+        out.write(f"{'v [L0/s]':>10} {'P [mN/mm²]':>12} {'fit':>12} {'residual':>10}\n")
+        for vi, Pi, ri in zip(fit.velocity_L0_s, fit.force_mN_mm2, fit.residuals_mN_mm2):
+            out.write(f"{vi:>10.4g} {Pi:>12.6g} {Pi - ri:>12.6g} {ri:>10.3g}\n")
+    if params_out:
+        fitted = fit.as_params(preset(args.like))
+        summary = {k: {"value": v, "se": se, "ci95": [lo, hi], "unit": u} for k, (v, se, (lo, hi), u) in fit.summary().items()}
+        save_params(fitted, params_out, name=f"fit of {args.data}",
+                    source=f"hill-mj fit {args.data}: P0, a, b fitted; Lse0, k, density from the {args.like} preset; "
+                           f"alpha = P0/0.1", extra={"fit": summary, "points": fit.points_used})
+        if not args.quiet:
+            out.write(f"wrote {params_out}\n")
+    if plot:
+        from hill_mj.plots import plot_fit
+
+        plot_fit(fit, plot)
+        if not args.quiet:
+            out.write(f"wrote {plot}\n")
+
+
 def _run(args: argparse.Namespace, out: TextIO) -> None:
     if args.command == "reproduce":
         _reproduce(args, out)
         return
+    if args.command == "fit":
+        _fit(args, out)
+        return
     params = _params(args)
     csv_path = check_writable(args.csv, "CSV") if args.csv else None
     rrd_path = check_writable(args.rrd, "rerun recording") if args.rrd else None
-    common = dict(dt_s=args.dt, integrator=args.integrator, meta={"fiber": args.fiber})
+    fiber = "params" if args.params_file else args.fiber
+    common = dict(dt_s=args.dt, integrator=args.integrator, meta={"fiber": fiber})
     say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
 
     if args.command == "isometric":

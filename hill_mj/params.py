@@ -207,3 +207,61 @@ def preset(name: str) -> HillParams:
         raise ParameterError(
             f"unknown fiber preset {name!r}; choose one of: {', '.join(PRESETS)}"
         ) from None
+
+
+# --- parameter files -----------------------------------------------------------------------------
+
+#: Format version of parameter files written by :func:`save_params`.
+PARAMS_FILE_VERSION = 1
+
+
+def save_params(params: HillParams, path, *, name: str, source: str, extra: dict | None = None):
+    """Write ``params`` as a JSON parameter file that every command accepts (``--params FILE``).
+
+    The file names every field with its unit; ``extra`` (e.g. a fit's uncertainties) is kept
+    beside the parameters for the reader and ignored when loading.
+    """
+    import json
+
+    from hill_mj._io import atomic_open
+
+    document = {
+        "hill_mj_params": PARAMS_FILE_VERSION,
+        "name": name,
+        "source": source,
+        "params": params.as_dict(),
+        "units": dict(HillParams.UNITS),
+        **({"extra": extra} if extra else {}),
+    }
+    with atomic_open(path, "parameter file") as f:
+        json.dump(document, f, indent=2, ensure_ascii=False)
+        f.write("\n")
+    return path
+
+
+def load_params(path) -> HillParams:
+    """The validated HillParams of a parameter file written by :func:`save_params`."""
+    import json
+
+    try:
+        with open(path) as f:
+            document = json.load(f)
+    except OSError as exc:
+        raise ParameterError(f"cannot read the parameter file {str(path)!r}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"{str(path)!r} is not a hill_mj parameter file (invalid JSON: {exc})") from None
+    if not isinstance(document, dict) or document.get("hill_mj_params") != PARAMS_FILE_VERSION:
+        raise ParameterError(f"{str(path)!r} is not a hill_mj parameter file of version {PARAMS_FILE_VERSION} "
+                             f"(write one with `hill-mj fit ... --params-out FILE`)")
+    values = document.get("params")
+    fields = {f.name for f in dataclasses.fields(HillParams)}
+    if not isinstance(values, dict) or set(values) != fields:
+        given = set(values) if isinstance(values, dict) else set()
+        raise ParameterError(
+            f"{str(path)!r}: 'params' must give exactly {', '.join(sorted(fields))}; "
+            f"missing {', '.join(sorted(fields - given)) or 'none'}, unknown {', '.join(sorted(given - fields)) or 'none'}"
+        )
+    try:
+        return HillParams(**values)
+    except ParameterError as exc:
+        raise ParameterError(f"{str(path)!r}: {exc}") from None

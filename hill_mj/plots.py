@@ -158,3 +158,24 @@ def figure4_isometric(fibers, path: str | os.PathLike) -> Path:
     ax_h.set_ylabel("heat [mJ/g]")
     ax_h.legend(fontsize=8, loc="upper left")
     return save_figure(fig, path)
+
+
+def plot_fit(fit, path: str | os.PathLike, *, title: str = "Hill hyperbola fitted to force–velocity data") -> Path:
+    """Data (with SDs), the fitted hyperbola, and the residuals below it."""
+    fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    v = np.linspace(0, max(fit.Vmax_L0_s, fit.velocity_L0_s.max()), 400)
+    errors = fit.force_sd if fit.force_sd is not None else None
+    ax.errorbar(fit.velocity_L0_s, fit.force_mN_mm2, yerr=errors, fmt="o", capsize=3, label="data")
+    s = fit.summary()
+    ax.plot(v, fit.force(v), "k-", lw=1,
+            label=f"fit: P0 = {s['P0'][0]:.4g} ± {s['P0'][1]:.2g} mN/mm², a/P0 = {s['a/P0'][0]:.3g} ± "
+                  f"{s['a/P0'][1]:.2g},\n     b = {s['b'][0]:.3g} ± {s['b'][1]:.2g} L0/s, Vmax = {s['Vmax'][0]:.3g} L0/s")
+    ax.set_ylabel("force P [mN/mm²]")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    ax_r.axhline(0, color="k", lw=0.8)
+    ax_r.errorbar(fit.velocity_L0_s, fit.residuals_mN_mm2, yerr=errors, fmt="o", capsize=3)
+    ax_r.set_xlabel("shortening velocity v [L0/s]")
+    ax_r.set_ylabel("residual [mN/mm²]")
+    return save_figure(fig, path)

@@ -126,3 +126,67 @@ def test_console_entry_point(tmp_path):
     result = subprocess.run([sys.executable, "-m", "hill_mj", "isovelocity", "--velocity", "-1"],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "must be >= 0" in result.stderr and result.stdout == ""
+
+
+def _data_file(path, params, velocities, noise_sd, seed=5, with_sd=True):
+    rng = np.random.default_rng(seed)
+    P = hill.steady_force(params, velocities) + rng.normal(0, noise_sd, len(velocities))
+    with open(path, "w") as f:
+        f.write("velocity_L0_s,force_mN_mm2" + (",force_sd" if with_sd else "") + "\n")
+        for v, p in zip(velocities, P):
+            f.write(f"{v},{p}" + (f",{noise_sd}" if with_sd else "") + "\n")
+    return path
+
+
+def test_fit_command_and_its_parameter_file_everywhere(tmp_path):
+    p = hill_mj.HillParams.edl().replace(b=1.5, a=50.0)
+    data = _data_file(tmp_path / "data.csv", p, np.linspace(0, 0.9, 10) * p.Vmax_L0_s, 1.0)
+    code, out, err = run("fit", str(data), "--like", "edl", "--params-out", str(tmp_path / "fit.json"),
+                         "--plot", str(tmp_path / "fit.png"))
+    assert code == 0, err
+    assert "weighted by 1/force_sd²" in out and "95 % confidence interval" in out
+    values = {line.split()[0]: [float(x) for x in line.replace("[", " ").replace("]", " ").replace(",", " ").split()[1:5]]
+              for line in out.splitlines() if line.split() and line.split()[0] in ("P0", "a", "b", "Vmax")}
+    for name, true in (("P0", p.P0_mN_mm2), ("a", p.a_mN_mm2), ("b", p.b_L0_s), ("Vmax", p.Vmax_L0_s)):
+        value, se, lo, hi = values[name]
+        assert lo <= true <= hi and se > 0
+    assert (tmp_path / "fit.png").stat().st_size > 10000
+    fitted = hill_mj.params.load_params(tmp_path / "fit.json")
+    # Every other command takes the file.
+    code, out, err = run("isovelocity", "--params", str(tmp_path / "fit.json"), "--velocity", "1.0", "--quiet",
+                         "--csv", str(tmp_path / "iv.csv"))
+    assert code == 0, err
+    _, iv = read_csv(tmp_path / "iv.csv")
+    assert iv[-1, 4] == pytest.approx(float(hill.steady_force(fitted, 1.0)), rel=1e-6)
+    assert run("isometric", "--params", str(tmp_path / "fit.json"), "--duration", "0.1", "--quiet")[0] == 0
+    assert run("force-velocity", "--params", str(tmp_path / "fit.json"), "--velocities", "0.5,2", "--quiet")[0] == 0
+    code, _, err = run("reproduce", "--out", str(tmp_path / "rep"), "--points", "3", "--no-recording", "--quiet",
+                       "--params", f"edl={tmp_path / 'fit.json'}")
+    assert code == 0, err
+    assert "fit.json" not in (tmp_path / "rep" / "validation.md").read_text()  # but the parameters are:
+    assert f"{fitted.P0_mN_mm2:.5g}" in (tmp_path / "rep" / "validation.md").read_text()
+
+
+FIT_BAD = [
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,-3\n1,20\n", "force_mN_mm2 = -3.0 at point 2 is negative"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,nan\n1,20\n", "force_mN_mm2 is not a finite number at point 2"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n1,20\n", "need at least 3 distinct velocities"),
+    ("velocity_L0_s,force_mN_mm2\n0.8,60\n0.9,50\n1,40\n", "no point near isometric"),
+    ("speed,force\n0,100\n", "missing column(s) velocity_L0_s, force_mN_mm2"),
+]
+
+
+@pytest.mark.parametrize("text, message", FIT_BAD)
+def test_fit_refuses_bad_data(text, message, tmp_path):
+    data = tmp_path / "d.csv"
+    data.write_text(text)
+    code, _, err = run("fit", str(data), "--params-out", str(tmp_path / "p.json"))
+    assert code == 2 and message in err
+    assert os.listdir(tmp_path) == ["d.csv"]
+
+
+def test_params_and_fiber_are_exclusive(tmp_path):
+    code, _, err = run("isometric", "--fiber", "edl", "--params", str(tmp_path / "x.json"))
+    assert code == 2 and "not allowed with argument" in err
+    code, _, err = run("isometric", "--params", str(tmp_path / "x.json"))
+    assert code == 2 and "cannot read the parameter file" in err

@@ -50,3 +50,94 @@ def test_slack_points_are_left_out(params):
 def test_bad_points(v, P, match):
     with pytest.raises(FitError, match=match):
         fit_hyperbola(v, P)
+
+
+def test_confidence_intervals_cover_the_truth_in_95_percent_of_seeded_trials(record_property):
+    """200 noisy data sets (12 points, known SD 1 % of P0): each 95 % CI must hold the true value."""
+    from scipy import stats  # noqa: F401  (the fit's intervals use Student's t)
+
+    import hill_mj
+
+    p = hill_mj.HillParams.edl()
+    v = np.linspace(0.0, 0.9, 12) * p.Vmax_L0_s
+    sd = 0.01 * p.P0_mN_mm2
+    truth = {"P0": p.P0_mN_mm2, "a": p.a_mN_mm2, "b": p.b_L0_s, "a/P0": p.a_rel, "Vmax": p.Vmax_L0_s}
+    covered = dict.fromkeys(truth, 0)
+    trials = 200
+    for seed in range(trials):
+        rng = np.random.default_rng(seed)
+        fit = fit_hyperbola(v, hill.steady_force(p, v) + rng.normal(0, sd, v.size), force_sd=np.full(v.size, sd))
+        for name, (_, _, (lo, hi), _) in fit.summary().items():
+            covered[name] += lo <= truth[name] <= hi
+    coverage = {k: c / trials for k, c in covered.items()}
+    record_property("coverage", coverage)
+    assert all(c >= 0.95 for c in coverage.values()), coverage
+
+
+def test_agrees_with_an_independent_least_squares_fit(params):
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(3)
+    v = np.linspace(0.0, 0.9, 15) * params.Vmax_L0_s
+    sd = rng.uniform(0.5, 2.0, v.size)
+    P = hill.steady_force(params, v) + rng.normal(0, sd)
+    fit = fit_hyperbola(v, P, force_sd=sd)
+    model = lambda x: (x[2] * x[0] - x[1] * v) / (x[2] + v)  # noqa: E731
+    ref = least_squares(lambda x: (P - model(x)) / sd, x0=[P.max(), 0.3 * P.max(), 1.0], xtol=1e-15, ftol=1e-15)
+    np.testing.assert_allclose([fit.P0_mN_mm2, fit.a_mN_mm2, fit.b_L0_s], ref.x, rtol=1e-6)
+    J = ref.jac
+    np.testing.assert_allclose(fit.covariance, np.linalg.inv(J.T @ J), rtol=1e-4)
+
+
+@pytest.mark.parametrize(
+    "v, P, sd, match",
+    [
+        ([0.0, 0.5, 1.0], [100.0, -1.0, 30.0], None, r"force_mN_mm2 = -1.0 at point 2 is negative"),
+        ([0.0, 0.5, 1.0], [100.0, math.nan, 30.0], None, r"force_mN_mm2 is not a finite number at point 2"),
+        ([0.0, -0.5, 1.0], [100.0, 50.0, 30.0], None, r"velocity_L0_s = -0.5 at point 2 is negative \(lengthening\)"),
+        ([0.0, 0.5], [100.0, 50.0], None, r"need at least 3 distinct velocities"),
+        ([0.5, 0.7, 1.0], [50.0, 40.0, 30.0], None, r"no point near isometric: the slowest velocity, 0.5 L0/s"),
+        ([0.0, 0.5, 1.0], [100.0, 50.0, 30.0], [1.0, 0.0, 1.0], r"force_sd = 0.0 at point 2 must be positive"),
+    ],
+)
+def test_data_that_cannot_be_fitted(v, P, sd, match):
+    from hill_mj.fit import check_data
+
+    with pytest.raises(FitError, match=match):
+        check_data(v, P, sd)
+
+
+def test_reading_data_files(tmp_path):
+    from hill_mj.fit import read_force_velocity_csv
+
+    good = tmp_path / "good.csv"
+    good.write_text("# a comment line\nvelocity_L0_s,force_mN_mm2\n0,100\n0.5,50\n1.0,30\n")
+    v, P, sd = read_force_velocity_csv(good)
+    assert v.tolist() == [0, 0.5, 1.0] and P.tolist() == [100, 50, 30] and sd is None
+    bad = tmp_path / "bad.csv"
+    bad.write_text("velocity,force\n0,1\n")
+    with pytest.raises(FitError, match=r"missing column\(s\) velocity_L0_s, force_mN_mm2; its header is velocity, force"):
+        read_force_velocity_csv(bad)
+    bad.write_text("velocity_L0_s,force_mN_mm2\n0,100\n0.5,fifty\n")
+    with pytest.raises(FitError, match=r"line 3: force_mN_mm2 = 'fifty' is not a number"):
+        read_force_velocity_csv(bad)
+    with pytest.raises(FitError, match="cannot read"):
+        read_force_velocity_csv(tmp_path / "missing.csv")
+
+
+def test_fitted_preset_round_trips_through_the_simulation(tmp_path):
+    """Simulate force-velocity with a fitted preset, fit the simulated points again: same constants."""
+    import hill_mj
+    from hill_mj.params import load_params, save_params
+
+    p = hill_mj.HillParams.soleus()
+    rng = np.random.default_rng(11)
+    v = np.linspace(0.0, 0.9, 10) * p.Vmax_L0_s
+    first = fit_hyperbola(v, hill.steady_force(p, v) + rng.normal(0, 2.0, v.size))
+    path = save_params(first.as_params(p), tmp_path / "fit.json", name="fit", source="test")
+    fitted = load_params(path)
+    assert fitted.P0_mN_mm2 == first.P0_mN_mm2 and fitted.alpha_mN_mm2_per_L0 == pytest.approx(first.P0_mN_mm2 / 0.1)
+    curve = hill_mj.force_velocity(fitted, np.linspace(0.02, 0.95, 10) * fitted.Vmax_L0_s)
+    again = fit_hyperbola(curve.velocity_L0_s, curve.force_mN_mm2)
+    for name in ("P0_mN_mm2", "a_mN_mm2", "b_L0_s"):
+        assert getattr(again, name) == pytest.approx(getattr(first, name), rel=1e-3)

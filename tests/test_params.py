@@ -78,3 +78,41 @@ def test_unknown_preset_lists_the_presets():
 def test_frozen():
     with pytest.raises(AttributeError):
         HillParams.soleus().b_L0_s = 1.0
+
+
+def test_parameter_file_round_trip(tmp_path):
+    from hill_mj.params import load_params, save_params
+
+    p = HillParams.edl().replace(b=1.234567890123)
+    path = save_params(p, tmp_path / "p.json", name="test", source="a test", extra={"note": 1})
+    assert load_params(path) == p
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("not json", "invalid JSON"),
+        ('{"hill_mj_params": 2, "params": {}}', "is not a hill_mj parameter file of version 1"),
+        ('{"hill_mj_params": 1, "params": {"P0_mN_mm2": 1}}', "missing Lse0_L0, a_mN_mm2"),
+    ],
+)
+def test_bad_parameter_files(tmp_path, text, match):
+    from hill_mj.params import load_params
+
+    path = tmp_path / "p.json"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=match):
+        load_params(path)
+
+
+def test_parameter_file_values_are_validated(tmp_path):
+    import json
+
+    from hill_mj.params import load_params, save_params
+
+    path = save_params(HillParams.soleus(), tmp_path / "p.json", name="x", source="y")
+    doc = json.loads(path.read_text())
+    doc["params"]["b_L0_s"] = -1
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ParameterError, match=r"p.json': HillParams.b_L0_s = -1 L0/s is not allowed"):
+        load_params(path)
