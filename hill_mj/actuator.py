@@ -5,7 +5,7 @@ Each time MuJoCo calls ``mjcb_control`` (once per Euler step, four times per RK4
 the CE shortening s = Lce_ref - Lce from ``d.actuator_length`` and ``d.act``, and writes
 
     ctrl[name]      = ds/dt = v_ce,    v_ce = b (P0 - P) / (a + P),   P = max(alpha (L - L_ref + s), 0)
-    ctrl[name/heat] = dH/dt = k + a v_ce                                       (Hill 1938 heat)
+    ctrl[name/heat] = dH/dt = h + c v_ce        (Hill 1938: h = k, c = a; or the muscle's heat model)
 
 MuJoCo then integrates s and H in ``d.act`` and applies the SE force -P itself (see
 :mod:`hill_mj.model`). Nothing about the muscle is kept in Python: the parameters come from the
@@ -63,14 +63,16 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             mu.params.P0_mN_mm2,
             mu.params.a_mN_mm2,
             mu.params.b_L0_s,
-            mu.params.k_power_density,
+            *(mu.heat_model.linear(mu.params) or (0.0, 0.0)),  # dH/dt = h + c v_ce
         )
         for mu in table
     )
-    if len(rows) == 1:
+    # Heat models that are not linear in v_ce are evaluated by their own (slower) function.
+    nonlinear = {i: _heat_function(mu) for i, mu in enumerate(table) if mu.heat_model.linear(mu.params) is None}
+    if len(rows) == 1 and not nonlinear:
         _single[key] = (length, act, ctrl, *rows[0])
-    elif len(rows) <= SCALAR_MAX_MUSCLES:
-        _cache[key] = (length, act, ctrl, rows)
+    elif nonlinear or len(rows) <= SCALAR_MAX_MUSCLES:
+        _cache[key] = (length, act, ctrl, tuple(r + (nonlinear.get(i),) for i, r in enumerate(rows)))
     else:
         i_force, i_heat, j_ce, *constants = (np.array(c) for c in zip(*rows))
         work = np.empty((2, len(rows)))  # scratch for P and v_ce
@@ -101,7 +103,7 @@ def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: C
     your own ``mjcb_control`` if you prefer to manage the slot.
     """
     try:
-        length, act, ctrl, i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k = _single[_id(d)]
+        length, act, ctrl, i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c = _single[_id(d)]
     except KeyError:
         _control_many(m, d)
         return
@@ -112,7 +114,7 @@ def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: C
         P = 0.0
     v = b * (P0 - P) / (a + P)
     ctrl[i_force] = v
-    ctrl[i_heat] = k + a * v
+    ctrl[i_heat] = h + c * v
 
 
 def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -126,15 +128,15 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             return
     length, act, ctrl, rows = _cache[key]
     if not rows or type(rows[0]) is tuple:
-        for i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k in rows:
+        for i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c, heat in rows:
             P = alpha * (length[i_force] - l_ref + act[j_ce])
             if P < 0.0:
                 P = 0.0
             v = b * (P0 - P) / (a + P)
             ctrl[i_force] = v
-            ctrl[i_heat] = k + a * v
+            ctrl[i_heat] = h + c * v if heat is None else heat(v)
     else:  # the same arithmetic, vectorised, in preallocated scratch arrays
-        i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, k, (P, v) = rows
+        i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c, (P, v) = rows
         np.subtract(length[i_force], l_ref, out=P)
         P += act[j_ce]
         P *= alpha
@@ -143,7 +145,13 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         v *= b
         v /= np.add(a, P)
         ctrl[i_force] = v
-        ctrl[i_heat] = k + a * v
+        ctrl[i_heat] = h + c * v
+
+
+def _heat_function(mu) -> Callable[[float], float]:
+    """dH/dt(v_ce) for a muscle whose heat model is not linear in v_ce."""
+    model, params = mu.heat_model, mu.params
+    return lambda v: float(model.heat_rate(params, v))
 
 
 def forget(d: mujoco.MjData | None = None) -> None:

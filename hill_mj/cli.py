@@ -13,9 +13,10 @@ from typing import Callable, Sequence, TextIO
 
 import numpy as np
 
-from hill_mj import hill
+from hill_mj import energetics, hill
 from hill_mj._io import OutputError, check_writable
 from hill_mj.clamps import ClampError
+from hill_mj.energetics import ENERGETICS, energetics_for
 from hill_mj.fit import FitError
 from hill_mj.model import INTEGRATORS, ModelError
 from hill_mj.params import PRESETS, HillParams, ParameterError, load_params, preset, save_params
@@ -91,11 +92,14 @@ def _velocity_list(text: str) -> list[float]:
 def build_parser() -> argparse.ArgumentParser:
     common = _ArgumentParser(add_help=False)
     group = common.add_argument_group("muscle and simulation")
-    which_params = group.add_mutually_exclusive_group()
-    which_params.add_argument("--fiber", choices=list(PRESETS), default="soleus",
-                              help="parameter preset (default: %(default)s)")
-    which_params.add_argument("--params", dest="params_file", metavar="FILE",
-                       help="parameters from a file written by `hill-mj fit --params-out` (instead of --fiber)")
+    group.add_argument("--fiber", choices=list(PRESETS), default="soleus",
+                       help="fibre type and its parameter preset (default: %(default)s)")
+    group.add_argument("--params", dest="params_file", metavar="FILE",
+                       help="parameters from a file written by `hill-mj fit --params-out`, instead of the "
+                            "--fiber preset's (--fiber still names the fibre type)")
+    group.add_argument("--energetics", choices=list(ENERGETICS), default="hill1938",
+                       help="heat model: Hill 1938 (k + a v), a shortening-heat coefficient fitted to Barclay "
+                            "1993, or Umberger 2003 (default: %(default)s)")
     symbols = ", ".join(f"{s} [{HillParams.UNITS[f]}]" for s, f in HillParams.SYMBOLS.items())
     group.add_argument("--set", dest="overrides", metavar="NAME=VALUE", type=_assignment, action="append",
                        default=[], help=f"override a preset parameter; NAME is one of {symbols}")
@@ -193,8 +197,9 @@ def _print_trace_summary(trace: Trace, out: TextIO) -> None:
             f"(estimated error {m['steady_error_estimate']:.2g})\n"
             f"steady force {m['steady_force_mN_mm2']:.8g} mN/mm² (closed form {closed:.8g}, relative difference {rel:.2g})\n"
         )
+    isometric_rate = float(energetics.to_mW_per_g(p, trace.heat_model.heat_rate(p, 0.0)))
     out.write(f"heat {trace.heat_mJ_g[-1]:.5g} mJ/g; heat rate at the end {trace.heat_rate_mW_g[-1]:.5g} mW/g "
-              f"(k = {p.k_mW_g:.5g} mW/g)\n")
+              f"({trace.heat_model.name} heat model, isometric rate {isometric_rate:.5g} mW/g)\n")
 
 
 def _print_curve_summary(curve: ForceVelocityCurve, out: TextIO) -> None:
@@ -266,8 +271,8 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
     params = _params(args)
     csv_path = check_writable(args.csv, "CSV") if args.csv else None
     rrd_path = check_writable(args.rrd, "rerun recording") if args.rrd else None
-    fiber = "params" if args.params_file else args.fiber
-    common = dict(dt_s=args.dt, integrator=args.integrator, meta={"fiber": fiber})
+    common = dict(dt_s=args.dt, integrator=args.integrator, heat_model=energetics_for(args.energetics, args.fiber),
+                  meta={"fiber": args.fiber})
     say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
 
     if args.command == "isometric":

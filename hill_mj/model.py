@@ -12,7 +12,8 @@ A Hill muscle called ``name`` on a tendon is two MuJoCo actuators and one custom
 ``name/heat`` (general actuator, dyntype integrator, zero gain: no force)
     Its ``act`` is the heat produced since reset, H, in mN/mm²·L0; its ctrl is the heat rate.
 ``hill_mj/name`` (custom numeric)
-    The parameters, in the order of :data:`NUMERIC_FIELDS`; the single source the callback reads.
+    The parameters, in the order of :data:`NUMERIC_FIELDS`, and the heat model (a code and its
+    three parameters, see :mod:`hill_mj.energetics`); the single source the callback reads.
 
 ``L_ref`` is the MTU length at which the SE is just taut while the CE has its reference length
 ``L_ref - Lse0``; in the slider rig of ``hill_mj.models.mtu`` it is L0 = 1. Storing s rather than
@@ -27,6 +28,7 @@ import math
 import mujoco
 import numpy as np
 
+from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import HillParams, ParameterError
 
 __all__ = [
@@ -44,8 +46,11 @@ __all__ = [
 NUMERIC_PREFIX = "hill_mj/"
 HEAT_SUFFIX = "/heat"
 #: Layout of the custom numeric ``hill_mj/<name>``: a layout version, then the fields below.
-NUMERIC_VERSION = 1.0
-NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + ("length_ref_L0",)
+#: Version 1 (no heat model fields: Hill 1938) is still read.
+NUMERIC_VERSION = 2.0
+NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
+    "length_ref_L0", "heat_model", "heat_p1", "heat_p2", "heat_p3")
+_V1_FIELDS = NUMERIC_FIELDS[:-4]
 #: Lower end of the force actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
@@ -73,10 +78,17 @@ def add_muscle(
     name: str = "muscle",
     tendon: str,
     length_ref_L0: float = 1.0,
+    heat_model: HeatModel | None = None,
 ) -> None:
-    """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``."""
+    """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``.
+
+    ``heat_model`` is one of :mod:`hill_mj.energetics`'s (default: Hill 1938).
+    """
+    heat_model = Hill1938() if heat_model is None else heat_model
     if not isinstance(params, HillParams):
         raise TypeError(f"params must be a HillParams, got {type(params).__name__}")
+    if not isinstance(heat_model, (Hill1938, ShorteningHeat, Umberger2003)):
+        raise TypeError(f"heat_model must be a heat model of hill_mj.energetics, got {type(heat_model).__name__}")
     tendons = [t.name for t in spec.tendons]
     if tendon not in tendons:
         raise ModelError(
@@ -119,7 +131,7 @@ def add_muscle(
     heat.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
     heat.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
-    values = [getattr(params, f) for f in NUMERIC_FIELDS[:-1]] + [length_ref_L0]
+    values = [getattr(params, f) for f in _V1_FIELDS[:-1]] + [length_ref_L0, heat_model.code, *heat_model.numeric()]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *values])
 
 
@@ -133,6 +145,7 @@ class Muscle:
 
     name: str
     params: HillParams
+    heat_model: HeatModel
     length_ref_L0: float
     force_actuator: int  # actuator id of ``name``; ctrl index of ds/dt = v_ce
     heat_actuator: int  # actuator id of ``name/heat``; ctrl index of dH/dt
@@ -179,14 +192,19 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         name = numeric_name[len(NUMERIC_PREFIX):]
         adr, size = model.numeric_adr[i], model.numeric_size[i]
         data = model.numeric_data[adr:adr + size]
-        if size != 1 + len(NUMERIC_FIELDS) or data[0] != NUMERIC_VERSION:
+        layout = {NUMERIC_VERSION: NUMERIC_FIELDS, 1.0: _V1_FIELDS}.get(float(data[0]) if size else None)
+        if layout is None or size != 1 + len(layout):
             raise ModelError(
                 f"numeric {numeric_name!r} has {size} values (version {data[0] if size else '?'}); "
-                f"hill_mj {NUMERIC_VERSION:g} expects {1 + len(NUMERIC_FIELDS)}: "
-                f"version, {', '.join(NUMERIC_FIELDS)}"
+                f"hill_mj expects {1 + len(NUMERIC_FIELDS)}: version {NUMERIC_VERSION:g}, {', '.join(NUMERIC_FIELDS)}"
             )
-        values = dict(zip(NUMERIC_FIELDS, (float(x) for x in data[1:])))
+        values = dict(zip(layout, (float(x) for x in data[1:])))
         length_ref = values.pop("length_ref_L0")
+        heat = [values.pop(k) for k in ("heat_model", "heat_p1", "heat_p2", "heat_p3") if k in values]
+        try:
+            heat_model = from_numeric(heat[0], heat[1:]) if heat else Hill1938()
+        except ParameterError as exc:
+            raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
         params = HillParams(**values)
         force_id = _actuator_id(model, name)
         heat_id = _actuator_id(model, name + HEAT_SUFFIX)
@@ -223,6 +241,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
             Muscle(
                 name=name,
                 params=params,
+                heat_model=heat_model,
                 length_ref_L0=length_ref,
                 force_actuator=force_id,
                 heat_actuator=heat_id,

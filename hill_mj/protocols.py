@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from hill_mj import actuator
+from hill_mj.energetics import HeatModel
 from hill_mj.clamps import Clamp, ClampError, ConstantVelocity, Isometric, check_lengths
 from hill_mj.model import INTEGRATORS, muscle
 from hill_mj.models import mtu
@@ -102,6 +103,7 @@ class Simulation:
         params: the muscle.
         dt_s: MuJoCo time step, s.
         integrator: one of ``euler``, ``rk4``, ``implicit``, ``implicitfast``.
+        heat_model: a heat model of :mod:`hill_mj.energetics` (default: Hill 1938).
         meta: labels copied into every Trace (e.g. ``fiber``, ``protocol``).
     """
 
@@ -111,6 +113,7 @@ class Simulation:
         *,
         dt_s: float = DEFAULT_DT_S,
         integrator: str = DEFAULT_INTEGRATOR,
+        heat_model: HeatModel | None = None,
         meta: dict | None = None,
     ):
         dt_s = _positive_finite("dt_s", dt_s, "s")
@@ -128,10 +131,11 @@ class Simulation:
         self.params = params
         self.dt_s = dt_s
         self.integrator = integrator
-        self.model = mtu.compile_model(params, timestep_s=dt_s, integrator=integrator)
+        self.model = mtu.compile_model(params, timestep_s=dt_s, integrator=integrator, heat_model=heat_model)
         self.data = mujoco.MjData(self.model)
         self.muscle = muscle(self.model, mtu.MUSCLE)
-        self.meta = {"dt_s": dt_s, "integrator": integrator, **(meta or {})}
+        self.heat_model = self.muscle.heat_model
+        self.meta = {"dt_s": dt_s, "integrator": integrator, "heat_model": self.heat_model.name, **(meta or {})}
         self._chunks: list[tuple[np.ndarray, ...]] = []  # (time, L, CE shortening s, heat, v) per segment
         self._target_L0 = 1.0  # where the clamp has put the MTU at the current time
         self._max_deviation_L0 = 0.0
@@ -285,6 +289,7 @@ class Simulation:
             velocity_L0_s=v,
             heat_density=h,
             meta={**self.meta, "clamp_max_deviation_L0": self._max_deviation_L0, **meta},
+            heat_model=self.heat_model,
         )
 
 
@@ -298,10 +303,12 @@ def isometric(
     length_L0: float = 1.0,
     dt_s: float = DEFAULT_DT_S,
     integrator: str = DEFAULT_INTEGRATOR,
+    heat_model: HeatModel | None = None,
     meta: dict | None = None,
 ) -> Trace:
     """Isometric tetanus: the MTU held at ``length_L0`` for ``duration_s`` from rest."""
-    sim = Simulation(params, dt_s=dt_s, integrator=integrator, meta={"protocol": "isometric", **(meta or {})})
+    sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
+                     meta={"protocol": "isometric", **(meta or {})})
     sim.run(Isometric(length_L0), duration_s)
     return sim.trace()
 
@@ -431,6 +438,7 @@ def isovelocity(
     steady_rtol: float = DEFAULT_STEADY_RTOL,
     dt_s: float = DEFAULT_DT_S,
     integrator: str = DEFAULT_INTEGRATOR,
+    heat_model: HeatModel | None = None,
     meta: dict | None = None,
 ) -> Trace:
     """Isometric until the force plateaus, then shortening at a constant velocity (Barclay 1993).
@@ -450,7 +458,8 @@ def isovelocity(
     if duration_s is not None:
         _check_shortening(params, velocity, _positive_finite("duration_s", duration_s, "s"))
     sim = Simulation(
-        params, dt_s=dt_s, integrator=integrator, meta={"protocol": "isovelocity", **(meta or {})}
+        params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
+        meta={"protocol": "isovelocity", **(meta or {})},
     )
     _hold(sim, hold_s, plateau_fraction)
     info = _shorten(sim, velocity, duration_s, steady_rtol)
@@ -474,6 +483,7 @@ def force_velocity(
     steady_rtol: float = DEFAULT_STEADY_RTOL,
     dt_s: float = DEFAULT_DT_S,
     integrator: str = DEFAULT_INTEGRATOR,
+    heat_model: HeatModel | None = None,
     meta: dict | None = None,
     progress: Callable[[int, int, float], None] | None = None,
 ) -> ForceVelocityCurve:
@@ -490,7 +500,8 @@ def force_velocity(
     if duration_s is not None:
         _check_shortening(params, max(velocities), _positive_finite("duration_s", duration_s, "s"))
     base = Simulation(
-        params, dt_s=dt_s, integrator=integrator, meta={"protocol": "isovelocity", **(meta or {})}
+        params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
+        meta={"protocol": "isovelocity", **(meta or {})},
     )
     _hold(base, hold_s, plateau_fraction)
     traces, rows = [], []
@@ -511,5 +522,6 @@ def force_velocity(
         steady_error_estimate=col("steady_error_estimate"),
         traces=tuple(traces),
         meta={"protocol": "force_velocity", "dt_s": dt_s, "integrator": integrator,
-              "steady_rtol": steady_rtol, "duration_s": duration_s, **(meta or {})},
+              "heat_model": base.heat_model.name, "steady_rtol": steady_rtol, "duration_s": duration_s,
+              **(meta or {})},
     )

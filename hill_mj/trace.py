@@ -59,6 +59,7 @@ class Trace:
     velocity_L0_s: np.ndarray
     heat_density: np.ndarray  # mN/mm²·L0 (kJ/m³), as MuJoCo integrated it in d.act
     meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+    heat_model: energetics.HeatModel = dataclasses.field(default_factory=energetics.Hill1938)
 
     # --- derived, all in the units their names carry -------------------------------------------
     @property
@@ -77,8 +78,8 @@ class Trace:
 
     @property
     def heat_rate_mW_g(self) -> np.ndarray:
-        """Hill heat rate k + a v_ce, mW/g."""
-        return energetics.to_mW_per_g(self.params, energetics.heat_rate(self.params, self.ce_velocity_L0_s))
+        """Heat rate of the run's heat model at the sampled CE velocity (Hill 1938: k + a v_ce), mW/g."""
+        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s))
 
     @property
     def power_mW_g(self) -> np.ndarray:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import mujoco
 
+from hill_mj.energetics import HeatModel
 from hill_mj.model import INTEGRATORS, add_muscle
 from hill_mj.params import HillParams
 
@@ -23,8 +24,10 @@ def spec(
     *,
     timestep_s: float = 0.001,
     integrator: str = "rk4",
+    heat_model: HeatModel | None = None,
 ) -> mujoco.MjSpec:
-    """The rig as an MjSpec, with a Hill muscle of ``params`` on its tendon and a ``rest`` key."""
+    """The rig as an MjSpec, with a Hill muscle of ``params`` (and ``heat_model``, default Hill 1938)
+    on its tendon and a ``rest`` key."""
     if not (isinstance(timestep_s, (int, float)) and 0 < timestep_s < float("inf")):
         raise ValueError(f"timestep_s = {timestep_s!r} s: must be positive and finite")
     if integrator not in INTEGRATORS:
@@ -32,7 +35,7 @@ def spec(
     s = mujoco.MjSpec.from_file(str(XML_PATH))
     s.option.timestep = float(timestep_s)
     s.option.integrator = INTEGRATORS[integrator]
-    add_muscle(s, params, name=MUSCLE, tendon=TENDON, length_ref_L0=1.0)
+    add_muscle(s, params, name=MUSCLE, tendon=TENDON, length_ref_L0=1.0, heat_model=heat_model)
     s.add_key(name=REST_KEY, qpos=[1.0])
     return s
 

@@ -185,8 +185,6 @@ def test_fit_refuses_bad_data(text, message, tmp_path):
     assert os.listdir(tmp_path) == ["d.csv"]
 
 
-def test_params_and_fiber_are_exclusive(tmp_path):
-    code, _, err = run("isometric", "--fiber", "edl", "--params", str(tmp_path / "x.json"))
-    assert code == 2 and "not allowed with argument" in err
+def test_missing_parameter_file(tmp_path):
     code, _, err = run("isometric", "--params", str(tmp_path / "x.json"))
     assert code == 2 and "cannot read the parameter file" in err
