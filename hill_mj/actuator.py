@@ -149,9 +149,8 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
 
 
 def _heat_function(mu) -> Callable[[float], float]:
-    """dH/dt(v_ce) for a muscle whose heat model is not linear in v_ce."""
-    model, params = mu.heat_model, mu.params
-    return lambda v: float(model.heat_rate(params, v))
+    """dH/dt(v_ce) for a muscle whose heat model is not linear in v_ce (the model's scalar form)."""
+    return mu.heat_model.scalar(mu.params)
 
 
 def forget(d: mujoco.MjData | None = None) -> None:

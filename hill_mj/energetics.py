@@ -155,6 +155,11 @@ class ShorteningHeat:
     def linear(self, p: HillParams) -> tuple[float, float] | None:
         return (self._maintenance(p), self.coefficient_mN_mm2) if self.velocity_coefficient == 0 else None
 
+    def scalar(self, p: HillParams) -> Callable[[float], float]:
+        """:meth:`heat_rate` for one float, in plain Python (what the control callback calls)."""
+        h, c0, c1_per_vmax = self._maintenance(p), self.coefficient_mN_mm2, self.velocity_coefficient / p.Vmax_L0_s
+        return lambda v: h + c0 * (1.0 + c1_per_vmax * (v if v > 0.0 else 0.0)) * v
+
     def numeric(self) -> tuple[float, float, float]:
         m = -1.0 if self.maintenance_mW_g is None else self.maintenance_mW_g  # -1: the muscle's k
         return (self.coefficient_mN_mm2, self.velocity_coefficient, m)
@@ -210,6 +215,24 @@ class Umberger2003:
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
         return None
+
+    def scalar(self, p: HillParams) -> Callable[[float], float]:
+        """:meth:`heat_rate` for one float, in plain Python (what the control callback calls)."""
+        r, S, lopt = self.slow_twitch_fraction, self.aerobic_factor, p.Lce0_L0
+        vmax = p.Vmax_L0_s / lopt
+        alpha_st, alpha_ft = 100.0 / (vmax / 2.5), 153.0 / vmax
+        maintenance = S * (128.0 * (1.0 - r) + 25.0)
+        to_model = p.density_kg_m3 / 1000.0  # W/kg -> mN/mm²·L0/s
+
+        def rate(v_L0_s: float) -> float:
+            v = v_L0_s / lopt
+            if v >= 0.0:
+                heat = maintenance + S * (min(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r))
+            else:
+                heat = maintenance + S * 4.0 * alpha_st * -v
+            return (heat if heat > 1.0 else 1.0) * to_model
+
+        return rate
 
     def numeric(self) -> tuple[float, float, float]:
         return (self.slow_twitch_fraction, self.aerobic_factor, 0.0)

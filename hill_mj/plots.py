@@ -179,3 +179,44 @@ def plot_fit(fit, path: str | os.PathLike, *, title: str = "Hill hyperbola fitte
     ax_r.set_xlabel("shortening velocity v [L0/s]")
     ax_r.set_ylabel("residual [mN/mm²]")
     return save_figure(fig, path)
+
+
+def figure5_energetics(fibers, path: str | os.PathLike) -> Path:
+    """Fig. 5: mechanical efficiency (A) and energy rate over the isometric rate (B) against V/Vmax,
+    for each heat model, with Barclay's peak efficiencies (1996) and 0.95 Vmax energy ratios (1993)."""
+    from hill_mj.params import preset
+    from hill_mj.references import BARCLAY_1993, BARCLAY_1996
+
+    styles = {"hill1938": "-", "shortening_heat": "--", "umberger2003": ":"}
+    markers = {"hill1938": "o", "shortening_heat": "s", "umberger2003": "^"}
+    fig, (ax_e, ax_r) = plt.subplots(1, 2, figsize=(12, 4.6))
+    for fiber, r in fibers.items():
+        ref, colour = preset(fiber), _FIBER_COLOURS.get(fiber)
+        for option, er in r.energetics.items():
+            x = er.curve.velocity_L0_s / ref.Vmax_L0_s
+            label = f"{_FIBER_NAMES.get(fiber, fiber)}, {option}"
+            ax_e.plot(x, er.efficiency, styles.get(option, "-"), marker=markers.get(option, "o"), ms=4,
+                      color=colour, label=f"{label}: peak {er.peak_efficiency:.3f}")
+            ax_r.plot(x, er.energy_rate_ratio, styles.get(option, "-"), marker=markers.get(option, "o"), ms=4,
+                      color=colour, label=label)
+        peak = BARCLAY_1996.get(fiber, {}).get("peak_efficiency")
+        if peak is not None:
+            ax_e.axhline(peak.value, color=colour, lw=2, alpha=0.35,
+                         label=f"{_FIBER_NAMES.get(fiber, fiber)}: Barclay 1996 peak {peak.value:g} (25 °C)")
+        ratio = BARCLAY_1993.get(fiber, {}).get("energy_rate_ratio_095")
+        if ratio is not None:
+            ax_r.errorbar([0.95], [ratio.value], yerr=[ratio.spread], fmt="D", ms=8, color=colour, mec="k", capsize=4,
+                          label=f"{_FIBER_NAMES.get(fiber, fiber)}: Barclay 1993, {ratio.value:g} ± {ratio.spread:g}")
+    ax_e.set_title("A  mechanical efficiency = work / (heat + work)", loc="left")
+    ax_e.set_xlabel("V / Vmax  (Vmax from Barclay 1993 constants)")
+    ax_e.set_ylabel("efficiency")
+    ax_e.set_xlim(0, 1)
+    ax_e.set_ylim(bottom=0)
+    ax_e.legend(fontsize=7, loc="upper right")
+    ax_r.set_title("B  (heat rate + power) / isometric heat rate", loc="left")
+    ax_r.set_xlabel("V / Vmax")
+    ax_r.set_ylabel("energy rate ratio")
+    ax_r.set_xlim(0, 1)
+    ax_r.set_ylim(bottom=0)
+    ax_r.legend(fontsize=7, loc="lower right")
+    return save_figure(fig, path)

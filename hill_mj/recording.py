@@ -5,7 +5,9 @@ Entity paths are ``<fiber>/<protocol>[/v<velocity>]/<quantity>``, e.g.
 (a duration, s) with its unit in its name; the three lengths share the entity ``lengths``. A
 force–velocity table goes under ``<fiber>/force_velocity/<quantity>`` on the ``velocity_point``
 sequence timeline. Its clamps all continue one simulated isometric hold, so the hold is recorded
-once, as ``<fiber>/isovelocity/hold``, and each run from the moment it starts to shorten.
+once, as ``<fiber>/isovelocity/hold``, and each run from the moment it starts to shorten. Runs
+with a heat model other than Hill 1938 carry its name after the protocol
+(``edl/isovelocity/umberger2003/v2.3/heat``).
 
 Everything is built as rerun chunks and sent in one call: the series of one run share one Arrow
 batch (split per entity by rerun's ``Chunk.from_record_batch``), and each entity gets one static
@@ -52,10 +54,12 @@ Recordable = Union[Trace, ForceVelocityCurve]
 
 
 def entity_root(item: Recordable) -> str:
-    """Where an item is logged: fiber, protocol and, for an isovelocity run, its velocity."""
+    """Where an item is logged: fiber, protocol, heat model unless Hill 1938, and an isovelocity run's velocity."""
     fiber = item.meta.get("fiber", "muscle")
     protocol = item.meta.get("protocol", "run")
     root = f"{fiber}/{protocol}"
+    if item.meta.get("heat_model", "hill1938") != "hill1938":
+        root += f"/{item.meta['heat_model']}"
     if isinstance(item, Trace) and protocol == "isovelocity" and "velocity_L0_s" in item.meta:
         root += f"/v{item.meta['velocity_L0_s']:.4g}"
     return root
@@ -257,6 +261,9 @@ def start_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Pendin
     chunks = [Chunk.from_columns("about", [], rr.TextDocument.columns(text=[about], media_type=["text/markdown"]))]
     for r in fibers.values():
         chunks += curve_chunks(r.curve) + trace_chunks(r.isometric)
+        for option, er in r.energetics.items():
+            if option != "hill1938":  # the Hill 1938 runs are the ones above
+                chunks += curve_chunks(er.curve)
     chunks += trace_chunks(holmes) + _figure_chunks(fibers)
     return PendingRecording(path, chunks, "hill_mj reproduce", reproduction_blueprint(list(fibers)))
 

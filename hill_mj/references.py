@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
-__all__ = ["Reported", "BARCLAY_1993", "BARCLAY_1993_RATIOS", "HOLMES_2006_TABLE1", "HolmesRow"]
+__all__ = ["Reported", "BARCLAY_1993", "BARCLAY_1993_RATIOS", "BARCLAY_1996", "HOLMES_2006_TABLE1", "HolmesRow"]
 
 BARCLAY = "Barclay, Constable & Gibbs 1993, J Physiol 472:61-80"
 HOLMES = "Holmes 2006, Adv Physiol Educ 30:67-72, Table 1"
@@ -43,6 +43,14 @@ BARCLAY_1993_RATIOS = {
     "Vmax": Reported(2.5, None, "1", f"{BARCLAY}, abstract"),
     "peak_power": Reported(3.0, None, "1", f"{BARCLAY}, abstract"),
     "isometric_heat_rate": Reported(5.0, None, "1", f"{BARCLAY}, abstract"),
+}
+
+
+#: Peak mechanical efficiency (work / (heat + work)) of mouse soleus and EDL at 25 °C, 4 °C warmer
+#: than the 1993 experiments the presets come from.
+BARCLAY_1996 = {
+    "soleus": {"peak_efficiency": Reported(0.425, None, "1", "Barclay 1996, J Physiol 497:781-794 (25 °C)")},
+    "edl": {"peak_efficiency": Reported(0.333, None, "1", "Barclay 1996, J Physiol 497:781-794 (25 °C)")},
 }
 
 

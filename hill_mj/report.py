@@ -21,7 +21,7 @@ import mujoco
 from hill_mj import hill
 from hill_mj._io import atomic_open
 from hill_mj.params import preset
-from hill_mj.references import BARCLAY, BARCLAY_1993, BARCLAY_1993_RATIOS, HOLMES_2006_TABLE1
+from hill_mj.references import BARCLAY, BARCLAY_1993, BARCLAY_1993_RATIOS, BARCLAY_1996, HOLMES_2006_TABLE1
 from hill_mj.trace import Trace
 
 if TYPE_CHECKING:
@@ -38,6 +38,8 @@ RATIO_RTOL = 0.10
 PEAK_POWER_RTOL = 0.10
 #: Tolerance for the isometric rise times against the closed form (sampling at dt, interpolated).
 RISE_TIME_RTOL = 0.002
+#: Tolerance for peak efficiencies, given without a spread (and at 25 °C, not 21 °C): an assumed 10 %.
+EFFICIENCY_RTOL = 0.10
 #: Holmes's printed forces must lie within this many of his noise SDs.
 HOLMES_SDS = 2.0
 
@@ -109,6 +111,7 @@ def validation_rows(fibers: Mapping[str, "FiberResults"], holmes: Trace) -> list
                       float(hill.isometric_rise_time(r.params, 0.9 * r.params.P0_mN_mm2)), "s",
                       "closed form t(P) of the simulated parameters", RISE_TIME_RTOL),
         ]
+    rows += energetics_rows(fibers)
     if "soleus" in fibers and "edl" in fibers:
         s, e = fibers["soleus"], fibers["edl"]
         for quantity, model in (
@@ -121,6 +124,42 @@ def validation_rows(fibers: Mapping[str, "FiberResults"], holmes: Trace) -> list
                                   ref.value, "1", ref.source, RATIO_RTOL))
     rows += holmes_rows(holmes)
     return rows
+
+
+def energetics_rows(fibers: Mapping[str, "FiberResults"]) -> list[Row]:
+    """Per fibre and heat model: peak efficiency (Barclay 1996) and the 0.95 Vmax energy ratio (1993)."""
+    rows = []
+    for fiber, r in fibers.items():
+        for option, er in r.energetics.items():
+            peak = BARCLAY_1996.get(fiber, {}).get("peak_efficiency")
+            if peak is not None:
+                rows.append(_relative(
+                    f"peak mechanical efficiency ({option})", fiber, er.peak_efficiency, peak.value, "1", peak.source,
+                    EFFICIENCY_RTOL, f"at v = {er.peak_efficiency_velocity_L0_s / r.params.Vmax_L0_s:.3f} Vmax; "
+                                     "work / (heat + work) on the fitted hyperbola with the model's heat rate"))
+            reported = BARCLAY_1993.get(fiber, {}).get("energy_rate_ratio_095")
+            if option != "hill1938" and reported is not None:
+                note = ("the coefficient was fitted to this value" if option == "shortening_heat"
+                        else "a model built for human muscle at 37 °C, not fitted")
+                rows.append(_spread(f"(heat rate + power) / isometric heat rate at 0.95 Vmax ({option})", fiber,
+                                    float(er.energy_rate_ratio[-1]), reported, note))
+    return rows
+
+
+def write_energetics_csv(fibers: Mapping[str, "FiberResults"], path: str | os.PathLike) -> None:
+    """Per fibre, heat model and clamp: velocity, force, power, heat rate, efficiency, energy ratio."""
+    with atomic_open(path, "energetics CSV", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["fiber", "energetics", "velocity_L0_s", "velocity_rel", "force_mN_mm2", "power_mW_g",
+                    "heat_rate_mW_g", "efficiency", "energy_rate_ratio"])
+        for fiber, r in fibers.items():
+            for option, er in r.energetics.items():
+                c = er.curve
+                power = c.power_mW_g
+                for i in range(len(c)):
+                    w.writerow([fiber, option, _fmt(c.velocity_L0_s[i]), _fmt(c.velocity_rel[i]),
+                                _fmt(c.force_mN_mm2[i]), _fmt(power[i]), _fmt(er.heat_rate_mW_g[i]),
+                                _fmt(er.efficiency[i]), _fmt(er.energy_rate_ratio[i])])
 
 
 def holmes_rows(holmes: Trace) -> list[Row]:
@@ -258,6 +297,19 @@ def write_validation_md(result: "Reproduction", rows: list[Row], path: str | os.
                              f"{c.shortening_distance_L0[i]:.3f}", f"{c.force_mN_mm2[i]:.6g}"])
     lines.append(_md_table(["fibre", "v/Vmax", "v [L0/s]", "shortened for [s]", "distance [L0]", "steady P [mN/mm²]"],
                            run_rows))
+    energy_rows = [[fiber, option, f"{er.isometric_heat_rate_mW_g:.4g}", f"{er.energy_rate_ratio[-1]:.3g}",
+                    f"{er.peak_efficiency:.3f}", f"{er.peak_efficiency_velocity_L0_s / r.params.Vmax_L0_s:.3f}"]
+                   for fiber, r in result.fibers.items() for option, er in r.energetics.items()]
+    if energy_rows:
+        lines.append(
+            "\n## Energetics under each heat model\n\n`hill1938`: dH/dt = k + a v (the model of every other result); "
+            "`shortening_heat`: k + c v with c fitted to Barclay's 0.95 Vmax energy ratio (soleus 51.1, EDL 13.8 "
+            "mN/mm²); `umberger2003`: Umberger et al. 2003 as in OpenSim (full activation, pure slow soleus, pure "
+            "fast EDL). Every number is read from MuJoCo runs with that heat model (`energetics.csv`). Reference: "
+            "(heat rate + power)/isometric heat rate at 0.95 Vmax 5.21 ± 0.58 (soleus) and 1.62 ± 0.37 (EDL), "
+            "Barclay 1993 at 21 °C; peak efficiency 0.425 (soleus) and 0.333 (EDL), Barclay 1996 at 25 °C.\n")
+        lines.append(_md_table(["fibre", "heat model", "isometric heat rate [mW/g]", "ratio at 0.95 Vmax",
+                                "peak efficiency", "at v/Vmax"], energy_rows))
     text = departures(result.fibers)
     if text:
         lines.append("\n## Where the classic Hill model departs from the data\n\n" + text + "\n")

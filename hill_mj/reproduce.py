@@ -35,12 +35,18 @@ __all__ = [
     "run_force_velocity",
     "run_isometric",
     "run_holmes_table1",
+    "run_energetics",
     "analyse",
+    "analyse_energetics",
+    "EnergeticsResults",
+    "ENERGETICS_OPTIONS",
     "simulate",
     "reproduce",
 ]
 
 PAPER_FIBERS = ("soleus", "edl")
+#: Heat models compared; the first (Hill 1938) is the model of every other result.
+ENERGETICS_OPTIONS = tuple(energetics.ENERGETICS)
 #: Velocities of the force–velocity clamps: ``points`` of them over this range of Vmax.
 FV_RANGE_OF_VMAX = (0.02, 0.95)
 DEFAULT_POINTS = 15
@@ -49,6 +55,22 @@ ISOMETRIC_DURATION_S = 3.0
 HEAT_SLOPE_WINDOW_S = (2.0, 3.0)
 #: Fraction of the steady shortening run (its end) over which the heat rate is read.
 STEADY_HEAT_WINDOW_S = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class EnergeticsResults:
+    """One fibre under one heat model: its simulated energy rates and efficiencies."""
+
+    fiber: str
+    option: str
+    heat_model: energetics.HeatModel
+    curve: ForceVelocityCurve  # clamps simulated with this heat model
+    isometric_heat_rate_mW_g: float  # simulated heat slope 2-3 s into an isometric tetanus
+    heat_rate_mW_g: np.ndarray  # simulated heat slope at the steady end of each clamp
+    efficiency: np.ndarray  # power / (heat rate + power) at each clamp
+    energy_rate_ratio: np.ndarray  # (heat rate + power) / isometric heat rate at each clamp
+    peak_efficiency: float  # maximum over the fitted hyperbola (see analyse_energetics)
+    peak_efficiency_velocity_L0_s: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +90,7 @@ class FiberResults:
     energy_rate_ratio_095: float  # (heat rate + power) at 0.95 Vmax / isometric heat rate
     time_to_half_P0_s: float
     time_to_90_P0_s: float
+    energetics: dict = dataclasses.field(default_factory=dict)  # option -> EnergeticsResults
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +140,55 @@ def run_holmes_table1(params: HillParams) -> Trace:
                                meta={"fiber": "holmes2006"})
 
 
+def run_energetics(
+    params: HillParams,
+    fiber: str,
+    option: str,
+    points: int = DEFAULT_POINTS,
+    *,
+    dt_s: float = protocols.DEFAULT_DT_S,
+    integrator: str = protocols.DEFAULT_INTEGRATOR,
+) -> tuple[ForceVelocityCurve, Trace]:
+    """The force–velocity clamps and the isometric tetanus again, with heat model ``option``."""
+    model = energetics.energetics_for(option, fiber)
+    velocities = np.linspace(*FV_RANGE_OF_VMAX, points) * params.Vmax_L0_s
+    meta = {"fiber": fiber, "energetics": option}
+    curve = protocols.force_velocity(params, velocities, dt_s=dt_s, integrator=integrator, heat_model=model, meta=meta)
+    iso = protocols.isometric(params, duration_s=ISOMETRIC_DURATION_S, dt_s=dt_s, integrator=integrator,
+                              heat_model=model, meta=meta)
+    return curve, iso
+
+
 # --- analysis ----------------------------------------------------------------------------------
+
+
+def _end_rate(trace: Trace) -> tuple[float, float]:
+    """(heat rate, power) over the steady end of a clamp, mW/g: heat slope and mean power."""
+    end = trace.time_s >= trace.time_s[-1] - STEADY_HEAT_WINDOW_S
+    return _slope(trace.time_s[end], trace.heat_mJ_g[end]), float(np.mean(trace.power_mW_g[end]))
+
+
+def analyse_energetics(fiber: str, option: str, params: HillParams, curve: ForceVelocityCurve, isometric: Trace,
+                       fit: HyperbolaFit) -> EnergeticsResults:
+    """Energy rates and efficiencies of one fibre under one heat model, from its simulated runs.
+
+    At each clamp the heat rate is the slope of the simulated heat over the steady end and the power
+    is P v; efficiency is power / (heat rate + power). The peak efficiency is the maximum of that
+    ratio along the hyperbola fitted to the simulated forces, with the heat model's steady rate.
+    """
+    late = (isometric.time_s >= HEAT_SLOPE_WINDOW_S[0]) & (isometric.time_s <= HEAT_SLOPE_WINDOW_S[1])
+    iso_rate = _slope(isometric.time_s[late], isometric.heat_mJ_g[late])
+    rates = np.array([_end_rate(t) for t in curve.traces])
+    heat, power = rates[:, 0], rates[:, 1]
+    model = curve.traces[0].heat_model
+    v = np.linspace(0.0, fit.Vmax_L0_s, 4001)[1:-1]
+    fine_power = energetics.to_mW_per_g(params, fit.force(v) * v)
+    fine_heat = energetics.to_mW_per_g(params, model.heat_rate(params, v))
+    efficiency = fine_power / (fine_heat + fine_power)
+    i = int(np.argmax(efficiency))
+    return EnergeticsResults(fiber, option, model, curve, iso_rate, heat, power / (heat + power),
+                             (heat + power) / iso_rate, float(efficiency[i]), float(v[i]))
+
 
 
 def _slope(t: np.ndarray, y: np.ndarray) -> float:
@@ -152,6 +223,7 @@ def analyse(fiber: str, params: HillParams, curve: ForceVelocityCurve, isometric
         curve=curve,
         isometric=isometric,
         fit=fit,
+        energetics={"hill1938": analyse_energetics(fiber, "hill1938", params, curve, isometric, fit)},
         isometric_heat_rate_mW_g=iso_heat_rate,
         heat_slope_window_s=HEAT_SLOPE_WINDOW_S,
         peak_force_mN_mm2=float(peak_P),
@@ -235,6 +307,26 @@ def simulate(
     return runs, holmes
 
 
+def simulate_energetics(
+    params: Mapping[str, HillParams],
+    *,
+    points: int = DEFAULT_POINTS,
+    dt_s: float = protocols.DEFAULT_DT_S,
+    integrator: str = protocols.DEFAULT_INTEGRATOR,
+    progress: Progress | None = None,
+) -> dict[tuple[str, str], tuple[ForceVelocityCurve, Trace]]:
+    """The runs of every heat model other than Hill 1938 (whose runs :func:`simulate` made)."""
+    progress = progress or Progress(sys.stdout, quiet=True)
+    runs = {}
+    for fiber in PAPER_FIBERS:
+        for option in ENERGETICS_OPTIONS[1:]:
+            label = f"{fiber} energetics: {option} ({points} clamps and a tetanus)"
+            started = progress.start(label)
+            runs[fiber, option] = run_energetics(params[fiber], fiber, option, points, dt_s=dt_s, integrator=integrator)
+            progress.done(label, started)
+    return runs
+
+
 def _prepare_output_dir(out: Path) -> Path:
     if out.exists() and not out.is_dir():
         raise OutputError(f"cannot write the reproduction to {str(out)!r}: it is a file, not a directory")
@@ -279,10 +371,13 @@ def reproduce(
 
     t0 = time.perf_counter()
     runs, holmes = simulate(params, points=points, dt_s=dt_s, integrator=integrator, progress=progress)
+    energetics_runs = simulate_energetics(params, points=points, dt_s=dt_s, integrator=integrator, progress=progress)
     timings["simulation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     fibers = {f: analyse(f, params[f], *runs[f]) for f in PAPER_FIBERS}
+    for (f, option), (curve, iso) in energetics_runs.items():
+        fibers[f].energetics[option] = analyse_energetics(f, option, params[f], curve, iso, fibers[f].fit)
     rows = report.validation_rows(fibers, holmes)
     timings["fitting"] = time.perf_counter() - t0
     result = Reproduction(fibers, holmes, timings)
@@ -306,6 +401,7 @@ def reproduce(
         plots.figure2_force_velocity(fibers, staging / "fig2_force_velocity.png")
         plots.figure3_power_velocity(fibers, staging / "fig3_power_velocity.png")
         plots.figure4_isometric(fibers, staging / "fig4_isometric.png")
+        plots.figure5_energetics(fibers, staging / "fig5_energetics.png")
         progress.done(label, started)
         timings["plotting"] = time.perf_counter() - t0
 
@@ -315,6 +411,7 @@ def reproduce(
             r.isometric.to_csv(staging / f"{f}_isometric.csv")
         holmes.to_csv(staging / "holmes2006_isometric.csv")
         report.write_shortening_runs(fibers, staging / "shortening_runs.csv")
+        report.write_energetics_csv(fibers, staging / "energetics.csv")
         report.write_validation_csv(rows, staging / "validation.csv")
         report.write_validation_md(result, rows, staging / "validation.md")
         timings["tables"] = time.perf_counter() - t0

@@ -15,7 +15,7 @@ from test_recording import read_scalars
 FILES = {
     "fig2_force_velocity.png", "fig3_power_velocity.png", "fig4_isometric.png", "validation.md", "validation.csv",
     "runs.rrd", "soleus_force_velocity.csv", "edl_force_velocity.csv", "soleus_isometric.csv", "edl_isometric.csv",
-    "holmes2006_isometric.csv", "shortening_runs.csv",
+    "holmes2006_isometric.csv", "shortening_runs.csv", "fig5_energetics.png", "energetics.csv",
 }
 POINTS = 5
 
@@ -179,4 +179,31 @@ def test_cli_reproduce(tmp_path):
                 errors=io.StringIO())
     assert code == 0
     assert set(os.listdir(tmp_path / "r")) == FILES - {"runs.rrd"}
-    assert "wrote 11 files" in out.getvalue()
+    assert "wrote 13 files" in out.getvalue()
+
+
+def test_energetics_in_the_report(default_run):
+    """Every heat model's peak efficiency and 0.95 Vmax energy ratio, recomputed from closed forms."""
+    from hill_mj import energetics
+
+    out, result, _, _ = default_run
+    rows = rows_of(out)
+    for fiber in ("soleus", "edl"):
+        p = hill_mj.preset(fiber)
+        assert set(result.fibers[fiber].energetics) == set(energetics.ENERGETICS)
+        for option in energetics.ENERGETICS:
+            model = energetics.energetics_for(option, fiber)
+            v = np.linspace(0, p.Vmax_L0_s, 200001)[1:-1]
+            eff = energetics.mechanical_efficiency(model, p, v)
+            row = rows[(f"peak mechanical efficiency ({option})", fiber)]
+            assert float(row["model_value"]) == pytest.approx(eff.max(), rel=1e-3)
+            assert float(row["reference_value"]) == {"soleus": 0.425, "edl": 0.333}[fiber]
+            ratio = float(energetics.energy_rate_ratio(model, p, 0.95 * p.Vmax_L0_s))
+            er = result.fibers[fiber].energetics[option]
+            assert float(er.energy_rate_ratio[-1]) == pytest.approx(ratio, rel=1e-3)
+    # The coefficient fitted to Barclay's ratios reproduces them; Hill's a·v does not.
+    assert rows[("(heat rate + power) / isometric heat rate at 0.95 Vmax (shortening_heat)", "edl")]["verdict"] == "pass"
+    assert rows[("(heat rate + power) / isometric heat rate at 0.95 Vmax", "edl")]["verdict"] == "differs"
+    with open(out / "energetics.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 2 * 3 * POINTS and {r["energetics"] for r in table} == set(energetics.ENERGETICS)
