@@ -1,11 +1,14 @@
 """The Hill control callback: one stateless function serving every model, chained with the user's.
 
 Each time MuJoCo calls ``mjcb_control`` (once per Euler step, four times per RK4 step, and from
-``mj_forward``), :func:`control` reads, for every Hill muscle of the model, the MTU length L and
-the CE shortening s = Lce_ref - Lce from ``d.actuator_length`` and ``d.act``, and writes
+``mj_forward``), :func:`control` reads, for every Hill muscle of the model, the MTU length L, the
+CE shortening s = Lce_ref - Lce and the activation A (1 without activation dynamics) from
+``d.actuator_length`` and ``d.act``, and writes
 
-    ctrl[name]      = ds/dt = v_ce,    v_ce = b (P0 - P) / (a + P),   P = max(alpha (L - L_ref + s), 0)
-    ctrl[name/heat] = dH/dt = h + c v_ce        (Hill 1938: h = k, c = a; or the muscle's heat model)
+    ctrl[SE]        = ds/dt = v_ce,   v_ce = b (q P0 - P) / (a + P),   P = max(alpha (L - L_ref + s), 0)
+    ctrl[name/heat] = dH/dt = A h + c v_ce      (Hill 1938: h = k, c = a; or the muscle's heat model)
+
+where q = A f_L(Lce) is the CE's force capacity (f_L = 1 without a force–length relation).
 
 MuJoCo then integrates s and H in ``d.act`` and applies the SE force -P itself (see
 :mod:`hill_mj.model`). Nothing about the muscle is kept in Python: the parameters come from the
@@ -15,9 +18,9 @@ What *is* cached, per ``MjData``, is how to reach its arrays and the model's par
 floats, because building them costs more than the whole update. The cache entry is dropped when
 the ``MjData`` is garbage collected; call :func:`forget` after editing a model's Hill numerics.
 
-The formulas are those of :func:`hill_mj.hill.ce_velocity` and :func:`hill_mj.energetics.heat_rate`,
-written out inline because a function call costs as much as the arithmetic; the tests check
-that they agree.
+The formulas are those of :func:`hill_mj.hill.ce_velocity` and :mod:`hill_mj.energetics`, written
+out inline because a function call costs as much as the arithmetic; the tests check that they
+agree, and that the compiled kernel (:mod:`hill_mj.fast`) gives the same numbers.
 
 ``mjcb_control`` is a single global slot. :func:`install` keeps whatever callback was there and
 calls it first, on every call; :func:`uninstall` puts it back.
@@ -27,13 +30,14 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import weakref
 from typing import Callable, Iterator
 
 import mujoco
 import numpy as np
 
-from hill_mj.model import muscles
+from hill_mj.model import HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["control", "install", "uninstall", "installed", "is_installed", "forget", "SCALAR_MAX_MUSCLES"]
 
@@ -41,43 +45,38 @@ __all__ = ["control", "install", "uninstall", "installed", "is_installed", "forg
 #: is measured by ``benchmarks/step_cost.py``.
 SCALAR_MAX_MUSCLES = 32
 
-# Cache: id(MjData) -> what the update needs, see _build. Models with exactly one Hill muscle
-# (the common case, and the one whose per-step cost matters most) get their own flat entry.
+# Cache: id(MjData) -> what the update needs, see _build. Models with exactly one plain Hill
+# muscle (maximal activation, linear heat, no force-length relation: the rig, and the case
+# whose per-step cost matters most) get their own flat entry.
 _single: dict[int, tuple] = {}
 _cache: dict[int, tuple] = {}
 
 
 def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """Cache for ``d``: views of its arrays and the model's muscles as flat parameters."""
-    table = muscles(m)
+    """Cache for ``d``: views of its arrays and each muscle's constants, read from the SE and heat
+    actuators' dynprm, where a compiled callback reads them too (see :mod:`hill_mj.model`)."""
+    table = muscles(m)  # finds the muscles and checks their records agree
     key = id(d)
     # memoryviews index to plain Python floats, faster than numpy scalars.
     length, act, ctrl = memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl)
-    rows = tuple(
-        (
-            mu.force_actuator,
-            mu.heat_actuator,
-            mu.ce_adr,
-            mu.params.alpha_mN_mm2_per_L0,
-            mu.length_ref_L0,
-            mu.params.P0_mN_mm2,
-            mu.params.a_mN_mm2,
-            mu.params.b_L0_s,
-            *(mu.heat_model.linear(mu.params) or (0.0, 0.0)),  # dH/dt = h + c v_ce
-        )
-        for mu in table
-    )
-    # Heat models that are not linear in v_ce are evaluated by their own (slower) function.
-    nonlinear = {i: _heat_function(mu) for i, mu in enumerate(table) if mu.heat_model.linear(mu.params) is None}
-    if len(rows) == 1 and not nonlinear:
-        _single[key] = (length, act, ctrl, *rows[0])
-    elif nonlinear or len(rows) <= SCALAR_MAX_MUSCLES:
-        _cache[key] = (length, act, ctrl, tuple(r + (nonlinear.get(i),) for i, r in enumerate(rows)))
-    else:
-        i_force, i_heat, j_ce, *constants = (np.array(c) for c in zip(*rows))
-        work = np.empty((2, len(rows)))  # scratch for P and v_ce
+    plain, general = [], []
+    for mu in table:
+        _, P0, a, b, alpha, l_ref, lce_ref, has_act, shape, _ = (float(x) for x in m.actuator_dynprm[mu.force_actuator])
+        _, h, c, code, x1, x2, x3, *_ = (float(x) for x in m.actuator_dynprm[mu.heat_actuator])
+        plain.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, alpha, l_ref, P0, a, b, h, c))
+        heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lce_ref, b * P0 / a)
+        general.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, mu.activation_adr if has_act else -1,
+                        alpha, l_ref, P0, a, b, h, c, lce_ref, shape, heat))
+    simple = all(g[3] < 0 and g[12] == 0.0 and g[13] is None for g in general)
+    if len(table) == 1 and simple:
+        _single[key] = (length, act, ctrl, *plain[0])
+    elif simple and len(table) > SCALAR_MAX_MUSCLES:
+        i_force, i_heat, j_ce, *constants = (np.array(col) for col in zip(*plain))
+        work = np.empty((2, len(plain)))  # scratch for P and v_ce
         _cache[key] = (d.actuator_length, d.act, d.ctrl,
                        (_index(i_force), _index(i_heat), _index(j_ce), *constants, work))
+    else:
+        _cache[key] = (length, act, ctrl, tuple(general))
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, key)
 
@@ -107,9 +106,9 @@ def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: C
     except KeyError:
         _control_many(m, d)
         return
-    # The loop body of _control_many, unrolled for the one-muscle case: this function is the
-    # per-step cost of every single-muscle model (benchmarks/step_cost.py).
-    P = alpha * (length[i_force] - l_ref + act[j_ce])
+    # The general loop of _control_many with A = 1, unrolled for one plain muscle: this
+    # function is the per-step cost of every single-muscle model (benchmarks/step_cost.py).
+    P = alpha * (length[i_heat] - l_ref + act[j_ce])
     if P < 0.0:
         P = 0.0
     v = b * (P0 - P) / (a + P)
@@ -118,7 +117,8 @@ def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: C
 
 
 def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """:func:`control` for models with zero or several Hill muscles (or not yet cached)."""
+    """:func:`control` for every other model: several muscles, activation, force–length, or a
+    nonlinear heat model (or not yet cached)."""
     key = id(d)
     if key not in _cache:
         if key not in _single:
@@ -128,16 +128,22 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             return
     length, act, ctrl, rows = _cache[key]
     if not rows or type(rows[0]) is tuple:
-        for i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c, heat in rows:
-            P = alpha * (length[i_force] - l_ref + act[j_ce])
+        for i_force, i_heat, j_ce, j_act, alpha, l_ref, P0, a, b, h, c, lce_ref, shape, heat in rows:
+            s = act[j_ce]
+            A = act[j_act] if j_act >= 0 else 1.0
+            q = A  # force capacity: activation times the force-length factor
+            if shape > 0.0:
+                x = (lce_ref - s) / lce_ref - 1.0
+                q = A * math.exp(-x * x / shape)
+            P = alpha * (length[i_heat] - l_ref + s)
             if P < 0.0:
                 P = 0.0
-            v = b * (P0 - P) / (a + P)
+            v = b * (q * P0 - P) / (a + P)
             ctrl[i_force] = v
-            ctrl[i_heat] = h + c * v if heat is None else heat(v)
+            ctrl[i_heat] = A * h + c * v if heat is None else heat(v, A)
     else:  # the same arithmetic, vectorised, in preallocated scratch arrays
         i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c, (P, v) = rows
-        np.subtract(length[i_force], l_ref, out=P)
+        np.subtract(length[i_heat], l_ref, out=P)
         P += act[j_ce]
         P *= alpha
         np.maximum(P, 0.0, out=P)
@@ -148,9 +154,33 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         ctrl[i_heat] = h + c * v
 
 
-def _heat_function(mu) -> Callable[[float], float]:
-    """dH/dt(v_ce) for a muscle whose heat model is not linear in v_ce (the model's scalar form)."""
-    return mu.heat_model.scalar(mu.params)
+def _nonlinear_heat(code: float, h: float, c: float, x1: float, x2: float, x3: float, lopt: float,
+                    vmax: float) -> Callable[[float, float], float]:
+    """dH/dt(v_ce, A) of a nonlinear heat model from its kernel constants, in the order of
+    operations the compiled kernel uses (the tests compare both with hill_mj.energetics)."""
+    if code == HEAT_VELOCITY_DEPENDENT:  # h, c0 and c1/Vmax
+
+        def heat(v: float, A: float) -> float:
+            return A * h + c * (1.0 + x1 * (v if v > 0.0 else 0.0)) * v
+
+        return heat
+    if code == HEAT_UMBERGER:  # r, S, density/1000; Vmax per CE length
+        r, S, to_model = x1, x2, x3
+        vmax_opt = vmax / lopt
+        alpha_st, alpha_ft = 100.0 / (vmax_opt / 2.5), 153.0 / vmax_opt
+        maintenance = S * (128.0 * (1.0 - r) + 25.0)
+
+        def heat(v: float, A: float) -> float:
+            vn = v / lopt
+            if vn >= 0.0:
+                slow = alpha_st * vn
+                rate = A**0.6 * maintenance + S * A * A * ((slow if slow < 100.0 else 100.0) * r + alpha_ft * vn * (1.0 - r))
+            else:
+                rate = A**0.6 * maintenance + S * A * 4.0 * alpha_st * -vn
+            return (rate if rate > 1.0 else 1.0) * to_model
+
+        return heat
+    raise ValueError(f"unknown heat model code {code!r} in a Hill heat actuator")
 
 
 def forget(d: mujoco.MjData | None = None) -> None:

@@ -94,17 +94,19 @@ def to_mJ_per_g(p: HillParams, energy_density: ArrayLike) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class Hill1938:
-    """dH/dt = k + a v_ce: Hill's (1938) model, with the force–velocity constant a as the
-    coefficient of the heat of shortening (for lengthening too, v_ce < 0)."""
+    """dH/dt = A k + a v_ce: Hill's (1938) model, with the force–velocity constant a as the
+    coefficient of the heat of shortening (for lengthening too, v_ce < 0). At submaximal
+    activation A the maintenance heat is taken proportional to A (A = 1 in Hill's experiments)."""
 
     name = "hill1938"
     code = 0
 
-    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike) -> np.ndarray:
-        return heat_rate(p, ce_velocity_L0_s)
+    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
+        v = np.asarray(ce_velocity_L0_s, dtype=float)
+        return np.asarray(activation, dtype=float) * p.k_power_density + p.a_mN_mm2 * v
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
-        """(maintenance rate, coefficient) when dH/dt = h + c v_ce, in the model's units."""
+        """(h, c) when dH/dt = A h + c v_ce, in the model's units."""
         return p.k_power_density, p.a_mN_mm2
 
     def numeric(self) -> tuple[float, float, float]:
@@ -147,10 +149,10 @@ class ShorteningHeat:
             return p.k_power_density
         return float(units.mW_per_g_to_power_density(self.maintenance_mW_g, p.density_kg_m3))
 
-    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike) -> np.ndarray:
+    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
         v = np.asarray(ce_velocity_L0_s, dtype=float)
         c = self.coefficient_mN_mm2 * (1.0 + self.velocity_coefficient * np.maximum(v, 0.0) / p.Vmax_L0_s)
-        return self._maintenance(p) + c * v
+        return np.asarray(activation, dtype=float) * self._maintenance(p) + c * v
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
         return (self._maintenance(p), self.coefficient_mN_mm2) if self.velocity_coefficient == 0 else None
@@ -158,7 +160,7 @@ class ShorteningHeat:
     def scalar(self, p: HillParams) -> Callable[[float], float]:
         """:meth:`heat_rate` for one float, in plain Python (what the control callback calls)."""
         h, c0, c1_per_vmax = self._maintenance(p), self.coefficient_mN_mm2, self.velocity_coefficient / p.Vmax_L0_s
-        return lambda v: h + c0 * (1.0 + c1_per_vmax * (v if v > 0.0 else 0.0)) * v
+        return lambda v, activation=1.0: activation * h + c0 * (1.0 + c1_per_vmax * (v if v > 0.0 else 0.0)) * v
 
     def numeric(self) -> tuple[float, float, float]:
         m = -1.0 if self.maintenance_mW_g is None else self.maintenance_mW_g  # -1: the muscle's k
@@ -167,11 +169,11 @@ class ShorteningHeat:
 
 @dataclasses.dataclass(frozen=True)
 class Umberger2003:
-    """Umberger et al. (2003) heat rates at full activation (A = 1) and l_CE <= l_opt, in W/kg:
+    """Umberger et al. (2003) heat rates at activation A and l_CE <= l_opt, in W/kg:
 
-        activation-maintenance   AM = S (128 (1 - r) + 25)
-        shortening (v_ce >= 0)   SH = S [min(alpha_ST v, 100) r + alpha_FT v (1 - r)]
-        lengthening (v_ce < 0)   SH = S 4 alpha_ST |v|
+        activation-maintenance   AM = S A^0.6 (128 (1 - r) + 25)
+        shortening (v_ce >= 0)   SH = S A² [min(alpha_ST v, 100) r + alpha_FT v (1 - r)]
+        lengthening (v_ce < 0)   SH = S A 4 alpha_ST |v|
         heat rate                max(AM + SH, 1)
 
     with v the CE velocity in optimal CE lengths per second, alpha_ST = 100 / (Vmax / 2.5) and
@@ -199,19 +201,20 @@ class Umberger2003:
         if not (isinstance(S, (int, float)) and math.isfinite(S) and S > 0):
             raise ParameterError(f"Umberger2003.aerobic_factor = {S!r}: must be positive and finite")
 
-    def heat_rate_W_kg(self, p: HillParams, ce_velocity_L0_s: ArrayLike) -> np.ndarray:
+    def heat_rate_W_kg(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
         """The heat rate in Umberger's own unit, W/kg (= mW/g)."""
         r, S = self.slow_twitch_fraction, self.aerobic_factor
+        A = np.asarray(activation, dtype=float)
         v = np.asarray(ce_velocity_L0_s, dtype=float) / p.Lce0_L0  # l_opt/s
         vmax = p.Vmax_L0_s / p.Lce0_L0
         alpha_st, alpha_ft = 100.0 / (vmax / 2.5), 153.0 / vmax
-        shortening = np.minimum(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r)
-        lengthening = 4.0 * alpha_st * -v
-        heat = S * (128.0 * (1.0 - r) + 25.0) + S * np.where(v >= 0, shortening, lengthening)
+        shortening = A * A * (np.minimum(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r))
+        lengthening = A * 4.0 * alpha_st * -v
+        heat = S * A**0.6 * (128.0 * (1.0 - r) + 25.0) + S * np.where(v >= 0, shortening, lengthening)
         return np.maximum(heat, 1.0)
 
-    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike) -> np.ndarray:
-        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s), p.density_kg_m3)
+    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
+        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation), p.density_kg_m3)
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
         return None
@@ -224,12 +227,12 @@ class Umberger2003:
         maintenance = S * (128.0 * (1.0 - r) + 25.0)
         to_model = p.density_kg_m3 / 1000.0  # W/kg -> mN/mm²·L0/s
 
-        def rate(v_L0_s: float) -> float:
-            v = v_L0_s / lopt
+        def rate(v_L0_s: float, activation: float = 1.0) -> float:
+            v, A = v_L0_s / lopt, activation
             if v >= 0.0:
-                heat = maintenance + S * (min(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r))
+                heat = A**0.6 * maintenance + S * A * A * (min(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r))
             else:
-                heat = maintenance + S * 4.0 * alpha_st * -v
+                heat = A**0.6 * maintenance + S * A * 4.0 * alpha_st * -v
             return (heat if heat > 1.0 else 1.0) * to_model
 
         return rate

@@ -265,3 +265,40 @@ def load_params(path) -> HillParams:
         return HillParams(**values)
     except ParameterError as exc:
         raise ParameterError(f"{str(path)!r}: {exc}") from None
+
+
+# --- activation dynamics -------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Activation:
+    """First-order activation dynamics from an excitation u in [0, 1] to an activation A in [0, 1].
+
+    MuJoCo integrates it natively (an actuator with dyntype ``muscle``):
+    dA/dt = (u - A) / tau, with tau = tau_act (0.5 + 1.5 A) while u > A and tau_deact / (0.5 + 1.5 A)
+    otherwise (Millard et al. 2013, J Biomech Eng 135:021005, as MuJoCo implements it).
+
+    Attributes:
+        tau_act_s: activation time constant, s. Positive, finite.
+        tau_deact_s: deactivation time constant, s. Positive, finite.
+    """
+
+    tau_act_s: float = 0.01
+    tau_deact_s: float = 0.04
+
+    def __post_init__(self) -> None:
+        for name in ("tau_act_s", "tau_deact_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
+                raise ParameterError(f"Activation.{name} = {value!r} s is not allowed: it must be positive and finite")
+
+
+#: Fibre-type activation time constants. EDL (fast): MuJoCo's default muscle time constants,
+#: 0.01 s and 0.04 s (MuJoCo documentation, after Millard et al. 2013). Soleus (slow) and the
+#: frog at 0 °C: three times slower, an assumption in line with the roughly threefold slower
+#: twitch of mouse soleus than EDL, not a measured activation constant.
+ACTIVATION_PRESETS: Mapping[str, Activation] = {
+    "edl": Activation(0.01, 0.04),
+    "soleus": Activation(0.03, 0.12),
+    "holmes2006": Activation(0.03, 0.12),
+}

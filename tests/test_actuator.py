@@ -281,7 +281,8 @@ def test_forget_rereads_the_model(params):
     d = mujoco.MjData(m)
     hill_mj.control(m, d)
     v_before = d.ctrl[0]
-    m.numeric_data[1 + 2] *= 2.0  # b, the third field, doubled: Vmax doubles
+    m.numeric_data[1 + 2] *= 2.0  # b, the third field of the record, doubled: Vmax doubles
+    m.actuator_dynprm[0, 3] *= 2.0  # and its copy among the callback's constants
     hill_mj.control(m, d)
     assert d.ctrl[0] == v_before  # cached
     hill_mj.forget(d)

@@ -59,8 +59,24 @@ def test_params_type_checked():
 def test_edited_gain_is_detected(params):
     m = one_muscle_model(params)
     m.actuator_gainprm[0, 0] *= 2
-    with pytest.raises(ModelError, match=r"actuator 'm': gainprm\[0\] = .* do not match its Hill parameters"):
+    with pytest.raises(ModelError, match=r"Hill muscle 'm': gainprm\[0\] = .* do not match alpha"):
         hill_mj.muscles(m)
+
+
+def test_edited_kernel_constants_are_detected(params):
+    m = one_muscle_model(params)
+    m.actuator_dynprm[0, 3] *= 2  # b, in the SE actuator's copy only
+    with pytest.raises(ModelError, match=r"the constants in its actuators' dynprm do not match its numeric"):
+        hill_mj.muscles(m)
+
+
+def test_actuators_must_stay_consecutive(params):
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    spec.actuator("m").name = "renamed"
+    spec.add_actuator(name="m", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0")  # now after m/heat
+    with pytest.raises(ModelError, match="must be consecutive"):
+        hill_mj.muscles(spec.compile())
 
 
 def test_wrong_numeric_size_is_detected(params):
