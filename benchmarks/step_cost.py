@@ -7,7 +7,8 @@ actuator on each tendon, all measured in one run, interleaved, median over repet
 * native    MuJoCo's own <muscle> actuator (rigid tendon, no heat), for comparison
 * empty-cb  the motor plus a Python mjcb_control that does nothing: the floor any Python
             callback pays for MuJoCo calling into Python
-* hill_mj   the Hill muscle with hill_mj's callback installed
+* hill-py   the Hill muscle with hill_mj's pure-Python callback (the reference)
+* hill-C    the Hill muscle with hill_mj's compiled callback (the default when it is built)
 
     python benchmarks/step_cost.py                 # N = 1, Euler
     python benchmarks/step_cost.py --muscles 1 8 16 100 --integrator rk4
@@ -22,6 +23,7 @@ import time
 import mujoco
 
 import hill_mj
+from hill_mj import fast
 from hill_mj.model import INTEGRATORS
 from hill_mj.models import mtu
 
@@ -76,7 +78,8 @@ def measure(n: int, integrator: str, steps: int, repeats: int) -> dict[str, floa
         ("bare", "motor", None),
         ("native", "native", None),
         ("empty-cb", "motor", _empty_callback),
-        ("hill_mj", "hill", hill_mj.control),
+        ("hill-py", "hill", hill_mj.control),
+        ("hill-C", "hill", fast.kernel().hill_mj_control if fast.available() else None),
     ):
         m = rig(n, actuator, integrator)
         d = mujoco.MjData(m)
@@ -92,9 +95,8 @@ def measure(n: int, integrator: str, steps: int, repeats: int) -> dict[str, floa
     result = {"bare_us": statistics.median(bare) * 1e6}
     for name, t in times.items():
         result[name] = statistics.median(x / b for x, b in zip(t, bare))
-    result["hill_ns_per_muscle_step"] = statistics.median(
-        (h - b) / n * 1e9 for h, b in zip(times["hill_mj"], bare)
-    )
+    for engine in ("hill-py", "hill-C"):
+        result[f"{engine} ns"] = statistics.median((h - b) / n * 1e9 for h, b in zip(times[engine], bare))
     return result
 
 
@@ -107,11 +109,14 @@ def main() -> None:
     args = parser.parse_args()
     print(f"mujoco {mujoco.__version__}, integrator {args.integrator}, {args.steps} steps x {args.repeats} repeats, "
           f"median of per-repeat ratios to the bare step")
-    print(f"{'N':>5} {'bare µs':>9} {'native':>8} {'empty-cb':>9} {'hill_mj':>8} {'ns/muscle-step':>15}")
+    if not fast.available():
+        print(f"the compiled kernel is not available ({fast.why_unavailable()}); hill-C measures a bare step")
+    print(f"{'N':>5} {'bare µs':>9} {'native':>8} {'empty-cb':>9} {'hill-py':>8} {'hill-C':>8} "
+          f"{'py ns/muscle-step':>18} {'C ns/muscle-step':>17}")
     for n in args.muscles:
         r = measure(n, args.integrator, max(args.steps // n, 200), args.repeats)
-        print(f"{n:>5} {r['bare_us']:>9.3f} {r['native']:>7.2f}x {r['empty-cb']:>8.2f}x {r['hill_mj']:>7.2f}x "
-              f"{r['hill_ns_per_muscle_step']:>15.1f}")
+        print(f"{n:>5} {r['bare_us']:>9.3f} {r['native']:>7.2f}x {r['empty-cb']:>8.2f}x {r['hill-py']:>7.2f}x "
+              f"{r['hill-C']:>7.2f}x {r['hill-py ns']:>18.1f} {r['hill-C ns']:>17.1f}")
 
 
 if __name__ == "__main__":

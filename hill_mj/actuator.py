@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import math
+import os
 import weakref
 from typing import Callable, Iterator
 
@@ -39,7 +40,8 @@ import numpy as np
 
 from hill_mj.model import HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
-__all__ = ["control", "install", "uninstall", "installed", "is_installed", "forget", "SCALAR_MAX_MUSCLES"]
+__all__ = ["control", "install", "uninstall", "installed", "is_installed", "engine", "forget", "SCALAR_MAX_MUSCLES",
+           "ENGINES", "DEFAULT_ENGINE"]
 
 #: Models with at most this many Hill muscles use the scalar loop, more use numpy. The crossover
 #: is measured by ``benchmarks/step_cost.py``.
@@ -194,11 +196,38 @@ def forget(d: mujoco.MjData | None = None) -> None:
 
 # --- the global slot -------------------------------------------------------------------------
 
-_installed: list = []  # stack of (our function, the callback it replaced)
+#: Which update :func:`install` uses by default: "auto" (compiled if available, see
+#: :mod:`hill_mj.fast`), "compiled" or "python". The environment variable HILL_MJ_ENGINE sets it.
+ENGINES = ("auto", "compiled", "python")
+DEFAULT_ENGINE = os.environ.get("HILL_MJ_ENGINE", "auto")
+
+_installed: list = []  # stack of (our function, the callback it replaced, engine used)
 
 
-def _chain(previous) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-    """A callback calling ``previous`` (Python or ctypes) first, then :func:`control`."""
+def _resolve(engine: str):
+    """The compiled kernel library for ``engine``, or None for the Python update."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r}: choose one of {', '.join(ENGINES)}")
+    if engine == "python":
+        return None
+    from hill_mj import fast
+
+    lib = fast.kernel()
+    if lib is None and engine == "compiled":
+        raise RuntimeError(f"hill_mj: the compiled kernel is not available: {fast.why_unavailable()}")
+    return lib
+
+
+def _chain(previous, lib) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+    """A Python callback calling ``previous`` (Python or ctypes) first, then the update."""
+    if lib is not None:
+        update_c = lib.hill_mj_update
+
+        def chained(m, d, _prev=previous):
+            _prev(m, d)
+            update_c(m._address, d._address)
+
+        return chained
     if isinstance(previous, ctypes._CFuncPtr):  # a compiled callback takes raw pointers
 
         def chained(m, d, _prev=previous):
@@ -214,26 +243,38 @@ def _chain(previous) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
     return chained
 
 
-def install() -> None:
-    """Make MuJoCo call :func:`control` from ``mjcb_control``, after any callback already there.
+def install(engine: str | None = None) -> None:
+    """Make MuJoCo call the Hill update from ``mjcb_control``, after any callback already there.
+
+    ``engine`` (default :data:`DEFAULT_ENGINE`): "compiled" installs the C kernel itself as the
+    callback (nearly free, and what ``mujoco.rollout`` threads need); a compiled callback that was
+    there is called first from C. A Python callback that was there is called first from a small
+    Python dispatcher, which then runs the update. "python" uses :func:`control` throughout.
 
     Installing again while installed is a no-op apart from counting, so that nested
     :func:`installed` blocks work; each :func:`install` needs one :func:`uninstall`.
     """
     current = mujoco.get_mjcb_control()
     if _installed and current is _installed[-1][0]:
-        _installed.append((current, _installed[-1][1]))
+        _installed.append(_installed[-1])
         return
-    ours = control if current is None else _chain(current)
+    lib = _resolve(DEFAULT_ENGINE if engine is None else engine)
+    if lib is None:
+        ours = control if current is None else _chain(current, None)
+    elif current is None or isinstance(current, ctypes._CFuncPtr):
+        lib.hill_mj_set_previous(None if current is None else ctypes.cast(current, ctypes.c_void_p))
+        ours = lib.hill_mj_control
+    else:
+        ours = _chain(current, lib)
     mujoco.set_mjcb_control(ours)
-    _installed.append((ours, current))
+    _installed.append((ours, current, lib))
 
 
 def uninstall() -> None:
     """Undo one :func:`install`; the last one restores the callback that was there before."""
     if not _installed:
         raise RuntimeError("hill_mj.uninstall(): the hill_mj callback is not installed")
-    ours, previous = _installed[-1]
+    ours, previous, lib = _installed[-1]
     if mujoco.get_mjcb_control() is not ours:
         raise RuntimeError(
             "hill_mj.uninstall(): mjcb_control was replaced after hill_mj installed its callback; "
@@ -242,6 +283,8 @@ def uninstall() -> None:
     _installed.pop()
     if not _installed or _installed[-1][0] is not ours:
         mujoco.set_mjcb_control(previous)
+        if lib is not None:
+            lib.hill_mj_set_previous(None)
 
 
 def is_installed() -> bool:
@@ -249,10 +292,17 @@ def is_installed() -> bool:
     return bool(_installed) and mujoco.get_mjcb_control() is _installed[-1][0]
 
 
+def engine() -> str | None:
+    """The update the installed callback runs ("compiled" or "python"), None if not installed."""
+    if not is_installed():
+        return None
+    return "python" if _installed[-1][2] is None else "compiled"
+
+
 @contextlib.contextmanager
-def installed() -> Iterator[None]:
+def installed(engine: str | None = None) -> Iterator[None]:
     """``with hill_mj.installed(): ...`` installs the callback and always uninstalls it."""
-    install()
+    install(engine)
     try:
         yield
     finally:

@@ -1,0 +1,101 @@
+"""The compiled Hill update (``hill_mj/_kernel.c``), loaded with ctypes, checked before it is trusted.
+
+The extension is built by the package's own install against the MuJoCo headers of the build
+environment. It reads MuJoCo structs directly, so it is only used when it was compiled against
+the very MuJoCo version running now, and after it has given the same numbers as the
+pure-Python reference (:func:`hill_mj.actuator.control`) on a test model. Otherwise
+:func:`kernel` returns None and hill_mj uses the Python callback.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import warnings
+
+import mujoco
+import numpy as np
+
+__all__ = ["kernel", "available", "update", "why_unavailable"]
+
+_why: list[str] = []
+
+
+@functools.lru_cache(maxsize=None)
+def kernel() -> ctypes.CDLL | None:
+    """The loaded, verified kernel library, or None (see :func:`why_unavailable`)."""
+    try:
+        from hill_mj import _kernel
+    except ImportError as exc:
+        _why.append(f"the compiled kernel was not built ({exc})")
+        return None
+    lib = ctypes.CDLL(_kernel.__file__)
+    lib.hill_mj_mujoco_version.restype = ctypes.c_int
+    built, running = lib.hill_mj_mujoco_version(), mujoco.mj_version()
+    if built != running:
+        _why.append(f"the compiled kernel was built for MuJoCo {built}, but MuJoCo {running} is running; "
+                    f"reinstall hill_mj to rebuild it")
+        return None
+    lib.hill_mj_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.hill_mj_update.restype = None
+    lib.hill_mj_set_previous.argtypes = [ctypes.c_void_p]
+    lib.hill_mj_set_previous.restype = None
+    if not _agrees_with_python(lib):
+        _why.append("the compiled kernel disagreed with the Python reference on a test model")
+        warnings.warn("hill_mj: " + _why[-1] + "; using the Python callback", RuntimeWarning, stacklevel=2)
+        return None
+    return lib
+
+
+def available() -> bool:
+    """Whether the compiled kernel can be used."""
+    return kernel() is not None
+
+
+def why_unavailable() -> str:
+    """Why :func:`available` is False ('' if it is True)."""
+    return "" if kernel() is not None else (_why[-1] if _why else "unknown")
+
+
+def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """Run the compiled update on (m, d) once (for tests and for hill_mj's Python dispatcher)."""
+    lib = kernel()
+    if lib is None:
+        raise RuntimeError(f"the compiled kernel is not available: {why_unavailable()}")
+    lib.hill_mj_update(m._address, d._address)
+
+
+def _agrees_with_python(lib: ctypes.CDLL) -> bool:
+    """Both kernels on a model with every kind of muscle, in a few states: the same ctrl, bit for bit."""
+    from hill_mj import energetics
+    from hill_mj.actuator import control
+    from hill_mj.model import FORCE_LENGTH_SHAPE, add_muscle
+    from hill_mj.params import ACTIVATION_PRESETS, HillParams
+
+    spec = mujoco.MjSpec()
+    kinds = [
+        {},
+        {"activation": ACTIVATION_PRESETS["edl"], "force_length_shape": FORCE_LENGTH_SHAPE},
+        {"heat_model": energetics.ShorteningHeat(20.0, 0.5), "activation": ACTIVATION_PRESETS["soleus"]},
+        {"heat_model": energetics.Umberger2003(0.4)},
+    ]
+    for i, options in enumerate(kinds):
+        body = spec.worldbody.add_body(pos=[1, i, 0])
+        body.add_joint(name=f"j{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], ref=1.0)
+        body.add_geom(size=[0.02, 0, 0], mass=1.0)
+        spec.add_tendon(name=f"t{i}").wrap_joint(f"j{i}", 1.0)
+        add_muscle(spec, HillParams.edl(), name=f"m{i}", tendon=f"t{i}", **options)
+    m = spec.compile()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        d_py, d_c = mujoco.MjData(m), mujoco.MjData(m)
+        qpos, act = 1.0 + rng.uniform(-0.2, 0.1, m.nq), rng.uniform(0.0, 0.1, m.na)
+        for dd in (d_py, d_c):
+            dd.qpos[:], dd.act[:] = qpos, act
+        mujoco.mj_forward(m, d_py)
+        mujoco.mj_forward(m, d_c)
+        control(m, d_py)
+        lib.hill_mj_update(m._address, d_c._address)
+        if not np.array_equal(d_py.ctrl, d_c.ctrl):
+            return False
+    return True
