@@ -51,12 +51,12 @@ static void update(const mjModel* m, mjData* d) {
     const mjtNum* hp = m->actuator_dynprm + ih * mjNDYN;
     if (hp[0] != HEAT_TAG) continue;
     const mjtNum P0 = se[1], a = se[2], b = se[3], alpha = se[4], l_ref = se[5], lce_ref = se[6];
-    const mjtNum shape = se[8];
+    const mjtNum shape = se[8], lopt = se[9];
     const mjtNum s = d->act[m->actuator_actadr[i]];
     const mjtNum A = (se[7] != 0.0 && i > 0) ? d->act[m->actuator_actadr[i - 1]] : 1.0;
     mjtNum q = A;
     if (shape > 0.0) {
-      const mjtNum x = (lce_ref - s) / lce_ref - 1.0;
+      const mjtNum x = (lce_ref - s) / lopt - 1.0;
       q = A * exp(-x * x / shape);
     }
     mjtNum P = alpha * (d->actuator_length[ih] - l_ref + s);
@@ -69,7 +69,7 @@ static void update(const mjModel* m, mjData* d) {
     } else if (code == HEAT_VELOCITY_DEPENDENT) {
       d->ctrl[ih] = A * h + c * (1.0 + hp[4] * (v > 0.0 ? v : 0.0)) * v;
     } else {
-      d->ctrl[ih] = umberger(hp, v, A, lce_ref, b * P0 / a);
+      d->ctrl[ih] = umberger(hp, v, A, lopt, b * P0 / a);
     }
     i = ih;  /* the heat actuator is done */
   }

@@ -63,13 +63,13 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     length, act, ctrl = memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl)
     plain, general = [], []
     for mu in table:
-        _, P0, a, b, alpha, l_ref, lce_ref, has_act, shape, _ = (float(x) for x in m.actuator_dynprm[mu.force_actuator])
+        _, P0, a, b, alpha, l_ref, lce_ref, has_act, shape, lopt = (float(x) for x in m.actuator_dynprm[mu.force_actuator])
         _, h, c, code, x1, x2, x3, *_ = (float(x) for x in m.actuator_dynprm[mu.heat_actuator])
         plain.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, alpha, l_ref, P0, a, b, h, c))
-        heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lce_ref, b * P0 / a)
+        heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         general.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, mu.activation_adr if has_act else -1,
-                        alpha, l_ref, P0, a, b, h, c, lce_ref, shape, heat))
-    simple = all(g[3] < 0 and g[12] == 0.0 and g[13] is None for g in general)
+                        alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, heat))
+    simple = all(g[3] < 0 and g[12] == 0.0 and g[14] is None for g in general)
     if len(table) == 1 and simple:
         _single[key] = (length, act, ctrl, *plain[0])
     elif simple and len(table) > SCALAR_MAX_MUSCLES:
@@ -130,12 +130,12 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             return
     length, act, ctrl, rows = _cache[key]
     if not rows or type(rows[0]) is tuple:
-        for i_force, i_heat, j_ce, j_act, alpha, l_ref, P0, a, b, h, c, lce_ref, shape, heat in rows:
+        for i_force, i_heat, j_ce, j_act, alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, heat in rows:
             s = act[j_ce]
             A = act[j_act] if j_act >= 0 else 1.0
             q = A  # force capacity: activation times the force-length factor
             if shape > 0.0:
-                x = (lce_ref - s) / lce_ref - 1.0
+                x = (lce_ref - s) / lopt - 1.0
                 q = A * math.exp(-x * x / shape)
             P = alpha * (length[i_heat] - l_ref + s)
             if P < 0.0:

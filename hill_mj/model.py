@@ -73,7 +73,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
     "heat_model", "heat_p1", "heat_p2", "heat_p3",
     "tau_act_s", "tau_deact_s",  # 0, 0: no activation dynamics (maximal activation)
-    "force_length_shape",  # 0: no force-length relation
+    "force_length_shape", "optimal_length_L0",  # shape 0: no force-length relation
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
 )
 #: Tags in dynprm[0] of a Hill SE actuator and of its heat actuator (6 significant digits, so
@@ -107,11 +107,11 @@ class ModelError(ValueError):
 
 
 def _kernel(params: HillParams, heat_model: HeatModel, length_ref: float, has_activation: bool,
-            force_length_shape: float) -> tuple[list[float], list[float]]:
+            force_length_shape: float, optimal_length: float) -> tuple[list[float], list[float]]:
     """The dynprm of the SE actuator and of the heat actuator: what the control callback reads."""
     p = params
     se = [SE_TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, length_ref,
-          length_ref - p.Lse0_L0, 1.0 if has_activation else 0.0, force_length_shape, 0.0]
+          length_ref - p.Lse0_L0, 1.0 if has_activation else 0.0, force_length_shape, optimal_length]
     linear = heat_model.linear(p)
     if linear is not None:
         heat = [HEAT_TAG, linear[0], linear[1], HEAT_LINEAR, 0.0, 0.0, 0.0]
@@ -140,6 +140,7 @@ def add_muscle(
     heat_model: HeatModel | None = None,
     activation: Activation | None = None,
     force_length_shape: float = 0.0,
+    optimal_length_L0: float | None = None,
     force_scale_N: float = 1.0,
     length_scale_m: float = 1.0,
     mass_kg: float | None = None,
@@ -156,6 +157,8 @@ def add_muscle(
         force_length_shape: 0 for none (the default), else the Gaussian shape factor of
             f_L = exp(-(Lce/Lopt - 1)² / shape) scaling the CE's force capacity
             (:data:`FORCE_LENGTH_SHAPE` is Thelen's 0.45).
+        optimal_length_L0: Lopt of the force–length relation, L0; None: the CE reference length
+            ``length_ref_L0 - Lse0``.
         force_scale_N, length_scale_m: F and X of the module docstring (1 for the slider rig).
         mass_kg: the muscle's mass, for reports; None if not known.
     """
@@ -185,12 +188,14 @@ def add_muscle(
         )
     if not (isinstance(force_length_shape, (int, float)) and 0 <= force_length_shape < math.inf):
         raise ParameterError(f"{owner}: force_length_shape = {force_length_shape!r}: must be 0 (off) or positive")
+    lopt = float(length_ref_L0 - params.Lse0_L0) if optimal_length_L0 is None else _positive(
+        "optimal_length_L0", optimal_length_L0, "L0", owner)
     F = _positive("force_scale_N", force_scale_N, "N per mN/mm²", owner)
     X = _positive("length_scale_m", length_scale_m, "m per L0", owner)
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
     alpha = params.alpha_mN_mm2_per_L0
     se_dynprm, heat_dynprm = _kernel(params, heat_model, float(length_ref_L0), activation is not None,
-                                     float(force_length_shape))
+                                     float(force_length_shape), lopt)
     common = dict(trntype=mujoco.mjtTrn.mjTRN_TENDON, target=tendon)
 
     if activation is not None:
@@ -225,7 +230,7 @@ def add_muscle(
     record = [getattr(params, f.name) for f in dataclasses.fields(HillParams)] + [
         float(length_ref_L0), heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
-        float(force_length_shape), F, X, mass,
+        float(force_length_shape), lopt, F, X, mass,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
 
@@ -245,6 +250,7 @@ class Muscle:
     length_ref_L0: float
     activation: Activation | None
     force_length_shape: float
+    optimal_length_L0: float
     force_scale_N: float
     length_scale_m: float
     mass_kg: float | None
@@ -340,7 +346,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                           if values["tau_act_s"] > 0 or values["tau_deact_s"] > 0 else None)
         except ParameterError as exc:
             raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
-        length_ref, shape = values["length_ref_L0"], values["force_length_shape"]
+        length_ref, shape, lopt = values["length_ref_L0"], values["force_length_shape"], values["optimal_length_L0"]
         F, X = values["force_scale_N"], values["length_scale_m"]
 
         names = [name, name + SE_SUFFIX, name + HEAT_SUFFIX] if activation else [name, name + HEAT_SUFFIX]
@@ -367,7 +373,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = {alpha!r}, "
                f"L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected -alpha F and "
                f"[alpha F L_ref, -alpha F / X, 0])")
-        se_k, heat_k = _kernel(params, heat_model, length_ref, activation is not None, shape)
+        se_k, heat_k = _kernel(params, heat_model, length_ref, activation is not None, shape, lopt)
         _check(_close(model.actuator_dynprm[se_id], se_k) and _close(model.actuator_dynprm[heat_id], heat_k),
                numeric_name, "the constants in its actuators' dynprm do not match its numeric")
         found.append(
@@ -378,6 +384,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 length_ref_L0=length_ref,
                 activation=activation,
                 force_length_shape=shape,
+                optimal_length_L0=lopt,
                 force_scale_N=F,
                 length_scale_m=X,
                 mass_kg=values["mass_kg"] or None,
