@@ -15,9 +15,11 @@ The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`
 from hill_mj import energetics, hill, units
 from hill_mj._io import OutputError
 from hill_mj.actuator import control, forget, install, installed, is_installed, uninstall
+from hill_mj.attach import AttachedMuscle, attach_muscle
+from hill_mj.convert import convert_muscles, load, save
 from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
 from hill_mj.model import ModelError, Muscle, add_muscle, muscle, muscles
-from hill_mj.params import PRESETS, HillParams, ParameterError, preset
+from hill_mj.params import ACTIVATION_PRESETS, PRESETS, Activation, HillParams, ParameterError, preset
 from hill_mj.protocols import (
     NotSettledError,
     ProtocolError,
@@ -40,8 +42,15 @@ __all__ = [
     "HillParams",
     "PRESETS",
     "preset",
+    "Activation",
+    "ACTIVATION_PRESETS",
     # MuJoCo binding
     "add_muscle",
+    "attach_muscle",
+    "AttachedMuscle",
+    "convert_muscles",
+    "save",
+    "load",
     "muscles",
     "muscle",
     "Muscle",

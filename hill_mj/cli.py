@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
 import numpy as np
@@ -148,6 +149,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="PNG", help="write a figure of the data, the fit and the residuals")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
+    p = sub.add_parser("convert", help="replace a model's MuJoCo muscles with Hill muscles",
+                       description="Read an MJCF model, replace its <muscle> actuators (all, or --only) with Hill "
+                                   "muscle-tendon units on the same tendons, keeping their names and excitations, "
+                                   "and write a self-describing MJCF (load it with hill_mj.load).")
+    p.add_argument("source", metavar="IN.xml")
+    p.add_argument("target", metavar="OUT.xml")
+    p.add_argument("--fiber", choices=list(PRESETS), default="edl", help="fibre preset (default: %(default)s)")
+    p.add_argument("--only", type=lambda t: [x.strip() for x in t.split(",") if x.strip()], default=None,
+                   metavar="NAME,...", help="convert only these muscles")
+    p.add_argument("--force-length", action="store_true", help="add the Gaussian force-length relation")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
     p = sub.add_parser("reproduce", help="the paper's reproduction: figures, tables, report, rerun recording",
                        description="Run every simulation of Barclay, Constable & Gibbs 1993 (Figs 2-4) and "
                                    "Holmes 2006 (Table 1) in MuJoCo and write figures, CSVs, validation.md/.csv "
@@ -229,6 +242,27 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
               record=args.record, output=out, quiet=args.quiet)
 
 
+def _convert(args: argparse.Namespace, out: TextIO) -> None:
+    import mujoco
+
+    from hill_mj.convert import convert_muscles, save
+
+    target = check_writable(args.target, "converted model")
+    try:
+        spec = mujoco.MjSpec.from_file(args.source)
+    except ValueError as exc:
+        raise ModelError(f"cannot read the model {args.source!r}: {exc}") from None
+    attached = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length)
+    source_dir = Path(args.source).resolve().parent
+    save(spec, target, source_dir=None if target.resolve().parent == source_dir else source_dir)
+    if not args.quiet:
+        out.write(f"converted {len(attached)} muscle(s) to Hill muscles ({args.fiber} fibres):\n")
+        for a in attached:
+            out.write(f"  {a.name:<16} F0 {a.max_force_N:9.4g} N  L0 {a.length_scale_m:8.4g} m  "
+                      f"slack {a.params.Lse0_L0 * a.length_scale_m:8.4g} m  mass {a.mass_kg * 1e3:8.4g} g\n")
+        out.write(f"wrote {target}\n")
+
+
 def _fit(args: argparse.Namespace, out: TextIO) -> None:
     from hill_mj.fit import fit_hyperbola, read_force_velocity_csv
 
@@ -267,6 +301,9 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         return
     if args.command == "fit":
         _fit(args, out)
+        return
+    if args.command == "convert":
+        _convert(args, out)
         return
     params = _params(args)
     csv_path = check_writable(args.csv, "CSV") if args.csv else None

@@ -1,0 +1,172 @@
+"""Attach a Hill muscle–tendon unit, sized in physical units, to any tendon of any MjSpec.
+
+A fibre preset (``soleus``, ``edl``, ``holmes2006``) gives the muscle its dimensionless shape:
+a/P0, b (in CE lengths per second), its specific tension P0, its heat rate per mass and its
+activation time constants. You give its size: the maximal isometric force (or the physiological
+cross-sectional area), the optimal CE length and the tendon slack length, in metres, and the
+tendon's stiffness (as its strain at the maximal force, or in N/m).
+
+The muscle's reference state is the model's initial pose: there its SE is just taut and its CE
+spans the rest of the tendon, L0 = the tendon length at qpos0 (the Hill model's own L0, "the
+initial muscle–tendon length"). The conversion to the normalised model (:mod:`hill_mj.model`):
+
+    X = L0 [m],  F = F0 / P0 [N per mN/mm²],  Lse0 = L_slack / L0,  Lopt = L_opt / L0,
+    b [L0/s] = b [L_opt/s] × L_opt / L0,  alpha = P0 / (strain × Lse0)  (or stiffness × X / F).
+
+The heat rate per mass k applies to the muscle's mass, by default its fibre volume × 1060 kg/m³
+(PCSA × L_opt × density); the normalised model's density is set to make its volume (PCSA × L0)
+weigh that mass.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+
+from hill_mj import units
+from hill_mj.energetics import HeatModel
+from hill_mj.model import FORCE_LENGTH_SHAPE, ModelError, add_muscle
+from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
+
+__all__ = ["attach_muscle", "AttachedMuscle", "DEFAULT_TENDON_STRAIN", "tendon_lengths_at_reset"]
+
+#: Tendon strain at the maximal isometric force, Thelen (2003) J Biomech Eng 125:70 (0.04).
+DEFAULT_TENDON_STRAIN = 0.04
+
+
+@dataclasses.dataclass(frozen=True)
+class AttachedMuscle:
+    """What :func:`attach_muscle` added: the normalised parameters and the scales to physical units."""
+
+    name: str
+    params: HillParams
+    force_scale_N: float  # N per mN/mm²
+    length_scale_m: float  # m per L0: the tendon length at the initial pose
+    mass_kg: float
+    max_force_N: float
+
+
+def tendon_lengths_at_reset(spec: mujoco.MjSpec) -> dict[str, float]:
+    """Every named tendon's length at the model's initial pose (qpos0), in metres."""
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise ModelError(f"the model does not compile, so its tendon lengths are unknown: {exc}") from None
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return {model.tendon(i).name: float(data.ten_length[i]) for i in range(model.ntendon) if model.tendon(i).name}
+
+
+def _value(owner: str, name: str, value, unit: str, *, allow_zero: bool = False) -> float:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and (
+        value >= 0 if allow_zero else value > 0)
+    if not ok:
+        rule = "zero or positive and finite" if allow_zero else "positive and finite"
+        raise ParameterError(f"{owner}: {name} = {value!r} {unit} is not allowed: it must be {rule}")
+    return float(value)
+
+
+def attach_muscle(
+    spec: mujoco.MjSpec,
+    *,
+    name: str,
+    tendon: str,
+    optimal_length_m: float,
+    tendon_slack_length_m: float,
+    max_force_N: float | None = None,
+    pcsa_mm2: float | None = None,
+    fiber: str = "edl",
+    a_rel: float | None = None,
+    b_per_s: float | None = None,
+    tendon_strain: float | None = None,
+    se_stiffness_N_m: float | None = None,
+    k_mW_g: float | None = None,
+    mass_kg: float | None = None,
+    activation: Activation | str | None = "fiber",
+    force_length: bool = False,
+    heat_model: HeatModel | None = None,
+    tendon_length_m: float | None = None,
+) -> AttachedMuscle:
+    """Add a Hill MTU called ``name`` on the tendon ``tendon`` (fixed or spatial) of ``spec``.
+
+    Args:
+        optimal_length_m: optimal CE (fibre) length L_opt, m.
+        tendon_slack_length_m: SE slack length L_slack, m.
+        max_force_N / pcsa_mm2: the maximal isometric force F0, N, or the physiological
+            cross-sectional area, mm² (then F0 = PCSA × the fibre's P0); give exactly one.
+        fiber: the preset giving a/P0, b, P0, k and the activation time constants.
+        a_rel, b_per_s: Hill's a/P0 and b in optimal CE lengths per second (default: the fibre's).
+        tendon_strain / se_stiffness_N_m: the SE's strain at F0 (default
+            :data:`DEFAULT_TENDON_STRAIN`) or its stiffness, N/m; give at most one.
+        k_mW_g: isometric heat rate per mass (default: the fibre's).
+        mass_kg: the muscle's mass (default: PCSA × L_opt × 1060 kg/m³).
+        activation: "fiber" (the fibre's time constants), an :class:`~hill_mj.params.Activation`,
+            or None for maximal activation with no excitation input.
+        force_length: add the Gaussian force–length relation (Thelen 2003, shape 0.45).
+        heat_model: one of :mod:`hill_mj.energetics` (default: Hill 1938).
+        tendon_length_m: the tendon's length at the initial pose, if known (else the spec is
+            compiled to measure it).
+    """
+    owner = f"attach_muscle({name!r})"
+    shape = preset(fiber)
+    L_opt = _value(owner, "optimal_length_m", optimal_length_m, "m")
+    L_slack = _value(owner, "tendon_slack_length_m", tendon_slack_length_m, "m")
+    if (max_force_N is None) == (pcsa_mm2 is None):
+        raise ParameterError(f"{owner}: give exactly one of max_force_N and pcsa_mm2 "
+                             f"(got max_force_N = {max_force_N!r}, pcsa_mm2 = {pcsa_mm2!r})")
+    P0 = shape.P0_mN_mm2
+    if max_force_N is not None:
+        F0 = _value(owner, "max_force_N", max_force_N, "N")
+    else:
+        F0 = float(units.stress_to_force_N(P0, _value(owner, "pcsa_mm2", pcsa_mm2, "mm²")))
+    area_mm2 = float(units.force_N_to_stress(F0, 1.0)) / P0  # F0 / P0 in mm²
+    a_rel = shape.a_rel if a_rel is None else _value(owner, "a_rel", a_rel, "(a/P0)")
+    b_per_s = shape.b_L0_s / shape.Lce0_L0 if b_per_s is None else _value(owner, "b_per_s", b_per_s, "L_opt/s")
+    if tendon_strain is not None and se_stiffness_N_m is not None:
+        raise ParameterError(f"{owner}: give at most one of tendon_strain and se_stiffness_N_m")
+    k = shape.k_mW_g if k_mW_g is None else _value(owner, "k_mW_g", k_mW_g, "mW/g", allow_zero=True)
+    if isinstance(activation, str):
+        if activation != "fiber":
+            raise ParameterError(f"{owner}: activation = {activation!r}: use 'fiber', an Activation, or None")
+        activation = ACTIVATION_PRESETS[fiber]
+
+    if tendon_length_m is None:
+        lengths = tendon_lengths_at_reset(spec)
+        if tendon not in lengths:
+            raise ModelError(f"{owner}: tendon {tendon!r} not in the model; its tendons are: "
+                             f"{', '.join(repr(t) for t in lengths) or '(none)'}")
+        tendon_length_m = lengths[tendon]
+    X = _value(owner, "tendon length at the initial pose", tendon_length_m, "m")
+    if X <= L_slack:
+        raise ModelError(
+            f"{owner}: tendon {tendon!r} is {X:.6g} m long at the initial pose, no longer than the tendon slack "
+            f"length {L_slack:.6g} m, so the muscle fibres would have no length; lengthen the tendon "
+            f"(move its sites or the initial pose) or shorten tendon_slack_length_m"
+        )
+    F = F0 / P0
+    Lse0 = L_slack / X
+    if se_stiffness_N_m is not None:
+        alpha = _value(owner, "se_stiffness_N_m", se_stiffness_N_m, "N/m") * X / F
+    else:
+        strain = DEFAULT_TENDON_STRAIN if tendon_strain is None else _value(owner, "tendon_strain", tendon_strain, "")
+        alpha = P0 / (strain * Lse0)
+    stretch_m = P0 / alpha * X  # SE stretch at F0
+    if stretch_m >= X - L_slack:
+        raise ParameterError(
+            f"{owner}: at its maximal force {F0:.6g} N the tendon would stretch by {stretch_m:.6g} m, at least the "
+            f"whole fibre length at the initial pose ({X - L_slack:.6g} m = tendon length {X:.6g} m - slack "
+            f"length {L_slack:.6g} m); use a stiffer tendon (smaller tendon_strain) or a shorter slack length"
+        )
+    mass = (units.MUSCLE_DENSITY_KG_M3 * area_mm2 * 1e-6 * L_opt if mass_kg is None
+            else _value(owner, "mass_kg", mass_kg, "kg"))
+    density = mass / (area_mm2 * 1e-6 * X)
+    try:
+        params = HillParams(P0, a_rel * P0, b_per_s * L_opt / X, alpha, Lse0, k, density)
+    except ParameterError as exc:
+        raise ParameterError(f"{owner}: {exc}") from None
+    add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0, heat_model=heat_model,
+               activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
+               optimal_length_L0=L_opt / X, force_scale_N=F, length_scale_m=X, mass_kg=mass)
+    return AttachedMuscle(name, params, F, X, mass, F0)
