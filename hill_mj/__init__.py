@@ -27,6 +27,7 @@ from hill_mj.protocols import (
     SimulationError,
     force_velocity,
     isometric,
+    isotonic,
     isovelocity,
     velocities_for_points,
 )
@@ -67,6 +68,7 @@ __all__ = [
     "Simulation",
     "isometric",
     "isovelocity",
+    "isotonic",
     "force_velocity",
     "velocities_for_points",
     # results

@@ -41,6 +41,7 @@ __all__ = [
     "ProtocolError",
     "isometric",
     "isovelocity",
+    "isotonic",
     "force_velocity",
     "velocities_for_points",
     "fastest_time_constant_s",
@@ -56,6 +57,9 @@ DEFAULT_DT_S = 0.001
 DEFAULT_INTEGRATOR = "rk4"
 #: Estimated remaining relative force error at which a constant-velocity clamp counts as steady.
 DEFAULT_STEADY_RTOL = 1e-7
+#: Steady-state tolerance of the isotonic experiment, whose mass-spring transient needs more of the
+#: MTU's length to die out: its velocity is read once the estimated remaining error is 1e-4.
+ISOTONIC_STEADY_RTOL = 1e-4
 #: The isometric hold before shortening ends when the force reaches this fraction of P0.
 DEFAULT_PLATEAU_FRACTION = 0.99
 #: Longest isometric hold or isometric-at-v=0 run before giving up, s.
@@ -104,6 +108,8 @@ class Simulation:
         dt_s: MuJoCo time step, s.
         integrator: one of ``euler``, ``rk4``, ``implicit``, ``implicitfast``.
         heat_model: a heat model of :mod:`hill_mj.energetics` (default: Hill 1938).
+        load_mass, gravity_L0_s2: turn the rig for the isotonic experiment (see
+            :func:`hill_mj.models.mtu.spec`); clamps still hold the length while they run.
         meta: labels copied into every Trace (e.g. ``fiber``, ``protocol``).
     """
 
@@ -114,6 +120,8 @@ class Simulation:
         dt_s: float = DEFAULT_DT_S,
         integrator: str = DEFAULT_INTEGRATOR,
         heat_model: HeatModel | None = None,
+        load_mass: float | None = None,
+        gravity_L0_s2: float = 981.0,
         meta: dict | None = None,
     ):
         dt_s = _positive_finite("dt_s", dt_s, "s")
@@ -131,7 +139,8 @@ class Simulation:
         self.params = params
         self.dt_s = dt_s
         self.integrator = integrator
-        self.model = mtu.compile_model(params, timestep_s=dt_s, integrator=integrator, heat_model=heat_model)
+        self.model = mtu.compile_model(params, timestep_s=dt_s, integrator=integrator, heat_model=heat_model,
+                                       load_mass=load_mass, gravity_L0_s2=gravity_L0_s2)
         self.data = mujoco.MjData(self.model)
         self.muscle = muscle(self.model, mtu.MUSCLE)
         self.heat_model = self.muscle.heat_model
@@ -226,6 +235,56 @@ class Simulation:
         self._chunks.append((t_rec[:done], L[:done], s_rec[:done], h_rec[:done], velocity[:done]))
         self._target_L0 = float(L[done])
         self._max_deviation_L0 = max(self._max_deviation_L0, max_dev)
+        return stopped
+
+    def run_free(
+        self,
+        duration_s: float,
+        *,
+        until: Callable[[np.ndarray], bool] | None = None,
+        check_every_steps: int | None = None,
+    ) -> bool:
+        """Step for ``duration_s`` with no clamp: the MTU's end moves as MuJoCo's dynamics say.
+
+        ``until(velocity)`` is asked every ``check_every_steps`` steps with the shortening
+        velocities of the last ``2 * check_every_steps + 1`` samples. Returns True if it stopped
+        the segment. The CE running out of length or a non-finite state stops the run with a
+        :class:`SimulationError`.
+        """
+        m, d, mu, p = self.model, self.data, self.muscle, self.params
+        dt = self.dt_s
+        n = int(round(_positive_finite("duration_s", duration_s, "s") / dt))
+        check = check_every_steps or max(10, int(round(STEADY_WINDOW_S / dt)))
+        times = d.time + dt * np.arange(n + 1)
+        t_rec, L_rec, s_rec, h_rec, v_rec = (np.empty(n) for _ in range(5))
+        qpos, qvel, act = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.act)
+        j = m.jnt_qposadr[m.joint(mtu.JOINT).id]
+        jv = m.jnt_dofadr[m.joint(mtu.JOINT).id]
+        ce, heat = mu.ce_adr, mu.heat_adr
+        stopped, done, checked, error = False, 0, 0, None
+        with actuator.installed():
+            for i in range(n):
+                t_rec[i], L_rec[i], v_rec[i] = d.time, qpos[j], -qvel[jv]
+                s_rec[i], h_rec[i] = act[ce], act[heat]
+                mujoco.mj_step(m, d)
+                done = i + 1
+                if done % check == 0 or done == n:
+                    error = self._health(t_rec, L_rec, s_rec, h_rec, times, checked, done)
+                    checked = done
+                    if error is None and qpos[j] <= p.Lse0_L0:
+                        error = done - 1, (f"the MTU shortened to L = {qpos[j]:.4g} L0 at t = {d.time:.6g} s, "
+                                           f"down to the SE slack length Lse0 = {p.Lse0_L0:g} L0")
+                    if error is not None:
+                        break
+                    recent = slice(max(0, done - 2 * check - 1), done)
+                    if until is not None and until(v_rec[recent]):
+                        stopped = True
+                        break
+        good = error[0] if error is not None else done
+        self._chunks.append((t_rec[:good], L_rec[:good], s_rec[:good], h_rec[:good], v_rec[:good]))
+        if error is not None:
+            raise SimulationError(error[1], self.trace(final=False))
+        self._target_L0 = float(qpos[j])
         return stopped
 
     def _forces(self, L: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -464,6 +523,57 @@ def isovelocity(
     _hold(sim, hold_s, plateau_fraction)
     info = _shorten(sim, velocity, duration_s, steady_rtol)
     return sim.trace(**info)
+
+
+def isotonic(
+    params: HillParams,
+    load_mN_mm2: float,
+    *,
+    gravity_L0_s2: float = 981.0,
+    steady_rtol: float = ISOTONIC_STEADY_RTOL,
+    dt_s: float = DEFAULT_DT_S,
+    integrator: str = DEFAULT_INTEGRATOR,
+    heat_model: HeatModel | None = None,
+    meta: dict | None = None,
+) -> Trace:
+    """Hill's afterloaded experiment: a mass hangs on the MTU and is lifted once the force reaches it.
+
+    The mass (load / gravity) rests on a support, the MTU held at L0, until the isometric force
+    reaches the load; then it is released, and MuJoCo's dynamics alone set the shortening
+    velocity, which settles where the force equals the load (detected as in the module
+    docstring, on the velocity). The Trace's ``meta`` holds ``load_mN_mm2``, ``release_s``,
+    ``steady_velocity_L0_s``, ``steady`` and ``steady_error_estimate``.
+    """
+    load = _positive_finite("load_mN_mm2", load_mN_mm2, "mN/mm²")
+    if load >= params.P0_mN_mm2:
+        raise ProtocolError(f"load_mN_mm2 = {load:g} mN/mm²: the muscle can lift only loads below P0 = "
+                            f"{params.P0_mN_mm2:g} mN/mm²")
+    _check_rtol(steady_rtol)
+    g = _positive_finite("gravity_L0_s2", gravity_L0_s2, "L0/s²")
+    sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model, load_mass=load / g,
+                     gravity_L0_s2=g, meta={"protocol": "isotonic", **(meta or {})})
+    if not sim.run(Isometric(), MAX_ISOMETRIC_S, until_force_mN_mm2=load):
+        raise SimulationError(f"the isometric force never reached the load {load:g} mN/mm²", sim.trace())
+    release = sim.time_s
+    sim.data.qvel[:] = 0.0
+    window = max(10, int(round(STEADY_WINDOW_S / sim.dt_s)))
+    errors: list[float] = []
+
+    def steady(velocity: np.ndarray) -> bool:
+        errors.append(_steady_error(velocity, window))
+        return len(errors) >= 2 and errors[-1] <= steady_rtol and errors[-2] <= 10 * steady_rtol
+
+    try:
+        settled = sim.run_free(MAX_ISOMETRIC_S, until=steady, check_every_steps=window)
+    except SimulationError as exc:
+        raise NotSettledError(f"isotonic at {load:g} mN/mm²: the velocity was not steady before the run stopped: {exc}",
+                              exc.trace) from None
+    if not settled:
+        raise NotSettledError(f"isotonic at {load:g} mN/mm²: the velocity was not steady within {MAX_ISOMETRIC_S:g} s",
+                              sim.trace())
+    trace = sim.trace()
+    return sim.trace(load_mN_mm2=load, release_s=release, steady_velocity_L0_s=float(trace.velocity_L0_s[-2]),
+                     steady=True, steady_error_estimate=float(errors[-1]))
 
 
 def velocities_for_points(params: HillParams, points: int) -> np.ndarray:

@@ -25,9 +25,18 @@ def spec(
     timestep_s: float = 0.001,
     integrator: str = "rk4",
     heat_model: HeatModel | None = None,
+    load_mass: float | None = None,
+    gravity_L0_s2: float = 981.0,
 ) -> mujoco.MjSpec:
     """The rig as an MjSpec, with a Hill muscle of ``params`` (and ``heat_model``, default Hill 1938)
-    on its tendon and a ``rest`` key."""
+    on its tendon and a ``rest`` key.
+
+    With ``load_mass`` the rig is turned for Hill's afterloaded (isotonic) experiment: the MTU
+    hangs from the origin along -z with a mass of ``load_mass`` (model units: mN/mm² s²/L0) at its
+    end, under gravity ``gravity_L0_s2`` (981 L0/s² is 9.81 m/s² for an MTU of L0 = 1 cm, the size
+    of a mouse soleus), and the clamp motor's armature is gone, so the muscle lifts a load of
+    load_mass × gravity mN/mm².
+    """
     if not (isinstance(timestep_s, (int, float)) and 0 < timestep_s < float("inf")):
         raise ValueError(f"timestep_s = {timestep_s!r} s: must be positive and finite")
     if integrator not in INTEGRATORS:
@@ -35,6 +44,16 @@ def spec(
     s = mujoco.MjSpec.from_file(str(XML_PATH))
     s.option.timestep = float(timestep_s)
     s.option.integrator = INTEGRATORS[integrator]
+    if load_mass is not None:
+        if not (isinstance(load_mass, (int, float)) and 0 < load_mass < float("inf")):
+            raise ValueError(f"load_mass = {load_mass!r}: must be positive and finite")
+        end = s.body("end")
+        end.pos = [0, 0, -1]
+        joint = s.joint(JOINT)
+        joint.axis = [0, 0, -1]
+        joint.armature = 0.0
+        s.geom("end").mass = float(load_mass)
+        s.option.gravity = [0, 0, -float(gravity_L0_s2)]
     add_muscle(s, params, name=MUSCLE, tendon=TENDON, length_ref_L0=1.0, heat_model=heat_model)
     s.add_key(name=REST_KEY, qpos=[1.0])
     return s

@@ -212,3 +212,24 @@ def test_fork_is_independent():
 def test_bad_protocol_arguments(call, error, match):
     with pytest.raises(error, match=match):
         call(hill_mj.HillParams.soleus())
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.3, 0.6, 0.9])
+def test_isotonic_velocity_against_load_is_hills_hyperbola(params, fraction, record_property):
+    """Hill's own experiment: MuJoCo's dynamics set the velocity; it settles on v_ce(load)."""
+    load = fraction * params.P0_mN_mm2
+    tr = hill_mj.isotonic(params, load)
+    v = tr.meta["steady_velocity_L0_s"]
+    expected = float(hill.ce_velocity(params, load))
+    record_property("relative_error", (v - expected) / expected)
+    assert v == pytest.approx(expected, rel=0.01)
+    # The load really was lifted: free motion after the release, the force near the load at the end.
+    after = tr.time_s > tr.meta["release_s"]
+    assert np.all(np.diff(tr.length_L0[after]) <= 1e-12)
+    assert tr.force_mN_mm2[-1] == pytest.approx(load, rel=0.01)
+
+
+def test_isotonic_refuses_a_load_above_P0():
+    p = hill_mj.HillParams.edl()
+    with pytest.raises(ProtocolError, match=r"can lift only loads below P0"):
+        hill_mj.isotonic(p, 1.1 * p.P0_mN_mm2)

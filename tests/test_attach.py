@@ -1,0 +1,155 @@
+"""Hill muscles sized in physical units on any tendon; activation dynamics; the force–length relation."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj import ModelError, ParameterError, hill
+from hill_mj.attach import attach_muscle
+
+# A spatial tendon from a fixed site to a site on a slider, 0.25 m long at the initial pose.
+SPATIAL = """
+<mujoco>
+  <option gravity="0 0 0" timestep="0.001" integrator="RK4"/>
+  <worldbody>
+    <site name="origin" pos="0 0 0"/>
+    <body name="end" pos="0.25 0 0">
+      <joint name="slide" type="slide" axis="1 0 0" armature="1e9"/>
+      <geom size="0.01" mass="0.1"/>
+      <site name="insertion"/>
+    </body>
+  </worldbody>
+  <tendon><spatial name="t"><site site="origin"/><site site="insertion"/></spatial></tendon>
+</mujoco>
+"""
+X = 0.25
+
+
+def _soleus_like(**overrides):
+    """Physical sizes that make the normalised muscle exactly the soleus preset."""
+    options = dict(name="sol", tendon="t", fiber="soleus", max_force_N=30.0, optimal_length_m=0.7 * X,
+                   tendon_slack_length_m=0.3 * X, tendon_strain=1 / 3, activation=None)
+    options.update(overrides)
+    spec = mujoco.MjSpec.from_string(SPATIAL)
+    return spec, attach_muscle(spec, **options)
+
+
+def _locked_run(m, seconds, excitation=None):
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscles(m)[0]
+    out = []
+    with hill_mj.installed():
+        for _ in range(int(round(seconds / m.opt.timestep))):
+            d.qpos[:] = 0.0
+            d.qvel[:] = 0.0
+            if excitation is not None:
+                d.ctrl[mu.activation_actuator] = excitation(d.time)
+            mujoco.mj_step(m, d)
+            mujoco.mj_forward(m, d)
+            out.append((d.time, mu.force_N(d), mu.activation_level(d)))
+    return np.array(out)
+
+
+def test_attached_spatial_muscle_reproduces_the_slider_isometric_rise():
+    spec, att = _soleus_like()
+    p = hill_mj.HillParams.soleus()
+    for field in ("P0_mN_mm2", "a_mN_mm2", "b_L0_s", "alpha_mN_mm2_per_L0", "Lse0_L0", "k_mW_g"):
+        assert getattr(att.params, field) == pytest.approx(getattr(p, field), rel=1e-12), field
+    assert att.length_scale_m == pytest.approx(X, rel=1e-12)
+    run = _locked_run(spec.compile(), 0.5)
+    t, force_N = run[:, 0], run[:, 1]
+    expected_N = hill.isometric_force(p, t) * att.force_scale_N
+    assert np.max(np.abs(force_N - expected_N)) < 1e-5 * att.max_force_N
+    assert force_N[-1] == pytest.approx(float(hill.isometric_force(p, 0.5)) * 30.0 / 227.6, rel=1e-6)
+
+
+def test_physical_accessors_and_mass():
+    spec, att = _soleus_like()
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    mu = hill_mj.muscle(m, "sol")
+    assert mu.length_m(d) == pytest.approx(X, rel=1e-12) and mu.length(d) == pytest.approx(1.0, rel=1e-12)
+    assert mu.ce_length_m(d) == pytest.approx(0.7 * X, rel=1e-12)
+    area_m2 = 30.0 / 227.6e3  # F0 / P0 in N per N/m²... 227.6 mN/mm² = 227.6 kPa
+    assert att.mass_kg == pytest.approx(1060 * area_m2 * 0.7 * X, rel=1e-12)
+
+
+def test_zero_activation_gives_no_active_force_and_excitation_raises_it_with_its_time_constants():
+    act = hill_mj.Activation(0.02, 0.08)
+    spec, att = _soleus_like(activation=act)
+    m = spec.compile()
+    resting = _locked_run(m, 0.2, excitation=lambda t: 0.0)
+    assert np.all(resting[:, 1] == 0.0) and np.all(resting[:, 2] == 0.0)
+    stepped = _locked_run(m, 0.3, excitation=lambda t: 1.0 if t < 0.2 else 0.0)
+    # MuJoCo's (Millard 2013) dynamics, integrated here independently: dA/dt = (u - A)/tau(u, A).
+    A, dt, expected = 0.0, 1e-5, []
+    for k in range(1, int(round(0.3 / dt)) + 1):
+        u = 1.0 if (k - 1) * dt < 0.2 else 0.0
+        tau = act.tau_act_s * (0.5 + 1.5 * A) if u > A else act.tau_deact_s / (0.5 + 1.5 * A)
+        A += dt * (u - A) / tau
+        expected.append(A)
+    expected = np.array(expected)[np.round(stepped[:, 0] / dt).astype(int) - 1]
+    assert np.max(np.abs(stepped[:, 2] - expected)) < 0.02  # RK4 at 1 ms vs a fine Euler reference
+    assert stepped[int(0.2 / 0.001) - 1, 2] > 0.99  # activated
+    assert stepped[-1, 2] < 0.3  # and relaxing with the slower deactivation
+    assert np.all(np.diff(stepped[: int(0.2 / 0.001), 1]) >= -1e-12)  # force rises while excited
+
+
+def test_full_activation_reproduces_maximal_activation_exactly():
+    spec_a, _ = _soleus_like(activation=hill_mj.Activation(1e-9, 1e-9))
+    spec_m, _ = _soleus_like()
+    m_a, m_m = spec_a.compile(), spec_m.compile()
+    d = mujoco.MjData(m_a)
+    mu = hill_mj.muscle(m_a, "sol")
+    d.act[mu.activation_adr] = 1.0
+    d.qpos[:] = 0.01
+    d2 = mujoco.MjData(m_m)
+    d2.qpos[:] = 0.01
+    with hill_mj.installed():
+        mujoco.mj_forward(m_a, d)
+        mujoco.mj_forward(m_m, d2)
+    np.testing.assert_array_equal(d.ctrl[mu.force_actuator:], d2.ctrl)
+
+
+def test_force_length_relation_scales_the_capacity():
+    spec, _ = _soleus_like(force_length=True)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "sol")
+    p = mu.params
+    # A CE 20 % longer than optimal: capacity exp(-0.2²/0.45); a slack SE (P = 0) shortens it at that
+    # fraction of Vmax.
+    d.act[mu.ce_adr] = -0.2 * mu.optimal_length_L0
+    d.qpos[:] = -0.5  # make the SE slack
+    with hill_mj.installed():
+        mujoco.mj_forward(m, d)
+    assert mu.force(d) == 0.0
+    assert d.ctrl[mu.force_actuator] == pytest.approx(p.Vmax_L0_s * math.exp(-0.04 / 0.45), rel=1e-12)
+
+
+BAD = [
+    (dict(max_force_N=-3.0), ParameterError, r"attach_muscle\('sol'\): max_force_N = -3.0 N is not allowed"),
+    (dict(pcsa_mm2=10.0), ParameterError, r"give exactly one of max_force_N and pcsa_mm2"),
+    (dict(optimal_length_m=0.0), ParameterError, r"optimal_length_m = 0.0 m is not allowed"),
+    (dict(tendon_slack_length_m=0.3), ModelError, r"tendon 't' is 0.25 m long at the initial pose, no longer than the tendon slack length 0.3 m"),
+    (dict(tendon="nope"), ModelError, r"tendon 'nope' not in the model; its tendons are: 't'"),
+    (dict(tendon_strain=3.0), ParameterError, r"the tendon would stretch by .* at least the whole fibre length"),
+    (dict(tendon_strain=0.04, se_stiffness_N_m=1e4), ParameterError, r"give at most one of tendon_strain and se_stiffness_N_m"),
+    (dict(fiber="gastroc"), ParameterError, r"unknown fiber preset 'gastroc'"),
+    (dict(activation="slow"), ParameterError, r"activation = 'slow': use 'fiber', an Activation, or None"),
+]
+
+
+@pytest.mark.parametrize("overrides, error, match", BAD)
+def test_bad_inputs_name_the_muscle_and_the_field(overrides, error, match):
+    with pytest.raises(error, match=match):
+        _soleus_like(**overrides)
+
+
+def test_pcsa_gives_the_fibres_force():
+    _, att = _soleus_like(max_force_N=None, pcsa_mm2=100.0)
+    assert att.max_force_N == pytest.approx(100.0 * 227.6e-3, rel=1e-12)

@@ -1,0 +1,145 @@
+"""Converting MuJoCo muscles to Hill muscles, saving and loading the result."""
+
+import io
+import os
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj import ModelError
+from hill_mj.cli import main
+from hill_mj.convert import convert_muscles, mujoco_muscles
+
+ARM = """
+<mujoco>
+  <option timestep="0.002"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.1" pos="0 0 -0.8"/>
+    <body name="upper">
+      <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.03"/>
+      <site name="sh_front" pos="0.03 0 0"/>
+      <site name="sh_back" pos="-0.03 0 0"/>
+      <body name="fore" pos="0 0 -0.3">
+        <joint name="elbow" type="hinge" axis="0 -1 0" range="0 140"/>
+        <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.025" mass="1"/>
+        <site name="ins_front" pos="0.05 0 0.02"/>
+        <site name="ins_back" pos="-0.03 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <tendon>
+    <spatial name="flexor"><site site="sh_front"/><site site="ins_front"/></spatial>
+    <spatial name="extensor"><site site="sh_back"/><site site="ins_back"/></spatial>
+  </tendon>
+  <actuator>
+    <motor name="torque" joint="elbow"/>
+    <muscle name="biceps" tendon="flexor" force="300" lengthrange="0.24 0.31"/>
+    <muscle name="triceps" tendon="extensor" force="400" lengthrange="0.25 0.33" timeconst="0.02 0.06"/>
+    <muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>
+    <position name="servo" joint="elbow" kp="10"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def _spec():
+    return mujoco.MjSpec.from_string(ARM)
+
+
+def test_conversion_keeps_names_counts_and_other_actuators():
+    spec = _spec()
+    attached = convert_muscles(spec, fiber="edl", only=["biceps", "triceps"])
+    assert [a.name for a in attached] == ["biceps", "triceps"]
+    m = spec.compile()
+    names = {m.actuator(i).name for i in range(m.nu)}
+    assert {"torque", "servo", "on_joint", "biceps", "triceps"} <= names
+    assert [mu.name for mu in hill_mj.muscles(m)] == ["biceps", "triceps"]
+    assert m.actuator("servo").gainprm[0] == 10  # untouched
+    (tri,) = [mu for mu in hill_mj.muscles(m) if mu.name == "triceps"]
+    assert (tri.activation.tau_act_s, tri.activation.tau_deact_s) == (0.02, 0.06)  # the muscle's own
+
+
+def test_parameters_are_read_as_mujoco_defines_them():
+    table = mujoco_muscles(_spec().compile())
+    bi = table["biceps"]
+    # range [0.75, 1.05] (MuJoCo's default): L_opt = (0.31 - 0.24) / 0.3; slack = 0.24 - 0.75 L_opt.
+    assert bi["optimal_length_m"] == pytest.approx(0.07 / 0.3, rel=1e-12)
+    assert bi["tendon_slack_length_m"] == pytest.approx(0.24 - 0.75 * 0.07 / 0.3, rel=1e-12)
+    assert bi["max_force_N"] == 300 and bi["tendon"] == "flexor"
+    assert table["on_joint"]["tendon"] is None
+
+
+def test_converted_forces_equal_a_hand_built_hill_muscle():
+    converted = _spec()
+    convert_muscles(converted, fiber="soleus", only=["biceps"])
+    by_hand = _spec()
+    by_hand.delete(by_hand.actuator("biceps"))
+    bi = mujoco_muscles(_spec().compile())["biceps"]
+    hill_mj.attach_muscle(by_hand, name="biceps", tendon="flexor", fiber="soleus", max_force_N=300.0,
+                          optimal_length_m=bi["optimal_length_m"], tendon_slack_length_m=bi["tendon_slack_length_m"],
+                          activation=hill_mj.Activation(0.01, 0.04))
+    forces = []
+    for spec in (converted, by_hand):
+        m = spec.compile()
+        d = mujoco.MjData(m)
+        mu = hill_mj.muscle(m, "biceps")
+        with hill_mj.installed():
+            for k in range(400):
+                d.ctrl[m.actuator("biceps").id] = 0.5 + 0.5 * np.sin(0.02 * k)
+                mujoco.mj_step(m, d)
+                forces.append((mu.force_N(d), d.qpos[0]))
+    a, b = np.array(forces[:400]), np.array(forces[400:])
+    np.testing.assert_array_equal(a, b)
+    assert a[:, 0].max() > 10.0 and np.all(np.isfinite(a))
+
+
+def test_errors_name_the_muscle():
+    with pytest.raises(ModelError, match=r"muscle 'on_joint' acts on a joint or site, not a tendon"):
+        convert_muscles(_spec())
+    with pytest.raises(ModelError, match=r"'deltoid' not a MuJoCo muscle of the model; its muscles are: 'biceps', 'triceps', 'on_joint'"):
+        convert_muscles(_spec(), only=["deltoid"])
+
+
+def test_keyframe_act_and_ctrl_are_cleared_with_a_warning():
+    spec = _spec()
+    m = spec.compile()
+    spec.add_key(name="k", qpos=[0.5], ctrl=[0.0] * m.nu, act=[0.0] * m.na)
+    with pytest.warns(RuntimeWarning, match="keyframe 'k' had act/ctrl"):
+        convert_muscles(spec, only=["biceps"])
+    m = spec.compile()
+    assert m.nkey == 1 and m.key("k").qpos[0] == 0.5
+
+
+def test_convert_command_and_load(tmp_path):
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM.replace('<muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>', ""))
+    out = io.StringIO()
+    code = main(["convert", str(source), str(tmp_path / "hill_arm.xml"), "--fiber", "edl", "--only", "biceps,triceps"],
+                output=out, errors=io.StringIO())
+    assert code == 0
+    assert "converted 2 muscle(s)" in out.getvalue()
+    m = hill_mj.load(tmp_path / "hill_arm.xml")
+    try:
+        assert hill_mj.is_installed() and [mu.name for mu in hill_mj.muscles(m)] == ["biceps", "triceps"]
+        d = mujoco.MjData(m)
+        d.ctrl[m.actuator("biceps").id] = 1.0
+        for _ in range(1000):
+            mujoco.mj_step(m, d)
+        assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.act))
+        assert d.qpos[0] > 0.1  # the flexor flexed the elbow against gravity
+    finally:
+        hill_mj.uninstall()
+
+
+def test_convert_command_refuses_bad_input(tmp_path):
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM)
+    err = io.StringIO()
+    assert main(["convert", str(source), str(tmp_path / "x.xml")], output=io.StringIO(), errors=err) == 2
+    assert "acts on a joint or site" in err.getvalue()
+    err = io.StringIO()
+    assert main(["convert", str(tmp_path / "missing.xml"), str(tmp_path / "x.xml")], output=io.StringIO(), errors=err) == 2
+    assert "cannot read the model" in err.getvalue()
+    assert sorted(os.listdir(tmp_path)) == ["arm.xml"]
