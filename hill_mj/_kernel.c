@@ -6,6 +6,7 @@
  * actuator's length, in L0), the CE shortening s and the activation A, and writes
  *
  *   ctrl[se]   = v_ce = b (q P0 - P) / (a + P),  P = max(alpha (L - L_ref + s), 0),
+ *                (or the optional lengthening branch above q P0, see hill_mj/model.py),
  *                q = A exp(-(Lce/Lopt - 1)^2 / shape)  (q = A without a force-length relation)
  *   ctrl[heat] = dH/dt of the muscle's heat model.
  *
@@ -61,7 +62,15 @@ static void update(const mjModel* m, mjData* d) {
     }
     mjtNum P = alpha * (d->actuator_length[ih] - l_ref + s);
     if (P < 0.0) P = 0.0;
-    const mjtNum v = b * (q * P0 - P) / (a + P);
+    const mjtNum qP0 = q * P0, ecc = hp[7], vcap = hp[8];
+    mjtNum v;
+    if (ecc > 0.0 && P > qP0) {  /* lengthening branch, towards the eccentric plateau ecc q P0 */
+      const mjtNum den = ecc * qP0 - P;
+      v = den > 0.0 ? b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den : -vcap;
+      if (v < -vcap) v = -vcap;
+    } else {
+      v = b * (qP0 - P) / (a + P);
+    }
     d->ctrl[i] = v;
     const mjtNum h = hp[1], c = hp[2], code = hp[3];
     if (code == HEAT_LINEAR) {

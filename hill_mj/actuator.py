@@ -64,12 +64,12 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     plain, general = [], []
     for mu in table:
         _, P0, a, b, alpha, l_ref, lce_ref, has_act, shape, lopt = (float(x) for x in m.actuator_dynprm[mu.force_actuator])
-        _, h, c, code, x1, x2, x3, *_ = (float(x) for x in m.actuator_dynprm[mu.heat_actuator])
+        _, h, c, code, x1, x2, x3, ecc, vcap, _ = (float(x) for x in m.actuator_dynprm[mu.heat_actuator])
         plain.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, alpha, l_ref, P0, a, b, h, c))
         heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         general.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, mu.activation_adr if has_act else -1,
-                        alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, heat))
-    simple = all(g[3] < 0 and g[12] == 0.0 and g[14] is None for g in general)
+                        alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, ecc, vcap, heat))
+    simple = all(g[3] < 0 and g[12] == 0.0 and g[14] == 0.0 and g[16] is None for g in general)
     if len(table) == 1 and simple:
         _single[key] = (length, act, ctrl, *plain[0])
     elif simple and len(table) > SCALAR_MAX_MUSCLES:
@@ -130,7 +130,7 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             return
     length, act, ctrl, rows = _cache[key]
     if not rows or type(rows[0]) is tuple:
-        for i_force, i_heat, j_ce, j_act, alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, heat in rows:
+        for i_force, i_heat, j_ce, j_act, alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, ecc, vcap, heat in rows:
             s = act[j_ce]
             A = act[j_act] if j_act >= 0 else 1.0
             q = A  # force capacity: activation times the force-length factor
@@ -140,7 +140,14 @@ def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             P = alpha * (length[i_heat] - l_ref + s)
             if P < 0.0:
                 P = 0.0
-            v = b * (q * P0 - P) / (a + P)
+            qP0 = q * P0
+            if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
+                den = ecc * qP0 - P
+                v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else -vcap
+                if v < -vcap:
+                    v = -vcap
+            else:
+                v = b * (qP0 - P) / (a + P)
             ctrl[i_force] = v
             ctrl[i_heat] = A * h + c * v if heat is None else heat(v, A)
     else:  # the same arithmetic, vectorised, in preallocated scratch arrays

@@ -27,7 +27,7 @@ import mujoco
 
 from hill_mj import units
 from hill_mj.energetics import HeatModel
-from hill_mj.model import FORCE_LENGTH_SHAPE, ModelError, add_muscle
+from hill_mj.model import ECCENTRIC_FORCE_RATIO, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
 
 __all__ = ["attach_muscle", "AttachedMuscle", "DEFAULT_TENDON_STRAIN", "tendon_lengths_at_reset"]
@@ -86,6 +86,7 @@ def attach_muscle(
     mass_kg: float | None = None,
     activation: Activation | str | None = "fiber",
     force_length: bool = False,
+    eccentric_force_ratio: float = ECCENTRIC_FORCE_RATIO,
     heat_model: HeatModel | None = None,
     tendon_length_m: float | None = None,
 ) -> AttachedMuscle:
@@ -105,6 +106,8 @@ def attach_muscle(
         activation: "fiber" (the fibre's time constants), an :class:`~hill_mj.params.Activation`,
             or None for maximal activation with no excitation input.
         force_length: add the Gaussian force–length relation (Thelen 2003, shape 0.45).
+        eccentric_force_ratio: the lengthening branch's plateau (default 1.8; 0 keeps Hill's
+            hyperbola, under which a relaxed muscle brakes any stretch, see :func:`add_muscle`).
         heat_model: one of :mod:`hill_mj.energetics` (default: Hill 1938).
         tendon_length_m: the tendon's length at the initial pose, if known (else the spec is
             compiled to measure it).
@@ -168,5 +171,6 @@ def attach_muscle(
         raise ParameterError(f"{owner}: {exc}") from None
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
-               optimal_length_L0=L_opt / X, force_scale_N=F, length_scale_m=X, mass_kg=mass)
+               optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
+               length_scale_m=X, mass_kg=mass)
     return AttachedMuscle(name, params, F, X, mass, F0)

@@ -77,7 +77,8 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
         {},
         {"activation": ACTIVATION_PRESETS["edl"], "force_length_shape": FORCE_LENGTH_SHAPE},
         {"heat_model": energetics.ShorteningHeat(20.0, 0.5), "activation": ACTIVATION_PRESETS["soleus"]},
-        {"heat_model": energetics.Umberger2003(0.4)},
+        {"heat_model": energetics.Umberger2003(0.4), "eccentric_force_ratio": 1.8},
+        {"activation": ACTIVATION_PRESETS["edl"], "eccentric_force_ratio": 1.5},
     ]
     for i, options in enumerate(kinds):
         body = spec.worldbody.add_body(pos=[1, i, 0])

@@ -74,6 +74,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "heat_model", "heat_p1", "heat_p2", "heat_p3",
     "tau_act_s", "tau_deact_s",  # 0, 0: no activation dynamics (maximal activation)
     "force_length_shape", "optimal_length_L0",  # shape 0: no force-length relation
+    "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
 )
 #: Tags in dynprm[0] of a Hill SE actuator and of its heat actuator (6 significant digits, so
@@ -86,6 +87,11 @@ HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER = 0.0, 1.0, 2.0
 #: Shape factor of the optional Gaussian force–length relation, f_L = exp(-(Lce/Lopt - 1)² / shape)
 #: (Thelen 2003, J Biomech Eng 125:70, gamma = 0.45).
 FORCE_LENGTH_SHAPE = 0.45
+#: Eccentric plateau of the optional lengthening branch: the force a lengthening CE approaches, as a
+#: multiple of its isometric force (about 1.8 in Katz 1939, J Physiol 96:45; Hill-type models use
+#: 1.4-1.8). A relaxed CE (no capacity) then yields, at up to ECCENTRIC_SPEED_LIMIT × Vmax.
+ECCENTRIC_FORCE_RATIO = 1.8
+ECCENTRIC_SPEED_LIMIT = 10.0
 #: Lower end of the force actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
@@ -107,7 +113,7 @@ class ModelError(ValueError):
 
 
 def _kernel(params: HillParams, heat_model: HeatModel, length_ref: float, has_activation: bool,
-            force_length_shape: float, optimal_length: float) -> tuple[list[float], list[float]]:
+            force_length_shape: float, optimal_length: float, eccentric: float) -> tuple[list[float], list[float]]:
     """The dynprm of the SE actuator and of the heat actuator: what the control callback reads."""
     p = params
     se = [SE_TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, length_ref,
@@ -121,7 +127,8 @@ def _kernel(params: HillParams, heat_model: HeatModel, length_ref: float, has_ac
     else:
         heat = [HEAT_TAG, 0.0, 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction, heat_model.aerobic_factor,
                 p.density_kg_m3 / 1000.0]
-    return se, heat + [0.0] * (10 - len(heat))
+    heat += [0.0] * (7 - len(heat))
+    return se, heat + [eccentric, ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s if eccentric > 0 else 0.0, 0.0]
 
 
 def _positive(name: str, value: object, unit: str, owner: str) -> float:
@@ -141,6 +148,7 @@ def add_muscle(
     activation: Activation | None = None,
     force_length_shape: float = 0.0,
     optimal_length_L0: float | None = None,
+    eccentric_force_ratio: float = 0.0,
     force_scale_N: float = 1.0,
     length_scale_m: float = 1.0,
     mass_kg: float | None = None,
@@ -159,6 +167,13 @@ def add_muscle(
             (:data:`FORCE_LENGTH_SHAPE` is Thelen's 0.45).
         optimal_length_L0: Lopt of the force–length relation, L0; None: the CE reference length
             ``length_ref_L0 - Lse0``.
+        eccentric_force_ratio: 0 (the default) keeps Hill's hyperbola for a lengthening CE too,
+            where it can never lengthen faster than b; otherwise the plateau F (> 1, e.g.
+            :data:`ECCENTRIC_FORCE_RATIO`) of a lengthening branch v = v_e (q P0 - P)/(F q P0 - P),
+            with v_e = b (F - 1) q P0 / (a + q P0) so that both branches meet with the same slope at
+            P = q P0; beyond F q P0, or without capacity (q = 0), the CE yields at
+            :data:`ECCENTRIC_SPEED_LIMIT` × Vmax. Limb models need it: without it a relaxed
+            antagonist brakes every movement.
         force_scale_N, length_scale_m: F and X of the module docstring (1 for the slider rig).
         mass_kg: the muscle's mass, for reports; None if not known.
     """
@@ -188,6 +203,8 @@ def add_muscle(
         )
     if not (isinstance(force_length_shape, (int, float)) and 0 <= force_length_shape < math.inf):
         raise ParameterError(f"{owner}: force_length_shape = {force_length_shape!r}: must be 0 (off) or positive")
+    if not (isinstance(eccentric_force_ratio, (int, float)) and (eccentric_force_ratio == 0 or 1 < eccentric_force_ratio < math.inf)):
+        raise ParameterError(f"{owner}: eccentric_force_ratio = {eccentric_force_ratio!r}: must be 0 (off) or above 1")
     lopt = float(length_ref_L0 - params.Lse0_L0) if optimal_length_L0 is None else _positive(
         "optimal_length_L0", optimal_length_L0, "L0", owner)
     F = _positive("force_scale_N", force_scale_N, "N per mN/mm²", owner)
@@ -195,7 +212,7 @@ def add_muscle(
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
     alpha = params.alpha_mN_mm2_per_L0
     se_dynprm, heat_dynprm = _kernel(params, heat_model, float(length_ref_L0), activation is not None,
-                                     float(force_length_shape), lopt)
+                                     float(force_length_shape), lopt, float(eccentric_force_ratio))
     common = dict(trntype=mujoco.mjtTrn.mjTRN_TENDON, target=tendon)
 
     if activation is not None:
@@ -230,7 +247,7 @@ def add_muscle(
     record = [getattr(params, f.name) for f in dataclasses.fields(HillParams)] + [
         float(length_ref_L0), heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
-        float(force_length_shape), lopt, F, X, mass,
+        float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
 
@@ -251,6 +268,7 @@ class Muscle:
     activation: Activation | None
     force_length_shape: float
     optimal_length_L0: float
+    eccentric_force_ratio: float
     force_scale_N: float
     length_scale_m: float
     mass_kg: float | None
@@ -373,7 +391,8 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = {alpha!r}, "
                f"L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected -alpha F and "
                f"[alpha F L_ref, -alpha F / X, 0])")
-        se_k, heat_k = _kernel(params, heat_model, length_ref, activation is not None, shape, lopt)
+        ecc = values["eccentric_force_ratio"]
+        se_k, heat_k = _kernel(params, heat_model, length_ref, activation is not None, shape, lopt, ecc)
         _check(_close(model.actuator_dynprm[se_id], se_k) and _close(model.actuator_dynprm[heat_id], heat_k),
                numeric_name, "the constants in its actuators' dynprm do not match its numeric")
         found.append(
@@ -385,6 +404,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 activation=activation,
                 force_length_shape=shape,
                 optimal_length_L0=lopt,
+                eccentric_force_ratio=ecc,
                 force_scale_N=F,
                 length_scale_m=X,
                 mass_kg=values["mass_kg"] or None,
