@@ -14,7 +14,7 @@ The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`
 
 from hill_mj import energetics, hill, units
 from hill_mj._io import OutputError
-from hill_mj.actuator import control, forget, install, installed, is_installed, uninstall
+from hill_mj.actuator import act_dyn, forget, install, installed, is_installed, uninstall, update
 from hill_mj.attach import AttachedMuscle, attach_muscle
 from hill_mj.convert import convert_muscles, load, save
 from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
@@ -55,7 +55,8 @@ __all__ = [
     "muscles",
     "muscle",
     "Muscle",
-    "control",
+    "act_dyn",
+    "update",
     "install",
     "uninstall",
     "installed",

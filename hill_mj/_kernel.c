@@ -1,14 +1,17 @@
-/* The Hill muscle update compiled: the same arithmetic as hill_mj/actuator.py, for mjcb_control.
+/* The Hill muscle update compiled: the same arithmetic as hill_mj/actuator.py, for mjcb_act_dyn.
  *
- * hill_mj_control(m, d) finds every Hill muscle of the model by itself, each call, from the tags
- * in its actuators' dynprm (see hill_mj/model.py), so it keeps no state and needs no cache: it
- * may run from any thread, as mujoco.rollout does. For each muscle it reads the MTU length (heat
- * actuator's length, in L0), the CE shortening s and the activation A, and writes
+ * MuJoCo calls mjcb_act_dyn(m, d, i) for each actuator i with dyntype "user". hill_mj_act_dyn
+ * recognises a Hill actuator by the tag in its dynprm (see hill_mj/model.py), so it keeps no
+ * state and needs no cache: it may run from any thread, as mujoco.rollout does. For a Hill muscle
+ * with act = [(A,) H, s] it reads the MTU length L, s, A and the excitation u, and writes
  *
- *   ctrl[se]   = v_ce = b (q P0 - P) / (a + P),  P = max(alpha (L - L_ref + s), 0),
+ *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics (if A is there)
+ *   act_dot[H] = dH/dt                  the muscle's heat model
+ *   act_dot[s] = v_ce = b (q P0 - P) / (a + P),  P = max(alpha (L - L_ref + s), 0)
  *                (or the optional lengthening branch above q P0, see hill_mj/model.py),
- *                q = A exp(-(Lce/Lopt - 1)^2 / shape)  (q = A without a force-length relation)
- *   ctrl[heat] = dH/dt of the muscle's heat model.
+ *                q = A exp(-(Lce/Lopt - 1)^2 / shape)  (q = A without a force-length relation).
+ *
+ * Any other user-dyntype actuator goes to the callback that was installed before hill_mj's.
  *
  * The operations are in the order of the Python reference so that both give the same bits
  * (compiled with -ffp-contract=off: no fused multiply-adds). Only struct fields are read; no
@@ -20,16 +23,18 @@
 #include <math.h>
 #include <mujoco/mujoco.h>
 
-#define SE_TAG 1938.01
-#define HEAT_TAG 1938.02
+#define TAG 1938.04
 #define HEAT_LINEAR 0.0
 #define HEAT_VELOCITY_DEPENDENT 1.0
 #define HEAT_UMBERGER 2.0
+#define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
 
-static mjfGeneric previous = NULL;  /* a compiled callback installed before ours, called first */
+static mjfAct previous = NULL; /* a compiled callback installed before ours, for other actuators */
+
+static mjtNum clip01(mjtNum x) { return x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x); }
 
 static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum A, mjtNum lopt, mjtNum vmax) {
-  const mjtNum r = hp[4], S = hp[5], to_model = hp[6];
+  const mjtNum r = hp[3], S = hp[4], to_model = hp[5];
   const mjtNum vmax_opt = vmax / lopt;
   const mjtNum alpha_st = 100.0 / (vmax_opt / 2.5), alpha_ft = 153.0 / vmax_opt;
   const mjtNum maintenance = S * (128.0 * (1.0 - r) + 25.0);
@@ -44,56 +49,79 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum A, mjtNum lopt, mjtNum
   return (rate > 1.0 ? rate : 1.0) * to_model;
 }
 
-static void update(const mjModel* m, mjData* d) {
-  for (int i = 0; i + 1 < m->nu; i++) {
-    const mjtNum* se = m->actuator_dynprm + i * mjNDYN;
-    if (se[0] != SE_TAG || m->actuator_dyntype[i] != mjDYN_INTEGRATOR) continue;
-    const int ih = i + 1;
-    const mjtNum* hp = m->actuator_dynprm + ih * mjNDYN;
-    if (hp[0] != HEAT_TAG) continue;
-    const mjtNum P0 = se[1], a = se[2], b = se[3], alpha = se[4], l_ref = se[5], lce_ref = se[6];
-    const mjtNum shape = se[8], lopt = se[9];
-    const mjtNum s = d->act[m->actuator_actadr[i]];
-    const mjtNum A = (se[7] != 0.0 && i > 0) ? d->act[m->actuator_actadr[i - 1]] : 1.0;
-    mjtNum q = A;
-    if (shape > 0.0) {
-      const mjtNum x = (lce_ref - s) / lopt - 1.0;
-      q = A * exp(-x * x / shape);
-    }
-    mjtNum P = alpha * (d->actuator_length[ih] - l_ref + s);
-    if (P < 0.0) P = 0.0;
-    const mjtNum qP0 = q * P0, ecc = hp[7], vcap = hp[8];
-    mjtNum v;
-    if (ecc > 0.0 && P > qP0) {  /* lengthening branch, towards the eccentric plateau ecc q P0 */
-      const mjtNum den = ecc * qP0 - P;
-      v = den > 0.0 ? b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den : -vcap;
-      if (v < -vcap) v = -vcap;
-    } else {
-      v = b * (qP0 - P) / (a + P);
-    }
-    d->ctrl[i] = v;
-    const mjtNum h = hp[1], c = hp[2], code = hp[3];
-    if (code == HEAT_LINEAR) {
-      d->ctrl[ih] = A * h + c * v;
-    } else if (code == HEAT_VELOCITY_DEPENDENT) {
-      d->ctrl[ih] = A * h + c * (1.0 + hp[4] * (v > 0.0 ? v : 0.0)) * v;
-    } else {
-      d->ctrl[ih] = umberger(hp, v, A, lopt, b * P0 / a);
-    }
-    i = ih;  /* the heat actuator is done */
+static int is_hill(const mjModel* m, int i) {
+  const int n = m->actuator_actnum[i];
+  return m->actuator_dynprm[i * mjNDYN] == TAG && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
+}
+
+static void hill(const mjModel* m, mjData* d, int i) {
+  const mjtNum* k = m->actuator_dynprm + i * mjNDYN;  /* TAG P0 a b alpha l_ref lce_ref 1/X shape lopt */
+  const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, ecc, vcap, tau_act, tau_deact */
+  const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
+  const mjtNum P0 = k[1], a = k[2], b = k[3], alpha = k[4], l_ref = k[5], lce_ref = k[6], inv_x = k[7];
+  const mjtNum shape = k[8], lopt = k[9], ecc = g[1], vcap = g[2];
+  const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
+  const mjtNum* act = d->act + first;
+  mjtNum* dot = d->act_dot + first;
+  const mjtNum s = act[n - 1];
+  mjtNum A = 1.0;
+  if (n == 3) {
+    const mjtNum u = clip01(d->ctrl[i]), Ac = clip01(act[0]), du = u - act[0];
+    const mjtNum tau = du > 0.0 ? g[3] * (0.5 + 1.5 * Ac) : g[4] / (0.5 + 1.5 * Ac);
+    dot[0] = du / (tau > MIN_TAU ? tau : MIN_TAU);
+    A = Ac;
+  }
+  mjtNum q = A;
+  if (shape > 0.0) {
+    const mjtNum x = (lce_ref - s) / lopt - 1.0;
+    q = A * exp(-x * x / shape);
+  }
+  mjtNum P = alpha * (d->actuator_length[i] * inv_x - l_ref + s);
+  if (P < 0.0) P = 0.0;
+  const mjtNum qP0 = q * P0;
+  mjtNum v;
+  if (ecc > 0.0 && P > qP0) { /* lengthening branch, towards the eccentric plateau ecc q P0 */
+    const mjtNum den = ecc * qP0 - P;
+    v = den > 0.0 ? b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den : -vcap;
+    if (v < -vcap) v = -vcap;
+  } else {
+    v = b * (qP0 - P) / (a + P);
+  }
+  dot[n - 1] = v;
+  const mjtNum h = hp[0], c = hp[1], code = hp[2];
+  if (code == HEAT_LINEAR) {
+    dot[n - 2] = A * h + c * v;
+  } else if (code == HEAT_VELOCITY_DEPENDENT) {
+    dot[n - 2] = A * h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v;
+  } else {
+    dot[n - 2] = umberger(hp, v, A, lopt, b * P0 / a);
   }
 }
 
-/* The mjcb_control hill_mj installs: the previous compiled callback (if any), then the update. */
-void hill_mj_control(const mjModel* m, mjData* d) {
-  if (previous) previous(m, d);
-  update(m, d);
+/* The mjcb_act_dyn hill_mj installs. For n > 1 MuJoCo reads act_dot, not the return value. */
+mjtNum hill_mj_act_dyn(const mjModel* m, const mjData* d, int i) {
+  if (is_hill(m, i)) {
+    hill(m, (mjData*)d, i); /* MuJoCo's documented contract for actdim > 1: write d->act_dot */
+    return 0.0;
+  }
+  return previous ? previous(m, d, i) : 0.0;
 }
 
-/* The update alone, for hill_mj's Python dispatcher (which calls the user's Python callback). */
-void hill_mj_update(const mjModel* m, mjData* d) { update(m, d); }
+/* One actuator, for hill_mj's Python dispatcher (returns 0 if i is not a Hill muscle). */
+int hill_mj_act_dyn_one(const mjModel* m, mjData* d, int i) {
+  if (!is_hill(m, i)) return 0;
+  hill(m, d, i);
+  return 1;
+}
 
-void hill_mj_set_previous(mjfGeneric f) { previous = f; }
+/* Every Hill muscle of the model at once (for tests and comparisons). */
+void hill_mj_update(const mjModel* m, mjData* d) {
+  for (int i = 0; i < m->nu; i++) {
+    if (is_hill(m, i)) hill(m, d, i);
+  }
+}
+
+void hill_mj_set_previous(mjfAct f) { previous = f; }
 
 int hill_mj_mujoco_version(void) { return mjVERSION_HEADER; }
 

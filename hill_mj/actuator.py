@@ -1,29 +1,31 @@
-"""The Hill control callback: one stateless function serving every model, chained with the user's.
+"""The Hill callback: one stateless function serving every Hill muscle of every model.
 
-Each time MuJoCo calls ``mjcb_control`` (once per Euler step, four times per RK4 step, and from
-``mj_forward``), :func:`control` reads, for every Hill muscle of the model, the MTU length L, the
-CE shortening s = Lce_ref - Lce and the activation A (1 without activation dynamics) from
-``d.actuator_length`` and ``d.act``, and writes
+A Hill muscle is one MuJoCo actuator with dyntype "user" (:mod:`hill_mj.model`), so MuJoCo asks
+``mjcb_act_dyn(m, d, i)`` for its ``act_dot`` each time it evaluates the dynamics (once per Euler
+step, four times per RK4 step, and from ``mj_forward``). :func:`act_dyn` reads the muscle's MTU
+length L (``d.actuator_length``, metres, times 1/X), its state ``act = [(A,) H, s]`` and its
+excitation u (``d.ctrl``), and writes
 
-    ctrl[SE]        = ds/dt = v_ce,   v_ce = b (q P0 - P) / (a + P),   P = max(alpha (L - L_ref + s), 0)
-    ctrl[name/heat] = dH/dt = A h + c v_ce      (Hill 1938: h = k, c = a; or the muscle's heat model)
+    dA/dt = (u - A) / tau(u, A)                  MuJoCo's muscle activation dynamics (if any)
+    dH/dt = A h + c v_ce                         (Hill 1938: h = k, c = a; or the muscle's heat model)
+    ds/dt = v_ce = b (q P0 - P) / (a + P),       P = max(alpha (L - L_ref + s), 0)
 
 where q = A f_L(Lce) is the CE's force capacity (f_L = 1 without a force–length relation).
+MuJoCo then integrates ``act`` and applies the SE force -P itself. Nothing about the muscle is
+kept in Python: the parameters come from the model and the state from ``d``, so the callback may
+be called any number of times per step, from any of MuJoCo's entry points.
 
-MuJoCo then integrates s and H in ``d.act`` and applies the SE force -P itself (see
-:mod:`hill_mj.model`). Nothing about the muscle is kept in Python: the parameters come from the
-model and the state from ``d``, so the callback may be called any number of times per step.
-
-What *is* cached, per ``MjData``, is how to reach its arrays and the model's parameters as plain
-floats, because building them costs more than the whole update. The cache entry is dropped when
-the ``MjData`` is garbage collected; call :func:`forget` after editing a model's Hill numerics.
+What *is* cached, per ``MjData``, is how to reach its arrays and each Hill actuator's constants as
+plain floats, because building them costs more than the update. The cache entry is dropped when
+the ``MjData`` is garbage collected; call :func:`forget` after editing a model's Hill parameters.
 
 The formulas are those of :func:`hill_mj.hill.ce_velocity` and :mod:`hill_mj.energetics`, written
 out inline because a function call costs as much as the arithmetic; the tests check that they
-agree, and that the compiled kernel (:mod:`hill_mj.fast`) gives the same numbers.
+agree, and that the compiled kernel (:mod:`hill_mj.fast`, the default engine) gives the same bits.
 
-``mjcb_control`` is a single global slot. :func:`install` keeps whatever callback was there and
-calls it first, on every call; :func:`uninstall` puts it back.
+``mjcb_act_dyn`` is a single global slot. :func:`install` keeps whatever callback was there and
+hands it every user-dyntype actuator that is not a Hill muscle; :func:`uninstall` puts it back.
+hill_mj leaves ``mjcb_control`` to you.
 """
 
 from __future__ import annotations
@@ -36,131 +38,103 @@ import weakref
 from typing import Callable, Iterator
 
 import mujoco
-import numpy as np
 
 from hill_mj.model import HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
-__all__ = ["control", "install", "uninstall", "installed", "is_installed", "engine", "forget", "SCALAR_MAX_MUSCLES",
+__all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
-#: Models with at most this many Hill muscles use the scalar loop, more use numpy. The crossover
-#: is measured by ``benchmarks/step_cost.py``.
-SCALAR_MAX_MUSCLES = 32
-
-# Cache: id(MjData) -> what the update needs, see _build. Models with exactly one plain Hill
-# muscle (maximal activation, linear heat, no force-length relation: the rig, and the case
-# whose per-step cost matters most) get their own flat entry.
-_single: dict[int, tuple] = {}
+# Cache: id(MjData) -> (views of its arrays, one row per actuator: the Hill constants or None).
 _cache: dict[int, tuple] = {}
 
 
-def _build(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """Cache for ``d``: views of its arrays and each muscle's constants, read from the SE and heat
-    actuators' dynprm, where a compiled callback reads them too (see :mod:`hill_mj.model`)."""
-    table = muscles(m)  # finds the muscles and checks their records agree
-    key = id(d)
-    # memoryviews index to plain Python floats, faster than numpy scalars.
-    length, act, ctrl = memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl)
-    plain, general = [], []
+def _build(m: mujoco.MjModel, d: mujoco.MjData) -> tuple:
+    """Cache for ``d``: each Hill actuator's constants, read from its parameter slots, where the
+    compiled kernel reads them too (see :mod:`hill_mj.model`)."""
+    table = muscles(m)  # finds the muscles and checks that their records agree
+    rows: list = [None] * m.nu
     for mu in table:
-        _, P0, a, b, alpha, l_ref, lce_ref, has_act, shape, lopt = (float(x) for x in m.actuator_dynprm[mu.force_actuator])
-        _, h, c, code, x1, x2, x3, ecc, vcap, _ = (float(x) for x in m.actuator_dynprm[mu.heat_actuator])
-        plain.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, alpha, l_ref, P0, a, b, h, c))
+        i = mu.actuator
+        _, P0, a, b, alpha, l_ref, lce_ref, inv_x, shape, lopt = (float(x) for x in m.actuator_dynprm[i])
+        _, ecc, vcap, tau_act, tau_deact = (float(x) for x in m.actuator_gainprm[i, :5])
+        h, c, code, x1, x2, x3 = (float(x) for x in m.actuator_biasprm[i, 3:9])
         heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
-        general.append((mu.force_actuator, mu.heat_actuator, mu.ce_adr, mu.activation_adr if has_act else -1,
-                        alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, ecc, vcap, heat))
-    simple = all(g[3] < 0 and g[12] == 0.0 and g[14] == 0.0 and g[16] is None for g in general)
-    if len(table) == 1 and simple:
-        _single[key] = (length, act, ctrl, *plain[0])
-    elif simple and len(table) > SCALAR_MAX_MUSCLES:
-        i_force, i_heat, j_ce, *constants = (np.array(col) for col in zip(*plain))
-        work = np.empty((2, len(plain)))  # scratch for P and v_ce
-        _cache[key] = (d.actuator_length, d.act, d.ctrl,
-                       (_index(i_force), _index(i_heat), _index(j_ce), *constants, work))
-    else:
-        _cache[key] = (length, act, ctrl, tuple(general))
+        plain = mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None
+        rows[i] = (plain, mu.ce_adr, mu.heat_adr, mu.activation_adr, alpha, l_ref, inv_x, P0, a, b, h, c,
+                   lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, heat)
+    # memoryviews index to plain Python floats, faster than numpy scalars.
+    views = (memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl), memoryview(d.act_dot))
+    entry = _cache[id(d)] = (views, rows)
     # Dropped when d dies, before its id can be reused by another MjData.
-    weakref.finalize(d, forget_id, key)
-
-
-def _index(ids: np.ndarray) -> slice | np.ndarray:
-    """A basic slice (a view, no copy) when the indices are evenly spaced, else the index array."""
-    if len(ids) > 1:
-        step = ids[1] - ids[0]
-        if step > 0 and np.all(np.diff(ids) == step):
-            return slice(int(ids[0]), int(ids[-1]) + 1, int(step))
-    return ids
+    weakref.finalize(d, forget_id, id(d))
+    return entry
 
 
 def forget_id(key: int) -> None:
-    _single.pop(key, None)
     _cache.pop(key, None)
 
 
-def control(m: mujoco.MjModel, d: mujoco.MjData, _single: dict = _single, _id: Callable = id) -> None:
-    """Write the Hill muscles' ctrl (CE velocity and heat rate) for the state in ``d``.
-
-    This is the whole muscle update; :func:`install` makes MuJoCo call it. Call it yourself from
-    your own ``mjcb_control`` if you prefer to manage the slot.
-    """
+def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _id: Callable = id) -> bool:
+    """Write the act_dot of actuator ``i`` if it is a Hill muscle; whether it was."""
     try:
-        length, act, ctrl, i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c = _single[_id(d)]
+        (length, act, ctrl, dot), rows = _cache[_id(d)]
     except KeyError:
-        _control_many(m, d)
-        return
-    # The general loop of _control_many with A = 1, unrolled for one plain muscle: this
-    # function is the per-step cost of every single-muscle model (benchmarks/step_cost.py).
-    P = alpha * (length[i_heat] - l_ref + act[j_ce])
+        (length, act, ctrl, dot), rows = _build(m, d)
+    row = rows[i]
+    if row is None:
+        return False
+    plain, j_ce, j_heat, j_act, alpha, l_ref, inv_x, P0, a, b, h, c = row[:12]
+    s = act[j_ce]
+    P = alpha * (length[i] * inv_x - l_ref + s)
     if P < 0.0:
         P = 0.0
-    v = b * (P0 - P) / (a + P)
-    ctrl[i_force] = v
-    ctrl[i_heat] = h + c * v
+    if plain:  # maximal activation, Hill's heat, no force-length or lengthening branch: the rig
+        v = b * (P0 - P) / (a + P)
+        dot[j_ce] = v
+        dot[j_heat] = h + c * v
+        return True
+    lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, heat = row[12:]
+    A = 1.0
+    if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
+        u = ctrl[i]
+        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        a_raw = act[j_act]
+        A = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
+        du = u - a_raw
+        tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
+        dot[j_act] = du / (tau if tau > 1e-15 else 1e-15)
+    q = A  # force capacity: activation times the force-length factor
+    if shape > 0.0:
+        x = (lce_ref - s) / lopt - 1.0
+        q = A * math.exp(-x * x / shape)
+    qP0 = q * P0
+    if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
+        den = ecc * qP0 - P
+        v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else -vcap
+        if v < -vcap:
+            v = -vcap
+    else:
+        v = b * (qP0 - P) / (a + P)
+    dot[j_ce] = v
+    dot[j_heat] = A * h + c * v if heat is None else heat(v, A)
+    return True
 
 
-def _control_many(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """:func:`control` for every other model: several muscles, activation, force–length, or a
-    nonlinear heat model (or not yet cached)."""
-    key = id(d)
-    if key not in _cache:
-        if key not in _single:
-            _build(m, d)
-        if key in _single:
-            control(m, d)
-            return
-    length, act, ctrl, rows = _cache[key]
-    if not rows or type(rows[0]) is tuple:
-        for i_force, i_heat, j_ce, j_act, alpha, l_ref, P0, a, b, h, c, lce_ref, shape, lopt, ecc, vcap, heat in rows:
-            s = act[j_ce]
-            A = act[j_act] if j_act >= 0 else 1.0
-            q = A  # force capacity: activation times the force-length factor
-            if shape > 0.0:
-                x = (lce_ref - s) / lopt - 1.0
-                q = A * math.exp(-x * x / shape)
-            P = alpha * (length[i_heat] - l_ref + s)
-            if P < 0.0:
-                P = 0.0
-            qP0 = q * P0
-            if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
-                den = ecc * qP0 - P
-                v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else -vcap
-                if v < -vcap:
-                    v = -vcap
-            else:
-                v = b * (qP0 - P) / (a + P)
-            ctrl[i_force] = v
-            ctrl[i_heat] = A * h + c * v if heat is None else heat(v, A)
-    else:  # the same arithmetic, vectorised, in preallocated scratch arrays
-        i_force, i_heat, j_ce, alpha, l_ref, P0, a, b, h, c, (P, v) = rows
-        np.subtract(length[i_heat], l_ref, out=P)
-        P += act[j_ce]
-        P *= alpha
-        np.maximum(P, 0.0, out=P)
-        np.subtract(P0, P, out=v)
-        v *= b
-        v /= np.add(a, P)
-        ctrl[i_force] = v
-        ctrl[i_heat] = h + c * v
+def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
+    """``mjcb_act_dyn`` for Hill muscles: write actuator ``i``'s act_dot (nothing for another one).
+
+    :func:`install` makes MuJoCo call it. Call it yourself from your own ``mjcb_act_dyn`` if you
+    prefer to manage the slot. Returns 0.0 (MuJoCo ignores the value for actdim > 1).
+    """
+    _hill(m, d, i)
+    return 0.0
+
+
+def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """Write the act_dot of every Hill muscle of ``m`` for the state in ``d`` (as MuJoCo's calls
+    to :func:`act_dyn` would, without running the rest of the dynamics)."""
+    for mu in muscles(m):
+        _hill(m, d, mu.actuator)
 
 
 def _nonlinear_heat(code: float, h: float, c: float, x1: float, x2: float, x3: float, lopt: float,
@@ -189,13 +163,12 @@ def _nonlinear_heat(code: float, h: float, c: float, x1: float, x2: float, x3: f
             return (rate if rate > 1.0 else 1.0) * to_model
 
         return heat
-    raise ValueError(f"unknown heat model code {code!r} in a Hill heat actuator")
+    raise ValueError(f"unknown heat model code {code!r} in a Hill actuator")
 
 
 def forget(d: mujoco.MjData | None = None) -> None:
-    """Drop the cached parameters of ``d`` (all data if None), e.g. after editing Hill numerics."""
+    """Drop the cached parameters of ``d`` (all data if None), e.g. after editing Hill parameters."""
     if d is None:
-        _single.clear()
         _cache.clear()
     else:
         forget_id(id(d))
@@ -225,55 +198,54 @@ def _resolve(engine: str):
     return lib
 
 
-def _chain(previous, lib) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-    """A Python callback calling ``previous`` (Python or ctypes) first, then the update."""
+def _chain(previous, lib) -> Callable[[mujoco.MjModel, mujoco.MjData, int], float]:
+    """A Python ``mjcb_act_dyn``: the Hill update (compiled with ``lib``, else Python) for Hill
+    muscles, ``previous`` (Python or ctypes) for every other user-dyntype actuator."""
     if lib is not None:
-        update_c = lib.hill_mj_update
+        one = lib.hill_mj_act_dyn_one
 
-        def chained(m, d, _prev=previous):
-            _prev(m, d)
-            update_c(m._address, d._address)
+        def hill(m, d, i):
+            return one(m._address, d._address, i)
 
-        return chained
+    else:
+        hill = _hill
     if isinstance(previous, ctypes._CFuncPtr):  # a compiled callback takes raw pointers
 
-        def chained(m, d, _prev=previous):
-            _prev(m._address, d._address)
-            control(m, d)
+        def chained(m, d, i, _prev=previous):
+            return 0.0 if hill(m, d, i) else _prev(m._address, d._address, i)
 
     else:
 
-        def chained(m, d, _prev=previous):
-            _prev(m, d)
-            control(m, d)
+        def chained(m, d, i, _prev=previous):
+            return 0.0 if hill(m, d, i) else _prev(m, d, i)
 
     return chained
 
 
 def install(engine: str | None = None) -> None:
-    """Make MuJoCo call the Hill update from ``mjcb_control``, after any callback already there.
+    """Make MuJoCo call the Hill update from ``mjcb_act_dyn``, keeping any callback already there.
 
     ``engine`` (default :data:`DEFAULT_ENGINE`): "compiled" installs the C kernel itself as the
     callback (nearly free, and what ``mujoco.rollout`` threads need); a compiled callback that was
-    there is called first from C. A Python callback that was there is called first from a small
-    Python dispatcher, which then runs the update. "python" uses :func:`control` throughout.
+    there is called from C for the actuators that are not Hill muscles. A Python callback that was
+    there is called from a small Python dispatcher instead. "python" uses :func:`act_dyn`.
 
     Installing again while installed is a no-op apart from counting, so that nested
     :func:`installed` blocks work; each :func:`install` needs one :func:`uninstall`.
     """
-    current = mujoco.get_mjcb_control()
+    current = mujoco.get_mjcb_act_dyn()
     if _installed and current is _installed[-1][0]:
         _installed.append(_installed[-1])
         return
     lib = _resolve(DEFAULT_ENGINE if engine is None else engine)
     if lib is None:
-        ours = control if current is None else _chain(current, None)
+        ours = act_dyn if current is None else _chain(current, None)
     elif current is None or isinstance(current, ctypes._CFuncPtr):
         lib.hill_mj_set_previous(None if current is None else ctypes.cast(current, ctypes.c_void_p))
-        ours = lib.hill_mj_control
+        ours = lib.hill_mj_act_dyn
     else:
         ours = _chain(current, lib)
-    mujoco.set_mjcb_control(ours)
+    mujoco.set_mjcb_act_dyn(ours)
     _installed.append((ours, current, lib))
 
 
@@ -282,21 +254,21 @@ def uninstall() -> None:
     if not _installed:
         raise RuntimeError("hill_mj.uninstall(): the hill_mj callback is not installed")
     ours, previous, lib = _installed[-1]
-    if mujoco.get_mjcb_control() is not ours:
+    if mujoco.get_mjcb_act_dyn() is not ours:
         raise RuntimeError(
-            "hill_mj.uninstall(): mjcb_control was replaced after hill_mj installed its callback; "
+            "hill_mj.uninstall(): mjcb_act_dyn was replaced after hill_mj installed its callback; "
             "restore that callback first (hill_mj will not overwrite it)"
         )
     _installed.pop()
     if not _installed or _installed[-1][0] is not ours:
-        mujoco.set_mjcb_control(previous)
+        mujoco.set_mjcb_act_dyn(previous)
         if lib is not None:
             lib.hill_mj_set_previous(None)
 
 
 def is_installed() -> bool:
-    """Whether MuJoCo's ``mjcb_control`` currently calls hill_mj's update."""
-    return bool(_installed) and mujoco.get_mjcb_control() is _installed[-1][0]
+    """Whether MuJoCo's ``mjcb_act_dyn`` currently runs hill_mj's update."""
+    return bool(_installed) and mujoco.get_mjcb_act_dyn() is _installed[-1][0]
 
 
 def engine() -> str | None:

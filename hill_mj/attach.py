@@ -89,6 +89,7 @@ def attach_muscle(
     eccentric_force_ratio: float = ECCENTRIC_FORCE_RATIO,
     heat_model: HeatModel | None = None,
     tendon_length_m: float | None = None,
+    replace: bool = False,
 ) -> AttachedMuscle:
     """Add a Hill MTU called ``name`` on the tendon ``tendon`` (fixed or spatial) of ``spec``.
 
@@ -111,6 +112,8 @@ def attach_muscle(
         heat_model: one of :mod:`hill_mj.energetics` (default: Hill 1938).
         tendon_length_m: the tendon's length at the initial pose, if known (else the spec is
             compiled to measure it).
+        replace: turn the existing actuator ``name`` into the Hill muscle, in place (as
+            :func:`hill_mj.convert_muscles` does).
     """
     owner = f"attach_muscle({name!r})"
     shape = preset(fiber)
@@ -172,5 +175,5 @@ def attach_muscle(
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
-               length_scale_m=X, mass_kg=mass)
+               length_scale_m=X, mass_kg=mass, replace=replace)
     return AttachedMuscle(name, params, F, X, mass, F0)

@@ -9,13 +9,13 @@ parameters are read as MuJoCo defines them (MuJoCo documentation, "Muscles"): wi
     maximal force          F0 = ``force``, or ``scale`` / acc0 when force < 0
 
 and the activation time constants are the muscle's own ``timeconst``. Each becomes a Hill MTU on
-the same tendon (:func:`hill_mj.attach.attach_muscle`), keeping the actuator's name, whose ctrl
-stays the muscle's excitation; the fibre preset gives the shape (a/P0, b, heat per mass). The
-converted actuators are added after the model's other actuators, so address ctrl by name.
+the same tendon (:func:`hill_mj.attach.attach_muscle`), in place: the actuator keeps its name,
+its position among the actuators (so ctrl indices and keyframe ctrl stay valid) and its ctrl
+stays the muscle's excitation. The fibre preset gives the shape (a/P0, b, heat per mass).
 
 The Hill parameters are stored in the MJCF itself (a ``<custom><numeric name="hill_mj/NAME">``
-record per muscle and the constants in the actuators' ``dynprm``, see :mod:`hill_mj.model`), so
-:func:`load` needs nothing but the file.
+record per muscle and the constants in the actuator's parameter slots, see :mod:`hill_mj.model`),
+so :func:`load` needs nothing but the file.
 """
 
 from __future__ import annotations
@@ -94,19 +94,18 @@ def convert_muscles(
                              f"hill_mj needs gear 1 and a positive fibre length")
     lengths = tendon_lengths_at_reset(spec)
     for key in spec.keys:
-        if len(key.act) or len(key.ctrl):
-            warnings.warn(f"convert_muscles: keyframe {key.name!r} had act/ctrl for the old actuators; they are cleared",
-                          RuntimeWarning, stacklevel=2)
-            key.act, key.ctrl = [], []
+        if len(key.act):
+            warnings.warn(f"convert_muscles: keyframe {key.name!r} had act for the old actuators; it is cleared "
+                          f"(the Hill muscles start from their reset state)", RuntimeWarning, stacklevel=2)
+            key.act = []
     attached = []
     for n in names:
         mu = table[n]
-        spec.delete(spec.actuator(n))
         attached.append(attach_muscle(
             spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
             optimal_length_m=mu["optimal_length_m"], tendon_slack_length_m=mu["tendon_slack_length_m"],
             activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
-            tendon_length_m=lengths[mu["tendon"]],
+            tendon_length_m=lengths[mu["tendon"]], replace=True,
         ))
     return attached
 

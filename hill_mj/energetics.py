@@ -158,7 +158,7 @@ class ShorteningHeat:
         return (self._maintenance(p), self.coefficient_mN_mm2) if self.velocity_coefficient == 0 else None
 
     def scalar(self, p: HillParams) -> Callable[[float], float]:
-        """:meth:`heat_rate` for one float, in plain Python (what the control callback calls)."""
+        """:meth:`heat_rate` for one float, in plain Python (what the Python callback calls)."""
         h, c0, c1_per_vmax = self._maintenance(p), self.coefficient_mN_mm2, self.velocity_coefficient / p.Vmax_L0_s
         return lambda v, activation=1.0: activation * h + c0 * (1.0 + c1_per_vmax * (v if v > 0.0 else 0.0)) * v
 
@@ -220,7 +220,7 @@ class Umberger2003:
         return None
 
     def scalar(self, p: HillParams) -> Callable[[float], float]:
-        """:meth:`heat_rate` for one float, in plain Python (what the control callback calls)."""
+        """:meth:`heat_rate` for one float, in plain Python (what the Python callback calls)."""
         r, S, lopt = self.slow_twitch_fraction, self.aerobic_factor, p.Lce0_L0
         vmax = p.Vmax_L0_s / lopt
         alpha_st, alpha_ft = 100.0 / (vmax / 2.5), 153.0 / vmax

@@ -3,7 +3,7 @@
 The extension is built by the package's own install against the MuJoCo headers of the build
 environment. It reads MuJoCo structs directly, so it is only used when it was compiled against
 the very MuJoCo version running now, and after it has given the same numbers as the
-pure-Python reference (:func:`hill_mj.actuator.control`) on a test model. Otherwise
+pure-Python reference (:func:`hill_mj.actuator.act_dyn`) on a test model. Otherwise
 :func:`kernel` returns None and hill_mj uses the Python callback.
 """
 
@@ -38,6 +38,8 @@ def kernel() -> ctypes.CDLL | None:
         return None
     lib.hill_mj_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.hill_mj_update.restype = None
+    lib.hill_mj_act_dyn_one.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    lib.hill_mj_act_dyn_one.restype = ctypes.c_int
     lib.hill_mj_set_previous.argtypes = [ctypes.c_void_p]
     lib.hill_mj_set_previous.restype = None
     if not _agrees_with_python(lib):
@@ -58,7 +60,8 @@ def why_unavailable() -> str:
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """Run the compiled update on (m, d) once (for tests and for hill_mj's Python dispatcher)."""
+    """Write every Hill muscle's act_dot with the compiled kernel (the twin of
+    :func:`hill_mj.actuator.update`, for tests)."""
     lib = kernel()
     if lib is None:
         raise RuntimeError(f"the compiled kernel is not available: {why_unavailable()}")
@@ -66,9 +69,9 @@ def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
 
 
 def _agrees_with_python(lib: ctypes.CDLL) -> bool:
-    """Both kernels on a model with every kind of muscle, in a few states: the same ctrl, bit for bit."""
+    """Both kernels on a model with every kind of muscle, in a few states: the same act_dot, bit for bit."""
     from hill_mj import energetics
-    from hill_mj.actuator import control
+    from hill_mj.actuator import update
     from hill_mj.model import FORCE_LENGTH_SHAPE, add_muscle
     from hill_mj.params import ACTIVATION_PRESETS, HillParams
 
@@ -90,13 +93,12 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
     rng = np.random.default_rng(0)
     for _ in range(5):
         d_py, d_c = mujoco.MjData(m), mujoco.MjData(m)
-        qpos, act = 1.0 + rng.uniform(-0.2, 0.1, m.nq), rng.uniform(0.0, 0.1, m.na)
+        qpos, act, ctrl = 1.0 + rng.uniform(-0.2, 0.1, m.nq), rng.uniform(0.0, 0.1, m.na), rng.uniform(-0.1, 1.1, m.nu)
         for dd in (d_py, d_c):
-            dd.qpos[:], dd.act[:] = qpos, act
-        mujoco.mj_forward(m, d_py)
-        mujoco.mj_forward(m, d_c)
-        control(m, d_py)
+            dd.qpos[:], dd.act[:], dd.ctrl[:] = qpos, act, ctrl
+            mujoco.mj_forward(m, dd)
+        update(m, d_py)
         lib.hill_mj_update(m._address, d_c._address)
-        if not np.array_equal(d_py.ctrl, d_c.ctrl):
+        if not np.array_equal(d_py.act_dot, d_c.act_dot):
             return False
     return True

@@ -1,22 +1,26 @@
 """Hill muscles in MuJoCo models: add one to a tendon of an MjSpec, and find them in a compiled model.
 
-A Hill muscle called ``name`` on a tendon is two or three MuJoCo actuators, in this order, and one
-custom numeric:
+A Hill muscle called ``name`` on a tendon is one MuJoCo actuator of that name and one custom
+numeric:
 
-``name`` (only with activation dynamics; dyntype ``muscle``, zero gain: no force)
-    Its ctrl is the excitation u in [0, 1] (yours to set, as for a MuJoCo muscle); MuJoCo
-    integrates the activation A in its ``act`` (see :class:`~hill_mj.params.Activation`).
-``name`` without activation dynamics, ``name/se`` with them (dyntype integrator)
-    The series-elastic element. Its ``act`` is the CE shortening since reset, s = Lce_ref - Lce
-    (0 at reset, positive when the CE has shortened, like every velocity here). MuJoCo itself
-    computes the SE force from it: with gain -alpha F and an affine bias (alpha F L_ref,
-    -alpha F / X, 0) the actuator force is -F alpha (L/X - L_ref + s) = -F P, a pull of
-    P = alpha (L - Lce - Lse0) on the tendon, and ``forcerange = [-FORCE_LIMIT, 0]`` makes the SE
-    tension-only. Its ctrl is ds/dt = v_ce, written each step by the control callback
-    (:mod:`hill_mj.actuator`). F and X are the force and length scales below (1 in the rig).
-``name/heat`` (dyntype integrator, zero gain: no force)
-    Its ``act`` is the heat produced since reset, H; its ctrl is the heat rate. Its gear is 1/X,
-    so its ``actuator_length`` is the MTU length in L0, which the callback reads.
+``name`` (trntype tendon, dyntype ``user``, actdim 2, or 3 with activation dynamics)
+    Its ``act`` holds the muscle's state, ``[H, s]`` or ``[A, H, s]``:
+
+    * A, the activation in [0, 1] (only with activation dynamics, see
+      :class:`~hill_mj.params.Activation`; without them A = 1 throughout);
+    * H, the heat produced since reset, mN/mm²·L0;
+    * s = Lce_ref - Lce, the CE shortening since reset, L0 (0 at reset, positive when the CE
+      has shortened, like every velocity here).
+
+    Its ctrl is the excitation u in [0, 1] (yours to set, as for a MuJoCo muscle; unused
+    without activation dynamics). MuJoCo integrates ``act`` from the ``act_dot`` that hill_mj's
+    ``mjcb_act_dyn`` callback writes (:mod:`hill_mj.actuator`): dA/dt, dH/dt and ds/dt = v_ce.
+
+    MuJoCo itself computes the SE force from the last act, s: with the fixed gain -alpha F and
+    the affine bias (alpha F L_ref, -alpha F / X, 0) the actuator force is
+    -F alpha (L/X - L_ref + s) = -F P, a pull of P = alpha (L - Lce - Lse0) on the tendon, and
+    ``forcerange = [-FORCE_LIMIT, 0]`` makes the SE tension-only. F and X are the force and
+    length scales below (1 in the slider rig).
 ``hill_mj/name`` (custom numeric)
     The parameters in the order of :data:`NUMERIC_FIELDS`: the muscle's own record, from which
     :func:`muscles` rebuilds it.
@@ -26,11 +30,16 @@ The Hill model runs in normalised units (lengths in L0, forces as stresses, see
 unit of model stress (its cross-sectional area in mm² × 1e-3), and X, metres per L0 (its
 reference MTU length). In the slider rig both are 1 and the model is in normalised units.
 
-The control callback does not read the numeric: each Hill SE actuator carries the constants the
-update needs in its ``dynprm`` (unused by integrator dynamics), tagged with :data:`SE_TAG`, and
-the heat actuator after it its heat model, tagged with :data:`HEAT_TAG`, so that a compiled
-callback can find every muscle of any model by itself. :func:`muscles` checks that the two
-records agree.
+The callback does not read the numeric: each Hill actuator carries the constants of the update in
+parameter slots its own dynamics, gain and bias types leave unused (:func:`kernel_constants`), and
+is tagged with :data:`TAG` in ``dynprm[0]``, so that a compiled callback can recognise every
+muscle of any model by itself, with no lookup and no cache:
+
+    dynprm  = [TAG, P0, a, b, alpha, L_ref, Lce_ref, 1/X, fl_shape, Lopt]   (the CE and SE)
+    gainprm = [-alpha F, ecc_ratio, v_cap, tau_act, tau_deact, 0, ...]      (fixed gain reads [0])
+    biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, 0]  (affine reads [0:3])
+
+:func:`muscles` checks that these constants and the numeric agree.
 
 ``L_ref`` is the MTU length (in L0) at which the SE is just taut while the CE has its reference
 length ``L_ref - Lse0``; in the slider rig it is L0 = 1. Storing s rather than Lce in ``act``
@@ -54,21 +63,17 @@ __all__ = [
     "add_muscle",
     "muscles",
     "muscle",
+    "kernel_constants",
     "INTEGRATORS",
     "NUMERIC_PREFIX",
     "NUMERIC_FIELDS",
-    "HEAT_SUFFIX",
-    "SE_SUFFIX",
-    "SE_TAG",
-    "HEAT_TAG",
+    "TAG",
     "FORCE_LENGTH_SHAPE",
 ]
 
 NUMERIC_PREFIX = "hill_mj/"
-HEAT_SUFFIX = "/heat"
-SE_SUFFIX = "/se"
 #: Layout of the custom numeric ``hill_mj/<name>``: a layout version, then the fields below.
-NUMERIC_VERSION = 3.0
+NUMERIC_VERSION = 4.0
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
     "heat_model", "heat_p1", "heat_p2", "heat_p3",
@@ -77,12 +82,11 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
 )
-#: Tags in dynprm[0] of a Hill SE actuator and of its heat actuator (6 significant digits, so
-#: that they survive MjSpec.to_xml).
-SE_TAG = 1938.01
-HEAT_TAG = 1938.02
-#: Heat-model codes in the heat actuator's dynprm[3]: dH/dt = A h + c v (0), Hill's with a
-#: velocity-dependent coefficient (1), Umberger 2003 (2).
+#: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
+#: the layout number is in the decimals).
+TAG = 1938.04
+#: Heat-model codes in biasprm[5]: dH/dt = A h + c v (0), Hill's with a velocity-dependent
+#: coefficient (1), Umberger 2003 (2).
 HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER = 0.0, 1.0, 2.0
 #: Shape factor of the optional Gaussian force–length relation, f_L = exp(-(Lce/Lopt - 1)² / shape)
 #: (Thelen 2003, J Biomech Eng 125:70, gamma = 0.45).
@@ -92,7 +96,7 @@ FORCE_LENGTH_SHAPE = 0.45
 #: 1.4-1.8). A relaxed CE (no capacity) then yields, at up to ECCENTRIC_SPEED_LIMIT × Vmax.
 ECCENTRIC_FORCE_RATIO = 1.8
 ECCENTRIC_SPEED_LIMIT = 10.0
-#: Lower end of the force actuator's forcerange: effectively unlimited tension, finite so that
+#: Lower end of the actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
 #: MJCF files store numbers to 6 significant digits (MjSpec.to_xml), so copies of one value in a
@@ -112,23 +116,27 @@ class ModelError(ValueError):
     """A model, tendon or muscle name is wrong, or a model's Hill data is inconsistent."""
 
 
-def _kernel(params: HillParams, heat_model: HeatModel, length_ref: float, has_activation: bool,
-            force_length_shape: float, optimal_length: float, eccentric: float) -> tuple[list[float], list[float]]:
-    """The dynprm of the SE actuator and of the heat actuator: what the control callback reads."""
-    p = params
-    se = [SE_TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, length_ref,
-          length_ref - p.Lse0_L0, 1.0 if has_activation else 0.0, force_length_shape, optimal_length]
+def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: float, activation: Activation | None,
+                     force_length_shape: float, optimal_length: float, eccentric: float, force_scale: float,
+                     length_scale: float) -> tuple[list[float], list[float], list[float]]:
+    """The dynprm, gainprm and biasprm of a Hill actuator (see the module docstring)."""
+    p, F, X = params, force_scale, length_scale
+    alpha = p.alpha_mN_mm2_per_L0
+    dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
+              force_length_shape, optimal_length]
+    taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
+    gainprm = [-alpha * F, eccentric, ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s if eccentric > 0 else 0.0, *taus]
     linear = heat_model.linear(p)
     if linear is not None:
-        heat = [HEAT_TAG, linear[0], linear[1], HEAT_LINEAR, 0.0, 0.0, 0.0]
+        heat = [linear[0], linear[1], HEAT_LINEAR]
     elif isinstance(heat_model, ShorteningHeat):
-        heat = [HEAT_TAG, heat_model._maintenance(p), heat_model.coefficient_mN_mm2, HEAT_VELOCITY_DEPENDENT,
-                heat_model.velocity_coefficient / p.Vmax_L0_s, 0.0, 0.0]
+        heat = [heat_model._maintenance(p), heat_model.coefficient_mN_mm2, HEAT_VELOCITY_DEPENDENT,
+                heat_model.velocity_coefficient / p.Vmax_L0_s]
     else:
-        heat = [HEAT_TAG, 0.0, 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction, heat_model.aerobic_factor,
+        heat = [0.0, 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction, heat_model.aerobic_factor,
                 p.density_kg_m3 / 1000.0]
-    heat += [0.0] * (7 - len(heat))
-    return se, heat + [eccentric, ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s if eccentric > 0 else 0.0, 0.0]
+    biasprm = [alpha * F * length_ref, -alpha * F / X, 0.0, *heat]
+    return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm + [0.0] * (10 - len(biasprm))
 
 
 def _positive(name: str, value: object, unit: str, owner: str) -> float:
@@ -152,6 +160,7 @@ def add_muscle(
     force_scale_N: float = 1.0,
     length_scale_m: float = 1.0,
     mass_kg: float | None = None,
+    replace: bool = False,
 ) -> None:
     """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``.
 
@@ -176,6 +185,9 @@ def add_muscle(
             antagonist brakes every movement.
         force_scale_N, length_scale_m: F and X of the module docstring (1 for the slider rig).
         mass_kg: the muscle's mass, for reports; None if not known.
+        replace: turn the existing actuator ``name`` into the Hill muscle, in place (keeping its
+            position among the actuators, hence its ctrl index, and its ctrlrange if it has one);
+            otherwise ``name`` must be new.
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model
@@ -191,11 +203,10 @@ def add_muscle(
             f"{owner}: tendon {tendon!r} not in the model; its tendons are: "
             f"{', '.join(repr(t) for t in tendons) or '(none)'}"
         )
-    names = [name, name + SE_SUFFIX, name + HEAT_SUFFIX] if activation else [name, name + HEAT_SUFFIX]
     taken = {a.name for a in spec.actuators}
-    for new in names:
-        if not name or new in taken:
-            raise ModelError(f"{owner}: actuator name {new!r} is empty or already in the model")
+    if not name or (name in taken) != replace:
+        raise ModelError(f"{owner}: actuator name {name!r} is empty or already in the model" if not replace
+                         else f"{owner}: replace=True, but the model has no actuator {name!r} to replace")
     if not (isinstance(length_ref_L0, (int, float)) and math.isfinite(length_ref_L0) and length_ref_L0 > params.Lse0_L0):
         raise ParameterError(
             f"{owner}: length_ref_L0 = {length_ref_L0!r} must be finite and longer than the SE "
@@ -210,39 +221,22 @@ def add_muscle(
     F = _positive("force_scale_N", force_scale_N, "N per mN/mm²", owner)
     X = _positive("length_scale_m", length_scale_m, "m per L0", owner)
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
-    alpha = params.alpha_mN_mm2_per_L0
-    se_dynprm, heat_dynprm = _kernel(params, heat_model, float(length_ref_L0), activation is not None,
-                                     float(force_length_shape), lopt, float(eccentric_force_ratio))
-    common = dict(trntype=mujoco.mjtTrn.mjTRN_TENDON, target=tendon)
+    dynprm, gainprm, biasprm = kernel_constants(params, heat_model, float(length_ref_L0), activation,
+                                                float(force_length_shape), lopt, float(eccentric_force_ratio), F, X)
 
+    act = spec.actuator(name) if replace else spec.add_actuator(name=name)
+    act.trntype, act.target = mujoco.mjtTrn.mjTRN_TENDON, tendon
+    act.gear = [1.0, 0, 0, 0, 0, 0]
+    act.dyntype, act.gaintype, act.biastype = mujoco.mjtDyn.mjDYN_USER, mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_AFFINE
+    act.actdim = 3 if activation is not None else 2
+    act.dynprm, act.gainprm, act.biasprm = dynprm, gainprm, biasprm
+    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.forcerange = [-FORCE_LIMIT, 0.0]
+    act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    act.actearly = False
     if activation is not None:
-        act = spec.add_actuator(name=name, dyntype=mujoco.mjtDyn.mjDYN_MUSCLE, **common)
-        act.dynprm[:3] = [activation.tau_act_s, activation.tau_deact_s, 0.0]
-        act.gainprm[0] = 0.0
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [0.0, 1.0]
-
-    force = spec.add_actuator(
-        name=names[-2],
-        dyntype=mujoco.mjtDyn.mjDYN_INTEGRATOR,
-        gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-        **common,
-    )
-    force.dynprm[:] = se_dynprm
-    force.gainprm[0] = -alpha * F
-    force.biasprm[:3] = [alpha * F * length_ref_L0, -alpha * F / X, 0.0]
-    force.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    force.forcerange = [-FORCE_LIMIT, 0.0]
-    force.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    force.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
-
-    heat = spec.add_actuator(name=names[-1], dyntype=mujoco.mjtDyn.mjDYN_INTEGRATOR, **common)
-    heat.dynprm[:] = heat_dynprm
-    heat.gear[0] = 1.0 / X
-    heat.gainprm[0] = 0.0
-    heat.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    heat.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
     record = [getattr(params, f.name) for f in dataclasses.fields(HillParams)] + [
         float(length_ref_L0), heat_model.code, *heat_model.numeric(),
@@ -272,10 +266,8 @@ class Muscle:
     force_scale_N: float
     length_scale_m: float
     mass_kg: float | None
-    force_actuator: int  # the SE actuator; ctrl index of ds/dt = v_ce
-    heat_actuator: int  # ``name/heat``; ctrl index of dH/dt
-    activation_actuator: int  # ``name`` when there are activation dynamics, else -1
-    ce_adr: int  # index in d.act of the CE shortening s = Lce_ref - Lce
+    actuator: int  # the muscle's actuator: its ctrl is the excitation, its force the SE force
+    ce_adr: int  # index in d.act (and d.act_dot) of the CE shortening s = Lce_ref - Lce
     heat_adr: int  # index in d.act of H
     activation_adr: int  # index in d.act of the activation A, else -1
 
@@ -286,7 +278,7 @@ class Muscle:
 
     def length(self, d: mujoco.MjData) -> float:
         """MTU (tendon) length L, L0."""
-        return float(d.actuator_length[self.heat_actuator])
+        return float(d.actuator_length[self.actuator]) * (1.0 / self.length_scale_m)
 
     def ce_length(self, d: mujoco.MjData) -> float:
         """CE length Lce, L0."""
@@ -298,7 +290,11 @@ class Muscle:
 
     def force(self, d: mujoco.MjData) -> float:
         """SE (= muscle) force P >= 0, mN/mm², as MuJoCo applied it."""
-        return -float(d.actuator_force[self.force_actuator]) / self.force_scale_N
+        return -float(d.actuator_force[self.actuator]) / self.force_scale_N
+
+    def ce_velocity(self, d: mujoco.MjData) -> float:
+        """CE shortening velocity v_ce, L0/s, as the callback last wrote it (d.act_dot)."""
+        return float(d.act_dot[self.ce_adr])
 
     def heat(self, d: mujoco.MjData) -> float:
         """Heat produced since reset, mN/mm²·L0 (see :func:`hill_mj.energetics.to_mJ_per_g`)."""
@@ -310,23 +306,23 @@ class Muscle:
 
     def force_N(self, d: mujoco.MjData) -> float:
         """Muscle (tendon) force, N."""
-        return -float(d.actuator_force[self.force_actuator])
+        return -float(d.actuator_force[self.actuator])
 
     def length_m(self, d: mujoco.MjData) -> float:
         """MTU (tendon) length, m."""
-        return float(d.actuator_length[self.force_actuator])
+        return float(d.actuator_length[self.actuator])
 
     def ce_length_m(self, d: mujoco.MjData) -> float:
         """CE (fibre) length, m."""
         return self.ce_length(d) * self.length_scale_m
 
+    def ce_velocity_m_s(self, d: mujoco.MjData) -> float:
+        """CE (fibre) shortening velocity, m/s."""
+        return self.ce_velocity(d) * self.length_scale_m
+
     def heat_J(self, d: mujoco.MjData) -> float:
         """Heat produced since reset, J."""
         return self.heat(d) * self.force_scale_N * self.length_scale_m
-
-
-def _actuator_id(model: mujoco.MjModel, name: str) -> int:
-    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
 
 
 def _check(condition: bool, numeric_name: str, what: str) -> None:
@@ -365,36 +361,29 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         except ParameterError as exc:
             raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
         length_ref, shape, lopt = values["length_ref_L0"], values["force_length_shape"], values["optimal_length_L0"]
-        F, X = values["force_scale_N"], values["length_scale_m"]
+        ecc, F, X = values["eccentric_force_ratio"], values["force_scale_N"], values["length_scale_m"]
 
-        names = [name, name + SE_SUFFIX, name + HEAT_SUFFIX] if activation else [name, name + HEAT_SUFFIX]
-        ids = [_actuator_id(model, n) for n in names]
-        missing = [n for n, k in zip(names, ids) if k < 0]
-        if missing:
-            raise ModelError(f"numeric {numeric_name!r} describes a Hill muscle, but actuator "
-                             f"{', '.join(repr(n) for n in missing)} is missing")
-        _check(ids == list(range(ids[0], ids[0] + len(ids))), numeric_name,
-               f"its actuators {', '.join(names)} must be consecutive, in that order")
-        se_id, heat_id = ids[-2], ids[-1]
-        act_id = ids[0] if activation else -1
-        for k in (se_id, heat_id):
-            _check(model.actuator_dyntype[k] == mujoco.mjtDyn.mjDYN_INTEGRATOR, numeric_name,
-                   f"actuator {model.actuator(k).name!r} must have dyntype integrator")
-        if activation:
-            _check(model.actuator_dyntype[act_id] == mujoco.mjtDyn.mjDYN_MUSCLE, numeric_name,
-                   f"actuator {name!r} must have dyntype muscle (its activation dynamics)")
+        k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        if k < 0:
+            raise ModelError(f"numeric {numeric_name!r} describes a Hill muscle, but actuator {name!r} is missing")
+        actdim = 3 if activation else 2
+        _check(model.actuator_dyntype[k] == mujoco.mjtDyn.mjDYN_USER and model.actuator_actnum[k] == actdim
+               and model.actuator_gaintype[k] == mujoco.mjtGain.mjGAIN_FIXED
+               and model.actuator_biastype[k] == mujoco.mjtBias.mjBIAS_AFFINE
+               and model.actuator_trntype[k] == mujoco.mjtTrn.mjTRN_TENDON, numeric_name,
+               f"actuator {name!r} must act on a tendon with dyntype user, actdim {actdim}, a fixed gain "
+               f"and an affine bias")
         # MuJoCo's own SE force, and the constants the callback reads, must both match the record.
-        alpha = params.alpha_mN_mm2_per_L0
-        gain = float(model.actuator_gainprm[se_id, 0])
-        bias = model.actuator_biasprm[se_id, :3]
-        _check(_close([gain, *bias], [-alpha * F, alpha * F * length_ref, -alpha * F / X, 0.0]), numeric_name,
-               f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = {alpha!r}, "
-               f"L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected -alpha F and "
-               f"[alpha F L_ref, -alpha F / X, 0])")
-        ecc = values["eccentric_force_ratio"]
-        se_k, heat_k = _kernel(params, heat_model, length_ref, activation is not None, shape, lopt, ecc)
-        _check(_close(model.actuator_dynprm[se_id], se_k) and _close(model.actuator_dynprm[heat_id], heat_k),
-               numeric_name, "the constants in its actuators' dynprm do not match its numeric")
+        expected = kernel_constants(params, heat_model, length_ref, activation, shape, lopt, ecc, F, X)
+        gain, bias = float(model.actuator_gainprm[k, 0]), model.actuator_biasprm[k, :3]
+        _check(_close([gain, *bias], [expected[1][0], *expected[2][:3]]), numeric_name,
+               f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = "
+               f"{params.alpha_mN_mm2_per_L0!r}, L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected -alpha F "
+               f"and [alpha F L_ref, -alpha F / X, 0])")
+        _check(all(_close(getattr(model, f"actuator_{kind}prm")[k], prm)
+                   for kind, prm in zip(("dyn", "gain", "bias"), expected)), numeric_name,
+               "the constants in its actuator's dynprm, gainprm and biasprm do not match its numeric")
+        first = int(model.actuator_actadr[k])
         found.append(
             Muscle(
                 name=name,
@@ -408,12 +397,10 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 force_scale_N=F,
                 length_scale_m=X,
                 mass_kg=values["mass_kg"] or None,
-                force_actuator=se_id,
-                heat_actuator=heat_id,
-                activation_actuator=act_id,
-                ce_adr=int(model.actuator_actadr[se_id]),
-                heat_adr=int(model.actuator_actadr[heat_id]),
-                activation_adr=int(model.actuator_actadr[act_id]) if activation else -1,
+                actuator=k,
+                ce_adr=first + actdim - 1,
+                heat_adr=first + actdim - 2,
+                activation_adr=first if activation else -1,
             )
         )
     return tuple(found)

@@ -55,10 +55,12 @@ def params(preset_name) -> hill_mj.HillParams:
 
 @pytest.fixture(autouse=True)
 def no_leftover_callback():
-    """Every test starts and ends with MuJoCo's control slot empty."""
+    """Every test starts and ends with MuJoCo's act_dyn and control slots empty."""
+    mujoco.set_mjcb_act_dyn(None)
     mujoco.set_mjcb_control(None)
     yield
-    leftover = mujoco.get_mjcb_control()
+    leftover = mujoco.get_mjcb_act_dyn(), mujoco.get_mjcb_control()
+    mujoco.set_mjcb_act_dyn(None)
     mujoco.set_mjcb_control(None)
     hill_mj.actuator._installed.clear()
-    assert leftover is None, f"a test left mjcb_control = {leftover!r} installed"
+    assert leftover == (None, None), f"a test left (mjcb_act_dyn, mjcb_control) = {leftover!r} installed"

@@ -1,4 +1,5 @@
-"""The Hill callback: formulas, statelessness, reset and state round trips, chaining, several models."""
+"""The Hill callback (mjcb_act_dyn): formulas, statelessness, reset and state round trips, chaining,
+several models."""
 
 import ctypes
 import gc
@@ -29,8 +30,8 @@ def test_force_and_rates_match_the_closed_form(params, length, ce_length):
     P = params.alpha_mN_mm2_per_L0 * (length - ce_length - params.Lse0_L0)
     assert mu.force(d) == pytest.approx(P, rel=1e-13)
     v = float(hill.ce_velocity(params, P))
-    assert d.ctrl[mu.force_actuator] == pytest.approx(v, rel=1e-13)
-    assert d.ctrl[mu.heat_actuator] == pytest.approx(float(energetics.heat_rate(params, v)), rel=1e-13)
+    assert d.act_dot[mu.ce_adr] == pytest.approx(v, rel=1e-13) and mu.ce_velocity(d) == d.act_dot[mu.ce_adr]
+    assert d.act_dot[mu.heat_adr] == pytest.approx(float(energetics.heat_rate(params, v)), rel=1e-13)
     assert mu.se_length(d) == pytest.approx(length - ce_length, rel=1e-14)
 
 
@@ -40,8 +41,8 @@ def test_slack_se_carries_no_force(params):
     mu = _set_state(m, d, 0.9, 0.7)  # SE length 0.2 < Lse0 = 0.3
     with hill_mj.installed():
         mujoco.mj_forward(m, d)
-    assert d.actuator_force[mu.force_actuator] == 0.0
-    assert d.ctrl[mu.force_actuator] == pytest.approx(params.Vmax_L0_s, rel=1e-14)
+    assert d.actuator_force[mu.actuator] == 0.0
+    assert d.act_dot[mu.ce_adr] == pytest.approx(params.Vmax_L0_s, rel=1e-14)
 
 
 def test_forward_is_idempotent(params):
@@ -109,76 +110,97 @@ def test_get_set_state_round_trips_a_run(params, integrator):
     np.testing.assert_array_equal(first, second)
 
 
+def _with_user_actuator(params, integrator="Euler"):
+    """A Hill muscle plus the user's own first-order filter, a user-dyntype actuator of theirs."""
+    spec = slider_spec(1, integrator)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
+    spec.add_actuator(name="filter", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0",
+                      dyntype=mujoco.mjtDyn.mjDYN_USER, gainprm=[0.0] * 10)
+    return spec.compile()
+
+
 @pytest.mark.parametrize("integrator, calls_per_step", [("Euler", 1), ("implicitfast", 1), ("RK4", 4)])
 def test_callback_calls_per_step(params, integrator, calls_per_step):
-    # The callback is stateless, so being called 4 times per RK4 step is harmless; count to be sure.
-    m = one_muscle_model(params, integrator)
+    # The callback is stateless, so being called 4 times per RK4 step is harmless; count to be sure
+    # (through the user's callback, which hill_mj calls for the user's own actuator).
+    m = _with_user_actuator(params, integrator)
     d = mujoco.MjData(m)
     calls = []
-    mujoco.set_mjcb_control(lambda m_, d_: calls.append(d_.time))
+    mujoco.set_mjcb_act_dyn(lambda m_, d_, i: calls.append(i) or 0.0)
     with hill_mj.installed():
         for _ in range(10):
             mujoco.mj_step(m, d)
+    mujoco.set_mjcb_act_dyn(None)
+    assert calls == [m.actuator("filter").id] * (10 * calls_per_step)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_install_chains_and_restores_the_users_callbacks(params, engine):
+    if engine == "compiled" and not hill_mj.fast.available():
+        pytest.skip(hill_mj.fast.why_unavailable())
+    m = _with_user_actuator(params)
+    d = mujoco.MjData(m)
+    f = m.actuator("filter").id
+    d.ctrl[f] = 2.0
+
+    def user_dyn(m_, d_, i):  # the user's filter: act' = (u - act) / 0.1
+        return (d_.ctrl[i] - d_.act[m_.actuator_actadr[i]]) / 0.1
+
+    def user_control(m_, d_):  # and a control callback of theirs, which hill_mj never touches
+        d_.ctrl[f] = 3.0
+
+    mujoco.set_mjcb_act_dyn(user_dyn)
+    mujoco.set_mjcb_control(user_control)
+    hill_mj.install(engine)
+    assert hill_mj.is_installed() and mujoco.get_mjcb_act_dyn() is not user_dyn
+    assert mujoco.get_mjcb_control() is user_control
+    mujoco.mj_forward(m, d)
+    mu = hill_mj.muscle(m, "m")
+    assert d.act_dot[m.actuator_actadr[f]] == pytest.approx(30.0)  # the user's dynamics, with their ctrl
+    assert d.act_dot[mu.ce_adr] == pytest.approx(params.Vmax_L0_s, rel=1e-14)  # and hill_mj's
+    hill_mj.uninstall()
+    assert mujoco.get_mjcb_act_dyn() is user_dyn and not hill_mj.is_installed()
+    mujoco.set_mjcb_act_dyn(None)
     mujoco.set_mjcb_control(None)
-    assert len(calls) == 10 * calls_per_step
 
 
-def test_install_chains_and_restores_the_users_callback(params):
-    spec = slider_spec(1)
-    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
-    spec.add_actuator(name="motor", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0")
-    m = spec.compile()
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_chains_a_compiled_callback(params, engine):
+    if engine == "compiled" and not hill_mj.fast.available():
+        pytest.skip(hill_mj.fast.why_unavailable())
+    m = _with_user_actuator(params)
     d = mujoco.MjData(m)
     seen = []
-
-    def user(m_, d_):
-        seen.append(d_.ctrl[0])  # hill_mj has not written yet this call
-        d_.ctrl[m_.actuator("motor").id] = 3.0
-
-    mujoco.set_mjcb_control(user)
-    hill_mj.install()
-    assert hill_mj.is_installed() and mujoco.get_mjcb_control() is not user
-    mujoco.mj_forward(m, d)
-    assert seen == [0.0]  # the user's callback ran first
-    assert d.ctrl[m.actuator("motor").id] == 3.0  # and its ctrl was kept
-    assert d.ctrl[0] == pytest.approx(params.Vmax_L0_s, rel=1e-14)  # hill_mj ran after it
-    hill_mj.uninstall()
-    assert mujoco.get_mjcb_control() is user and not hill_mj.is_installed()
-    mujoco.set_mjcb_control(None)
-
-
-def test_chains_a_compiled_callback(params):
-    m = one_muscle_model(params)
-    d = mujoco.MjData(m)
-    addresses = []
-    prototype = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
-    compiled = prototype(lambda mp, dp: addresses.append((mp, dp)))
-    mujoco.set_mjcb_control(compiled)
-    with hill_mj.installed():
+    prototype = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
+    compiled = prototype(lambda mp, dp, i: seen.append((mp, dp, i)) or 7.0)
+    mujoco.set_mjcb_act_dyn(compiled)
+    with hill_mj.installed(engine):
         mujoco.mj_forward(m, d)
-    assert addresses == [(m._address, d._address)]
-    assert d.ctrl[0] == pytest.approx(params.Vmax_L0_s, rel=1e-14)
-    assert mujoco.get_mjcb_control() is compiled
-    mujoco.set_mjcb_control(None)
+    f = m.actuator("filter").id
+    assert seen == [(m._address, d._address, f)]  # called for the user's actuator only
+    assert d.act_dot[m.actuator_actadr[f]] == 7.0
+    assert d.act_dot[hill_mj.muscle(m, "m").ce_adr] == pytest.approx(params.Vmax_L0_s, rel=1e-14)
+    assert mujoco.get_mjcb_act_dyn() is compiled
+    mujoco.set_mjcb_act_dyn(None)
 
 
 def test_nested_install(params):
     with hill_mj.installed():
-        ours = mujoco.get_mjcb_control()
+        ours = mujoco.get_mjcb_act_dyn()
         with hill_mj.installed():
-            assert mujoco.get_mjcb_control() is ours
-        assert mujoco.get_mjcb_control() is ours
-    assert mujoco.get_mjcb_control() is None
+            assert mujoco.get_mjcb_act_dyn() is ours
+        assert mujoco.get_mjcb_act_dyn() is ours
+    assert mujoco.get_mjcb_act_dyn() is None
 
 
 def test_uninstall_refuses_to_clobber_a_later_callback():
     hill_mj.install()
-    later = lambda m, d: None  # noqa: E731
-    mujoco.set_mjcb_control(later)
-    with pytest.raises(RuntimeError, match="mjcb_control was replaced after hill_mj installed"):
+    later = lambda m, d, i: 0.0  # noqa: E731
+    mujoco.set_mjcb_act_dyn(later)
+    with pytest.raises(RuntimeError, match="mjcb_act_dyn was replaced after hill_mj installed"):
         hill_mj.uninstall()
-    assert mujoco.get_mjcb_control() is later
-    mujoco.set_mjcb_control(None)
+    assert mujoco.get_mjcb_act_dyn() is later
+    mujoco.set_mjcb_act_dyn(None)
     hill_mj.actuator._installed.clear()
 
 
@@ -224,7 +246,7 @@ def _many_muscle_model(n):
     return spec.compile()
 
 
-@pytest.mark.parametrize("n", [3, actuator.SCALAR_MAX_MUSCLES + 4])
+@pytest.mark.parametrize("n", [3, 40])
 def test_every_muscle_of_a_model_is_updated(n):
     m = _many_muscle_model(n)
     d = mujoco.MjData(m)
@@ -237,24 +259,8 @@ def test_every_muscle_of_a_model_is_updated(n):
         P = max(mu.params.alpha_mN_mm2_per_L0 * (mu.length(d) - mu.ce_length(d) - mu.params.Lse0_L0), 0.0)
         v = float(hill.ce_velocity(mu.params, P))
         assert mu.force(d) == pytest.approx(P, rel=1e-12, abs=1e-12)
-        assert d.ctrl[mu.force_actuator] == pytest.approx(v, rel=1e-13)
-        assert d.ctrl[mu.heat_actuator] == pytest.approx(float(energetics.heat_rate(mu.params, v)), rel=1e-13)
-
-
-def test_numpy_path_equals_scalar_path_bit_for_bit(monkeypatch):
-    n = 12
-    m = _many_muscle_model(n)
-    results = []
-    for scalar_max in (n, 1):  # first the pure-Python loop, then numpy
-        monkeypatch.setattr(actuator, "SCALAR_MAX_MUSCLES", scalar_max)
-        d = mujoco.MjData(m)
-        d.qpos[:] = np.linspace(0.9, 1.05, n)  # some slack, some taut
-        with hill_mj.installed():
-            for _ in range(20):
-                mujoco.mj_step(m, d)
-        results.append((d.act.copy(), d.ctrl.copy()))
-    np.testing.assert_array_equal(results[0][0], results[1][0])
-    np.testing.assert_array_equal(results[0][1], results[1][1])
+        assert d.act_dot[mu.ce_adr] == pytest.approx(v, rel=1e-13)
+        assert d.act_dot[mu.heat_adr] == pytest.approx(float(energetics.heat_rate(mu.params, v)), rel=1e-13)
 
 
 def test_model_without_muscles_is_left_alone():
@@ -268,23 +274,24 @@ def test_model_without_muscles_is_left_alone():
 def test_cache_entry_dies_with_its_data(params):
     m = one_muscle_model(params)
     d = mujoco.MjData(m)
-    hill_mj.control(m, d)
+    hill_mj.update(m, d)
     key = id(d)
-    assert key in actuator._single
+    assert key in actuator._cache
     del d
     gc.collect()
-    assert key not in actuator._single
+    assert key not in actuator._cache
 
 
 def test_forget_rereads_the_model(params):
     m = one_muscle_model(params)
     d = mujoco.MjData(m)
-    hill_mj.control(m, d)
-    v_before = d.ctrl[0]
+    mu = hill_mj.muscle(m, "m")
+    hill_mj.update(m, d)
+    v_before = d.act_dot[mu.ce_adr]
     m.numeric_data[1 + 2] *= 2.0  # b, the third field of the record, doubled: Vmax doubles
     m.actuator_dynprm[0, 3] *= 2.0  # and its copy among the callback's constants
-    hill_mj.control(m, d)
-    assert d.ctrl[0] == v_before  # cached
+    hill_mj.update(m, d)
+    assert d.act_dot[mu.ce_adr] == v_before  # cached
     hill_mj.forget(d)
-    hill_mj.control(m, d)
-    assert d.ctrl[0] == pytest.approx(2 * v_before, rel=1e-14)
+    hill_mj.update(m, d)
+    assert d.act_dot[mu.ce_adr] == pytest.approx(2 * v_before, rel=1e-14)

@@ -46,7 +46,7 @@ def _locked_run(m, seconds, excitation=None):
             d.qpos[:] = 0.0
             d.qvel[:] = 0.0
             if excitation is not None:
-                d.ctrl[mu.activation_actuator] = excitation(d.time)
+                d.ctrl[mu.actuator] = excitation(d.time)
             mujoco.mj_step(m, d)
             mujoco.mj_forward(m, d)
             out.append((d.time, mu.force_N(d), mu.activation_level(d)))
@@ -112,7 +112,28 @@ def test_full_activation_reproduces_maximal_activation_exactly():
     with hill_mj.installed():
         mujoco.mj_forward(m_a, d)
         mujoco.mj_forward(m_m, d2)
-    np.testing.assert_array_equal(d.ctrl[mu.force_actuator:], d2.ctrl)
+    np.testing.assert_array_equal(d.act_dot[1:], d2.act_dot)  # [H, s] rates, bit for bit
+    np.testing.assert_array_equal(d.actuator_force, d2.actuator_force)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_activation_dynamics_are_mujocos_own(engine):
+    # dA/dt is MuJoCo's muscle activation (mju_muscleDynamics, Millard 2013), to the bit, for
+    # excitations and activations inside and outside [0, 1].
+    if engine == "compiled" and not hill_mj.fast.available():
+        pytest.skip(hill_mj.fast.why_unavailable())
+    act = hill_mj.Activation(0.015, 0.06)
+    spec, _ = _soleus_like(activation=act)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "sol")
+    rng = np.random.default_rng(1)
+    with hill_mj.installed(engine):
+        for u, a in rng.uniform(-0.2, 1.2, (50, 2)):
+            d.ctrl[mu.actuator], d.act[mu.activation_adr] = u, a
+            mujoco.mj_forward(m, d)
+            expected = mujoco.mju_muscleDynamics(u, a, np.array([act.tau_act_s, act.tau_deact_s, 0.0]))
+            assert d.act_dot[mu.activation_adr] == expected
 
 
 def test_force_length_relation_scales_the_capacity():
@@ -128,7 +149,7 @@ def test_force_length_relation_scales_the_capacity():
     with hill_mj.installed():
         mujoco.mj_forward(m, d)
     assert mu.force(d) == 0.0
-    assert d.ctrl[mu.force_actuator] == pytest.approx(p.Vmax_L0_s * math.exp(-0.04 / 0.45), rel=1e-12)
+    assert mu.ce_velocity(d) == pytest.approx(p.Vmax_L0_s * math.exp(-0.04 / 0.45), rel=1e-12)
 
 
 BAD = [

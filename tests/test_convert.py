@@ -50,11 +50,13 @@ def _spec():
 
 def test_conversion_keeps_names_counts_and_other_actuators():
     spec = _spec()
+    before = spec.compile()
     attached = convert_muscles(spec, fiber="edl", only=["biceps", "triceps"])
     assert [a.name for a in attached] == ["biceps", "triceps"]
     m = spec.compile()
-    names = {m.actuator(i).name for i in range(m.nu)}
-    assert {"torque", "servo", "on_joint", "biceps", "triceps"} <= names
+    names = [m.actuator(i).name for i in range(m.nu)]
+    assert names == [before.actuator(i).name for i in range(before.nu)]  # same actuators, same order
+    assert [mu.actuator for mu in hill_mj.muscles(m)] == [before.actuator("biceps").id, before.actuator("triceps").id]
     assert [mu.name for mu in hill_mj.muscles(m)] == ["biceps", "triceps"]
     assert m.actuator("servo").gainprm[0] == 10  # untouched
     (tri,) = [mu for mu in hill_mj.muscles(m) if mu.name == "triceps"]
@@ -102,14 +104,16 @@ def test_errors_name_the_muscle():
         convert_muscles(_spec(), only=["deltoid"])
 
 
-def test_keyframe_act_and_ctrl_are_cleared_with_a_warning():
+def test_keyframe_act_is_cleared_with_a_warning_and_its_ctrl_kept():
     spec = _spec()
     m = spec.compile()
-    spec.add_key(name="k", qpos=[0.5], ctrl=[0.0] * m.nu, act=[0.0] * m.na)
-    with pytest.warns(RuntimeWarning, match="keyframe 'k' had act/ctrl"):
+    ctrl = [0.25 * (i + 1) for i in range(m.nu)]
+    spec.add_key(name="k", qpos=[0.5], ctrl=ctrl, act=[0.0] * m.na)
+    with pytest.warns(RuntimeWarning, match="keyframe 'k' had act for the old actuators"):
         convert_muscles(spec, only=["biceps"])
     m = spec.compile()
     assert m.nkey == 1 and m.key("k").qpos[0] == 0.5
+    np.testing.assert_array_equal(m.key("k").ctrl, ctrl)  # same actuators, same order: ctrl still valid
 
 
 def test_convert_command_and_load(tmp_path):

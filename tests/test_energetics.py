@@ -151,8 +151,8 @@ def test_nonlinear_heat_model_in_the_callback():
     with hill_mj.installed():
         mujoco.mj_forward(m, d)
     v = float(hill.ce_velocity(p, 0.5 * p.P0_mN_mm2))
-    assert d.ctrl[mu.force_actuator] == pytest.approx(v, rel=1e-13)
-    assert d.ctrl[mu.heat_actuator] == pytest.approx(float(MODELS["umberger2003"].heat_rate(p, v)), rel=1e-13)
+    assert d.act_dot[mu.ce_adr] == pytest.approx(v, rel=1e-13)
+    assert d.act_dot[mu.heat_adr] == pytest.approx(float(MODELS["umberger2003"].heat_rate(p, v)), rel=1e-13)
 
 
 @pytest.mark.parametrize(

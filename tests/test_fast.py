@@ -39,7 +39,7 @@ def _mixed_model(integrator="Euler"):
 
 def _run(m, engine, steps=300):
     d = mujoco.MjData(m)
-    excitation = [a for a in range(m.nu) if m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_MUSCLE]
+    excitation = [a for a in range(m.nu) if m.actuator_actnum[a] == 3]  # muscles with activation dynamics
     with hill_mj.installed(engine):
         for k in range(steps):
             d.ctrl[excitation] = 0.5 + 0.5 * np.sin(0.05 * k)
@@ -54,7 +54,7 @@ def test_compiled_equals_python_bit_for_bit(integrator):
     m = _mixed_model(integrator)
     py, c = _run(m, "python"), _run(m, "compiled")
     np.testing.assert_array_equal(py.act, c.act)
-    np.testing.assert_array_equal(py.ctrl, c.ctrl)
+    np.testing.assert_array_equal(py.act_dot, c.act_dot)
     np.testing.assert_array_equal(py.actuator_force, c.actuator_force)
     assert np.all(py.act != 0)
 

@@ -7,16 +7,26 @@ import pytest
 import hill_mj
 from conftest import one_muscle_model, slider_spec
 from hill_mj import ModelError, ParameterError
-from hill_mj.model import HEAT_SUFFIX, NUMERIC_PREFIX
+from hill_mj.model import NUMERIC_PREFIX, TAG
 
 
 def test_layout(params):
     m = one_muscle_model(params)
     (mu,) = hill_mj.muscles(m)
     assert mu.name == "m" and mu.params == params and mu.length_ref_L0 == 1.0
-    assert m.actuator(mu.force_actuator).name == "m"
-    assert m.actuator(mu.heat_actuator).name == "m" + HEAT_SUFFIX
-    assert m.na == 2 and {mu.ce_adr, mu.heat_adr} == {0, 1}
+    assert m.nu == 1 and m.actuator(mu.actuator).name == "m"  # one actuator per muscle
+    assert m.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_USER and m.actuator_dynprm[0, 0] == TAG
+    assert m.na == 2 and (mu.heat_adr, mu.ce_adr) == (0, 1) and mu.activation_adr == -1
+    assert tuple(m.actuator_forcerange[0]) == (-hill_mj.model.FORCE_LIMIT, 0.0)  # tension only
+
+
+def test_layout_with_activation(params):
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0", activation=hill_mj.Activation(0.01, 0.04))
+    m = spec.compile()
+    (mu,) = hill_mj.muscles(m)
+    assert m.nu == 1 and m.na == 3 and (mu.activation_adr, mu.heat_adr, mu.ce_adr) == (0, 1, 2)
+    assert m.actuator_ctrllimited[0] and tuple(m.actuator_ctrlrange[0]) == (0.0, 1.0)
     assert mu.ce_length_ref_L0 == pytest.approx(params.Lce0_L0, rel=1e-15)
 
 
@@ -30,8 +40,8 @@ def test_parameters_survive_an_xml_round_trip(params):
         assert getattr(mu.params, field) == pytest.approx(value, rel=5e-6), field
     assert mu.length_ref_L0 == pytest.approx(1.0 / 3.0 + 0.5, rel=5e-6)
     # The callback's SE force and MuJoCo's are then the same numbers.
-    assert mu.params.alpha_mN_mm2_per_L0 == -again.actuator_gainprm[mu.force_actuator, 0]
-    assert again.actuator_forcerange[mu.force_actuator, 1] == 0.0  # tension only, still
+    assert mu.params.alpha_mN_mm2_per_L0 == -again.actuator_gainprm[mu.actuator, 0]
+    assert again.actuator_forcerange[mu.actuator, 1] == 0.0  # tension only, still
 
 
 def test_unknown_tendon_lists_the_tendons(params):
@@ -65,18 +75,35 @@ def test_edited_gain_is_detected(params):
 
 def test_edited_kernel_constants_are_detected(params):
     m = one_muscle_model(params)
-    m.actuator_dynprm[0, 3] *= 2  # b, in the SE actuator's copy only
-    with pytest.raises(ModelError, match=r"the constants in its actuators' dynprm do not match its numeric"):
+    m.actuator_dynprm[0, 3] *= 2  # b, in the callback's copy only
+    with pytest.raises(ModelError, match=r"the constants in its actuator's dynprm, gainprm and biasprm do not match"):
+        hill_mj.muscles(m)
+    m = one_muscle_model(params)
+    m.actuator_biasprm[0, 3] *= 2  # the heat rate h
+    with pytest.raises(ModelError, match=r"do not match its numeric"):
         hill_mj.muscles(m)
 
 
-def test_actuators_must_stay_consecutive(params):
+def test_changed_dynamics_type_is_detected(params):
     spec = slider_spec(1)
     hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
-    spec.actuator("m").name = "renamed"
-    spec.add_actuator(name="m", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0")  # now after m/heat
-    with pytest.raises(ModelError, match="must be consecutive"):
+    spec.actuator("m").dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
+    spec.actuator("m").actdim = -1
+    with pytest.raises(ModelError, match="must act on a tendon with dyntype user, actdim 2"):
         hill_mj.muscles(spec.compile())
+
+
+def test_replace_turns_an_actuator_into_the_muscle_in_place(params):
+    spec = slider_spec(1)
+    spec.add_actuator(name="first", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0")
+    spec.add_actuator(name="m", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0", gear=[2, 0, 0, 0, 0, 0])
+    spec.add_actuator(name="last", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0")
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0", replace=True)
+    m = spec.compile()
+    assert [m.actuator(i).name for i in range(m.nu)] == ["first", "m", "last"]
+    assert hill_mj.muscle(m, "m").actuator == 1 and m.actuator_gear[1, 0] == 1.0
+    with pytest.raises(ModelError, match="replace=True, but the model has no actuator 'x' to replace"):
+        hill_mj.add_muscle(spec, params, name="x", tendon="mtu0", replace=True)
 
 
 def test_wrong_numeric_size_is_detected(params):
@@ -87,11 +114,11 @@ def test_wrong_numeric_size_is_detected(params):
         hill_mj.muscles(spec.compile())
 
 
-def test_missing_heat_actuator_is_detected(params):
+def test_missing_actuator_is_detected(params):
     spec = slider_spec(1)
     hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
-    spec.delete(spec.actuator("m" + HEAT_SUFFIX))
-    with pytest.raises(ModelError, match="actuator 'm/heat' is missing"):
+    spec.delete(spec.actuator("m"))
+    with pytest.raises(ModelError, match="actuator 'm' is missing"):
         hill_mj.muscles(spec.compile())
 
 
