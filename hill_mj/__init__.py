@@ -18,7 +18,7 @@ from hill_mj.actuator import act_dyn, forget, install, installed, is_installed, 
 from hill_mj.attach import AttachedMuscle, attach_muscle
 from hill_mj.convert import convert_muscles, load, save
 from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
-from hill_mj.model import ModelError, Muscle, add_muscle, muscle, muscles
+from hill_mj.model import ModelError, Muscle, add_muscle, muscle, muscles, relax
 from hill_mj.params import ACTIVATION_PRESETS, PRESETS, Activation, HillParams, ParameterError, preset
 from hill_mj.protocols import (
     NotSettledError,
@@ -55,6 +55,7 @@ __all__ = [
     "muscles",
     "muscle",
     "Muscle",
+    "relax",
     "act_dyn",
     "update",
     "install",

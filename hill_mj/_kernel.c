@@ -8,7 +8,7 @@
  *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics (if A is there)
  *   act_dot[H] = dH/dt                  the muscle's heat model
  *   act_dot[s] = v_ce = b (q P0 - P) / (a + P),  P = max(alpha (L - L_ref + s), 0)
- *                (or the optional lengthening branch above q P0, see hill_mj/model.py),
+ *                (or the optional lengthening branch above q P0, with its floor, see hill_mj/model.py),
  *                q = A exp(-(Lce/Lopt - 1)^2 / shape)  (q = A without a force-length relation).
  *
  * Any other user-dyntype actuator goes to the callback that was installed before hill_mj's.
@@ -56,7 +56,7 @@ static int is_hill(const mjModel* m, int i) {
 
 static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* k = m->actuator_dynprm + i * mjNDYN;  /* TAG P0 a b alpha l_ref lce_ref 1/X shape lopt */
-  const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, ecc, vcap, tau_act, tau_deact */
+  const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, ecc, vcap, tau_act, tau_deact, tau_y */
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
   const mjtNum P0 = k[1], a = k[2], b = k[3], alpha = k[4], l_ref = k[5], lce_ref = k[6], inv_x = k[7];
   const mjtNum shape = k[8], lopt = k[9], ecc = g[1], vcap = g[2];
@@ -81,8 +81,11 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum qP0 = q * P0;
   mjtNum v;
   if (ecc > 0.0 && P > qP0) { /* lengthening branch, towards the eccentric plateau ecc q P0 */
+    const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
+    const mjtNum floor = -(lengthening > 0.0 ? lengthening : 0.0) - (P - qP0) / (alpha * g[5]);
     const mjtNum den = ecc * qP0 - P;
-    v = den > 0.0 ? b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den : -vcap;
+    v = den > 0.0 ? b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den : floor;
+    if (v < floor) v = floor;
     if (v < -vcap) v = -vcap;
   } else {
     v = b * (qP0 - P) / (a + P);

@@ -56,14 +56,15 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> tuple:
     for mu in table:
         i = mu.actuator
         _, P0, a, b, alpha, l_ref, lce_ref, inv_x, shape, lopt = (float(x) for x in m.actuator_dynprm[i])
-        _, ecc, vcap, tau_act, tau_deact = (float(x) for x in m.actuator_gainprm[i, :5])
+        _, ecc, vcap, tau_act, tau_deact, tau_y = (float(x) for x in m.actuator_gainprm[i, :6])
         h, c, code, x1, x2, x3 = (float(x) for x in m.actuator_biasprm[i, 3:9])
         heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         plain = mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None
         rows[i] = (plain, mu.ce_adr, mu.heat_adr, mu.activation_adr, alpha, l_ref, inv_x, P0, a, b, h, c,
-                   lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, heat)
+                   lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat)
     # memoryviews index to plain Python floats, faster than numpy scalars.
-    views = (memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl), memoryview(d.act_dot))
+    views = (memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl), memoryview(d.act_dot),
+             memoryview(d.actuator_velocity))
     entry = _cache[id(d)] = (views, rows)
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
@@ -77,9 +78,9 @@ def forget_id(key: int) -> None:
 def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _id: Callable = id) -> bool:
     """Write the act_dot of actuator ``i`` if it is a Hill muscle; whether it was."""
     try:
-        (length, act, ctrl, dot), rows = _cache[_id(d)]
+        (length, act, ctrl, dot, velocity), rows = _cache[_id(d)]
     except KeyError:
-        (length, act, ctrl, dot), rows = _build(m, d)
+        (length, act, ctrl, dot, velocity), rows = _build(m, d)
     row = rows[i]
     if row is None:
         return False
@@ -93,7 +94,7 @@ def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _i
         dot[j_ce] = v
         dot[j_heat] = h + c * v
         return True
-    lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, heat = row[12:]
+    lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat = row[12:]
     A = 1.0
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
         u = ctrl[i]
@@ -109,8 +110,12 @@ def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _i
         q = A * math.exp(-x * x / shape)
     qP0 = q * P0
     if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
+        lengthening = velocity[i] * inv_x
+        floor = -(lengthening if lengthening > 0.0 else 0.0) - (P - qP0) / (alpha * tau_y)
         den = ecc * qP0 - P
-        v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else -vcap
+        v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else floor
+        if v < floor:  # the CE follows a lengthening MTU while its SE relaxes onto q P0
+            v = floor
         if v < -vcap:
             v = -vcap
     else:

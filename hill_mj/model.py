@@ -36,7 +36,7 @@ is tagged with :data:`TAG` in ``dynprm[0]``, so that a compiled callback can rec
 muscle of any model by itself, with no lookup and no cache:
 
     dynprm  = [TAG, P0, a, b, alpha, L_ref, Lce_ref, 1/X, fl_shape, Lopt]   (the CE and SE)
-    gainprm = [-alpha F, ecc_ratio, v_cap, tau_act, tau_deact, 0, ...]      (fixed gain reads [0])
+    gainprm = [-alpha F, ecc_ratio, v_cap, tau_act, tau_deact, tau_yield, 0, ...]  (fixed gain reads [0])
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, 0]  (affine reads [0:3])
 
 :func:`muscles` checks that these constants and the numeric agree.
@@ -63,6 +63,7 @@ __all__ = [
     "add_muscle",
     "muscles",
     "muscle",
+    "relax",
     "kernel_constants",
     "INTEGRATORS",
     "NUMERIC_PREFIX",
@@ -96,6 +97,11 @@ FORCE_LENGTH_SHAPE = 0.45
 #: 1.4-1.8). A relaxed CE (no capacity) then yields, at up to ECCENTRIC_SPEED_LIMIT × Vmax.
 ECCENTRIC_FORCE_RATIO = 1.8
 ECCENTRIC_SPEED_LIMIT = 10.0
+#: Time constant, s, with which a yielding CE lets its SE relax onto the isometric force (see
+#: add_muscle's ``eccentric_force_ratio``): the lengthening branch's slope is bounded by it, so that
+#: a weakly active or relaxed muscle being stretched stays a smooth, non-stiff ODE for explicit
+#: integrators with time steps up to about this long.
+YIELD_TIME_S = 0.005
 #: Lower end of the actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
@@ -125,7 +131,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
               force_length_shape, optimal_length]
     taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
-    gainprm = [-alpha * F, eccentric, ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s if eccentric > 0 else 0.0, *taus]
+    lengthening = [eccentric, ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s, *taus, YIELD_TIME_S] if eccentric > 0 else [0.0, 0.0, *taus, 0.0]
+    gainprm = [-alpha * F, *lengthening]
     linear = heat_model.linear(p)
     if linear is not None:
         heat = [linear[0], linear[1], HEAT_LINEAR]
@@ -180,9 +187,12 @@ def add_muscle(
             where it can never lengthen faster than b; otherwise the plateau F (> 1, e.g.
             :data:`ECCENTRIC_FORCE_RATIO`) of a lengthening branch v = v_e (q P0 - P)/(F q P0 - P),
             with v_e = b (F - 1) q P0 / (a + q P0) so that both branches meet with the same slope at
-            P = q P0; beyond F q P0, or without capacity (q = 0), the CE yields at
-            :data:`ECCENTRIC_SPEED_LIMIT` × Vmax. Limb models need it: without it a relaxed
-            antagonist brakes every movement.
+            P = q P0. The CE never lengthens faster than the floor
+            v_floor = -max(dL/dt, 0) - (P - q P0) / (alpha tau_y), tau_y = :data:`YIELD_TIME_S`: it
+            follows a lengthening MTU while its SE relaxes onto q P0, which bounds the branch's
+            slope (a weakly active CE's branch is otherwise nearly vertical, a stiff ODE) and is
+            what a relaxed CE (q = 0) does; and never faster than :data:`ECCENTRIC_SPEED_LIMIT`
+            × Vmax. Limb models need it: without it a relaxed antagonist brakes every movement.
         force_scale_N, length_scale_m: F and X of the module docstring (1 for the slider rig).
         mass_kg: the muscle's mass, for reports; None if not known.
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (keeping its
@@ -416,3 +426,27 @@ def muscle(model: mujoco.MjModel, name: str) -> Muscle:
         f"no Hill muscle {name!r} in the model; its Hill muscles are: "
         f"{', '.join(repr(m.name) for m in table) or '(none)'}"
     )
+
+
+def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = None) -> None:
+    """Put Hill muscles (all, or those in ``names``) at rest in ``data``'s current pose.
+
+    A muscle at rest has no activation and its SE just taut, carrying no force: its CE spans the
+    rest of the tendon, s = L_ref - L. Muscles are built at rest in the model's initial pose
+    (``mj_resetData`` restores that); call this after posing a model elsewhere (``qpos``), before
+    stepping, or the first step meets an SE stretched or slack by the change in tendon length.
+    The heat stays as it was. Positions are brought up to date first (``mj_fwdPosition``).
+    """
+    table = muscles(model)
+    if names is not None:
+        known = {mu.name for mu in table}
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ModelError(f"relax: no Hill muscle {', '.join(repr(n) for n in unknown)} in the model; its "
+                             f"Hill muscles are: {', '.join(repr(n) for n in sorted(known)) or '(none)'}")
+        table = tuple(mu for mu in table if mu.name in names)
+    mujoco.mj_fwdPosition(model, data)
+    for mu in table:
+        data.act[mu.ce_adr] = mu.length_ref_L0 - mu.length(data)
+        if mu.activation_adr >= 0:
+            data.act[mu.activation_adr] = 0.0

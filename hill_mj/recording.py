@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 from typing import Iterable, Union
 
+import mujoco
 import numpy as np
 import pyarrow as pa
 import rerun as rr
@@ -273,3 +274,56 @@ def write_reproduction(path: str | os.PathLike, fibers, holmes: Trace) -> Path:
     with atomic_path(path, "rerun recording") as tmp:
         start_reproduction(tmp, fibers, holmes).finish()
     return Path(path)
+
+
+# --- MuJoCo scenes -----------------------------------------------------------------------------
+
+
+def _geom_shape(model: mujoco.MjModel, g: int):
+    """A rerun archetype for geom ``g`` in its body's frame (None for types not drawn)."""
+    G = mujoco.mjtGeom
+    kind, size = model.geom_type[g], model.geom_size[g]
+    pos, quat = model.geom_pos[g], model.geom_quat[g]
+    rot = [float(quat[1]), float(quat[2]), float(quat[3]), float(quat[0])]  # MuJoCo w-first -> xyzw
+    colour = [int(x) for x in np.clip(model.geom_rgba[g], 0, 1) * 255]
+    if kind == G.mjGEOM_CAPSULE:
+        start = np.zeros(3)
+        mujoco.mju_rotVecQuat(start, np.array([0.0, 0.0, -size[1]]), quat)  # rerun's capsule starts at its origin
+        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[pos + start], quaternions=[rot],
+                             colors=[colour])
+    if kind == G.mjGEOM_CYLINDER:
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[rot], colors=[colour])
+    if kind == G.mjGEOM_SPHERE:
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], centers=[pos], colors=[colour], fill_mode="solid")
+    if kind == G.mjGEOM_BOX:
+        return rr.Boxes3D(half_sizes=[size], centers=[pos], quaternions=[rot], colors=[colour], fill_mode="solid")
+    return None
+
+
+def log_scene(rec: rr.RecordingStream, model: mujoco.MjModel, root: str, time_s: np.ndarray,
+              body_xpos: np.ndarray, body_xquat: np.ndarray, tendon_paths: dict[str, list[np.ndarray]]) -> None:
+    """The model's geometry in 3D under ``root``: every capsule, cylinder, sphere and box as a static
+    shape in its body's frame (``root/<body>/<geom>``), each body's world pose over ``time_s``
+    (``body_xpos``: T x nbody x 3, ``body_xquat``: T x nbody x 4, w first as MuJoCo has them), and
+    each tendon's path (``tendon_paths``: name -> T arrays of points) as a line strip."""
+    index = rr.TimeColumn("time", duration=np.asarray(time_s, dtype=np.float64))
+    rec.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for b in range(1, model.nbody):
+        body = model.body(b).name or f"body{b}"
+        xyzw = body_xquat[:, b][:, [1, 2, 3, 0]]
+        rec.send_columns(f"{root}/{body}", indexes=[index],
+                         columns=rr.Transform3D.columns(translation=body_xpos[:, b], quaternion=xyzw), strict=True)
+        for g in np.flatnonzero(model.geom_bodyid == b):
+            shape = _geom_shape(model, int(g))
+            if shape is not None:
+                rec.log(f"{root}/{body}/{model.geom(int(g)).name or f'geom{g}'}", shape, static=True)
+    for tendon, paths in tendon_paths.items():
+        strips = rr.LineStrips3D.columns(strips=[np.asarray(p, dtype=np.float32) for p in paths]).partition(
+            [1] * len(paths))
+        rec.send_columns(f"{root}/tendons/{tendon}", indexes=[index], columns=strips, strict=True)
+
+
+def tendon_path(model: mujoco.MjModel, data: mujoco.MjData, tendon: int) -> np.ndarray:
+    """The world points of a spatial tendon's current path (sites and wrap tangent points)."""
+    start, count = data.ten_wrapadr[tendon], data.ten_wrapnum[tendon]
+    return np.array(data.wrap_xpos.reshape(-1, 3)[start:start + count], dtype=float)

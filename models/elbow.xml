@@ -19,7 +19,7 @@
       <body name="forearm" pos="0 0 -0.3">
         <joint name="elbow" type="hinge" axis="0 -1 0" range="-60 60" damping="0.05"/>
         <geom name="forearm" type="capsule" fromto="0 0 0 0.28 0 0" size="0.022" mass="1.2"/>
-        <geom name="elbow_wrap" type="cylinder" pos="0 0 0" euler="90 0 0" size="0.018 0.03" rgba="0.5 0.5 0.9 0.4" contype="0" conaffinity="0" mass="0"/>
+        <geom name="elbow_wrap" type="cylinder" pos="0 0 0" euler="90 0 0" size="0.035 0.03" rgba="0.5 0.5 0.9 0.4" contype="0" conaffinity="0" mass="0"/>
         <geom name="olecranon" type="cylinder" pos="0 0 0" euler="90 0 0" size="0.025 0.03" rgba="0.5 0.9 0.5 0.4" contype="0" conaffinity="0" mass="0"/>
         <site name="flexor_insertion" pos="0.04 0 0.015"/>
         <site name="extensor_insertion" pos="-0.03 0 0"/>

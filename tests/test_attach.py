@@ -174,3 +174,75 @@ def test_bad_inputs_name_the_muscle_and_the_field(overrides, error, match):
 def test_pcsa_gives_the_fibres_force():
     _, att = _soleus_like(max_force_N=None, pcsa_mm2=100.0)
     assert att.max_force_N == pytest.approx(100.0 * 227.6e-3, rel=1e-12)
+
+
+# --- the optional lengthening (eccentric) branch -----------------------------------------------------
+
+
+def _eccentric_rig(activation=None, F=1.8):
+    from conftest import slider_spec
+
+    spec = slider_spec(1, "RK4")
+    hill_mj.add_muscle(spec, hill_mj.HillParams.soleus(), name="m", tendon="mtu0", eccentric_force_ratio=F,
+                       activation=activation)
+    m = spec.compile()
+    return m, mujoco.MjData(m), hill_mj.muscle(m, "m")
+
+
+def _branch(p, F, P):
+    """Closed form of the lengthening branch at full activation, L0/s (negative: lengthening)."""
+    v_e = p.b_L0_s * (F - 1.0) * p.P0_mN_mm2 / (p.a_mN_mm2 + p.P0_mN_mm2)
+    return v_e * (p.P0_mN_mm2 - P) / (F * p.P0_mN_mm2 - P)
+
+
+def test_lengthening_branch_meets_hills_hyperbola_with_the_same_slope():
+    m, d, mu = _eccentric_rig()
+    p = mu.params
+    rates = {}
+    for P in (0.999 * p.P0_mN_mm2, p.P0_mN_mm2, 1.001 * p.P0_mN_mm2, 1.5 * p.P0_mN_mm2):
+        d.act[mu.ce_adr] = P / p.alpha_mN_mm2_per_L0  # SE stretch P / alpha with the MTU at L0
+        with hill_mj.installed():
+            mujoco.mj_forward(m, d)
+        rates[P / p.P0_mN_mm2] = mu.ce_velocity(d)
+    assert rates[1.0] == 0.0
+    assert rates[0.999] == pytest.approx(float(hill.ce_velocity(p, 0.999 * p.P0_mN_mm2)), rel=1e-12)
+    assert rates[1.001] == pytest.approx(_branch(p, 1.8, 1.001 * p.P0_mN_mm2), rel=1e-12)
+    assert rates[1.001] == pytest.approx(-rates[0.999], rel=2e-3)  # the same slope on both sides
+    assert rates[1.5] == pytest.approx(_branch(p, 1.8, 1.5 * p.P0_mN_mm2), rel=1e-12)
+
+
+@pytest.mark.parametrize("speed_L0_s", [0.05, 0.2])
+def test_steady_lengthening_force_is_the_branchs(speed_L0_s):
+    # Stretched at a constant speed r, the force settles where the branch's velocity is -r:
+    # P = P0 (v_e + r F) / (v_e + r), between P0 and the plateau F P0.
+    m, d, mu = _eccentric_rig()
+    p = mu.params
+    v_e = p.b_L0_s * 0.8 * p.P0_mN_mm2 / (p.a_mN_mm2 + p.P0_mN_mm2)
+    expected = p.P0_mN_mm2 * (v_e + speed_L0_s * 1.8) / (v_e + speed_L0_s)
+    d.act[mu.ce_adr] = p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0  # start isometric at P0
+    with hill_mj.installed():
+        for _ in range(4000):  # 17 of the slowest (0.05 L0/s) approach's time constants, 0.23 s
+            d.qpos[0], d.qvel[0] = 1.0 + speed_L0_s * d.time, speed_L0_s
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)
+    assert p.P0_mN_mm2 < mu.force(d) < 1.8 * p.P0_mN_mm2
+    assert mu.force(d) == pytest.approx(expected, rel=1e-6)
+
+
+def test_a_relaxed_muscle_being_stretched_yields_smoothly():
+    # No activation: the CE follows the MTU and its SE relaxes (YIELD_TIME_S), with no chatter.
+    m, d, mu = _eccentric_rig(activation=hill_mj.Activation(0.01, 0.04))
+    p = mu.params
+    speed = 3.0 * p.Vmax_L0_s
+    forces = []
+    with hill_mj.installed():
+        for _ in range(100):
+            d.qpos[0], d.qvel[0] = 1.0 + speed * d.time, speed
+            mujoco.mj_step(m, d)
+            forces.append(mu.force(d))
+    forces = np.array(forces)
+    # The first step stretches the SE by at most speed × dt; from then on the force only falls,
+    # with the time constant YIELD_TIME_S (5 ms): no chatter.
+    assert forces[0] <= p.alpha_mN_mm2_per_L0 * speed * m.opt.timestep
+    assert np.all(np.diff(forces) < 0)
+    assert forces[25] < 0.01 * p.P0_mN_mm2 and forces[-1] < 1e-6 * p.P0_mN_mm2
