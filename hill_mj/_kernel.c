@@ -6,7 +6,7 @@
  * with act = [(A,) H, s] it reads the MTU length L, s, A and the excitation u, and writes
  *
  *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics (if A is there)
- *   act_dot[H] = dH/dt                  the muscle's heat model
+ *   act_dot[H] = dH/dt >= 0             the muscle's heat model
  *   act_dot[s] = v_ce = b (q P0 - P) / (a + P),  P = max(alpha (L - L_ref + s), 0)
  *                (or the optional lengthening branch above q P0, with its floor, see hill_mj/model.py),
  *                q = A exp(-(Lce/Lopt - 1)^2 / shape)  (q = A without a force-length relation).
@@ -92,13 +92,15 @@ static void hill(const mjModel* m, mjData* d, int i) {
   }
   dot[n - 1] = v;
   const mjtNum h = hp[0], c = hp[1], code = hp[2];
+  mjtNum heat;
   if (code == HEAT_LINEAR) {
-    dot[n - 2] = A * h + c * v;
+    heat = A * (h + c * v);
   } else if (code == HEAT_VELOCITY_DEPENDENT) {
-    dot[n - 2] = A * h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v;
+    heat = A * (h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v);
   } else {
-    dot[n - 2] = umberger(hp, v, A, lopt, b * P0 / a);
+    heat = umberger(hp, v, A, lopt, b * P0 / a);
   }
+  dot[n - 2] = heat > 0.0 ? heat : 0.0; /* no heat is absorbed */
 }
 
 /* The mjcb_act_dyn hill_mj installs. For n > 1 MuJoCo reads act_dot, not the return value. */

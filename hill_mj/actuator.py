@@ -7,7 +7,7 @@ length L (``d.actuator_length``, metres, times 1/X), its state ``act = [(A,) H, 
 excitation u (``d.ctrl``), and writes
 
     dA/dt = (u - A) / tau(u, A)                  MuJoCo's muscle activation dynamics (if any)
-    dH/dt = A h + c v_ce                         (Hill 1938: h = k, c = a; or the muscle's heat model)
+    dH/dt = max(A (h + c v_ce), 0)               (Hill 1938: h = k, c = a; or the muscle's heat model)
     ds/dt = v_ce = b (q P0 - P) / (a + P),       P = max(alpha (L - L_ref + s), 0)
 
 where q = A f_L(Lce) is the CE's force capacity (f_L = 1 without a force–length relation).
@@ -92,7 +92,8 @@ def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _i
     if plain:  # maximal activation, Hill's heat, no force-length or lengthening branch: the rig
         v = b * (P0 - P) / (a + P)
         dot[j_ce] = v
-        dot[j_heat] = h + c * v
+        rate = h + c * v
+        dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return True
     lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat = row[12:]
     A = 1.0
@@ -121,7 +122,8 @@ def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _i
     else:
         v = b * (qP0 - P) / (a + P)
     dot[j_ce] = v
-    dot[j_heat] = A * h + c * v if heat is None else heat(v, A)
+    rate = A * (h + c * v) if heat is None else heat(v, A)
+    dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
     return True
 
 
@@ -149,7 +151,7 @@ def _nonlinear_heat(code: float, h: float, c: float, x1: float, x2: float, x3: f
     if code == HEAT_VELOCITY_DEPENDENT:  # h, c0 and c1/Vmax
 
         def heat(v: float, A: float) -> float:
-            return A * h + c * (1.0 + x1 * (v if v > 0.0 else 0.0)) * v
+            return A * (h + c * (1.0 + x1 * (v if v > 0.0 else 0.0)) * v)
 
         return heat
     if code == HEAT_UMBERGER:  # r, S, density/1000; Vmax per CE length

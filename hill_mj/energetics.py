@@ -94,19 +94,21 @@ def to_mJ_per_g(p: HillParams, energy_density: ArrayLike) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class Hill1938:
-    """dH/dt = A k + a v_ce: Hill's (1938) model, with the force–velocity constant a as the
+    """dH/dt = A (k + a v_ce): Hill's (1938) model, with the force–velocity constant a as the
     coefficient of the heat of shortening (for lengthening too, v_ce < 0). At submaximal
-    activation A the maintenance heat is taken proportional to A (A = 1 in Hill's experiments)."""
+    activation A both terms are taken proportional to A, as the force capacity that a scales
+    with is (A = 1 in Hill's experiments); the rate is never negative (a fast stretch absorbs
+    no heat; a relaxed muscle being stretched produces none)."""
 
     name = "hill1938"
     code = 0
 
     def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
         v = np.asarray(ce_velocity_L0_s, dtype=float)
-        return np.asarray(activation, dtype=float) * p.k_power_density + p.a_mN_mm2 * v
+        return np.maximum(np.asarray(activation, dtype=float) * (p.k_power_density + p.a_mN_mm2 * v), 0.0)
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
-        """(h, c) when dH/dt = A h + c v_ce, in the model's units."""
+        """(h, c) when dH/dt = max(A (h + c v_ce), 0), in the model's units."""
         return p.k_power_density, p.a_mN_mm2
 
     def numeric(self) -> tuple[float, float, float]:
@@ -117,7 +119,7 @@ class Hill1938:
 class ShorteningHeat:
     """A heat of shortening with its own coefficient:
 
-        dH/dt = h_m + c(v) v_ce,   c(v) = c0 (1 + c1 max(v_ce, 0) / Vmax)
+        dH/dt = max(A (h_m + c(v) v_ce), 0),   c(v) = c0 (1 + c1 max(v_ce, 0) / Vmax)
 
     Attributes:
         coefficient_mN_mm2: c0, the shortening-heat coefficient, mN/mm² (Hill's model has c0 = a).
@@ -152,7 +154,7 @@ class ShorteningHeat:
     def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
         v = np.asarray(ce_velocity_L0_s, dtype=float)
         c = self.coefficient_mN_mm2 * (1.0 + self.velocity_coefficient * np.maximum(v, 0.0) / p.Vmax_L0_s)
-        return np.asarray(activation, dtype=float) * self._maintenance(p) + c * v
+        return np.maximum(np.asarray(activation, dtype=float) * (self._maintenance(p) + c * v), 0.0)
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
         return (self._maintenance(p), self.coefficient_mN_mm2) if self.velocity_coefficient == 0 else None
@@ -160,7 +162,7 @@ class ShorteningHeat:
     def scalar(self, p: HillParams) -> Callable[[float], float]:
         """:meth:`heat_rate` for one float, in plain Python (what the Python callback calls)."""
         h, c0, c1_per_vmax = self._maintenance(p), self.coefficient_mN_mm2, self.velocity_coefficient / p.Vmax_L0_s
-        return lambda v, activation=1.0: activation * h + c0 * (1.0 + c1_per_vmax * (v if v > 0.0 else 0.0)) * v
+        return lambda v, activation=1.0: max(activation * (h + c0 * (1.0 + c1_per_vmax * (v if v > 0.0 else 0.0)) * v), 0.0)
 
     def numeric(self) -> tuple[float, float, float]:
         m = -1.0 if self.maintenance_mW_g is None else self.maintenance_mW_g  # -1: the muscle's k

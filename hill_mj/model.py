@@ -86,7 +86,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
 #: the layout number is in the decimals).
 TAG = 1938.04
-#: Heat-model codes in biasprm[5]: dH/dt = A h + c v (0), Hill's with a velocity-dependent
+#: Heat-model codes in biasprm[5]: dH/dt = max(A (h + c v), 0) (0), Hill's with a velocity-dependent
 #: coefficient (1), Umberger 2003 (2).
 HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER = 0.0, 1.0, 2.0
 #: Shape factor of the optional Gaussian force–length relation, f_L = exp(-(Lce/Lopt - 1)² / shape)

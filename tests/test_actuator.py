@@ -31,7 +31,8 @@ def test_force_and_rates_match_the_closed_form(params, length, ce_length):
     assert mu.force(d) == pytest.approx(P, rel=1e-13)
     v = float(hill.ce_velocity(params, P))
     assert d.act_dot[mu.ce_adr] == pytest.approx(v, rel=1e-13) and mu.ce_velocity(d) == d.act_dot[mu.ce_adr]
-    assert d.act_dot[mu.heat_adr] == pytest.approx(float(energetics.heat_rate(params, v)), rel=1e-13)
+    # Hill 1938, never negative in the model (no heat absorbed by a fast stretch)
+    assert d.act_dot[mu.heat_adr] == pytest.approx(max(float(energetics.heat_rate(params, v)), 0.0), rel=1e-13)
     assert mu.se_length(d) == pytest.approx(length - ce_length, rel=1e-14)
 
 

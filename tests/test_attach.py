@@ -246,3 +246,4 @@ def test_a_relaxed_muscle_being_stretched_yields_smoothly():
     assert forces[0] <= p.alpha_mN_mm2_per_L0 * speed * m.opt.timestep
     assert np.all(np.diff(forces) < 0)
     assert forces[25] < 0.01 * p.P0_mN_mm2 and forces[-1] < 1e-6 * p.P0_mN_mm2
+    assert mu.heat(d) == 0.0  # a relaxed muscle being stretched neither produces nor absorbs heat
