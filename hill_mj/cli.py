@@ -159,6 +159,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", type=lambda t: [x.strip() for x in t.split(",") if x.strip()], default=None,
                    metavar="NAME,...", help="convert only these muscles")
     p.add_argument("--force-length", action="store_true", help="add the Gaussian force-length relation")
+    p.add_argument("--tendon-strain", type=float, default=None, metavar="STRAIN",
+                   help="tendon strain at the maximal force (default: 0.04, Thelen 2003)")
+    p.add_argument("--tendon-fraction", type=float, default=None, metavar="F",
+                   help="tendon slack length / tendon length at the initial pose, for muscles whose MuJoCo "
+                        "lengthrange and range leave no tendon (default: 0.5)")
+    p.add_argument("--skip-unconvertible", action="store_true",
+                   help="leave muscles that cannot be converted (on a joint, gear not 1) as MuJoCo muscles")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     p = sub.add_parser("reproduce", help="the paper's reproduction: figures, tables, report, rerun recording",
@@ -243,16 +250,25 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
 
 
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
+    import warnings
+
     import mujoco
 
-    from hill_mj.convert import convert_muscles, save
+    from hill_mj.convert import DEFAULT_TENDON_FRACTION, convert_muscles, save
 
     target = check_writable(args.target, "converted model")
     try:
         spec = mujoco.MjSpec.from_file(args.source)
     except ValueError as exc:
         raise ModelError(f"cannot read the model {args.source!r}: {exc}") from None
-    attached = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length)
+    fraction = DEFAULT_TENDON_FRACTION if args.tendon_fraction is None else args.tendon_fraction
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        attached = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length,
+                                   tendon_strain=args.tendon_strain, tendon_fraction=fraction,
+                                   skip_unconvertible=args.skip_unconvertible)
+    if not attached:
+        raise ModelError(f"{args.source!r} has no MuJoCo muscle to convert (nothing written)")
     source_dir = Path(args.source).resolve().parent
     save(spec, target, source_dir=None if target.resolve().parent == source_dir else source_dir)
     if not args.quiet:
@@ -260,6 +276,10 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
         for a in attached:
             out.write(f"  {a.name:<16} F0 {a.max_force_N:9.4g} N  L0 {a.length_scale_m:8.4g} m  "
                       f"slack {a.params.Lse0_L0 * a.length_scale_m:8.4g} m  mass {a.mass_kg * 1e3:8.4g} g\n")
+        for w in caught:
+            out.write(f"warning: {w.message}\n")
+        out.write("note: MuJoCo's passive fibre force (fpmax) and force-velocity curve (vmax, fvmax) are not carried "
+                  "over: the Hill muscles have Hill's hyperbola, a compliant tendon and no passive fibre force\n")
         out.write(f"wrote {target}\n")
 
 

@@ -26,12 +26,13 @@ from pathlib import Path
 from typing import Iterable
 
 import mujoco
+import numpy as np
 
 from hill_mj import actuator
 from hill_mj._io import atomic_open
 from hill_mj.attach import AttachedMuscle, attach_muscle, tendon_lengths_at_reset
-from hill_mj.model import ModelError, muscles
-from hill_mj.params import Activation
+from hill_mj.model import ModelError, check_time_step, muscles, relax
+from hill_mj.params import Activation, ParameterError
 
 __all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData"]
 
@@ -61,53 +62,129 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
     return found
 
 
+#: When a MuJoCo muscle's lengthrange and range leave no tendon (slack length <= 0: its optimal fibre
+#: length, as MuJoCo defines it, is longer than the whole MTU, as with MuJoCo's default range and a
+#: wide lengthrange), the converted muscle gets a tendon slack length of this fraction of the
+#: tendon's length at the initial pose, and fibres of optimal length there.
+DEFAULT_TENDON_FRACTION = 0.5
+
+
+def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | None:
+    """Why a MuJoCo muscle cannot become a Hill muscle, or None."""
+    if mu["tendon"] is None:
+        return (f"muscle {name!r} acts on a joint or site, not a tendon; a Hill muscle needs a tendon for its "
+                f"series-elastic element")
+    if mu["gear"] != 1.0:
+        return f"muscle {name!r} has gear {mu['gear']:g}; hill_mj needs gear 1 on the tendon"
+    if not mu["optimal_length_m"] > 0:
+        lr = model.actuator_lengthrange[mu["id"]].tolist()
+        rng = model.actuator_gainprm[mu["id"], :2].tolist()
+        return (f"muscle {name!r} has lengthrange {lr} and range {rng}, which give no positive fibre length "
+                f"(L_opt = (Lmax - Lmin) / (r1 - r0))")
+    return None
+
+
 def convert_muscles(
     spec: mujoco.MjSpec,
     *,
     fiber: str = "edl",
     only: Iterable[str] | None = None,
     force_length: bool = False,
+    tendon_strain: float | None = None,
+    tendon_fraction: float = DEFAULT_TENDON_FRACTION,
+    skip_unconvertible: bool = False,
 ) -> list[AttachedMuscle]:
-    """Replace the MuJoCo muscles of ``spec`` (all, or those named in ``only``) with Hill MTUs.
+    """Replace the MuJoCo muscles of ``spec`` (all, or those named in ``only``) with Hill MTUs, in place.
+
+    Args:
+        fiber: the fibre preset giving the muscles' shape (a/P0, b, P0, heat rate).
+        only: the names to convert (default: every MuJoCo muscle).
+        force_length: add the Gaussian force–length relation.
+        tendon_strain: the SE's strain at the maximal force (default
+            :data:`hill_mj.attach.DEFAULT_TENDON_STRAIN`).
+        tendon_fraction: for muscles whose MuJoCo parameters leave no tendon (see
+            :data:`DEFAULT_TENDON_FRACTION`), the tendon slack length as a fraction of the tendon's
+            length at the initial pose; a RuntimeWarning names those muscles.
+        skip_unconvertible: leave muscles that cannot be converted (on a joint or site, gear not 1)
+            as MuJoCo muscles, with a RuntimeWarning naming them, instead of raising.
+
+    Keyframes keep their ctrl (the actuators keep their order); their act is rebuilt, each Hill
+    muscle at rest in the keyframe's pose (:func:`hill_mj.relax`), other actuators' act kept.
 
     Raises :class:`~hill_mj.model.ModelError`, naming the muscle, for a name that is not a MuJoCo
-    muscle, a muscle that does not act on a tendon, or one whose parameters give no fibre length.
+    muscle, or (without ``skip_unconvertible``) one that cannot be converted.
     """
     try:
         original = spec.compile()  # MuJoCo computes the lengthranges
     except ValueError as exc:
         raise ModelError(f"convert_muscles: the model does not compile: {exc}") from None
+    if not (isinstance(tendon_fraction, (int, float)) and 0 < tendon_fraction < 1):
+        raise ParameterError(f"convert_muscles: tendon_fraction = {tendon_fraction!r}: must be between 0 and 1")
     table = mujoco_muscles(original)
     names = list(table) if only is None else list(only)
     unknown = [n for n in names if n not in table]
     if unknown:
         raise ModelError(f"convert_muscles: {', '.join(repr(n) for n in unknown)} not a MuJoCo muscle of the model; "
                          f"its muscles are: {', '.join(repr(n) for n in table) or '(none)'}")
-    for n in names:
-        mu = table[n]
-        if mu["tendon"] is None:
-            raise ModelError(f"convert_muscles: muscle {n!r} acts on a joint or site, not a tendon; a Hill muscle "
-                             f"needs a tendon for its series-elastic element (leave it out with only=...)")
-        if not mu["optimal_length_m"] > 0 or mu["gear"] != 1.0:
-            raise ModelError(f"convert_muscles: muscle {n!r} has lengthrange {original.actuator_lengthrange[mu['id']].tolist()}, "
-                             f"range {original.actuator_gainprm[mu['id'], :2].tolist()} and gear {mu['gear']}; "
-                             f"hill_mj needs gear 1 and a positive fibre length")
+    reasons = {n: r for n in names if (r := _unconvertible(original, table[n], n)) is not None}
+    if reasons and not skip_unconvertible:
+        first = next(iter(reasons.values()))
+        raise ModelError(f"convert_muscles: {first}; leave it out (only=... / hill-mj convert --only) or skip every "
+                         f"such muscle (skip_unconvertible=True / --skip-unconvertible)")
+    if reasons:
+        warnings.warn("convert_muscles: left as MuJoCo muscles: " + "; ".join(reasons.values()),
+                      RuntimeWarning, stacklevel=2)
+        names = [n for n in names if n not in reasons]
     lengths = tendon_lengths_at_reset(spec)
-    for key in spec.keys:
-        if len(key.act):
-            warnings.warn(f"convert_muscles: keyframe {key.name!r} had act for the old actuators; it is cleared "
-                          f"(the Hill muscles start from their reset state)", RuntimeWarning, stacklevel=2)
-            key.act = []
-    attached = []
+    old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
+               for i in range(original.nu)}
+    old_keys = [(key, np.array(key.act, dtype=float)) for key in spec.keys]
+    attached, split = [], []
     for n in names:
         mu = table[n]
+        X = lengths[mu["tendon"]]
+        L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
+        if slack <= 0 or slack >= X:
+            split.append(f"{n!r} (MuJoCo: slack {slack:.4g} m, L_opt {L_opt:.4g} m, tendon {X:.4g} m)")
+            slack = tendon_fraction * X
+            L_opt = X - slack
         attached.append(attach_muscle(
             spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
-            optimal_length_m=mu["optimal_length_m"], tendon_slack_length_m=mu["tendon_slack_length_m"],
+            optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=tendon_strain,
             activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
-            tendon_length_m=lengths[mu["tendon"]], replace=True,
+            tendon_length_m=X, replace=True,
         ))
+    if split:
+        warnings.warn(f"convert_muscles: MuJoCo's lengthrange and range leave no tendon (or no fibre) at the initial "
+                      f"pose for {', '.join(split)}; they get a tendon slack length of {tendon_fraction:g} x the tendon "
+                      f"length there and optimal fibres (tendon_fraction)", RuntimeWarning, stacklevel=2)
+    _rebuild_keyframes(spec, old_keys, old_act)
+    for problem in check_time_step(spec.compile()):
+        warnings.warn(f"convert_muscles: {problem}", RuntimeWarning, stacklevel=2)
     return attached
+
+
+def _rebuild_keyframes(spec: mujoco.MjSpec, old_keys, old_act: dict[str, tuple[int, int]]) -> None:
+    """Each keyframe's act for the new actuators: Hill muscles at rest in the keyframe's pose,
+    the other actuators' act as it was."""
+    if not old_keys:
+        return
+    for key, _ in old_keys:
+        key.act = []
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    hill = {mu.name for mu in muscles(model)}
+    for key, act in old_keys:
+        new = np.zeros(model.na)
+        for i in range(model.nu):
+            name = model.actuator(i).name
+            adr, num = int(model.actuator_actadr[i]), int(model.actuator_actnum[i])
+            if name not in hill and num and len(act) and name in old_act and old_act[name][1] == num:
+                new[adr:adr + num] = act[old_act[name][0]:old_act[name][0] + num]
+        data.qpos[:] = key.qpos if len(key.qpos) else model.qpos0
+        data.act[:] = new
+        relax(model, data)
+        key.act = data.act.copy()
 
 
 def save(spec: mujoco.MjSpec, path: str | os.PathLike, *, source_dir: str | os.PathLike | None = None) -> Path:
@@ -132,6 +209,8 @@ def load(path: str | os.PathLike, *, install: bool = True) -> mujoco.MjModel:
         raise ModelError(f"cannot load {str(path)!r}: {exc}") from None
     if not muscles(model):
         warnings.warn(f"{str(path)!r} has no Hill muscles", RuntimeWarning, stacklevel=2)
+    for problem in check_time_step(model):
+        warnings.warn(f"{str(path)!r}: {problem}", RuntimeWarning, stacklevel=2)
     if install and not actuator.is_installed():
         actuator.install()
     return model

@@ -64,6 +64,8 @@ __all__ = [
     "muscles",
     "muscle",
     "relax",
+    "check_time_step",
+    "loop_rate_per_s",
     "kernel_constants",
     "INTEGRATORS",
     "NUMERIC_PREFIX",
@@ -450,3 +452,37 @@ def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = 
         data.act[mu.ce_adr] = mu.length_ref_L0 - mu.length(data)
         if mu.activation_adr >= 0:
             data.act[mu.activation_adr] = 0.0
+
+
+#: Largest rate of the fibre–tendon loop times the time step that hill_mj accepts without a
+#: warning: an explicit Euler step multiplies the distance to the isometric force by
+#: (1 - rate × dt), so beyond 1 the force overshoots, beyond 2 it diverges (see :func:`check_time_step`).
+MAX_RATE_TIMES_STEP = 1.0
+
+
+def loop_rate_per_s(mu: Muscle) -> float:
+    """The rate, 1/s, at which a muscle's SE force settles onto its isometric force: with
+    dP/dt = alpha (dL/dt + v_ce(P)), alpha |dv_ce/dP| at P = P0, which on Hill's hyperbola is
+    alpha b / (a + P0); with the lengthening branch's floor, at least 1 / YIELD_TIME_S. An explicit
+    step longer than 1/rate overshoots the isometric force, beyond 2/rate it diverges. (Near
+    P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
+    p = mu.params
+    rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)
+    return max(rate, 1.0 / YIELD_TIME_S) if mu.eccentric_force_ratio > 0 else rate
+
+
+def check_time_step(model: mujoco.MjModel) -> list[str]:
+    """One message per Hill muscle whose fibre–tendon loop is too fast for the model's time step
+    (:func:`loop_rate_per_s` × timestep > :data:`MAX_RATE_TIMES_STEP`); empty if all are fine.
+    Such a muscle's force overshoots and oscillates, or diverges, without any MuJoCo warning."""
+    dt = float(model.opt.timestep)
+    problems = []
+    for mu in muscles(model):
+        rate = loop_rate_per_s(mu)
+        if rate * dt > MAX_RATE_TIMES_STEP:
+            problems.append(
+                f"Hill muscle {mu.name!r}: its fibre-tendon loop relaxes in {1e3 / rate:.3g} ms, less than the "
+                f"time step of {dt * 1e3:g} ms, so its force will overshoot and oscillate"
+                f"{' and diverge' if rate * dt > 2 else ''}; use timestep <= {MAX_RATE_TIMES_STEP / rate * 1e3:.3g} ms, "
+                f"or a more compliant tendon (a larger tendon_strain or slack length)")
+    return problems

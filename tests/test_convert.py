@@ -98,22 +98,62 @@ def test_converted_forces_equal_a_hand_built_hill_muscle():
 
 
 def test_errors_name_the_muscle():
-    with pytest.raises(ModelError, match=r"muscle 'on_joint' acts on a joint or site, not a tendon"):
+    with pytest.raises(ModelError, match=r"muscle 'on_joint' acts on a joint or site, not a tendon.*--skip-unconvertible"):
         convert_muscles(_spec())
     with pytest.raises(ModelError, match=r"'deltoid' not a MuJoCo muscle of the model; its muscles are: 'biceps', 'triceps', 'on_joint'"):
         convert_muscles(_spec(), only=["deltoid"])
 
 
-def test_keyframe_act_is_cleared_with_a_warning_and_its_ctrl_kept():
+def test_keyframes_keep_ctrl_and_start_the_muscles_at_rest_in_their_pose():
     spec = _spec()
     m = spec.compile()
     ctrl = [0.25 * (i + 1) for i in range(m.nu)]
-    spec.add_key(name="k", qpos=[0.5], ctrl=ctrl, act=[0.0] * m.na)
-    with pytest.warns(RuntimeWarning, match="keyframe 'k' had act for the old actuators"):
-        convert_muscles(spec, only=["biceps"])
+    spec.add_key(name="k", qpos=[0.8], ctrl=ctrl, act=[0.0] * m.na)
+    convert_muscles(spec, only=["biceps", "triceps"])
     m = spec.compile()
-    assert m.nkey == 1 and m.key("k").qpos[0] == 0.5
+    assert m.nkey == 1 and m.key("k").qpos[0] == 0.8
     np.testing.assert_array_equal(m.key("k").ctrl, ctrl)  # same actuators, same order: ctrl still valid
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    for mu in hill_mj.muscles(m):  # at rest in the keyframe's pose, not stretched from qpos0's
+        assert mu.force_N(d) == pytest.approx(0.0, abs=1e-9) and mu.activation_level(d) == 0.0
+
+
+def test_muscles_that_leave_no_tendon_get_the_tendon_fraction():
+    # MuJoCo's default range [0.75, 1.05] with a wide lengthrange puts the optimal fibre length
+    # beyond the whole MTU (slack = Lmin - 0.75 L_opt < 0), as in many MuJoCo models.
+    spec = mujoco.MjSpec.from_string(ARM.replace('lengthrange="0.24 0.31"', 'lengthrange="0.2 0.33"'))
+    assert mujoco_muscles(spec.compile())["biceps"]["tendon_slack_length_m"] < 0
+    with pytest.warns(RuntimeWarning, match=r"leave no tendon .* for 'biceps' .* slack length of 0.4 x"):
+        (att,) = convert_muscles(spec, only=["biceps"], tendon_fraction=0.4)
+    X = att.length_scale_m
+    assert att.params.Lse0_L0 == pytest.approx(0.4, rel=1e-12)  # slack 0.4 X, fibres 0.6 X
+    m = spec.compile()
+    assert hill_mj.muscle(m, "biceps").optimal_length_L0 == pytest.approx(0.6, rel=1e-12) and X > 0
+
+
+def test_unconvertible_muscles_can_be_skipped():
+    spec = _spec()
+    with pytest.warns(RuntimeWarning, match=r"left as MuJoCo muscles: muscle 'on_joint' acts on a joint"):
+        attached = convert_muscles(spec, skip_unconvertible=True)
+    assert [a.name for a in attached] == ["biceps", "triceps"]
+    m = spec.compile()
+    assert m.actuator_gaintype[m.actuator("on_joint").id] == mujoco.mjtGain.mjGAIN_MUSCLE  # untouched
+
+
+def test_gear_is_named_in_its_own_error():
+    spec = mujoco.MjSpec.from_string(ARM.replace('<muscle name="biceps" tendon="flexor"', '<muscle name="biceps" tendon="flexor" gear="2"'))
+    with pytest.raises(ModelError, match=r"muscle 'biceps' has gear 2; hill_mj needs gear 1 on the tendon"):
+        convert_muscles(spec, only=["biceps"])
+
+
+def test_a_stiff_muscle_for_the_time_step_is_warned_about():
+    spec = _spec()
+    spec.option.timestep = 0.01
+    with pytest.warns(RuntimeWarning, match=r"Hill muscle 'biceps': its fibre-tendon loop relaxes in .* less than the "
+                                            r"time step of 10 ms, so its force will overshoot and oscillate"):
+        convert_muscles(spec, only=["biceps"])
 
 
 def test_convert_command_and_load(tmp_path):
@@ -147,3 +187,21 @@ def test_convert_command_refuses_bad_input(tmp_path):
     assert main(["convert", str(tmp_path / "missing.xml"), str(tmp_path / "x.xml")], output=io.StringIO(), errors=err) == 2
     assert "cannot read the model" in err.getvalue()
     assert sorted(os.listdir(tmp_path)) == ["arm.xml"]
+
+
+def test_convert_command_skips_reports_and_refuses_a_model_without_muscles(tmp_path):
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM)
+    out = io.StringIO()
+    assert main(["convert", str(source), str(tmp_path / "hill.xml"), "--skip-unconvertible"], output=out,
+                errors=io.StringIO()) == 0
+    text = out.getvalue()
+    assert "converted 2 muscle(s)" in text and "warning: convert_muscles: left as MuJoCo muscles: muscle 'on_joint'" in text
+    assert "note: MuJoCo's passive fibre force (fpmax)" in text
+    motors = tmp_path / "motors.xml"
+    motors.write_text('<mujoco><worldbody><body><joint name="j"/><geom size="0.1"/></body></worldbody>'
+                      '<actuator><motor joint="j"/></actuator></mujoco>')
+    err = io.StringIO()
+    assert main(["convert", str(motors), str(tmp_path / "x.xml")], output=io.StringIO(), errors=err) == 2
+    assert "has no MuJoCo muscle to convert (nothing written)" in err.getvalue()
+    assert not (tmp_path / "x.xml").exists()
