@@ -158,20 +158,20 @@ def convert_muscles(
         warnings.warn(f"convert_muscles: MuJoCo's lengthrange and range leave no tendon (or no fibre) at the initial "
                       f"pose for {', '.join(split)}; they get a tendon slack length of {tendon_fraction:g} x the tendon "
                       f"length there and optimal fibres (tendon_fraction)", RuntimeWarning, stacklevel=2)
-    _rebuild_keyframes(spec, old_keys, old_act)
-    for problem in check_time_step(spec.compile()):
+    for key, _ in old_keys:
+        key.act = []  # the old act no longer fits the actuators' new act dimensions
+    model = spec.compile()
+    _rebuild_keyframes(model, old_keys, old_act)
+    for problem in check_time_step(model):
         warnings.warn(f"convert_muscles: {problem}", RuntimeWarning, stacklevel=2)
     return attached
 
 
-def _rebuild_keyframes(spec: mujoco.MjSpec, old_keys, old_act: dict[str, tuple[int, int]]) -> None:
-    """Each keyframe's act for the new actuators: Hill muscles at rest in the keyframe's pose,
-    the other actuators' act as it was."""
+def _rebuild_keyframes(model: mujoco.MjModel, old_keys, old_act: dict[str, tuple[int, int]]) -> None:
+    """Each keyframe's act for the converted ``model``: Hill muscles at rest in the keyframe's
+    pose, the other actuators' act as it was."""
     if not old_keys:
         return
-    for key, _ in old_keys:
-        key.act = []
-    model = spec.compile()
     data = mujoco.MjData(model)
     hill = {mu.name for mu in muscles(model)}
     for key, act in old_keys:

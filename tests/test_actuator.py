@@ -1,6 +1,7 @@
 """The Hill callback (mjcb_act_dyn): formulas, statelessness, reset and state round trips, chaining,
 several models."""
 
+import contextlib
 import ctypes
 import gc
 
@@ -264,12 +265,27 @@ def test_every_muscle_of_a_model_is_updated(n):
         assert d.act_dot[mu.heat_adr] == pytest.approx(float(energetics.heat_rate(mu.params, v)), rel=1e-13)
 
 
-def test_model_without_muscles_is_left_alone():
-    m = slider_spec(1).compile()
-    d = mujoco.MjData(m)
-    with hill_mj.installed():
-        mujoco.mj_step(m, d)
-    assert d.time > 0
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_model_without_hill_muscles_is_left_alone(engine):
+    # A model with only the user's own user-dyntype actuator (no callback of theirs): stepping it
+    # with hill_mj installed gives the very states of stepping it without.
+    if engine == "compiled" and not hill_mj.fast.available():
+        pytest.skip(hill_mj.fast.why_unavailable())
+    spec = slider_spec(1)
+    spec.add_actuator(name="filter", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0",
+                      dyntype=mujoco.mjtDyn.mjDYN_USER, gainprm=[1.0] + [0.0] * 9)
+    m = spec.compile()
+    runs = []
+    for install in (False, True):
+        d = mujoco.MjData(m)
+        d.act[:] = 0.5
+        with hill_mj.installed(engine) if install else contextlib.nullcontext():
+            for _ in range(20):
+                mujoco.mj_step(m, d)
+        runs.append((d.qpos.copy(), d.act.copy(), d.act_dot.copy()))
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    assert runs[0][0][0] != 1.0  # the actuator's force (gain 1 x act 0.5) moved the slider
 
 
 def test_cache_entry_dies_with_its_data(params):
