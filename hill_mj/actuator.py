@@ -44,14 +44,18 @@ from hill_mj.model import HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, m
 __all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
-# Cache: id(MjData) -> (views of its arrays, one row per actuator: the Hill constants or None).
+# Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
 _cache: dict[int, tuple] = {}
 
 
-def _build(m: mujoco.MjModel, d: mujoco.MjData) -> tuple:
-    """Cache for ``d``: each Hill actuator's constants, read from its parameter slots, where the
-    compiled kernel reads them too (see :mod:`hill_mj.model`)."""
+def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
+    """Cache for ``d``: one row per actuator, None or a Hill muscle's views of ``d``'s arrays and
+    its constants, read from its parameter slots, where the compiled kernel reads them too (see
+    :mod:`hill_mj.model`). A row is (what the rig's plain muscle needs, the rest)."""
     table = muscles(m)  # finds the muscles and checks that their records agree
+    # memoryviews index to plain Python floats, faster than numpy scalars.
+    length, act, ctrl, dot, velocity = (memoryview(x) for x in (d.actuator_length, d.act, d.ctrl, d.act_dot,
+                                                                d.actuator_velocity))
     rows: list = [None] * m.nu
     for mu in table:
         i = mu.actuator
@@ -60,31 +64,33 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> tuple:
         h, c, code, x1, x2, x3 = (float(x) for x in m.actuator_biasprm[i, 3:9])
         heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         plain = mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None
-        rows[i] = (plain, mu.ce_adr, mu.heat_adr, mu.activation_adr, alpha, l_ref, inv_x, P0, a, b, h, c,
-                   lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat)
-    # memoryviews index to plain Python floats, faster than numpy scalars.
-    views = (memoryview(d.actuator_length), memoryview(d.act), memoryview(d.ctrl), memoryview(d.act_dot),
-             memoryview(d.actuator_velocity))
-    entry = _cache[id(d)] = (views, rows)
+        rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
+                   (ctrl, velocity, mu.activation_adr, lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat))
+    _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
-    return entry
+    return rows
 
 
 def forget_id(key: int) -> None:
     _cache.pop(key, None)
 
 
-def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _id: Callable = id) -> bool:
-    """Write the act_dot of actuator ``i`` if it is a Hill muscle; whether it was."""
+def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _id: Callable = id) -> float:
+    """``mjcb_act_dyn`` for Hill muscles: write actuator ``i``'s act_dot if it is a Hill muscle.
+
+    :func:`install` makes MuJoCo call it; call it yourself from your own ``mjcb_act_dyn`` if you
+    prefer to manage the slot. Returns 1.0 for a Hill muscle (MuJoCo ignores the value for its
+    actdim > 1) and 0.0 for any other actuator (what MuJoCo takes as act_dot of a one-dimensional
+    user actuator, as if there were no callback), so the value also says whether it was one.
+    """
     try:
-        (length, act, ctrl, dot, velocity), rows = _cache[_id(d)]
+        row = _cache[_id(d)][i]
     except KeyError:
-        (length, act, ctrl, dot, velocity), rows = _build(m, d)
-    row = rows[i]
+        row = _build(m, d)[i]
     if row is None:
-        return False
-    plain, j_ce, j_heat, j_act, alpha, l_ref, inv_x, P0, a, b, h, c = row[:12]
+        return 0.0
+    plain, length, act, dot, j_ce, j_heat, alpha, l_ref, inv_x, P0, a, b, h, c = row[0]
     s = act[j_ce]
     P = alpha * (length[i] * inv_x - l_ref + s)
     if P < 0.0:
@@ -94,8 +100,8 @@ def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _i
         dot[j_ce] = v
         rate = h + c * v
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
-        return True
-    lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat = row[12:]
+        return 1.0
+    ctrl, velocity, j_act, lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat = row[1]
     A = 1.0
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
         u = ctrl[i]
@@ -124,24 +130,14 @@ def _hill(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, _i
     dot[j_ce] = v
     rate = A * (h + c * v) if heat is None else heat(v, A)
     dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
-    return True
-
-
-def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
-    """``mjcb_act_dyn`` for Hill muscles: write actuator ``i``'s act_dot (nothing for another one).
-
-    :func:`install` makes MuJoCo call it. Call it yourself from your own ``mjcb_act_dyn`` if you
-    prefer to manage the slot. Returns 0.0 (MuJoCo ignores the value for actdim > 1).
-    """
-    _hill(m, d, i)
-    return 0.0
+    return 1.0
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     """Write the act_dot of every Hill muscle of ``m`` for the state in ``d`` (as MuJoCo's calls
     to :func:`act_dyn` would, without running the rest of the dynamics)."""
     for mu in muscles(m):
-        _hill(m, d, mu.actuator)
+        act_dyn(m, d, mu.actuator)
 
 
 def _nonlinear_heat(code: float, h: float, c: float, x1: float, x2: float, x3: float, lopt: float,
@@ -215,7 +211,7 @@ def _chain(previous, lib) -> Callable[[mujoco.MjModel, mujoco.MjData, int], floa
             return one(m._address, d._address, i)
 
     else:
-        hill = _hill
+        hill = act_dyn
     if isinstance(previous, ctypes._CFuncPtr):  # a compiled callback takes raw pointers
 
         def chained(m, d, i, _prev=previous):
