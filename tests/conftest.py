@@ -6,6 +6,7 @@ import mujoco
 import pytest
 
 import hill_mj
+from hill_mj import fast
 
 PRESET_NAMES = tuple(hill_mj.PRESETS)
 
@@ -51,6 +52,15 @@ def preset_name(request) -> str:
 @pytest.fixture
 def params(preset_name) -> hill_mj.HillParams:
     return hill_mj.preset(preset_name)
+
+
+@pytest.fixture(params=["python", "compiled"])
+def engine(request) -> str:
+    """Each of hill_mj's engines. The compiled one is built by the install, so its absence fails
+    the test rather than skipping it."""
+    if request.param == "compiled" and not fast.available():
+        pytest.fail(f"the compiled kernel is not available: {fast.why_unavailable()}")
+    return request.param
 
 
 @pytest.fixture(autouse=True)

@@ -136,10 +136,7 @@ def test_callback_calls_per_step(params, integrator, calls_per_step):
     assert calls == [m.actuator("filter").id] * (10 * calls_per_step)
 
 
-@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_install_chains_and_restores_the_users_callbacks(params, engine):
-    if engine == "compiled" and not hill_mj.fast.available():
-        pytest.skip(hill_mj.fast.why_unavailable())
     m = _with_user_actuator(params)
     d = mujoco.MjData(m)
     f = m.actuator("filter").id
@@ -166,10 +163,7 @@ def test_install_chains_and_restores_the_users_callbacks(params, engine):
     mujoco.set_mjcb_control(None)
 
 
-@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_chains_a_compiled_callback(params, engine):
-    if engine == "compiled" and not hill_mj.fast.available():
-        pytest.skip(hill_mj.fast.why_unavailable())
     m = _with_user_actuator(params)
     d = mujoco.MjData(m)
     seen = []
@@ -265,12 +259,9 @@ def test_every_muscle_of_a_model_is_updated(n):
         assert d.act_dot[mu.heat_adr] == pytest.approx(float(energetics.heat_rate(mu.params, v)), rel=1e-13)
 
 
-@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_model_without_hill_muscles_is_left_alone(engine):
     # A model with only the user's own user-dyntype actuator (no callback of theirs): stepping it
     # with hill_mj installed gives the very states of stepping it without.
-    if engine == "compiled" and not hill_mj.fast.available():
-        pytest.skip(hill_mj.fast.why_unavailable())
     spec = slider_spec(1)
     spec.add_actuator(name="filter", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="mtu0",
                       dyntype=mujoco.mjtDyn.mjDYN_USER, gainprm=[1.0] + [0.0] * 9)

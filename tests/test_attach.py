@@ -116,12 +116,9 @@ def test_full_activation_reproduces_maximal_activation_exactly():
     np.testing.assert_array_equal(d.actuator_force, d2.actuator_force)
 
 
-@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_activation_dynamics_are_mujocos_own(engine):
     # dA/dt is MuJoCo's muscle activation (mju_muscleDynamics, Millard 2013), to the bit, for
     # excitations and activations inside and outside [0, 1].
-    if engine == "compiled" and not hill_mj.fast.available():
-        pytest.skip(hill_mj.fast.why_unavailable())
     act = hill_mj.Activation(0.015, 0.06)
     spec, _ = _soleus_like(activation=act)
     m = spec.compile()
