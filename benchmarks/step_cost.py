@@ -27,7 +27,6 @@ import mujoco
 import hill_mj
 from hill_mj import fast
 from hill_mj.model import INTEGRATORS
-from hill_mj.models import mtu
 
 
 def rig(n: int, actuator: str, integrator: str) -> mujoco.MjModel:

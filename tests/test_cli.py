@@ -69,7 +69,6 @@ def test_force_velocity_points_and_recording(tmp_path):
     code, _, err = run("force-velocity", "--fiber", "edl", "--points", "4", "--csv", str(tmp_path / "fv.csv"),
                        "--rrd", str(rrd))
     assert code == 0, err
-    p = hill_mj.HillParams.edl()
     _, data = read_csv(tmp_path / "fv.csv")
     np.testing.assert_allclose(data[:, 1], [0, 0.95 / 3, 2 * 0.95 / 3, 0.95], rtol=1e-10)
     series, _ = read_scalars(rrd)
