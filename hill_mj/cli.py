@@ -165,8 +165,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tendon slack length / tendon length at the initial pose, for muscles whose MuJoCo "
                         "lengthrange and range leave no tendon (default: 0.5)")
     p.add_argument("--skip-unconvertible", action="store_true",
-                   help="leave muscles that cannot be converted (on a joint, gear not 1) as MuJoCo muscles")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+                   help="leave every muscle that cannot be converted (on a joint or site, gear not 1, no fibre length, "
+                        "refused for its sizes) as a MuJoCo muscle, one line per muscle saying why")
+    p.add_argument("--curves", choices=["mujoco", "hill"], default="mujoco",
+                   help="fibre curves: MuJoCo's own force-length, force-velocity and passive curves (the native muscle "
+                        "plus a compliant tendon and heat), or Hill's hyperbola with MuJoCo's passive force "
+                        "(default: %(default)s)")
+    p.add_argument("--allow-unstable", action="store_true",
+                   help="write the model even if hill_mj's time-step check says a muscle's force will diverge")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors and warnings (on stderr)")
 
     p = sub.add_parser("reproduce", help="the paper's reproduction: figures, tables, report, rerun recording",
                        description="Run every simulation of Barclay, Constable & Gibbs 1993 (Figs 2-4) and "
@@ -250,8 +257,6 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
 
 
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
-    import warnings
-
     import mujoco
 
     from hill_mj.convert import DEFAULT_TENDON_FRACTION, convert_muscles, save
@@ -262,24 +267,33 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
     except ValueError as exc:
         raise ModelError(f"cannot read the model {args.source!r}: {exc}") from None
     fraction = DEFAULT_TENDON_FRACTION if args.tendon_fraction is None else args.tendon_fraction
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        attached = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length,
-                                   tendon_strain=args.tendon_strain, tendon_fraction=fraction,
-                                   skip_unconvertible=args.skip_unconvertible)
-    if not attached:
+    # Warnings (one line per muscle skipped or converted with a fallback, time-step problems) go to
+    # stderr through main()'s handler, with or without --quiet.
+    conversion = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length,
+                                 tendon_strain=args.tendon_strain, tendon_fraction=fraction,
+                                 skip_unconvertible=args.skip_unconvertible, curves=args.curves)
+    if not conversion:
         raise ModelError(f"{args.source!r} has no MuJoCo muscle to convert (nothing written)")
+    if conversion.diverging and not args.allow_unstable:
+        raise ModelError(f"{len(conversion.diverging)} converted muscle(s) would diverge at the model's time step "
+                         f"{spec.option.timestep * 1e3:g} ms (hill_mj.check_time_step; first: {conversion.diverging[0]}); "
+                         f"nothing written: use a smaller timestep or a larger --tendon-strain, or --allow-unstable to "
+                         f"write it anyway")
     source_dir = Path(args.source).resolve().parent
     save(spec, target, source_dir=None if target.resolve().parent == source_dir else source_dir)
     if not args.quiet:
-        out.write(f"converted {len(attached)} muscle(s) to Hill muscles ({args.fiber} fibres):\n")
-        for a in attached:
+        out.write(f"converted {len(conversion)} muscle(s) to Hill muscles ({args.fiber} fibres, {conversion.curves} "
+                  f"curves), {len(conversion.fallbacks)} with a fallback, {len(conversion.skipped)} left as MuJoCo "
+                  f"muscles:\n")
+        for a in conversion:
             out.write(f"  {a.name:<16} F0 {a.max_force_N:9.4g} N  L0 {a.length_scale_m:8.4g} m  "
                       f"slack {a.params.Lse0_L0 * a.length_scale_m:8.4g} m  mass {a.mass_kg * 1e3:8.4g} g\n")
-        for w in caught:
-            out.write(f"warning: {w.message}\n")
-        out.write("note: MuJoCo's passive fibre force (fpmax) and force-velocity curve (vmax, fvmax) are not carried "
-                  "over: the Hill muscles have Hill's hyperbola, a compliant tendon and no passive fibre force\n")
+        if conversion.curves == "mujoco":
+            out.write("note: the Hill muscles keep MuJoCo's force-length, force-velocity and passive (fpmax) curves, "
+                      "with a compliant tendon and heat\n")
+        else:
+            out.write("note: the Hill muscles have Hill's hyperbola and a compliant tendon in place of MuJoCo's "
+                      "force-velocity curve (vmax, fvmax)\n")
         out.write(f"wrote {target}\n")
 
 

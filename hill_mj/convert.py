@@ -16,10 +16,32 @@ stays the muscle's excitation. The fibre preset gives the shape (a/P0, b, heat p
 The Hill parameters are stored in the MJCF itself (a ``<custom><numeric name="hill_mj/NAME">``
 record per muscle and the constants in the actuator's parameter slots, see :mod:`hill_mj.model`),
 so :func:`load` needs nothing but the file.
+
+Curves (``curves=``): ``"mujoco"`` (default) keeps MuJoCo's own active force–length,
+force–velocity and passive curves (its ``gainprm`` lmin, lmax, vmax, fpmax, fvmax, read by
+:func:`mujoco_muscles`), so the converted muscle is the native one plus a compliant tendon and
+heat; ``"hill"`` uses Hill's hyperbola (optional Gaussian force–length, lengthening branch) and
+keeps MuJoCo's passive element (fpmax, lmax). Either way the passive force is kept.
+
+Every muscle that cannot be converted as asked is converted with a stated fallback or, with
+``skip_unconvertible``, left as a MuJoCo muscle; one RuntimeWarning line per muscle says which and
+why (:class:`Conversion` records them):
+
+* no tendon left by MuJoCo's lengthrange and range (slack <= 0 or >= the tendon's length):
+  tendon slack = ``tendon_fraction`` x the tendon's length at the initial pose, and an optimal
+  fibre length that puts the fibres at the native muscle's normalised length there, so the
+  force–length and passive curves start where the native muscle's do;
+* a tendon that would stretch at F0 by more than :data:`MAX_TENDON_STRETCH_FRACTION` of the
+  fibre length at the initial pose (attach_muscle refuses a stretch of the whole fibre length):
+  a stiffer tendon, stretching by exactly that fraction at F0;
+* on a joint or a site, gear not 1, no positive fibre length, or anything else attach_muscle
+  refuses: an error naming the muscle, or skipped with ``skip_unconvertible``.
 """
 
 from __future__ import annotations
 
+import inspect
+import math
 import os
 import warnings
 from pathlib import Path
@@ -30,11 +52,12 @@ import numpy as np
 
 from hill_mj import actuator
 from hill_mj._io import atomic_open
-from hill_mj.attach import AttachedMuscle, attach_muscle, tendon_lengths_at_reset
+from hill_mj.attach import DEFAULT_TENDON_STRAIN, AttachedMuscle, attach_muscle, tendon_lengths_at_reset
 from hill_mj.model import ModelError, check_time_step, muscles, relax
 from hill_mj.params import Activation, ParameterError
 
-__all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData"]
+__all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData", "Conversion", "CURVES",
+           "DEFAULT_CURVES", "MAX_TENDON_STRETCH_FRACTION", "curves_supported"]
 
 
 class MuscleData(dict):
@@ -42,7 +65,12 @@ class MuscleData(dict):
 
 
 def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
-    """Every MuJoCo muscle actuator of a compiled model: name → its parameters (SI units)."""
+    """Every MuJoCo muscle actuator of a compiled model: name → its parameters (SI units).
+
+    Each record: ``id``, ``tendon`` (None on a joint or site), ``max_force_N``, ``optimal_length_m``,
+    ``tendon_slack_length_m``, ``tau_act_s``, ``tau_deact_s``, ``gear`` and MuJoCo's curve
+    parameters ``range0, range1`` (gainprm[0:2]), ``lmin, lmax, vmax_Lopt_s, fpmax, fvmax``
+    (gainprm[4:9]; vmax in optimal fibre lengths per second, fpmax and fvmax in F0)."""
     found = {}
     for i in range(model.nu):
         if model.actuator_gaintype[i] != mujoco.mjtGain.mjGAIN_MUSCLE:
@@ -58,15 +86,71 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
             id=i, tendon=tendon, max_force_N=float(force), optimal_length_m=float(L_opt),
             tendon_slack_length_m=float(lmin - r0 * L_opt), tau_act_s=float(model.actuator_dynprm[i, 0]),
             tau_deact_s=float(model.actuator_dynprm[i, 1]), gear=float(model.actuator_gear[i, 0]),
+            range0=float(r0), range1=float(r1), lmin=float(g[4]), lmax=float(g[5]), vmax_Lopt_s=float(g[6]),
+            fpmax=float(g[7]), fvmax=float(g[8]),
         )
     return found
 
 
 #: When a MuJoCo muscle's lengthrange and range leave no tendon (slack length <= 0: its optimal fibre
 #: length, as MuJoCo defines it, is longer than the whole MTU, as with MuJoCo's default range and a
-#: wide lengthrange), the converted muscle gets a tendon slack length of this fraction of the
-#: tendon's length at the initial pose, and fibres of optimal length there.
+#: wide lengthrange; or slack >= the tendon's length), the converted muscle gets a tendon slack
+#: length of this fraction of the tendon's length at the initial pose, and fibres spanning the rest.
 DEFAULT_TENDON_FRACTION = 0.5
+
+#: The most a converted muscle's tendon may stretch at F0, as a fraction of the fibre length at the
+#: initial pose. A tendon of the requested strain that would stretch more gets stiffer, to exactly
+#: this stretch, with a warning. Why 0.25: held isometric at F0, the fibres are then still at 0.75 of
+#: their initial length, where MuJoCo's active force-length curve (lmin 0.5) still gives half its
+#: peak, so the muscle keeps a working range; a tendon stretching by the whole fibre length (which
+#: attach_muscle refuses) would leave the fibres no length at all. It is as compliant as that allows,
+#: since a stiffer tendon only makes the fibre-tendon loop faster. Affects few muscles (MyoSuite's
+#: models: 0-6 % of their muscles, those with tendons 10-30x longer than their fibres).
+MAX_TENDON_STRETCH_FRACTION = 0.25
+
+#: Curve families for the converted muscles (see the module docstring).
+CURVES = ("mujoco", "hill")
+#: The default: the converted muscle is the native one plus a compliant tendon and heat.
+DEFAULT_CURVES = "mujoco"
+
+
+def curves_supported() -> bool:
+    """Whether this hill_mj's :func:`~hill_mj.attach.attach_muscle` takes the curve families
+    (``curves=``, ``mujoco_curves=``). Without them a conversion uses Hill's curves and drops the
+    passive force, with a warning."""
+    return {"curves", "mujoco_curves"} <= set(inspect.signature(attach_muscle).parameters)
+
+
+def _mujoco_curves(mu: MuscleData):
+    """The native muscle's curve parameters as :class:`hill_mj.curves.MuJoCoCurves`."""
+    from hill_mj.curves import MuJoCoCurves
+
+    return MuJoCoCurves(range0=mu["range0"], range1=mu["range1"], lmin=mu["lmin"], lmax=mu["lmax"],
+                        vmax_Lopt_s=mu["vmax_Lopt_s"], fpmax=mu["fpmax"], fvmax=mu["fvmax"])
+
+
+class Conversion(list):
+    """What :func:`convert_muscles` did: a list of the :class:`~hill_mj.attach.AttachedMuscle` it
+    added (in actuator order), plus
+
+    * ``skipped``: name → why it is still a MuJoCo muscle (only with ``skip_unconvertible``);
+    * ``fallbacks``: name → the fallback it was converted with, and why;
+    * ``time_step_problems``: :func:`hill_mj.check_time_step`'s messages for the converted model;
+    * ``curves``: the curve family the muscles got (``"hill"`` if ``"mujoco"`` was asked for but
+      this hill_mj has no curve families yet).
+    """
+
+    def __init__(self, attached=(), *, skipped=None, fallbacks=None, time_step_problems=(), curves=DEFAULT_CURVES):
+        super().__init__(attached)
+        self.skipped: dict[str, str] = dict(skipped or {})
+        self.fallbacks: dict[str, str] = dict(fallbacks or {})
+        self.time_step_problems: list[str] = list(time_step_problems)
+        self.curves = curves
+
+    @property
+    def diverging(self) -> list[str]:
+        """The time-step problems that say the muscle's force will diverge (not only overshoot)."""
+        return [p for p in self.time_step_problems if "diverge" in p]
 
 
 def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | None:
@@ -84,6 +168,34 @@ def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | No
     return None
 
 
+def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float) -> tuple[float, float, float, list[str]]:
+    """Optimal fibre length, tendon slack length (m) and tendon strain at F0 for a muscle whose tendon
+    is X m long at the initial pose, with the fallbacks taken (one phrase each)."""
+    L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
+    notes = []
+    if not 0 < slack < X:
+        # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
+        x = (X - slack) / L_opt
+        new_slack = tendon_fraction * X
+        x_used = x if 0 < x < math.inf and mu["lmin"] < x < mu["lmax"] else 1.0
+        notes.append(f"MuJoCo's lengthrange and range leave {'no tendon' if slack <= 0 else 'no fibre'} at the initial "
+                     f"pose (slack {slack:.4g} m, L_opt {L_opt:.4g} m, tendon {X:.4g} m): tendon slack length "
+                     f"{tendon_fraction:g} x the tendon length ({new_slack:.4g} m) and L_opt {X - new_slack:.4g} m / "
+                     f"{x_used:.4g} = {(X - new_slack) / x_used:.4g} m, so the fibres start at "
+                     f"{'the native normalised length' if x_used == x else 'their optimal length'} "
+                     f"{x_used:.4g} (tendon_fraction)")
+        slack, L_opt = new_slack, (X - new_slack) / x_used
+    fibre = X - slack
+    if strain * slack > MAX_TENDON_STRETCH_FRACTION * fibre:
+        stiffer = MAX_TENDON_STRETCH_FRACTION * fibre / slack
+        notes.append(f"its tendon (slack {slack:.4g} m) at strain {strain:g} would stretch by {strain * slack:.4g} m at F0, "
+                     f"{strain * slack / fibre:.2g} x the fibre length {fibre:.4g} m at the initial pose: tendon strain "
+                     f"{stiffer:.3g} instead, a stretch of {MAX_TENDON_STRETCH_FRACTION:g} x the fibre length "
+                     f"(MAX_TENDON_STRETCH_FRACTION)")
+        strain = stiffer
+    return L_opt, slack, strain, notes
+
+
 def convert_muscles(
     spec: mujoco.MjSpec,
     *,
@@ -93,78 +205,105 @@ def convert_muscles(
     tendon_strain: float | None = None,
     tendon_fraction: float = DEFAULT_TENDON_FRACTION,
     skip_unconvertible: bool = False,
-) -> list[AttachedMuscle]:
+    curves: str = DEFAULT_CURVES,
+) -> Conversion:
     """Replace the MuJoCo muscles of ``spec`` (all, or those named in ``only``) with Hill MTUs, in place.
 
     Args:
         fiber: the fibre preset giving the muscles' shape (a/P0, b, P0, heat rate).
         only: the names to convert (default: every MuJoCo muscle).
-        force_length: add the Gaussian force–length relation.
+        force_length: add the Gaussian force–length relation (``curves="hill"``; the ``mujoco``
+            family has MuJoCo's own).
         tendon_strain: the SE's strain at the maximal force (default
-            :data:`hill_mj.attach.DEFAULT_TENDON_STRAIN`).
+            :data:`hill_mj.attach.DEFAULT_TENDON_STRAIN`), capped per muscle by
+            :data:`MAX_TENDON_STRETCH_FRACTION`.
         tendon_fraction: for muscles whose MuJoCo parameters leave no tendon (see
             :data:`DEFAULT_TENDON_FRACTION`), the tendon slack length as a fraction of the tendon's
-            length at the initial pose; a RuntimeWarning names those muscles.
-        skip_unconvertible: leave muscles that cannot be converted (on a joint or site, gear not 1)
-            as MuJoCo muscles, with a RuntimeWarning naming them, instead of raising.
+            length at the initial pose.
+        skip_unconvertible: leave every muscle that cannot be converted, whatever the cause (on a
+            joint or site, gear not 1, no positive fibre length, refused by attach_muscle), as a
+            MuJoCo muscle, with a RuntimeWarning naming it and the cause, instead of raising.
+        curves: ``"mujoco"`` (default: MuJoCo's force–length, force–velocity and passive curves)
+            or ``"hill"`` (Hill's hyperbola, MuJoCo's passive element), see the module docstring.
 
+    Every fallback taken and every muscle skipped is a RuntimeWarning of one line, naming the muscle.
     Keyframes keep their ctrl (the actuators keep their order); their act is rebuilt, each Hill
     muscle at rest in the keyframe's pose (:func:`hill_mj.relax`), other actuators' act kept.
+
+    Returns a :class:`Conversion` (a list of the added muscles, with what was skipped and why).
 
     Raises :class:`~hill_mj.model.ModelError`, naming the muscle, for a name that is not a MuJoCo
     muscle, or (without ``skip_unconvertible``) one that cannot be converted.
     """
+    if curves not in CURVES:
+        raise ParameterError(f"convert_muscles: curves = {curves!r} is not allowed: use one of "
+                             f"{', '.join(repr(c) for c in CURVES)}")
+    if not (isinstance(tendon_fraction, (int, float)) and 0 < tendon_fraction < 1):
+        raise ParameterError(f"convert_muscles: tendon_fraction = {tendon_fraction!r}: must be between 0 and 1")
+    if tendon_strain is not None and not (isinstance(tendon_strain, (int, float)) and 0 < tendon_strain < math.inf):
+        raise ParameterError(f"convert_muscles: tendon_strain = {tendon_strain!r}: must be positive and finite")
     try:
         original = spec.compile()  # MuJoCo computes the lengthranges
     except ValueError as exc:
         raise ModelError(f"convert_muscles: the model does not compile: {exc}") from None
-    if not (isinstance(tendon_fraction, (int, float)) and 0 < tendon_fraction < 1):
-        raise ParameterError(f"convert_muscles: tendon_fraction = {tendon_fraction!r}: must be between 0 and 1")
     table = mujoco_muscles(original)
     names = list(table) if only is None else list(only)
     unknown = [n for n in names if n not in table]
     if unknown:
         raise ModelError(f"convert_muscles: {', '.join(repr(n) for n in unknown)} not a MuJoCo muscle of the model; "
                          f"its muscles are: {', '.join(repr(n) for n in table) or '(none)'}")
+    advice = ("leave it out (only=... / hill-mj convert --only) or skip every such muscle "
+              "(skip_unconvertible=True / --skip-unconvertible)")
     reasons = {n: r for n in names if (r := _unconvertible(original, table[n], n)) is not None}
     if reasons and not skip_unconvertible:
-        first = next(iter(reasons.values()))
-        raise ModelError(f"convert_muscles: {first}; leave it out (only=... / hill-mj convert --only) or skip every "
-                         f"such muscle (skip_unconvertible=True / --skip-unconvertible)")
-    if reasons:
-        warnings.warn("convert_muscles: left as MuJoCo muscles: " + "; ".join(reasons.values()),
+        raise ModelError(f"convert_muscles: {next(iter(reasons.values()))}; {advice}")
+    names = [n for n in names if n not in reasons]
+    use_curves = curves
+    if not curves_supported():
+        use_curves = "hill"
+        warnings.warn(f"convert_muscles: curves = {curves!r} asked for, but this hill_mj's attach_muscle has no curve "
+                      f"families yet: the muscles get Hill's curves and no passive force (MuJoCo's fpmax is dropped)",
                       RuntimeWarning, stacklevel=2)
-        names = [n for n in names if n not in reasons]
     lengths = tendon_lengths_at_reset(spec)
     old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
                for i in range(original.nu)}
     old_keys = [(key, np.array(key.act, dtype=float)) for key in spec.keys]
-    attached, split = [], []
+    strain = DEFAULT_TENDON_STRAIN if tendon_strain is None else float(tendon_strain)
+    attached, fallbacks = [], {}
     for n in names:
         mu = table[n]
         X = lengths[mu["tendon"]]
-        L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
-        if slack <= 0 or slack >= X:
-            split.append(f"{n!r} (MuJoCo: slack {slack:.4g} m, L_opt {L_opt:.4g} m, tendon {X:.4g} m)")
-            slack = tendon_fraction * X
-            L_opt = X - slack
-        attached.append(attach_muscle(
-            spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
-            optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=tendon_strain,
-            activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
-            tendon_length_m=X, replace=True,
-        ))
-    if split:
-        warnings.warn(f"convert_muscles: MuJoCo's lengthrange and range leave no tendon (or no fibre) at the initial "
-                      f"pose for {', '.join(split)}; they get a tendon slack length of {tendon_fraction:g} x the tendon "
-                      f"length there and optimal fibres (tendon_fraction)", RuntimeWarning, stacklevel=2)
+        L_opt, slack, strain_n, notes = _sizes(mu, X, tendon_fraction, strain)
+        extra = {}
+        if curves_supported():
+            extra = {"curves": use_curves, "mujoco_curves": _mujoco_curves(mu)}
+        try:
+            attached.append(attach_muscle(
+                spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
+                optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=strain_n,
+                activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
+                tendon_length_m=X, replace=True, **extra,
+            ))
+        except (ParameterError, ModelError) as exc:
+            if not skip_unconvertible:
+                raise ModelError(f"convert_muscles: muscle {n!r} cannot be converted: {exc}; {advice}") from None
+            reasons[n] = f"muscle {n!r}: {exc}"
+            continue
+        if notes:
+            fallbacks[n] = "; ".join(notes)
+            warnings.warn(f"convert_muscles: muscle {n!r} converted with a fallback: {fallbacks[n]}",
+                          RuntimeWarning, stacklevel=2)
+    for n, why in reasons.items():
+        warnings.warn(f"convert_muscles: left as a MuJoCo muscle: {why}", RuntimeWarning, stacklevel=2)
     for key, _ in old_keys:
         key.act = []  # the old act no longer fits the actuators' new act dimensions
     model = spec.compile()
     _rebuild_keyframes(model, old_keys, old_act)
-    for problem in check_time_step(model):
+    problems = check_time_step(model)
+    for problem in problems:
         warnings.warn(f"convert_muscles: {problem}", RuntimeWarning, stacklevel=2)
-    return attached
+    return Conversion(attached, skipped={n: reasons[n] for n in table if n in reasons}, fallbacks=fallbacks,
+                      time_step_problems=problems, curves=use_curves)
 
 
 def _rebuild_keyframes(model: mujoco.MjModel, old_keys, old_act: dict[str, tuple[int, int]]) -> None:

@@ -125,19 +125,27 @@ def test_muscles_that_leave_no_tendon_get_the_tendon_fraction():
     # beyond the whole MTU (slack = Lmin - 0.75 L_opt < 0), as in many MuJoCo models.
     spec = mujoco.MjSpec.from_string(ARM.replace('lengthrange="0.24 0.31"', 'lengthrange="0.2 0.33"'))
     assert mujoco_muscles(spec.compile())["biceps"]["tendon_slack_length_m"] < 0
-    with pytest.warns(RuntimeWarning, match=r"leave no tendon .* for 'biceps' .* slack length of 0.4 x"):
-        (att,) = convert_muscles(spec, only=["biceps"], tendon_fraction=0.4)
+    native = mujoco_muscles(spec.compile())["biceps"]
+    with pytest.warns(RuntimeWarning, match=r"'biceps' converted with a fallback: MuJoCo's lengthrange and range leave no "
+                                            r"tendon .* tendon slack length 0.4 x the tendon length"):
+        conversion = convert_muscles(spec, only=["biceps"], tendon_fraction=0.4)
+    (att,) = conversion
+    assert "tendon_fraction" in conversion.fallbacks["biceps"]
     X = att.length_scale_m
     assert att.params.Lse0_L0 == pytest.approx(0.4, rel=1e-12)  # slack 0.4 X, fibres 0.6 X
+    # The fibres start at the native muscle's normalised length, MuJoCo's r0 + (X - Lmin) / L_opt.
+    x_native = 0.75 + (X - 0.2) / native["optimal_length_m"]
     m = spec.compile()
-    assert hill_mj.muscle(m, "biceps").optimal_length_L0 == pytest.approx(0.6, rel=1e-12) and X > 0
+    assert 0.5 < x_native < 1.6
+    assert 0.6 / hill_mj.muscle(m, "biceps").optimal_length_L0 == pytest.approx(x_native, rel=1e-9)
 
 
 def test_unconvertible_muscles_can_be_skipped():
     spec = _spec()
-    with pytest.warns(RuntimeWarning, match=r"left as MuJoCo muscles: muscle 'on_joint' acts on a joint"):
+    with pytest.warns(RuntimeWarning, match=r"left as a MuJoCo muscle: muscle 'on_joint' acts on a joint"):
         attached = convert_muscles(spec, skip_unconvertible=True)
     assert [a.name for a in attached] == ["biceps", "triceps"]
+    assert list(attached.skipped) == ["on_joint"] and "acts on a joint or site" in attached.skipped["on_joint"]
     m = spec.compile()
     assert m.actuator_gaintype[m.actuator("on_joint").id] == mujoco.mjtGain.mjGAIN_MUSCLE  # untouched
 
@@ -196,8 +204,8 @@ def test_convert_command_skips_reports_and_refuses_a_model_without_muscles(tmp_p
     assert main(["convert", str(source), str(tmp_path / "hill.xml"), "--skip-unconvertible"], output=out,
                 errors=io.StringIO()) == 0
     text = out.getvalue()
-    assert "converted 2 muscle(s)" in text and "warning: convert_muscles: left as MuJoCo muscles: muscle 'on_joint'" in text
-    assert "note: MuJoCo's passive fibre force (fpmax)" in text
+    assert "converted 2 muscle(s)" in text and "1 left as MuJoCo muscles" in text
+    assert "note: the Hill muscles" in text
     motors = tmp_path / "motors.xml"
     motors.write_text('<mujoco><worldbody><body><joint name="j"/><geom size="0.1"/></body></worldbody>'
                       '<actuator><motor joint="j"/></actuator></mujoco>')
@@ -205,3 +213,151 @@ def test_convert_command_skips_reports_and_refuses_a_model_without_muscles(tmp_p
     assert main(["convert", str(motors), str(tmp_path / "x.xml")], output=io.StringIO(), errors=err) == 2
     assert "has no MuJoCo muscle to convert (nothing written)" in err.getvalue()
     assert not (tmp_path / "x.xml").exists()
+
+
+def test_skipped_reasons_go_to_stderr_even_when_quiet(tmp_path):
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["convert", str(source), str(tmp_path / "hill.xml"), "--skip-unconvertible", "--quiet"], output=out,
+                errors=err) == 0
+    assert out.getvalue() == ""
+    lines = [line for line in err.getvalue().splitlines() if "left as a MuJoCo muscle" in line]
+    assert len(lines) == 1 and "'on_joint'" in lines[0] and "acts on a joint or site" in lines[0]
+
+
+def test_mujoco_curve_parameters_are_read():
+    spec = mujoco.MjSpec.from_string(ARM.replace('force="300" lengthrange="0.24 0.31"',
+                                                 'force="300" lengthrange="0.24 0.31" lmin="0.4" lmax="1.7" vmax="2" '
+                                                 'fpmax="0.7" fvmax="1.5" range="0.7 1.1"'))
+    bi = mujoco_muscles(spec.compile())["biceps"]
+    assert (bi["range0"], bi["range1"], bi["lmin"], bi["lmax"], bi["vmax_Lopt_s"], bi["fpmax"], bi["fvmax"]) == \
+        pytest.approx((0.7, 1.1, 0.4, 1.7, 2.0, 0.7, 1.5), rel=1e-12)
+    tri = mujoco_muscles(spec.compile())["triceps"]  # MuJoCo's defaults
+    assert (tri["lmin"], tri["lmax"], tri["vmax_Lopt_s"], tri["fpmax"], tri["fvmax"]) == pytest.approx((0.5, 1.6, 1.5, 1.3, 1.2))
+
+
+LONG_TENDON = """
+<mujoco>
+  <option timestep="0.001"/>
+  <worldbody>
+    <body name="b">
+      <joint name="j" type="slide" axis="0 0 1" range="-0.01 0.01"/>
+      <geom size="0.02" mass="0.1"/>
+      <site name="ins"/>
+    </body>
+    <site name="orig" pos="0 0 0.3"/>
+  </worldbody>
+  <tendon><spatial name="t"><site site="orig"/><site site="ins"/></spatial></tendon>
+  <actuator>
+    <!-- a 0.3 m MTU with 10 mm fibres: the tendon (0.29 m) at 4 % strain would stretch 11.6 mm -->
+    <muscle name="short_fibres" tendon="t" force="10" lengthrange="0.295 0.305" range="0.5 1.5"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def test_a_tendon_that_would_stretch_by_the_whole_fibre_gets_stiffer_with_a_warning():
+    spec = mujoco.MjSpec.from_string(LONG_TENDON)
+    mu = mujoco_muscles(spec.compile())["short_fibres"]
+    slack = mu["tendon_slack_length_m"]
+    X = 0.3
+    assert 0.04 * slack > X - slack  # attach_muscle alone refuses it
+    with pytest.raises(hill_mj.ParameterError, match="whole fibre length"):
+        hill_mj.attach_muscle(mujoco.MjSpec.from_string(LONG_TENDON), name="m2", tendon="t", max_force_N=10.0,
+                              optimal_length_m=mu["optimal_length_m"], tendon_slack_length_m=slack)
+    with pytest.warns(RuntimeWarning, match=r"'short_fibres' converted with a fallback: .* would stretch by .* tendon "
+                                            r"strain .* instead, a stretch of 0.25 x the fibre length"):
+        (att,) = convert_muscles(spec, fiber="edl")
+    stretch_m = att.params.P0_mN_mm2 / att.params.alpha_mN_mm2_per_L0 * att.length_scale_m
+    assert att.length_scale_m == pytest.approx(X, rel=1e-9)
+    assert stretch_m == pytest.approx(hill_mj.convert.MAX_TENDON_STRETCH_FRACTION * (X - slack), rel=1e-9)
+
+
+def test_any_refused_muscle_is_skipped_or_named_whatever_the_cause():
+    # A zero activation time constant is refused by attach_muscle (not by convert's own checks).
+    text = ARM.replace('timeconst="0.02 0.06"', 'timeconst="0 0.06"')
+    with pytest.raises(ModelError, match=r"muscle 'triceps' cannot be converted: .*--skip-unconvertible"):
+        convert_muscles(mujoco.MjSpec.from_string(text), only=["biceps", "triceps"])
+    spec = mujoco.MjSpec.from_string(text)
+    with pytest.warns(RuntimeWarning, match=r"left as a MuJoCo muscle: muscle 'triceps'"):
+        conversion = convert_muscles(spec, skip_unconvertible=True)
+    assert [a.name for a in conversion] == ["biceps"] and set(conversion.skipped) == {"triceps", "on_joint"}
+    m = spec.compile()
+    assert m.actuator_gaintype[m.actuator("triceps").id] == mujoco.mjtGain.mjGAIN_MUSCLE
+    d = mujoco.MjData(m)
+    with hill_mj.installed():
+        for _ in range(200):
+            d.ctrl[[m.actuator("biceps").id, m.actuator("triceps").id]] = 0.5
+            mujoco.mj_step(m, d)
+    assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.act))
+
+
+def test_bad_curves_are_refused_by_name():
+    with pytest.raises(hill_mj.ParameterError, match=r"curves = 'bezier' is not allowed: use one of 'mujoco', 'hill'"):
+        convert_muscles(_spec(), curves="bezier", only=["biceps"])
+    err = io.StringIO()
+    assert main(["convert", "a.xml", "b.xml", "--curves", "bezier"], output=io.StringIO(), errors=err) == 2
+    assert "invalid choice: 'bezier'" in err.getvalue()
+
+
+def test_convert_refuses_to_write_a_model_its_check_says_will_diverge(tmp_path, monkeypatch):
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM.replace('<muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>', ""))
+    real = hill_mj.convert.check_time_step
+
+    def diverging(model):  # whatever the kernel, make the check report a diverging muscle
+        return real(model) + ["Hill muscle 'biceps': its fibre-tendon loop relaxes in 0.1 ms, less than the time step "
+                              "of 2 ms, so its force will overshoot and oscillate and diverge"]
+
+    monkeypatch.setattr(hill_mj.convert, "check_time_step", diverging)
+    target = tmp_path / "hill.xml"
+    err = io.StringIO()
+    assert main(["convert", str(source), str(target), "--quiet"], output=io.StringIO(), errors=err) == 2
+    assert "would diverge at the model's time step 2 ms" in err.getvalue() and "--allow-unstable" in err.getvalue()
+    assert "warning:" in err.getvalue() and not target.exists()  # the warning itself also reached stderr
+    err = io.StringIO()
+    assert main(["convert", str(source), str(target), "--quiet", "--allow-unstable"], output=io.StringIO(),
+                errors=err) == 0
+    assert target.exists() and "diverge" in err.getvalue()
+
+
+def test_the_real_check_and_the_command_agree(tmp_path):
+    # A 10 ms step and a stiff tendon: the command writes the model exactly when the check finds no
+    # diverging muscle.
+    source = tmp_path / "arm.xml"
+    text = ARM.replace('timestep="0.002"', 'timestep="0.01"').replace(
+        '<muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>', "")
+    source.write_text(text)
+    spec = mujoco.MjSpec.from_string(text)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        expected_diverging = bool(convert_muscles(spec, tendon_strain=0.001).diverging)
+    code = main(["convert", str(source), str(tmp_path / "hill.xml"), "--tendon-strain", "0.001"],
+                output=io.StringIO(), errors=io.StringIO())
+    assert code == (2 if expected_diverging else 0)
+    assert (tmp_path / "hill.xml").exists() != expected_diverging
+
+
+@pytest.mark.skipif(not hill_mj.convert.curves_supported(),
+                    reason="waits for attach_muscle(curves=, mujoco_curves=) from the lead's curve families")
+@pytest.mark.parametrize("curves", ["mujoco", "hill"])
+def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
+    # The biceps stretched beyond its optimal length at the initial pose (lengthrange chosen so that
+    # MuJoCo's normalised length there is about 1.45): MuJoCo's passive force pulls at zero excitation;
+    # the converted muscle, at rest, carries (nearly) the same force.
+    text = ARM.replace('force="300" lengthrange="0.24 0.31"', 'force="300" lengthrange="0.16 0.26" range="0.75 1.05"')
+    native = mujoco.MjSpec.from_string(text).compile()
+    d = mujoco.MjData(native)
+    mujoco.mj_forward(native, d)
+    passive_N = -d.actuator_force[native.actuator("biceps").id]
+    assert passive_N > 0.05 * 300  # a passive-force-dominated rest pose
+    spec = mujoco.MjSpec.from_string(text)
+    convert_muscles(spec, only=["biceps"], curves=curves, tendon_strain=0.001)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    with hill_mj.installed():
+        hill_mj.relax(m, d)
+        mujoco.mj_forward(m, d)
+        assert hill_mj.muscle(m, "biceps").force_N(d) == pytest.approx(passive_N, rel=0.05)
