@@ -1,7 +1,7 @@
-"""Builds hill_mj's compiled Hill update (hill_mj/_kernel.c) against the installed MuJoCo's headers.
+"""Builds hill_mj's compiled Hill update (hill_mj/_kernel.c) and marker plugin (hill_mj/_plugin.c) against MuJoCo's headers.
 
-Everything else about the package is in pyproject.toml. The extension is optional: if it cannot be
-built, hill_mj falls back to its pure-Python callback.
+Everything else about the package is in pyproject.toml. Both extensions are optional: without the
+kernel hill_mj falls back to its pure-Python callback, without the plugin its models carry no marker.
 """
 
 import os
@@ -26,7 +26,14 @@ setup(
             extra_compile_args=["-O2", "-ffp-contract=off"],
             libraries=["m"],
             optional=True,
-        )
+        ),
+        Extension(
+            "hill_mj._plugin",
+            ["hill_mj/_plugin.c"],
+            extra_compile_args=["-O2", "-fexceptions"],
+            libraries=["m"],
+            optional=True,
+        ),
     ],
     cmdclass={"build_ext": BuildWithMujocoHeaders},
 )

@@ -12,7 +12,7 @@ The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`
 :mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`.
 """
 
-from hill_mj import energetics, hill, units
+from hill_mj import energetics, hill, plugin, units  # plugin: registers hill_mj's MuJoCo plugin
 from hill_mj._io import OutputError
 from hill_mj.actuator import act_dyn, forget, install, installed, is_installed, uninstall, update
 from hill_mj.attach import AttachedMuscle, attach_muscle

@@ -1,0 +1,179 @@
+/* hill_mj's marker plugin: refuses to step Hill muscles without hill_mj's update, and checks their health.
+ *
+ * What it does and why is in hill_mj/plugin.py. It is built without linking against libmujoco:
+ * mju_error, mjp_registerPlugin and the address of mjcb_act_dyn come from Python (ctypes).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <mujoco/mujoco.h>
+
+/* plugin_state: [steps taken, then per actuator: last force, last change, alternations, warned] */
+#define STRIDE 4
+#define CHATTER_STEPS 5
+#define CHATTER_FRACTION 0.05
+#define BOUND_MARGIN 1.05
+#define BOUND_SLACK 0.01
+
+enum { IGNORE = 0, WARN = 1, RAISE = 2 };
+
+typedef int (*register_fn)(const mjpPlugin*);
+typedef void (*error_fn)(const char*, ...);
+typedef int (*report_fn)(const char* message); /* nonzero: fail the step instead */
+
+static mjfAct* slot = NULL;     /* &mjcb_act_dyn in libmujoco */
+static mjfAct expected = NULL;  /* what hill_mj installed there; NULL while not installed */
+static error_fn error = NULL;   /* mju_error */
+static report_fn report = NULL; /* Python: warns with the message */
+static int mode = WARN;
+static double tag = 0.0;
+static char howto[512];
+static char name[512];
+static mjpPlugin plugin;
+
+static int is_hill(const mjModel* m, int i) {
+  const int n = m->actuator_actnum[i];
+  return m->actuator_dynprm[i * mjNDYN] == tag && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
+}
+
+/* MuJoCo's passive muscle force curve (mju_muscleBias) at the normalised length x. */
+static mjtNum passive_curve(mjtNum x, mjtNum lmax) {
+  const mjtNum b = 0.5 * (1.0 + lmax);
+  if (x <= 1.0) return 0.0;
+  if (x <= b) {
+    const mjtNum y = (x - 1.0) / (b - 1.0);
+    return 0.5 * y * y;
+  }
+  return 0.5 + (x - b) / (b - 1.0);
+}
+
+/* The largest force, N, that the SE of Hill actuator i can carry at its present CE length; none
+ * (infinity) without the lengthening branch, as Hill's hyperbola grows without bound as v_ce -> -b. */
+static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
+  const mjtNum* k = m->actuator_dynprm + i * mjNDYN;
+  const mjtNum* g = m->actuator_gainprm + i * mjNGAIN;
+  if (g[1] == 0.0) return INFINITY;
+  const mjtNum plateau = g[1] > 1.0 ? g[1] : 1.0;
+  const mjtNum lce = k[6] - act[m->actuator_actnum[i] - 1];
+  const mjtNum passive = g[9] != 0.0 ? g[7] * passive_curve(lce / k[9], g[9]) : 0.0;
+  return F0 * (plateau + passive) * BOUND_MARGIN + BOUND_SLACK * F0;
+}
+
+static void fault(const mjModel* m, const mjData* d, mjtNum* warned, const char* message) {
+  if (mode == RAISE) error("%s", message);
+  if (mode == WARN && *warned == 0.0) {
+    *warned = 1.0;
+    if (report && report(message)) error("%s", message);
+  }
+}
+
+/* Once per time step, after MuJoCo integrated it (mj_step, rollout; not mj_forward). */
+static void advance(const mjModel* m, mjData* d, int instance) {
+  mjtNum* state = d->plugin_state + m->plugin_stateadr[instance];
+  char message[1024];
+  /* MuJoCo's compiler takes one test step with contacts disabled, before hill_mj can install its
+   * update; this cannot tell it from a model's first step if the model disables contacts itself. */
+  const int compiling = state[0] == 0.0 && (m->opt.disableflags & mjDSBL_CONTACT);
+  state[0] += 1.0;
+  if (compiling) return;
+  const int live = *slot != NULL && *slot == expected;
+  for (int i = 0; i < m->nu; i++) {
+    if (!is_hill(m, i)) continue;
+    const char* muscle = m->names + m->name_actuatoradr[i];
+    if (!live) {
+      error("hill_mj: this model has Hill muscles ('%s', ...), and hill_mj's update is not installed, so they "
+            "would be dead (no activation, no force): %s", muscle, howto);
+    }
+    if (mode == IGNORE) continue;
+    mjtNum* s = state + 1 + STRIDE * i;
+    const mjtNum* act = d->act + m->actuator_actadr[i];
+    for (int j = 0; j < m->actuator_actnum[i]; j++) {
+      if (!isfinite(act[j])) {
+        snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its state is not finite "
+                 "(act[%d] = %g): the simulation diverged; use a shorter time step (see hill_mj.check_time_step)",
+                 muscle, d->time, j, act[j]);
+        fault(m, d, s + 3, message);
+        break;
+      }
+    }
+    const mjtNum* k = m->actuator_dynprm + i * mjNDYN;
+    const mjtNum F0 = k[1] * (-m->actuator_gainprm[i * mjNGAIN] / k[4]);
+    const mjtNum force = -d->actuator_force[i], bound = bound_N(m, act, i, F0);
+    if (force > bound) {
+      snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force %g N is beyond the "
+               "%g N its fibres can carry: the integration is unstable; use a shorter time step (see "
+               "hill_mj.check_time_step)", muscle, d->time, force, bound);
+      fault(m, d, s + 3, message);
+    }
+    const mjtNum change = force - s[0], limit = CHATTER_FRACTION * F0;
+    s[2] = (fabs(change) > limit && change * s[1] < 0.0) ? s[2] + 1.0 : 0.0;
+    s[0] = force;
+    s[1] = change;
+    if (s[2] >= CHATTER_STEPS) {
+      snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force chatters, swinging "
+               "by %g N (more than %g N) in alternating directions for %d steps; use a shorter time step (see "
+               "hill_mj.check_time_step)", muscle, d->time, fabs(change), limit, CHATTER_STEPS);
+      fault(m, d, s + 3, message);
+    }
+  }
+}
+
+static int nstate(const mjModel* m, int instance) { return 1 + STRIDE * m->nu; }
+
+static int init(const mjModel* m, mjData* d, int instance) { return 0; }
+
+static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
+  memset(state, 0, sizeof(mjtNum) * (1 + STRIDE * m->nu));
+}
+
+static void compute(const mjModel* m, mjData* d, int instance, int capability) {}
+
+/* register(name, mjp_registerPlugin, mju_error, &mjcb_act_dyn, report, tag, howto) -> slot */
+static PyObject* register_plugin(PyObject* self, PyObject* args) {
+  const char *n, *h;
+  unsigned long long reg, err, cb, rep;
+  if (!PyArg_ParseTuple(args, "sKKKKds", &n, &reg, &err, &cb, &rep, &tag, &h)) return NULL;
+  snprintf(name, sizeof name, "%s", n);
+  snprintf(howto, sizeof howto, "%s", h);
+  error = (error_fn)(uintptr_t)err;
+  slot = (mjfAct*)(uintptr_t)cb;
+  report = (report_fn)(uintptr_t)rep;
+  memset(&plugin, 0, sizeof plugin);
+  plugin.name = name;
+  plugin.capabilityflags = mjPLUGIN_PASSIVE;
+  plugin.nstate = nstate;
+  plugin.init = init;
+  plugin.reset = reset;
+  plugin.compute = compute;
+  plugin.advance = advance;
+  return PyLong_FromLong(((register_fn)(uintptr_t)reg)(&plugin));
+}
+
+static PyObject* set_expected(PyObject* self, PyObject* args) {
+  unsigned long long f;
+  if (!PyArg_ParseTuple(args, "K", &f)) return NULL;
+  expected = (mjfAct)(uintptr_t)f;
+  Py_RETURN_NONE;
+}
+
+static PyObject* set_mode(PyObject* self, PyObject* args) {
+  if (!PyArg_ParseTuple(args, "i", &mode)) return NULL;
+  Py_RETURN_NONE;
+}
+
+static PyObject* mujoco_version(PyObject* self, PyObject* args) { return PyLong_FromLong(mjVERSION_HEADER); }
+
+static PyMethodDef methods[] = {
+    {"mujoco_version", mujoco_version, METH_NOARGS, "the MuJoCo version the plugin was compiled against"},
+    {"register", register_plugin, METH_VARARGS, "register(name, mjp_registerPlugin, mju_error, &mjcb_act_dyn, report, tag, howto) -> slot"},
+    {"set_expected", set_expected, METH_VARARGS, "set_expected(address of hill_mj's update in mjcb_act_dyn, or 0)"},
+    {"set_mode", set_mode, METH_VARARGS, "set_mode(0: ignore, 1: warn, 2: raise)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_plugin", "hill_mj's marker plugin (see hill_mj.plugin).", -1, methods};
+
+PyMODINIT_FUNC PyInit__plugin(void) { return PyModule_Create(&module); }
