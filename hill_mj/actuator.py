@@ -39,6 +39,7 @@ from typing import Callable, Iterator
 
 import mujoco
 
+from hill_mj import plugin
 from hill_mj.model import HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_installed", "engine", "forget",
@@ -225,7 +226,7 @@ def _chain(previous, lib) -> Callable[[mujoco.MjModel, mujoco.MjData, int], floa
     return chained
 
 
-def install(engine: str | None = None) -> None:
+def install(engine: str | None = None, *, on_fault: str = "warn") -> None:
     """Make MuJoCo call the Hill update from ``mjcb_act_dyn``, keeping any callback already there.
 
     ``engine`` (default :data:`DEFAULT_ENGINE`): "compiled" installs the C kernel itself as the
@@ -235,7 +236,11 @@ def install(engine: str | None = None) -> None:
 
     Installing again while installed is a no-op apart from counting, so that nested
     :func:`installed` blocks work; each :func:`install` needs one :func:`uninstall`.
+
+    ``on_fault``: what a step does when a Hill muscle's health check fails, "warn", "raise" or
+    "ignore" (:func:`hill_mj.plugin.set_on_fault`).
     """
+    plugin.set_on_fault(on_fault)
     current = mujoco.get_mjcb_act_dyn()
     if _installed and current is _installed[-1][0]:
         _installed.append(_installed[-1])
@@ -249,6 +254,7 @@ def install(engine: str | None = None) -> None:
     else:
         ours = _chain(current, lib)
     mujoco.set_mjcb_act_dyn(ours)
+    plugin.set_update_installed(plugin.act_dyn_address())
     _installed.append((ours, current, lib))
 
 
@@ -265,6 +271,7 @@ def uninstall() -> None:
     _installed.pop()
     if not _installed or _installed[-1][0] is not ours:
         mujoco.set_mjcb_act_dyn(previous)
+        plugin.set_update_installed(plugin.act_dyn_address() if _installed else None)
         if lib is not None:
             lib.hill_mj_set_previous(None)
 
@@ -282,9 +289,9 @@ def engine() -> str | None:
 
 
 @contextlib.contextmanager
-def installed(engine: str | None = None) -> Iterator[None]:
+def installed(engine: str | None = None, *, on_fault: str = "warn") -> Iterator[None]:
     """``with hill_mj.installed(): ...`` installs the callback and always uninstalls it."""
-    install(engine)
+    install(engine, on_fault=on_fault)
     try:
         yield
     finally:
