@@ -256,6 +256,9 @@ def add_muscle(
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
+    from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
+
+    add_marker(spec)  # plain MuJoCo refuses the model, and stepping it without hill_mj's update fails
 
 
 @dataclasses.dataclass(frozen=True)
