@@ -4,9 +4,15 @@ converted to hill_mj, stepped with the same excitations, in one run, interleaved
 repetitions.
 
     python benchmarks/real_model.py [--steps 3000] [--repeats 11] [--integrator implicitfast]
+    python benchmarks/real_model.py --models [MODEL.xml ...]
 
 Prints each model's step time, the ratio hill_mj / native, the added cost per muscle-step, and how
 much of the run had contacts (so that the comparison includes the constraint solver's work).
+
+With ``--models``: for the models of models/realistic.py, the walker and any MJCF paths given, the
+converted / native step ratio at the model's own time step (interleaved, one run, median of the
+pairs) beside the stability figures at that step (max muscle force / F0 and chatter, at zero and
+random 0-0.5 excitations, hill_mj.compare): a speed figure counts only where the muscles are stable.
 """
 
 from __future__ import annotations
@@ -46,12 +52,39 @@ def run(m: mujoco.MjModel, u: np.ndarray, ids: list[int]) -> tuple[float, float]
     return seconds, contact / len(u)
 
 
+def models_table(paths: list[str], repeats: int, seconds: float) -> None:
+    """Step ratio and stability at each model's own time step."""
+    from hill_mj.compare import compare
+    from hill_mj.models import realistic
+
+    paths = paths or [str(realistic.path(n)) for n in realistic.MODELS] + [str(leg.XML_PATH)]
+    print(f"mujoco {mujoco.__version__}, hill_mj engine: {'compiled' if fast.available() else 'python'}, "
+          f"{seconds:g} s runs, {repeats} interleaved timing repeats")
+    print(f"{'model':<28} {'muscles':>7} {'dt ms':>6} {'conv':>5} {'skip':>5} {'ratio':>6} "
+          f"{'maxF/F0 zero':>12} {'maxF/F0 rand':>12} {'chatter zero':>12} {'chatter rand':>12} {'finite':>6}")
+    for p in paths:
+        c = compare(p, seconds=seconds, repeats=repeats)
+        z, r = c.hill["zero"], c.hill["random"]
+        print(f"{c.name[:28]:<28} {len(c.muscles):>7} {c.timestep_s * 1e3:>6g} {len(c.converted):>5} {len(c.skipped):>5} "
+              f"{c.step_ratio:>6.3f} {z.max_force_F0:>12.3g} {r.max_force_F0:>12.3g} {z.chatter:>12d} {r.chatter:>12d} "
+              f"{str(z.finite and r.finite):>6}")
+        stable = z.finite and r.finite and max(z.max_force_F0, r.max_force_F0) <= 2 and z.chatter == r.chatter == 0
+        if not stable:
+            print(f"{'':<28} the step ratio does not count: the converted muscles are not stable at this step")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=11)
     parser.add_argument("--integrator", choices=sorted(INTEGRATORS), default="implicitfast")
+    parser.add_argument("--models", nargs="*", default=None, metavar="MODEL.xml",
+                        help="the realistic models (or these files): step ratio and stability at their own step")
+    parser.add_argument("--seconds", type=float, default=1.0, help="run length for --models, s")
     args = parser.parse_args()
+    if args.models is not None:
+        models_table(args.models, min(args.repeats, 5), args.seconds)
+        return
     models = {}
     for name, spec in (("native", leg.native_spec()), ("hill_mj", leg.hill_spec())):
         spec.option.integrator = INTEGRATORS[args.integrator]
