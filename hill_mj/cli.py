@@ -33,10 +33,11 @@ from hill_mj.protocols import (
     velocities_for_points,
 )
 from hill_mj.trace import ForceVelocityCurve, Trace
+from hill_mj.view import ViewError
 
 __all__ = ["main", "build_parser"]
 
-_USER_ERRORS = (ParameterError, ProtocolError, ClampError, ModelError, OutputError, SimulationError, FitError)
+_USER_ERRORS = (ParameterError, ProtocolError, ClampError, ModelError, OutputError, SimulationError, FitError, ViewError)
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -174,6 +175,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-unstable", action="store_true",
                    help="write the model even if hill_mj's time-step check says a muscle's force will diverge")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors and warnings (on stderr)")
+
+    p = sub.add_parser("view", help="open a model with Hill muscles in MuJoCo's interactive viewer",
+                       description="MuJoCo's viewer with hill_mj's update installed: drag the ctrl sliders (the "
+                                   "muscles' excitations) and watch the muscles. Needs a display.")
+    p.add_argument("model", metavar="MODEL.xml")
 
     p = sub.add_parser("reproduce", help="the paper's reproduction: figures, tables, report, rerun recording",
                        description="Run every simulation of Barclay, Constable & Gibbs 1993 (Figs 2-4) and "
@@ -338,6 +344,11 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         return
     if args.command == "convert":
         _convert(args, out)
+        return
+    if args.command == "view":
+        from hill_mj.view import view
+
+        view(args.model)
         return
     params = _params(args)
     csv_path = check_writable(args.csv, "CSV") if args.csv else None
