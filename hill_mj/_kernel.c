@@ -7,9 +7,9 @@
  *
  *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics (if A is there)
  *   act_dot[H] = dH/dt >= 0             the muscle's heat model
- *   act_dot[s] = v_ce = b (q P0 - P) / (a + P),  P = max(alpha (L - L_ref + s), 0)
- *                (or the optional lengthening branch above q P0, with its floor, see hill_mj/model.py),
- *                q = A exp(-(Lce/Lopt - 1)^2 / shape)  (q = A without a force-length relation).
+ *   act_dot[s] = v_ce  the velocity law of the muscle's curve family (hill_mj/curves.py) at the
+ *                current state (explicit), or (x - s)/dt with x the backward-Euler solution of the
+ *                fibre-tendon loop over the step when the actuator has actearly (hill_mj/actuator.py).
  *
  * Any other user-dyntype actuator goes to the callback that was installed before hill_mj's.
  *
@@ -23,10 +23,15 @@
 #include <math.h>
 #include <mujoco/mujoco.h>
 
-#define TAG 1938.04
+#define TAG 1938.05
 #define HEAT_LINEAR 0.0
 #define HEAT_VELOCITY_DEPENDENT 1.0
 #define HEAT_UMBERGER 2.0
+#define FAMILY_MUJOCO 1.0
+#define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
+#define MUJOCO_FIBER_DAMPING 0.01 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
+#define RESIDUAL_TOL 1e-12        /* hill_mj.actuator.RESIDUAL_TOL_L0 */
+#define MAX_ITERATIONS 60         /* hill_mj.actuator.MAX_ITERATIONS */
 #define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
 
 static mjfAct previous = NULL; /* a compiled callback installed before ours, for other actuators */
@@ -49,6 +54,140 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum A, mjtNum lopt, mjtNum
   return (rate > 1.0 ? rate : 1.0) * to_model;
 }
 
+/* hill_mj.curves: MuJoCo's active force-length, passive force-length (per fpmax) and the inverse of
+ * q FV(V) + beta V = f, in the operation order of hill_mj.actuator. */
+static mjtNum mujoco_force_length(mjtNum x, mjtNum lmin, mjtNum lmax) {
+  if (x < lmin || x > lmax) return 0.0;
+  const mjtNum a = 0.5 * (lmin + 1.0), c = 0.5 * (1.0 + lmax);
+  mjtNum t;
+  if (x <= a) { t = (x - lmin) / (a - lmin); return 0.5 * t * t; }
+  if (x <= 1.0) { t = (1.0 - x) / (1.0 - a); return 1.0 - 0.5 * t * t; }
+  if (x <= c) { t = (x - 1.0) / (c - 1.0); return 1.0 - 0.5 * t * t; }
+  t = (lmax - x) / (lmax - c);
+  return 0.5 * t * t;
+}
+
+static mjtNum mujoco_passive(mjtNum x, mjtNum lmax) {
+  if (x <= 1.0) return 0.0;
+  const mjtNum c = 0.5 * (1.0 + lmax);
+  if (x <= c) { const mjtNum t = (x - 1.0) / (c - 1.0); return 0.5 * t * t; }
+  return 0.5 + (x - c) / (c - 1.0);
+}
+
+static mjtNum mujoco_velocity(mjtNum f, mjtNum q, mjtNum fvmax) {
+  const mjtNum beta = MUJOCO_FIBER_DAMPING, y = fvmax - 1.0;
+  if (f <= -beta) return f / beta;
+  if (f <= q) {
+    if (q <= 0.0) return f / beta;
+    const mjtNum rhs = f + beta;
+    const mjtNum w = 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * q * rhs));
+    return w - 1.0;
+  }
+  const mjtNum top = q * fvmax + beta * y;
+  if (f <= top) {
+    const mjtNum rhs = top - f, qy = q / y;
+    const mjtNum z = 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * qy * rhs));
+    return y - z;
+  }
+  return (f - q * fvmax) / beta;
+}
+
+/* The constants of one muscle's velocity law (hill_mj.actuator._build's `law`). */
+typedef struct {
+  mjtNum family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax;
+} Law;
+
+/* hill_mj.actuator.ce_velocity: the CE shortening velocity at CE shortening x. */
+static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, mjtNum A) {
+  mjtNum P = k->alpha * (e + x);
+  if (P < 0.0) P = 0.0;
+  mjtNum v;
+  if (k->family == FAMILY_MUJOCO) {
+    const mjtNum xl = (k->lce_ref - x) / k->lopt;
+    const mjtNum q = A * mujoco_force_length(xl, k->lmin, k->lmax);
+    const mjtNum f = P / k->P0 - k->fpmax * mujoco_passive(xl, k->lmax);
+    v = -mujoco_velocity(f, q, k->ecc) * (k->b * k->P0 / k->a);
+  } else {
+    mjtNum q = A;
+    if (k->shape > 0.0) {
+      const mjtNum xx = (k->lce_ref - x) / k->lopt - 1.0;
+      q = A * exp(-xx * xx / k->shape);
+    }
+    if (k->fpmax > 0.0) P = P - k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) / k->lopt, k->lmax);
+    const mjtNum qP0 = q * k->P0;
+    if (k->ecc > 0.0 && P > qP0) { /* lengthening branch, towards the eccentric plateau ecc q P0 */
+      const mjtNum floor = -(lengthening > 0.0 ? lengthening : 0.0) - (P - qP0) / (k->alpha * k->tau_y);
+      const mjtNum den = k->ecc * qP0 - P;
+      v = den > 0.0 ? k->b * (k->ecc - 1.0) * qP0 / (k->a + qP0) * (qP0 - P) / den : floor;
+      if (v < floor) v = floor;
+    } else if (P < 0.0) { /* the passive element pulls harder than the SE: the CE recoils */
+      const mjtNum ceiling = (lengthening < 0.0 ? -lengthening : 0.0) - P / (k->alpha * k->tau_y);
+      v = k->b * qP0 / k->a;
+      if (v < ceiling) v = ceiling;
+    } else {
+      v = k->b * (qP0 - P) / (k->a + P);
+    }
+  }
+  if (k->vcap > 0.0) {
+    if (v < -k->vcap) v = -k->vcap;
+    else if (v > k->vcap) v = k->vcap;
+  }
+  return v;
+}
+
+/* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x), bracketed, Illinois. */
+static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
+  const mjtNum v0 = ce_velocity(k, e, lengthening, s, A);
+  if (v0 == 0.0) return s;
+  mjtNum lo = s, f_lo = -dt * v0;
+  mjtNum hi = s + dt * v0;
+  mjtNum f_hi = hi - s - dt * ce_velocity(k, e, lengthening, hi, A);
+  if (f_hi == 0.0) return hi;
+  if ((f_hi > 0.0) == (f_lo > 0.0)) {
+    const mjtNum span = dt * (k->vcap > 0.0 ? k->vcap : fabs(v0));
+    lo = s - span;
+    hi = s + span;
+    f_lo = lo - s - dt * ce_velocity(k, e, lengthening, lo, A);
+    f_hi = hi - s - dt * ce_velocity(k, e, lengthening, hi, A);
+    if ((f_hi > 0.0) == (f_lo > 0.0)) return s + dt * v0;
+  }
+  mjtNum x = hi;
+  for (int it = 0; it < MAX_ITERATIONS; it++) {
+    x = hi - f_hi * (hi - lo) / (f_hi - f_lo);
+    const mjtNum f_x = x - s - dt * ce_velocity(k, e, lengthening, x, A);
+    if ((f_x > 0.0 ? f_x : -f_x) <= RESIDUAL_TOL || x == lo || x == hi) break;
+    if ((f_x > 0.0) != (f_hi > 0.0)) {
+      lo = hi;
+      f_lo = f_hi;
+    } else {
+      f_lo = 0.5 * f_lo;
+    }
+    hi = x;
+    f_hi = f_x;
+  }
+  return x;
+}
+
+/* hill_mj.actuator.activation_after: MuJoCo's activation ODE solved exactly over dt, u held. */
+static mjtNum activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_deact, mjtNum dt) {
+  if (u > a0) {
+    const mjtNum w = u - a0, c = 0.5 + 1.5 * u, T = dt / tau_act;
+    mjtNum y = T / (0.5 + 1.5 * a0);
+    for (int it = 0; it < MAX_ITERATIONS; it++) {
+      const mjtNum ey = exp(-y);
+      const mjtNum step = (c * y - 1.5 * w * (1.0 - ey) - T) / (c - 1.5 * w * ey);
+      y = y - step;
+      if (step <= 1e-15 * y) break;
+    }
+    return u - w * exp(-y);
+  }
+  if (u < a0) {
+    const mjtNum R = exp((0.5 + 1.5 * u) * dt / tau_deact) * (0.5 + 1.5 * a0) / (a0 - u);
+    return (0.5 + R * u) / (R - 1.5);
+  }
+  return a0;
+}
+
 static int is_hill(const mjModel* m, int i) {
   const int n = m->actuator_actnum[i];
   return m->actuator_dynprm[i * mjNDYN] == TAG && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
@@ -56,10 +195,12 @@ static int is_hill(const mjModel* m, int i) {
 
 static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* k = m->actuator_dynprm + i * mjNDYN;  /* TAG P0 a b alpha l_ref lce_ref 1/X shape lopt */
-  const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, ecc, vcap, tau_act, tau_deact, tau_y */
+  const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, plateau, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax */
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
-  const mjtNum P0 = k[1], a = k[2], b = k[3], alpha = k[4], l_ref = k[5], lce_ref = k[6], inv_x = k[7];
-  const mjtNum shape = k[8], lopt = k[9], ecc = g[1], vcap = g[2];
+  const Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
+  const mjtNum l_ref = k[5], inv_x = k[7];
+  const int implicit = m->actuator_actearly[i];
+  const mjtNum dt = m->opt.timestep;
   const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
   const mjtNum* act = d->act + first;
   mjtNum* dot = d->act_dot + first;
@@ -68,28 +209,17 @@ static void hill(const mjModel* m, mjData* d, int i) {
   if (n == 3) {
     const mjtNum u = clip01(d->ctrl[i]), Ac = clip01(act[0]), du = u - act[0];
     const mjtNum tau = du > 0.0 ? g[3] * (0.5 + 1.5 * Ac) : g[4] / (0.5 + 1.5 * Ac);
-    dot[0] = du / (tau > MIN_TAU ? tau : MIN_TAU);
+    mjtNum da = du / (tau > MIN_TAU ? tau : MIN_TAU);
+    if (hp[6] == ACTIVATION_EXACT && act[0] >= 0.0 && act[0] <= 1.0) { /* the ODE's own solution over the step */
+      da = (activation_after(u, act[0], g[3], g[4], dt) - act[0]) / dt;
+    }
+    dot[0] = da;
     A = Ac;
   }
-  mjtNum q = A;
-  if (shape > 0.0) {
-    const mjtNum x = (lce_ref - s) / lopt - 1.0;
-    q = A * exp(-x * x / shape);
-  }
-  mjtNum P = alpha * (d->actuator_length[i] * inv_x - l_ref + s);
-  if (P < 0.0) P = 0.0;
-  const mjtNum qP0 = q * P0;
-  mjtNum v;
-  if (ecc > 0.0 && P > qP0) { /* lengthening branch, towards the eccentric plateau ecc q P0 */
-    const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
-    const mjtNum floor = -(lengthening > 0.0 ? lengthening : 0.0) - (P - qP0) / (alpha * g[5]);
-    const mjtNum den = ecc * qP0 - P;
-    v = den > 0.0 ? b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den : floor;
-    if (v < floor) v = floor;
-    if (v < -vcap) v = -vcap;
-  } else {
-    v = b * (qP0 - P) / (a + P);
-  }
+  const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
+  const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
+  const mjtNum v = implicit ? (solve_backward_euler(&law, e, lengthening, s, A, dt) - s) / dt
+                            : ce_velocity(&law, e, lengthening, s, A);
   dot[n - 1] = v;
   const mjtNum h = hp[0], c = hp[1], code = hp[2];
   mjtNum heat;
@@ -98,7 +228,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
   } else if (code == HEAT_VELOCITY_DEPENDENT) {
     heat = A * (h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v);
   } else {
-    heat = umberger(hp, v, A, lopt, b * P0 / a);
+    heat = umberger(hp, v, A, k[9], k[3] * k[1] / k[2]);
   }
   dot[n - 2] = heat > 0.0 ? heat : 0.0; /* no heat is absorbed */
 }

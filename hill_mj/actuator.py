@@ -39,14 +39,21 @@ from typing import Callable, Iterator
 
 import mujoco
 
+from hill_mj.curves import mujoco_velocity
 from hill_mj import plugin
-from hill_mj.model import HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
+from hill_mj.model import ACTIVATION_EXACT, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
 _cache: dict[int, tuple] = {}
+
+#: The backward-Euler solve stops when the residual x - s - dt v(x) is below this, L0 (an error in
+#: the tendon stress of alpha times it: 2e-9 P0 for a tendon stretched 0.1 % of its slack length at
+#: P0), or the bracket cannot shrink any more; it never takes more than MAX_ITERATIONS evaluations.
+RESIDUAL_TOL_L0 = 1e-12
+MAX_ITERATIONS = 60
 
 
 def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
@@ -61,12 +68,16 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
     for mu in table:
         i = mu.actuator
         _, P0, a, b, alpha, l_ref, lce_ref, inv_x, shape, lopt = (float(x) for x in m.actuator_dynprm[i])
-        _, ecc, vcap, tau_act, tau_deact, tau_y = (float(x) for x in m.actuator_gainprm[i, :6])
+        _, ecc, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax = (float(x) for x in m.actuator_gainprm[i])
         h, c, code, x1, x2, x3 = (float(x) for x in m.actuator_biasprm[i, 3:9])
         heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
-        plain = mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None
+        implicit = bool(m.actuator_actearly[i])
+        exact_activation = float(m.actuator_biasprm[i, 9]) == ACTIVATION_EXACT
+        plain = (mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
+                 and fpmax == 0.0 and not implicit)
+        law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax)
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
-                   (ctrl, velocity, mu.activation_adr, lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat))
+                   (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, heat, implicit, exact_activation, law))
     _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
@@ -93,17 +104,18 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         return 0.0
     plain, length, act, dot, j_ce, j_heat, alpha, l_ref, inv_x, P0, a, b, h, c = row[0]
     s = act[j_ce]
-    P = alpha * (length[i] * inv_x - l_ref + s)
-    if P < 0.0:
-        P = 0.0
-    if plain:  # maximal activation, Hill's heat, no force-length or lengthening branch: the rig
+    if plain:  # maximal activation, Hill's heat, explicit, no force-length, passive or lengthening branch: the rig
+        P = alpha * (length[i] * inv_x - l_ref + s)
+        if P < 0.0:
+            P = 0.0
         v = b * (P0 - P) / (a + P)
         dot[j_ce] = v
         rate = h + c * v
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return 1.0
-    ctrl, velocity, j_act, lce_ref, shape, lopt, ecc, vcap, tau_act, tau_deact, tau_y, heat = row[1]
+    ctrl, velocity, j_act, tau_act, tau_deact, heat, implicit, exact_activation, law = row[1]
     A = 1.0
+    dt = m.opt.timestep
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
         u = ctrl[i]
         u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
@@ -111,27 +123,166 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         A = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
         du = u - a_raw
         tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
-        dot[j_act] = du / (tau if tau > 1e-15 else 1e-15)
-    q = A  # force capacity: activation times the force-length factor
-    if shape > 0.0:
-        x = (lce_ref - s) / lopt - 1.0
-        q = A * math.exp(-x * x / shape)
-    qP0 = q * P0
-    if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
-        lengthening = velocity[i] * inv_x
-        floor = -(lengthening if lengthening > 0.0 else 0.0) - (P - qP0) / (alpha * tau_y)
-        den = ecc * qP0 - P
-        v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else floor
-        if v < floor:  # the CE follows a lengthening MTU while its SE relaxes onto q P0
-            v = floor
-        if v < -vcap:
-            v = -vcap
+        da = du / (tau if tau > 1e-15 else 1e-15)
+        if exact_activation and 0.0 <= a_raw <= 1.0:  # the ODE's own solution over the step
+            da = (activation_after(u, a_raw, tau_act, tau_deact, dt) - a_raw) / dt
+        dot[j_act] = da
+    e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
+    lengthening = velocity[i] * inv_x
+    if implicit:
+        v = (solve_backward_euler(law, e, lengthening, s, A, dt) - s) / dt
     else:
-        v = b * (qP0 - P) / (a + P)
+        v = ce_velocity(law, e, lengthening, s, A)
     dot[j_ce] = v
     rate = A * (h + c * v) if heat is None else heat(v, A)
     dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
     return 1.0
+
+
+def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) -> float:
+    """The CE shortening velocity, L0/s, of a muscle with constants ``law`` (see :func:`_build`) at
+    CE shortening x (L0), MTU length beyond L_ref e (L0), MTU lengthening rate (L0/s) and
+    activation A: the velocity law of its curve family (:mod:`hill_mj.curves`)."""
+    family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax = law
+    P = alpha * (e + x)
+    if P < 0.0:
+        P = 0.0
+    if family == FAMILY_MUJOCO:
+        xl = (lce_ref - x) / lopt
+        q = A * _mujoco_force_length(xl, lmin, lmax)
+        f = P / P0 - fpmax * _mujoco_passive(xl, lmax)
+        v = -_mujoco_velocity(f, q, ecc) * (b * P0 / a)
+    else:
+        q = A  # force capacity: activation times the force-length factor
+        if shape > 0.0:
+            xx = (lce_ref - x) / lopt - 1.0
+            q = A * math.exp(-xx * xx / shape)
+        if fpmax > 0.0:
+            P = P - P0 * fpmax * _mujoco_passive((lce_ref - x) / lopt, lmax)
+        qP0 = q * P0
+        if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
+            floor = -(lengthening if lengthening > 0.0 else 0.0) - (P - qP0) / (alpha * tau_y)
+            den = ecc * qP0 - P
+            v = b * (ecc - 1.0) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0.0 else floor
+            if v < floor:  # the CE follows a lengthening MTU while its SE relaxes onto q P0
+                v = floor
+        elif P < 0.0:  # the passive element pulls harder than the SE: the CE recoils (hill_mj.curves)
+            ceiling = (-lengthening if lengthening < 0.0 else 0.0) - P / (alpha * tau_y)
+            v = b * qP0 / a
+            if v < ceiling:
+                v = ceiling
+        else:
+            v = b * (qP0 - P) / (a + P)
+    if vcap > 0.0:
+        if v < -vcap:
+            v = -vcap
+        elif v > vcap:
+            v = vcap
+    return v
+
+
+def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: float, dt: float) -> float:
+    """The CE shortening x at the end of a step of ``dt`` from ``s``: the root of
+    r(x) = x - s - dt v(x), v the velocity law (:func:`ce_velocity`) at the step's MTU length.
+
+    So MuJoCo's Euler update s + dt act_dot with act_dot = (x - s)/dt is the backward-Euler
+    (implicit) step of the fibre–tendon loop: stable at any dt, since the SE force it gives
+    (MuJoCo computes it from act + dt act_dot, ``actearly``) is the one the CE's law balances.
+
+    Where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root lies
+    between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
+    s -/+ dt v_cap, where v is bounded. The Illinois variant of regula falsi keeps the root
+    bracketed and converges superlinearly on smooth laws and on their kinks alike.
+    """
+    v0 = ce_velocity(law, e, lengthening, s, A)
+    if v0 == 0.0:
+        return s
+    lo, f_lo = s, -dt * v0
+    hi = s + dt * v0
+    f_hi = hi - s - dt * ce_velocity(law, e, lengthening, hi, A)
+    if f_hi == 0.0:
+        return hi
+    if (f_hi > 0.0) == (f_lo > 0.0):  # v does not fall with x here: the bracket v_cap gives
+        vcap = law[9]
+        span = dt * (vcap if vcap > 0.0 else abs(v0))
+        lo, hi = s - span, s + span
+        f_lo = lo - s - dt * ce_velocity(law, e, lengthening, lo, A)
+        f_hi = hi - s - dt * ce_velocity(law, e, lengthening, hi, A)
+        if (f_hi > 0.0) == (f_lo > 0.0):  # no sign change (only with v beyond its cap): keep Euler's
+            return s + dt * v0
+    x = hi
+    for _ in range(MAX_ITERATIONS):
+        x = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        f_x = x - s - dt * ce_velocity(law, e, lengthening, x, A)
+        if (f_x if f_x > 0.0 else -f_x) <= RESIDUAL_TOL_L0 or x == lo or x == hi:
+            break
+        if (f_x > 0.0) != (f_hi > 0.0):  # the root lies between x and hi
+            lo, f_lo = hi, f_hi
+        else:
+            f_lo = 0.5 * f_lo  # Illinois: halve the stale end's residual
+        hi, f_hi = x, f_x
+    return x
+
+
+def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: float) -> float:
+    """The activation after ``dt`` of MuJoCo's muscle activation dynamics from a0 in [0, 1] at a
+    constant excitation u in [0, 1], solved exactly rather than by an Euler step:
+
+    activating (u > a0), dA/dt = (u - A) / (tau_act (0.5 + 1.5 A)): with y = ln((u - a0)/(u - A)),
+        dt / tau_act = (0.5 + 1.5 u) y - 1.5 (u - a0) (1 - e^-y), convex and increasing in y and
+        above (0.5 + 1.5 a0) y, so Newton's method from y = dt / (tau_act (0.5 + 1.5 a0)) (right
+        of the root) converges monotonically;
+    deactivating (u < a0), dA/dt = (u - A)(0.5 + 1.5 A) / tau_deact: by partial fractions
+        (0.5 + 1.5 A)/(A - u) = R = e^((0.5 + 1.5 u) dt / tau_deact) (0.5 + 1.5 a0)/(a0 - u), so
+        A = (0.5 + R u) / (R - 1.5).
+    """
+    if u > a0:
+        w, c, T = u - a0, 0.5 + 1.5 * u, dt / tau_act
+        y = T / (0.5 + 1.5 * a0)
+        for _ in range(MAX_ITERATIONS):
+            ey = math.exp(-y)
+            step = (c * y - 1.5 * w * (1.0 - ey) - T) / (c - 1.5 * w * ey)
+            y = y - step
+            if step <= 1e-15 * y:
+                break
+        return u - w * math.exp(-y)
+    if u < a0:
+        R = math.exp((0.5 + 1.5 * u) * dt / tau_deact) * (0.5 + 1.5 * a0) / (a0 - u)
+        return (0.5 + R * u) / (R - 1.5)
+    return a0
+
+
+def _mujoco_force_length(x: float, lmin: float, lmax: float) -> float:
+    """MuJoCo's active force-length curve (hill_mj.curves.mujoco_force_length), one value."""
+    if x < lmin or x > lmax:
+        return 0.0
+    a = 0.5 * (lmin + 1.0)
+    c = 0.5 * (1.0 + lmax)
+    if x <= a:
+        t = (x - lmin) / (a - lmin)
+        return 0.5 * t * t
+    if x <= 1.0:
+        t = (1.0 - x) / (1.0 - a)
+        return 1.0 - 0.5 * t * t
+    if x <= c:
+        t = (x - 1.0) / (c - 1.0)
+        return 1.0 - 0.5 * t * t
+    t = (lmax - x) / (lmax - c)
+    return 0.5 * t * t
+
+
+def _mujoco_passive(x: float, lmax: float) -> float:
+    """MuJoCo's passive force-length curve per unit fpmax (hill_mj.curves.mujoco_passive), one value."""
+    if x <= 1.0:
+        return 0.0
+    c = 0.5 * (1.0 + lmax)
+    if x <= c:
+        t = (x - 1.0) / (c - 1.0)
+        return 0.5 * t * t
+    return 0.5 + (x - c) / (c - 1.0)
+
+
+_mujoco_velocity = mujoco_velocity  # the closed-form inverse of MuJoCo's force-velocity curve
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:

@@ -24,8 +24,10 @@ import dataclasses
 import math
 
 import mujoco
+from scipy.optimize import brentq
 
 from hill_mj import units
+from hill_mj.curves import MuJoCoCurves, mujoco_passive
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
@@ -46,6 +48,20 @@ class AttachedMuscle:
     length_scale_m: float  # m per L0: the tendon length at the initial pose
     mass_kg: float
     max_force_N: float
+
+
+def passive_rest_stress(params: HillParams, optimal_length_L0: float, curves: MuJoCoCurves) -> float:
+    """The SE stress, mN/mm², of a relaxed muscle at rest at MTU length 1 (L0): P with
+    P = P0 fpmax FP(Lce / Lopt) and Lce = 1 - Lse0 - P / alpha (the passive element and the SE
+    in series, :mod:`hill_mj.curves`); 0 where the fibre is not stretched beyond its optimum."""
+    p = params
+
+    def excess(P: float) -> float:
+        lce = p.Lce0_L0 - P / p.alpha_mN_mm2_per_L0
+        return P - p.P0_mN_mm2 * curves.fpmax * float(mujoco_passive(lce / optimal_length_L0, curves.lmax))
+
+    top = -excess(0.0)  # the passive stress with a slack SE: the rest stress lies in [0, top]
+    return 0.0 if top <= 0.0 else float(brentq(excess, 0.0, top, xtol=1e-14, rtol=1e-15))
 
 
 def tendon_lengths_at_reset(spec: mujoco.MjSpec) -> dict[str, float]:
@@ -89,6 +105,10 @@ def attach_muscle(
     eccentric_force_ratio: float = ECCENTRIC_FORCE_RATIO,
     heat_model: HeatModel | None = None,
     tendon_length_m: float | None = None,
+    curves: str = "hill",
+    mujoco_curves: MuJoCoCurves | None = None,
+    implicit: bool = True,
+    activation_update: str | None = None,
     replace: bool = False,
 ) -> AttachedMuscle:
     """Add a Hill MTU called ``name`` on the tendon ``tendon`` (fixed or spatial) of ``spec``.
@@ -112,8 +132,22 @@ def attach_muscle(
         heat_model: one of :mod:`hill_mj.energetics` (default: Hill 1938).
         tendon_length_m: the tendon's length at the initial pose, if known (else the spec is
             compiled to measure it).
+        curves: the CE's curve family (:mod:`hill_mj.curves`): "hill" (Hill's hyperbola, the
+            options above) or "mujoco" (MuJoCo's own curves from ``mujoco_curves``, including its
+            vmax; ``b_per_s``, ``force_length`` and ``eccentric_force_ratio`` then do not apply).
+        mujoco_curves: a MuJoCo muscle's curves (:class:`hill_mj.curves.MuJoCoCurves`; default
+            MuJoCo's defaults for the "mujoco" family); for the "hill" family its ``fpmax`` and
+            ``lmax`` give the passive element (None: none).
+        implicit: the backward-Euler update of the fibre–tendon loop, stable at any time step
+            (default); False for the explicit one.
+        activation_update: "exact" (the default with ``implicit``: the activation ODE solved over
+            the step, accurate at any time step) or "euler" (MuJoCo's own Euler step of it, as its
+            muscles have; the default without ``implicit``, and what conversions use).
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (as
             :func:`hill_mj.convert_muscles` does).
+
+    With a passive element the muscle's reference state (the model's initial pose) is its rest:
+    the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`).
     """
     owner = f"attach_muscle({name!r})"
     shape = preset(fiber)
@@ -129,6 +163,13 @@ def attach_muscle(
         F0 = float(units.stress_to_force_N(P0, _value(owner, "pcsa_mm2", pcsa_mm2, "mm²")))
     area_mm2 = float(units.force_N_to_stress(F0, 1.0)) / P0  # F0 / P0 in mm²
     a_rel = shape.a_rel if a_rel is None else _value(owner, "a_rel", a_rel, "(a/P0)")
+    if curves == "mujoco":
+        mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
+        if b_per_s is not None:
+            raise ParameterError(f"{owner}: b_per_s belongs to the 'hill' curves; the 'mujoco' curves take their "
+                                 f"speed from mujoco_curves.vmax_Lopt_s")
+        b_per_s = mujoco_curves.vmax_Lopt_s * a_rel  # so that Vmax = b / a_rel = vmax
+        force_length, eccentric_force_ratio = False, 0.0
     b_per_s = shape.b_L0_s / shape.Lce0_L0 if b_per_s is None else _value(owner, "b_per_s", b_per_s, "L_opt/s")
     if tendon_strain is not None and se_stiffness_N_m is not None:
         raise ParameterError(f"{owner}: give at most one of tendon_strain and se_stiffness_N_m")
@@ -172,8 +213,10 @@ def attach_muscle(
         params = HillParams(P0, a_rel * P0, b_per_s * L_opt / X, alpha, Lse0, k, density)
     except ParameterError as exc:
         raise ParameterError(f"{owner}: {exc}") from None
-    add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0, heat_model=heat_model,
+    pull = 0.0 if mujoco_curves is None else passive_rest_stress(params, L_opt / X, mujoco_curves)
+    add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
-               length_scale_m=X, mass_kg=mass, replace=replace)
+               length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves, implicit=implicit,
+               activation_update=activation_update or ("exact" if implicit else "euler"), replace=replace)
     return AttachedMuscle(name, params, F, X, mass, F0)

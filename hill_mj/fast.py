@@ -72,6 +72,7 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
     """Both kernels on a model with every kind of muscle, in a few states: the same act_dot, bit for bit."""
     from hill_mj import energetics
     from hill_mj.actuator import update
+    from hill_mj.curves import MuJoCoCurves
     from hill_mj.model import FORCE_LENGTH_SHAPE, add_muscle
     from hill_mj.params import ACTIVATION_PRESETS, HillParams
 
@@ -82,6 +83,11 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
         {"heat_model": energetics.ShorteningHeat(20.0, 0.5), "activation": ACTIVATION_PRESETS["soleus"]},
         {"heat_model": energetics.Umberger2003(0.4), "eccentric_force_ratio": 1.8},
         {"activation": ACTIVATION_PRESETS["edl"], "eccentric_force_ratio": 1.5},
+        {"activation": ACTIVATION_PRESETS["edl"], "eccentric_force_ratio": 1.8, "force_length_shape": FORCE_LENGTH_SHAPE,
+         "mujoco_curves": MuJoCoCurves(), "implicit": True},
+        {"activation": ACTIVATION_PRESETS["soleus"], "curves": "mujoco", "mujoco_curves": MuJoCoCurves(fvmax=1.4),
+         "implicit": True, "heat_model": energetics.Umberger2003(0.5)},
+        {"activation": ACTIVATION_PRESETS["edl"], "curves": "mujoco", "implicit": True, "activation_update": "exact"},
     ]
     for i, options in enumerate(kinds):
         body = spec.worldbody.add_body(pos=[1, i, 0])
@@ -89,6 +95,7 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
         body.add_geom(size=[0.02, 0, 0], mass=1.0)
         spec.add_tendon(name=f"t{i}").wrap_joint(f"j{i}", 1.0)
         add_muscle(spec, HillParams.edl(), name=f"m{i}", tendon=f"t{i}", **options)
+    spec.option.timestep = 0.002
     m = spec.compile()
     rng = np.random.default_rng(0)
     for _ in range(5):

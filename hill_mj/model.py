@@ -36,10 +36,19 @@ is tagged with :data:`TAG` in ``dynprm[0]``, so that a compiled callback can rec
 muscle of any model by itself, with no lookup and no cache:
 
     dynprm  = [TAG, P0, a, b, alpha, L_ref, Lce_ref, 1/X, fl_shape, Lopt]   (the CE and SE)
-    gainprm = [-alpha F, ecc_ratio, v_cap, tau_act, tau_deact, tau_yield, 0, ...]  (fixed gain reads [0])
-    biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, 0]  (affine reads [0:3])
+    gainprm = [-alpha F, plateau, v_cap, tau_act, tau_deact, tau_yield, family, fpmax, lmin, lmax]
+              (fixed gain reads [0]; plateau: the hill family's eccentric_force_ratio, the mujoco
+              family's fvmax; family, fpmax, lmin, lmax: :mod:`hill_mj.curves`)
+    biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
+              (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
+              0: MuJoCo's own Euler step of it)
 
-:func:`muscles` checks that these constants and the numeric agree.
+The actuator's ``actearly`` flag says how the fibre–tendon loop is integrated: off, explicitly
+(act_dot = v_ce at the current state, as the slider rig of the paper's reproduction does); on, by
+backward Euler (act_dot = (x - s)/dt with x the implicit solution over the step; MuJoCo then
+computes the SE force from act + dt act_dot, the force at the end of the step: stable at any time
+step, see :func:`hill_mj.actuator.solve_backward_euler`). :func:`muscles` checks that these
+constants and the numeric agree.
 
 ``L_ref`` is the MTU length (in L0) at which the SE is just taut while the CE has its reference
 length ``L_ref - Lse0``; in the slider rig it is L0 = 1. Storing s rather than Lce in ``act``
@@ -53,7 +62,9 @@ import math
 
 import mujoco
 import numpy as np
+from scipy.optimize import brentq
 
+from hill_mj.curves import FAMILY_CODES, MUJOCO_FIBER_DAMPING, MuJoCoCurves, mujoco_passive
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 
@@ -64,6 +75,7 @@ __all__ = [
     "muscles",
     "muscle",
     "relax",
+    "rest_shortening",
     "check_time_step",
     "loop_rate_per_s",
     "kernel_constants",
@@ -76,7 +88,7 @@ __all__ = [
 
 NUMERIC_PREFIX = "hill_mj/"
 #: Layout of the custom numeric ``hill_mj/<name>``: a layout version, then the fields below.
-NUMERIC_VERSION = 4.0
+NUMERIC_VERSION = 5.0
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
     "heat_model", "heat_p1", "heat_p2", "heat_p3",
@@ -84,10 +96,19 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "force_length_shape", "optimal_length_L0",  # shape 0: no force-length relation
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
+    "curve_family", "fpmax", "lmin", "lmax", "fvmax",  # hill_mj.curves; fpmax 0: no passive element
+    "implicit",  # 1: backward-Euler update (actearly), 0: explicit
+    "activation_update",  # ACTIVATION_UPDATES code
 )
 #: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
 #: the layout number is in the decimals).
-TAG = 1938.04
+TAG = 1938.05
+#: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
+FAMILY_HILL, FAMILY_MUJOCO = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"]
+#: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
+#: exact solution of the same ODE over the step (excitation held), accurate at any time step.
+ACTIVATION_EULER, ACTIVATION_EXACT = 0.0, 1.0
+ACTIVATION_UPDATES = {"euler": ACTIVATION_EULER, "exact": ACTIVATION_EXACT}
 #: Heat-model codes in biasprm[5]: dH/dt = max(A (h + c v), 0) (0), Hill's with a velocity-dependent
 #: coefficient (1), Umberger 2003 (2).
 HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER = 0.0, 1.0, 2.0
@@ -126,15 +147,20 @@ class ModelError(ValueError):
 
 def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: float, activation: Activation | None,
                      force_length_shape: float, optimal_length: float, eccentric: float, force_scale: float,
-                     length_scale: float) -> tuple[list[float], list[float], list[float]]:
+                     length_scale: float, family: float = 0.0, fpmax: float = 0.0, lmin: float = 0.0,
+                     lmax: float = 0.0, fvmax: float = 0.0, implicit: bool = False,
+                     activation_update: float = 0.0) -> tuple[list[float], list[float], list[float]]:
     """The dynprm, gainprm and biasprm of a Hill actuator (see the module docstring)."""
     p, F, X = params, force_scale, length_scale
     alpha = p.alpha_mN_mm2_per_L0
     dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
               force_length_shape, optimal_length]
     taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
-    lengthening = [eccentric, ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s, *taus, YIELD_TIME_S] if eccentric > 0 else [0.0, 0.0, *taus, 0.0]
-    gainprm = [-alpha * F, *lengthening]
+    plateau = fvmax if family == FAMILY_MUJOCO else eccentric
+    capped = eccentric > 0 or fpmax > 0 or implicit or family == FAMILY_MUJOCO
+    vcap = ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s if capped else 0.0
+    tau_y = YIELD_TIME_S if eccentric > 0 or fpmax > 0 else 0.0
+    gainprm = [-alpha * F, plateau, vcap, *taus, tau_y, family, fpmax, lmin, lmax]
     linear = heat_model.linear(p)
     if linear is not None:
         heat = [linear[0], linear[1], HEAT_LINEAR]
@@ -145,7 +171,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
         heat = [0.0, 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction, heat_model.aerobic_factor,
                 p.density_kg_m3 / 1000.0]
     biasprm = [alpha * F * length_ref, -alpha * F / X, 0.0, *heat]
-    return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm + [0.0] * (10 - len(biasprm))
+    biasprm = biasprm + [0.0] * (9 - len(biasprm)) + [activation_update]
+    return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm
 
 
 def _positive(name: str, value: object, unit: str, owner: str) -> float:
@@ -169,6 +196,10 @@ def add_muscle(
     force_scale_N: float = 1.0,
     length_scale_m: float = 1.0,
     mass_kg: float | None = None,
+    curves: str = "hill",
+    mujoco_curves: MuJoCoCurves | None = None,
+    implicit: bool = False,
+    activation_update: str = "euler",
     replace: bool = False,
 ) -> None:
     """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``.
@@ -197,6 +228,18 @@ def add_muscle(
             × Vmax. Limb models need it: without it a relaxed antagonist brakes every movement.
         force_scale_N, length_scale_m: F and X of the module docstring (1 for the slider rig).
         mass_kg: the muscle's mass, for reports; None if not known.
+        curves: the CE's curve family (:mod:`hill_mj.curves`): "hill" (Hill's hyperbola with the
+            options above) or "mujoco" (MuJoCo's own force–length, force–velocity and passive
+            curves, with ``mujoco_curves``; its vmax is ``params``' Vmax = b P0 / a, and the
+            force-length and lengthening options above do not apply).
+        mujoco_curves: the "mujoco" family's curves (default: MuJoCo's defaults); for the "hill"
+            family, its ``fpmax`` and ``lmax`` give the passive element (None: no passive element).
+        implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
+            ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
+            required for the "mujoco" family).
+        activation_update: "euler", MuJoCo's own Euler step of the activation (as for its
+            muscles), or "exact", the exact solution of the same ODE over the step with the
+            excitation held (:func:`hill_mj.actuator.activation_after`; needs ``implicit``).
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (keeping its
             position among the actuators, hence its ctrl index, and its ctrlrange if it has one);
             otherwise ``name`` must be new.
@@ -228,13 +271,38 @@ def add_muscle(
         raise ParameterError(f"{owner}: force_length_shape = {force_length_shape!r}: must be 0 (off) or positive")
     if not (isinstance(eccentric_force_ratio, (int, float)) and (eccentric_force_ratio == 0 or 1 < eccentric_force_ratio < math.inf)):
         raise ParameterError(f"{owner}: eccentric_force_ratio = {eccentric_force_ratio!r}: must be 0 (off) or above 1")
+    if curves not in FAMILY_CODES:
+        raise ParameterError(f"{owner}: curves = {curves!r}: choose one of {', '.join(FAMILY_CODES)}")
+    if mujoco_curves is not None and not isinstance(mujoco_curves, MuJoCoCurves):
+        raise TypeError(f"{owner}: mujoco_curves must be a hill_mj.curves.MuJoCoCurves or None, "
+                        f"got {type(mujoco_curves).__name__}")
+    if not isinstance(implicit, bool):
+        raise TypeError(f"{owner}: implicit must be True or False, got {implicit!r}")
+    if activation_update not in ACTIVATION_UPDATES:
+        raise ParameterError(f"{owner}: activation_update = {activation_update!r}: choose one of "
+                             f"{', '.join(ACTIVATION_UPDATES)}")
+    if activation_update == "exact" and not implicit:
+        raise ParameterError(f"{owner}: activation_update = 'exact' needs implicit=True")
+    family = FAMILY_CODES[curves]
+    if family == FAMILY_MUJOCO:
+        if not implicit:
+            raise ParameterError(f"{owner}: curves = 'mujoco' needs implicit=True (MuJoCo's curves are flat where "
+                                 f"a relaxed fibre yields, too stiff for an explicit update)")
+        if force_length_shape or eccentric_force_ratio:
+            raise ParameterError(f"{owner}: force_length_shape and eccentric_force_ratio belong to the 'hill' family; "
+                                 f"the 'mujoco' family takes its curves from mujoco_curves")
+        mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
+    curve = (family, 0.0, 0.0, 0.0, 0.0) if mujoco_curves is None else (
+        family, mujoco_curves.fpmax, mujoco_curves.lmin if family == FAMILY_MUJOCO else 0.0, mujoco_curves.lmax,
+        mujoco_curves.fvmax if family == FAMILY_MUJOCO else 0.0)
     lopt = float(length_ref_L0 - params.Lse0_L0) if optimal_length_L0 is None else _positive(
         "optimal_length_L0", optimal_length_L0, "L0", owner)
     F = _positive("force_scale_N", force_scale_N, "N per mN/mm²", owner)
     X = _positive("length_scale_m", length_scale_m, "m per L0", owner)
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
     dynprm, gainprm, biasprm = kernel_constants(params, heat_model, float(length_ref_L0), activation,
-                                                float(force_length_shape), lopt, float(eccentric_force_ratio), F, X)
+                                                float(force_length_shape), lopt, float(eccentric_force_ratio), F, X,
+                                                *curve, implicit, ACTIVATION_UPDATES[activation_update])
 
     act = spec.actuator(name) if replace else spec.add_actuator(name=name)
     act.trntype, act.target = mujoco.mjtTrn.mjTRN_TENDON, tendon
@@ -245,7 +313,7 @@ def add_muscle(
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-FORCE_LIMIT, 0.0]
     act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    act.actearly = False
+    act.actearly = implicit
     if activation is not None:
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [0.0, 1.0]
@@ -253,7 +321,8 @@ def add_muscle(
     record = [getattr(params, f.name) for f in dataclasses.fields(HillParams)] + [
         float(length_ref_L0), heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
-        float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass,
+        float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
+        ACTIVATION_UPDATES[activation_update],
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
@@ -281,10 +350,19 @@ class Muscle:
     force_scale_N: float
     length_scale_m: float
     mass_kg: float | None
+    curves: str  # the curve family (hill_mj.curves)
+    mujoco_curves: MuJoCoCurves | None  # the mujoco family's curves, or the hill family's passive element
+    implicit: bool  # backward-Euler update (actearly) rather than explicit
+    activation_update: str  # "euler" (MuJoCo's) or "exact"
     actuator: int  # the muscle's actuator: its ctrl is the excitation, its force the SE force
     ce_adr: int  # index in d.act (and d.act_dot) of the CE shortening s = Lce_ref - Lce
     heat_adr: int  # index in d.act of H
     activation_adr: int  # index in d.act of the activation A, else -1
+
+    @property
+    def max_force_N(self) -> float:
+        """Maximal isometric force F0, N (P0 times the force scale)."""
+        return self.params.P0_mN_mm2 * self.force_scale_N
 
     @property
     def ce_length_ref_L0(self) -> float:
@@ -377,6 +455,22 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
             raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
         length_ref, shape, lopt = values["length_ref_L0"], values["force_length_shape"], values["optimal_length_L0"]
         ecc, F, X = values["eccentric_force_ratio"], values["force_scale_N"], values["length_scale_m"]
+        family, fpmax, lmin, lmax, fvmax = (values[f] for f in ("curve_family", "fpmax", "lmin", "lmax", "fvmax"))
+        implicit = values["implicit"] == 1.0
+        updates = {code: name for name, code in ACTIVATION_UPDATES.items()}
+        _check(values["activation_update"] in updates, numeric_name,
+               f"activation_update code {values['activation_update']!r} is not one of {ACTIVATION_UPDATES}")
+        activation_update = updates[values["activation_update"]]
+        names = {code: name for name, code in FAMILY_CODES.items()}
+        _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")
+        curves = names[family]
+        if family == FAMILY_MUJOCO:
+            mujoco_curves = MuJoCoCurves(lmin=lmin, lmax=lmax, vmax_Lopt_s=params.Vmax_L0_s / lopt, fpmax=fpmax,
+                                         fvmax=fvmax)
+        elif fpmax > 0:
+            mujoco_curves = MuJoCoCurves(lmax=lmax, fpmax=fpmax)
+        else:
+            mujoco_curves = None
 
         k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
         if k < 0:
@@ -389,7 +483,11 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"actuator {name!r} must act on a tendon with dyntype user, actdim {actdim}, a fixed gain "
                f"and an affine bias")
         # MuJoCo's own SE force, and the constants the callback reads, must both match the record.
-        expected = kernel_constants(params, heat_model, length_ref, activation, shape, lopt, ecc, F, X)
+        expected = kernel_constants(params, heat_model, length_ref, activation, shape, lopt, ecc, F, X,
+                                    family, fpmax, lmin, lmax, fvmax, implicit, ACTIVATION_UPDATES[activation_update])
+        _check(bool(model.actuator_actearly[k]) == implicit, numeric_name,
+               f"actuator {name!r} has actearly = {bool(model.actuator_actearly[k])}, but its numeric says "
+               f"implicit = {implicit} (actearly is on exactly for the backward-Euler update)")
         gain, bias = float(model.actuator_gainprm[k, 0]), model.actuator_biasprm[k, :3]
         _check(_close([gain, *bias], [expected[1][0], *expected[2][:3]]), numeric_name,
                f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = "
@@ -412,6 +510,10 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 force_scale_N=F,
                 length_scale_m=X,
                 mass_kg=values["mass_kg"] or None,
+                curves=curves,
+                mujoco_curves=mujoco_curves,
+                implicit=implicit,
+                activation_update=activation_update,
                 actuator=k,
                 ce_adr=first + actdim - 1,
                 heat_adr=first + actdim - 2,
@@ -436,11 +538,12 @@ def muscle(model: mujoco.MjModel, name: str) -> Muscle:
 def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = None) -> None:
     """Put Hill muscles (all, or those in ``names``) at rest in ``data``'s current pose.
 
-    A muscle at rest has no activation and its SE just taut, carrying no force: its CE spans the
-    rest of the tendon, s = L_ref - L. Muscles are built at rest in the model's initial pose
-    (``mj_resetData`` restores that); call this after posing a model elsewhere (``qpos``), before
-    stepping, or the first step meets an SE stretched or slack by the change in tendon length.
-    The heat stays as it was. Positions are brought up to date first (``mj_fwdPosition``).
+    A muscle at rest has no activation and its SE carries what its passive element pulls (nothing
+    without one: the SE is just taut, s = L_ref - L): :func:`rest_shortening`. Muscles are built at
+    rest in the model's initial pose (``mj_resetData`` restores that); call this after posing a
+    model elsewhere (``qpos``), before stepping, or the first step meets an SE stretched or slack
+    by the change in tendon length. The heat stays as it was. Positions are brought up to date
+    first (``mj_fwdPosition``).
     """
     table = muscles(model)
     if names is not None:
@@ -452,9 +555,31 @@ def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = 
         table = tuple(mu for mu in table if mu.name in names)
     mujoco.mj_fwdPosition(model, data)
     for mu in table:
-        data.act[mu.ce_adr] = mu.length_ref_L0 - mu.length(data)
+        data.act[mu.ce_adr] = rest_shortening(mu, mu.length(data))
         if mu.activation_adr >= 0:
             data.act[mu.activation_adr] = 0.0
+
+
+def rest_shortening(mu: Muscle, length_L0: float) -> float:
+    """The CE shortening s, L0, of a relaxed muscle at rest at MTU length ``length_L0``: its SE
+    stress alpha (L - L_ref + s), tension only, equals its passive element's P0 fpmax FP(Lce/Lopt),
+    Lce = Lce_ref - s (:mod:`hill_mj.curves`). The left side rises with s and the right falls, so
+    the root is unique; without a passive element it is s = L_ref - L (the SE just taut)."""
+    taut = mu.length_ref_L0 - length_L0
+    c = mu.mujoco_curves
+    if c is None or c.fpmax == 0.0:
+        return taut
+    p = mu.params
+    alpha, lopt = p.alpha_mN_mm2_per_L0, mu.optimal_length_L0
+
+    def passive(s: float) -> float:
+        return p.P0_mN_mm2 * c.fpmax * float(mujoco_passive((mu.ce_length_ref_L0 - s) / lopt, c.lmax))
+
+    pull = passive(taut)
+    if pull == 0.0:
+        return taut
+    # g(s) = alpha (s - taut) - passive(s): g(taut) < 0 <= g(taut + pull / alpha)
+    return float(brentq(lambda s: alpha * (s - taut) - passive(s), taut, taut + pull / alpha, xtol=1e-15, rtol=1e-15))
 
 
 #: Largest rate of the fibre–tendon loop times the time step that hill_mj accepts without a
@@ -470,6 +595,8 @@ def loop_rate_per_s(mu: Muscle) -> float:
     step longer than 1/rate overshoots the isometric force, beyond 2/rate it diverges. (Near
     P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
     p = mu.params
+    if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
+        return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)
     return max(rate, 1.0 / YIELD_TIME_S) if mu.eccentric_force_ratio > 0 else rate
 
@@ -477,10 +604,13 @@ def loop_rate_per_s(mu: Muscle) -> float:
 def check_time_step(model: mujoco.MjModel) -> list[str]:
     """One message per Hill muscle whose fibre–tendon loop is too fast for the model's time step
     (:func:`loop_rate_per_s` × timestep > :data:`MAX_RATE_TIMES_STEP`); empty if all are fine.
-    Such a muscle's force overshoots and oscillates, or diverges, without any MuJoCo warning."""
+    Such a muscle's force overshoots and oscillates, or diverges, without any MuJoCo warning.
+    Muscles with the backward-Euler update (``implicit``) are stable at any time step and pass."""
     dt = float(model.opt.timestep)
     problems = []
     for mu in muscles(model):
+        if mu.implicit:
+            continue
         rate = loop_rate_per_s(mu)
         if rate * dt > MAX_RATE_TIMES_STEP:
             problems.append(

@@ -54,7 +54,7 @@ def _locked_run(m, seconds, excitation=None):
 
 
 def test_attached_spatial_muscle_reproduces_the_slider_isometric_rise():
-    spec, att = _soleus_like()
+    spec, att = _soleus_like(implicit=False)  # the slider rig's explicit update (RK4)
     p = hill_mj.HillParams.soleus()
     for field in ("P0_mN_mm2", "a_mN_mm2", "b_L0_s", "alpha_mN_mm2_per_L0", "Lse0_L0", "k_mW_g"):
         assert getattr(att.params, field) == pytest.approx(getattr(p, field), rel=1e-12), field
@@ -106,6 +106,7 @@ def test_full_activation_reproduces_maximal_activation_exactly():
     d = mujoco.MjData(m_a)
     mu = hill_mj.muscle(m_a, "sol")
     d.act[mu.activation_adr] = 1.0
+    d.ctrl[mu.actuator] = 1.0  # fully excited: the activation stays 1 over the step
     d.qpos[:] = 0.01
     d2 = mujoco.MjData(m_m)
     d2.qpos[:] = 0.01
@@ -120,7 +121,7 @@ def test_activation_dynamics_are_mujocos_own(engine):
     # dA/dt is MuJoCo's muscle activation (mju_muscleDynamics, Millard 2013), to the bit, for
     # excitations and activations inside and outside [0, 1].
     act = hill_mj.Activation(0.015, 0.06)
-    spec, _ = _soleus_like(activation=act)
+    spec, _ = _soleus_like(activation=act, activation_update="euler")
     m = spec.compile()
     d = mujoco.MjData(m)
     mu = hill_mj.muscle(m, "sol")
@@ -134,7 +135,7 @@ def test_activation_dynamics_are_mujocos_own(engine):
 
 
 def test_force_length_relation_scales_the_capacity():
-    spec, _ = _soleus_like(force_length=True)
+    spec, _ = _soleus_like(force_length=True, implicit=False)  # the velocity law itself
     m = spec.compile()
     d = mujoco.MjData(m)
     mu = hill_mj.muscle(m, "sol")
@@ -244,3 +245,28 @@ def test_a_relaxed_muscle_being_stretched_yields_smoothly():
     assert np.all(np.diff(forces) < 0)
     assert forces[25] < 0.01 * p.P0_mN_mm2 and forces[-1] < 1e-6 * p.P0_mN_mm2
     assert mu.heat(d) == 0.0  # a relaxed muscle being stretched neither produces nor absorbs heat
+
+
+@pytest.mark.parametrize("dt", [1e-4, 1e-3, 5e-3, 2e-2])
+def test_the_exact_activation_update_solves_mujocos_activation_ode(engine, dt):
+    # activation_update="exact": MuJoCo's Euler step of A is replaced by the ODE's solution over the
+    # step (excitation held), checked against scipy's DOP853 on mju_muscleDynamics itself.
+    from scipy.integrate import solve_ivp
+
+    act = hill_mj.Activation(0.01, 0.04)
+    spec, _ = _soleus_like(activation=act)  # implicit, so the exact update is the default
+    spec.option.timestep = dt
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "sol")
+    assert mu.activation_update == "exact"
+    prm = np.array([act.tau_act_s, act.tau_deact_s, 0.0])
+    with hill_mj.installed(engine):
+        for u, a in [(1.0, 0.0), (0.3, 0.0), (0.7, 0.5), (0.0, 1.0), (0.2, 0.9), (0.5, 0.5)]:
+            d.ctrl[mu.actuator], d.act[mu.activation_adr] = u, a
+            mujoco.mj_forward(m, d)
+            after = a + dt * d.act_dot[mu.activation_adr]
+            ref = solve_ivp(lambda t, y: [mujoco.mju_muscleDynamics(u, y[0], prm)], (0.0, dt), [a], method="DOP853",
+                            rtol=1e-12, atol=1e-14).y[0, -1]
+            assert after == pytest.approx(ref, abs=1e-10)
+            assert min(a, u) - 1e-15 <= after <= max(a, u) + 1e-15  # never overshoots the excitation

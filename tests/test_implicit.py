@@ -1,0 +1,189 @@
+"""The backward-Euler update of the fibre–tendon loop: stable at 0.5–5 ms steps for a loop 10x faster
+than the step, within 2 % F0 of an independent stiff solver (scipy's Radau) on the same ODE, and
+converging to it as dt -> 0."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import hill_mj
+from hill_mj import actuator, hill
+from hill_mj.curves import MUJOCO_FIBER_DAMPING, MuJoCoCurves
+
+from conftest import slider_spec
+
+F0_N = 100.0
+OPT_M, SLACK_M = 0.4, 0.6  # the fibre is optimal at the slider's reset length of 1 m
+CURVES = MuJoCoCurves(vmax_Lopt_s=1.5, fpmax=1.3, fvmax=1.4)
+# MTU length (m) against time (s): an isometric rise, then one cycle of a raised cosine, shortening then
+# lengthening back (a smooth transient: velocity and force are continuous), its peak speed a fraction
+# of vmax.
+T_HOLD, T_END = 0.15, 0.35
+FREQ_HZ = 1.0 / (T_END - T_HOLD)
+
+
+def mtu_length_m(t: float, peak_vmax: float = 0.3) -> tuple[float, float]:
+    """Imposed MTU length, m, and its rate, m/s."""
+    if t < T_HOLD:
+        return 1.0, 0.0
+    w = 2.0 * math.pi * FREQ_HZ
+    depth = peak_vmax * CURVES.vmax_Lopt_s * OPT_M / (math.pi * FREQ_HZ)
+    return 1.0 - 0.5 * depth * (1.0 - math.cos(w * (t - T_HOLD))), -0.5 * depth * w * math.sin(w * (t - T_HOLD))
+
+
+def stiffness_for_rate(family: str, rate_per_s: float) -> float:
+    """Tendon stiffness, N/m, that makes the loop relax at ``rate_per_s`` at the isometric force."""
+    p = hill_mj.preset("edl")
+    vmax_L0 = CURVES.vmax_Lopt_s * OPT_M  # X = 1 m: L0 = 1 m
+    if family == "hill":
+        b = p.b_L0_s / p.Lce0_L0 * OPT_M
+        alpha = rate_per_s * (p.a_mN_mm2 + p.P0_mN_mm2) / b  # alpha b / (a + P0)
+    else:
+        alpha = rate_per_s * p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING) / vmax_L0  # alpha vmax / (P0 FV'(0))
+    return alpha * (F0_N / p.P0_mN_mm2)  # X = 1 m
+
+
+def build(family: str, dt: float, stiffness_N_m: float) -> mujoco.MjModel:
+    spec = slider_spec(1, "Euler")
+    spec.option.timestep = dt
+    hill_mj.attach_muscle(spec, name="m", tendon="mtu0", fiber="edl", max_force_N=F0_N, optimal_length_m=OPT_M,
+                          tendon_slack_length_m=SLACK_M, se_stiffness_N_m=stiffness_N_m, curves=family,
+                          mujoco_curves=CURVES)
+    return spec.compile()
+
+
+def simulate(m: mujoco.MjModel, peak_vmax: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) and muscle forces (N) over the protocol: each force is the one MuJoCo applied over
+    the step starting at that time (with the activation and MTU length there, and the CE state
+    the backward-Euler step reaches: ``actearly``)."""
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "m")
+    times, forces = [], []
+    with hill_mj.installed():
+        while d.time < T_END - 1e-12:
+            # MuJoCo's Euler step moves a joint by dt times its new velocity, so a clamp that moves it
+            # as MuJoCo would gives the slider the velocity of its last displacement.
+            d.qpos[0] = mtu_length_m(d.time, peak_vmax)[0]
+            d.qvel[0] = (d.qpos[0] - mtu_length_m(d.time - m.opt.timestep, peak_vmax)[0]) / m.opt.timestep
+            d.ctrl[mu.actuator] = 1.0
+            times.append(d.time)
+            mujoco.mj_step(m, d)
+            forces.append(mu.force_N(d))
+    return np.array(times), np.array(forces)
+
+
+def reference(m: mujoco.MjModel, peak_vmax: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """The same muscle's ODE, dA/dt (MuJoCo's activation dynamics) and ds/dt = v_ce (its velocity
+    law), integrated by scipy's Radau at tight tolerances on a fine grid: (times s, forces N)."""
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    row = actuator._build(m, d)[mu.actuator]
+    alpha, l_ref, inv_x = row[0][6], row[0][7], row[0][8]
+    law = row[1][-1]
+    tau_act, tau_deact = mu.activation.tau_act_s, mu.activation.tau_deact_s
+
+    def rhs(t, y):
+        A, s = y
+        L, Ldot = mtu_length_m(t, peak_vmax)
+        tau = tau_act * (0.5 + 1.5 * A) if A < 1.0 else tau_act * 2.0
+        return [(1.0 - A) / tau, actuator.ce_velocity(law, L * inv_x - l_ref, Ldot * inv_x, s, min(max(A, 0.0), 1.0))]
+
+    t_eval = np.arange(0.0, T_END + 1e-5, 1e-5)
+    sols = []
+    for start, stop in ((0.0, T_HOLD), (T_HOLD, t_eval[-1])):  # each piece of L(t) smooth
+        y0 = [0.0, 0.0] if not sols else sols[-1].y[:, -1]
+        grid = t_eval[(t_eval >= start) & (t_eval < stop)]
+        sols.append(solve_ivp(rhs, (start, stop), y0, method="Radau", t_eval=np.append(grid, stop), rtol=1e-10,
+                              atol=1e-13, max_step=1e-3))
+        assert sols[-1].success
+    t = np.concatenate([sol.t[:-1] for sol in sols])
+    s = np.concatenate([sol.y[1, :-1] for sol in sols])
+    L = np.array([mtu_length_m(x, peak_vmax)[0] for x in t])
+    return t, np.maximum(alpha * (L * inv_x - l_ref + s), 0.0) * mu.force_scale_N
+
+
+@pytest.fixture(scope="module", params=["hill", "mujoco"])
+def family(request):
+    return request.param
+
+
+# At 5 ms the first-order lag of the CE velocity behind the MTU's (half a step, as MuJoCo's own
+# velocity-dependent forces have) costs MuJoCo's steep force-velocity curve 4.6 % F0 at a peak speed of
+# 0.3 vmax; a gentler transient is within 2 % (README: the error table).
+@pytest.mark.parametrize("dt, peak_vmax", [(0.5e-3, 0.3), (1e-3, 0.3), (2e-3, 0.3), (5e-3, 0.1)])
+def test_a_loop_ten_times_faster_than_the_step_is_stable_and_accurate(family, dt, peak_vmax):
+    stiffness = stiffness_for_rate(family, 10.0 / dt)
+    m = build(family, dt, stiffness)
+    mu = hill_mj.muscle(m, "m")
+    assert hill_mj.model.loop_rate_per_s(mu) * dt == pytest.approx(10.0, rel=1e-6)
+    assert hill_mj.model.check_time_step(m) == []  # the implicit update needs no shorter step
+    t, F = simulate(m, peak_vmax)
+    t_ref, F_ref = reference(m, peak_vmax)
+    ref = np.interp(t, t_ref, F_ref)
+    error = np.abs(F - ref) / F0_N
+    assert error.max() < 0.02, f"max |F - F_ref| = {error.max():.4f} F0 at t = {t[np.argmax(error)]:.4f} s"
+    # No overshoot: the isometric rise stays below its plateau, the whole run below the reference's peak.
+    iso = t < T_HOLD
+    assert F[iso].max() <= F_ref[t_ref < T_HOLD].max() * (1 + 1e-6)
+    assert F.max() <= F_ref.max() + 0.005 * F0_N
+    # Step-to-step changes no larger than the reference's own largest change over one step.
+    k = int(round(dt / 1e-5))
+    ref_change = np.abs(F_ref[k:] - F_ref[:-k]).max()
+    assert np.abs(np.diff(F)).max() <= 1.05 * ref_change + 0.002 * F0_N
+    # no chatter: the step-to-step change does not alternate in sign with any size
+    dF = np.diff(F)
+    flips = (dF[1:] * dF[:-1] < 0) & (np.minimum(abs(dF[1:]), abs(dF[:-1])) > 0.01 * F0_N)
+    assert flips.sum() == 0
+
+
+def test_it_converges_to_the_reference_as_dt_shrinks(family):
+    stiffness = stiffness_for_rate(family, 10.0 / 5e-3)
+    errors = []
+    for dt in (2e-3, 2e-4, 2e-5):
+        m = build(family, dt, stiffness)
+        t, F = simulate(m)
+        t_ref, F_ref = reference(m) if dt == 2e-3 else (t_ref, F_ref)
+        errors.append(np.abs(F - np.interp(t, t_ref, F_ref)).max() / F0_N)
+    assert errors[2] < 1e-3 and errors[2] < errors[1] < errors[0]
+
+
+def test_the_explicit_update_diverges_where_the_implicit_one_does_not():
+    # The same fast loop (rate dt = 10) with the explicit update chatters and blows up: what the
+    # implicit update replaces.
+    dt = 2e-3
+    spec = slider_spec(1, "Euler")
+    spec.option.timestep = dt
+    hill_mj.attach_muscle(spec, name="m", tendon="mtu0", fiber="edl", max_force_N=F0_N, optimal_length_m=OPT_M,
+                          tendon_slack_length_m=SLACK_M, se_stiffness_N_m=stiffness_for_rate("hill", 10.0 / dt),
+                          implicit=False)
+    m = spec.compile()
+    assert hill_mj.model.check_time_step(m)  # and the check says so
+    t, F = simulate(m)
+    assert not np.all(np.isfinite(F)) or np.abs(np.diff(F)).max() > 0.5 * F0_N
+
+
+def test_the_backward_euler_step_of_hills_hyperbola_is_the_quadratics_root():
+    # Hill's hyperbola with a linear SE, held isometric: x = s + dt v(P(x)) is the quadratic
+    # alpha dt v² + (a + P_n + alpha dt b) v - b (q P0 - P_n) = 0 (P_n = the SE stress at s).
+    p = hill_mj.preset("edl")
+    law = (0.0, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, p.Lce0_L0, p.Lce0_L0, 0.0, 0.0,
+           10 * p.Vmax_L0_s, 0.0, 0.0, 0.0, 0.0)
+    for dt in (1e-4, 1e-3, 1e-2):
+        for P_n in (0.0, 0.3 * p.P0_mN_mm2, 0.9 * p.P0_mN_mm2, 1.2 * p.P0_mN_mm2):
+            for q in (1.0, 0.4):
+                s = P_n / p.alpha_mN_mm2_per_L0
+                x = actuator.solve_backward_euler(law, 0.0, 0.0, s, q, dt)
+                ad = p.alpha_mN_mm2_per_L0 * dt
+                B = p.a_mN_mm2 + P_n + ad * p.b_L0_s
+                root = 2 * p.b_L0_s * (q * p.P0_mN_mm2 - P_n) / (B + math.sqrt(B * B + 4 * ad * p.b_L0_s * (q * p.P0_mN_mm2 - P_n)))
+                # the solver stops at a residual of RESIDUAL_TOL_L0; r'(x) >= 1, so x is that close
+                assert abs(x - (s + dt * root)) <= 2 * actuator.RESIDUAL_TOL_L0
+    # and as dt -> 0 it is the explicit velocity, Hill's v_ce(P)
+    x = actuator.solve_backward_euler(law, 0.0, 0.0, 0.5 * p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0, 1.0, 1e-9)
+    assert (x - 0.5 * p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0) / 1e-9 == pytest.approx(
+        float(hill.ce_velocity(p, 0.5 * p.P0_mN_mm2)), rel=1e-5)
