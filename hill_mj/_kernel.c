@@ -30,7 +30,7 @@
 #define FAMILY_MUJOCO 1.0
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
 #define MUJOCO_FIBER_DAMPING 0.01 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
-#define RESIDUAL_TOL 1e-12        /* hill_mj.actuator.RESIDUAL_TOL_L0 */
+#define X_TOL 1e-11               /* hill_mj.actuator.X_TOL_L0 */
 #define MAX_ITERATIONS 60         /* hill_mj.actuator.MAX_ITERATIONS */
 #define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
 
@@ -54,48 +54,46 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum A, mjtNum lopt, mjtNum
   return (rate > 1.0 ? rate : 1.0) * to_model;
 }
 
-/* hill_mj.curves: MuJoCo's active force-length, passive force-length (per fpmax) and the inverse of
- * q FV(V) + beta V = f, in the operation order of hill_mj.actuator. */
-static mjtNum mujoco_force_length(mjtNum x, mjtNum lmin, mjtNum lmax) {
-  if (x < lmin || x > lmax) return 0.0;
-  const mjtNum a = 0.5 * (lmin + 1.0), c = 0.5 * (1.0 + lmax);
+/* The constants of one muscle's velocity law (hill_mj.actuator._build's `law`): the slots, then
+ * hill_mj.actuator.curve_constants. */
+typedef struct {
+  mjtNum family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax;
+  mjtNum vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y;
+} Law;
+
+/* hill_mj.actuator._mujoco_force_length, _mujoco_passive and _mujoco_velocity: MuJoCo's active and
+ * passive force-length curves and the inverse of q FV(V) + beta V = f, in the same operation order. */
+static mjtNum mujoco_force_length(mjtNum x, const Law* k) {
+  if (x < k->lmin || x > k->lmax) return 0.0;
   mjtNum t;
-  if (x <= a) { t = (x - lmin) / (a - lmin); return 0.5 * t * t; }
-  if (x <= 1.0) { t = (1.0 - x) / (1.0 - a); return 1.0 - 0.5 * t * t; }
-  if (x <= c) { t = (x - 1.0) / (c - 1.0); return 1.0 - 0.5 * t * t; }
-  t = (lmax - x) / (lmax - c);
+  if (x <= k->fa) { t = (x - k->lmin) * k->i1; return 0.5 * t * t; }
+  if (x <= 1.0) { t = (1.0 - x) * k->i1; return 1.0 - 0.5 * t * t; }
+  if (x <= k->fc) { t = (x - 1.0) * k->i3; return 1.0 - 0.5 * t * t; }
+  t = (k->lmax - x) * k->i3;
   return 0.5 * t * t;
 }
 
-static mjtNum mujoco_passive(mjtNum x, mjtNum lmax) {
+static mjtNum mujoco_passive(mjtNum x, const Law* k) {
   if (x <= 1.0) return 0.0;
-  const mjtNum c = 0.5 * (1.0 + lmax);
-  if (x <= c) { const mjtNum t = (x - 1.0) / (c - 1.0); return 0.5 * t * t; }
-  return 0.5 + (x - c) / (c - 1.0);
+  if (x <= k->fc) { const mjtNum t = (x - 1.0) * k->i3; return 0.5 * t * t; }
+  return 0.5 + (x - k->fc) * k->i3;
 }
 
-static mjtNum mujoco_velocity(mjtNum f, mjtNum q, mjtNum fvmax) {
-  const mjtNum beta = MUJOCO_FIBER_DAMPING, y = fvmax - 1.0;
-  if (f <= -beta) return f / beta;
+static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta, mjtNum inv_beta) {
+  const mjtNum fvmax = k->ecc, y = k->y;
+  if (f <= -beta) return f * inv_beta;
   if (f <= q) {
-    if (q <= 0.0) return f / beta;
+    if (q <= 0.0) return f * inv_beta;
     const mjtNum rhs = f + beta;
-    const mjtNum w = 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * q * rhs));
-    return w - 1.0;
+    return 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * q * rhs)) - 1.0;
   }
   const mjtNum top = q * fvmax + beta * y;
   if (f <= top) {
-    const mjtNum rhs = top - f, qy = q / y;
-    const mjtNum z = 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * qy * rhs));
-    return y - z;
+    const mjtNum rhs = top - f;
+    return y - 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * (q * k->inv_y) * rhs));
   }
-  return (f - q * fvmax) / beta;
+  return (f - q * fvmax) * inv_beta;
 }
-
-/* The constants of one muscle's velocity law (hill_mj.actuator._build's `law`). */
-typedef struct {
-  mjtNum family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax;
-} Law;
 
 /* hill_mj.actuator.ce_velocity: the CE shortening velocity at CE shortening x. */
 static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, mjtNum A) {
@@ -103,17 +101,17 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
   if (P < 0.0) P = 0.0;
   mjtNum v;
   if (k->family == FAMILY_MUJOCO) {
-    const mjtNum xl = (k->lce_ref - x) / k->lopt;
-    const mjtNum q = A * mujoco_force_length(xl, k->lmin, k->lmax);
-    const mjtNum f = P / k->P0 - k->fpmax * mujoco_passive(xl, k->lmax);
-    v = -mujoco_velocity(f, q, k->ecc) * (k->b * k->P0 / k->a);
+    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
+    const mjtNum q = A * mujoco_force_length(xl, k);
+    const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
+    v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING) * k->vmax;
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
       const mjtNum xx = (k->lce_ref - x) / k->lopt - 1.0;
       q = A * exp(-xx * xx / k->shape);
     }
-    if (k->fpmax > 0.0) P = P - k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) / k->lopt, k->lmax);
+    if (k->fpmax > 0.0) P = P - k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt, k);
     const mjtNum qP0 = q * k->P0;
     if (k->ecc > 0.0 && P > qP0) { /* lengthening branch, towards the eccentric plateau ecc q P0 */
       const mjtNum floor = -(lengthening > 0.0 ? lengthening : 0.0) - (P - qP0) / (k->alpha * k->tau_y);
@@ -135,8 +133,53 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
   return v;
 }
 
-/* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x), bracketed, Illinois. */
+/* hill_mj.actuator._illinois: the root of x - s - dt v(x) between lo and hi. */
+static mjtNum illinois(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt, mjtNum lo,
+                       mjtNum f_lo, mjtNum hi, mjtNum f_hi) {
+  mjtNum x = hi;
+  for (int it = 0; it < MAX_ITERATIONS; it++) {
+    x = hi - f_hi * (hi - lo) / (f_hi - f_lo);
+    const mjtNum f_x = x - s - dt * ce_velocity(k, e, lengthening, x, A);
+    const mjtNum change = x - hi;
+    if ((f_x > 0.0 ? f_x : -f_x) <= X_TOL || (change > 0.0 ? change : -change) <= X_TOL) break;
+    if ((f_x > 0.0) != (f_hi > 0.0)) {
+      lo = hi;
+      f_lo = f_hi;
+    } else {
+      f_lo = 0.5 * f_lo;
+    }
+    hi = x;
+    f_hi = f_x;
+  }
+  return x;
+}
+
+/* hill_mj.actuator._mujoco_frozen_root: G(x_lengths), the backward-Euler root with FL and FP held there;
+ * fz = (P_s/P0, k, beta + k, 1/(beta + k)). */
+static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[4], mjtNum s, mjtNum x_lengths, mjtNum A, mjtNum dt) {
+  const mjtNum xl = (k->lce_ref - x_lengths) * k->inv_lopt;
+  const mjtNum q = A * mujoco_force_length(xl, k);
+  const mjtNum fp = k->fpmax * mujoco_passive(xl, k);
+  mjtNum V = mujoco_velocity(fz[0] - fp, q, k, fz[2], fz[3]);
+  if (fz[0] - fz[1] * V < 0.0) V = mujoco_velocity(-fp, q, k, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING);
+  mjtNum v = -V * k->vmax;
+  if (v < -k->vcap) v = -k->vcap;
+  else if (v > k->vcap) v = k->vcap;
+  return s + dt * v;
+}
+
+/* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x). */
 static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
+  if (k->family == FAMILY_MUJOCO) {
+    const mjtNum ps = k->alpha * (e + s) * k->inv_P0, kk = k->alpha * dt * k->vmax * k->inv_P0;
+    const mjtNum damping = MUJOCO_FIBER_DAMPING + kk;
+    const mjtNum fz[4] = {ps, kk, damping, 1.0 / damping};
+    const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt);
+    const mjtNum h0 = x0 - s;
+    const mjtNum h1 = mujoco_frozen_root(k, fz, s, x0, A, dt) - x0;
+    if ((h1 > 0.0 ? h1 : -h1) <= X_TOL) return x0 + h1;
+    if (h1 != h0) return x0 - h1 * h0 / (h1 - h0); /* the secant through (s, h(s)) and (x0, h(x0)) */
+  }
   const mjtNum v0 = ce_velocity(k, e, lengthening, s, A);
   if (v0 == 0.0) return s;
   mjtNum lo = s, f_lo = -dt * v0;
@@ -151,21 +194,7 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
     f_hi = hi - s - dt * ce_velocity(k, e, lengthening, hi, A);
     if ((f_hi > 0.0) == (f_lo > 0.0)) return s + dt * v0;
   }
-  mjtNum x = hi;
-  for (int it = 0; it < MAX_ITERATIONS; it++) {
-    x = hi - f_hi * (hi - lo) / (f_hi - f_lo);
-    const mjtNum f_x = x - s - dt * ce_velocity(k, e, lengthening, x, A);
-    if ((f_x > 0.0 ? f_x : -f_x) <= RESIDUAL_TOL || x == lo || x == hi) break;
-    if ((f_x > 0.0) != (f_hi > 0.0)) {
-      lo = hi;
-      f_lo = f_hi;
-    } else {
-      f_lo = 0.5 * f_lo;
-    }
-    hi = x;
-    f_hi = f_x;
-  }
-  return x;
+  return illinois(k, e, lengthening, s, A, dt, lo, f_lo, hi, f_hi);
 }
 
 /* hill_mj.actuator.activation_after: MuJoCo's activation ODE solved exactly over dt, u held. */
@@ -197,7 +226,16 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* k = m->actuator_dynprm + i * mjNDYN;  /* TAG P0 a b alpha l_ref lce_ref 1/X shape lopt */
   const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, plateau, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax */
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
-  const Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
+  Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
+  law.vmax = law.b * law.P0 / law.a; /* hill_mj.actuator.curve_constants */
+  law.inv_lopt = 1.0 / law.lopt;
+  law.inv_P0 = 1.0 / law.P0;
+  law.fa = 0.5 * (law.lmin + 1.0);
+  law.fc = 0.5 * (1.0 + law.lmax);
+  law.i1 = law.lmin < 1.0 ? 2.0 / (1.0 - law.lmin) : 0.0;
+  law.i3 = law.lmax > 1.0 ? 2.0 / (law.lmax - 1.0) : 0.0;
+  law.y = law.ecc - 1.0;
+  law.inv_y = law.y > 0.0 ? 1.0 / law.y : 0.0;
   const mjtNum l_ref = k[5], inv_x = k[7];
   const int implicit = m->actuator_actearly[i];
   const mjtNum dt = m->opt.timestep;

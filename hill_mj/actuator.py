@@ -39,7 +39,7 @@ from typing import Callable, Iterator
 
 import mujoco
 
-from hill_mj.curves import mujoco_velocity
+from hill_mj.curves import MUJOCO_FIBER_DAMPING
 from hill_mj import plugin
 from hill_mj.model import ACTIVATION_EXACT, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
@@ -49,10 +49,12 @@ __all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_install
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
 _cache: dict[int, tuple] = {}
 
-#: The backward-Euler solve stops when the residual x - s - dt v(x) is below this, L0 (an error in
-#: the tendon stress of alpha times it: 2e-9 P0 for a tendon stretched 0.1 % of its slack length at
-#: P0), or the bracket cannot shrink any more; it never takes more than MAX_ITERATIONS evaluations.
-RESIDUAL_TOL_L0 = 1e-12
+#: The backward-Euler solve stops when its estimate of the CE shortening x moves by less than this,
+#: L0 (an error in the tendon stress of alpha times it: 2e-8 P0 for a tendon stretched 0.1 % of its
+#: slack length at P0, 5e-10 P0 at the default 4 %), or the residual x - s - dt v(x) is below it; it never takes more than
+#: MAX_ITERATIONS evaluations. (The residual alone cannot serve: with a stiff tendon r'(x) is 1e4-1e5,
+#: so rounding leaves residuals near 1e-12 at the root.)
+X_TOL_L0 = 1e-11
 MAX_ITERATIONS = 60
 
 
@@ -75,7 +77,8 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         exact_activation = float(m.actuator_biasprm[i, 9]) == ACTIVATION_EXACT
         plain = (mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
                  and fpmax == 0.0 and not implicit)
-        law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax)
+        law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+               *curve_constants(P0, a, b, lopt, lmin, lmax, ecc))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, heat, implicit, exact_activation, law))
     _cache[id(d)] = rows
@@ -139,26 +142,38 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     return 1.0
 
 
+def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float) -> tuple:
+    """What the velocity law needs besides the slots, computed once: vmax = b P0 / a, 1/Lopt, 1/P0,
+    the force-length curve's joints (lmin + 1)/2 and (1 + lmax)/2 with 2/(1 - lmin) and
+    2/(lmax - 1) (the reciprocal half-widths of its pieces), and y = fvmax - 1 with 1/y (0 if y = 0:
+    MuJoCo's curve is then flat for lengthening). The compiled kernel computes the same, per call."""
+    y = fvmax - 1.0
+    return (b * P0 / a, 1.0 / lopt, 1.0 / P0, 0.5 * (lmin + 1.0), 0.5 * (1.0 + lmax),
+            2.0 / (1.0 - lmin) if lmin < 1.0 else 0.0, 2.0 / (lmax - 1.0) if lmax > 1.0 else 0.0,
+            y, 1.0 / y if y > 0.0 else 0.0)
+
+
 def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) -> float:
     """The CE shortening velocity, L0/s, of a muscle with constants ``law`` (see :func:`_build`) at
     CE shortening x (L0), MTU length beyond L_ref e (L0), MTU lengthening rate (L0/s) and
     activation A: the velocity law of its curve family (:mod:`hill_mj.curves`)."""
-    family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax = law
+    (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y) = law
     P = alpha * (e + x)
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MUJOCO:
-        xl = (lce_ref - x) / lopt
-        q = A * _mujoco_force_length(xl, lmin, lmax)
-        f = P / P0 - fpmax * _mujoco_passive(xl, lmax)
-        v = -_mujoco_velocity(f, q, ecc) * (b * P0 / a)
+        xl = (lce_ref - x) * inv_lopt
+        q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
+        f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
+        v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
             xx = (lce_ref - x) / lopt - 1.0
             q = A * math.exp(-xx * xx / shape)
         if fpmax > 0.0:
-            P = P - P0 * fpmax * _mujoco_passive((lce_ref - x) / lopt, lmax)
+            P = P - P0 * fpmax * _mujoco_passive((lce_ref - x) * inv_lopt, fc, i3)
         qP0 = q * P0
         if ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
             floor = -(lengthening if lengthening > 0.0 else 0.0) - (P - qP0) / (alpha * tau_y)
@@ -189,11 +204,30 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     (implicit) step of the fibre–tendon loop: stable at any dt, since the SE force it gives
     (MuJoCo computes it from act + dt act_dot, ``actearly``) is the one the CE's law balances.
 
-    Where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root lies
-    between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
+    For MuJoCo's curves the root with the fibre's length-dependent factors (FL, FP) held at x is
+    in closed form, G(x) (:func:`_mujoco_frozen_root`), and the root is the fixed point of G,
+    which changes little over a step (|G'| of 0.01-0.1): one secant step on h(x) = G(x) - x
+    through s and G(s) lands within |G'|^2-small errors of it (the secant's error is the product
+    of its two points' errors times h''/2h'), measured below 1e-9 L0 on MyoSuite's models
+    (tests/test_implicit.py). Two evaluations of G per step, no iteration. For Hill's curves (and where the tries do not bracket the root) the root is
+    bracketed: where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root
+    lies between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
     s -/+ dt v_cap, where v is bounded. The Illinois variant of regula falsi keeps the root
     bracketed and converges superlinearly on smooth laws and on their kinks alike.
     """
+    if law[0] == FAMILY_MUJOCO:  # the secant method on h(x) = G(x) - x, G the closed-form root
+        alpha, vmax, inv_P0 = law[4], law[14], law[16]
+        ps = alpha * (e + s) * inv_P0
+        k = alpha * dt * vmax * inv_P0
+        damping = MUJOCO_FIBER_DAMPING + k
+        frozen = (ps, k, damping, 1.0 / damping)
+        x0 = _mujoco_frozen_root(law, frozen, s, s, A, dt)
+        h0 = x0 - s
+        h1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt) - x0
+        if (h1 if h1 > 0.0 else -h1) <= X_TOL_L0:
+            return x0 + h1
+        if h1 != h0:
+            return x0 - h1 * h0 / (h1 - h0)  # the secant through (s, h(s)) and (x0, h(x0))
     v0 = ce_velocity(law, e, lengthening, s, A)
     if v0 == 0.0:
         return s
@@ -210,11 +244,18 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
         f_hi = hi - s - dt * ce_velocity(law, e, lengthening, hi, A)
         if (f_hi > 0.0) == (f_lo > 0.0):  # no sign change (only with v beyond its cap): keep Euler's
             return s + dt * v0
+    return _illinois(law, e, lengthening, s, A, dt, lo, f_lo, hi, f_hi)
+
+
+def _illinois(law: tuple, e: float, lengthening: float, s: float, A: float, dt: float, lo: float, f_lo: float,
+              hi: float, f_hi: float) -> float:
+    """The root of r(x) = x - s - dt v(x) between lo and hi (r(lo), r(hi) of opposite signs)."""
     x = hi
     for _ in range(MAX_ITERATIONS):
         x = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         f_x = x - s - dt * ce_velocity(law, e, lengthening, x, A)
-        if (f_x if f_x > 0.0 else -f_x) <= RESIDUAL_TOL_L0 or x == lo or x == hi:
+        change = x - hi
+        if (f_x if f_x > 0.0 else -f_x) <= X_TOL_L0 or (change if change > 0.0 else -change) <= X_TOL_L0:
             break
         if (f_x > 0.0) != (f_hi > 0.0):  # the root lies between x and hi
             lo, f_lo = hi, f_hi
@@ -222,6 +263,29 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
             f_lo = 0.5 * f_lo  # Illinois: halve the stale end's residual
         hi, f_hi = x, f_x
     return x
+
+
+def _mujoco_frozen_root(law: tuple, frozen: tuple, s: float, x_lengths: float, A: float, dt: float) -> float:
+    """G(x_lengths): the backward-Euler root for MuJoCo's curves with FL and FP taken at CE
+    shortening ``x_lengths``. With v = -V vmax, x = s + dt v and the SE stress P = P_s - k P0 V
+    (``frozen`` = (P_s/P0, k, beta + k, 1/(beta + k)), P_s = alpha (e + s), k = alpha dt vmax / P0),
+    the force balance q FV(V) + beta V = P/P0 - FP becomes q FV(V) + (beta + k) V = P_s/P0 - FP:
+    :func:`hill_mj.curves.mujoco_velocity` with a larger damping. If that leaves the SE slack,
+    q FV(V) + beta V = -FP with P = 0. The velocity is capped at +/- v_cap as the law is."""
+    (_, _, _, _, _, lce_ref, _, _, fvmax, vcap, _, fpmax, lmin, lmax, vmax, inv_lopt, _, fa, fc, i1, i3, y, inv_y) = law
+    ps, k, damping, inv_damping = frozen
+    xl = (lce_ref - x_lengths) * inv_lopt
+    q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
+    fp = fpmax * _mujoco_passive(xl, fc, i3)
+    V = _mujoco_velocity(ps - fp, q, fvmax, damping, inv_damping, y, inv_y)
+    if ps - k * V < 0.0:  # the SE goes slack over the step
+        V = _mujoco_velocity(-fp, q, fvmax, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING, y, inv_y)
+    v = -V * vmax
+    if v < -vcap:
+        v = -vcap
+    elif v > vcap:
+        v = vcap
+    return s + dt * v
 
 
 def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: float) -> float:
@@ -252,37 +316,48 @@ def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: 
     return a0
 
 
-def _mujoco_force_length(x: float, lmin: float, lmax: float) -> float:
-    """MuJoCo's active force-length curve (hill_mj.curves.mujoco_force_length), one value."""
+def _mujoco_force_length(x: float, lmin: float, lmax: float, fa: float, fc: float, i1: float, i3: float) -> float:
+    """MuJoCo's active force-length curve (hill_mj.curves.mujoco_force_length), one value, with the
+    joints fa, fc and reciprocal half-widths i1, i3 of :func:`curve_constants`."""
     if x < lmin or x > lmax:
         return 0.0
-    a = 0.5 * (lmin + 1.0)
-    c = 0.5 * (1.0 + lmax)
-    if x <= a:
-        t = (x - lmin) / (a - lmin)
+    if x <= fa:
+        t = (x - lmin) * i1
         return 0.5 * t * t
     if x <= 1.0:
-        t = (1.0 - x) / (1.0 - a)
+        t = (1.0 - x) * i1
         return 1.0 - 0.5 * t * t
-    if x <= c:
-        t = (x - 1.0) / (c - 1.0)
+    if x <= fc:
+        t = (x - 1.0) * i3
         return 1.0 - 0.5 * t * t
-    t = (lmax - x) / (lmax - c)
+    t = (lmax - x) * i3
     return 0.5 * t * t
 
 
-def _mujoco_passive(x: float, lmax: float) -> float:
+def _mujoco_passive(x: float, fc: float, i3: float) -> float:
     """MuJoCo's passive force-length curve per unit fpmax (hill_mj.curves.mujoco_passive), one value."""
     if x <= 1.0:
         return 0.0
-    c = 0.5 * (1.0 + lmax)
-    if x <= c:
-        t = (x - 1.0) / (c - 1.0)
+    if x <= fc:
+        t = (x - 1.0) * i3
         return 0.5 * t * t
-    return 0.5 + (x - c) / (c - 1.0)
+    return 0.5 + (x - fc) * i3
 
 
-_mujoco_velocity = mujoco_velocity  # the closed-form inverse of MuJoCo's force-velocity curve
+def _mujoco_velocity(f: float, q: float, fvmax: float, beta: float, inv_beta: float, y: float, inv_y: float) -> float:
+    """hill_mj.curves.mujoco_velocity with the reciprocals given (y = fvmax - 1, 1/y, 1/beta)."""
+    if f <= -beta:
+        return f * inv_beta
+    if f <= q:
+        if q <= 0.0:
+            return f * inv_beta
+        rhs = f + beta
+        return 2.0 * rhs / (beta + math.sqrt(beta * beta + 4.0 * q * rhs)) - 1.0
+    top = q * fvmax + beta * y
+    if f <= top:
+        rhs = top - f
+        return y - 2.0 * rhs / (beta + math.sqrt(beta * beta + 4.0 * (q * inv_y) * rhs))
+    return (f - q * fvmax) * inv_beta
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:

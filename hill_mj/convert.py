@@ -40,7 +40,6 @@ why (:class:`Conversion` records them):
 
 from __future__ import annotations
 
-import inspect
 import math
 import os
 import warnings
@@ -52,12 +51,13 @@ import numpy as np
 
 from hill_mj import actuator
 from hill_mj._io import atomic_open
+from hill_mj.curves import MuJoCoCurves
 from hill_mj.attach import DEFAULT_TENDON_STRAIN, AttachedMuscle, attach_muscle, tendon_lengths_at_reset
 from hill_mj.model import ModelError, check_time_step, muscles, relax
 from hill_mj.params import Activation, ParameterError
 
 __all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData", "Conversion", "CURVES",
-           "DEFAULT_CURVES", "MAX_TENDON_STRETCH_FRACTION", "curves_supported"]
+           "DEFAULT_CURVES", "MAX_TENDON_STRETCH_FRACTION"]
 
 
 class MuscleData(dict):
@@ -114,17 +114,8 @@ CURVES = ("mujoco", "hill")
 DEFAULT_CURVES = "mujoco"
 
 
-def curves_supported() -> bool:
-    """Whether this hill_mj's :func:`~hill_mj.attach.attach_muscle` takes the curve families
-    (``curves=``, ``mujoco_curves=``). Without them a conversion uses Hill's curves and drops the
-    passive force, with a warning."""
-    return {"curves", "mujoco_curves"} <= set(inspect.signature(attach_muscle).parameters)
-
-
-def _mujoco_curves(mu: MuscleData):
+def _mujoco_curves(mu: MuscleData) -> MuJoCoCurves:
     """The native muscle's curve parameters as :class:`hill_mj.curves.MuJoCoCurves`."""
-    from hill_mj.curves import MuJoCoCurves
-
     return MuJoCoCurves(range0=mu["range0"], range1=mu["range1"], lmin=mu["lmin"], lmax=mu["lmax"],
                         vmax_Lopt_s=mu["vmax_Lopt_s"], fpmax=mu["fpmax"], fvmax=mu["fvmax"])
 
@@ -136,8 +127,7 @@ class Conversion(list):
     * ``skipped``: name → why it is still a MuJoCo muscle (only with ``skip_unconvertible``);
     * ``fallbacks``: name → the fallback it was converted with, and why;
     * ``time_step_problems``: :func:`hill_mj.check_time_step`'s messages for the converted model;
-    * ``curves``: the curve family the muscles got (``"hill"`` if ``"mujoco"`` was asked for but
-      this hill_mj has no curve families yet).
+    * ``curves``: the curve family the muscles got.
     """
 
     def __init__(self, attached=(), *, skipped=None, fallbacks=None, time_step_problems=(), curves=DEFAULT_CURVES):
@@ -258,12 +248,6 @@ def convert_muscles(
     if reasons and not skip_unconvertible:
         raise ModelError(f"convert_muscles: {next(iter(reasons.values()))}; {advice}")
     names = [n for n in names if n not in reasons]
-    use_curves = curves
-    if not curves_supported():
-        use_curves = "hill"
-        warnings.warn(f"convert_muscles: curves = {curves!r} asked for, but this hill_mj's attach_muscle has no curve "
-                      f"families yet: the muscles get Hill's curves and no passive force (MuJoCo's fpmax is dropped)",
-                      RuntimeWarning, stacklevel=2)
     lengths = tendon_lengths_at_reset(spec)
     old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
                for i in range(original.nu)}
@@ -274,15 +258,13 @@ def convert_muscles(
         mu = table[n]
         X = lengths[mu["tendon"]]
         L_opt, slack, strain_n, notes = _sizes(mu, X, tendon_fraction, strain)
-        extra = {}
-        if curves_supported():
-            extra = {"curves": use_curves, "mujoco_curves": _mujoco_curves(mu)}
         try:
             attached.append(attach_muscle(
                 spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
                 optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=strain_n,
                 activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
-                tendon_length_m=X, replace=True, **extra,
+                tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu),
+                activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
             ))
         except (ParameterError, ModelError) as exc:
             if not skip_unconvertible:
@@ -303,7 +285,7 @@ def convert_muscles(
     for problem in problems:
         warnings.warn(f"convert_muscles: {problem}", RuntimeWarning, stacklevel=2)
     return Conversion(attached, skipped={n: reasons[n] for n in table if n in reasons}, fallbacks=fallbacks,
-                      time_step_problems=problems, curves=use_curves)
+                      time_step_problems=problems, curves=curves)
 
 
 def _rebuild_keyframes(model: mujoco.MjModel, old_keys, old_act: dict[str, tuple[int, int]]) -> None:

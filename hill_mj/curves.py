@@ -116,7 +116,7 @@ class MuJoCoCurves:
         check("lmax", self.lmax > 1, "above 1")
         check("vmax_Lopt_s", self.vmax_Lopt_s > 0, "positive")
         check("fpmax", self.fpmax >= 0, "zero or positive")
-        check("fvmax", self.fvmax > 1, "above 1")
+        check("fvmax", self.fvmax >= 1, "at least 1")
         check("range1", self.range1 > self.range0, f"above range0 = {self.range0!r}")
 
     @classmethod

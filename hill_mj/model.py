@@ -120,6 +120,11 @@ FORCE_LENGTH_SHAPE = 0.45
 #: 1.4-1.8). A relaxed CE (no capacity) then yields, at up to ECCENTRIC_SPEED_LIMIT × Vmax.
 ECCENTRIC_FORCE_RATIO = 1.8
 ECCENTRIC_SPEED_LIMIT = 10.0
+#: The fastest a fibre with MuJoCo's curves shortens or lengthens, in vmax: far beyond any physiological
+#: speed (MuJoCo's own curves have no limit), so that it follows a tendon path that jumps within a step
+#: (a wrapping surface switching sides) instead of loading its tendon, while keeping the backward-Euler
+#: solve's bracket finite.
+MUJOCO_SPEED_LIMIT = 1000.0
 #: Time constant, s, with which a yielding CE lets its SE relax onto the isometric force (see
 #: add_muscle's ``eccentric_force_ratio``): the lengthening branch's slope is bounded by it, so that
 #: a weakly active or relaxed muscle being stretched stays a smooth, non-stiff ODE for explicit
@@ -158,7 +163,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
     plateau = fvmax if family == FAMILY_MUJOCO else eccentric
     capped = eccentric > 0 or fpmax > 0 or implicit or family == FAMILY_MUJOCO
-    vcap = ECCENTRIC_SPEED_LIMIT * p.Vmax_L0_s if capped else 0.0
+    limit = MUJOCO_SPEED_LIMIT if family == FAMILY_MUJOCO else ECCENTRIC_SPEED_LIMIT
+    vcap = limit * p.Vmax_L0_s if capped else 0.0
     tau_y = YIELD_TIME_S if eccentric > 0 or fpmax > 0 else 0.0
     gainprm = [-alpha * F, plateau, vcap, *taus, tau_y, family, fpmax, lmin, lmax]
     linear = heat_model.linear(p)

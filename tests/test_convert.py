@@ -340,8 +340,6 @@ def test_the_real_check_and_the_command_agree(tmp_path):
     assert (tmp_path / "hill.xml").exists() != expected_diverging
 
 
-@pytest.mark.skipif(not hill_mj.convert.curves_supported(),
-                    reason="waits for attach_muscle(curves=, mujoco_curves=) from the lead's curve families")
 @pytest.mark.parametrize("curves", ["mujoco", "hill"])
 def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
     # The biceps stretched beyond its optimal length at the initial pose (lengthrange chosen so that

@@ -172,7 +172,8 @@ def test_the_backward_euler_step_of_hills_hyperbola_is_the_quadratics_root():
     # alpha dt v² + (a + P_n + alpha dt b) v - b (q P0 - P_n) = 0 (P_n = the SE stress at s).
     p = hill_mj.preset("edl")
     law = (0.0, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, p.Lce0_L0, p.Lce0_L0, 0.0, 0.0,
-           10 * p.Vmax_L0_s, 0.0, 0.0, 0.0, 0.0)
+           10 * p.Vmax_L0_s, 0.0, 0.0, 0.0, 0.0,
+           *actuator.curve_constants(p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.Lce0_L0, 0.0, 0.0, 0.0))
     for dt in (1e-4, 1e-3, 1e-2):
         for P_n in (0.0, 0.3 * p.P0_mN_mm2, 0.9 * p.P0_mN_mm2, 1.2 * p.P0_mN_mm2):
             for q in (1.0, 0.4):
@@ -181,8 +182,8 @@ def test_the_backward_euler_step_of_hills_hyperbola_is_the_quadratics_root():
                 ad = p.alpha_mN_mm2_per_L0 * dt
                 B = p.a_mN_mm2 + P_n + ad * p.b_L0_s
                 root = 2 * p.b_L0_s * (q * p.P0_mN_mm2 - P_n) / (B + math.sqrt(B * B + 4 * ad * p.b_L0_s * (q * p.P0_mN_mm2 - P_n)))
-                # the solver stops at a residual of RESIDUAL_TOL_L0; r'(x) >= 1, so x is that close
-                assert abs(x - (s + dt * root)) <= 2 * actuator.RESIDUAL_TOL_L0
+                # the solver stops when x moves by less than X_TOL_L0 (or r(x) is below it; r'(x) >= 1)
+                assert abs(x - (s + dt * root)) <= 2 * actuator.X_TOL_L0
     # and as dt -> 0 it is the explicit velocity, Hill's v_ce(P)
     x = actuator.solve_backward_euler(law, 0.0, 0.0, 0.5 * p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0, 1.0, 1e-9)
     assert (x - 0.5 * p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0) / 1e-9 == pytest.approx(
