@@ -29,7 +29,7 @@
 #define HEAT_UMBERGER 2.0
 #define FAMILY_MUJOCO 1.0
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
-#define MUJOCO_FIBER_DAMPING 0.01 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
+#define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
 #define X_TOL 1e-11               /* hill_mj.actuator.X_TOL_L0 */
 #define MAX_ITERATIONS 60         /* hill_mj.actuator.MAX_ITERATIONS */
 #define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
@@ -73,6 +73,12 @@ static mjtNum mujoco_force_length(mjtNum x, const Law* k) {
   return 0.5 * t * t;
 }
 
+static mjtNum mujoco_passive_slope(mjtNum x, const Law* k) {
+  if (x <= 1.0) return 0.0;
+  if (x <= k->fc) return (x - 1.0) * k->i3 * k->i3;
+  return k->i3;
+}
+
 static mjtNum mujoco_passive(mjtNum x, const Law* k) {
   if (x <= 1.0) return 0.0;
   if (x <= k->fc) { const mjtNum t = (x - 1.0) * k->i3; return 0.5 * t * t; }
@@ -101,7 +107,7 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
   if (P < 0.0) P = 0.0;
   mjtNum v;
   if (k->family == FAMILY_MUJOCO) {
-    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
+    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt + k->shape; /* shape: the curves' length_offset */
     const mjtNum q = A * mujoco_force_length(xl, k);
     const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
     v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING) * k->vmax;
@@ -154,14 +160,21 @@ static mjtNum illinois(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjt
   return x;
 }
 
-/* hill_mj.actuator._mujoco_frozen_root: G(x_lengths), the backward-Euler root with FL and FP held there;
- * fz = (P_s/P0, k, beta + k, 1/(beta + k)). */
-static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[4], mjtNum s, mjtNum x_lengths, mjtNum A, mjtNum dt) {
-  const mjtNum xl = (k->lce_ref - x_lengths) * k->inv_lopt;
+/* hill_mj.actuator._mujoco_frozen_root: G(x_lengths), the backward-Euler root with FL held there and FP
+ * on its tangent there; fz = (P_s/P0, k). */
+static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjtNum x_lengths, mjtNum A, mjtNum dt) {
+  const mjtNum xl = (k->lce_ref - x_lengths) * k->inv_lopt + k->shape;
   const mjtNum q = A * mujoco_force_length(xl, k);
   const mjtNum fp = k->fpmax * mujoco_passive(xl, k);
-  mjtNum V = mujoco_velocity(fz[0] - fp, q, k, fz[2], fz[3]);
-  if (fz[0] - fz[1] * V < 0.0) V = mujoco_velocity(-fp, q, k, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING);
+  const mjtNum slope = k->fpmax * mujoco_passive_slope(xl, k) * k->inv_lopt;
+  const mjtNum rest = fp + slope * (x_lengths - s);
+  const mjtNum stiffness = slope * dt * k->vmax;
+  mjtNum damping = MUJOCO_FIBER_DAMPING + fz[1] + stiffness;
+  mjtNum V = mujoco_velocity(fz[0] - rest, q, k, damping, 1.0 / damping);
+  if (fz[0] - fz[1] * V < 0.0) {
+    damping = MUJOCO_FIBER_DAMPING + stiffness;
+    V = mujoco_velocity(-rest, q, k, damping, 1.0 / damping);
+  }
   mjtNum v = -V * k->vmax;
   if (v < -k->vcap) v = -k->vcap;
   else if (v > k->vcap) v = k->vcap;
@@ -171,14 +184,14 @@ static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[4], mjtNum s, mjt
 /* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x). */
 static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
   if (k->family == FAMILY_MUJOCO) {
-    const mjtNum ps = k->alpha * (e + s) * k->inv_P0, kk = k->alpha * dt * k->vmax * k->inv_P0;
-    const mjtNum damping = MUJOCO_FIBER_DAMPING + kk;
-    const mjtNum fz[4] = {ps, kk, damping, 1.0 / damping};
+    const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
     const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt);
     const mjtNum h0 = x0 - s;
     const mjtNum h1 = mujoco_frozen_root(k, fz, s, x0, A, dt) - x0;
     if ((h1 > 0.0 ? h1 : -h1) <= X_TOL) return x0 + h1;
-    if (h1 != h0) return x0 - h1 * h0 / (h1 - h0); /* the secant through (s, h(s)) and (x0, h(x0)) */
+    if (2.0 * (h1 > 0.0 ? h1 : -h1) < (h0 > 0.0 ? h0 : -h0)) { /* G contracts: the secant through */
+      return x0 - h1 * h0 / (h1 - h0);                         /* (s, h(s)) and (x0, h(x0)) */
+    }
   }
   const mjtNum v0 = ce_velocity(k, e, lengthening, s, A);
   if (v0 == 0.0) return s;

@@ -162,8 +162,8 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
     P = alpha * (e + x)
     if P < 0.0:
         P = 0.0
-    if family == FAMILY_MUJOCO:
-        xl = (lce_ref - x) * inv_lopt
+    if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
+        xl = (lce_ref - x) * inv_lopt + shape
         q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
         f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
         v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
@@ -217,17 +217,14 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     """
     if law[0] == FAMILY_MUJOCO:  # the secant method on h(x) = G(x) - x, G the closed-form root
         alpha, vmax, inv_P0 = law[4], law[14], law[16]
-        ps = alpha * (e + s) * inv_P0
-        k = alpha * dt * vmax * inv_P0
-        damping = MUJOCO_FIBER_DAMPING + k
-        frozen = (ps, k, damping, 1.0 / damping)
+        frozen = (alpha * (e + s) * inv_P0, alpha * dt * vmax * inv_P0)
         x0 = _mujoco_frozen_root(law, frozen, s, s, A, dt)
         h0 = x0 - s
         h1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt) - x0
         if (h1 if h1 > 0.0 else -h1) <= X_TOL_L0:
             return x0 + h1
-        if h1 != h0:
-            return x0 - h1 * h0 / (h1 - h0)  # the secant through (s, h(s)) and (x0, h(x0))
+        if 2.0 * (h1 if h1 > 0.0 else -h1) < (h0 if h0 > 0.0 else -h0):  # G contracts: the secant through
+            return x0 - h1 * h0 / (h1 - h0)  # (s, h(s)) and (x0, h(x0))
     v0 = ce_velocity(law, e, lengthening, s, A)
     if v0 == 0.0:
         return s
@@ -266,20 +263,28 @@ def _illinois(law: tuple, e: float, lengthening: float, s: float, A: float, dt: 
 
 
 def _mujoco_frozen_root(law: tuple, frozen: tuple, s: float, x_lengths: float, A: float, dt: float) -> float:
-    """G(x_lengths): the backward-Euler root for MuJoCo's curves with FL and FP taken at CE
-    shortening ``x_lengths``. With v = -V vmax, x = s + dt v and the SE stress P = P_s - k P0 V
-    (``frozen`` = (P_s/P0, k, beta + k, 1/(beta + k)), P_s = alpha (e + s), k = alpha dt vmax / P0),
-    the force balance q FV(V) + beta V = P/P0 - FP becomes q FV(V) + (beta + k) V = P_s/P0 - FP:
-    :func:`hill_mj.curves.mujoco_velocity` with a larger damping. If that leaves the SE slack,
-    q FV(V) + beta V = -FP with P = 0. The velocity is capped at +/- v_cap as the law is."""
-    (_, _, _, _, _, lce_ref, _, _, fvmax, vcap, _, fpmax, lmin, lmax, vmax, inv_lopt, _, fa, fc, i1, i3, y, inv_y) = law
-    ps, k, damping, inv_damping = frozen
-    xl = (lce_ref - x_lengths) * inv_lopt
+    """G(x_lengths): the backward-Euler root for MuJoCo's curves with FL taken at CE shortening
+    ``x_lengths`` and FP on its tangent there. With v = -V vmax, x = s + dt v, the SE stress
+    P = P_s - k P0 V (``frozen`` = (P_s/P0, k), P_s = alpha (e + s), k = alpha dt vmax / P0) and
+    FP = rest + S V, the force balance q FV(V) + beta V = P/P0 - FP becomes
+    q FV(V) + (beta + k + S) V = P_s/P0 - rest: :func:`hill_mj.curves.mujoco_velocity` with a
+    larger damping (the tendon's and the passive element's stiffness over the step, implicit).
+    If that leaves the SE slack, q FV(V) + (beta + S) V = -rest with P = 0. The velocity is capped
+    at +/- v_cap as the law is."""
+    (_, _, _, _, _, lce_ref, _, offset, fvmax, vcap, _, fpmax, lmin, lmax, vmax, inv_lopt, _, fa, fc, i1, i3, y,
+     inv_y) = law
+    ps, k = frozen
+    xl = (lce_ref - x_lengths) * inv_lopt + offset
     q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
     fp = fpmax * _mujoco_passive(xl, fc, i3)
-    V = _mujoco_velocity(ps - fp, q, fvmax, damping, inv_damping, y, inv_y)
+    slope = fpmax * _mujoco_passive_slope(xl, fc, i3) * inv_lopt  # -dFP/dx: FP on its tangent at x_lengths
+    rest = fp + slope * (x_lengths - s)  # ... is rest + stiffness V at x = s - dt vmax V
+    stiffness = slope * dt * vmax
+    damping = MUJOCO_FIBER_DAMPING + k + stiffness
+    V = _mujoco_velocity(ps - rest, q, fvmax, damping, 1.0 / damping, y, inv_y)
     if ps - k * V < 0.0:  # the SE goes slack over the step
-        V = _mujoco_velocity(-fp, q, fvmax, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING, y, inv_y)
+        damping = MUJOCO_FIBER_DAMPING + stiffness
+        V = _mujoco_velocity(-rest, q, fvmax, damping, 1.0 / damping, y, inv_y)
     v = -V * vmax
     if v < -vcap:
         v = -vcap
@@ -332,6 +337,15 @@ def _mujoco_force_length(x: float, lmin: float, lmax: float, fa: float, fc: floa
         return 1.0 - 0.5 * t * t
     t = (lmax - x) * i3
     return 0.5 * t * t
+
+
+def _mujoco_passive_slope(x: float, fc: float, i3: float) -> float:
+    """The slope of :func:`_mujoco_passive` in x."""
+    if x <= 1.0:
+        return 0.0
+    if x <= fc:
+        return (x - 1.0) * i3 * i3
+    return i3
 
 
 def _mujoco_passive(x: float, fc: float, i3: float) -> float:

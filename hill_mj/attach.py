@@ -53,12 +53,14 @@ class AttachedMuscle:
 def passive_rest_stress(params: HillParams, optimal_length_L0: float, curves: MuJoCoCurves) -> float:
     """The SE stress, mN/mm², of a relaxed muscle at rest at MTU length 1 (L0): P with
     P = P0 fpmax FP(Lce / Lopt) and Lce = 1 - Lse0 - P / alpha (the passive element and the SE
-    in series, :mod:`hill_mj.curves`); 0 where the fibre is not stretched beyond its optimum."""
+    in series, :mod:`hill_mj.curves`, with the curves' length_offset); 0 where the fibre is not
+    stretched beyond its optimum."""
     p = params
 
     def excess(P: float) -> float:
         lce = p.Lce0_L0 - P / p.alpha_mN_mm2_per_L0
-        return P - p.P0_mN_mm2 * curves.fpmax * float(mujoco_passive(lce / optimal_length_L0, curves.lmax))
+        x = lce / optimal_length_L0 + curves.length_offset
+        return P - p.P0_mN_mm2 * curves.fpmax * float(mujoco_passive(x, curves.lmax))
 
     top = -excess(0.0)  # the passive stress with a slack SE: the rest stress lies in [0, top]
     return 0.0 if top <= 0.0 else float(brentq(excess, 0.0, top, xtol=1e-14, rtol=1e-15))

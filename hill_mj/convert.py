@@ -114,10 +114,11 @@ CURVES = ("mujoco", "hill")
 DEFAULT_CURVES = "mujoco"
 
 
-def _mujoco_curves(mu: MuscleData) -> MuJoCoCurves:
+def _mujoco_curves(mu: MuscleData, length_offset: float = 0.0) -> MuJoCoCurves:
     """The native muscle's curve parameters as :class:`hill_mj.curves.MuJoCoCurves`."""
     return MuJoCoCurves(range0=mu["range0"], range1=mu["range1"], lmin=mu["lmin"], lmax=mu["lmax"],
-                        vmax_Lopt_s=mu["vmax_Lopt_s"], fpmax=mu["fpmax"], fvmax=mu["fvmax"])
+                        vmax_Lopt_s=mu["vmax_Lopt_s"], fpmax=mu["fpmax"], fvmax=max(mu["fvmax"], 1.0),
+                        length_offset=length_offset)
 
 
 class Conversion(list):
@@ -158,23 +159,36 @@ def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | No
     return None
 
 
-def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float) -> tuple[float, float, float, list[str]]:
-    """Optimal fibre length, tendon slack length (m) and tendon strain at F0 for a muscle whose tendon
-    is X m long at the initial pose, with the fallbacks taken (one phrase each)."""
+def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
+           curves: str) -> tuple[float, float, float, float, list[str]]:
+    """Optimal fibre length, tendon slack length (m), tendon strain at F0 and the curves'
+    length_offset for a muscle whose tendon is X m long at the initial pose, with the fallbacks
+    taken (one phrase each)."""
     L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
-    notes = []
+    notes, offset = [], 0.0
     if not 0 < slack < X:
-        # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
-        x = (X - slack) / L_opt
+        what = "no tendon" if slack <= 0 else "no fibre"
         new_slack = tendon_fraction * X
-        x_used = x if 0 < x < math.inf and mu["lmin"] < x < mu["lmax"] else 1.0
-        notes.append(f"MuJoCo's lengthrange and range leave {'no tendon' if slack <= 0 else 'no fibre'} at the initial "
-                     f"pose (slack {slack:.4g} m, L_opt {L_opt:.4g} m, tendon {X:.4g} m): tendon slack length "
-                     f"{tendon_fraction:g} x the tendon length ({new_slack:.4g} m) and L_opt {X - new_slack:.4g} m / "
-                     f"{x_used:.4g} = {(X - new_slack) / x_used:.4g} m, so the fibres start at "
-                     f"{'the native normalised length' if x_used == x else 'their optimal length'} "
-                     f"{x_used:.4g} (tendon_fraction)")
-        slack, L_opt = new_slack, (X - new_slack) / x_used
+        if curves == "mujoco":
+            # Keep MuJoCo's optimal length and let the curves see the native fibre length:
+            # x = Lce / L_opt + offset with offset = (new slack - native slack) / L_opt.
+            offset = (new_slack - slack) / L_opt
+            notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
+                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x the "
+                         f"tendon length ({new_slack:.4g} m), and MuJoCo's curves read the fibre length plus "
+                         f"{offset:.4g} L_opt, so they see the native normalised lengths (tendon_fraction)")
+        else:
+            # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
+            x = (X - slack) / L_opt
+            x_used = x if 0 < x < math.inf and mu["lmin"] < x < mu["lmax"] else 1.0
+            notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
+                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): tendon slack length {tendon_fraction:g} x the "
+                         f"tendon length ({new_slack:.4g} m) and L_opt {X - new_slack:.4g} m / {x_used:.4g} = "
+                         f"{(X - new_slack) / x_used:.4g} m, so the fibres start at "
+                         f"{'the native normalised length' if x_used == x else 'their optimal length'} "
+                         f"{x_used:.4g} (tendon_fraction)")
+            L_opt = (X - new_slack) / x_used
+        slack = new_slack
     fibre = X - slack
     if strain * slack > MAX_TENDON_STRETCH_FRACTION * fibre:
         stiffer = MAX_TENDON_STRETCH_FRACTION * fibre / slack
@@ -183,7 +197,10 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float) -> t
                      f"{stiffer:.3g} instead, a stretch of {MAX_TENDON_STRETCH_FRACTION:g} x the fibre length "
                      f"(MAX_TENDON_STRETCH_FRACTION)")
         strain = stiffer
-    return L_opt, slack, strain, notes
+    if mu["fvmax"] < 1.0:
+        notes.append(f"MuJoCo's fvmax {mu['fvmax']:g} is below 1 (a force that drops when the fibre starts to "
+                     f"lengthen): fvmax 1 instead")
+    return L_opt, slack, strain, offset, notes
 
 
 def convert_muscles(
@@ -257,13 +274,13 @@ def convert_muscles(
     for n in names:
         mu = table[n]
         X = lengths[mu["tendon"]]
-        L_opt, slack, strain_n, notes = _sizes(mu, X, tendon_fraction, strain)
+        L_opt, slack, strain_n, offset, notes = _sizes(mu, X, tendon_fraction, strain, curves)
         try:
             attached.append(attach_muscle(
                 spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
                 optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=strain_n,
                 activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
-                tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu),
+                tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu, offset),
                 activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
             ))
         except (ParameterError, ModelError) as exc:

@@ -21,6 +21,7 @@ L0 (the model's length unit), stresses in mN/mm².
 estimate of it. With x = Lce/Lopt and V = -v_ce / (vmax Lopt) (lengthening positive):
 
     P = P0 [A FL(x) FV(V) + FP(x)] + beta P0 V                          (force balance)
+    (x = Lce/Lopt plus the muscle's ``length_offset``, 0 unless a conversion needed one)
     FL(x): 0 outside [lmin, lmax]; two half-parabolas either side of x = 1 meeting the ends at
            a = (lmin + 1)/2 and c = (1 + lmax)/2: 0.5 ((x - lmin)/(a - lmin))² up to a,
            1 - 0.5 ((1 - x)/(1 - a))² up to 1, 1 - 0.5 ((x - 1)/(c - 1))² up to c,
@@ -28,7 +29,7 @@ estimate of it. With x = Lce/Lopt and V = -v_ce / (vmax Lopt) (lengthening posit
     FV(V): 0 for V <= -1, (V + 1)² up to 0, fvmax - (y - V)²/y up to y = fvmax - 1, fvmax beyond
     FP(x): 0 for x <= 1, fpmax 0.5 ((x - 1)/(c - 1))² up to c, fpmax (0.5 + (x - c)/(c - 1)) beyond
 
-    The fibre damping beta (:data:`MUJOCO_FIBER_DAMPING`, 0.01: 1 % of F0 at vmax) is the one
+    The fibre damping beta (:data:`MUJOCO_FIBER_DAMPING`, 1e-4: 0.01 % of F0 at vmax) is the one
     addition: it makes the velocity law single-valued where MuJoCo's curves are flat (a relaxed
     fibre, FV beyond -1 and y), as Millard et al. (2013) do with their damped fibre. Given P, the
     velocity V solves q FV(V) + beta V = (P - P0 FP)/P0 with q = A FL: piecewise a quadratic or a
@@ -74,9 +75,12 @@ __all__ = [
 FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0}
 FAMILIES = tuple(FAMILY_CODES)
 #: Fibre damping of the ``mujoco`` family, normalised force per normalised lengthening velocity
-#: (F0 per vmax Lopt/s): small enough to change a muscle's force by at most 1 % of F0 at vmax, large
-#: enough that a relaxed fibre has a well-defined velocity (Millard et al. 2013 use 0.1).
-MUJOCO_FIBER_DAMPING = 0.01
+#: (F0 per vmax Lopt/s): it makes a relaxed fibre's velocity well defined (Millard et al. 2013 use 0.1
+#: for the same reason) while changing the force by 0.01 % of F0 at vmax. Measured on MyoSuite's arm and
+#: legs with a nearly rigid tendon: 0.01 moved the joints by up to 5 % of their range from the native
+#: model's in 1 s, 1e-4 by 1.4 %; the backward-Euler root is in closed form, so a small beta costs
+#: nothing in the solve.
+MUJOCO_FIBER_DAMPING = 1e-4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +95,11 @@ class MuJoCoCurves:
         fpmax: scale of the passive force, in F0: fpmax/2 at x = (1 + lmax)/2, 1.5 fpmax at lmax,
             rising linearly beyond (MuJoCo's definition); 0 = no passive element.
         fvmax: force of a fast-lengthening fibre, in F0 (the lengthening plateau).
+        length_offset: what MuJoCo's curves add to the physical normalised fibre length,
+            x = Lce/Lopt + length_offset. 0 for a real tendon; a conversion sets it where MuJoCo's
+            lengthrange and range describe a fibre longer than the whole MTU (a negative tendon
+            slack length), so that the converted fibre sees the native curves at the native
+            lengths while its tendon stays physical.
     """
 
     range0: float = 0.75
@@ -100,6 +109,7 @@ class MuJoCoCurves:
     vmax_Lopt_s: float = 1.5
     fpmax: float = 1.3
     fvmax: float = 1.2
+    length_offset: float = 0.0
 
     def __post_init__(self) -> None:
         def check(name: str, ok: bool, allowed: str) -> None:

@@ -35,7 +35,8 @@ parameter slots its own dynamics, gain and bias types leave unused (:func:`kerne
 is tagged with :data:`TAG` in ``dynprm[0]``, so that a compiled callback can recognise every
 muscle of any model by itself, with no lookup and no cache:
 
-    dynprm  = [TAG, P0, a, b, alpha, L_ref, Lce_ref, 1/X, fl_shape, Lopt]   (the CE and SE)
+    dynprm  = [TAG, P0, a, b, alpha, L_ref, Lce_ref, 1/X, fl_shape, Lopt]   (the CE and SE; fl_shape:
+              the hill family's Gaussian force-length shape, the mujoco family's length_offset)
     gainprm = [-alpha F, plateau, v_cap, tau_act, tau_deact, tau_yield, family, fpmax, lmin, lmax]
               (fixed gain reads [0]; plateau: the hill family's eccentric_force_ratio, the mujoco
               family's fvmax; family, fpmax, lmin, lmax: :mod:`hill_mj.curves`)
@@ -99,6 +100,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "curve_family", "fpmax", "lmin", "lmax", "fvmax",  # hill_mj.curves; fpmax 0: no passive element
     "implicit",  # 1: backward-Euler update (actearly), 0: explicit
     "activation_update",  # ACTIVATION_UPDATES code
+    "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
 )
 #: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
 #: the layout number is in the decimals).
@@ -298,6 +300,9 @@ def add_muscle(
             raise ParameterError(f"{owner}: force_length_shape and eccentric_force_ratio belong to the 'hill' family; "
                                  f"the 'mujoco' family takes its curves from mujoco_curves")
         mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
+    offset = mujoco_curves.length_offset if family == FAMILY_MUJOCO else 0.0
+    if family == FAMILY_HILL and mujoco_curves is not None and mujoco_curves.length_offset:
+        raise ParameterError(f"{owner}: mujoco_curves.length_offset belongs to the 'mujoco' curves")
     curve = (family, 0.0, 0.0, 0.0, 0.0) if mujoco_curves is None else (
         family, mujoco_curves.fpmax, mujoco_curves.lmin if family == FAMILY_MUJOCO else 0.0, mujoco_curves.lmax,
         mujoco_curves.fvmax if family == FAMILY_MUJOCO else 0.0)
@@ -307,7 +312,7 @@ def add_muscle(
     X = _positive("length_scale_m", length_scale_m, "m per L0", owner)
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
     dynprm, gainprm, biasprm = kernel_constants(params, heat_model, float(length_ref_L0), activation,
-                                                float(force_length_shape), lopt, float(eccentric_force_ratio), F, X,
+                                                float(force_length_shape) or offset, lopt, float(eccentric_force_ratio), F, X,
                                                 *curve, implicit, ACTIVATION_UPDATES[activation_update])
 
     act = spec.actuator(name) if replace else spec.add_actuator(name=name)
@@ -328,7 +333,7 @@ def add_muscle(
         float(length_ref_L0), heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
-        ACTIVATION_UPDATES[activation_update],
+        ACTIVATION_UPDATES[activation_update], offset,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
@@ -470,9 +475,10 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         names = {code: name for name, code in FAMILY_CODES.items()}
         _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")
         curves = names[family]
+        offset = values["length_offset"]
         if family == FAMILY_MUJOCO:
             mujoco_curves = MuJoCoCurves(lmin=lmin, lmax=lmax, vmax_Lopt_s=params.Vmax_L0_s / lopt, fpmax=fpmax,
-                                         fvmax=fvmax)
+                                         fvmax=fvmax, length_offset=offset)
         elif fpmax > 0:
             mujoco_curves = MuJoCoCurves(lmax=lmax, fpmax=fpmax)
         else:
@@ -489,7 +495,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"actuator {name!r} must act on a tendon with dyntype user, actdim {actdim}, a fixed gain "
                f"and an affine bias")
         # MuJoCo's own SE force, and the constants the callback reads, must both match the record.
-        expected = kernel_constants(params, heat_model, length_ref, activation, shape, lopt, ecc, F, X,
+        expected = kernel_constants(params, heat_model, length_ref, activation, shape or offset, lopt, ecc, F, X,
                                     family, fpmax, lmin, lmax, fvmax, implicit, ACTIVATION_UPDATES[activation_update])
         _check(bool(model.actuator_actearly[k]) == implicit, numeric_name,
                f"actuator {name!r} has actearly = {bool(model.actuator_actearly[k])}, but its numeric says "
@@ -579,7 +585,7 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     alpha, lopt = p.alpha_mN_mm2_per_L0, mu.optimal_length_L0
 
     def passive(s: float) -> float:
-        return p.P0_mN_mm2 * c.fpmax * float(mujoco_passive((mu.ce_length_ref_L0 - s) / lopt, c.lmax))
+        return p.P0_mN_mm2 * c.fpmax * float(mujoco_passive((mu.ce_length_ref_L0 - s) / lopt + c.length_offset, c.lmax))
 
     pull = passive(taut)
     if pull == 0.0:
