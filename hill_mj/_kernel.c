@@ -30,6 +30,7 @@
 #define FAMILY_MUJOCO 1.0
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
 #define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
+#define SECANT_TRUST 0.02         /* hill_mj.actuator.SECANT_TRUST */
 #define X_TOL 1e-11               /* hill_mj.actuator.X_TOL_L0 */
 #define MAX_ITERATIONS 60         /* hill_mj.actuator.MAX_ITERATIONS */
 #define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
@@ -189,8 +190,12 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
     const mjtNum h0 = x0 - s;
     const mjtNum h1 = mujoco_frozen_root(k, fz, s, x0, A, dt) - x0;
     if ((h1 > 0.0 ? h1 : -h1) <= X_TOL) return x0 + h1;
-    if (2.0 * (h1 > 0.0 ? h1 : -h1) < (h0 > 0.0 ? h0 : -h0)) { /* G contracts: the secant through */
-      return x0 - h1 * h0 / (h1 - h0);                         /* (s, h(s)) and (x0, h(x0)) */
+    const mjtNum a0 = h0 > 0.0 ? h0 : -h0, a1 = h1 > 0.0 ? h1 : -h1;
+    if (a1 < SECANT_TRUST * a0) return x0 - h1 * h0 / (h1 - h0); /* G contracts strongly: its secant root */
+    if (a1 < 0.5 * a0) { /* it contracts: check the secant root, G may have a kink */
+      const mjtNum x2 = x0 - h1 * h0 / (h1 - h0);
+      const mjtNum h2 = mujoco_frozen_root(k, fz, s, x2, A, dt) - x2;
+      if ((h2 > 0.0 ? h2 : -h2) <= SECANT_TRUST * a1) return x2 + h2;
     }
   }
   const mjtNum v0 = ce_velocity(k, e, lengthening, s, A);

@@ -49,6 +49,11 @@ __all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_install
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
 _cache: dict[int, tuple] = {}
 
+#: For MuJoCo's curves the backward-Euler solve takes the secant root of G(x) - x unchecked where
+#: |h(G(s))| / |h(s)| (G's contraction) is below this: the secant's error is then below this fraction of
+#: the second try's correction even across a kink of G. Otherwise it checks the secant root with a third
+#: evaluation of G, and falls back to the bracketed search if that does not contract as much.
+SECANT_TRUST = 0.02
 #: The backward-Euler solve stops when its estimate of the CE shortening x moves by less than this,
 #: L0 (an error in the tendon stress of alpha times it: 2e-8 P0 for a tendon stretched 0.1 % of its
 #: slack length at P0, 5e-10 P0 at the default 4 %), or the residual x - s - dt v(x) is below it; it never takes more than
@@ -208,8 +213,9 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     in closed form, G(x) (:func:`_mujoco_frozen_root`), and the root is the fixed point of G,
     which changes little over a step (|G'| of 0.01-0.1): one secant step on h(x) = G(x) - x
     through s and G(s) lands within |G'|^2-small errors of it (the secant's error is the product
-    of its two points' errors times h''/2h'), measured below 1e-9 L0 on MyoSuite's models
-    (tests/test_implicit.py). Two evaluations of G per step, no iteration. For Hill's curves (and where the tries do not bracket the root) the root is
+    of its two points' errors times h''/2h'). Two evaluations of G where G contracts by more
+    than 1/SECANT_TRUST, three otherwise (G can have a kink where the SE goes slack), and the
+    bracketed search below where even that does not settle it. For Hill's curves (and where the tries do not bracket the root) the root is
     bracketed: where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root
     lies between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
     s -/+ dt v_cap, where v is bounded. The Illinois variant of regula falsi keeps the root
@@ -223,8 +229,14 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
         h1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt) - x0
         if (h1 if h1 > 0.0 else -h1) <= X_TOL_L0:
             return x0 + h1
-        if 2.0 * (h1 if h1 > 0.0 else -h1) < (h0 if h0 > 0.0 else -h0):  # G contracts: the secant through
-            return x0 - h1 * h0 / (h1 - h0)  # (s, h(s)) and (x0, h(x0))
+        a0, a1 = (h0 if h0 > 0.0 else -h0), (h1 if h1 > 0.0 else -h1)
+        if a1 < SECANT_TRUST * a0:  # G contracts strongly: its secant root (through (s, h(s)), (x0, h(x0)))
+            return x0 - h1 * h0 / (h1 - h0)
+        if a1 < 0.5 * a0:  # it contracts: check the secant root, G may have a kink (the SE going slack)
+            x2 = x0 - h1 * h0 / (h1 - h0)
+            h2 = _mujoco_frozen_root(law, frozen, s, x2, A, dt) - x2
+            if (h2 if h2 > 0.0 else -h2) <= SECANT_TRUST * a1:
+                return x2 + h2
     v0 = ce_velocity(law, e, lengthening, s, A)
     if v0 == 0.0:
         return s
