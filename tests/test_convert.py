@@ -1,7 +1,10 @@
 """Converting MuJoCo muscles to Hill muscles, saving and loading the result."""
 
+import dataclasses
 import io
 import os
+import re
+import warnings
 
 import mujoco
 import numpy as np
@@ -11,6 +14,8 @@ import hill_mj
 from hill_mj import ModelError
 from hill_mj.cli import main
 from hill_mj.convert import convert_muscles, mujoco_muscles
+from hill_mj.curves import MuJoCoCurves, mujoco_passive
+from hill_mj.model import check_time_step, loop_rate_per_s, rest_shortening
 
 ARM = """
 <mujoco>
@@ -75,23 +80,35 @@ def test_parameters_are_read_as_mujoco_defines_them():
 
 def test_converted_forces_equal_a_hand_built_hill_muscle():
     converted = _spec()
-    convert_muscles(converted, fiber="soleus", only=["biceps"])
+    conversion = convert_muscles(converted, fiber="soleus", only=["biceps"])
+    assert conversion.fallbacks == {}  # the biceps' MuJoCo ranges leave a tendon: no length offset
     by_hand = _spec()
     by_hand.delete(by_hand.actuator("biceps"))
-    bi = mujoco_muscles(_spec().compile())["biceps"]
+    native = _spec().compile()
+    bi = mujoco_muscles(native)["biceps"]
+    # What a conversion builds: MuJoCo's own curves (read here from the native gainprm, not through
+    # convert), the backward-Euler fibre-tendon update and MuJoCo's Euler activation step; the
+    # length reference (rest at the passive equilibrium) follows from these in attach_muscle.
     hill_mj.attach_muscle(by_hand, name="biceps", tendon="flexor", fiber="soleus", max_force_N=300.0,
                           optimal_length_m=bi["optimal_length_m"], tendon_slack_length_m=bi["tendon_slack_length_m"],
-                          activation=hill_mj.Activation(0.01, 0.04))
+                          activation=hill_mj.Activation(0.01, 0.04), curves="mujoco",
+                          mujoco_curves=MuJoCoCurves.from_gainprm(native.actuator_gainprm[bi["id"]]),
+                          implicit=True, activation_update="euler")
+    records = []
     forces = []
     for spec in (converted, by_hand):
         m = spec.compile()
         d = mujoco.MjData(m)
         mu = hill_mj.muscle(m, "biceps")
+        # the same muscle record, apart from where its actuator and state sit in the model
+        records.append(dataclasses.replace(mu, actuator=0, ce_adr=0, heat_adr=0, activation_adr=0))
         with hill_mj.installed():
             for k in range(400):
                 d.ctrl[m.actuator("biceps").id] = 0.5 + 0.5 * np.sin(0.02 * k)
                 mujoco.mj_step(m, d)
                 forces.append((mu.force_N(d), d.qpos[0]))
+    assert records[0] == records[1]
+    assert records[0].curves == "mujoco" and records[0].implicit and records[0].activation_update == "euler"
     a, b = np.array(forces[:400]), np.array(forces[400:])
     np.testing.assert_array_equal(a, b)
     assert a[:, 0].max() > 10.0 and np.all(np.isfinite(a))
@@ -109,35 +126,83 @@ def test_keyframes_keep_ctrl_and_start_the_muscles_at_rest_in_their_pose():
     m = spec.compile()
     ctrl = [0.25 * (i + 1) for i in range(m.nu)]
     spec.add_key(name="k", qpos=[0.8], ctrl=ctrl, act=[0.0] * m.na)
+    spec.add_key(name="flexed", qpos=[2.0], ctrl=ctrl, act=[0.0] * m.na)  # the triceps well stretched
     convert_muscles(spec, only=["biceps", "triceps"])
     m = spec.compile()
-    assert m.nkey == 1 and m.key("k").qpos[0] == 0.8
+    assert m.nkey == 2 and m.key("k").qpos[0] == 0.8
     np.testing.assert_array_equal(m.key("k").ctrl, ctrl)  # same actuators, same order: ctrl still valid
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, 0)
-    mujoco.mj_forward(m, d)
-    for mu in hill_mj.muscles(m):  # at rest in the keyframe's pose, not stretched from qpos0's
-        assert mu.force_N(d) == pytest.approx(0.0, abs=1e-9) and mu.activation_level(d) == 0.0
+    pulls = {}
+    for key in range(m.nkey):
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, key)
+        mujoco.mj_forward(m, d)
+        for mu in hill_mj.muscles(m):
+            # At rest in the keyframe's pose, not stretched from qpos0's: MuJoCo's passive force is
+            # kept, so "at rest" is the passive equilibrium (hill_mj.model.rest_shortening) — the
+            # tendon carries exactly what the passive element of the fibre, at its length in this
+            # state, pulls — not a zero force.
+            c = mu.mujoco_curves
+            assert d.act[mu.ce_adr] == pytest.approx(rest_shortening(mu, mu.length(d)), rel=1e-12, abs=1e-15)
+            x = mu.ce_length(d) / mu.optimal_length_L0 + c.length_offset
+            passive_N = mu.max_force_N * c.fpmax * float(mujoco_passive(x, c.lmax))
+            assert mu.force_N(d) == pytest.approx(passive_N, rel=1e-6, abs=1e-9) and mu.activation_level(d) == 0.0
+            pulls[m.key(key).name, mu.name] = mu.force_N(d)
+    # The equilibrium is not trivially zero: the triceps is beyond its optimal length in both poses,
+    # and flexing further stretches it further (MuJoCo's FP rises with the fibre length).
+    assert 0.0 < pulls["k", "triceps"] and pulls["flexed", "triceps"] > max(5 * pulls["k", "triceps"], 0.01 * 400)
 
 
-def test_muscles_that_leave_no_tendon_get_the_tendon_fraction():
+@pytest.mark.parametrize("curves", ["mujoco", "hill"])
+def test_muscles_that_leave_no_tendon_get_the_tendon_fraction(curves):
     # MuJoCo's default range [0.75, 1.05] with a wide lengthrange puts the optimal fibre length
-    # beyond the whole MTU (slack = Lmin - 0.75 L_opt < 0), as in many MuJoCo models.
-    spec = mujoco.MjSpec.from_string(ARM.replace('lengthrange="0.24 0.31"', 'lengthrange="0.2 0.33"'))
-    assert mujoco_muscles(spec.compile())["biceps"]["tendon_slack_length_m"] < 0
-    native = mujoco_muscles(spec.compile())["biceps"]
+    # beyond the whole MTU (slack = Lmin - 0.75 L_opt < 0), as in many MuJoCo models. This
+    # lengthrange also puts the native fibre beyond its optimal length at the initial pose, so the
+    # native muscle pulls passively there and the fallback has a force to reproduce.
+    spec = mujoco.MjSpec.from_string(ARM.replace('lengthrange="0.24 0.31"', 'lengthrange="0.1 0.25"'))
+    native_model = spec.compile()
+    native = mujoco_muscles(native_model)["biceps"]
+    assert native["tendon_slack_length_m"] < 0
     with pytest.warns(RuntimeWarning, match=r"'biceps' converted with a fallback: MuJoCo's lengthrange and range leave no "
-                                            r"tendon .* tendon slack length 0.4 x the tendon length"):
-        conversion = convert_muscles(spec, only=["biceps"], tendon_fraction=0.4)
+                                            r"tendon .* tendon slack length (of )?0.4 x the tendon length"):
+        conversion = convert_muscles(spec, only=["biceps"], tendon_fraction=0.4, curves=curves, tendon_strain=0.001)
     (att,) = conversion
     assert "tendon_fraction" in conversion.fallbacks["biceps"]
     X = att.length_scale_m
     assert att.params.Lse0_L0 == pytest.approx(0.4, rel=1e-12)  # slack 0.4 X, fibres 0.6 X
-    # The fibres start at the native muscle's normalised length, MuJoCo's r0 + (X - Lmin) / L_opt.
-    x_native = 0.75 + (X - 0.2) / native["optimal_length_m"]
+    # The native muscle's normalised fibre length at the initial pose, MuJoCo's r0 + (X - Lmin) / L_opt.
+    L_opt = native["optimal_length_m"]
+    x_native = 0.75 + (X - 0.1) / L_opt
+    assert 1.0 < x_native < 1.6
     m = spec.compile()
-    assert 0.5 < x_native < 1.6
-    assert 0.6 / hill_mj.muscle(m, "biceps").optimal_length_L0 == pytest.approx(x_native, rel=1e-9)
+    mu = hill_mj.muscle(m, "biceps")
+    offset = mu.mujoco_curves.length_offset
+    if curves == "mujoco":
+        # MuJoCo's optimal length is kept; the curves read Lce / L_opt + offset with offset
+        # (new slack - native slack) / L_opt, so they see the native normalised length.
+        assert mu.optimal_length_L0 * X == pytest.approx(L_opt, rel=1e-12)
+        assert offset == pytest.approx((0.4 * X - native["tendon_slack_length_m"]) / L_opt, rel=1e-12)
+        assert 0.6 / mu.optimal_length_L0 + offset == pytest.approx(x_native, rel=1e-9)
+    else:  # the hill family: no offset, L_opt scaled so the fibres start at the native normalised length
+        assert offset == 0.0
+        assert 0.6 / mu.optimal_length_L0 == pytest.approx(x_native, rel=1e-9)
+    # Physically, at rest at zero excitation (with a nearly rigid tendon, strain 0.001): the
+    # converted muscle pulls the native muscle's passive force, at the native normalised length.
+    # With the mujoco curves this holds in any pose (the same L_opt maps tendon length changes to
+    # the same fibre length changes); the hill family rescales L_opt, so only at the initial pose.
+    for q in (0.0, 0.5) if curves == "mujoco" else (0.0,):
+        dn = mujoco.MjData(native_model)
+        dn.qpos[0] = q
+        mujoco.mj_forward(native_model, dn)
+        passive_N = -dn.actuator_force[native["id"]]
+        x_native_q = 0.75 + (dn.actuator_length[native["id"]] - 0.1) / L_opt
+        d = mujoco.MjData(m)
+        d.qpos[0] = q
+        with hill_mj.installed():
+            hill_mj.relax(m, d)
+            mujoco.mj_forward(m, d)
+        assert passive_N > 0.01 * 300
+        assert mu.force_N(d) == pytest.approx(passive_N, rel=0.01)
+        assert mu.ce_length(d) / mu.optimal_length_L0 + offset == pytest.approx(x_native_q, abs=1e-3)
 
 
 def test_unconvertible_muscles_can_be_skipped():
@@ -156,12 +221,63 @@ def test_gear_is_named_in_its_own_error():
         convert_muscles(spec, only=["biceps"])
 
 
-def test_a_stiff_muscle_for_the_time_step_is_warned_about():
+def _biceps_at_10_ms(implicit):
+    """The ARM at a 10 ms step with the biceps built as a conversion sizes it, but with the hill
+    curves (the mujoco curves need the implicit update) and the chosen fibre-tendon update."""
     spec = _spec()
     spec.option.timestep = 0.01
-    with pytest.warns(RuntimeWarning, match=r"Hill muscle 'biceps': its fibre-tendon loop relaxes in .* less than the "
-                                            r"time step of 10 ms, so its force will overshoot and oscillate"):
-        convert_muscles(spec, only=["biceps"])
+    native = spec.compile()
+    bi = mujoco_muscles(native)["biceps"]
+    hill_mj.attach_muscle(spec, name="biceps", tendon="flexor", fiber="edl", max_force_N=bi["max_force_N"],
+                          optimal_length_m=bi["optimal_length_m"], tendon_slack_length_m=bi["tendon_slack_length_m"],
+                          activation=hill_mj.Activation(bi["tau_act_s"], bi["tau_deact_s"]), curves="hill",
+                          mujoco_curves=MuJoCoCurves.from_gainprm(native.actuator_gainprm[bi["id"]]),
+                          implicit=implicit, replace=True)
+    return spec.compile()
+
+
+def test_a_stiff_muscle_for_the_time_step_is_warned_about():
+    # Conversions now build implicit (backward-Euler) muscles, stable at any time step, so the
+    # warning concerns explicit muscles only: the same muscle, explicit, is warned about; implicit,
+    # it is not, although its loop is just as fast.
+    warning = (r"Hill muscle 'biceps': its fibre-tendon loop relaxes in .* less than the time step of 10 ms, so its "
+               r"force will overshoot and oscillate")
+    explicit, implicit = _biceps_at_10_ms(False), _biceps_at_10_ms(True)
+    (problem,) = check_time_step(explicit)
+    assert re.match(warning, problem)
+    mu = hill_mj.muscle(implicit, "biceps")
+    assert mu.implicit and loop_rate_per_s(mu) * implicit.opt.timestep > 1.0  # as fast a loop ...
+    assert check_time_step(implicit) == []  # ... but stable, so not warned about
+    # and the conversion itself (implicit) warns about no time step.
+    spec = _spec()
+    spec.option.timestep = 0.01
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        conversion = convert_muscles(spec, only=["biceps"])
+    assert conversion.time_step_problems == []
+    # The physical reason: at a constant excitation, with the elbow held near 0.5 rad by a narrowed
+    # joint range, the explicit force overshoots and flips from step to step at 10 ms (and hill_mj's
+    # health check calls it unstable); the implicit force rises onto its plateau without a reversal.
+    swings = []
+    for m in (explicit, implicit):
+        d = mujoco.MjData(m)
+        m.jnt_range[0] = [0.5, 0.5 + 1e-9]
+        d.qpos[0] = 0.5
+        forces = []
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with hill_mj.installed():
+                hill_mj.relax(m, d)
+                for _ in range(100):
+                    d.ctrl[m.actuator("biceps").id] = 0.5
+                    mujoco.mj_step(m, d)
+                    forces.append(hill_mj.muscle(m, "biceps").force_N(d) / 300.0)
+        unstable = [w for w in caught if "the integration is unstable" in str(w.message)]
+        dF = np.diff(forces)
+        flips = int(np.sum((dF[1:] * dF[:-1] < 0) & (np.abs(dF[1:]) > 0.01) & (np.abs(dF[:-1]) > 0.01)))
+        swings.append((flips, len(unstable)))
+    assert swings[0][0] > 10 and swings[0][1] > 0
+    assert swings[1] == (0, 0)
 
 
 def test_convert_command_and_load(tmp_path):

@@ -9,6 +9,7 @@ import pytest
 
 import hill_mj
 from hill_mj.cli import main
+from hill_mj.compare import chatter_counts
 from hill_mj.models import elbow, leg
 
 
@@ -59,17 +60,34 @@ def test_excited_walker_moves_with_sensible_forces_and_no_nan():
 
 
 def test_relaxed_walker_comes_to_rest():
-    # No excitation: relaxed muscles carry (almost) no force, the walker folds onto the floor and
-    # stays there, with no drift in its energy. When an impact stretches a relaxed muscle whose SE
-    # was slack, the explicit step that makes it taut overshoots by alpha × stretch rate × dt; the
-    # yield then relaxes it within YIELD_TIME_S (5 ms): brief spikes, bounded here.
+    # No excitation: the walker folds onto the floor and stays there. The converted muscles keep
+    # MuJoCo's passive force (fpmax), so relaxed muscles stretched by the fold DO pull (up to about
+    # 0.9 F0 here; the old "< 0.2 F0, mean < 0.2 % F0" described muscles without a passive element).
+    # The right statement is that each relaxed muscle's force follows the native muscle's passive
+    # force, run from the same state; they differ by the compliant tendon (4 % strain at F0, so
+    # the fibres, and the posture, settle slightly differently) and briefly on impacts.
     m = leg.hill_spec().compile()
+    native = leg.native_spec().compile()
     F0 = np.array([mu.params.P0_mN_mm2 * mu.force_scale_N for mu in hill_mj.muscles(m)])
     d, forces, _ = _run(m, 3.0, excite=False)
-    relative = forces / F0
-    assert relative.max() < 0.2 and relative.mean(axis=0).max() < 0.002
-    assert (relative > 0.01).mean(axis=0).max() < 0.03  # above 1 % of F0 in under 3 % of the steps
-    assert np.all(np.isfinite(d.qpos))
+    dn, native_forces, _ = _run(native, 3.0, excite=False)
+    relative, native_relative = forces / F0, native_forces / F0
+    assert np.all(np.isfinite(forces)) and np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.act))
+    assert all(w.number == 0 for w in d.warning)
+    assert np.all(forces >= 0.0)  # tension only
+    # The passive force is there, and as large as the native one: the most stretched muscle pulls
+    # more than half F0 in both models, within 0.25 F0 of each other.
+    assert native_relative.max() > 0.5 and relative.max() > 0.5
+    assert abs(relative.max() - native_relative.max()) < 0.25
+    difference = np.abs(relative - native_relative)
+    assert difference.mean(axis=0).max() < 0.06  # F0, each muscle over the run
+    last = int(round(0.5 / m.opt.timestep))
+    assert difference[-last:].max() < 0.1  # F0, each muscle over the last 0.5 s, at rest
+    # Muscles the native walker never stretches into its passive range stay (nearly) relaxed.
+    slack = native_relative.max(axis=0) < 0.005
+    assert slack.any() and relative[:, slack].max() < 0.01
+    # No chatter: no step-to-step force change reverses sign with both changes above 2 % F0.
+    assert chatter_counts(relative, threshold_F0=0.02).max() == 0
     mujoco.mj_energyPos(m, d)
     mujoco.mj_energyVel(m, d)
     assert np.max(np.abs(d.qvel)) < 0.05 and d.energy[1] < 1e-3  # J: at rest
