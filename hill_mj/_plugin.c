@@ -58,8 +58,13 @@ static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
   if (g[1] == 0.0) return INFINITY;
   const mjtNum plateau = g[1] > 1.0 ? g[1] : 1.0;
   const mjtNum lce = k[6] - act[m->actuator_actnum[i] - 1];
-  const mjtNum passive = g[9] != 0.0 ? g[7] * passive_curve(lce / k[9], g[9]) : 0.0;
-  return F0 * (plateau + passive) * BOUND_MARGIN + BOUND_SLACK * F0;
+  /* MuJoCo's curves (family 1 in gainprm[6]) read the fibre length plus the offset in dynprm[8], and
+   * their fibre damping (1e-4 F0 per vmax, at up to 1000 vmax) adds at most 0.1 F0. */
+  const int mujoco_curves = g[6] == 1.0;
+  const mjtNum x = lce / k[9] + (mujoco_curves ? k[8] : 0.0);
+  const mjtNum passive = g[9] != 0.0 ? g[7] * passive_curve(x, g[9]) : 0.0;
+  const mjtNum damping = mujoco_curves ? 0.1 : 0.0;
+  return F0 * (plateau + passive + damping) * BOUND_MARGIN + BOUND_SLACK * F0;
 }
 
 static void fault(const mjModel* m, const mjData* d, mjtNum* warned, const char* message) {

@@ -49,11 +49,11 @@ from typing import Iterable
 import mujoco
 import numpy as np
 
-from hill_mj import actuator
+from hill_mj import actuator, plugin
 from hill_mj._io import atomic_open
 from hill_mj.curves import MuJoCoCurves
 from hill_mj.attach import DEFAULT_TENDON_STRAIN, AttachedMuscle, attach_muscle, tendon_lengths_at_reset
-from hill_mj.model import ModelError, check_time_step, muscles, relax
+from hill_mj.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles, relax
 from hill_mj.params import Activation, ParameterError
 
 __all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData", "Conversion", "CURVES",
@@ -334,16 +334,23 @@ def save(spec: mujoco.MjSpec, path: str | os.PathLike, *, source_dir: str | os.P
             folder = getattr(spec, attr, "") or ""
             setattr(spec, attr, str((Path(source_dir) / folder).resolve()))
     text = spec.to_xml()
+    if _has_hill_muscles(text):
+        text = plugin.header_comment() + text
     with atomic_open(path, "model file") as f:
         f.write(text)
     return path
 
 
+def _has_hill_muscles(mjcf: str) -> bool:
+    """Whether an MJCF text describes Hill muscles (carries their numerics)."""
+    return f'name="{NUMERIC_PREFIX}' in mjcf
+
+
 def load(path: str | os.PathLike, *, install: bool = True) -> mujoco.MjModel:
     """The compiled model of an MJCF file with Hill muscles, checked, with the callback installed."""
     try:
-        model = mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
+        model = plugin.model_from_xml_path(path)  # also where the plugin marker cannot be registered
+    except (ValueError, OSError) as exc:
         raise ModelError(f"cannot load {str(path)!r}: {exc}") from None
     if not muscles(model):
         warnings.warn(f"{str(path)!r} has no Hill muscles", RuntimeWarning, stacklevel=2)

@@ -10,10 +10,10 @@ r1 = r0 + (Lmax - Lmin) / L_opt (MuJoCo's definitions, read back by :func:`hill_
 
 * ``hand.xml`` (:data:`HAND`): a fixed palm, four fingers of three hinges and a thumb of two, 24
   muscles (flexors wrapping over the finger joints, extensors, lumbricals) with short, stiff tendons
-  (f = 0.06) and a 2 ms step: fibre-tendon loops faster than the step.
+  (f = 0.06), Euler at a 2 ms step: fibre-tendon loops faster than the step.
 * ``spine.xml`` (:data:`SPINE`): a pelvis and eight vertebra-like segments with flexion, lateral bending
   and axial rotation each (24 hinges, +-8 deg), 60 small muscles between neighbouring and next-but-one
-  segments, very short tendons (f = 0.05), 2 ms step (as MyoSuite's torso).
+  segments, very short tendons (f = 0.05), 2 ms step, Euler and joint armature 0.01 (as MyoSuite's torso).
 * ``arms.xml`` (:data:`ARMS`): two arms on a fixed trunk (shoulder flexion and abduction, elbow, wrist),
   28 muscles, most of them stretched beyond their optimal length at the initial pose (x0 1.25-1.4,
   MuJoCo's fpmax 0.3-1), so MuJoCo's passive force moves the arms at zero excitation; 2 ms step.
@@ -44,9 +44,9 @@ def path(name: str) -> Path:
 
 _HEADER = """<mujoco model="{name}">
   <compiler angle="degree"/>
-  <option timestep="{dt}" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option timestep="{dt}" integrator="{integrator}" gravity="0 0 -9.81"/>
   <default>
-    <joint damping="{damping}" armature="0.001" limited="true"/>
+    <joint damping="{damping}" armature="{armature}" limited="true"/>
     <geom contype="0" conaffinity="0" rgba="0.85 0.8 0.7 1"/>
     <site size="0.003" rgba="0.9 0.2 0.2 1"/>
     <tendon width="0.002" rgba="0.8 0.2 0.2 1"/>
@@ -225,7 +225,11 @@ def build(name: str) -> str:
     """The MJCF text of one of :data:`MODELS`."""
     bodies, muscles, dt = {HAND: _hand, SPINE: _spine, ARMS: _arms}[name]()
     damping = {HAND: 0.02, SPINE: 2.0, ARMS: 0.5}[name]
-    head = _HEADER.format(name=name, dt=dt, damping=damping)
+    # The hand and spine as MyoSuite's models: Euler (MuJoCo's default; the spine with MyoSuite's joint
+    # armature 0.01); the arms (and the walker) implicitfast. Under implicitfast MuJoCo damps its own
+    # muscles' force-velocity implicitly, which it cannot do for hill_mj's: README, "What still differs".
+    integrator, armature = {HAND: ("Euler", 0.001), SPINE: ("Euler", 0.01), ARMS: ("implicitfast", 0.001)}[name]
+    head = _HEADER.format(name=name, dt=dt, damping=damping, integrator=integrator, armature=armature)
     tendons = "\n".join(_tendon_xml(n, p) for n, p, *_ in muscles)
     bare = f"{head}{bodies}\n  </worldbody>\n  <tendon>\n{tendons}\n  </tendon>\n</mujoco>\n"
     X, lmin, lmax = _sweep(bare)

@@ -11,6 +11,7 @@ import pytest
 
 from hill_mj.compare import CONDITIONS, chatter_counts, compare
 from hill_mj.convert import convert_muscles, mujoco_muscles
+from hill_mj.curves import MUJOCO_FIBER_DAMPING
 from hill_mj.models import leg, realistic
 
 MODELS = {name: realistic.path(name) for name in realistic.MODELS} | {"leg": leg.XML_PATH}
@@ -36,11 +37,14 @@ def test_the_hand_and_spine_have_fibre_tendon_loops_faster_than_their_step():
 
     for name in ("hand", "spine"):
         spec = mujoco.MjSpec.from_file(str(MODELS[name]))
-        with pytest.warns(RuntimeWarning):
-            convert_muscles(spec)
+        conversion = convert_muscles(spec)
         m = spec.compile()
-        rates = np.array([loop_rate_per_s(mu) for mu in muscles(m)])
+        # loop_rate_per_s is the rate at full activation; MuJoCo's curves relax faster at activation q,
+        # alpha vmax / (P0 (2 q + beta)) (FV'(0) = 2 q): at the random runs' excitations, up to 0.5,
+        rates = np.array([loop_rate_per_s(mu) for mu in muscles(m)]) * (2.0 + MUJOCO_FIBER_DAMPING) / (1.0 + MUJOCO_FIBER_DAMPING)
         assert np.mean(rates * m.opt.timestep > 1.0) > 0.5, name  # most loops faster than one step
+        # ... which the backward-Euler update handles: no time-step problem is reported
+        assert all(mu.implicit for mu in muscles(m)) and conversion.time_step_problems == []
 
 
 def test_the_arms_rest_on_the_passive_force():
