@@ -7,6 +7,7 @@ from mujoco import rollout
 
 import hill_mj
 from hill_mj import actuator, energetics, fast
+from hill_mj.curves import MuJoCoCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
 from hill_mj.params import ACTIVATION_PRESETS
 from conftest import slider_spec
@@ -100,3 +101,111 @@ def test_rollout_over_many_initial_states_equals_stepping_one_by_one():
 def test_engine_choice_is_checked():
     with pytest.raises(ValueError, match="engine = 'numba': choose one of auto, compiled, python"):
         hill_mj.install("numba")
+
+
+# --- every curve family and update option, bit for bit over whole runs ------------------------------
+
+EDL = ACTIVATION_PRESETS["edl"]
+FEATURES = {
+    "mujoco-fvmax1.0": {"curves": "mujoco", "implicit": True, "mujoco_curves": MuJoCoCurves(fvmax=1.0)},
+    "mujoco-fvmax1.4": {"curves": "mujoco", "implicit": True, "mujoco_curves": MuJoCoCurves(fvmax=1.4)},
+    "mujoco-offset-fvmax1.0": {"curves": "mujoco", "implicit": True,
+                               "mujoco_curves": MuJoCoCurves(fvmax=1.0, length_offset=0.15)},  # fibre at 1.15 Lopt
+    "mujoco-offset-fvmax1.4": {"curves": "mujoco", "implicit": True,
+                               "mujoco_curves": MuJoCoCurves(fvmax=1.4, length_offset=-0.1), "optimal_length_L0": 0.6},  # 1.07
+    "hill-passive": {"mujoco_curves": MuJoCoCurves(fpmax=1.3, lmax=1.4), "eccentric_force_ratio": 1.8,
+                     "optimal_length_L0": 0.65},
+    "hill-passive-implicit": {"mujoco_curves": MuJoCoCurves(fpmax=1.3, lmax=1.4), "implicit": True,
+                              "force_length_shape": FORCE_LENGTH_SHAPE, "optimal_length_L0": 0.65},
+    "hill-implicit": {"implicit": True},
+    "hill-implicit-eccentric": {"implicit": True, "eccentric_force_ratio": 1.8},
+    "hill-exact-activation": {"implicit": True, "activation_update": "exact"},
+    "mujoco-exact-activation": {"curves": "mujoco", "implicit": True, "activation_update": "exact",
+                                "mujoco_curves": MuJoCoCurves(fvmax=1.4)},
+}
+
+
+def _feature_model(options, integrator):
+    spec = slider_spec(1, integrator)
+    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", activation=EDL, **options)
+    return spec.compile()
+
+
+def _record(m, engine, excitation, length, steps):
+    """act, act_dot and actuator_force after each of ``steps`` steps, with the excitation and the
+    slider's length (L0, and its rate) imposed as functions of the step number and time."""
+    d = mujoco.MjData(m)
+    hill_mj.relax(m, d)
+    out = np.empty((steps, 2 * m.na + m.nu))
+    with hill_mj.installed(engine, on_fault="ignore"):
+        for k in range(steps):
+            d.ctrl[:] = excitation(k)
+            d.qpos[0], d.qvel[0] = length(d.time)
+            mujoco.mj_step(m, d)
+            out[k] = np.concatenate([d.act, d.act_dot, d.actuator_force])
+    return out
+
+
+def _assert_same_bits(py, c, what):
+    differs = np.any((py != c) & ~(np.isnan(py) & np.isnan(c)), axis=1)  # NaN == NaN here
+    if differs.any():
+        k = int(np.argmax(differs))
+        pytest.fail(f"{what}: compiled and Python differ first at step {k}: python {py[k].tolist()} "
+                    f"compiled {c[k].tolist()}")
+
+
+def _swing(t):
+    """Stretch and shorten the MTU by up to 0.12 L0, at up to about 1.5 L0/s."""
+    w = 2 * np.pi / 0.25
+    return 1.0 + 0.12 * np.sin(w * t), 0.12 * w * np.cos(w * t)
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "RK4"])
+@pytest.mark.parametrize("feature", list(FEATURES))
+def test_every_feature_is_bit_for_bit_over_a_whole_run(feature, integrator):
+    m = _feature_model(FEATURES[feature], integrator)
+    mu = hill_mj.muscle(m, "m")
+    runs = [_record(m, engine, lambda k: 0.5 + 0.5 * np.sin(0.03 * k), _swing, 400) for engine in ("python", "compiled")]
+    _assert_same_bits(*runs, feature)
+    py = runs[0]
+    assert np.all(np.isfinite(py))
+    force = -py[:, 2 * m.na + mu.actuator]
+    assert force.max() > 0.2 * mu.params.P0_mN_mm2  # the muscle worked ...
+    assert np.ptp(py[:, mu.ce_adr]) > 0.01  # ... and its fibre moved
+    assert np.ptp(py[:, mu.activation_adr]) > 0.5  # the excitation swept the activation
+    if mu.mujoco_curves is not None and mu.mujoco_curves.fpmax > 0:  # the passive element was stretched
+        lce = mu.ce_length_ref_L0 - py[:, mu.ce_adr]
+        assert np.max(lce / mu.optimal_length_L0 + mu.mujoco_curves.length_offset) > 1.05
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "RK4"])
+@pytest.mark.parametrize("feature", ["mujoco-fvmax1.4", "mujoco-offset-fvmax1.0", "hill-passive", "hill-implicit",
+                                     "hill-exact-activation"])
+def test_a_relaxed_muscle_whose_tendon_goes_slack_and_taut_again_is_bit_for_bit(feature, integrator):
+    # No excitation; the MTU shortens by 0.15 L0 (the SE goes slack: a relaxed fibre does not follow)
+    # and is stretched back beyond its rest length, twice.
+    m = _feature_model(FEATURES[feature], integrator)
+    mu = hill_mj.muscle(m, "m")
+
+    def length(t):
+        w = 2 * np.pi / 0.2
+        return 1.0 - 0.075 * (1 - np.cos(w * t)) + 0.03 * np.sin(0.5 * w * t), \
+            -0.075 * w * np.sin(w * t) + 0.015 * w * np.cos(0.5 * w * t)
+
+    runs = [_record(m, engine, lambda k: 0.0, length, 400) for engine in ("python", "compiled")]
+    _assert_same_bits(*runs, feature)
+    force = -runs[0][:, 2 * m.na + mu.actuator]
+    slack = force == 0.0
+    assert slack.any() and (~slack).any()
+    assert np.count_nonzero(np.diff(slack.astype(int))) >= 3  # slack and taut again, more than once
+
+
+def test_the_whole_run_comparison_sees_a_tiny_change(monkeypatch):
+    # The Python reference with the fibre damping larger by 1e-12 (relative) no longer matches the kernel: the
+    # comparison above is bit for bit, and it names the step where the runs part.
+    m = _feature_model(FEATURES["mujoco-fvmax1.4"], "Euler")
+    c = _record(m, "compiled", lambda k: 0.5 + 0.5 * np.sin(0.03 * k), _swing, 400)
+    monkeypatch.setattr(actuator, "MUJOCO_FIBER_DAMPING", actuator.MUJOCO_FIBER_DAMPING * (1 + 1e-12))
+    py = _record(m, "python", lambda k: 0.5 + 0.5 * np.sin(0.03 * k), _swing, 400)
+    with pytest.raises(pytest.fail.Exception, match=r"mujoco-fvmax1.4: compiled and Python differ first at step \d+"):
+        _assert_same_bits(py, c, "mujoco-fvmax1.4")
