@@ -25,6 +25,7 @@ import time
 import mujoco
 
 import hill_mj
+from hill_mj import plugin
 from hill_mj import fast
 from hill_mj.model import INTEGRATORS
 
@@ -67,6 +68,8 @@ def seconds_per_step(m: mujoco.MjModel, d: mujoco.MjData, slot: str, callback, s
     get, set_ = getattr(mujoco, f"get_mjcb_{slot}"), getattr(mujoco, f"set_mjcb_{slot}")
     previous = get()
     set_(callback)
+    if slot == "act_dyn":  # tell hill_mj's plugin that this is its update (as hill_mj.install does)
+        plugin.set_update_installed(plugin.act_dyn_address())
     try:
         start = time.perf_counter()
         for _ in range(steps):
@@ -74,6 +77,7 @@ def seconds_per_step(m: mujoco.MjModel, d: mujoco.MjData, slot: str, callback, s
         return (time.perf_counter() - start) / steps
     finally:
         set_(previous)
+        plugin.set_update_installed(None)
 
 
 HILL = ("hill-py", "hill-C", "hill-C-act")

@@ -244,20 +244,34 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* k = m->actuator_dynprm + i * mjNDYN;  /* TAG P0 a b alpha l_ref lce_ref 1/X shape lopt */
   const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, plateau, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax */
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
+  const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
+  if (n == 2 && !m->actuator_actearly[i] && g[6] != FAMILY_MUJOCO && g[7] == 0.0 && k[8] == 0.0 && g[1] == 0.0 &&
+      hp[2] == HEAT_LINEAR) { /* the slider rig's plain muscle (hill_mj.actuator.act_dyn's `plain`) */
+    const mjtNum* act = d->act + first;
+    mjtNum* dot = d->act_dot + first;
+    mjtNum P = k[4] * (d->actuator_length[i] * k[7] - k[5] + act[1]);
+    if (P < 0.0) P = 0.0;
+    const mjtNum v = k[3] * (k[1] - P) / (k[2] + P);
+    dot[1] = v;
+    const mjtNum rate = hp[0] + hp[1] * v;
+    dot[0] = rate > 0.0 ? rate : 0.0;
+    return;
+  }
   Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
-  law.vmax = law.b * law.P0 / law.a; /* hill_mj.actuator.curve_constants */
-  law.inv_lopt = 1.0 / law.lopt;
-  law.inv_P0 = 1.0 / law.P0;
-  law.fa = 0.5 * (law.lmin + 1.0);
-  law.fc = 0.5 * (1.0 + law.lmax);
-  law.i1 = law.lmin < 1.0 ? 2.0 / (1.0 - law.lmin) : 0.0;
-  law.i3 = law.lmax > 1.0 ? 2.0 / (law.lmax - 1.0) : 0.0;
-  law.y = law.ecc - 1.0;
-  law.inv_y = law.y > 0.0 ? 1.0 / law.y : 0.0;
+  if (law.family == FAMILY_MUJOCO || law.fpmax > 0.0) { /* hill_mj.actuator.curve_constants */
+    law.vmax = law.b * law.P0 / law.a;
+    law.inv_lopt = 1.0 / law.lopt;
+    law.inv_P0 = 1.0 / law.P0;
+    law.fa = 0.5 * (law.lmin + 1.0);
+    law.fc = 0.5 * (1.0 + law.lmax);
+    law.i1 = law.lmin < 1.0 ? 2.0 / (1.0 - law.lmin) : 0.0;
+    law.i3 = law.lmax > 1.0 ? 2.0 / (law.lmax - 1.0) : 0.0;
+    law.y = law.ecc - 1.0;
+    law.inv_y = law.y > 0.0 ? 1.0 / law.y : 0.0;
+  }
   const mjtNum l_ref = k[5], inv_x = k[7];
   const int implicit = m->actuator_actearly[i];
   const mjtNum dt = m->opt.timestep;
-  const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
   const mjtNum* act = d->act + first;
   mjtNum* dot = d->act_dot + first;
   const mjtNum s = act[n - 1];

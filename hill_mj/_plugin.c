@@ -87,40 +87,51 @@ static void advance(const mjModel* m, mjData* d, int instance) {
   const int live = *slot != NULL && *slot == expected;
   for (int i = 0; i < m->nu; i++) {
     if (!is_hill(m, i)) continue;
-    const char* muscle = m->names + m->name_actuatoradr[i];
     if (!live) {
       error("hill_mj: this model has Hill muscles ('%s', ...), and hill_mj's update is not installed, so they "
-            "would be dead (no activation, no force): %s", muscle, howto);
+            "would be dead (no activation, no force): %s", m->names + m->name_actuatoradr[i], howto);
     }
     if (mode == IGNORE) continue;
     mjtNum* s = state + 1 + STRIDE * i;
     const mjtNum* act = d->act + m->actuator_actadr[i];
-    for (int j = 0; j < m->actuator_actnum[i]; j++) {
-      if (!isfinite(act[j])) {
-        snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its state is not finite "
-                 "(act[%d] = %g): the simulation diverged; use a shorter time step (see hill_mj.check_time_step)",
-                 muscle, d->time, j, act[j]);
-        fault(m, d, s + 3, message);
-        break;
+    const int n = m->actuator_actnum[i];
+    /* Cheap tests first, no division: the state's sum is finite unless some entry is not; force and
+     * changes are compared with F0 = P0 (alpha F) / alpha multiplied out. */
+    if (!isfinite(n == 3 ? act[0] + act[1] + act[2] : act[0] + act[1])) {
+      for (int j = 0; j < n; j++) {
+        if (!isfinite(act[j])) {
+          snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its state is not finite "
+                   "(act[%d] = %g): the simulation diverged; use a shorter time step (see hill_mj.check_time_step)",
+                   m->names + m->name_actuatoradr[i], d->time, j, act[j]);
+          fault(m, d, s + 3, message);
+          break;
+        }
       }
     }
     const mjtNum* k = m->actuator_dynprm + i * mjNDYN;
-    const mjtNum F0 = k[1] * (-m->actuator_gainprm[i * mjNGAIN] / k[4]);
-    const mjtNum force = -d->actuator_force[i], bound = bound_N(m, act, i, F0);
-    if (force > bound) {
-      snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force %g N is beyond the "
-               "%g N its fibres can carry: the integration is unstable; use a shorter time step (see "
-               "hill_mj.check_time_step)", muscle, d->time, force, bound);
-      fault(m, d, s + 3, message);
+    const mjtNum P0_gain = k[1] * -m->actuator_gainprm[i * mjNGAIN], alpha = k[4]; /* F0 = P0_gain / alpha */
+    const mjtNum force = -d->actuator_force[i];
+    const mjtNum plateau = m->actuator_gainprm[i * mjNGAIN + 1];
+    const mjtNum quick = (plateau > 1.0 ? plateau : 1.0) * BOUND_MARGIN + BOUND_SLACK; /* the bound without passive */
+    if (plateau != 0.0 && force * alpha > quick * P0_gain) {
+      const mjtNum F0 = P0_gain / alpha, bound = bound_N(m, act, i, F0);
+      if (force > bound) {
+        snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force %g N is beyond the "
+                 "%g N its fibres can carry: the integration is unstable; use a shorter time step (see "
+                 "hill_mj.check_time_step)", m->names + m->name_actuatoradr[i], d->time, force, bound);
+        fault(m, d, s + 3, message);
+      }
     }
-    const mjtNum change = force - s[0], limit = CHATTER_FRACTION * F0;
-    s[2] = (fabs(change) > limit && change * s[1] < 0.0) ? s[2] + 1.0 : 0.0;
+    const mjtNum change = force - s[0];
+    s[2] = (fabs(change) * alpha > CHATTER_FRACTION * P0_gain && change * s[1] < 0.0) ? s[2] + 1.0 : 0.0;
     s[0] = force;
     s[1] = change;
     if (s[2] >= CHATTER_STEPS) {
+      const mjtNum limit = CHATTER_FRACTION * P0_gain / alpha;
       snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force chatters, swinging "
                "by %g N (more than %g N) in alternating directions for %d steps; use a shorter time step (see "
-               "hill_mj.check_time_step)", muscle, d->time, fabs(change), limit, CHATTER_STEPS);
+               "hill_mj.check_time_step)", m->names + m->name_actuatoradr[i], d->time, fabs(change), limit,
+               CHATTER_STEPS);
       fault(m, d, s + 3, message);
     }
   }
