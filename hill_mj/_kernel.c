@@ -31,6 +31,8 @@
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
 #define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
 #define SECANT_TRUST 0.02         /* hill_mj.actuator.SECANT_TRUST */
+#define SECANT_TRUST_L0 1e-6      /* hill_mj.actuator.SECANT_TRUST_L0 */
+#define SECANT_STEPS 6            /* hill_mj.actuator.SECANT_STEPS */
 #define X_TOL 1e-11               /* hill_mj.actuator.X_TOL_L0 */
 #define MAX_ITERATIONS 60         /* hill_mj.actuator.MAX_ITERATIONS */
 #define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
@@ -86,11 +88,11 @@ static mjtNum mujoco_passive(mjtNum x, const Law* k) {
   return 0.5 + (x - k->fc) * k->i3;
 }
 
-static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta, mjtNum inv_beta) {
+static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta) {
   const mjtNum fvmax = k->ecc, y = k->y;
-  if (f <= -beta) return f * inv_beta;
+  if (f <= -beta) return f / beta;
   if (f <= q) {
-    if (q <= 0.0) return f * inv_beta;
+    if (q <= 0.0) return f / beta;
     const mjtNum rhs = f + beta;
     return 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * q * rhs)) - 1.0;
   }
@@ -99,7 +101,7 @@ static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta, mjt
     const mjtNum rhs = top - f;
     return y - 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * (q * k->inv_y) * rhs));
   }
-  return (f - q * fvmax) * inv_beta;
+  return (f - q * fvmax) / beta;
 }
 
 /* hill_mj.actuator.ce_velocity: the CE shortening velocity at CE shortening x. */
@@ -111,7 +113,7 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
     const mjtNum xl = (k->lce_ref - x) * k->inv_lopt + k->shape; /* shape: the curves' length_offset */
     const mjtNum q = A * mujoco_force_length(xl, k);
     const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
-    v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING) * k->vmax;
+    v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING) * k->vmax;
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
@@ -170,12 +172,8 @@ static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjt
   const mjtNum slope = k->fpmax * mujoco_passive_slope(xl, k) * k->inv_lopt;
   const mjtNum rest = fp + slope * (x_lengths - s);
   const mjtNum stiffness = slope * dt * k->vmax;
-  mjtNum damping = MUJOCO_FIBER_DAMPING + fz[1] + stiffness;
-  mjtNum V = mujoco_velocity(fz[0] - rest, q, k, damping, 1.0 / damping);
-  if (fz[0] - fz[1] * V < 0.0) {
-    damping = MUJOCO_FIBER_DAMPING + stiffness;
-    V = mujoco_velocity(-rest, q, k, damping, 1.0 / damping);
-  }
+  mjtNum V = mujoco_velocity(fz[0] - rest, q, k, MUJOCO_FIBER_DAMPING + fz[1] + stiffness);
+  if (fz[0] - fz[1] * V < 0.0) V = mujoco_velocity(-rest, q, k, MUJOCO_FIBER_DAMPING + stiffness);
   mjtNum v = -V * k->vmax;
   if (v < -k->vcap) v = -k->vcap;
   else if (v > k->vcap) v = k->vcap;
@@ -187,15 +185,19 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
   if (k->family == FAMILY_MUJOCO) {
     const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
     const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt);
-    const mjtNum h0 = x0 - s;
-    const mjtNum h1 = mujoco_frozen_root(k, fz, s, x0, A, dt) - x0;
-    if ((h1 > 0.0 ? h1 : -h1) <= X_TOL) return x0 + h1;
-    const mjtNum a0 = h0 > 0.0 ? h0 : -h0, a1 = h1 > 0.0 ? h1 : -h1;
-    if (a1 < SECANT_TRUST * a0) return x0 - h1 * h0 / (h1 - h0); /* G contracts strongly: its secant root */
-    if (a1 < 0.5 * a0) { /* it contracts: check the secant root, G may have a kink */
-      const mjtNum x2 = x0 - h1 * h0 / (h1 - h0);
-      const mjtNum h2 = mujoco_frozen_root(k, fz, s, x2, A, dt) - x2;
-      if ((h2 > 0.0 ? h2 : -h2) <= SECANT_TRUST * a1) return x2 + h2;
+    const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt);
+    mjtNum xa = s, ha = x0 - s, xb = x0, hb = x1 - x0;
+    for (int it = 0; it < SECANT_STEPS; it++) {
+      const mjtNum a_a = ha > 0.0 ? ha : -ha, a_b = hb > 0.0 ? hb : -hb;
+      if (a_b <= X_TOL) return xb + hb;
+      if (!(2.0 * a_b < a_a)) break;
+      const mjtNum xc = xb - hb * (xb - xa) / (hb - ha);
+      if (a_b < SECANT_TRUST * a_a && a_b <= SECANT_TRUST_L0) return xc;
+      const mjtNum hc = mujoco_frozen_root(k, fz, s, xc, A, dt) - xc;
+      xa = xb;
+      ha = hb;
+      xb = xc;
+      hb = hc;
     }
   }
   const mjtNum v0 = ce_velocity(k, e, lengthening, s, A);

@@ -49,11 +49,13 @@ __all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_install
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
 _cache: dict[int, tuple] = {}
 
-#: For MuJoCo's curves the backward-Euler solve takes the secant root of G(x) - x unchecked where
-#: |h(G(s))| / |h(s)| (G's contraction) is below this: the secant's error is then below this fraction of
-#: the second try's correction even across a kink of G. Otherwise it checks the secant root with a third
-#: evaluation of G, and falls back to the bracketed search if that does not contract as much.
+#: For MuJoCo's curves the backward-Euler solve is the secant method on h(x) = G(x) - x; it takes a
+#: secant root unchecked where the last try's |h| is below SECANT_TRUST of the one before and below
+#: SECANT_TRUST_L0 (the secant's error is then a few per cent of that |h|, within X_TOL_L0), and falls
+#: back to the bracketed search after SECANT_STEPS more evaluations of G or where G does not contract.
 SECANT_TRUST = 0.02
+SECANT_TRUST_L0 = 1e-6
+SECANT_STEPS = 6
 #: The backward-Euler solve stops when its estimate of the CE shortening x moves by less than this,
 #: L0 (an error in the tendon stress of alpha times it: 2e-8 P0 for a tendon stretched 0.1 % of its
 #: slack length at P0, 5e-10 P0 at the default 4 %), or the residual x - s - dt v(x) is below it; it never takes more than
@@ -171,7 +173,7 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         xl = (lce_ref - x) * inv_lopt + shape
         q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
         f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
-        v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, 1.0 / MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
+        v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
@@ -213,9 +215,9 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     in closed form, G(x) (:func:`_mujoco_frozen_root`), and the root is the fixed point of G,
     which changes little over a step (|G'| of 0.01-0.1): one secant step on h(x) = G(x) - x
     through s and G(s) lands within |G'|^2-small errors of it (the secant's error is the product
-    of its two points' errors times h''/2h'). Two evaluations of G where G contracts by more
-    than 1/SECANT_TRUST, three otherwise (G can have a kink where the SE goes slack), and the
-    bracketed search below where even that does not settle it. For Hill's curves (and where the tries do not bracket the root) the root is
+    of its two points' errors times h''/2h'): two evaluations of G on slow fibres, a few more
+    where the fibre yields fast or the SE goes slack (a kink of G), and the bracketed search
+    below where G does not contract. For Hill's curves (and where the tries do not bracket the root) the root is
     bracketed: where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root
     lies between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
     s -/+ dt v_cap, where v is bounded. The Illinois variant of regula falsi keeps the root
@@ -225,18 +227,18 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
         alpha, vmax, inv_P0 = law[4], law[14], law[16]
         frozen = (alpha * (e + s) * inv_P0, alpha * dt * vmax * inv_P0)
         x0 = _mujoco_frozen_root(law, frozen, s, s, A, dt)
-        h0 = x0 - s
-        h1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt) - x0
-        if (h1 if h1 > 0.0 else -h1) <= X_TOL_L0:
-            return x0 + h1
-        a0, a1 = (h0 if h0 > 0.0 else -h0), (h1 if h1 > 0.0 else -h1)
-        if a1 < SECANT_TRUST * a0:  # G contracts strongly: its secant root (through (s, h(s)), (x0, h(x0)))
-            return x0 - h1 * h0 / (h1 - h0)
-        if a1 < 0.5 * a0:  # it contracts: check the secant root, G may have a kink (the SE going slack)
-            x2 = x0 - h1 * h0 / (h1 - h0)
-            h2 = _mujoco_frozen_root(law, frozen, s, x2, A, dt) - x2
-            if (h2 if h2 > 0.0 else -h2) <= SECANT_TRUST * a1:
-                return x2 + h2
+        x1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt)
+        xa, ha, xb, hb = s, x0 - s, x0, x1 - x0  # h(x) = G(x) - x at two points
+        for _ in range(SECANT_STEPS):
+            a_a, a_b = (ha if ha > 0.0 else -ha), (hb if hb > 0.0 else -hb)
+            if a_b <= X_TOL_L0:
+                return xb + hb
+            if not 2.0 * a_b < a_a:  # G does not contract here: the bracketed search
+                break
+            xc = xb - hb * (xb - xa) / (hb - ha)  # the secant root
+            if a_b < SECANT_TRUST * a_a and a_b <= SECANT_TRUST_L0:
+                return xc  # G contracts so strongly that the secant root is as close as X_TOL_L0
+            xa, ha, xb, hb = xb, hb, xc, _mujoco_frozen_root(law, frozen, s, xc, A, dt) - xc
     v0 = ce_velocity(law, e, lengthening, s, A)
     if v0 == 0.0:
         return s
@@ -293,10 +295,9 @@ def _mujoco_frozen_root(law: tuple, frozen: tuple, s: float, x_lengths: float, A
     rest = fp + slope * (x_lengths - s)  # ... is rest + stiffness V at x = s - dt vmax V
     stiffness = slope * dt * vmax
     damping = MUJOCO_FIBER_DAMPING + k + stiffness
-    V = _mujoco_velocity(ps - rest, q, fvmax, damping, 1.0 / damping, y, inv_y)
+    V = _mujoco_velocity(ps - rest, q, fvmax, damping, y, inv_y)
     if ps - k * V < 0.0:  # the SE goes slack over the step
-        damping = MUJOCO_FIBER_DAMPING + stiffness
-        V = _mujoco_velocity(-rest, q, fvmax, damping, 1.0 / damping, y, inv_y)
+        V = _mujoco_velocity(-rest, q, fvmax, MUJOCO_FIBER_DAMPING + stiffness, y, inv_y)
     v = -V * vmax
     if v < -vcap:
         v = -vcap
@@ -370,20 +371,20 @@ def _mujoco_passive(x: float, fc: float, i3: float) -> float:
     return 0.5 + (x - fc) * i3
 
 
-def _mujoco_velocity(f: float, q: float, fvmax: float, beta: float, inv_beta: float, y: float, inv_y: float) -> float:
-    """hill_mj.curves.mujoco_velocity with the reciprocals given (y = fvmax - 1, 1/y, 1/beta)."""
+def _mujoco_velocity(f: float, q: float, fvmax: float, beta: float, y: float, inv_y: float) -> float:
+    """hill_mj.curves.mujoco_velocity with y = fvmax - 1 and 1/y given."""
     if f <= -beta:
-        return f * inv_beta
+        return f / beta
     if f <= q:
         if q <= 0.0:
-            return f * inv_beta
+            return f / beta
         rhs = f + beta
         return 2.0 * rhs / (beta + math.sqrt(beta * beta + 4.0 * q * rhs)) - 1.0
     top = q * fvmax + beta * y
     if f <= top:
         rhs = top - f
         return y - 2.0 * rhs / (beta + math.sqrt(beta * beta + 4.0 * (q * inv_y) * rhs))
-    return (f - q * fvmax) * inv_beta
+    return (f - q * fvmax) / beta
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:

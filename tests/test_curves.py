@@ -120,7 +120,7 @@ def test_the_actuators_scalar_velocity_is_mujoco_velocity(fvmax, beta):
     inv_y = 1.0 / y if y > 0 else 0.0
     for q in (0.0, 1e-4, 0.4, 1.0):
         for f in np.linspace(-1.5, q * fvmax + 0.5, 301):
-            ours = actuator._mujoco_velocity(f, q, fvmax, beta, 1.0 / beta, y, inv_y)
+            ours = actuator._mujoco_velocity(f, q, fvmax, beta, y, inv_y)
             assert ours == pytest.approx(mujoco_velocity(f, q, fvmax, beta), rel=1e-12, abs=1e-12)
 
 
@@ -270,12 +270,6 @@ def test_the_backward_euler_step_of_hills_curves_is_the_exact_root(dt):
     _check_roots("hill", dt)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "solve_backward_euler's unchecked secant step (G's contraction below SECANT_TRUST) for MuJoCo's curves "
-    "lands up to 1.9e-5 L0 from the exact root (about 8e-4 P0 of SE stress on a 4 % tendon), 0.034 of the "
-    "second try's correction, above the SECANT_TRUST = 0.02 the docstring promises; the checked branch is "
-    "off by up to 1.4e-6 L0. Largest for a fibre yielding at ~20 vmax (SE at 1.2-1.5 P0), 4.7e-9 L0 below "
-    "0.5 vmax"))
 @pytest.mark.parametrize("dt", [0.5e-3, 2e-3, 5e-3])
 def test_the_backward_euler_step_of_mujocos_curves_is_the_exact_root(dt):
     _check_roots("mujoco", dt)
