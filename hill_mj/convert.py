@@ -51,7 +51,7 @@ import numpy as np
 
 from hill_mj import actuator, plugin
 from hill_mj._io import atomic_open
-from hill_mj.curves import MuJoCoCurves
+from hill_mj.curves import MuJoCoCurves, mujoco_passive
 from hill_mj.attach import DEFAULT_TENDON_STRAIN, AttachedMuscle, attach_muscle, tendon_lengths_at_reset
 from hill_mj.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles, relax
 from hill_mj.params import Activation, ParameterError
@@ -87,7 +87,11 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
             tendon_slack_length_m=float(lmin - r0 * L_opt), tau_act_s=float(model.actuator_dynprm[i, 0]),
             tau_deact_s=float(model.actuator_dynprm[i, 1]), gear=float(model.actuator_gear[i, 0]),
             range0=float(r0), range1=float(r1), lmin=float(g[4]), lmax=float(g[5]), vmax_Lopt_s=float(g[6]),
-            fpmax=float(g[7]), fvmax=float(g[8]),
+            fpmax=float(g[7]) if model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_MUSCLE else 0.0, fvmax=float(g[8]),
+            biasprm=[float(x) for x in model.actuator_biasprm[i, :9]], lengthrange=[float(lmin), float(lmax)],
+            acc0=float(model.actuator_acc0[i]),
+            passive_own=bool(model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_MUSCLE
+                             and not np.array_equal(model.actuator_biasprm[i, :9], g[:9])),
         )
     return found
 
@@ -160,10 +164,10 @@ def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | No
 
 
 def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
-           curves: str) -> tuple[float, float, float, float, list[str]]:
-    """Optimal fibre length, tendon slack length (m), tendon strain at F0 and the curves'
-    length_offset for a muscle whose tendon is X m long at the initial pose, with the fallbacks
-    taken (one phrase each)."""
+           curves: str) -> tuple[float, float, float, float, list[str], MuscleData]:
+    """Optimal fibre length, tendon slack length (m), tendon strain at F0, the curves' length_offset,
+    the fallbacks taken (one phrase each) and the muscle's parameters as used (a passive force with a
+    curve of its own gets an effective fpmax) for a muscle whose tendon is X m long at the initial pose."""
     L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
     notes, offset = [], 0.0
     if not 0 < slack < X:
@@ -197,10 +201,24 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
                      f"{stiffer:.3g} instead, a stretch of {MAX_TENDON_STRETCH_FRACTION:g} x the fibre length "
                      f"(MAX_TENDON_STRETCH_FRACTION)")
         strain = stiffer
+    if mu["passive_own"]:
+        # The native passive force has a curve of its own (biasprm differs from gainprm: its own range,
+        # force, fpmax): keep MuJoCo's passive shape on the active curve's lengths and scale fpmax so that
+        # the passive force at the initial pose is the native one.
+        b = mu["biasprm"]
+        native = -mujoco.mju_muscleBias(X, np.array(mu["lengthrange"]), mu["acc0"], np.array(b)) / mu["max_force_N"]
+        x0 = (X - slack) / L_opt + offset
+        unit = float(mujoco_passive(x0, mu["lmax"]))
+        force_b = b[2] if b[2] > 0 else b[3] / mu["acc0"]
+        fpmax = native / unit if unit > 0 else b[7] * force_b / mu["max_force_N"]
+        notes.append(f"MuJoCo's passive force has parameters of its own (biasprm {', '.join(f'{v:.4g}' for v in b)}): "
+                     f"the passive element keeps the active curve's lengths with fpmax {fpmax:.4g}, the native passive "
+                     f"force at the initial pose ({native:.4g} F0)")
+        mu = MuscleData(mu, fpmax=fpmax)
     if mu["fvmax"] < 1.0:
         notes.append(f"MuJoCo's fvmax {mu['fvmax']:g} is below 1 (a force that drops when the fibre starts to "
                      f"lengthen): fvmax 1 instead")
-    return L_opt, slack, strain, offset, notes
+    return L_opt, slack, strain, offset, notes, mu
 
 
 def convert_muscles(
@@ -274,7 +292,7 @@ def convert_muscles(
     for n in names:
         mu = table[n]
         X = lengths[mu["tendon"]]
-        L_opt, slack, strain_n, offset, notes = _sizes(mu, X, tendon_fraction, strain, curves)
+        L_opt, slack, strain_n, offset, notes, mu = _sizes(mu, X, tendon_fraction, strain, curves)
         try:
             attached.append(attach_muscle(
                 spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
