@@ -85,7 +85,8 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
         found[name] = MuscleData(
             id=i, tendon=tendon, max_force_N=float(force), optimal_length_m=float(L_opt),
             tendon_slack_length_m=float(lmin - r0 * L_opt), tau_act_s=float(model.actuator_dynprm[i, 0]),
-            tau_deact_s=float(model.actuator_dynprm[i, 1]), gear=float(model.actuator_gear[i, 0]),
+            tau_deact_s=float(model.actuator_dynprm[i, 1]), tausmooth=float(model.actuator_dynprm[i, 2]),
+            gear=float(model.actuator_gear[i, 0]),
             range0=float(r0), range1=float(r1), lmin=float(g[4]), lmax=float(g[5]), vmax_Lopt_s=float(g[6]),
             fpmax=float(g[7]) if model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_MUSCLE else 0.0, fvmax=float(g[8]),
             biasprm=[float(x) for x in model.actuator_biasprm[i, :9]], lengthrange=[float(lmin), float(lmax)],
@@ -215,6 +216,9 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
                      f"the passive element keeps the active curve's lengths with fpmax {fpmax:.4g}, the native passive "
                      f"force at the initial pose ({native:.4g} F0)")
         mu = MuscleData(mu, fpmax=fpmax)
+    if mu["tausmooth"] > 0.0:
+        notes.append(f"MuJoCo's activation smoothing tausmooth = {mu['tausmooth']:g} is not modelled: the activation "
+                     f"time constant switches between activating and deactivating at u = A")
     if mu["fvmax"] < 1.0:
         notes.append(f"MuJoCo's fvmax {mu['fvmax']:g} is below 1 (a force that drops when the fibre starts to "
                      f"lengthen): fvmax 1 instead")
