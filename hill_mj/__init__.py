@@ -7,18 +7,21 @@ Quick start::
     trace.to_csv("soleus_isometric.csv")
 
 The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`~hill_mj.hill`
-(closed forms), :mod:`~hill_mj.energetics`; :mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator`
-(the callback), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.protocols`; :mod:`~hill_mj.trace`,
-:mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`.
+(closed forms), :mod:`~hill_mj.curves` (curve families), :mod:`~hill_mj.energetics`;
+:mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator` (the callback), :mod:`~hill_mj.plugin`
+(the model marker and health check), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.attach`,
+:mod:`~hill_mj.convert`, :mod:`~hill_mj.compare` (limb models); :mod:`~hill_mj.protocols`;
+:mod:`~hill_mj.trace`, :mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`, :mod:`~hill_mj.view`.
 """
 
-from hill_mj import energetics, hill, plugin, units  # plugin: registers hill_mj's MuJoCo plugin
+from hill_mj import curves, energetics, hill, plugin, units  # plugin: registers hill_mj's MuJoCo plugin
 from hill_mj._io import OutputError
 from hill_mj.actuator import act_dyn, forget, install, installed, is_installed, uninstall, update
 from hill_mj.attach import AttachedMuscle, attach_muscle
 from hill_mj.convert import convert_muscles, load, save
 from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
-from hill_mj.model import ModelError, Muscle, add_muscle, muscle, muscles, relax
+from hill_mj.curves import MuJoCoCurves
+from hill_mj.model import ModelError, Muscle, add_muscle, check_time_step, muscle, muscles, relax
 from hill_mj.params import ACTIVATION_PRESETS, PRESETS, Activation, HillParams, ParameterError, preset
 from hill_mj.protocols import (
     NotSettledError,
@@ -38,8 +41,11 @@ __version__ = "0.1.0"
 __all__ = [
     # physics without MuJoCo
     "units",
+    "plugin",
     "hill",
     "energetics",
+    "curves",
+    "MuJoCoCurves",
     "HillParams",
     "PRESETS",
     "preset",
@@ -56,6 +62,7 @@ __all__ = [
     "muscle",
     "Muscle",
     "relax",
+    "check_time_step",
     "act_dyn",
     "update",
     "install",

@@ -52,7 +52,7 @@ import numpy as np
 from hill_mj import actuator, plugin
 from hill_mj._io import atomic_open
 from hill_mj.curves import MuJoCoCurves, mujoco_passive
-from hill_mj.attach import DEFAULT_TENDON_STRAIN, AttachedMuscle, attach_muscle, tendon_lengths_at_reset
+from hill_mj.attach import DEFAULT_TENDON_STRAIN, attach_muscle, tendon_lengths_at_reset
 from hill_mj.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles, relax
 from hill_mj.params import Activation, ParameterError
 

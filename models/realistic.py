@@ -119,7 +119,7 @@ def _spine() -> tuple[str, list[tuple], float]:
         for jn, axis in (("flex", "0 1 0"), ("bend", "1 0 0"), ("rot", "0 0 1")):
             body.append("  " * depth + f'        <joint name="v{v}_{jn}" axis="{axis}" range="-8 8"/>')
         body.append("  " * depth + f'        <geom type="cylinder" size="0.03 0.015" mass="{1.5 - 0.1 * v:.2f}"/>')
-        body.append("  " * depth + f'        <geom type="capsule" fromto="-0.04 0 0 0.0 0 0" size="0.008" mass="0.05"/>')
+        body.append("  " * depth + '        <geom type="capsule" fromto="-0.04 0 0 0.0 0 0" size="0.008" mass="0.05"/>')
         for s in ("l", "r"):
             sy = 0.035 if s == "l" else -0.035
             for side, sx in (("b", -0.035), ("f", 0.035)):

@@ -85,7 +85,7 @@ def reference(m: mujoco.MjModel, peak_vmax: float = 0.3) -> tuple[np.ndarray, np
     row = actuator._build(m, d)[mu.actuator]
     alpha, l_ref, inv_x = row[0][6], row[0][7], row[0][8]
     law = row[1][-1]
-    tau_act, tau_deact = mu.activation.tau_act_s, mu.activation.tau_deact_s
+    tau_act = mu.activation.tau_act_s  # the excitation is 1 throughout: the activation only rises
 
     def rhs(t, y):
         A, s = y
@@ -143,11 +143,10 @@ def test_a_loop_ten_times_faster_than_the_step_is_stable_and_accurate(family, dt
 
 def test_it_converges_to_the_reference_as_dt_shrinks(family):
     stiffness = stiffness_for_rate(family, 10.0 / 5e-3)
+    t_ref, F_ref = reference(build(family, 2e-3, stiffness))  # the ODE does not depend on dt
     errors = []
     for dt in (2e-3, 2e-4, 2e-5):
-        m = build(family, dt, stiffness)
-        t, F = simulate(m)
-        t_ref, F_ref = reference(m) if dt == 2e-3 else (t_ref, F_ref)
+        t, F = simulate(build(family, dt, stiffness))
         errors.append(np.abs(F - np.interp(t, t_ref, F_ref)).max() / F0_N)
     assert errors[2] < 1e-3 and errors[2] < errors[1] < errors[0]
 
