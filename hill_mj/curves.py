@@ -152,8 +152,8 @@ def mujoco_force_velocity(V: ArrayLike, fvmax: float) -> np.ndarray:
     """MuJoCo's force–velocity curve FV at normalised lengthening velocity V (units of vmax Lopt/s)."""
     V = np.asarray(V, dtype=float)
     y = fvmax - 1.0
-    return np.where(V <= -1.0, 0.0, np.where(V <= 0.0, (V + 1.0) ** 2,
-                                             np.where(V <= y, fvmax - (y - V) ** 2 / y, fvmax)))
+    lengthening = fvmax - (y - V) ** 2 / y if y > 0.0 else np.full_like(V, fvmax)  # fvmax = 1: flat
+    return np.where(V <= -1.0, 0.0, np.where(V <= 0.0, (V + 1.0) ** 2, np.where(V <= y, lengthening, fvmax)))
 
 
 def mujoco_passive(x: ArrayLike, lmax: float) -> np.ndarray:
