@@ -173,7 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "plus a compliant tendon and heat), or Hill's hyperbola with MuJoCo's passive force "
                         "(default: %(default)s)")
     p.add_argument("--allow-unstable", action="store_true",
-                   help="write the model even if hill_mj's time-step check says a muscle's force will diverge")
+                   help="write the model even if hill_mj's checks say a muscle will diverge or chatter (the "
+                        "time-step check of explicit muscles, and a 0.2 s trial run at zero and random "
+                        "excitations under the per-step health check)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors and warnings (on stderr)")
 
     p = sub.add_parser("view", help="open a model with Hill muscles in MuJoCo's interactive viewer",
@@ -265,7 +267,7 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
     import mujoco
 
-    from hill_mj.convert import DEFAULT_TENDON_FRACTION, convert_muscles, save
+    from hill_mj.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, save, trial_run
 
     target = check_writable(args.target, "converted model")
     try:
@@ -285,6 +287,13 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
                          f"{spec.option.timestep * 1e3:g} ms (hill_mj.check_time_step; first: {conversion.diverging[0]}); "
                          f"nothing written: use a smaller timestep or a larger --tendon-strain, or --allow-unstable to "
                          f"write it anyway")
+    problems = trial_run(spec.compile())
+    if problems and not args.allow_unstable:
+        raise ModelError(f"the converted model failed hill_mj's own health check in a {TRIAL_SECONDS:g} s trial run "
+                         f"at zero and random excitations ({len(problems)} fault(s); first: {problems[0]}); nothing "
+                         f"written: use a smaller timestep, or --allow-unstable to write it anyway")
+    for problem in problems:  # written anyway (--allow-unstable): say what the trial found, on stderr
+        warnings.warn(f"trial run: {problem}", RuntimeWarning, stacklevel=1)
     source_dir = Path(args.source).resolve().parent
     save(spec, target, source_dir=None if target.resolve().parent == source_dir else source_dir)
     if not args.quiet:

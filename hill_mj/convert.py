@@ -327,6 +327,34 @@ def convert_muscles(
                       time_step_problems=problems, curves=curves)
 
 
+#: How long :func:`trial_run` steps a converted model, s, at each of its excitations.
+TRIAL_SECONDS = 0.2
+
+
+def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: int = 0) -> list[str]:
+    """What hill_mj's own per-step health check (:mod:`hill_mj.plugin`) reports when ``model`` runs
+    ``seconds`` from its initial state at zero excitation and at a seeded random excitation of its Hill
+    muscles (each in [0, 0.5], held 50 ms): one message per fault (a non-finite state, a force beyond
+    what the fibres can carry, sustained chatter), empty if none. Other actuators keep ctrl 0."""
+    ids = [mu.actuator for mu in muscles(model)]
+    steps = max(1, int(round(seconds / model.opt.timestep)))
+    hold = max(1, int(round(0.05 / model.opt.timestep)))
+    levels = np.random.default_rng(seed).uniform(0.0, 0.5, size=(steps // hold + 1, len(ids)))
+    problems: list[str] = []
+    with warnings.catch_warnings(record=True) as caught, actuator.installed(on_fault="warn"):
+        warnings.simplefilter("always")
+        for excite in (False, True):
+            data = mujoco.MjData(model)
+            for k in range(steps):
+                data.ctrl[ids] = levels[k // hold] if excite else 0.0
+                mujoco.mj_step(model, data)
+                if not np.all(np.isfinite(data.act)):
+                    problems.append(f"the state is not finite at t = {data.time:g} s")
+                    break
+    problems += [str(w.message) for w in caught if str(w.message).startswith("hill_mj: Hill muscle")]
+    return problems
+
+
 def _rebuild_keyframes(model: mujoco.MjModel, old_keys, old_act: dict[str, tuple[int, int]]) -> None:
     """Each keyframe's act for the converted ``model``: Hill muscles at rest in the keyframe's
     pose, the other actuators' act as it was."""

@@ -475,3 +475,29 @@ def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
         hill_mj.relax(m, d)
         mujoco.mj_forward(m, d)
         assert hill_mj.muscle(m, "biceps").force_N(d) == pytest.approx(passive_N, rel=0.05)
+
+
+def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):
+    # The spine under implicitfast with light joints (armature 0.001) and a nearly rigid tendon relies on
+    # MuJoCo's implicit damping of its own muscles, which hill_mj's cannot have: converted, it chatters
+    # (README, "What still differs"). hill-mj convert's trial run under the per-step health check finds it
+    # and writes nothing, unless --allow-unstable; the model as shipped (Euler, armature 0.01) passes.
+    from hill_mj.models import realistic
+
+    text = realistic.path("spine").read_text()
+    light = tmp_path / "spine_light.xml"
+    light.write_text(text.replace('integrator="Euler"', 'integrator="implicitfast"').replace('armature="0.01"', 'armature="0.001"'))
+    out = tmp_path / "out.xml"
+    errors = io.StringIO()
+    assert main(["convert", str(light), str(out), "--tendon-strain", "0.001", "--quiet"], output=io.StringIO(),
+                errors=errors) == 2
+    assert "failed hill_mj's own health check in a 0.2 s trial run" in errors.getvalue() and "chatters" in errors.getvalue()
+    assert not out.exists()
+    errors = io.StringIO()
+    assert main(["convert", str(light), str(out), "--tendon-strain", "0.001", "--quiet", "--allow-unstable"],
+                output=io.StringIO(), errors=errors) == 0
+    assert out.exists() and "trial run: hill_mj: Hill muscle" in errors.getvalue()
+    errors = io.StringIO()
+    assert main(["convert", str(realistic.path("spine")), str(tmp_path / "ok.xml"), "--tendon-strain", "0.001",
+                 "--quiet"], output=io.StringIO(), errors=errors) == 0
+    assert "trial run" not in errors.getvalue()
