@@ -603,9 +603,11 @@ MAX_RATE_TIMES_STEP = 1.0
 def loop_rate_per_s(mu: Muscle) -> float:
     """The rate, 1/s, at which a muscle's SE force settles onto its isometric force: with
     dP/dt = alpha (dL/dt + v_ce(P)), alpha |dv_ce/dP| at P = P0, which on Hill's hyperbola is
-    alpha b / (a + P0); with the lengthening branch's floor, at least 1 / YIELD_TIME_S. An explicit
-    step longer than 1/rate overshoots the isometric force, beyond 2/rate it diverges. (Near
-    P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
+    alpha b / (a + P0) (with the lengthening branch's floor, at least 1 / YIELD_TIME_S), and on
+    MuJoCo's curves alpha vmax / (P0 (2 + beta)) at full activation (FV'(0) = 2; faster at lower
+    activation, 2 q in place of 2). An explicit step longer than 1/rate overshoots the isometric
+    force, beyond 2/rate it diverges; the backward-Euler update (``implicit``) has no such limit.
+    (Near P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
     p = mu.params
     if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
@@ -629,5 +631,6 @@ def check_time_step(model: mujoco.MjModel) -> list[str]:
                 f"Hill muscle {mu.name!r}: its fibre-tendon loop relaxes in {1e3 / rate:.3g} ms, less than the "
                 f"time step of {dt * 1e3:g} ms, so its force will overshoot and oscillate"
                 f"{' and diverge' if rate * dt > 2 else ''}; use timestep <= {MAX_RATE_TIMES_STEP / rate * 1e3:.3g} ms, "
-                f"or a more compliant tendon (a larger tendon_strain or slack length)")
+                f"a more compliant tendon (a larger tendon_strain or slack length), or the backward-Euler update "
+                f"(implicit=True), stable at any time step")
     return problems
