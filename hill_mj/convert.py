@@ -156,11 +156,6 @@ def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | No
                 f"series-elastic element")
     if mu["gear"] != 1.0:
         return f"muscle {name!r} has gear {mu['gear']:g}; hill_mj needs gear 1 on the tendon"
-    if not mu["optimal_length_m"] > 0:
-        lr = model.actuator_lengthrange[mu["id"]].tolist()
-        rng = model.actuator_gainprm[mu["id"], :2].tolist()
-        return (f"muscle {name!r} has lengthrange {lr} and range {rng}, which give no positive fibre length "
-                f"(L_opt = (Lmax - Lmin) / (r1 - r0))")
     return None
 
 
@@ -171,7 +166,16 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
     curve of its own gets an effective fpmax) for a muscle whose tendon is X m long at the initial pose."""
     L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
     notes, offset = [], 0.0
-    if not 0 < slack < X:
+    if not 0 < L_opt < math.inf:
+        # MuJoCo's lengthrange and range define no fibre (an empty lengthrange, a muscle that never
+        # changes length): fibres of optimal length at the initial pose, on a tendon of tendon_fraction.
+        new_slack = tendon_fraction * X
+        notes.append(f"MuJoCo's lengthrange {mu['lengthrange']} and range [{mu['range0']:g}, {mu['range1']:g}] give no "
+                     f"positive optimal fibre length: a tendon slack length of {tendon_fraction:g} x the tendon length "
+                     f"({new_slack:.4g} m) and fibres of optimal length {X - new_slack:.4g} m at the initial pose "
+                     f"(tendon_fraction)")
+        L_opt, slack = X - new_slack, new_slack
+    elif not 0 < slack < X:
         what = "no tendon" if slack <= 0 else "no fibre"
         new_slack = tendon_fraction * X
         if curves == "mujoco":

@@ -501,3 +501,16 @@ def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):
     assert main(["convert", str(realistic.path("spine")), str(tmp_path / "ok.xml"), "--tendon-strain", "0.001",
                  "--quiet"], output=io.StringIO(), errors=errors) == 0
     assert "trial run" not in errors.getvalue()
+
+
+def test_a_muscle_without_a_positive_fibre_length_gets_optimal_fibres_on_the_tendon_fraction():
+    # MuJoCo's lengthrange and range can define no optimal fibre length (L_opt = (Lmax - Lmin)/(r1 - r0)
+    # not positive, or NaN); the conversion then puts optimal fibres on a tendon of tendon_fraction at
+    # the initial pose, and says so, rather than leaving the muscle out.
+    from hill_mj.convert import MuscleData, _sizes
+
+    mu = MuscleData(optimal_length_m=float("nan"), tendon_slack_length_m=float("nan"), lengthrange=[0.3, 0.3],
+                    range0=0.75, range1=0.75, passive_own=False, tausmooth=0.0, fvmax=1.2)
+    L_opt, slack, strain, offset, notes, _ = _sizes(mu, 0.4, 0.5, 0.04, "mujoco")
+    assert (L_opt, slack, offset) == (0.2, 0.2, 0.0) and strain == 0.04
+    assert len(notes) == 1 and "no positive optimal fibre length" in notes[0] and "tendon_fraction" in notes[0]
