@@ -166,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tendon slack length / tendon length at the initial pose, for muscles whose MuJoCo "
                         "lengthrange and range leave no tendon (default: 0.5)")
     p.add_argument("--skip-unconvertible", action="store_true",
-                   help="leave every muscle that cannot be converted (on a joint or site, gear not 1, no fibre length, "
+                   help="leave every muscle that cannot be converted (on a joint or site, gear not 1, "
                         "refused for its sizes) as a MuJoCo muscle, one line per muscle saying why")
     p.add_argument("--curves", choices=["mujoco", "hill"], default="mujoco",
                    help="fibre curves: MuJoCo's own force-length, force-velocity and passive curves (the native muscle "

@@ -28,14 +28,22 @@ Every muscle that cannot be converted as asked is converted with a stated fallba
 why (:class:`Conversion` records them):
 
 * no tendon left by MuJoCo's lengthrange and range (slack <= 0 or >= the tendon's length):
-  tendon slack = ``tendon_fraction`` x the tendon's length at the initial pose, and an optimal
-  fibre length that puts the fibres at the native muscle's normalised length there, so the
-  force–length and passive curves start where the native muscle's do;
+  tendon slack = ``tendon_fraction`` x the tendon's length at the initial pose; with MuJoCo's curves
+  the optimal length is kept and the curves read the fibre length plus a ``length_offset``, so they
+  see the native normalised lengths (with Hill's curves, an optimal length that puts the fibres at
+  the native normalised length at the initial pose);
+* no positive optimal fibre length at all: optimal fibres at the initial pose on that tendon;
 * a tendon that would stretch at F0 by more than :data:`MAX_TENDON_STRETCH_FRACTION` of the
   fibre length at the initial pose (attach_muscle refuses a stretch of the whole fibre length):
   a stiffer tendon, stretching by exactly that fraction at F0;
-* on a joint or a site, gear not 1, no positive fibre length, or anything else attach_muscle
-  refuses: an error naming the muscle, or skipped with ``skip_unconvertible``.
+* a passive force with parameters of its own (biasprm differing from gainprm): MuJoCo's passive
+  curve on the active curve's lengths, scaled to the native passive force at the initial pose;
+  fvmax below 1: fvmax 1; an activation smoothing (tausmooth): not modelled, said so;
+* on a joint or a site, gear not 1, or anything else attach_muscle refuses: an error naming the
+  muscle, or skipped with ``skip_unconvertible``.
+
+:func:`trial_run` is the conversion's own check (``hill-mj convert`` writes nothing that fails it,
+unless ``--allow-unstable``): a short run under hill_mj's per-step health check.
 """
 
 from __future__ import annotations
@@ -254,8 +262,8 @@ def convert_muscles(
             :data:`DEFAULT_TENDON_FRACTION`), the tendon slack length as a fraction of the tendon's
             length at the initial pose.
         skip_unconvertible: leave every muscle that cannot be converted, whatever the cause (on a
-            joint or site, gear not 1, no positive fibre length, refused by attach_muscle), as a
-            MuJoCo muscle, with a RuntimeWarning naming it and the cause, instead of raising.
+            joint or site, gear not 1, refused by attach_muscle), as a MuJoCo muscle, with a
+            RuntimeWarning naming it and the cause, instead of raising.
         curves: ``"mujoco"`` (default: MuJoCo's force–length, force–velocity and passive curves)
             or ``"hill"`` (Hill's hyperbola, MuJoCo's passive element), see the module docstring.
 
