@@ -280,7 +280,15 @@ static void hill(const mjModel* m, mjData* d, int i) {
   mjtNum A = 1.0;
   if (n == 3) {
     const mjtNum u = clip01(d->ctrl[i]), Ac = clip01(act[0]), du = u - act[0];
-    const mjtNum tau = du > 0.0 ? g[3] * (0.5 + 1.5 * Ac) : g[4] / (0.5 + 1.5 * Ac);
+    mjtNum tau;
+    if (g[6] == FAMILY_MUJOCO && g[5] > 0.0) { /* MuJoCo's smooth switch (mju_muscleDynamicsTimescale) */
+      const mjtNum tau_d = g[4] / (0.5 + 1.5 * Ac);
+      mjtNum z = du / g[5] + 0.5;
+      z = z <= 0.0 ? 0.0 : (z >= 1.0 ? 1.0 : z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0));
+      tau = tau_d + (g[3] * (0.5 + 1.5 * Ac) - tau_d) * z;
+    } else {
+      tau = du > 0.0 ? g[3] * (0.5 + 1.5 * Ac) : g[4] / (0.5 + 1.5 * Ac);
+    }
     mjtNum da = du / (tau > MIN_TAU ? tau : MIN_TAU);
     if (hp[6] == ACTIVATION_EXACT && act[0] >= 0.0 && act[0] <= 1.0) { /* the ODE's own solution over the step */
       da = (activation_after(u, act[0], g[3], g[4], dt) - act[0]) / dt;

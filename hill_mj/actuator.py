@@ -82,12 +82,14 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         implicit = bool(m.actuator_actearly[i])
         exact_activation = float(m.actuator_biasprm[i, 9]) == ACTIVATION_EXACT
+        smoothing = tau_y if family == FAMILY_MUJOCO else 0.0  # gainprm[5]: the activation's smoothing width
         plain = (mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
                  and fpmax == 0.0 and not implicit)
         law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
                *curve_constants(P0, a, b, lopt, lmin, lmax, ecc))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
-                   (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, heat, implicit, exact_activation, law))
+                   (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
+                    law))
     _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
@@ -123,7 +125,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         rate = h + c * v
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return 1.0
-    ctrl, velocity, j_act, tau_act, tau_deact, heat, implicit, exact_activation, law = row[1]
+    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, law = row[1]
     A = 1.0
     dt = m.opt.timestep
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
@@ -132,7 +134,13 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         a_raw = act[j_act]
         A = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
         du = u - a_raw
-        tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
+        if smoothing > 0.0:  # MuJoCo's smooth switch: tau_d + (tau_a - tau_d) sigmoid(du / w + 1/2)
+            tau_d = tau_deact / (0.5 + 1.5 * A)
+            z = du / smoothing + 0.5
+            z = 0.0 if z <= 0.0 else (1.0 if z >= 1.0 else z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0))
+            tau = tau_d + (tau_act * (0.5 + 1.5 * A) - tau_d) * z
+        else:
+            tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
         da = du / (tau if tau > 1e-15 else 1e-15)
         if exact_activation and 0.0 <= a_raw <= 1.0:  # the ODE's own solution over the step
             da = (activation_after(u, a_raw, tau_act, tau_deact, dt) - a_raw) / dt

@@ -228,7 +228,7 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
                      f"the passive element keeps the active curve's lengths with fpmax {fpmax:.4g}, the native passive "
                      f"force at the initial pose ({native:.4g} F0)")
         mu = MuscleData(mu, fpmax=fpmax)
-    if mu["tausmooth"] > 0.0:
+    if mu["tausmooth"] > 0.0 and curves != "mujoco":
         notes.append(f"MuJoCo's activation smoothing tausmooth = {mu['tausmooth']:g} is not modelled: the activation "
                      f"time constant switches between activating and deactivating at u = A")
     if mu["fvmax"] < 1.0:
@@ -313,7 +313,8 @@ def convert_muscles(
             attached.append(attach_muscle(
                 spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
                 optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=strain_n,
-                activation=Activation(mu["tau_act_s"], mu["tau_deact_s"]), force_length=force_length,
+                activation=Activation(mu["tau_act_s"], mu["tau_deact_s"], mu["tausmooth"] if curves == "mujoco" else 0.0),
+                force_length=force_length,
                 tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu, offset),
                 activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
             ))

@@ -74,7 +74,7 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
     from hill_mj.actuator import update
     from hill_mj.curves import MuJoCoCurves
     from hill_mj.model import FORCE_LENGTH_SHAPE, add_muscle
-    from hill_mj.params import ACTIVATION_PRESETS, HillParams
+    from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
 
     spec = mujoco.MjSpec()
     kinds = [
@@ -88,6 +88,7 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
         {"activation": ACTIVATION_PRESETS["soleus"], "curves": "mujoco", "mujoco_curves": MuJoCoCurves(fvmax=1.4),
          "implicit": True, "heat_model": energetics.Umberger2003(0.5)},
         {"activation": ACTIVATION_PRESETS["edl"], "curves": "mujoco", "implicit": True, "activation_update": "exact"},
+        {"activation": Activation(0.01, 0.04, 0.3), "curves": "mujoco", "implicit": True},
     ]
     for i, options in enumerate(kinds):
         body = spec.worldbody.add_body(pos=[1, i, 0])

@@ -39,7 +39,8 @@ muscle of any model by itself, with no lookup and no cache:
               the hill family's Gaussian force-length shape, the mujoco family's length_offset)
     gainprm = [-alpha F, plateau, v_cap, tau_act, tau_deact, tau_yield, family, fpmax, lmin, lmax]
               (fixed gain reads [0]; plateau: the hill family's eccentric_force_ratio, the mujoco
-              family's fvmax; family, fpmax, lmin, lmax: :mod:`hill_mj.curves`)
+              family's fvmax; tau_yield: the mujoco family's activation smoothing width; family,
+              fpmax, lmin, lmax: :mod:`hill_mj.curves`)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
               0: MuJoCo's own Euler step of it)
@@ -101,6 +102,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "implicit",  # 1: backward-Euler update (actearly), 0: explicit
     "activation_update",  # ACTIVATION_UPDATES code
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
+    "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
 )
 #: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
 #: the layout number is in the decimals).
@@ -168,6 +170,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     limit = MUJOCO_SPEED_LIMIT if family == FAMILY_MUJOCO else ECCENTRIC_SPEED_LIMIT
     vcap = limit * p.Vmax_L0_s if capped else 0.0
     tau_y = YIELD_TIME_S if eccentric > 0 or fpmax > 0 else 0.0
+    if family == FAMILY_MUJOCO:  # gainprm[5]: the activation's smoothing width (no yield floor there)
+        tau_y = activation.smoothing_width if activation is not None else 0.0
     gainprm = [-alpha * F, plateau, vcap, *taus, tau_y, family, fpmax, lmin, lmax]
     linear = heat_model.linear(p)
     if linear is not None:
@@ -289,6 +293,9 @@ def add_muscle(
     if activation_update not in ACTIVATION_UPDATES:
         raise ParameterError(f"{owner}: activation_update = {activation_update!r}: choose one of "
                              f"{', '.join(ACTIVATION_UPDATES)}")
+    if activation is not None and activation.smoothing_width and (curves != "mujoco" or activation_update == "exact"):
+        raise ParameterError(f"{owner}: activation.smoothing_width = {activation.smoothing_width!r} needs "
+                             f"curves='mujoco' and activation_update='euler'")
     if activation_update == "exact" and not implicit:
         raise ParameterError(f"{owner}: activation_update = 'exact' needs implicit=True")
     family = FAMILY_CODES[curves]
@@ -333,7 +340,7 @@ def add_muscle(
         float(length_ref_L0), heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
-        ACTIVATION_UPDATES[activation_update], offset,
+        ACTIVATION_UPDATES[activation_update], offset, activation.smoothing_width if activation else 0.0,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
@@ -460,7 +467,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         try:
             params = HillParams(**record)
             heat_model = from_numeric(values["heat_model"], (values["heat_p1"], values["heat_p2"], values["heat_p3"]))
-            activation = (Activation(values["tau_act_s"], values["tau_deact_s"])
+            activation = (Activation(values["tau_act_s"], values["tau_deact_s"], values["activation_smoothing"])
                           if values["tau_act_s"] > 0 or values["tau_deact_s"] > 0 else None)
         except ParameterError as exc:
             raise ModelError(f"numeric {numeric_name!r}: {exc}") from None

@@ -276,21 +276,30 @@ class Activation:
 
     MuJoCo integrates it natively (an actuator with dyntype ``muscle``):
     dA/dt = (u - A) / tau, with tau = tau_act (0.5 + 1.5 A) while u > A and tau_deact / (0.5 + 1.5 A)
-    otherwise (Millard et al. 2013, J Biomech Eng 135:021005, as MuJoCo implements it).
+    otherwise (Millard et al. 2013, J Biomech Eng 135:021005, as MuJoCo implements it). With a
+    smoothing width w > 0 (MuJoCo's ``tausmooth``) tau passes smoothly between the two,
+    tau = tau_d + (tau_a - tau_d) S(du/w + 1/2), S MuJoCo's quintic sigmoid.
 
     Attributes:
         tau_act_s: activation time constant, s. Positive, finite.
         tau_deact_s: deactivation time constant, s. Positive, finite.
+        smoothing_width: MuJoCo's ``tausmooth``, in excitation units; 0 (the default) switches
+            at u = A. Zero or positive (MuJoCo's curves only, see hill_mj.model.add_muscle).
     """
 
     tau_act_s: float = 0.01
     tau_deact_s: float = 0.04
+    smoothing_width: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("tau_act_s", "tau_deact_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
                 raise ParameterError(f"Activation.{name} = {value!r} s is not allowed: it must be positive and finite")
+        w = self.smoothing_width
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (0 <= w < math.inf):
+            raise ParameterError(f"Activation.smoothing_width = {w!r} is not allowed: it must be zero or positive and "
+                                 f"finite")
 
 
 #: Fibre-type activation time constants. EDL (fast): MuJoCo's default muscle time constants,

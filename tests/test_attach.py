@@ -270,3 +270,29 @@ def test_the_exact_activation_update_solves_mujocos_activation_ode(engine, dt):
                             rtol=1e-12, atol=1e-14).y[0, -1]
             assert after == pytest.approx(ref, abs=1e-10)
             assert min(a, u) - 1e-15 <= after <= max(a, u) + 1e-15  # never overshoots the excitation
+
+
+def test_activation_smoothing_is_mujocos_own(engine):
+    # MuJoCo's tausmooth (Activation.smoothing_width, MuJoCo's curves): dA/dt equals
+    # mju_muscleDynamics with the same smoothing width, to the bit, inside and outside [0, 1].
+    act = hill_mj.Activation(0.015, 0.06, 0.2)
+    spec = mujoco.MjSpec.from_string(SPATIAL)
+    attach_muscle(spec, name="sol", tendon="t", fiber="soleus", max_force_N=30.0, optimal_length_m=0.7 * X,
+                  tendon_slack_length_m=0.3 * X, activation=act, curves="mujoco", activation_update="euler")
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "sol")
+    assert mu.activation == act
+    rng = np.random.default_rng(2)
+    smooth = 0
+    with hill_mj.installed(engine):
+        for u, a in rng.uniform(-0.2, 1.2, (60, 2)):
+            d.ctrl[mu.actuator], d.act[mu.activation_adr] = u, a
+            mujoco.mj_forward(m, d)
+            prm = np.array([act.tau_act_s, act.tau_deact_s, act.smoothing_width])
+            assert d.act_dot[mu.activation_adr] == mujoco.mju_muscleDynamics(u, a, prm)
+            smooth += abs(min(max(u, 0), 1) - a) < act.smoothing_width / 2  # where the smoothing acts
+    assert smooth > 5
+    with pytest.raises(ParameterError, match="smoothing_width = 0.2 needs curves='mujoco'"):
+        attach_muscle(mujoco.MjSpec.from_string(SPATIAL), name="h", tendon="t", fiber="soleus", max_force_N=30.0,
+                      optimal_length_m=0.7 * X, tendon_slack_length_m=0.3 * X, activation=act)
