@@ -38,7 +38,8 @@ why (:class:`Conversion` records them):
   a stiffer tendon, stretching by exactly that fraction at F0;
 * a passive force with parameters of its own (biasprm differing from gainprm): MuJoCo's passive
   curve on the active curve's lengths, scaled to the native passive force at the initial pose;
-  fvmax below 1: fvmax 1; an activation smoothing (tausmooth): not modelled, said so;
+  fvmax below 1: fvmax 1; an activation smoothing (tausmooth) with Hill's curves: not modelled,
+  said so (MuJoCo's curves keep it);
 * on a joint or a site, gear not 1, or anything else attach_muscle refuses: an error naming the
   muscle, or skipped with ``skip_unconvertible``.
 
