@@ -31,6 +31,7 @@
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
 #define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
 #define SECANT_TRUST 0.02         /* hill_mj.actuator.SECANT_TRUST */
+#define FROZEN_FORCE_TOL 1e-4     /* hill_mj.actuator.FROZEN_FORCE_TOL */
 #define SECANT_TRUST_L0 1e-6      /* hill_mj.actuator.SECANT_TRUST_L0 */
 #define SECANT_STEPS 6            /* hill_mj.actuator.SECANT_STEPS */
 #define X_TOL 1e-11               /* hill_mj.actuator.X_TOL_L0 */
@@ -185,12 +186,20 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
   if (k->family == FAMILY_MUJOCO) {
     const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
     const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt);
+    { /* hill_mj.actuator: the force error of holding FL, and FP on its tangent, at s (FROZEN_FORCE_TOL) */
+      const mjtNum xs = (k->lce_ref - s) * k->inv_lopt + k->shape, x_0 = (k->lce_ref - x0) * k->inv_lopt + k->shape;
+      const mjtNum dq = A * (mujoco_force_length(x_0, k) - mujoco_force_length(xs, k));
+      const mjtNum dfp = k->fpmax * (mujoco_passive(x_0, k) - mujoco_passive(xs, k) - mujoco_passive_slope(xs, k) * (x_0 - xs));
+      if ((dq > 0.0 ? dq : -dq) * k->ecc + (dfp > 0.0 ? dfp : -dfp) <= FROZEN_FORCE_TOL) return x0;
+    }
     const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt);
+    const mjtNum stiffness_P0 = k->alpha / k->P0;
     mjtNum xa = s, ha = x0 - s, xb = x0, hb = x1 - x0;
     for (int it = 0; it < SECANT_STEPS; it++) {
       const mjtNum a_a = ha > 0.0 ? ha : -ha, a_b = hb > 0.0 ? hb : -hb;
       if (a_b <= X_TOL) return xb + hb;
       if (!(2.0 * a_b < a_a)) break;
+      if (10.0 * stiffness_P0 * a_b * a_b <= FROZEN_FORCE_TOL * (a_a - a_b)) return xb + hb; /* G(xb): close enough */
       const mjtNum xc = xb - hb * (xb - xa) / (hb - ha);
       if (a_b < SECANT_TRUST * a_a && a_b <= SECANT_TRUST_L0) return xc;
       const mjtNum hc = mujoco_frozen_root(k, fz, s, xc, A, dt) - xc;

@@ -54,6 +54,10 @@ _cache: dict[int, tuple] = {}
 #: SECANT_TRUST_L0 (the secant's error is then a few per cent of that |h|, within X_TOL_L0), and falls
 #: back to the bracketed search after SECANT_STEPS more evaluations of G or where G does not contract.
 SECANT_TRUST = 0.02
+#: Where holding the length factors at the step's start changes the force balance by less than this,
+#: in F0, the closed-form root is taken as it is (its SE stress is then within this many P0 of the
+#: exact backward-Euler root's): slow or relaxed fibres, most of a model's muscles at most steps.
+FROZEN_FORCE_TOL = 1e-4
 SECANT_TRUST_L0 = 1e-6
 SECANT_STEPS = 6
 #: The backward-Euler solve stops when its estimate of the CE shortening x moves by less than this,
@@ -235,7 +239,18 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
         alpha, vmax, inv_P0 = law[4], law[14], law[16]
         frozen = (alpha * (e + s) * inv_P0, alpha * dt * vmax * inv_P0)
         x0 = _mujoco_frozen_root(law, frozen, s, s, A, dt)
+        # The force error of holding FL, and FP on its tangent, at s over the step, in F0 (FV <= fvmax):
+        # where it is below FROZEN_FORCE_TOL, x0 is the root within that (its SE stress within
+        # FROZEN_FORCE_TOL P0 of the exact root's).
+        _, _, _, _, _, lce_ref, _, offset, fvmax, _, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3, _, _ = law
+        xs, x_0 = (lce_ref - s) * inv_lopt + offset, (lce_ref - x0) * inv_lopt + offset
+        dq = A * (_mujoco_force_length(x_0, lmin, lmax, fa, fc, i1, i3) - _mujoco_force_length(xs, lmin, lmax, fa, fc, i1, i3))
+        dfp = fpmax * (_mujoco_passive(x_0, fc, i3) - _mujoco_passive(xs, fc, i3)
+                       - _mujoco_passive_slope(xs, fc, i3) * (x_0 - xs))
+        if (dq if dq > 0.0 else -dq) * fvmax + (dfp if dfp > 0.0 else -dfp) <= FROZEN_FORCE_TOL:
+            return x0
         x1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt)
+        stiffness_P0 = law[4] / law[1]  # alpha / P0: the SE stress per L0, in P0
         xa, ha, xb, hb = s, x0 - s, x0, x1 - x0  # h(x) = G(x) - x at two points
         for _ in range(SECANT_STEPS):
             a_a, a_b = (ha if ha > 0.0 else -ha), (hb if hb > 0.0 else -hb)
@@ -243,6 +258,10 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
                 return xb + hb
             if not 2.0 * a_b < a_a:  # G does not contract here: the bracketed search
                 break
+            if 10.0 * stiffness_P0 * a_b * a_b <= FROZEN_FORCE_TOL * (a_a - a_b):
+                # G(xb) is within a_b^2 / (a_a - a_b) of the root (G contracts by a_b / a_a), whose SE
+                # stress is then within FROZEN_FORCE_TOL P0
+                return xb + hb
             xc = xb - hb * (xb - xa) / (hb - ha)  # the secant root
             if a_b < SECANT_TRUST * a_a and a_b <= SECANT_TRUST_L0:
                 return xc  # G contracts so strongly that the secant root is as close as X_TOL_L0
