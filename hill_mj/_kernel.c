@@ -166,11 +166,19 @@ static mjtNum illinois(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjt
 
 /* hill_mj.actuator._mujoco_frozen_root: G(x_lengths), the backward-Euler root with FL held there and FP
  * on its tangent there; fz = (P_s/P0, k). */
-static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjtNum x_lengths, mjtNum A, mjtNum dt) {
+static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjtNum x_lengths, mjtNum A, mjtNum dt,
+                                 mjtNum* at) {
   const mjtNum xl = (k->lce_ref - x_lengths) * k->inv_lopt + k->shape;
-  const mjtNum q = A * mujoco_force_length(xl, k);
-  const mjtNum fp = k->fpmax * mujoco_passive(xl, k);
-  const mjtNum slope = k->fpmax * mujoco_passive_slope(xl, k) * k->inv_lopt;
+  const mjtNum fl_unit = mujoco_force_length(xl, k), fp_unit = mujoco_passive(xl, k);
+  const mjtNum fp_slope = mujoco_passive_slope(xl, k);
+  if (at) { /* the length factors at x_lengths, for the caller's error estimate */
+    at[0] = fl_unit;
+    at[1] = fp_unit;
+    at[2] = fp_slope;
+  }
+  const mjtNum q = A * fl_unit;
+  const mjtNum fp = k->fpmax * fp_unit;
+  const mjtNum slope = k->fpmax * fp_slope * k->inv_lopt;
   const mjtNum rest = fp + slope * (x_lengths - s);
   const mjtNum stiffness = slope * dt * k->vmax;
   mjtNum V = mujoco_velocity(fz[0] - rest, q, k, MUJOCO_FIBER_DAMPING + fz[1] + stiffness);
@@ -185,14 +193,15 @@ static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjt
 static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
   if (k->family == FAMILY_MUJOCO) {
     const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
-    const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt);
+    mjtNum at[3];
+    const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt, at);
     { /* hill_mj.actuator: the force error of holding FL, and FP on its tangent, at s (FROZEN_FORCE_TOL) */
       const mjtNum xs = (k->lce_ref - s) * k->inv_lopt + k->shape, x_0 = (k->lce_ref - x0) * k->inv_lopt + k->shape;
-      const mjtNum dq = A * (mujoco_force_length(x_0, k) - mujoco_force_length(xs, k));
-      const mjtNum dfp = k->fpmax * (mujoco_passive(x_0, k) - mujoco_passive(xs, k) - mujoco_passive_slope(xs, k) * (x_0 - xs));
+      const mjtNum dq = A * (mujoco_force_length(x_0, k) - at[0]);
+      const mjtNum dfp = k->fpmax * (mujoco_passive(x_0, k) - at[1] - at[2] * (x_0 - xs));
       if ((dq > 0.0 ? dq : -dq) * k->ecc + (dfp > 0.0 ? dfp : -dfp) <= FROZEN_FORCE_TOL) return x0;
     }
-    const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt);
+    const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt, NULL);
     const mjtNum stiffness_P0 = k->alpha / k->P0;
     mjtNum xa = s, ha = x0 - s, xb = x0, hb = x1 - x0;
     for (int it = 0; it < SECANT_STEPS; it++) {
@@ -202,7 +211,7 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
       if (10.0 * stiffness_P0 * a_b * a_b <= FROZEN_FORCE_TOL * (a_a - a_b)) return xb + hb; /* G(xb): close enough */
       const mjtNum xc = xb - hb * (xb - xa) / (hb - ha);
       if (a_b < SECANT_TRUST * a_a && a_b <= SECANT_TRUST_L0) return xc;
-      const mjtNum hc = mujoco_frozen_root(k, fz, s, xc, A, dt) - xc;
+      const mjtNum hc = mujoco_frozen_root(k, fz, s, xc, A, dt, NULL) - xc;
       xa = xb;
       ha = hb;
       xb = xc;
