@@ -225,11 +225,11 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
 
     For MuJoCo's curves the root with the fibre's length-dependent factors (FL, FP) held at x is
     in closed form, G(x) (:func:`_mujoco_frozen_root`), and the root is the fixed point of G,
-    which changes little over a step (|G'| of 0.01-0.1): one secant step on h(x) = G(x) - x
-    through s and G(s) lands within |G'|^2-small errors of it (the secant's error is the product
-    of its two points' errors times h''/2h'): two evaluations of G on slow fibres, a few more
-    where the fibre yields fast or the SE goes slack (a kink of G), and the bracketed search
-    below where G does not contract. For Hill's curves (and where the tries do not bracket the root) the root is
+    which changes little over a step (|G'| of 0.01-0.1). G(s) is taken where holding the factors
+    at s changes the force balance by at most FROZEN_FORCE_TOL F0 (slow or relaxed fibres: most
+    muscle-steps); else secant steps on h(x) = G(x) - x, stopping where G's contraction bounds the
+    SE stress error to FROZEN_FORCE_TOL / 10 P0 or the secant root is within X_TOL_L0 of the root;
+    the bracketed search below where G does not contract. For Hill's curves (and where the tries do not bracket the root) the root is
     bracketed: where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root
     lies between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
     s -/+ dt v_cap, where v is bounded. The Illinois variant of regula falsi keeps the root
