@@ -344,28 +344,66 @@ def convert_muscles(
 #: How long :func:`trial_run` steps a converted model, s, at each of its excitations.
 TRIAL_SECONDS = 0.2
 
+#: A muscle path whose length changes within one step by more than this fraction of the optimal
+#: fibre length beyond what its velocity accounts for (trapezoid rule) has jumped: a discontinuity of
+#: the model's tendon geometry (a wrapping surface switching sides). MuJoCo's muscle, without state,
+#: follows such a jump at once; a Hill muscle's tendon goes slack or taut until its fibre catches up
+#: (at most vmax), so the two differ there. MyoSuite's hand (RI2, 0.15 L_opt) and legs (gaslat,
+#: 0.22 L_opt) have such jumps. Smooth paths stay far below: the trapezoid error is O(dt^3).
+PATH_JUMP_FRACTION = 0.02
+
+
+def path_jumps(lengths_m: np.ndarray, velocities_m_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """How far a path's length moved between consecutive samples beyond what its velocity accounts
+    for, m: |L[k+1] - L[k] - (V[k] + V[k+1]) dt / 2| (steps - 1 rows, one column per path)."""
+    L, V = np.asarray(lengths_m, dtype=float), np.asarray(velocities_m_s, dtype=float)
+    return np.abs(np.diff(L, axis=0) - 0.5 * (V[1:] + V[:-1]) * dt_s)
+
 
 def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: int = 0) -> list[str]:
     """What hill_mj's own per-step health check (:mod:`hill_mj.plugin`) reports when ``model`` runs
     ``seconds`` from its initial state at zero excitation and at a seeded random excitation of its Hill
     muscles (each in [0, 0.5], held 50 ms): one message per fault (a non-finite state, a force beyond
-    what the fibres can carry, sustained chatter), empty if none. Other actuators keep ctrl 0."""
-    ids = [mu.actuator for mu in muscles(model)]
-    steps = max(1, int(round(seconds / model.opt.timestep)))
-    hold = max(1, int(round(0.05 / model.opt.timestep)))
+    what the fibres can carry, sustained chatter), empty if none. Other actuators keep ctrl 0.
+
+    A muscle path that jumps (:data:`PATH_JUMP_FRACTION`) is not a fault of the conversion but
+    makes the converted muscle differ from the native one there: it gets one RuntimeWarning."""
+    table = muscles(model)
+    ids = [mu.actuator for mu in table]
+    dt = model.opt.timestep
+    steps = max(1, int(round(seconds / dt)))
+    hold = max(1, int(round(0.05 / dt)))
     levels = np.random.default_rng(seed).uniform(0.0, 0.5, size=(steps // hold + 1, len(ids)))
     problems: list[str] = []
+    jumps: dict[int, tuple[float, float]] = {}  # muscle index: (largest jump m, time s)
     with warnings.catch_warnings(record=True) as caught, actuator.installed(on_fault="warn"):
         warnings.simplefilter("always")
         for excite in (False, True):
             data = mujoco.MjData(model)
+            mujoco.mj_forward(model, data)
+            path = [(data.actuator_length[ids].copy(), data.actuator_velocity[ids].copy())]
             for k in range(steps):
                 data.ctrl[ids] = levels[k // hold] if excite else 0.0
                 mujoco.mj_step(model, data)
+                path.append((data.actuator_length[ids].copy(), data.actuator_velocity[ids].copy()))
                 if not np.all(np.isfinite(data.act)):
                     problems.append(f"the state is not finite at t = {data.time:g} s")
                     break
+            moved = path_jumps(np.array([p[0] for p in path]), np.array([p[1] for p in path]), dt)
+            for j in range(len(ids)):
+                k = int(np.argmax(moved[:, j])) if len(moved) else 0
+                if len(moved) and moved[k, j] > jumps.get(j, (0.0, 0.0))[0]:
+                    jumps[j] = (float(moved[k, j]), (k + 1) * dt)
     problems += [str(w.message) for w in caught if str(w.message).startswith("hill_mj: Hill muscle")]
+    for j, (size, t) in jumps.items():
+        L_opt = table[j].length_scale_m * (table[j].optimal_length_L0 or 1.0)
+        if size > PATH_JUMP_FRACTION * L_opt:
+            warnings.warn(f"trial run: the path of muscle {table[j].name!r} jumps by {size * 1e3:.3g} mm "
+                          f"({size / L_opt:.2g} L_opt) within one step at t = {t:.4g} s: a discontinuity of the "
+                          f"model's tendon geometry (e.g. a wrapping surface switching sides); MuJoCo's muscle "
+                          f"follows it at once, the Hill muscle's tendon goes slack or taut until its fibre "
+                          f"catches up, so their forces differ there (PATH_JUMP_FRACTION)", RuntimeWarning,
+                          stacklevel=2)
     return problems
 
 

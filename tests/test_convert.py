@@ -514,3 +514,65 @@ def test_a_muscle_without_a_positive_fibre_length_gets_optimal_fibres_on_the_ten
     L_opt, slack, strain, offset, notes, _ = _sizes(mu, 0.4, 0.5, 0.04, "mujoco")
     assert (L_opt, slack, offset) == (0.2, 0.2, 0.0) and strain == 0.04
     assert len(notes) == 1 and "no positive optimal fibre length" in notes[0] and "tendon_fraction" in notes[0]
+
+
+def test_path_jumps_are_what_the_velocity_does_not_account_for():
+    # A smooth path: the trapezoid rule's error, |L'''| dt^3 / 12 at most (here A w^3 dt^3 / 12).
+    # A step of 5 mm between two samples: exactly 5 mm there and nothing elsewhere.
+    from hill_mj.convert import path_jumps
+
+    dt, A, w = 0.002, 0.01, 20.0
+    t = np.arange(0.0, 0.5, dt)
+    smooth = path_jumps(0.1 + A * np.sin(w * t), A * w * np.cos(w * t), dt)
+    assert smooth.max() <= A * w ** 3 * dt ** 3 / 12 * 1.0001
+    L = 0.1 + 0.02 * t + np.where(t >= 0.25, -0.005, 0.0)
+    jumped = path_jumps(L, np.full_like(t, 0.02), dt)
+    k = int(np.argmax(jumped))
+    assert t[k + 1] == pytest.approx(0.25) and jumped[k] == pytest.approx(0.005, rel=1e-9)
+    assert np.delete(jumped, k).max() < 1e-12
+
+
+JUMPING_PATH = """
+<mujoco>
+  <option timestep="0.002" gravity="0 9.81 0"/>
+  <worldbody>
+    <site name="a" pos="0.180 -0.142 0.179"/>
+    <body name="arm">
+      <joint name="hinge" type="hinge" axis="0 0 1" damping="0.01"/>
+      <geom name="wrap" type="sphere" size="0.03" contype="0" conaffinity="0" mass="0.1"/>
+      <geom type="sphere" size="0.01" pos="0.1 0 0" contype="0" conaffinity="0" mass="1"/>
+      <site name="side" pos="-0.011 0.006 -0.057"/>
+      <site name="c" pos="-0.075 -0.031 0.131"/>
+    </body>
+  </worldbody>
+  <tendon><spatial name="path"><site site="a"/><geom geom="wrap" sidesite="side"/><site site="c"/></spatial></tendon>
+  <actuator><muscle name="m" tendon="path" force="1" lengthrange="0.18 0.53"/></actuator>
+</mujoco>
+"""
+
+
+def test_the_trial_run_names_a_muscle_whose_path_jumps(tmp_path):
+    # A pendulum swings a sphere that the muscle's path wraps, with a side site; at about 1.3 rad
+    # (t = 0.176 s) MuJoCo's wrapping switches and the path shortens by 0.34 m within one step. The
+    # conversion still succeeds (exit 0), and says once which muscle's path jumps, by how much and when.
+    source = tmp_path / "jump.xml"
+    source.write_text(JUMPING_PATH)
+    native = mujoco.MjModel.from_xml_path(str(source))
+    data = mujoco.MjData(native)
+    lengths = []
+    for _ in range(100):
+        mujoco.mj_step(native, data)
+        lengths.append(data.ten_length[0])
+    assert np.abs(np.diff(lengths)).max() > 0.3  # the model's own path jumps
+    errors = io.StringIO()
+    assert main(["convert", str(source), str(tmp_path / "out.xml"), "--quiet"], output=io.StringIO(),
+                errors=errors) == 0
+    lines = [ln for ln in errors.getvalue().splitlines() if "jumps by" in ln]
+    assert len(lines) == 1 and "'m'" in lines[0] and "338 mm" in lines[0] and "t = 0.176 s" in lines[0]
+    # a smooth model says nothing of the kind
+    from hill_mj.models import realistic
+
+    errors = io.StringIO()
+    assert main(["convert", str(realistic.path("arms")), str(tmp_path / "arms.xml"), "--quiet"],
+                output=io.StringIO(), errors=errors) == 0
+    assert "jumps by" not in errors.getvalue()
