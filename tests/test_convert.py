@@ -439,17 +439,21 @@ def test_convert_refuses_to_write_a_model_its_check_says_will_diverge(tmp_path, 
 
 
 def test_the_real_check_and_the_command_agree(tmp_path):
-    # A 10 ms step and a stiff tendon: the command writes the model exactly when the check finds no
-    # diverging muscle.
+    # A 10 ms step and a stiff tendon: every converted loop relaxes more than twice per step, where an
+    # explicit update diverges (rate dt > 2); the conversion's implicit muscles are not flagged, and
+    # the command writes the model exactly when the check finds no diverging muscle.
     source = tmp_path / "arm.xml"
     text = ARM.replace('timestep="0.002"', 'timestep="0.01"').replace(
         '<muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>', "")
     source.write_text(text)
     spec = mujoco.MjSpec.from_string(text)
-    import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        expected_diverging = bool(convert_muscles(spec, tendon_strain=0.001).diverging)
+        conversion = convert_muscles(spec, tendon_strain=0.001)
+    m = spec.compile()
+    assert all(mu.implicit and loop_rate_per_s(mu) * m.opt.timestep > 2.0 for mu in hill_mj.muscles(m))
+    expected_diverging = bool(conversion.diverging)
+    assert not expected_diverging
     code = main(["convert", str(source), str(tmp_path / "hill.xml"), "--tendon-strain", "0.001"],
                 output=io.StringIO(), errors=io.StringIO())
     assert code == (2 if expected_diverging else 0)
@@ -563,12 +567,22 @@ def test_the_trial_run_names_a_muscle_whose_path_jumps(tmp_path):
     for _ in range(100):
         mujoco.mj_step(native, data)
         lengths.append(data.ten_length[0])
-    assert np.abs(np.diff(lengths)).max() > 0.3  # the model's own path jumps
+    steps = np.abs(np.diff(lengths))
+    jump_m, jump_t = steps.max(), (int(np.argmax(steps)) + 2) * native.opt.timestep
+    assert jump_m > 0.3  # the model's own path jumps, once
+    assert np.sort(steps)[-2] < 0.01 * jump_m
     errors = io.StringIO()
     assert main(["convert", str(source), str(tmp_path / "out.xml"), "--quiet"], output=io.StringIO(),
                 errors=errors) == 0
     lines = [ln for ln in errors.getvalue().splitlines() if "jumps by" in ln]
-    assert len(lines) == 1 and "'m'" in lines[0] and "338 mm" in lines[0] and "t = 0.176 s" in lines[0]
+    assert len(lines) == 1 and "'m'" in lines[0]
+    size = re.search(r"jumps by ([0-9.]+) mm \(([0-9.]+) L_opt\) within one step at t = ([0-9.]+) s", lines[0])
+    # the converted model swings (almost) as the native one: the same jump, at the same step (2 ms)
+    assert float(size.group(1)) * 1e-3 == pytest.approx(jump_m, rel=0.02)
+    assert float(size.group(3)) == pytest.approx(jump_t, abs=1.5 * native.opt.timestep)
+    mu = hill_mj.muscle(hill_mj.load(tmp_path / "out.xml", install=False), "m")
+    L_opt = mu.length_scale_m * mu.optimal_length_L0
+    assert float(size.group(2)) == pytest.approx(float(size.group(1)) * 1e-3 / L_opt, rel=0.05)
     # a smooth model says nothing of the kind
     from hill_mj.models import realistic
 
