@@ -368,37 +368,40 @@ def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: in
 
     A muscle path that jumps (:data:`PATH_JUMP_FRACTION`) is not a fault of the conversion but
     makes the converted muscle differ from the native one there: it gets one RuntimeWarning."""
+    from hill_mj.compare import excitation_sequence  # (hill_mj.compare imports this module)
+
     table = muscles(model)
     ids = [mu.actuator for mu in table]
     dt = model.opt.timestep
     steps = max(1, int(round(seconds / dt)))
-    hold = max(1, int(round(0.05 / dt)))
-    levels = np.random.default_rng(seed).uniform(0.0, 0.5, size=(steps // hold + 1, len(ids)))
+    excitations = excitation_sequence(steps, dt, len(ids), seed=seed)
     problems: list[str] = []
-    jumps: dict[int, tuple[float, float]] = {}  # muscle index: (largest jump m, time s)
+    jump_m, jump_s = np.zeros(len(ids)), np.zeros(len(ids))  # each muscle's largest path jump and its time
     with warnings.catch_warnings(record=True) as caught, actuator.installed(on_fault="warn"):
         warnings.simplefilter("always")
         for excite in (False, True):
             data = mujoco.MjData(model)
             mujoco.mj_forward(model, data)
-            path = [(data.actuator_length[ids].copy(), data.actuator_velocity[ids].copy())]
+            lengths, velocities = [data.actuator_length[ids].copy()], [data.actuator_velocity[ids].copy()]
             for k in range(steps):
-                data.ctrl[ids] = levels[k // hold] if excite else 0.0
+                data.ctrl[ids] = excitations[k] if excite else 0.0
                 mujoco.mj_step(model, data)
-                path.append((data.actuator_length[ids].copy(), data.actuator_velocity[ids].copy()))
+                lengths.append(data.actuator_length[ids].copy())
+                velocities.append(data.actuator_velocity[ids].copy())
                 if not np.all(np.isfinite(data.act)):
                     problems.append(f"the state is not finite at t = {data.time:g} s")
                     break
-            moved = path_jumps(np.array([p[0] for p in path]), np.array([p[1] for p in path]), dt)
-            for j in range(len(ids)):
-                k = int(np.argmax(moved[:, j])) if len(moved) else 0
-                if len(moved) and moved[k, j] > jumps.get(j, (0.0, 0.0))[0]:
-                    jumps[j] = (float(moved[k, j]), (k + 1) * dt)
+            moved = path_jumps(np.array(lengths), np.array(velocities), dt)
+            if len(moved):
+                k = np.argmax(moved, axis=0)
+                size = moved[k, np.arange(len(ids))]
+                larger = size > jump_m
+                jump_m[larger], jump_s[larger] = size[larger], (k[larger] + 1) * dt
     problems += [str(w.message) for w in caught if str(w.message).startswith("hill_mj: Hill muscle")]
-    for j, (size, t) in jumps.items():
-        L_opt = table[j].length_scale_m * (table[j].optimal_length_L0 or 1.0)
+    for mu, size, t in zip(table, jump_m, jump_s):
+        L_opt = mu.length_scale_m * (mu.optimal_length_L0 or 1.0)
         if size > PATH_JUMP_FRACTION * L_opt:
-            warnings.warn(f"trial run: the path of muscle {table[j].name!r} jumps by {size * 1e3:.3g} mm "
+            warnings.warn(f"trial run: the path of muscle {mu.name!r} jumps by {size * 1e3:.3g} mm "
                           f"({size / L_opt:.2g} L_opt) within one step at t = {t:.4g} s: a discontinuity of the "
                           f"model's tendon geometry (e.g. a wrapping surface switching sides); MuJoCo's muscle "
                           f"follows it at once, the Hill muscle's tendon goes slack or taut until its fibre "
