@@ -27,7 +27,8 @@ Every muscle that cannot be converted as asked is converted with a stated fallba
 ``skip_unconvertible``, left as a MuJoCo muscle; one RuntimeWarning line per muscle says which and
 why (:class:`Conversion` records them):
 
-* no tendon left by MuJoCo's lengthrange and range (slack <= 0 or >= the tendon's length):
+* no tendon left by MuJoCo's lengthrange and range (slack <= :data:`MIN_TENDON_SLACK_FRACTION` x
+  the tendon's length, or >= it):
   tendon slack = ``tendon_fraction`` x the tendon's length at the initial pose; with MuJoCo's curves
   the optimal length is kept and the curves read the fibre length plus a ``length_offset``, so they
   see the native normalised lengths (with Hill's curves, an optimal length that puts the fibres at
@@ -112,6 +113,13 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
 #: length of this fraction of the tendon's length at the initial pose, and fibres spanning the rest.
 DEFAULT_TENDON_FRACTION = 0.5
 
+#: A tendon slack length below this fraction of the tendon's length at the initial pose counts as no
+#: tendon (the fallback above). MuJoCo's lengthrange and range can leave a slack length of zero up to
+#: rounding (Lmin = r0 L_opt: 1e-16 m for lengthrange [0.25, 0.35] m and the default range), whose
+#: SE, 1e20 times stiffer than its fibre, cancels to no force at all. In that example a slack length
+#: of 1e-12 m gives the native force within 2 % of F0 (at full excitation, 0.4 s), 1e-9 m within 0.01 %.
+MIN_TENDON_SLACK_FRACTION = 1e-6
+
 #: The most a converted muscle's tendon may stretch at F0, as a fraction of the fibre length at the
 #: initial pose. A tendon of the requested strain that would stretch more gets stiffer, to exactly
 #: this stretch, with a warning. Why 0.25: held isometric at F0, the fibres are then still at 0.75 of
@@ -184,8 +192,8 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
                      f"({new_slack:.4g} m) and fibres of optimal length {X - new_slack:.4g} m at the initial pose "
                      f"(tendon_fraction)")
         L_opt, slack = X - new_slack, new_slack
-    elif not 0 < slack < X:
-        what = "no tendon" if slack <= 0 else "no fibre"
+    elif not MIN_TENDON_SLACK_FRACTION * X < slack < X:
+        what = "no tendon" if slack < X else "no fibre"
         new_slack = tendon_fraction * X
         if curves == "mujoco":
             # Keep MuJoCo's optimal length and let the curves see the native fibre length:
@@ -347,8 +355,10 @@ TRIAL_SECONDS = 0.2
 #: A muscle path whose length changes within one step by more than this fraction of the optimal
 #: fibre length beyond what its velocity accounts for (trapezoid rule) has jumped: a discontinuity of
 #: the model's tendon geometry (a wrapping surface switching sides). MuJoCo's muscle, without state,
-#: follows such a jump at once; a Hill muscle's tendon goes slack or taut until its fibre catches up
-#: (at most vmax), so the two differ there. MyoSuite's hand (RI2, 0.15 L_opt) and legs (gaslat,
+#: follows such a jump at once; a Hill muscle's fibre takes it up at a finite speed: a path that jumps
+#: shorter leaves the tendon slack until the unloaded fibre, shortening at vmax, catches up (about
+#: 0.1 s for MyoSuite's RI2), one that jumps longer loads it to the lengthening plateau for about a
+#: step (hill_mj.model.MUJOCO_SPEED_LIMIT), so the two differ there. MyoSuite's hand (RI2, 0.15 L_opt) and legs (gaslat,
 #: 0.22 L_opt) have such jumps. Smooth paths stay far below: the trapezoid error is O(dt^3).
 PATH_JUMP_FRACTION = 0.02
 
@@ -404,8 +414,8 @@ def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: in
             warnings.warn(f"trial run: the path of muscle {mu.name!r} jumps by {size * 1e3:.3g} mm "
                           f"({size / L_opt:.2g} L_opt) within one step at t = {t:.4g} s: a discontinuity of the "
                           f"model's tendon geometry (e.g. a wrapping surface switching sides); MuJoCo's muscle "
-                          f"follows it at once, the Hill muscle's tendon goes slack or taut until its fibre "
-                          f"catches up, so their forces differ there (PATH_JUMP_FRACTION)", RuntimeWarning,
+                          f"follows it at once, the Hill muscle's fibre at a finite speed (shortening at vmax, its "
+                          f"tendon slack meanwhile), so their forces differ there (PATH_JUMP_FRACTION)", RuntimeWarning,
                           stacklevel=2)
     return problems
 

@@ -125,9 +125,11 @@ FORCE_LENGTH_SHAPE = 0.45
 ECCENTRIC_FORCE_RATIO = 1.8
 ECCENTRIC_SPEED_LIMIT = 10.0
 #: The fastest a fibre with MuJoCo's curves shortens or lengthens, in vmax: far beyond any physiological
-#: speed (MuJoCo's own curves have no limit), so that it follows a tendon path that jumps within a step
-#: (a wrapping surface switching sides) instead of loading its tendon, while keeping the backward-Euler
-#: solve's bracket finite.
+#: speed (MuJoCo's own curves have no limit), so that, pulled beyond its lengthening plateau, it
+#: lengthens as fast as a tendon path that jumps longer within a step (a wrapping surface switching
+#: sides) instead of loading its tendon further, while keeping the backward-Euler solve's bracket
+#: finite. (Unloaded, it shortens at vmax: a path that jumps shorter leaves the tendon slack meanwhile,
+#: hill_mj.convert.PATH_JUMP_FRACTION.)
 MUJOCO_SPEED_LIMIT = 1000.0
 #: Time constant, s, with which a yielding CE lets its SE relax onto the isometric force (see
 #: add_muscle's ``eccentric_force_ratio``): the lengthening branch's slope is bounded by it, so that

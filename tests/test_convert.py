@@ -14,7 +14,7 @@ import hill_mj
 from hill_mj import ModelError
 from hill_mj.cli import main
 from hill_mj.convert import convert_muscles, mujoco_muscles
-from hill_mj.curves import MuJoCoCurves, mujoco_passive
+from hill_mj.curves import MuJoCoCurves, mujoco_force_length, mujoco_passive
 from hill_mj.model import check_time_step, loop_rate_per_s, rest_shortening
 
 ARM = """
@@ -590,3 +590,40 @@ def test_the_trial_run_names_a_muscle_whose_path_jumps(tmp_path):
     assert main(["convert", str(realistic.path("arms")), str(tmp_path / "arms.xml"), "--quiet"],
                 output=io.StringIO(), errors=errors) == 0
     assert "jumps by" not in errors.getvalue()
+
+
+@pytest.mark.parametrize("strain", [0.04, 0.001])
+def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strain):
+    # lengthrange [0.25, 0.35] m with MuJoCo's default range [0.75, 1.05]: L_opt = 1/3 m and the
+    # slack length Lmin - 0.75 L_opt is zero up to rounding (about 1e-16 m). Taken as it is, such an
+    # SE (1e20 times stiffer than the fibre) cancels to no force at all; the conversion treats it as no
+    # tendon, says so, and the muscle pulls what the native one does (0.92 F0 after 0.4 s at full
+    # excitation, held isometric) but for its compliant tendon: with the fallback's slack length
+    # (0.5 x the 0.3 m tendon), the SE stretch strain x slack x F/F0 shortens the fibre from MuJoCo's
+    # normalised 0.9, so F/F0 = FL(0.9 - strain slack (F/F0) / L_opt), solved here by iteration.
+    text = """<mujoco><option timestep="0.002" gravity="0 0 0"/><worldbody><body>
+      <joint name="j" type="slide" axis="0 0 1" range="-0.5 0.5" armature="1e9"/><geom size="0.01" mass="1"/>
+      <site name="s"/></body><site name="o" pos="0 0 0.3"/></worldbody>
+      <tendon><spatial name="t"><site site="o"/><site site="s"/></spatial></tendon>
+      <actuator><muscle name="m" tendon="t" force="100" lengthrange="0.25 0.35"/></actuator></mujoco>"""
+    native = mujoco.MjModel.from_xml_string(text)
+    assert abs(mujoco_muscles(native)["m"]["tendon_slack_length_m"]) < 1e-12
+    spec = mujoco.MjSpec.from_string(text)
+    with pytest.warns(RuntimeWarning, match=r"'m' converted with a fallback: MuJoCo's lengthrange and range leave no tendon"):
+        conversion = convert_muscles(spec, tendon_strain=strain)
+    assert "tendon_fraction" in conversion.fallbacks["m"]
+    m = spec.compile()
+    d, dn = mujoco.MjData(m), mujoco.MjData(native)
+    with hill_mj.installed():
+        for _ in range(200):
+            d.ctrl[0] = dn.ctrl[0] = 1.0
+            mujoco.mj_step(m, d)
+            mujoco.mj_step(native, dn)
+    native_F0 = -dn.actuator_force[0] / 100.0
+    x_native, L_opt, slack = 0.75 + (0.3 - 0.25) / (1 / 3), 1 / 3, 0.5 * 0.3
+    assert native_F0 == pytest.approx(float(mujoco_force_length(x_native, 0.5, 1.6)), abs=1e-3)
+    expected = native_F0
+    for _ in range(50):
+        expected = float(mujoco_force_length(x_native - strain * slack * expected / L_opt, 0.5, 1.6))
+    assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-3)
+    assert native_F0 - expected > 0.5 * strain  # the tendon's share is visible
