@@ -77,6 +77,14 @@ def tendon_lengths_at_reset(spec: mujoco.MjSpec) -> dict[str, float]:
     return {model.tendon(i).name: float(data.ten_length[i]) for i in range(model.ntendon) if model.tendon(i).name}
 
 
+#: The least SE stretch at F0 attach_muscle accepts, as a fraction of the tendon's length at the
+#: initial pose. The SE force is alpha times the stretch, the difference of two lengths of order 1
+#: (in L0): below about 1e-15 of them rounding alone is the whole stretch. Measured on a 0.3 m MTU at
+#: full excitation: a stretch of 1.3e-13 x gives the rigid-tendon force within 0.01 % of F0, 3e-15 x
+#: within 2 %, 1.5e-17 x no force at all; this bound keeps a margin of 100 over the first.
+MIN_SE_STRETCH_FRACTION = 1e-12
+
+
 def _value(owner: str, name: str, value, unit: str, *, allow_zero: bool = False) -> float:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and (
         value >= 0 if allow_zero else value > 0)
@@ -202,6 +210,13 @@ def attach_muscle(
         strain = DEFAULT_TENDON_STRAIN if tendon_strain is None else _value(owner, "tendon_strain", tendon_strain, "")
         alpha = P0 / (strain * Lse0)
     stretch_m = P0 / alpha * X  # SE stretch at F0
+    if stretch_m < MIN_SE_STRETCH_FRACTION * X:
+        raise ParameterError(
+            f"{owner}: at its maximal force {F0:.6g} N the tendon would stretch by only {stretch_m:.3g} m, "
+            f"{stretch_m / X:.3g} x the tendon length {X:.6g} m (below MIN_SE_STRETCH_FRACTION = "
+            f"{MIN_SE_STRETCH_FRACTION:g}): too stiff for its force to be resolved; use a longer "
+            f"tendon_slack_length_m (now {L_slack:.3g} m), a larger tendon_strain or a smaller se_stiffness_N_m"
+        )
     if stretch_m >= X - L_slack:
         raise ParameterError(
             f"{owner}: at its maximal force {F0:.6g} N the tendon would stretch by {stretch_m:.6g} m, at least the "

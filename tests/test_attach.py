@@ -296,3 +296,19 @@ def test_activation_smoothing_is_mujocos_own(engine):
     with pytest.raises(ParameterError, match="smoothing_width = 0.2 needs curves='mujoco'"):
         attach_muscle(mujoco.MjSpec.from_string(SPATIAL), name="h", tendon="t", fiber="soleus", max_force_N=30.0,
                       optimal_length_m=0.7 * X, tendon_slack_length_m=0.3 * X, activation=act)
+
+
+def test_a_tendon_too_stiff_to_resolve_is_refused_by_name():
+    # An SE whose stretch at F0 is below MIN_SE_STRETCH_FRACTION of the tendon length has a force
+    # that rounding decides: refused, naming the slack length and what to change.
+    from hill_mj.attach import MIN_SE_STRETCH_FRACTION
+
+    spec = mujoco.MjSpec.from_string(SPATIAL)
+    with pytest.raises(hill_mj.ParameterError, match=r"tendon would stretch by only .*below MIN_SE_STRETCH_FRACTION.*"
+                                                      r"tendon_slack_length_m"):
+        hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=100.0, optimal_length_m=0.05,
+                              tendon_slack_length_m=1e-12, tendon_strain=1e-3)
+    assert 1e-3 * 1e-12 / X < MIN_SE_STRETCH_FRACTION
+    # a slack length of 1e-6 m at the same strain (a stretch of 4e-12 x the tendon length) is accepted
+    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=100.0, optimal_length_m=0.05,
+                          tendon_slack_length_m=1e-6, tendon_strain=1e-3)
