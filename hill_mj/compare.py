@@ -163,19 +163,35 @@ class Comparison:
                 w.writerow([name, kind, "" if rng is None else rng, *d, *[(x / rng if rng else "") for x in d]])
         return path
 
+    def plotted_joints(self, joints: int = 4) -> list[tuple[str, int]]:
+        """(name, qpos address) of the hinge joints :meth:`plot` draws, the same in both panels: the
+        one furthest off (as a fraction of its range, over both conditions), then those that move
+        most in the native model."""
+        hinges = [(n, adr) for n, kind, _, adr in self.joints if kind == "hinge"]
+        off = {}
+        for c in CONDITIONS:
+            for n, kind, rng, diff in self.joint_differences(c):
+                if kind == "hinge" and rng:
+                    off[n] = max(off.get(n, 0.0), diff / rng)
+        motion = {n: max(float(np.ptp(self.native[c].qpos[:, adr])) for c in CONDITIONS) for n, adr in hinges}
+        moved = sorted(hinges, key=lambda j: -motion[j[0]])
+        if off:
+            worst = max(off, key=off.get)
+            moved = [j for j in moved if j[0] == worst] + [j for j in moved if j[0] != worst]
+        return moved[:joints]
+
     def plot(self, path: str | Path, *, joints: int = 4) -> Path:
-        """Native (solid) vs converted (dashed) angles of the hinge joints that move most."""
+        """Native (solid) vs converted (dashed) angles of :meth:`plotted_joints`, one panel per condition."""
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         path = Path(path)
-        hinges = [(n, adr) for n, kind, _, adr in self.joints if kind == "hinge"]
+        moved = self.plotted_joints(joints)
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=False)
         for ax, c in zip(axes, CONDITIONS):
             nat, hil = self.native[c], self.hill[c]
-            moved = sorted(hinges, key=lambda j: -float(np.ptp(nat.qpos[:, j[1]])))[:joints]
             for k, (n, adr) in enumerate(moved):
                 color = f"C{k}"
                 ax.plot(nat.time_s, np.degrees(nat.qpos[:, adr]), color=color, lw=1.6, label=f"{n} native")

@@ -99,3 +99,18 @@ def test_a_nearly_rigid_tendon_follows_the_native_joints(rigid_comparison, condi
     assert c.hill[condition].finite
     worst = max(((d / r, n) for n, _, r, d in c.joint_differences(condition) if r), default=(0.0, None))
     assert worst[0] <= 0.01, f"{c.name} {condition}: joint {worst[1]} off by {100 * worst[0]:.3g} % of its range"
+
+
+def test_the_figure_draws_the_joint_furthest_off_in_both_panels(default_comparison, tmp_path):
+    # One set of joints for both panels (so one legend serves both), led by the one the titles' "max
+    # joint diff" is about, whichever condition it comes from.
+    c = default_comparison
+    drawn = c.plotted_joints(4)
+    off = {}
+    for condition in CONDITIONS:
+        for n, kind, r, d in c.joint_differences(condition):
+            if kind == "hinge" and r:
+                off.setdefault(n, []).append(d / r)
+    assert len(drawn) == min(4, sum(kind == "hinge" for _, kind, _, _ in c.joints))
+    assert all(max(off[drawn[0][0]]) >= max(v) for v in off.values())
+    assert c.plot(tmp_path / "joints.png").stat().st_size > 10_000
