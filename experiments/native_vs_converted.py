@@ -39,7 +39,7 @@ def main() -> None:
         warnings.simplefilter("ignore", RuntimeWarning)  # the conversion's fallback notes
         runs = {s: compare(args.model, tendon_strain=s, seconds=1.0, repeats=1, timing_steps=10) for s in STRAINS}
     first = runs[STRAINS[0]]
-    hinges = [(n, adr) for n, kind, _, adr in first.joints if kind == "hinge"]
+    moved = first.plotted_joints(args.joints)  # the same joints in every panel, so one legend serves a row
     fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), sharex=True)
     rows = []
     for r, strain in enumerate(STRAINS):
@@ -48,7 +48,6 @@ def main() -> None:
         for k, cond in enumerate(CONDITIONS):
             ax = axes[r, k]
             nat, hil = c.native[cond], c.hill[cond]
-            moved = sorted(hinges, key=lambda j: -float(np.ptp(nat.qpos[:, j[1]])))[:args.joints]
             for i, (name, adr) in enumerate(moved):
                 ax.plot(nat.time_s, np.degrees(nat.qpos[:, adr]), color=f"C{i}", lw=2.0, alpha=0.55,
                         label=f"{name}: MuJoCo muscles")
