@@ -144,7 +144,7 @@ def set_update_installed(pointer: int | None) -> None:
 
 def act_dyn_address() -> int | None:
     """The address in MuJoCo's ``mjcb_act_dyn`` slot now, None if it is empty."""
-    return ctypes.c_void_p.in_dll(_libmujoco(), "mjcb_act_dyn").value
+    return ctypes.c_void_p.in_dll(_state.get("lib") or _libmujoco(), "mjcb_act_dyn").value
 
 
 def set_on_fault(mode: str) -> None:
