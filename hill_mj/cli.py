@@ -17,6 +17,7 @@ import numpy as np
 from hill_mj import energetics, hill
 from hill_mj._io import OutputError, check_writable
 from hill_mj.clamps import ClampError
+from hill_mj.convert import CURVES, DEFAULT_CURVES
 from hill_mj.energetics import ENERGETICS, energetics_for
 from hill_mj.fit import FitError
 from hill_mj.model import INTEGRATORS, ModelError
@@ -168,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip-unconvertible", action="store_true",
                    help="leave every muscle that cannot be converted (on a joint or site, gear not 1, "
                         "refused for its sizes) as a MuJoCo muscle, one line per muscle saying why")
-    p.add_argument("--curves", choices=["mujoco", "hill"], default="mujoco",
+    p.add_argument("--curves", choices=CURVES, default=DEFAULT_CURVES,
                    help="fibre curves: MuJoCo's own force-length, force-velocity and passive curves (the native muscle "
                         "plus a compliant tendon and heat), or Hill's hyperbola with MuJoCo's passive force "
                         "(default: %(default)s)")
