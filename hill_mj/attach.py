@@ -24,10 +24,9 @@ import dataclasses
 import math
 
 import mujoco
-from scipy.optimize import brentq
 
 from hill_mj import units
-from hill_mj.curves import MuJoCoCurves, mujoco_passive
+from hill_mj.curves import MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
@@ -48,22 +47,6 @@ class AttachedMuscle:
     length_scale_m: float  # m per L0: the tendon length at the initial pose
     mass_kg: float
     max_force_N: float
-
-
-def passive_rest_stress(params: HillParams, optimal_length_L0: float, curves: MuJoCoCurves) -> float:
-    """The SE stress, mN/mm², of a relaxed muscle at rest at MTU length 1 (L0): P with
-    P = P0 fpmax FP(Lce / Lopt) and Lce = 1 - Lse0 - P / alpha (the passive element and the SE
-    in series, :mod:`hill_mj.curves`, with the curves' length_offset); 0 where the fibre is not
-    stretched beyond its optimum."""
-    p = params
-
-    def excess(P: float) -> float:
-        lce = p.Lce0_L0 - P / p.alpha_mN_mm2_per_L0
-        x = lce / optimal_length_L0 + curves.length_offset
-        return P - p.P0_mN_mm2 * curves.fpmax * float(mujoco_passive(x, curves.lmax))
-
-    top = -excess(0.0)  # the passive stress with a slack SE: the rest stress lies in [0, top]
-    return 0.0 if top <= 0.0 else float(brentq(excess, 0.0, top, xtol=1e-14, rtol=1e-15))
 
 
 def tendon_lengths_at_reset(spec: mujoco.MjSpec) -> dict[str, float]:
@@ -230,7 +213,8 @@ def attach_muscle(
         params = HillParams(P0, a_rel * P0, b_per_s * L_opt / X, alpha, Lse0, k, density)
     except ParameterError as exc:
         raise ParameterError(f"{owner}: {exc}") from None
-    pull = 0.0 if mujoco_curves is None else passive_rest_stress(params, L_opt / X, mujoco_curves)
+    pull = 0.0 if mujoco_curves is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha,
+                                                                 mujoco_curves)
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,

@@ -57,6 +57,7 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.optimize import brentq
 
 from hill_mj.params import ParameterError
 
@@ -69,6 +70,7 @@ __all__ = [
     "mujoco_force_velocity",
     "mujoco_passive",
     "mujoco_velocity",
+    "passive_rest_stress",
 ]
 
 #: Curve families by name, with the code stored in a Hill actuator's gainprm[6].
@@ -187,3 +189,19 @@ def mujoco_velocity(f: float, q: float, fvmax: float, beta: float = MUJOCO_FIBER
         z = 2.0 * rhs / (beta + math.sqrt(beta * beta + 4.0 * qy * rhs))
         return y - z
     return (f - q * fvmax) / beta
+
+
+def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: float, alpha: float,
+                        curves: "MuJoCoCurves") -> float:
+    """The stress P a relaxed fibre's passive element pulls against its SE at rest, in P0's units:
+    the root of P = P0 fpmax FP(x), x = (Lce - P / alpha) / Lopt + length_offset, where Lce
+    (``fibre_length_L0``) is the fibre length with the SE carrying nothing and alpha the SE's
+    stiffness (stress per L0). The left side rises with P and the right falls, so the root is
+    unique, in [0, the passive stress at Lce]; 0 where the fibre is not stretched beyond its optimum."""
+
+    def excess(P: float) -> float:
+        x = (fibre_length_L0 - P / alpha) / optimal_length_L0 + curves.length_offset
+        return P - P0 * curves.fpmax * float(mujoco_passive(x, curves.lmax))
+
+    top = -excess(0.0)
+    return 0.0 if top <= 0.0 else float(brentq(excess, 0.0, top, xtol=1e-14, rtol=1e-15))

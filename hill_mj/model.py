@@ -64,9 +64,8 @@ import math
 
 import mujoco
 import numpy as np
-from scipy.optimize import brentq
 
-from hill_mj.curves import FAMILY_CODES, MUJOCO_FIBER_DAMPING, MuJoCoCurves, mujoco_passive
+from hill_mj.curves import FAMILY_CODES, MUJOCO_FIBER_DAMPING, MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 
@@ -590,17 +589,10 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     c = mu.mujoco_curves
     if c is None or c.fpmax == 0.0:
         return taut
-    p = mu.params
-    alpha, lopt = p.alpha_mN_mm2_per_L0, mu.optimal_length_L0
-
-    def passive(s: float) -> float:
-        return p.P0_mN_mm2 * c.fpmax * float(mujoco_passive((mu.ce_length_ref_L0 - s) / lopt + c.length_offset, c.lmax))
-
-    pull = passive(taut)
-    if pull == 0.0:
-        return taut
-    # g(s) = alpha (s - taut) - passive(s): g(taut) < 0 <= g(taut + pull / alpha)
-    return float(brentq(lambda s: alpha * (s - taut) - passive(s), taut, taut + pull / alpha, xtol=1e-15, rtol=1e-15))
+    # With the SE just taut (s = taut) the fibre is Lce_ref - taut long; carrying P it is P / alpha shorter.
+    alpha = mu.params.alpha_mN_mm2_per_L0
+    P = passive_rest_stress(mu.ce_length_ref_L0 - taut, mu.optimal_length_L0, mu.params.P0_mN_mm2, alpha, c)
+    return taut + P / alpha
 
 
 #: Largest rate of the fibre–tendon loop times the time step that hill_mj accepts without a

@@ -300,3 +300,20 @@ def test_the_exact_root_is_a_fixed_point_of_the_frozen_root(dt):
             worst = max(worst, abs(actuator._mujoco_frozen_root(law, frozen, s, root, A, dt) - root))
     assert worst <= 1e-14
 
+
+
+@pytest.mark.parametrize("fibre", [0.8, 0.9, 1.0, 1.2, 1.5, 2.0])
+def test_passive_rest_stress_balances_the_passive_element_and_the_tendon(fibre):
+    # P = P0 fpmax FP((Lce - P/alpha)/Lopt + offset): the SE and the passive element in series at rest.
+    from hill_mj.curves import passive_rest_stress
+
+    c = MuJoCoCurves(fpmax=1.3, lmax=1.6, length_offset=0.05)
+    P0, alpha, lopt = 200.0, 5e3, 0.9
+    P = passive_rest_stress(fibre, lopt, P0, alpha, c)
+    x_slack = fibre / lopt + c.length_offset
+    if x_slack <= 1.0:
+        assert P == 0.0  # not stretched beyond its optimum: nothing to pull
+    else:
+        x = (fibre - P / alpha) / lopt + c.length_offset
+        assert P > 0.0 and P == pytest.approx(P0 * c.fpmax * float(mujoco_passive(x, c.lmax)), rel=1e-12)
+        assert P < P0 * c.fpmax * float(mujoco_passive(x_slack, c.lmax))  # the SE's stretch relieves the fibre
