@@ -112,9 +112,10 @@ def family(request):
     return request.param
 
 
-# At 5 ms the first-order lag of the CE velocity behind the MTU's (half a step, as MuJoCo's own
-# velocity-dependent forces have) costs MuJoCo's steep force-velocity curve 4.6 % F0 at a peak speed of
-# 0.3 vmax; a gentler transient is within 2 % (README: the error table).
+# At 5 ms the first-order lag of the velocity behind the continuous one (half a step: MuJoCo's Euler
+# velocity is the backward difference of the length) costs MuJoCo's steep force-velocity curve 4.5 % F0
+# at a peak speed of 0.3 vmax, as much as it costs MuJoCo's own rigid-tendon muscle under the same clamp
+# (4.6 %, test_at_5_ms_the_error_left_is_mujocos_own_velocity_lag); a gentler transient is within 2 %.
 @pytest.mark.parametrize("dt, peak_vmax", [(0.5e-3, 0.3), (1e-3, 0.3), (2e-3, 0.3), (5e-3, 0.1)])
 def test_a_loop_ten_times_faster_than_the_step_is_stable_and_accurate(family, dt, peak_vmax):
     stiffness = stiffness_for_rate(family, 10.0 / dt)
@@ -187,3 +188,66 @@ def test_the_backward_euler_step_of_hills_hyperbola_is_the_quadratics_root():
     x = actuator.solve_backward_euler(law, 0.0, 0.0, 0.5 * p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0, 1.0, 1e-9)
     assert (x - 0.5 * p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0) / 1e-9 == pytest.approx(
         float(hill.ce_velocity(p, 0.5 * p.P0_mN_mm2)), rel=1e-5)
+
+
+def native_muscle_model(dt: float, tau_act_s: float, tau_deact_s: float) -> mujoco.MjModel:
+    """MuJoCo's own muscle with the same curves, F0 and optimal fibre on the same slider: a rigid
+    tendon of the same slack length (lengthrange chosen so that the fibre is optimal at 1 m)."""
+    spec = slider_spec(1, "Euler")
+    spec.option.timestep = dt
+    act = spec.add_actuator(name="native", target="mtu0", trntype=mujoco.mjtTrn.mjTRN_TENDON)
+    lo, hi = 0.75, 1.05
+    act.set_to_muscle(timeconst=[tau_act_s, tau_deact_s], tausmooth=0.0, range=[lo, hi], force=F0_N, scale=1.0,
+                      lmin=0.5, lmax=1.6, vmax=CURVES.vmax_Lopt_s, fpmax=CURVES.fpmax, fvmax=CURVES.fvmax)
+    act.lengthrange = [1.0 - (1.0 - lo) * OPT_M, 1.0 + (hi - 1.0) * OPT_M]
+    return spec.compile()
+
+
+def simulate_native(m: mujoco.MjModel, peak_vmax: float) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`simulate`, for the native muscle: times (s) and tensions (N)."""
+    d = mujoco.MjData(m)
+    times, forces = [], []
+    while d.time < T_END - 1e-12:
+        d.qpos[0] = mtu_length_m(d.time, peak_vmax)[0]
+        d.qvel[0] = (d.qpos[0] - mtu_length_m(d.time - m.opt.timestep, peak_vmax)[0]) / m.opt.timestep
+        d.ctrl[0] = 1.0
+        times.append(d.time)
+        mujoco.mj_step(m, d)
+        forces.append(-d.actuator_force[0])
+    return np.array(times), np.array(forces)
+
+
+def native_reference(t: np.ndarray, peak_vmax: float) -> np.ndarray:
+    """The native muscle's tension (N) in continuous time, activation at 1 (the transient starts
+    at T_HOLD = 0.15 s, 7 activation time constants after the excitation)."""
+    from hill_mj.curves import mujoco_force_length, mujoco_force_velocity, mujoco_passive
+
+    L, Ldot = np.array([mtu_length_m(x, peak_vmax) for x in t]).T
+    x = 1.0 + (L - 1.0) / OPT_M  # rigid tendon: the fibre takes every change of the MTU length
+    V = Ldot / (OPT_M * CURVES.vmax_Lopt_s)
+    return F0_N * (mujoco_force_length(x, 0.5, 1.6) * mujoco_force_velocity(V, CURVES.fvmax)
+                   + CURVES.fpmax * mujoco_passive(x, 1.6))
+
+
+def test_at_5_ms_the_error_left_is_mujocos_own_velocity_lag():
+    # The 4.6 % F0 of the 5 ms, 0.3 vmax transient above is not the fibre-tendon update's: MuJoCo's
+    # Euler step moves a joint by dt times its new velocity, so the velocity any MuJoCo actuator
+    # sees is the backward difference of its length, half a step behind the continuous one, and
+    # MuJoCo's own rigid-tendon muscle under the same clamp is as far from its continuous-time
+    # force (FV'(0) = 2 per vmax: 2 x 0.3 vmax x 2 pi 5 Hz x 2.5 ms = 4.7 % F0 at the peak).
+    dt, peak = 5e-3, 0.3
+    hill_m = build("mujoco", dt, stiffness_for_rate("mujoco", 10.0 / dt))
+    mu = hill_mj.muscle(hill_m, "m")
+    t, F = simulate(hill_m, peak)
+    t_ref, F_ref = reference(hill_m, peak)
+    moving = t >= T_HOLD
+    hill_error = np.abs(F - np.interp(t, t_ref, F_ref))[moving].max() / F0_N
+    tn, Fn = simulate_native(native_muscle_model(dt, mu.activation.tau_act_s, mu.activation.tau_deact_s), peak)
+    native_error = np.abs(Fn - native_reference(tn, peak))[tn >= T_HOLD].max() / F0_N
+    assert native_error == pytest.approx(2 * peak * 2 * math.pi * FREQ_HZ * dt / 2, rel=0.1)
+    assert native_error > 0.02  # beyond 2 % F0 for MuJoCo's own muscle too
+    assert hill_error <= 1.05 * native_error
+    # and with the same clamp at 0.1 vmax, both are within 2 % F0
+    t, F = simulate(hill_m, 0.1)
+    t_ref, F_ref = reference(hill_m, 0.1)
+    assert np.abs(F - np.interp(t, t_ref, F_ref)).max() / F0_N < 0.02
