@@ -23,6 +23,10 @@
 #include <math.h>
 #include <mujoco/mujoco.h>
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define TAG 1938.05
 #define HEAT_LINEAR 0.0
 #define HEAT_VELOCITY_DEPENDENT 1.0
@@ -41,22 +45,6 @@
 static mjfAct previous = NULL; /* a compiled callback installed before ours, for other actuators */
 
 static mjtNum clip01(mjtNum x) { return x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x); }
-
-static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum A, mjtNum lopt, mjtNum vmax) {
-  const mjtNum r = hp[3], S = hp[4], to_model = hp[5];
-  const mjtNum vmax_opt = vmax / lopt;
-  const mjtNum alpha_st = 100.0 / (vmax_opt / 2.5), alpha_ft = 153.0 / vmax_opt;
-  const mjtNum maintenance = S * (128.0 * (1.0 - r) + 25.0);
-  const mjtNum vn = v / lopt;
-  mjtNum rate;
-  if (vn >= 0.0) {
-    mjtNum slow = alpha_st * vn;
-    rate = pow(A, 0.6) * maintenance + S * A * A * ((slow < 100.0 ? slow : 100.0) * r + alpha_ft * vn * (1.0 - r));
-  } else {
-    rate = pow(A, 0.6) * maintenance + S * A * 4.0 * alpha_st * -vn;
-  }
-  return (rate > 1.0 ? rate : 1.0) * to_model;
-}
 
 /* The constants of one muscle's velocity law (hill_mj.actuator._build's `law`): the slots, then
  * hill_mj.actuator.curve_constants. */
@@ -103,6 +91,76 @@ static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta) {
     return y - 2.0 * rhs / (beta + sqrt(beta * beta + 4.0 * (q * k->inv_y) * rhs));
   }
   return (f - q * fvmax) / beta;
+}
+
+/* ---- Umberger 2003 with OpenSim's options: hill_mj.actuator.fibre_state and umberger_heat ---- */
+#define UMBERGER_FIBER_LENGTH 1    /* hill_mj.energetics.UMBERGER_OPTIONS, the bits of biasprm[3] */
+#define UMBERGER_RECRUITMENT 2
+#define UMBERGER_FORBID_NEGATIVE 4
+#define UMBERGER_MINIMUM 8
+#define UMBERGER_NEGATIVE_WORK 16
+
+/* The fibre at CE shortening x: out[0] = l = Lce/Lopt, out[1] = F_iso(l), out[2] = the CE stress >= 0. */
+static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
+  mjtNum P = k->alpha * (e + x);
+  if (P < 0.0) P = 0.0;
+  mjtNum length, fl = 1.0;
+  if (k->family == FAMILY_MUJOCO) {
+    length = (k->lce_ref - x) * k->inv_lopt + k->shape; /* shape: the curves' length_offset */
+    fl = mujoco_force_length(length, k);
+    P = P - k->P0 * k->fpmax * mujoco_passive(length, k);
+  } else {
+    length = (k->lce_ref - x) / k->lopt;
+    if (k->shape > 0.0) {
+      const mjtNum xx = length - 1.0;
+      fl = exp(-xx * xx / k->shape);
+    }
+    if (k->fpmax > 0.0) P = P - k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt, k);
+  }
+  out[0] = length;
+  out[1] = fl;
+  out[2] = P > 0.0 ? P : 0.0;
+}
+
+/* dH/dt of Umberger et al. 2003 with OpenSim's options (hill_mj.energetics.umberger_heat_rate_W_kg):
+ * hp = biasprm + 3 = (options, 0, code, r, S, density/1000), v the CE shortening velocity (L0/s),
+ * a the activation, u the excitation, f = fibre_state, lopt and vmax (L0/s). */
+static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjtNum f[3], mjtNum lopt, mjtNum vmax) {
+  const int options = (int)hp[0];
+  const mjtNum S = hp[4], to_model = hp[5];
+  mjtNum r = hp[3];
+  const mjtNum vmax_opt = vmax / lopt;
+  const mjtNum alpha_st = 100.0 / (vmax_opt / 2.5), alpha_ft = 153.0 / vmax_opt;
+  const mjtNum A = u > a ? u : (u + a) * 0.5;
+  if (options & UMBERGER_RECRUITMENT) { /* Bhargava et al. 2004: slow fibres recruited first */
+    if (u == 0.0) {
+      r = 1.0;
+    } else {
+      const mjtNum slow = r * sin(0.5 * M_PI * u);
+      r = slow / (slow + (1.0 - r) * (1.0 - cos(0.5 * M_PI * u)));
+    }
+  }
+  mjtNum am0 = 128.0 * (1.0 - r) + 25.0;
+  const int stretched = (options & UMBERGER_FIBER_LENGTH) && f[0] > 1.0;
+  if (stretched) am0 = am0 * (0.4 + 0.6 * f[1]);
+  const mjtNum am = pow(A, 0.6) * (S * am0);
+  const mjtNum vn = v / lopt;
+  mjtNum sh;
+  if (vn >= 0.0) {
+    const mjtNum slow = alpha_st * vn;
+    sh = S * A * A * ((slow < 100.0 ? slow : 100.0) * r + alpha_ft * vn * (1.0 - r));
+  } else {
+    sh = S * A * ((options & UMBERGER_NEGATIVE_WORK) ? 4.0 : 0.3) * alpha_st * -vn;
+  }
+  if (stretched) sh = sh * f[1];
+  if (options & UMBERGER_FORBID_NEGATIVE) { /* heat + CE work >= 0 */
+    const mjtNum w = (vn >= 0.0 || (options & UMBERGER_NEGATIVE_WORK)) ? f[2] * v / to_model : 0.0;
+    const mjtNum total = am + sh + w;
+    if (total < 0.0) sh = sh - total;
+  }
+  mjtNum rate = am + sh;
+  if ((options & UMBERGER_MINIMUM) && rate < 1.0) rate = 1.0;
+  return rate * to_model;
 }
 
 /* hill_mj.actuator.ce_velocity: the CE shortening velocity at CE shortening x. */
@@ -295,9 +353,10 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* act = d->act + first;
   mjtNum* dot = d->act_dot + first;
   const mjtNum s = act[n - 1];
-  mjtNum A = 1.0;
+  mjtNum A = 1.0, u = 1.0;
   if (n == 3) {
-    const mjtNum u = clip01(d->ctrl[i]), Ac = clip01(act[0]), du = u - act[0];
+    u = clip01(d->ctrl[i]);
+    const mjtNum Ac = clip01(act[0]), du = u - act[0];
     mjtNum tau;
     if (g[6] == FAMILY_MUJOCO && g[5] > 0.0) { /* MuJoCo's smooth switch (mju_muscleDynamicsTimescale) */
       const mjtNum tau_d = g[4] / (0.5 + 1.5 * Ac);
@@ -316,8 +375,8 @@ static void hill(const mjModel* m, mjData* d, int i) {
   }
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
   const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
-  const mjtNum v = implicit ? (solve_backward_euler(&law, e, lengthening, s, A, dt) - s) / dt
-                            : ce_velocity(&law, e, lengthening, s, A);
+  const mjtNum x = implicit ? solve_backward_euler(&law, e, lengthening, s, A, dt) : s;
+  const mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
   dot[n - 1] = v;
   const mjtNum h = hp[0], c = hp[1], code = hp[2];
   mjtNum heat;
@@ -326,7 +385,9 @@ static void hill(const mjModel* m, mjData* d, int i) {
   } else if (code == HEAT_VELOCITY_DEPENDENT) {
     heat = A * (h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v);
   } else {
-    heat = umberger(hp, v, A, k[9], k[3] * k[1] / k[2]);
+    mjtNum f[3];
+    fibre_state(&law, e, x, f); /* at the state v belongs to: the step's end if implicit */
+    heat = umberger(hp, v, A, u, f, k[9], k[3] * k[1] / k[2]);
   }
   dot[n - 2] = heat > 0.0 ? heat : 0.0; /* no heat is absorbed */
 }

@@ -43,7 +43,7 @@ from hill_mj.curves import MUJOCO_FIBER_DAMPING
 from hill_mj import plugin
 from hill_mj.model import ACTIVATION_EXACT, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
-__all__ = ["act_dyn", "update", "install", "uninstall", "installed", "is_installed", "engine", "forget",
+__all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
@@ -83,7 +83,10 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         _, P0, a, b, alpha, l_ref, lce_ref, inv_x, shape, lopt = (float(x) for x in m.actuator_dynprm[i])
         _, ecc, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax = (float(x) for x in m.actuator_gainprm[i])
         h, c, code, x1, x2, x3 = (float(x) for x in m.actuator_biasprm[i, 3:9])
-        heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
+        if code == HEAT_UMBERGER:
+            heat = umberger_constants(h, x1, x2, x3, lopt, b * P0 / a)
+        else:
+            heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         implicit = bool(m.actuator_actearly[i])
         exact_activation = float(m.actuator_biasprm[i, 9]) == ACTIVATION_EXACT
         smoothing = tau_y if family == FAMILY_MUJOCO else 0.0  # gainprm[5]: the activation's smoothing width
@@ -130,7 +133,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return 1.0
     ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, law = row[1]
-    A = 1.0
+    A = u = 1.0
     dt = m.opt.timestep
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
         u = ctrl[i]
@@ -152,11 +155,18 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
     lengthening = velocity[i] * inv_x
     if implicit:
-        v = (solve_backward_euler(law, e, lengthening, s, A, dt) - s) / dt
+        x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        v = (x - s) / dt
     else:
+        x = s
         v = ce_velocity(law, e, lengthening, s, A)
     dot[j_ce] = v
-    rate = A * (h + c * v) if heat is None else heat(v, A)
+    if heat is None:
+        rate = A * (h + c * v)
+    elif type(heat) is tuple:  # Umberger 2003 at the state the velocity belongs to (x: the step's end if implicit)
+        rate = umberger_heat(heat, v, A, u, *fibre_state(law, e, x))
+    else:
+        rate = heat(v, A)
     dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
     return 1.0
 
@@ -431,23 +441,84 @@ def _nonlinear_heat(code: float, h: float, c: float, x1: float, x2: float, x3: f
             return A * (h + c * (1.0 + x1 * (v if v > 0.0 else 0.0)) * v)
 
         return heat
-    if code == HEAT_UMBERGER:  # r, S, density/1000; Vmax per CE length
-        r, S, to_model = x1, x2, x3
-        vmax_opt = vmax / lopt
-        alpha_st, alpha_ft = 100.0 / (vmax_opt / 2.5), 153.0 / vmax_opt
-        maintenance = S * (128.0 * (1.0 - r) + 25.0)
-
-        def heat(v: float, A: float) -> float:
-            vn = v / lopt
-            if vn >= 0.0:
-                slow = alpha_st * vn
-                rate = A**0.6 * maintenance + S * A * A * ((slow if slow < 100.0 else 100.0) * r + alpha_ft * vn * (1.0 - r))
-            else:
-                rate = A**0.6 * maintenance + S * A * 4.0 * alpha_st * -vn
-            return (rate if rate > 1.0 else 1.0) * to_model
-
-        return heat
     raise ValueError(f"unknown heat model code {code!r} in a Hill actuator")
+
+
+# --- Umberger 2003 with OpenSim's options: the one place of its arithmetic (the C kernel's `umberger`) ---
+
+#: Option bits of the Umberger heat model in biasprm[3] (hill_mj.energetics.UMBERGER_OPTIONS).
+UMBERGER_FIBER_LENGTH, UMBERGER_RECRUITMENT, UMBERGER_FORBID_NEGATIVE, UMBERGER_MINIMUM, UMBERGER_NEGATIVE_WORK = (
+    1, 2, 4, 8, 16)
+
+
+def umberger_constants(options: float, r: float, S: float, to_model: float, lopt: float, vmax: float) -> tuple:
+    """The constants :func:`umberger_heat` needs, from the slots (biasprm[3], [6:9]), Lopt (dynprm[9])
+    and Vmax = b P0 / a (L0/s): (option bits, r, S, W/kg -> model unit, Lopt, alpha_ST, alpha_FT),
+    alpha in W/kg per (Lopt/s), computed as the C kernel does."""
+    vmax_opt = vmax / lopt
+    return (int(options), r, S, to_model, lopt, 100.0 / (vmax_opt / 2.5), 153.0 / vmax_opt)
+
+
+def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
+    """What the Umberger heat model reads of a fibre at CE shortening x (L0) and MTU length beyond
+    L_ref e (L0): (l = Lce/Lopt, as the fibre's curves read it; the active force-length factor
+    F_iso(l), 1 without one; the CE's stress, the SE stress less the passive element's, >= 0)."""
+    (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y) = law
+    P = alpha * (e + x)
+    if P < 0.0:
+        P = 0.0
+    if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
+        length = (lce_ref - x) * inv_lopt + shape
+        fl = _mujoco_force_length(length, lmin, lmax, fa, fc, i1, i3)
+        P = P - P0 * fpmax * _mujoco_passive(length, fc, i3)
+    else:
+        length = (lce_ref - x) / lopt
+        fl = 1.0
+        if shape > 0.0:
+            xx = length - 1.0
+            fl = math.exp(-xx * xx / shape)
+        if fpmax > 0.0:
+            P = P - P0 * fpmax * _mujoco_passive((lce_ref - x) * inv_lopt, fc, i3)
+    return length, fl, (P if P > 0.0 else 0.0)
+
+
+def umberger_heat(k: tuple, v: float, a: float, u: float, length: float, fl: float, stress: float) -> float:
+    """dH/dt, mN/mm²·L0/s, of Umberger et al.'s (2003) model with OpenSim's options
+    (hill_mj.energetics.umberger_heat_rate_W_kg has the equations and sources), for constants ``k``
+    (:func:`umberger_constants`), CE shortening velocity v (L0/s), activation a, excitation u and
+    the :func:`fibre_state` (l, F_iso, CE stress). Plain arithmetic on floats, in the order the C
+    kernel's ``umberger`` uses."""
+    options, r, S, to_model, lopt, alpha_st, alpha_ft = k
+    A = u if u > a else (u + a) * 0.5
+    if options & UMBERGER_RECRUITMENT:  # Bhargava et al. 2004: slow fibres recruited first
+        if u == 0.0:
+            r = 1.0
+        else:
+            slow = r * math.sin(0.5 * math.pi * u)
+            r = slow / (slow + (1.0 - r) * (1.0 - math.cos(0.5 * math.pi * u)))
+    am0 = 128.0 * (1.0 - r) + 25.0
+    stretched = (options & UMBERGER_FIBER_LENGTH) and length > 1.0
+    if stretched:
+        am0 = am0 * (0.4 + 0.6 * fl)
+    am = A**0.6 * (S * am0)
+    vn = v / lopt
+    if vn >= 0.0:
+        slow = alpha_st * vn
+        sh = S * A * A * ((slow if slow < 100.0 else 100.0) * r + alpha_ft * vn * (1.0 - r))
+    else:
+        sh = S * A * (4.0 if options & UMBERGER_NEGATIVE_WORK else 0.3) * alpha_st * -vn
+    if stretched:
+        sh = sh * fl
+    if options & UMBERGER_FORBID_NEGATIVE:  # heat + CE work >= 0: the work done on the CE becomes heat
+        w = stress * v / to_model if (vn >= 0.0 or options & UMBERGER_NEGATIVE_WORK) else 0.0
+        total = am + sh + w
+        if total < 0.0:
+            sh = sh - total
+    rate = am + sh
+    if options & UMBERGER_MINIMUM and rate < 1.0:
+        rate = 1.0
+    return rate * to_model
 
 
 def forget(d: mujoco.MjData | None = None) -> None:

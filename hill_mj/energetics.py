@@ -9,9 +9,9 @@ force–velocity relation:
 :class:`ShorteningHeat` gives the heat of shortening a coefficient of its own, optionally rising
 with velocity, and its own maintenance rate; :func:`barclay1993_shortening_heat` fits it to the
 energy rates Barclay et al. (1993) measured. :class:`Umberger2003` is the activation-maintenance +
-shortening heat model OpenSim users know (Umberger, Gerritsen & Martin 2003; OpenSim's
-Umberger2010MuscleMetabolicsProbe), evaluated at full activation on the plateau of the
-force–length curve.
+shortening heat model OpenSim users know (Umberger, Gerritsen & Martin 2003) with the options of
+OpenSim's Umberger2010MuscleMetabolicsProbe (force–length dependence, Bhargava's recruitment,
+non-negative total power), on by default as in OpenSim.
 
 The CE's mechanical power is P v_ce, so by Hill's relation (P + a) v_ce = b (P0 - P) the total
 energy rate of the CE (heat + CE work) is
@@ -28,7 +28,9 @@ References:
     Hill AV (1938) Proc R Soc Lond B 126:136–195.
     Barclay CJ, Constable JK, Gibbs CL (1993) J Physiol 472:61–80.
     Umberger BR, Gerritsen KGM, Martin PE (2003) Comput Methods Biomech Biomed Eng 6:99–111.
+    Bhargava LJ, Pandy MG, Anderson FC (2004) J Biomech 37:81–88 (the recruitment model).
     Uchida TK, Hicks JL, Dembia CL, Delp SL (2016) PLoS ONE 11:e0150378 (the OpenSim probes).
+    opensim-core, OpenSim/Simulation/Model/Umberger2010MuscleMetabolicsProbe.{h,cpp} (OpenSim 4.x).
 """
 
 from __future__ import annotations
@@ -53,6 +55,9 @@ __all__ = [
     "Hill1938",
     "ShorteningHeat",
     "Umberger2003",
+    "UMBERGER_OPTIONS",
+    "umberger_heat_rate_W_kg",
+    "bhargava_slow_twitch_fraction",
     "barclay1993_shortening_heat",
     "umberger2003",
     "ENERGETICS",
@@ -169,78 +174,214 @@ class ShorteningHeat:
         return (self.coefficient_mN_mm2, self.velocity_coefficient, m)
 
 
+#: Options of :class:`Umberger2003`, as bits of one number (the muscle's numeric ``heat_p3`` and its
+#: actuator's ``biasprm[3]``, :mod:`hill_mj.model`); all on is OpenSim's probe with its defaults.
+UMBERGER_OPTIONS = {
+    "fiber_length_dependence": 1,
+    "use_bhargava_recruitment_model": 2,
+    "forbid_negative_total_power": 4,
+    "enforce_minimum_heat_rate_per_muscle": 8,
+    "include_negative_mechanical_work": 16,
+}
+UMBERGER_ALL_OPTIONS = sum(UMBERGER_OPTIONS.values())
+
+
+def bhargava_slow_twitch_fraction(slow_twitch_fraction: float, excitation: ArrayLike) -> np.ndarray:
+    """The fraction of slow-twitch fibres among those recruited at excitation u (Bhargava, Pandy &
+    Anderson 2004, as OpenSim's Umberger2010MuscleMetabolicsProbe uses it), dimensionless:
+
+        u_slow = r sin(pi u / 2),   u_fast = (1 - r)(1 - cos(pi u / 2)),
+        r(u) = u_slow / (u_slow + u_fast),   r(0) = 1,
+
+    so slow fibres are recruited first: r(u) falls from 1 at u -> 0 to the muscle's own r at u = 1."""
+    u = np.asarray(excitation, dtype=float)
+    r = float(slow_twitch_fraction)
+    slow = r * np.sin(0.5 * math.pi * u)
+    fast = (1.0 - r) * (1.0 - np.cos(0.5 * math.pi * u))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(u == 0.0, 1.0, slow / (slow + fast))
+
+
+def umberger_heat_rate_W_kg(
+    velocity_Lopt_s: ArrayLike,
+    activation: ArrayLike = 1.0,
+    excitation: ArrayLike | None = None,
+    fiber_length_Lopt: ArrayLike = 1.0,
+    force_length: ArrayLike = 1.0,
+    work_rate_W_kg: ArrayLike = 0.0,
+    *,
+    slow_twitch_fraction: float,
+    vmax_Lopt_s: float,
+    aerobic_factor: float = 1.5,
+    options: int = UMBERGER_ALL_OPTIONS,
+) -> np.ndarray:
+    """The heat rate of Umberger et al.'s (2003) model with OpenSim's options, W/kg (= mW/g).
+
+    Args (shortening positive, as everywhere in hill_mj; OpenSim's sign is the opposite):
+        velocity_Lopt_s: the CE shortening velocity v in optimal CE lengths per second.
+        activation, excitation: a and u in [0, 1]; excitation None takes u = a.
+        fiber_length_Lopt: the CE length over its optimal length, l.
+        force_length: the active force–length factor F_iso(l) of the CE (1 without one).
+        work_rate_W_kg: the CE's mechanical power W = F_active v per kg (negative when it
+            lengthens under force), for ``forbid_negative_total_power``.
+        slow_twitch_fraction: r; vmax_Lopt_s: the fast-twitch maximal velocity, l_opt/s;
+        aerobic_factor: S; options: the bits of :data:`UMBERGER_OPTIONS` that are on.
+
+    The equations (all rates W/kg):
+
+        A = u if u > a, else (u + a) / 2                         (Umberger et al. 2003)
+        r_u = r, or with use_bhargava_recruitment_model :func:`bhargava_slow_twitch_fraction`(r, u)
+        AM  = S A^0.6 (128 (1 - r_u) + 25) F_AM,   F_AM = 0.4 + 0.6 F_iso for l > 1 (else 1)
+        SH  = S A² [min(alpha_ST v, 100) r_u + alpha_FT v (1 - r_u)] F_SH              v >= 0
+        SH  = S A c_L alpha_ST |v| F_SH,   c_L = 4 (include_negative_mechanical_work) or 0.3,   v < 0
+              with alpha_ST = 100 / (Vmax / 2.5), alpha_FT = 153 / Vmax, F_SH = F_iso for l > 1
+              (else 1); F_AM = F_SH = 1 without fiber_length_dependence
+        forbid_negative_total_power: if AM + SH + W < 0, SH -> SH - (AM + SH + W)   (W = 0 for
+              v < 0 without include_negative_mechanical_work), so heat + work >= 0
+        heat = AM + SH, at least 1 W/kg with enforce_minimum_heat_rate_per_muscle
+
+    Sources: Umberger, Gerritsen & Martin (2003), eqs. for AM and SH, the 1 W/kg floor and A;
+    OpenSim's Umberger2010MuscleMetabolicsProbe (opensim-core, Umberger2010MuscleMetabolicsProbe.cpp
+    and its doxygen; Uchida et al. 2016) for the force–length dependence (F_AM, F_SH), the
+    recruitment model, the lengthening coefficient and the non-negative total power.
+    """
+    opts = int(options)
+    r = float(slow_twitch_fraction)
+    S = float(aerobic_factor)
+    a = np.asarray(activation, dtype=float)
+    u = a if excitation is None else np.asarray(excitation, dtype=float)
+    A = np.where(u > a, u, (u + a) * 0.5)
+    ru = bhargava_slow_twitch_fraction(r, u) if opts & UMBERGER_OPTIONS["use_bhargava_recruitment_model"] else r
+    v = np.asarray(velocity_Lopt_s, dtype=float)
+    fl = np.asarray(force_length, dtype=float)
+    stretched = (np.asarray(fiber_length_Lopt, dtype=float) > 1.0) & bool(opts & UMBERGER_OPTIONS["fiber_length_dependence"])
+    alpha_st, alpha_ft = 100.0 / (vmax_Lopt_s / 2.5), 153.0 / vmax_Lopt_s
+    am0 = 128.0 * (1.0 - ru) + 25.0
+    am = A**0.6 * (S * np.where(stretched, am0 * (0.4 + 0.6 * fl), am0))
+    c_lengthening = 4.0 if opts & UMBERGER_OPTIONS["include_negative_mechanical_work"] else 0.3
+    shortening = S * A * A * (np.minimum(alpha_st * v, 100.0) * ru + alpha_ft * v * (1.0 - ru))
+    lengthening = S * A * c_lengthening * alpha_st * -v
+    sh = np.where(v >= 0, shortening, lengthening)
+    sh = np.where(stretched, sh * fl, sh)
+    if opts & UMBERGER_OPTIONS["forbid_negative_total_power"]:
+        w = np.asarray(work_rate_W_kg, dtype=float)
+        if not opts & UMBERGER_OPTIONS["include_negative_mechanical_work"]:
+            w = np.where(v < 0, 0.0, w)
+        total = am + sh + w
+        sh = np.where(total < 0, sh - total, sh)
+    heat = am + sh
+    if opts & UMBERGER_OPTIONS["enforce_minimum_heat_rate_per_muscle"]:
+        heat = np.maximum(heat, 1.0)
+    return heat
+
+
 @dataclasses.dataclass(frozen=True)
 class Umberger2003:
-    """Umberger et al. (2003) heat rates at activation A and l_CE <= l_opt, in W/kg:
+    """Umberger et al.'s (2003) activation-maintenance + shortening heat model, with the options of
+    OpenSim's Umberger2010MuscleMetabolicsProbe, all on by default as in OpenSim; the equations are
+    in :func:`umberger_heat_rate_W_kg`.
 
-        activation-maintenance   AM = S A^0.6 (128 (1 - r) + 25)
-        shortening (v_ce >= 0)   SH = S A² [min(alpha_ST v, 100) r + alpha_FT v (1 - r)]
-        lengthening (v_ce < 0)   SH = S A 4 alpha_ST |v|
-        heat rate                max(AM + SH, 1)
-
-    with v the CE velocity in optimal CE lengths per second, alpha_ST = 100 / (Vmax / 2.5) and
-    alpha_FT = 153 / Vmax W/kg per (l_opt/s), where Vmax, taken as the fast-twitch maximal
-    velocity as OpenSim does, is the Hill curve's b P0 / a expressed per CE length; the optimal
-    CE length is the CE length at t = 0, (1 - Lse0) L0. This is OpenSim's
-    Umberger2010MuscleMetabolicsProbe with its defaults (negative work included). The model was
-    built for human muscle at 37 °C; applied to mouse muscle at 21 °C it is a comparison, not a fit.
+    In a Hill muscle, v is the CE velocity per optimal CE length (the muscle's
+    ``optimal_length_L0``; for the slider rig and :meth:`heat_rate`, the CE length at t = 0,
+    (1 - Lse0) L0); Vmax, taken as the fast-twitch maximal velocity as OpenSim does, is the Hill
+    curve's b P0 / a per optimal CE length; l is Lce / Lopt (for MuJoCo's curves, the fibre length
+    they read, with its ``length_offset``); F_iso is the force–length factor of the muscle's CE
+    (Gaussian for the hill family, MuJoCo's FL for the mujoco family, 1 without one); W is the CE's
+    stress, the SE stress less the passive element's (at least 0, as in OpenSim), times v_ce, per kg
+    through the muscle's density; u is the excitation (ctrl) and a the activation (both 1 for a
+    muscle without activation dynamics). At full activation (u = a = 1), l <= 1 and W >= 0 the
+    options change nothing. The model was built for human muscle at 37 °C; applied to mouse
+    muscle at 21 °C it is a comparison, not a fit.
 
     Attributes:
         slow_twitch_fraction: r, the fraction of slow-twitch fibres, in [0, 1].
         aerobic_factor: S, 1.5 for aerobic activity (OpenSim's default), 1.0 for anaerobic.
+        fiber_length_dependence: scale AM and SH with the force–length factor where l > 1
+            (OpenSim always does).
+        use_bhargava_recruitment_model: recruit slow fibres first (OpenSim's default, true).
+        forbid_negative_total_power: raise SH so that heat + CE work >= 0 (OpenSim's default, true).
+        enforce_minimum_heat_rate_per_muscle: heat >= 1 W/kg (OpenSim's default, true).
+        include_negative_mechanical_work: lengthening heat 4 alpha_ST |v| and negative work in the
+            total (OpenSim's default, true); off: 0.3 alpha_ST |v|, as published in Umberger 2010.
     """
 
     slow_twitch_fraction: float
     aerobic_factor: float = 1.5
+    fiber_length_dependence: bool = True
+    use_bhargava_recruitment_model: bool = True
+    forbid_negative_total_power: bool = True
+    enforce_minimum_heat_rate_per_muscle: bool = True
+    include_negative_mechanical_work: bool = True
 
     name = "umberger2003"
     code = 2
 
     def __post_init__(self) -> None:
         r, S = self.slow_twitch_fraction, self.aerobic_factor
-        if not (isinstance(r, (int, float)) and 0 <= r <= 1):
+        if isinstance(r, bool) or not (isinstance(r, (int, float)) and 0 <= r <= 1):
             raise ParameterError(f"Umberger2003.slow_twitch_fraction = {r!r}: must be in [0, 1]")
-        if not (isinstance(S, (int, float)) and math.isfinite(S) and S > 0):
+        if isinstance(S, bool) or not (isinstance(S, (int, float)) and math.isfinite(S) and S > 0):
             raise ParameterError(f"Umberger2003.aerobic_factor = {S!r}: must be positive and finite")
+        for option in UMBERGER_OPTIONS:
+            value = getattr(self, option)
+            if not isinstance(value, bool):
+                raise ParameterError(f"Umberger2003.{option} = {value!r}: must be True or False")
 
-    def heat_rate_W_kg(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
-        """The heat rate in Umberger's own unit, W/kg (= mW/g)."""
-        r, S = self.slow_twitch_fraction, self.aerobic_factor
-        A = np.asarray(activation, dtype=float)
-        v = np.asarray(ce_velocity_L0_s, dtype=float) / p.Lce0_L0  # l_opt/s
-        vmax = p.Vmax_L0_s / p.Lce0_L0
-        alpha_st, alpha_ft = 100.0 / (vmax / 2.5), 153.0 / vmax
-        shortening = A * A * (np.minimum(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r))
-        lengthening = A * 4.0 * alpha_st * -v
-        heat = S * A**0.6 * (128.0 * (1.0 - r) + 25.0) + S * np.where(v >= 0, shortening, lengthening)
-        return np.maximum(heat, 1.0)
+    @property
+    def options(self) -> int:
+        """The options that are on, as the bits of :data:`UMBERGER_OPTIONS`."""
+        return sum(bit for option, bit in UMBERGER_OPTIONS.items() if getattr(self, option))
 
-    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
-        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation), p.density_kg_m3)
+    @classmethod
+    def from_options(cls, slow_twitch_fraction: float, aerobic_factor: float, options: int) -> "Umberger2003":
+        """The model with the options given as bits (see :data:`UMBERGER_OPTIONS`)."""
+        if not (float(options).is_integer() and 0 <= options <= UMBERGER_ALL_OPTIONS):
+            raise ParameterError(f"Umberger2003 options = {options!r}: must be an integer in [0, {UMBERGER_ALL_OPTIONS}] "
+                                 f"(the sum of {UMBERGER_OPTIONS})")
+        bits = int(options)
+        return cls(float(slow_twitch_fraction), float(aerobic_factor),
+                   **{option: bool(bits & bit) for option, bit in UMBERGER_OPTIONS.items()})
+
+    def heat_rate_W_kg(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, *,
+                       excitation: ArrayLike | None = None, fiber_length_Lopt: ArrayLike = 1.0,
+                       force_length: ArrayLike = 1.0, active_stress_mN_mm2: ArrayLike | None = None,
+                       optimal_length_L0: float | None = None) -> np.ndarray:
+        """The heat rate in Umberger's own unit, W/kg (= mW/g), at CE velocity v_ce (L0/s).
+
+        ``optimal_length_L0`` (default (1 - Lse0), the slider rig's) converts v_ce to l_opt/s;
+        ``active_stress_mN_mm2`` is the CE's stress for the work rate (default: the stress on Hill's
+        hyperbola at v_ce for the force capacity activation × force_length, as the hill family's
+        CE without a lengthening branch has it; none beyond v_ce <= -b)."""
+        lopt = p.Lce0_L0 if optimal_length_L0 is None else float(optimal_length_L0)
+        v = np.asarray(ce_velocity_L0_s, dtype=float)
+        if active_stress_mN_mm2 is None:
+            q = np.asarray(activation, dtype=float) * np.asarray(force_length, dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hyperbola = (p.b_L0_s * q * p.P0_mN_mm2 - p.a_mN_mm2 * v) / (p.b_L0_s + v)
+            stress = np.where(v > -p.b_L0_s, np.maximum(hyperbola, 0.0), math.inf)
+        else:
+            stress = np.maximum(np.asarray(active_stress_mN_mm2, dtype=float), 0.0)
+        with np.errstate(invalid="ignore"):
+            work = np.where(v == 0.0, 0.0, stress * v) / (p.density_kg_m3 / 1000.0)
+        return umberger_heat_rate_W_kg(
+            v / lopt, activation, excitation, fiber_length_Lopt, force_length, work,
+            slow_twitch_fraction=self.slow_twitch_fraction, vmax_Lopt_s=p.Vmax_L0_s / lopt,
+            aerobic_factor=self.aerobic_factor, options=self.options)
+
+    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, **state) -> np.ndarray:
+        """:meth:`heat_rate_W_kg` in the model's unit, mN/mm²·L0/s (the same keyword arguments)."""
+        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation, **state),
+                                               p.density_kg_m3)
 
     def linear(self, p: HillParams) -> tuple[float, float] | None:
         return None
 
-    def scalar(self, p: HillParams) -> Callable[[float], float]:
-        """:meth:`heat_rate` for one float, in plain Python (what the Python callback calls)."""
-        r, S, lopt = self.slow_twitch_fraction, self.aerobic_factor, p.Lce0_L0
-        vmax = p.Vmax_L0_s / lopt
-        alpha_st, alpha_ft = 100.0 / (vmax / 2.5), 153.0 / vmax
-        maintenance = S * (128.0 * (1.0 - r) + 25.0)
-        to_model = p.density_kg_m3 / 1000.0  # W/kg -> mN/mm²·L0/s
-
-        def rate(v_L0_s: float, activation: float = 1.0) -> float:
-            v, A = v_L0_s / lopt, activation
-            if v >= 0.0:
-                heat = A**0.6 * maintenance + S * A * A * (min(alpha_st * v, 100.0) * r + alpha_ft * v * (1.0 - r))
-            else:
-                heat = A**0.6 * maintenance + S * A * 4.0 * alpha_st * -v
-            return (heat if heat > 1.0 else 1.0) * to_model
-
-        return rate
+    def scalar(self, p: HillParams) -> Callable[..., float]:
+        """:meth:`heat_rate` for one float (same arguments), as a plain float."""
+        return lambda v, activation=1.0, **state: float(self.heat_rate(p, v, activation, **state))
 
     def numeric(self) -> tuple[float, float, float]:
-        return (self.slow_twitch_fraction, self.aerobic_factor, 0.0)
+        return (self.slow_twitch_fraction, self.aerobic_factor, float(self.options))
 
 
 HeatModel = Union[Hill1938, ShorteningHeat, Umberger2003]
@@ -257,7 +398,7 @@ def from_numeric(code: float, values) -> HeatModel:
     if kind is ShorteningHeat:
         c0, c1, m = values
         return ShorteningHeat(float(c0), float(c1), None if m < 0 else float(m))
-    return Umberger2003(float(values[0]), float(values[1]))
+    return Umberger2003.from_options(*values)
 
 
 # --- fibre-type energetics ----------------------------------------------------------------------

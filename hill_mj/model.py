@@ -43,7 +43,10 @@ muscle of any model by itself, with no lookup and no cache:
               fpmax, lmin, lmax: :mod:`hill_mj.curves`)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
-              0: MuJoCo's own Euler step of it)
+              0: MuJoCo's own Euler step of it; the heat model, :data:`HEAT_LINEAR` etc.:
+              code 0: h, c; code 1: h, c0, x1 = c1/Vmax; code 2, Umberger 2003: h = its option
+              bits (:data:`hill_mj.energetics.UMBERGER_OPTIONS`, 31 = all, OpenSim's defaults),
+              c = 0, x1 = r, x2 = S, x3 = density/1000 (W/kg to the model's unit))
 
 The actuator's ``actearly`` flag says how the fibre–tendon loop is integrated: off, explicitly
 (act_dot = v_ce at the current state, as the slider rig of the paper's reproduction does); on, by
@@ -89,7 +92,11 @@ __all__ = [
 
 NUMERIC_PREFIX = "hill_mj/"
 #: Layout of the custom numeric ``hill_mj/<name>``: a layout version, then the fields below.
-NUMERIC_VERSION = 5.0
+#: Version 6: ``heat_p3`` of an Umberger 2003 heat model holds its option bits (version 5 had 0 there,
+#: and no options; such numerics are refused, every other version-5 numeric has the same layout and
+#: meaning and loads).
+NUMERIC_VERSION = 6.0
+_LOADABLE_VERSIONS = (5.0, NUMERIC_VERSION)
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
     "heat_model", "heat_p1", "heat_p2", "heat_p3",
@@ -181,8 +188,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
         heat = [heat_model._maintenance(p), heat_model.coefficient_mN_mm2, HEAT_VELOCITY_DEPENDENT,
                 heat_model.velocity_coefficient / p.Vmax_L0_s]
     else:
-        heat = [0.0, 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction, heat_model.aerobic_factor,
-                p.density_kg_m3 / 1000.0]
+        heat = [float(heat_model.options), 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction,
+                heat_model.aerobic_factor, p.density_kg_m3 / 1000.0]
     biasprm = [alpha * F * length_ref, -alpha * F / X, 0.0, *heat]
     biasprm = biasprm + [0.0] * (9 - len(biasprm)) + [activation_update]
     return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm
@@ -457,13 +464,20 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         name = numeric_name[len(NUMERIC_PREFIX):]
         adr, size = model.numeric_adr[i], model.numeric_size[i]
         data = model.numeric_data[adr:adr + size]
-        if size != 1 + len(NUMERIC_FIELDS) or data[0] != NUMERIC_VERSION:
+        if size != 1 + len(NUMERIC_FIELDS) or data[0] not in _LOADABLE_VERSIONS:
             raise ModelError(
                 f"numeric {numeric_name!r} has {size} values (version {data[0] if size else '?'}); "
                 f"hill_mj expects {1 + len(NUMERIC_FIELDS)}: version {NUMERIC_VERSION:g}, "
                 f"{', '.join(NUMERIC_FIELDS)}; rebuild the muscle with this hill_mj"
             )
         values = dict(zip(NUMERIC_FIELDS, (float(x) for x in data[1:])))
+        if data[0] == 5.0 and values["heat_model"] == HEAT_UMBERGER:
+            raise ModelError(
+                f"numeric {numeric_name!r} was written by an older hill_mj (numeric version 5), whose "
+                f"umberger2003 heat model had none of OpenSim's options (force-length dependence, Bhargava "
+                f"recruitment, non-negative total power, the 1 W/kg floor as an option); rebuild the muscle "
+                f"with this hill_mj (add_muscle / attach_muscle with heat_model=hill_mj.energetics.Umberger2003(r))"
+            )
         record = {f.name: values[f.name] for f in dataclasses.fields(HillParams)}
         try:
             params = HillParams(**record)
