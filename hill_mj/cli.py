@@ -363,9 +363,13 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
     params = _params(args)
     csv_path = check_writable(args.csv, "CSV") if args.csv else None
     rrd_path = check_writable(args.rrd, "rerun recording") if args.rrd else None
-    common = dict(dt_s=args.dt, integrator=args.integrator, heat_model=energetics_for(args.energetics, args.fiber),
-                  meta={"fiber": args.fiber})
+    common = dict(dt_s=args.dt, integrator=args.integrator,
+                  heat_model=energetics_for(args.energetics, args.fiber, params), meta={"fiber": args.fiber})
     say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
+    if args.energetics == "shortening_heat":
+        note = energetics.shortening_heat_note(args.fiber, params)
+        if note:
+            say(f"note: {note}\n")
 
     if args.command == "isometric":
         result: Trace | ForceVelocityCurve = isometric(params, duration_s=args.duration, **common)

@@ -59,6 +59,7 @@ __all__ = [
     "umberger_heat_rate_W_kg",
     "bhargava_slow_twitch_fraction",
     "barclay1993_shortening_heat",
+    "shortening_heat_note",
     "umberger2003",
     "ENERGETICS",
     "energetics_for",
@@ -408,15 +409,20 @@ def from_numeric(code: float, values) -> HeatModel:
 SLOW_TWITCH_FRACTION = {"soleus": 1.0, "edl": 0.0, "holmes2006": 1.0}
 
 
-def barclay1993_shortening_heat(fiber: str) -> ShorteningHeat:
+def barclay1993_shortening_heat(fiber: str, params: HillParams | None = None) -> ShorteningHeat:
     """A constant shortening-heat coefficient fitted to Barclay et al.'s (1993) energy rates.
 
     At v = 0.95 Vmax Barclay measured (heat rate + power) / isometric heat rate = 5.21 (soleus)
-    and 1.62 (EDL). With dH/dt = k + c v and the steady force P(v) of the preset's hyperbola,
-    that ratio R gives c = ((R - 1) k - P v) / v, solved exactly: 51.1 mN/mm² for soleus
-    (Hill's a is 32.3) and 13.8 mN/mm² for EDL (a = 58.5). One ratio per fibre fixes one
+    and 1.62 (EDL). With dH/dt = k + c v and the steady force P(v) of the muscle's hyperbola,
+    that ratio R gives c = ((R - 1) k - P v) / v, solved exactly: for the presets 51.1 mN/mm² for
+    soleus (Hill's a is 32.3) and 13.8 mN/mm² for EDL (a = 58.5). One ratio per fibre fixes one
     coefficient; the velocity dependence c1 stays 0 (Barclay found the extra heat rate
     proportional to velocity).
+
+    ``params`` (default: the fibre's preset) are the muscle's own: the coefficient is fitted to
+    them, so a muscle whose constants were changed (``--set``, ``--params``) keeps Barclay's ratio
+    (:func:`shortening_heat_note` says what changed). Parameters for which the ratio needs a
+    negative coefficient (the work rate alone already exceeds it) are refused.
     """
     from hill_mj import hill
     from hill_mj.params import preset
@@ -424,11 +430,34 @@ def barclay1993_shortening_heat(fiber: str) -> ShorteningHeat:
 
     if fiber not in BARCLAY_1993:
         raise ParameterError(f"no Barclay 1993 energy rates for {fiber!r}; they exist for {', '.join(BARCLAY_1993)}")
-    p = preset(fiber)
+    p = preset(fiber) if params is None else params
     ratio = BARCLAY_1993[fiber]["energy_rate_ratio_095"].value
     v = 0.95 * p.Vmax_L0_s
     P = float(hill.steady_force(p, v))
-    return ShorteningHeat(((ratio - 1.0) * p.k_power_density - P * v) / v)
+    c = ((ratio - 1.0) * p.k_power_density - P * v) / v
+    if not c >= 0.0:
+        raise ParameterError(
+            f"shortening_heat for {fiber}: with these parameters (a = {p.a_mN_mm2:.4g} mN/mm², b = {p.b_L0_s:.4g} L0/s, "
+            f"P0 = {p.P0_mN_mm2:.4g} mN/mm², k = {p.k_mW_g:.4g} mW/g) the power at 0.95 Vmax alone exceeds "
+            f"Barclay's (heat + power) = {ratio} × the isometric heat rate, so no shortening-heat coefficient >= 0 "
+            f"fits (c would be {c:.4g} mN/mm²); use another --energetics or other parameters")
+    return ShorteningHeat(c)
+
+
+def shortening_heat_note(fiber: str, params: HillParams) -> str | None:
+    """What :func:`barclay1993_shortening_heat` did for ``params`` that differ from the fibre's
+    preset (None if they do not): the coefficient refitted, with the preset's for comparison."""
+    from hill_mj.params import preset
+    from hill_mj.references import BARCLAY_1993
+
+    if fiber not in BARCLAY_1993 or params == preset(fiber):
+        return None
+    mine = barclay1993_shortening_heat(fiber, params).coefficient_mN_mm2
+    theirs = barclay1993_shortening_heat(fiber).coefficient_mN_mm2
+    ratio = BARCLAY_1993[fiber]["energy_rate_ratio_095"].value
+    return (f"shortening_heat: the coefficient is refitted to these {fiber} parameters, so that (heat rate + "
+            f"power) / isometric heat rate at 0.95 Vmax stays Barclay 1993's {ratio}: c = {mine:.4g} mN/mm² "
+            f"(the {fiber} preset's: {theirs:.4g})")
 
 
 def umberger2003(fiber: str) -> Umberger2003:
@@ -439,19 +468,20 @@ def umberger2003(fiber: str) -> Umberger2003:
         raise ParameterError(f"no slow-twitch fraction for {fiber!r}; known: {', '.join(SLOW_TWITCH_FRACTION)}") from None
 
 
-#: Energetics option name → fibre → heat model.
-ENERGETICS: dict[str, Callable[[str], HeatModel]] = {
-    "hill1938": lambda fiber: Hill1938(),
+#: Energetics option name → (fibre, its parameters or None for the preset's) → heat model.
+ENERGETICS: dict[str, Callable[[str, HillParams | None], HeatModel]] = {
+    "hill1938": lambda fiber, params=None: Hill1938(),
     "shortening_heat": barclay1993_shortening_heat,
-    "umberger2003": umberger2003,
+    "umberger2003": lambda fiber, params=None: umberger2003(fiber),
 }
 
 
-def energetics_for(option: str, fiber: str) -> HeatModel:
-    """The heat model of energetics ``option`` for ``fiber``."""
+def energetics_for(option: str, fiber: str, params: HillParams | None = None) -> HeatModel:
+    """The heat model of energetics ``option`` for ``fiber`` with parameters ``params`` (None: the
+    fibre's preset; only ``shortening_heat`` depends on them, its coefficient being fitted)."""
     if option not in ENERGETICS:
         raise ParameterError(f"unknown energetics option {option!r}; choose one of {', '.join(ENERGETICS)}")
-    return ENERGETICS[option](fiber)
+    return ENERGETICS[option](fiber, params)
 
 
 # --- steady-state energetics of a model --------------------------------------------------------

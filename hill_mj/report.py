@@ -126,6 +126,20 @@ def validation_rows(fibers: Mapping[str, "FiberResults"], holmes: Trace) -> list
     return rows
 
 
+def _coefficients(result) -> str:
+    """The fitted shortening-heat coefficients, "soleus 51.1, EDL 13.8" (refitted where the parameters
+    are not the preset's: :func:`hill_mj.energetics.barclay1993_shortening_heat`)."""
+    from hill_mj.params import preset
+
+    parts = []
+    for fiber, r in result.fibers.items():
+        er = r.energetics.get("shortening_heat")
+        if er is not None:
+            refitted = "" if r.params == preset(fiber) else " refitted to the changed parameters"
+            parts.append(f"{fiber if fiber == 'soleus' else fiber.upper()} {er.heat_model.coefficient_mN_mm2:.3g}{refitted}")
+    return ", ".join(parts)
+
+
 def energetics_rows(fibers: Mapping[str, "FiberResults"]) -> list[Row]:
     """Per fibre and heat model: peak efficiency (Barclay 1996) and the 0.95 Vmax energy ratio (1993)."""
     rows = []
@@ -303,7 +317,7 @@ def write_validation_md(result: "Reproduction", rows: list[Row], path: str | os.
     if energy_rows:
         lines.append(
             "\n## Energetics under each heat model\n\n`hill1938`: dH/dt = k + a v (the model of every other result); "
-            "`shortening_heat`: k + c v with c fitted to Barclay's 0.95 Vmax energy ratio (soleus 51.1, EDL 13.8 "
+            f"`shortening_heat`: k + c v with c fitted to Barclay's 0.95 Vmax energy ratio ({_coefficients(result)} "
             "mN/mm²); `umberger2003`: Umberger et al. 2003 as in OpenSim (full activation, pure slow soleus, pure "
             "fast EDL). Every number is read from MuJoCo runs with that heat model (`energetics.csv`). Reference: "
             "(heat rate + power)/isometric heat rate at 0.95 Vmax 5.21 ± 0.58 (soleus) and 1.62 ± 0.37 (EDL), "

@@ -150,7 +150,7 @@ def run_energetics(
     integrator: str = protocols.DEFAULT_INTEGRATOR,
 ) -> tuple[ForceVelocityCurve, Trace]:
     """The force–velocity clamps and the isometric tetanus again, with heat model ``option``."""
-    model = energetics.energetics_for(option, fiber)
+    model = energetics.energetics_for(option, fiber, params)
     velocities = np.linspace(*FV_RANGE_OF_VMAX, points) * params.Vmax_L0_s
     meta = {"fiber": fiber, "energetics": option}
     curve = protocols.force_velocity(params, velocities, dt_s=dt_s, integrator=integrator, heat_model=model, meta=meta)
