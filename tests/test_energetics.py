@@ -178,3 +178,214 @@ def test_scalar_form_equals_the_vectorised_one(name, params):
     rate = model.scalar(params)
     v = np.linspace(-0.5, 1.2, 37) * params.Vmax_L0_s
     np.testing.assert_allclose([rate(float(x)) for x in v], model.heat_rate(params, v), rtol=1e-14, atol=0)
+
+
+# --- Umberger 2003 with OpenSim's options: closed forms at the states where each one matters -------
+
+from hill_mj.energetics import UMBERGER_OPTIONS, bhargava_slow_twitch_fraction, umberger_heat_rate_W_kg  # noqa: E402
+
+ALL = sum(UMBERGER_OPTIONS.values())
+S, VMAX = 1.5, 10.0  # aerobic factor; fast-twitch Vmax, l_opt/s
+A_ST, A_FT = 100 / (VMAX / 2.5), 153 / VMAX  # Umberger 2003: alpha_ST, alpha_FT, W/kg per (l_opt/s)
+
+
+def umb(v, a=1.0, u=None, l=1.0, fl=1.0, w=0.0, r=0.5, off=()):
+    options = ALL - sum(UMBERGER_OPTIONS[o] for o in off)
+    return float(umberger_heat_rate_W_kg(v, a, u, l, fl, w, slow_twitch_fraction=r, vmax_Lopt_s=VMAX,
+                                         aerobic_factor=S, options=options))
+
+
+def test_umberger_force_length_dependence_beyond_the_optimal_length():
+    """OpenSim's probe: for l > 1 the activation-maintenance heat is (0.4 + 0.6 F_iso) of its value
+    and the shortening/lengthening heat F_iso of it; for l <= 1 neither is scaled."""
+    r, v, fl = 0.5, 0.8, 0.6
+    am0 = 128 * (1 - r) + 25
+    sh = min(A_ST * v, 100) * r + A_FT * v * (1 - r)
+    assert umb(v, l=1.3, fl=fl) == pytest.approx(S * am0 * (0.4 + 0.6 * fl) + S * sh * fl, rel=1e-14)
+    assert umb(v, l=1.3, fl=fl, off=["fiber_length_dependence"]) == pytest.approx(S * am0 + S * sh, rel=1e-14)
+    assert umb(v, l=0.9, fl=fl) == pytest.approx(S * am0 + S * sh, rel=1e-14)  # short fibres: unscaled
+    # lengthening (v < 0): 4 alpha_ST |v|, scaled by F_iso too
+    assert umb(-0.5, l=1.3, fl=fl) == pytest.approx(S * am0 * (0.4 + 0.6 * fl) + S * 4 * A_ST * 0.5 * fl, rel=1e-14)
+    # the difference is real: 27 % less heat at l = 1.3 with F_iso = 0.6
+    assert umb(v, l=1.3, fl=fl) < 0.75 * umb(v, l=1.3, fl=fl, off=["fiber_length_dependence"])
+
+
+def test_bhargava_recruitment_closed_form():
+    r, u = 0.5, 0.3
+    slow, fast = r * math.sin(math.pi * u / 2), (1 - r) * (1 - math.cos(math.pi * u / 2))
+    assert float(bhargava_slow_twitch_fraction(r, u)) == pytest.approx(slow / (slow + fast), rel=1e-14)
+    assert float(bhargava_slow_twitch_fraction(r, 0.0)) == 1.0  # nothing recruited: slow first
+    assert float(bhargava_slow_twitch_fraction(r, 1.0)) == pytest.approx(r, rel=1e-14)  # all: the muscle's own
+    assert float(bhargava_slow_twitch_fraction(0.0, 0.4)) == 0.0 and float(bhargava_slow_twitch_fraction(1.0, 0.4)) == 1.0
+    # In the heat: at u = a = 0.3 the recruited fibres are 81 % slow, not 50 %.
+    ru = slow / (slow + fast)
+    v = 0.5
+    expected = S * u**0.6 * (128 * (1 - ru) + 25) + S * u * u * (min(A_ST * v, 100) * ru + A_FT * v * (1 - ru))
+    assert umb(v, a=u, u=u) == pytest.approx(expected, rel=1e-14)
+    published = S * u**0.6 * (128 * (1 - r) + 25) + S * u * u * (min(A_ST * v, 100) * r + A_FT * v * (1 - r))
+    assert umb(v, a=u, u=u, off=["use_bhargava_recruitment_model"]) == pytest.approx(published, rel=1e-14)
+    assert abs(expected - published) > 0.1 * published
+
+
+def test_umberger_activation_from_excitation_and_activation():
+    """Umberger 2003: A = u when u > a (activating), (u + a)/2 otherwise; and a fast EDL that is
+    deactivating (u = 0) recruits as slow fibres (r(0) = 1): 25 W/kg of maintenance, not 153."""
+    v = 0.4
+    for a, u, A in ((0.2, 0.7, 0.7), (0.8, 0.3, 0.55)):
+        expected = S * A**0.6 * 89 + S * A * A * (min(A_ST * v, 100) * 0.5 + A_FT * v * 0.5)
+        assert umb(v, a=a, u=u, off=["use_bhargava_recruitment_model"]) == pytest.approx(expected, rel=1e-14)
+    assert umb(0.0, a=0.6, u=0.0, r=0.0) == pytest.approx(S * 0.3**0.6 * 25, rel=1e-14)
+    assert umb(0.0, a=0.6, u=0.0, r=0.0, off=["use_bhargava_recruitment_model"]) == pytest.approx(S * 0.3**0.6 * 153, rel=1e-14)
+
+
+def test_forbid_negative_total_power_when_lengthening_at_high_force():
+    """Fast fibres stretched at 3 l_opt/s under a force whose work rate is -1000 W/kg: AM + SH =
+    229.5 + 450 W/kg would leave a total of -320.5 W/kg; OpenSim raises SH so that the total is 0,
+    i.e. heat = -W: the work done on the CE leaves as heat."""
+    v, w = -3.0, -1000.0
+    am, sh = S * 153, S * 4 * A_ST * 3
+    assert am + sh + w < 0
+    assert umb(v, w=w, r=0.0) == pytest.approx(-w, rel=1e-14)
+    assert umb(v, w=w, r=0.0, off=["forbid_negative_total_power"]) == pytest.approx(am + sh, rel=1e-14)
+    # where the total is positive anyway it changes nothing
+    assert umb(v, w=-500.0, r=0.0) == pytest.approx(am + sh, rel=1e-14)
+    # without negative work (Umberger 2010 as published) the lengthening coefficient is 0.3 and W
+    # does not count while lengthening
+    assert umb(v, w=w, r=0.0, off=["include_negative_mechanical_work"]) == pytest.approx(am + S * 0.3 * A_ST * 3, rel=1e-14)
+
+
+def test_minimum_heat_rate_of_a_relaxed_muscle():
+    assert umb(0.0, a=0.0, u=0.0) == 1.0
+    assert umb(0.0, a=0.0, u=0.0, off=["enforce_minimum_heat_rate_per_muscle"]) == 0.0
+
+
+def test_umberger_options_change_nothing_at_full_activation_short_fibres_and_positive_work():
+    """The reproduction's states (u = a = 1, l <= 1, shortening, W >= 0): every option off gives the
+    same bits as all on, for pure slow and pure fast fibres."""
+    v = np.linspace(0, 1.2 * VMAX, 41)
+    for r in (0.0, 1.0):
+        on = umberger_heat_rate_W_kg(v, 1.0, 1.0, 1.0, 1.0, 300.0 * v, slow_twitch_fraction=r, vmax_Lopt_s=VMAX)
+        none = umberger_heat_rate_W_kg(v, 1.0, 1.0, 1.0, 1.0, 300.0 * v, slow_twitch_fraction=r, vmax_Lopt_s=VMAX,
+                                       options=UMBERGER_OPTIONS["enforce_minimum_heat_rate_per_muscle"]
+                                       + UMBERGER_OPTIONS["include_negative_mechanical_work"])
+        np.testing.assert_array_equal(on, none)
+
+
+def test_umberger_work_rate_defaults_to_hills_hyperbola():
+    """Without an active stress given, the work rate is the hyperbola's: for EDL lengthening at
+    0.9 b, P = (b P0 + 0.9 a b)/(0.1 b), and the forbid option makes heat = -P v."""
+    p = hill_mj.HillParams.edl()
+    v = -0.9 * p.b_L0_s
+    P = (p.b_L0_s * p.P0_mN_mm2 - p.a_mN_mm2 * v) / (p.b_L0_s + v)
+    model = Umberger2003(0.0)
+    to_W_kg = 1000 / p.density_kg_m3
+    assert float(model.heat_rate_W_kg(p, v)) == pytest.approx(-P * v * to_W_kg, rel=1e-13)
+    assert float(model.heat_rate_W_kg(p, v, active_stress_mN_mm2=0.0)) < 0.5 * -P * v * to_W_kg
+
+
+def test_umberger_options_round_trip_and_bad_options():
+    m = Umberger2003(0.2, 1.0, use_bhargava_recruitment_model=False, forbid_negative_total_power=False)
+    assert m.options == ALL - 2 - 4
+    assert energetics.from_numeric(2.0, m.numeric()) == m
+    assert Umberger2003(0.2).options == ALL  # OpenSim's defaults
+    with pytest.raises(hill_mj.ParameterError, match=r"Umberger2003 options = 32.0: must be an integer in \[0, 31\]"):
+        energetics.from_numeric(2.0, (0.2, 1.5, 32.0))
+    with pytest.raises(hill_mj.ParameterError, match=r"Umberger2003.forbid_negative_total_power = 1: must be True or False"):
+        Umberger2003(0.2, forbid_negative_total_power=1)
+
+
+# --- the same in both engines, at muscle states where each option matters --------------------------
+
+from hill_mj import curves  # noqa: E402
+from hill_mj.params import ACTIVATION_PRESETS  # noqa: E402
+
+#: name -> (add_muscle options, MTU length L0, CE shortening s L0, activation, excitation)
+STATES = {
+    "stretched_fibre": (dict(heat_model=Umberger2003(0.5), force_length_shape=0.45, optimal_length_L0=0.5),
+                        1.0, 0.02, None, None),
+    "partial_activation": (dict(heat_model=Umberger2003(0.5), activation=ACTIVATION_PRESETS["edl"]), 1.0, 0.03, 0.6, 0.3),
+    "lengthening_at_high_force": (dict(heat_model=Umberger2003(0.0), eccentric_force_ratio=1.8), 1.25, 0.0, None, None),
+    "mujoco_curves_stretched": (dict(heat_model=Umberger2003(0.3), curves="mujoco", implicit=True,
+                                     optimal_length_L0=0.55, activation=ACTIVATION_PRESETS["soleus"]), 1.05, 0.01, 0.5, 0.9),
+}
+
+
+def _state_model():
+    from conftest import slider_spec
+
+    spec = slider_spec(len(STATES))
+    p = hill_mj.HillParams.edl()
+    for i, (name, (options, *_)) in enumerate(STATES.items()):
+        hill_mj.add_muscle(spec, p, name=name, tendon=f"mtu{i}", **options)
+    return spec.compile(), p
+
+
+def _heat_rates(engine):
+    m, p = _state_model()
+    d = mujoco.MjData(m)
+    for i, (name, (_, length, s, a, u)) in enumerate(STATES.items()):
+        mu = hill_mj.muscle(m, name)
+        d.qpos[i] = length
+        d.act[mu.ce_adr] = s
+        if a is not None:
+            d.act[mu.activation_adr], d.ctrl[mu.actuator] = a, u
+    with hill_mj.installed(engine):
+        mujoco.mj_forward(m, d)
+    return m, p, d
+
+
+@pytest.mark.parametrize("name", list(STATES))
+def test_umberger_in_the_callback_against_its_equations(name):
+    """The heat rate both engines write equals the published equations (hill_mj.energetics) at the
+    fibre's own state: l = Lce/Lopt, its force-length factor, its CE stress and velocity, the
+    activation and excitation; and differs from the model without OpenSim's options there."""
+    m, p, d = _heat_rates("python")
+    _, _, d_c = _heat_rates("compiled")
+    np.testing.assert_array_equal(d.act_dot, d_c.act_dot)
+    mu = hill_mj.muscle(m, name)
+    options, length, s, a, u = STATES[name]
+    v = float(d.act_dot[mu.ce_adr])
+    x = s + m.opt.timestep * v if mu.implicit else s  # the state the velocity belongs to
+    stress = p.alpha_mN_mm2_per_L0 * (length - mu.length_ref_L0 + x)
+    if mu.curves == "mujoco":
+        c = mu.mujoco_curves
+        l = (mu.ce_length_ref_L0 - x) / mu.optimal_length_L0 + c.length_offset
+        fl = float(curves.mujoco_force_length(l, c.lmin, c.lmax))
+        stress -= p.P0_mN_mm2 * c.fpmax * float(curves.mujoco_passive(l, c.lmax))
+    else:
+        l = (mu.ce_length_ref_L0 - x) / mu.optimal_length_L0
+        fl = math.exp(-(l - 1) ** 2 / mu.force_length_shape) if mu.force_length_shape else 1.0
+    model = options["heat_model"]
+    state = dict(excitation=1.0 if u is None else u, fiber_length_Lopt=l, force_length=fl,
+                 active_stress_mN_mm2=stress, optimal_length_L0=mu.optimal_length_L0)
+    A = 1.0 if a is None else a
+    expected = float(model.heat_rate(p, v, A, **state))
+    assert d.act_dot[mu.heat_adr] == pytest.approx(expected, rel=1e-13)
+    published = Umberger2003(model.slow_twitch_fraction, **{o: False for o in UMBERGER_OPTIONS})
+    assert abs(expected - float(published.heat_rate(p, v, A, **state))) > 0.05 * expected
+    if name == "lengthening_at_high_force":  # the CE is stretched so hard that heat = -(work rate)
+        assert v < 0 and stress > 1.8 * p.P0_mN_mm2
+        assert d.act_dot[mu.heat_adr] == pytest.approx(-stress * v, rel=1e-13)
+    if name == "partial_activation":
+        assert d.act_dot[mu.activation_adr] < 0  # deactivating: A = (u + a)/2
+    if "stretched" in name:
+        assert l > 1 and fl < 0.99
+
+
+def test_version_5_numerics():
+    """Numerics of hill_mj's numeric version 5 load, except those of an Umberger heat model, whose
+    options did not exist then (refused with the reason)."""
+    from conftest import slider_spec
+
+    for model, loads in ((Hill1938(), True), (Umberger2003(0.5), False)):
+        spec = slider_spec(1)
+        hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", heat_model=model)
+        numeric = spec.numeric("hill_mj/m")
+        numeric.data = [5.0, *list(numeric.data)[1:]]
+        m = spec.compile()
+        if loads:
+            assert hill_mj.muscle(m, "m").heat_model == model
+        else:
+            with pytest.raises(hill_mj.ModelError, match=r"numeric 'hill_mj/m' was written by an older hill_mj "
+                                                         r"\(numeric version 5\), whose umberger2003 heat model"):
+                hill_mj.muscles(m)

@@ -28,6 +28,13 @@ KINDS = [
     {"activation": ACTIVATION_PRESETS["soleus"], "force_length_shape": FORCE_LENGTH_SHAPE},
     {"heat_model": energetics.ShorteningHeat(25.0, velocity_coefficient=0.7)},
     {"heat_model": energetics.Umberger2003(0.5), "activation": ACTIVATION_PRESETS["edl"]},
+    # Umberger with OpenSim's options where they act: fibres beyond Lopt (force-length dependence),
+    # partial excitation (recruitment); and with them off
+    {"heat_model": energetics.Umberger2003(0.4), "activation": ACTIVATION_PRESETS["soleus"],
+     "force_length_shape": FORCE_LENGTH_SHAPE, "optimal_length_L0": 0.6, "eccentric_force_ratio": 1.8},
+    {"heat_model": energetics.Umberger2003(0.4, fiber_length_dependence=False, use_bhargava_recruitment_model=False,
+                                           include_negative_mechanical_work=False),
+     "activation": ACTIVATION_PRESETS["soleus"], "force_length_shape": FORCE_LENGTH_SHAPE, "optimal_length_L0": 0.6},
 ]
 
 
