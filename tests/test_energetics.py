@@ -389,3 +389,86 @@ def test_version_5_numerics():
             with pytest.raises(hill_mj.ModelError, match=r"numeric 'hill_mj/m' was written by an older hill_mj "
                                                          r"\(numeric version 5\), whose umberger2003 heat model"):
                 hill_mj.muscles(m)
+
+
+# --- against OpenSim's own Umberger2010MuscleMetabolicsProbe (when opensim is installed) ------------
+
+#: OpenSim probe property -> hill_mj option (the force-length dependence is always on in OpenSim)
+OPENSIM_OPTIONS = ("use_bhargava_recruitment_model", "forbid_negative_total_power",
+                   "enforce_minimum_heat_rate_per_muscle", "include_negative_mechanical_work")
+#: (path length m, lengthening speed m/s, activation, excitation) of a muscle with l_opt = 0.1 m and a
+#: rigid tendon of 0.2 m, so l = (length - 0.2) / 0.1: stretched fibres shortening and lengthening,
+#: partial activation rising and falling, zero excitation, a fast stretch at full force, nearly relaxed.
+OPENSIM_STATES = [(0.32, -0.3, 1.0, 1.0), (0.33, 0.2, 0.7, 0.7), (0.29, -0.2, 0.4, 0.2), (0.29, -0.1, 0.4, 0.8),
+                  (0.30, -0.05, 0.5, 0.0), (0.30, 2.0, 1.0, 1.0), (0.31, 1.0, 0.6, 0.9), (0.28, 0.0, 0.0, 0.0)]
+OPENSIM_MASS_KG, OPENSIM_VMAX = 0.7, 10.0
+
+
+def _opensim_probe(osim, r, off):
+    """A one-muscle OpenSim model (Millard 2012 fibre, rigid tendon) with an Umberger2010 probe of
+    only the muscle heat (basal and work rates off): its output is AM + SH in W."""
+    model = osim.Model()
+    body = osim.Body("block", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+    model.addBody(body)
+    joint = osim.SliderJoint("slide", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    model.addJoint(joint)
+    muscle = osim.Millard2012EquilibriumMuscle("m", 1000.0, 0.1, 0.2, 0.0)
+    muscle.set_ignore_tendon_compliance(True)
+    muscle.set_max_contraction_velocity(OPENSIM_VMAX)
+    muscle.set_minimum_activation(0.0)  # Millard's default floor, 0.01, keeps a relaxed muscle above 1 W/kg
+    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
+    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+    model.addForce(muscle)
+    probe = osim.Umberger2010MuscleMetabolicsProbe(True, True, False, False)
+    probe.setName("umberger")
+    for option in OPENSIM_OPTIONS:  # OpenSim's property names, and its defaults unless switched off
+        name = "use_Bhargava_recruitment_model" if option == "use_bhargava_recruitment_model" else option
+        getattr(probe, f"set_{name}")(option not in off)
+    model.addProbe(probe)
+    probe.addMuscle("m", r, OPENSIM_MASS_KG)
+    state = model.initSystem()
+    return model, muscle, joint.getCoordinate(), probe, state
+
+
+def _opensim_and_hill_mj(osim, r, off, fl_dependence=True):
+    model, muscle, coordinate, probe, s = _opensim_probe(osim, r, off)
+    rows = []
+    for length, speed, a, u in OPENSIM_STATES:
+        coordinate.setValue(s, length)
+        coordinate.setSpeedValue(s, speed)
+        muscle.setActivation(s, a)
+        model.realizeVelocity(s)
+        controls = model.updControls(s)
+        controls.set(0, u)
+        model.setControls(s, controls)
+        model.realizeDynamics(s)
+        lopt = muscle.getOptimalFiberLength()
+        v = -muscle.getFiberVelocity(s)  # OpenSim: lengthening positive; hill_mj: shortening positive
+        options = sum(bit for o, bit in UMBERGER_OPTIONS.items() if o not in off)
+        if not fl_dependence:
+            options -= UMBERGER_OPTIONS["fiber_length_dependence"]
+        ours = umberger_heat_rate_W_kg(
+            v / lopt, muscle.getActivation(s), muscle.getControl(s), muscle.getNormalizedFiberLength(s),
+            muscle.getActiveForceLengthMultiplier(s), max(muscle.getActiveFiberForce(s), 0.0) * v / OPENSIM_MASS_KG,
+            slow_twitch_fraction=r, vmax_Lopt_s=muscle.getMaxContractionVelocity(), options=options)
+        rows.append((probe.getProbeOutputs(s).get(0) / OPENSIM_MASS_KG, float(ours),
+                     muscle.getNormalizedFiberLength(s), muscle.getActiveForceLengthMultiplier(s)))
+    return np.array(rows)
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("r", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("off", [(), *((o,) for o in OPENSIM_OPTIONS)], ids=lambda o: "+".join(o) or "defaults")
+def test_umberger_equals_opensims_probe(r, off):
+    """hill_mj's Umberger model, given the OpenSim muscle's state (activation, excitation, l, F_iso,
+    v and active force), gives OpenSim 4's probe heat rate to 1e-12, with its defaults and with
+    each option switched off, at states where the options act."""
+    osim = pytest.importorskip("opensim")
+    rows = _opensim_and_hill_mj(osim, r, off)
+    np.testing.assert_allclose(rows[:, 1], rows[:, 0], rtol=1e-12, atol=0)
+    assert np.any((rows[:, 2] > 1.05) & (rows[:, 3] < 0.95))  # fibres beyond Lopt on the falling FL limb
+    if not off and r == 0.3:  # each option changes the heat at some of these states
+        for option in UMBERGER_OPTIONS:
+            others = _opensim_and_hill_mj(osim, r, (option,) if option in OPENSIM_OPTIONS else (),
+                                          fl_dependence=option != "fiber_length_dependence")
+            assert np.max(np.abs(others[:, 1] / rows[:, 1] - 1)) > 0.01, option
