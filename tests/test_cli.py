@@ -187,3 +187,35 @@ def test_fit_refuses_bad_data(text, message, tmp_path):
 def test_missing_parameter_file(tmp_path):
     code, _, err = run("isometric", "--params", str(tmp_path / "x.json"))
     assert code == 2 and "cannot read the parameter file" in err
+
+
+def test_shortening_heat_is_refitted_to_parameters_changed_by_set(tmp_path):
+    """--energetics shortening_heat fits its coefficient to Barclay's 0.95 Vmax energy ratio; after
+    --set changes the fibre it is refitted to the changed constants (and says so), so the run still
+    gives Barclay's ratio 5.21: measured here from the CSV's heat and power at 0.95 Vmax."""
+    p = hill_mj.HillParams.soleus().replace(b=0.4)
+    v = 0.95 * p.Vmax_L0_s
+    code, out, err = run("isovelocity", "--fiber", "soleus", "--energetics", "shortening_heat", "--set", "b=0.4",
+                         "--velocity", repr(v), "--csv", str(tmp_path / "iv.csv"))
+    assert code == 0, err
+    c = hill_mj.energetics.barclay1993_shortening_heat("soleus", p).coefficient_mN_mm2
+    assert f"note: shortening_heat: the coefficient is refitted to these soleus parameters" in out
+    assert f"c = {c:.4g} mN/mm² (the soleus preset's: 51.1)" in out
+    header, data = read_csv(tmp_path / "iv.csv")
+    t, heat, power = data[:, 0], data[:, header.index("heat_mJ_g")], data[:, header.index("power_mW_g")]
+    end = t > t[-1] - 0.05
+    assert (np.polyfit(t[end], heat[end], 1)[0] + power[-1]) / p.k_mW_g == pytest.approx(5.21, rel=1e-5)
+    # the preset's own coefficient would not: its ratio at this fibre's 0.95 Vmax is another
+    preset_c = hill_mj.energetics.barclay1993_shortening_heat("soleus")
+    assert abs(float(hill_mj.energetics.energy_rate_ratio(preset_c, p, v)) - 5.21) > 0.3
+    code, out, err = run("isovelocity", "--fiber", "soleus", "--energetics", "shortening_heat", "--velocity", "0.5",
+                         "--duration", "0.01")
+    assert code == 0 and "refitted" not in out, err
+
+
+def test_shortening_heat_that_cannot_be_fitted_is_refused():
+    code, out, err = run("isovelocity", "--fiber", "edl", "--energetics", "shortening_heat", "--set", "k=10",
+                         "--velocity", "1", "--duration", "0.01")
+    assert code == 2 and out == ""
+    assert "shortening_heat for edl: with these parameters" in err and "c would be -1.075 mN/mm²" in err
+    assert "Traceback" not in err

@@ -116,6 +116,15 @@ def test_a_changed_parameter_changes_the_report(default_run, tmp_path):
         result.fibers["soleus"].peak_power_mW_g, rel=0.01)
     assert "b_L0_s changed from the preset" in (tmp_path / "b" / "validation.md").read_text()
     assert "runs.rrd" not in os.listdir(tmp_path / "b")
+    # shortening_heat's coefficient is refitted to the changed soleus, which then keeps Barclay's ratio
+    from hill_mj import energetics
+
+    c = energetics.barclay1993_shortening_heat("soleus", hill_mj.preset("soleus").replace(b=0.5)).coefficient_mN_mm2
+    assert sol.energetics["shortening_heat"].heat_model == energetics.ShorteningHeat(c)
+    assert float(sol.energetics["shortening_heat"].energy_rate_ratio[-1]) == pytest.approx(5.21, rel=1e-3)
+    assert rows[("(heat rate + power) / isometric heat rate at 0.95 Vmax (shortening_heat)", "soleus")]["verdict"] == "pass"
+    assert (f"(soleus {c:.3g} refitted to the changed parameters, EDL 13.8 mN/mm²)"
+            in (tmp_path / "b" / "validation.md").read_text())
 
 
 def test_quiet_prints_nothing(tmp_path):
