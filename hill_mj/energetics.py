@@ -291,7 +291,9 @@ class Umberger2003:
     stress, the SE stress less the passive element's (at least 0, as in OpenSim), times v_ce, per kg
     through the muscle's density; u is the excitation (ctrl) and a the activation (both 1 for a
     muscle without activation dynamics). At full activation (u = a = 1), l <= 1 and W >= 0 the
-    options change nothing. The model was built for human muscle at 37 °C; applied to mouse
+    options change nothing. The callback's own clamp dH/dt >= 0 ("no heat is absorbed") bounds the
+    heat alone and never acts here (the rate is at least 1 W/kg, or AM + SH >= 0 without the floor);
+    ``forbid_negative_total_power`` bounds heat + CE work, the muscle's total energy rate. The model was built for human muscle at 37 °C; applied to mouse
     muscle at 21 °C it is a comparison, not a fit.
 
     Attributes:

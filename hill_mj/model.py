@@ -99,7 +99,7 @@ NUMERIC_VERSION = 6.0
 _LOADABLE_VERSIONS = (5.0, NUMERIC_VERSION)
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
-    "heat_model", "heat_p1", "heat_p2", "heat_p3",
+    "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits
     "tau_act_s", "tau_deact_s",  # 0, 0: no activation dynamics (maximal activation)
     "force_length_shape", "optimal_length_L0",  # shape 0: no force-length relation
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
