@@ -464,6 +464,8 @@ def test_umberger_equals_opensims_probe(r, off):
     v and active force), gives OpenSim 4's probe heat rate to 1e-12, with its defaults and with
     each option switched off, at states where the options act."""
     osim = pytest.importorskip("opensim")
+    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
+    osim.Logger.setLevelString("warn")
     rows = _opensim_and_hill_mj(osim, r, off)
     np.testing.assert_allclose(rows[:, 1], rows[:, 0], rtol=1e-12, atol=0)
     assert np.any((rows[:, 2] > 1.05) & (rows[:, 3] < 0.95))  # fibres beyond Lopt on the falling FL limb
