@@ -474,3 +474,22 @@ def test_umberger_equals_opensims_probe(r, off):
             others = _opensim_and_hill_mj(osim, r, (option,) if option in OPENSIM_OPTIONS else (),
                                           fl_dependence=option != "fiber_length_dependence")
             assert np.max(np.abs(others[:, 1] / rows[:, 1] - 1)) > 0.01, option
+
+
+def test_the_callbacks_umberger_arithmetic_equals_the_equations_for_every_option_set():
+    """hill_mj.actuator.umberger_heat (what the C kernel mirrors bit for bit) against
+    umberger_heat_rate_W_kg at random states, for all 32 option sets."""
+    from hill_mj.actuator import umberger_constants, umberger_heat
+
+    rng = np.random.default_rng(7)
+    p = hill_mj.HillParams.soleus()
+    lopt, to_model = 0.65, p.density_kg_m3 / 1000
+    for options in range(ALL + 1):
+        for r in (0.0, 0.4, 1.0):
+            k = umberger_constants(options, r, 1.5, to_model, lopt, p.Vmax_L0_s)
+            for _ in range(20):
+                v, a, u = rng.uniform(-3, 3), rng.uniform(0, 1), rng.choice([0.0, rng.uniform(0, 1), 1.0])
+                l, fl, stress = rng.uniform(0.6, 1.5), rng.uniform(0, 1), rng.uniform(0, 2 * p.P0_mN_mm2)
+                expected = umberger_heat_rate_W_kg(v / lopt, a, u, l, fl, stress * v / to_model, slow_twitch_fraction=r,
+                                                   vmax_Lopt_s=p.Vmax_L0_s / lopt, options=options) * to_model
+                assert umberger_heat(k, v, a, u, l, fl, stress) == pytest.approx(float(expected), rel=1e-13, abs=1e-12)
