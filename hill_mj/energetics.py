@@ -194,7 +194,8 @@ def bhargava_slow_twitch_fraction(slow_twitch_fraction: float, excitation: Array
         u_slow = r sin(pi u / 2),   u_fast = (1 - r)(1 - cos(pi u / 2)),
         r(u) = u_slow / (u_slow + u_fast),   r(0) = 1,
 
-    so slow fibres are recruited first: r(u) falls from 1 at u -> 0 to the muscle's own r at u = 1."""
+    so slow fibres are recruited first: for r > 0, r(u) falls from 1 at u -> 0 to the muscle's own r
+    at u = 1."""
     u = np.asarray(excitation, dtype=float)
     r = float(slow_twitch_fraction)
     slow = r * np.sin(0.5 * math.pi * u)
