@@ -26,7 +26,8 @@ import rerun as rr  # noqa: E402
 import hill_mj  # noqa: E402
 from hill_mj._io import atomic_path  # noqa: E402
 from hill_mj.models import elbow  # noqa: E402
-from hill_mj.plots import save_figure  # noqa: E402
+from hill_mj.layout import ANGLE_RESOLUTION_DEG  # noqa: E402
+from hill_mj.plots import finish, save_figure  # noqa: E402
 from hill_mj.recording import log_scene, tendon_path  # noqa: E402
 
 #: 3D poses and tendon paths are kept every this many steps (10 ms at 1 ms steps).
@@ -138,23 +139,28 @@ def record(results: dict[str, dict], path: Path) -> None:
         rec.disconnect()
 
 
-def plot(name: str, r: dict, path: Path) -> None:
+def draw(name: str, r: dict) -> plt.Figure:
+    """Elbow angle, muscle forces and activations against time; the release, if any, marked."""
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
     t = r["time_s"]
-    axes[0].plot(t, r["angle_deg"], "k")
+    axes[0].plot(t, r["angle_deg"], "k", label="elbow angle")
     axes[0].set_ylabel("elbow angle [deg]\n(0 = 90° flexion)")
     if r["release_s"] is not None:
         for ax in axes:
-            ax.axvline(r["release_s"], color="0.6", ls="--", lw=1)
+            ax.axvline(r["release_s"], color="0.6", ls="--", lw=1, label=f"released at {r['release_s']:.3f} s")
     for muscle, colour in zip(elbow.MUSCLES, ("tab:red", "tab:blue")):
         axes[1].plot(t, r[muscle]["force_N"], color=colour, label=muscle)
         axes[2].plot(t, r[muscle]["activation"], color=colour, label=muscle)
     axes[1].set_ylabel("muscle force [N]")
-    axes[2].set_ylabel("activation")
+    axes[2].set_ylabel("activation [1]")
     axes[2].set_xlabel("time [s]")
-    axes[1].legend()
     fig.suptitle(f"elbow: {name}")
-    save_figure(fig, path)
+    return finish(fig, axes, floors={axes[0]: ANGLE_RESOLUTION_DEG})
+
+
+def plot(name: str, r: dict, path: Path) -> Path:
+    """:func:`draw` saved to ``path``."""
+    return save_figure(draw(name, r), path)
 
 
 def main(out: Path, quick: bool = False) -> dict[str, dict]:

@@ -180,14 +180,16 @@ class Comparison:
             moved = [j for j in moved if j[0] == worst] + [j for j in moved if j[0] != worst]
         return moved[:joints]
 
-    def plot(self, path: str | Path, *, joints: int = 4) -> Path:
-        """Native (solid) vs converted (dashed) angles of :meth:`plotted_joints`, one panel per condition."""
+    def figure(self, *, joints: int = 4):
+        """Native (solid) vs converted (dashed) angles of :meth:`plotted_joints`, one panel per
+        condition, one legend beside them; returns the matplotlib Figure."""
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        path = Path(path)
+        from hill_mj.layout import ANGLE_RESOLUTION_DEG, noise_floor
+
         moved = self.plotted_joints(joints)
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=False)
         for ax, c in zip(axes, CONDITIONS):
@@ -196,20 +198,26 @@ class Comparison:
                 color = f"C{k}"
                 ax.plot(nat.time_s, np.degrees(nat.qpos[:, adr]), color=color, lw=1.6, label=f"{n} native")
                 ax.plot(hil.time_s, np.degrees(hil.qpos[:, adr]), color=color, lw=1.2, ls="--", label=f"{n} converted")
-            ax.set_xlabel("time (s)")
-            ax.set_ylabel("joint angle (deg)")
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel("joint angle [deg]")
             frac = self.max_joint_difference_of_range(c)
             ax.set_title(f"{c} excitation: max joint diff {100 * frac:.2g} % of range", fontsize=10)
             ax.grid(alpha=0.3)
+            noise_floor(ax, min_span=ANGLE_RESOLUTION_DEG)
         handles, labels = axes[1].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="center left", bbox_to_anchor=(0.995, 0.5), fontsize=8, frameon=False)
         strain = "default" if self.tendon_strain is None else f"{self.tendon_strain:g}"
         fig.suptitle(f"{self.name}: {len(self.converted)}/{len(self.muscles)} muscles converted ({self.curves} curves, "
                      f"tendon strain {strain}), dt {self.timestep_s * 1e3:g} ms", fontsize=11)
         fig.tight_layout()
-        fig.savefig(path, dpi=110, bbox_inches="tight")
-        plt.close(fig)
-        return path
+        # Beside the right panel, after the layout (which would otherwise squeeze the panels for it).
+        fig.legend(handles, labels, loc="center left", bbox_to_anchor=(0.995, 0.5), fontsize=8, frameon=False)
+        return fig
+
+    def plot(self, path: str | Path, *, joints: int = 4) -> Path:
+        """:meth:`figure` saved to ``path``."""
+        from hill_mj.plots import save_figure
+
+        return save_figure(self.figure(joints=joints), path, dpi=110)
 
 
 def _run(model: mujoco.MjModel, ids: np.ndarray, F0: np.ndarray, u: np.ndarray | None, steps: int) -> Run:
