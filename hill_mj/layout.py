@@ -144,13 +144,15 @@ def _drawn(ax: Axes, renderer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pts[inside], rad[inside], np.stack([q0[keep], q1[keep]], axis=1)
 
 
-def covered_data(fig: Figure, box: Bbox, *, pad_px: float = _PAD_PX) -> int:
+def covered_data(fig: Figure, box: Bbox, *, pad_px: float = _PAD_PX, drawn=None) -> int:
     """How many plotted points and line segments of any axes of ``fig`` a display-coordinate box
-    (e.g. a legend's window extent) covers or touches, with ``pad_px`` of clearance."""
-    renderer = fig.canvas.get_renderer()
+    (e.g. a legend's window extent) covers or touches, with ``pad_px`` of clearance. ``drawn``:
+    what :func:`_drawn` gives for each axes, if already at hand."""
+    if drawn is None:
+        renderer = fig.canvas.get_renderer()
+        drawn = [_drawn(ax, renderer) for ax in fig.axes]
     n = 0
-    for ax in fig.axes:
-        pts, rad, segs = _drawn(ax, renderer)
+    for pts, rad, segs in drawn:
         grown = rad + pad_px
         n += int(np.sum((pts[:, 0] >= box.x0 - grown) & (pts[:, 0] <= box.x1 + grown)
                         & (pts[:, 1] >= box.y0 - grown) & (pts[:, 1] <= box.y1 + grown)))
@@ -187,18 +189,21 @@ def _unique(handles, labels):
 
 
 def place_legend(ax: Axes, handles=None, labels=None, *, candidates: tuple[str, ...] = INSIDE + OUTSIDE,
-                 **legend_kw) -> Legend:
+                 draw: bool = True, **legend_kw) -> Legend:
     """Put ``ax``'s legend (one entry per distinct label) at the first of ``candidates`` where it
     covers no data of any axes in the figure (:func:`covered_data`), no annotation or other legend,
     and, beside or below the axes ("right", "below"), no other axes; if every spot covers
-    something, at the one covering least. Call it after the figure's layout and limits are final.
+    something, at the one covering least. Call it after the figure's layout and limits are final;
+    ``draw=False`` when the figure has been drawn since they were (it fixes autoscaled limits).
     """
     fig = ax.figure
     if handles is None:
         handles, labels = ax.get_legend_handles_labels()
     handles, labels = _unique(handles, labels)
-    fig.canvas.draw()  # fixes autoscaled limits and text extents before anything is measured
+    if draw:
+        fig.canvas.draw()  # fixes autoscaled limits and text extents before anything is measured
     renderer = fig.canvas.get_renderer()
+    drawn = [_drawn(other, renderer) for other in fig.axes]  # the data do not move while the legend does
     best = None
     for where in candidates:
         if where == "right":
@@ -212,7 +217,7 @@ def place_legend(ax: Axes, handles=None, labels=None, *, candidates: tuple[str, 
         legend = ax.legend(handles, labels, **{**legend_kw, **kw})
         box = legend.get_window_extent(renderer)
         outside = where in OUTSIDE
-        clash = covered_data(fig, box) + sum(box.overlaps(b) for b in _obstacles(fig, ax, legend, renderer, outside))
+        clash = covered_data(fig, box, drawn=drawn) + sum(box.overlaps(b) for b in _obstacles(fig, ax, legend, renderer, outside))
         if clash == 0:
             return legend
         if best is None or clash < best[0]:

@@ -50,8 +50,9 @@ def finish(fig: plt.Figure, legends=(), *, floors=None, fontsize: float = 8, **l
     floors = floors or {}
     for ax in fig.axes:
         noise_floor(ax, min_span=floors.get(ax, 0.0))
+    fig.canvas.draw()  # the limits final, once for all the legends
     for ax in legends:
-        place_legend(ax, fontsize=fontsize, **legend_kw)
+        place_legend(ax, fontsize=fontsize, draw=False, **legend_kw)
     return fig
 
 
