@@ -19,7 +19,6 @@ from matplotlib.axes import Axes
 from matplotlib.collections import Collection, LineCollection
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
-from matplotlib.lines import Line2D
 from matplotlib.transforms import Bbox
 
 __all__ = [
@@ -217,7 +216,8 @@ def place_legend(ax: Axes, handles=None, labels=None, *, candidates: tuple[str, 
         legend = ax.legend(handles, labels, **{**legend_kw, **kw})
         box = legend.get_window_extent(renderer)
         outside = where in OUTSIDE
-        clash = covered_data(fig, box, drawn=drawn) + sum(box.overlaps(b) for b in _obstacles(fig, ax, legend, renderer, outside))
+        obstacles = _obstacles(fig, ax, legend, renderer, outside)
+        clash = covered_data(fig, box, drawn=drawn) + sum(box.overlaps(b) for b in obstacles)
         if clash == 0:
             return legend
         if best is None or clash < best[0]:

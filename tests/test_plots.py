@@ -319,9 +319,13 @@ def test_place_legend_avoids_data_and_goes_outside_when_it_must():
     ax.plot(x, 1 - 0.1 * x, label="high line")  # runs along the top: the upper spots are taken
     ax.plot(x, 0.1 * x, label="low line")  # and along the bottom
     ax.set_ylim(-0.05, 1.05)
-    legend = layout.place_legend(ax)
+    for loc in ("upper right", "lower left"):  # where matplotlib would put it, it covers a line
+        ax.legend(loc=loc)
+        assert legend_overlaps(fig)
+    layout.place_legend(ax)
     assert legend_overlaps(fig) == []
-    assert legend._loc not in (1, 2, 3, 4)  # neither of the corners
+    renderer = _drawn(fig)
+    assert ax.get_window_extent(renderer).contains(*ax.get_legend().get_window_extent(renderer).get_points()[0])
     plt.close(fig)
 
     fig, ax = _full_figure()
@@ -341,4 +345,17 @@ def test_the_checks_see_a_covering_legend_and_an_unlabelled_line():
     _drawn(fig)
     assert legend_overlaps(fig) and unlabelled(fig) and unitless_axes(fig)
     assert layout.covered_data(fig, ax.get_legend().get_window_extent(fig.canvas.get_renderer())) > 0
+    plt.close(fig)
+
+
+def test_place_legend_keeps_clear_of_annotations():
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.plot([0, 1], [0, 0.2], label="a line low down")
+    ax.set_ylim(0, 1)
+    note = ax.annotate("a note where the legend would go", (0.98, 0.95), xycoords="axes fraction", ha="right",
+                       va="top")
+    layout.place_legend(ax)
+    renderer = _drawn(fig)
+    assert not ax.get_legend().get_window_extent(renderer).overlaps(note.get_window_extent(renderer))
+    assert legend_overlaps(fig) == []
     plt.close(fig)
