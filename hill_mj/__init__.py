@@ -10,7 +10,7 @@ The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`
 (closed forms), :mod:`~hill_mj.curves` (curve families), :mod:`~hill_mj.energetics`;
 :mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator` (the callback), :mod:`~hill_mj.plugin`
 (the model marker and health check), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.attach`,
-:mod:`~hill_mj.convert`, :mod:`~hill_mj.compare` (limb models); :mod:`~hill_mj.protocols`;
+:mod:`~hill_mj.convert`, :mod:`~hill_mj.compare` (limb models); :mod:`~hill_mj.protocols`, :mod:`~hill_mj.workloop`;
 :mod:`~hill_mj.trace`, :mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`, :mod:`~hill_mj.view`.
 """
 
@@ -19,7 +19,7 @@ from hill_mj._io import OutputError
 from hill_mj.actuator import act_dyn, forget, install, installed, is_installed, uninstall, update
 from hill_mj.attach import AttachedMuscle, attach_muscle
 from hill_mj.convert import convert_muscles, load, save
-from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
+from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory, Sinusoid
 from hill_mj.curves import MuJoCoCurves
 from hill_mj.model import ModelError, Muscle, add_muscle, check_time_step, muscle, muscles, relax
 from hill_mj.params import ACTIVATION_PRESETS, PRESETS, Activation, HillParams, ParameterError, preset
@@ -35,6 +35,7 @@ from hill_mj.protocols import (
     velocities_for_points,
 )
 from hill_mj.trace import ForceVelocityCurve, Trace
+from hill_mj.workloop import WorkLoop, work_loop
 
 __version__ = "0.1.0"
 
@@ -74,15 +75,18 @@ __all__ = [
     "Isometric",
     "ConstantVelocity",
     "LengthTrajectory",
+    "Sinusoid",
     "Simulation",
     "isometric",
     "isovelocity",
     "isotonic",
     "force_velocity",
     "velocities_for_points",
+    "work_loop",
     # results
     "Trace",
     "ForceVelocityCurve",
+    "WorkLoop",
     # errors
     "ParameterError",
     "ModelError",

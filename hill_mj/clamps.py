@@ -26,6 +26,7 @@ __all__ = [
     "Isometric",
     "ConstantVelocity",
     "LengthTrajectory",
+    "Sinusoid",
     "check_lengths",
 ]
 
@@ -87,6 +88,38 @@ class ConstantVelocity:
 
     def __str__(self) -> str:
         return f"shortening at {self.velocity_L0_s:g} L0/s from {self.length_L0:g} L0 at t = {self.start_s:g} s"
+
+
+@dataclasses.dataclass(frozen=True)
+class Sinusoid:
+    """L(t) = length_L0 + amplitude_L0 sin(2 pi frequency_Hz t): a work loop's length (Josephson 1985).
+
+    Each cycle starts at ``length_L0`` while lengthening, reaches length_L0 + amplitude_L0 a quarter
+    cycle later and length_L0 - amplitude_L0 at three quarters. ``amplitude_L0`` is half the
+    peak-to-peak excursion.
+    """
+
+    frequency_Hz: float
+    amplitude_L0: float
+    length_L0: float = 1.0
+
+    def __post_init__(self) -> None:
+        if _finite("frequency_Hz", self.frequency_Hz, "Sinusoid") <= 0:
+            raise ClampError(f"Sinusoid.frequency_Hz = {self.frequency_Hz!r} Hz: must be positive")
+        if _finite("amplitude_L0", self.amplitude_L0, "Sinusoid") < 0:
+            raise ClampError(f"Sinusoid.amplitude_L0 = {self.amplitude_L0!r} L0: must be >= 0")
+        _finite("length_L0", self.length_L0, "Sinusoid")
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.frequency_Hz
+
+    def lengths(self, time_s: np.ndarray) -> np.ndarray:
+        t = np.asarray(time_s, dtype=float)
+        return self.length_L0 + self.amplitude_L0 * np.sin(2.0 * math.pi * self.frequency_Hz * t)
+
+    def __str__(self) -> str:
+        return f"sinusoid of {self.amplitude_L0:g} L0 at {self.frequency_Hz:g} Hz about {self.length_L0:g} L0"
 
 
 @dataclasses.dataclass(frozen=True)
