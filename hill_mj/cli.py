@@ -1,4 +1,4 @@
-"""The ``hill-mj`` command line: isometric, isovelocity and force–velocity experiments on the MTU rig.
+"""The ``hill-mj`` command line: isometric, isovelocity, force–velocity and work-loop experiments on the MTU rig.
 
 Arguments are all checked before any simulation runs; output files are written atomically at the
 end. Errors go to stderr with exit code 2.
@@ -138,6 +138,25 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"N velocities spread over 0–{FV_MAX_FRACTION_OF_VMAX} Vmax (default: 10)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="shortening time per velocity, s (default: until each force is steady)")
+
+    p = sub.add_parser("work-loop", parents=[common], help="Josephson's work loop: net work and power per cycle",
+                       description="Sinusoidal length L = L0 (1 + amplitude sin(2 pi f t)) from rest, the muscle maximally "
+                                   "active throughout; prints the net work (-∮ P dL, positive when done by the muscle) "
+                                   "and mean power of every cycle, and whether it is periodic. --csv writes the "
+                                   "per-cycle table, --trace-csv the time series.")
+    p.add_argument("--frequency", type=float, required=True, metavar="HZ", help="cycle frequency, Hz")
+    p.add_argument("--amplitude", type=float, required=True, metavar="STRAIN",
+                   help="strain amplitude, L0 (half the peak-to-peak excursion; e.g. 0.05)")
+    p.add_argument("--cycles", type=int, default=None, metavar="N",
+                   help="number of cycles (default: until the net work is periodic, at most 200)")
+    p.add_argument("--phase", type=float, default=None, metavar="FRACTION",
+                   help="stimulus phase (refused: the rig's muscle has no activation dynamics)")
+    p.add_argument("--duty", type=float, default=None, metavar="FRACTION",
+                   help="stimulus duty (refused: the rig's muscle has no activation dynamics)")
+    p.add_argument("--periodic-rtol", type=float, default=None, metavar="R",
+                   help="periodicity tolerance, relative to a cycle's net work (default: 1e-4)")
+    p.add_argument("--trace-csv", metavar="PATH", help="write the time series of the whole run as CSV")
+    p.add_argument("--plot", metavar="PNG", help="write a figure of the loop (force against length) and the work per cycle")
 
     p = sub.add_parser("fit", help="fit Hill's P0, a, b to force-velocity data",
                        description="Weighted nonlinear least squares of Hill's hyperbola to a CSV with columns "
@@ -345,6 +364,61 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
             out.write(f"wrote {plot}\n")
 
 
+def _work_loop(args: argparse.Namespace, out: TextIO) -> None:
+    from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, work_loop
+
+    params = _params(args)
+    outputs = [(flag, value, what) for flag, value, what in (
+        ("--csv", args.csv, "CSV"), ("--trace-csv", args.trace_csv, "CSV"), ("--rrd", args.rrd, "rerun recording"),
+        ("--plot", args.plot, "figure")) if value]
+    for i, (flag, value, _) in enumerate(outputs):
+        for other, value2, _ in outputs[:i]:
+            if Path(value).resolve() == Path(value2).resolve():
+                raise OutputError(f"{other} and {flag} are the same file: {value}; give each output its own path")
+    paths = {flag: check_writable(value, what) for flag, value, what in outputs}
+    rtol = DEFAULT_PERIODIC_RTOL if args.periodic_rtol is None else args.periodic_rtol
+    result = work_loop(params, frequency_Hz=args.frequency, strain_amplitude_L0=args.amplitude, cycles=args.cycles,
+                       phase=args.phase, duty=args.duty, periodic_rtol=rtol, dt_s=args.dt, integrator=args.integrator,
+                       heat_model=energetics_for(args.energetics, args.fiber), meta={"fiber": args.fiber})
+    if not args.quiet:
+        e = result.strain_amplitude_L0
+        out.write(f"{args.fiber} work loop: {result.frequency_Hz:g} Hz, amplitude {e:g} L0 (L = {1 - e:g} to {1 + e:g} L0), "
+                  f"maximal activation throughout; dt = {args.dt:g} s ({args.integrator}), {result.cycles} cycles\n")
+        out.write(f"{'cycle':>5} {'net work [mJ/g]':>16} {'[mN/mm²·L0]':>12} {'mean power [mW/g]':>18} "
+                  f"{'heat [mJ/g]':>12}  periodic (estimated remaining change)\n")
+        for k in range(result.cycles):
+            mark = "yes" if result.periodic[k] else "NOT periodic"
+            out.write(f"{k + 1:>5} {result.net_work_mJ_g[k]:>16.6g} {result.net_work_mN_mm2_L0[k]:>12.6g} "
+                      f"{result.mean_power_mW_g[k]:>18.6g} {result.heat_mJ_g[k]:>12.6g}  {mark} "
+                      f"({result.periodic_error_estimate[k]:.2g})\n")
+        last_work, last_power = result.net_work_mJ_g[-1], result.mean_power_mW_g[-1]
+        sense = ("done by the muscle (the loop runs anticlockwise)" if last_work > 0 else
+                 "absorbed by the muscle (the loop runs clockwise)")
+        status = "periodic" if result.steady else "NOT periodic: run more --cycles (or leave --cycles out)"
+        out.write(f"last cycle: net work {last_work:.5g} mJ/g, mean power {last_power:.5g} mW/g, {sense}; {status}\n")
+    if not result.steady:
+        warnings.warn(f"the last of {result.cycles} cycles is not periodic (estimated remaining change "
+                      f"{result.periodic_error_estimate[-1]:.2g} of its net work > {rtol:g}); its values are marked "
+                      f"NOT periodic", RuntimeWarning, stacklevel=1)
+    say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
+    if "--csv" in paths:
+        result.to_csv(paths["--csv"])
+        say(f"wrote {paths['--csv']}\n")
+    if "--trace-csv" in paths:
+        result.trace.to_csv(paths["--trace-csv"])
+        say(f"wrote {paths['--trace-csv']}\n")
+    if "--rrd" in paths:
+        from hill_mj.recording import write_rrd
+
+        write_rrd(paths["--rrd"], [result.trace])
+        say(f"wrote {paths['--rrd']}\n")
+    if "--plot" in paths:
+        from hill_mj.plots import plot_work_loop
+
+        plot_work_loop(result, paths["--plot"])
+        say(f"wrote {paths['--plot']}\n")
+
+
 def _run(args: argparse.Namespace, out: TextIO) -> None:
     if args.command == "reproduce":
         _reproduce(args, out)
@@ -354,6 +428,9 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         return
     if args.command == "convert":
         _convert(args, out)
+        return
+    if args.command == "work-loop":
+        _work_loop(args, out)
         return
     if args.command == "view":
         from hill_mj.view import view

@@ -16,7 +16,7 @@ from hill_mj import energetics, hill  # noqa: E402
 from hill_mj._io import atomic_path  # noqa: E402
 from hill_mj.trace import ForceVelocityCurve, Trace  # noqa: E402
 
-__all__ = ["save_figure", "plot_trace", "plot_force_velocity"]
+__all__ = ["save_figure", "plot_trace", "plot_force_velocity", "plot_work_loop"]
 
 
 def save_figure(fig: plt.Figure, path: str | os.PathLike, *, dpi: int = 150) -> Path:
@@ -69,6 +69,54 @@ def plot_force_velocity(curve: ForceVelocityCurve, path: str | os.PathLike, *, t
     ax_p.set_ylabel("power [mW/g]")
     ax_p.legend(loc="best")
     fig.suptitle(title or f"{curve.meta.get('fiber', '')} force–velocity".strip())
+    return save_figure(fig, path)
+
+
+def plot_work_loop(result, path: str | os.PathLike, *, title: str | None = None) -> Path:
+    """A work loop (:class:`hill_mj.workloop.WorkLoop`): force against MTU length, every cycle (the last in
+    colour, arrows along its direction, the sign of its net work labelled), and the net work per cycle."""
+    tr = result.trace
+    fig, (ax_l, ax_w) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1.25, 1]})
+    for k in range(result.cycles - 1):
+        sl = result.cycle_samples(k)
+        ax_l.plot(tr.length_L0[sl], tr.force_mN_mm2[sl], color="0.75", lw=0.8,
+                  label="earlier cycles" if k == 0 else None)
+    sl = result.cycle_samples(-1)
+    L, P = tr.length_L0[sl], tr.force_mN_mm2[sl]
+    work, power = result.net_work_mJ_g[-1], result.mean_power_mW_g[-1]
+    periodic = "periodic" if result.steady else "NOT periodic"
+    ax_l.plot(L, P, color="tab:red", lw=1.6, label=f"cycle {result.cycles} ({periodic})")
+    for fraction in (0.125, 0.375, 0.625, 0.875):  # arrows along the last cycle's direction
+        i = int(fraction * (len(L) - 1))
+        j = min(i + max(1, len(L) // 40), len(L) - 1)
+        ax_l.annotate("", xy=(L[j], P[j]), xytext=(L[i], P[i]),
+                      arrowprops=dict(arrowstyle="-|>", color="tab:red", lw=1.4, mutation_scale=14))
+    ax_l.plot([L[0]], [P[0]], "o", color="tab:red", ms=5, label="cycle start (L0, lengthening)")
+    sense = ("anticlockwise: net work done by the muscle" if work > 0 else
+             "clockwise: net work absorbed by the muscle")
+    ax_l.set_title(f"{sense}\nnet work {work:.4g} mJ/g, mean power {power:.4g} mW/g (cycle {result.cycles})",
+                   fontsize=9)
+    ax_l.set_xlabel("MTU length L [L0]")
+    ax_l.set_ylabel("force P [mN/mm²]")
+    low, high = float(tr.force_mN_mm2.min()), float(tr.force_mN_mm2.max())
+    ax_l.set_ylim(low - 0.05 * (high - low), high + 0.38 * (high - low))  # room for the legend above the loops
+    ax_l.legend(loc="upper left", fontsize=8, ncol=2)
+    ok = result.periodic
+    cycles = result.cycle
+    ax_w.plot(cycles, result.net_work_mJ_g, "-", color="0.6", lw=0.8)
+    ax_w.plot(cycles[ok], result.net_work_mJ_g[ok], "o", color="tab:blue", label="periodic")
+    ax_w.plot(cycles[~ok], result.net_work_mJ_g[~ok], "o", mfc="white", color="tab:blue", label="not periodic")
+    ax_w.axhline(0.0, color="k", lw=0.6)
+    ax_w.set_xlabel("cycle")
+    ax_w.set_ylabel("net work per cycle [mJ/g]  (> 0: done by the muscle)")
+    w_low, w_high = min(0.0, float(result.net_work_mJ_g.min())), max(0.0, float(result.net_work_mJ_g.max()))
+    span = (w_high - w_low) or 1.0
+    ax_w.set_ylim(w_low - 0.3 * span, w_high + 0.1 * span)  # room for the legend below the points
+    ax_w.legend(loc="lower right", fontsize=8)
+    m = result.meta
+    fig.suptitle(title or f"{m.get('fiber', '')} work loop: {result.frequency_Hz:g} Hz, amplitude "
+                          f"{result.strain_amplitude_L0:g} L0, maximal activation, dt = {m['dt_s']:g} s "
+                          f"({m['integrator']})".strip(), y=1.04)
     return save_figure(fig, path)
 
 

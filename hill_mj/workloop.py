@@ -74,6 +74,8 @@ MAX_STEPS = 5_000_000
 #: The periodicity test is relative to a cycle's |net work|, but never to less than this fraction of
 #: its gross work (where the positive and negative work nearly cancel).
 NET_WORK_FLOOR = 1e-3
+#: A cycle boundary within this fraction of a step from a sample falls on the sample.
+_ON_SAMPLE = 1e-6
 #: Changes of a cycle's net work below this fraction of its gross work are rounding, not a trend.
 _ROUNDING = 1e-11
 
@@ -233,9 +235,15 @@ def _at(trace: Trace, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     gross = np.concatenate([[0.0], np.cumsum(np.abs(steps))])
     n = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 2)
     theta = np.clip((times - t[n]) / (t[n + 1] - t[n]), 0.0, 1.0)
+    # A boundary within rounding of a sample (MuJoCo's clock adds dt step by step) is that sample.
+    theta = np.where(theta < _ON_SAMPLE, 0.0, np.where(theta > 1.0 - _ON_SAMPLE, 1.0, theta))
     dL, P_end = theta * (L[n + 1] - L[n]), P[n] + theta * (P[n + 1] - P[n])
     part = -0.5 * (P[n] + P_end) * dL
-    return work[n] + part, gross[n] + np.abs(part), H[n] + theta * (H[n + 1] - H[n])
+
+    def at(cumulative: np.ndarray, within: np.ndarray) -> np.ndarray:  # exactly the sample's value on a sample
+        return np.where(theta == 0.0, cumulative[n], np.where(theta == 1.0, cumulative[n + 1], cumulative[n] + within))
+
+    return at(work, part), at(gross, np.abs(part)), at(H, theta * (H[n + 1] - H[n]))
 
 
 def _periodic_errors(net: np.ndarray, gross: np.ndarray) -> np.ndarray:

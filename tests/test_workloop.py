@@ -1,0 +1,258 @@
+"""Work loops against an independent solver (DOP853 on the same ODE), a closed form, the energy balance,
+and every bad input refused; the CLI's work-loop command."""
+
+import csv
+import io
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import hill_mj
+from hill_mj import NotSettledError, ProtocolError, energetics
+from hill_mj.cli import main
+from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, WORK_LOOP_COLUMNS, maxwell_net_work, work_loop
+
+#: (fiber, frequency Hz, strain amplitude L0): slow and fast fibre, several frequencies and amplitudes.
+LOOPS = [("soleus", 10.0, 0.05), ("soleus", 2.0, 0.05), ("edl", 10.0, 0.05), ("edl", 5.0, 0.02)]
+CYCLES = 4
+#: The check of the issue: net work per cycle within 0.5 % of the independent solution at 1 ms.
+NET_WORK_RTOL = 5e-3
+
+
+def reference(p, frequency_Hz, amplitude_L0, cycles):
+    """Net work and heat per cycle (mN/mm²·L0) of the same ODE, solved by DOP853 with the work and the
+    heat as extra states: ds/dt = v_ce(P), dW/dt = -P dL/dt, dH/dt = max(k + a v_ce, 0),
+    P = max(alpha (L - 1 + s), 0), L(t) = 1 + e sin(2 pi f t) (the smooth sinusoid, not MuJoCo's
+    straight lines between steps)."""
+    w = 2 * math.pi * frequency_Hz
+    alpha, P0, a, b, k = p.alpha_mN_mm2_per_L0, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.k_power_density
+
+    def rhs(t, y):
+        L, dL = 1 + amplitude_L0 * math.sin(w * t), amplitude_L0 * w * math.cos(w * t)
+        P = max(alpha * (L - 1 + y[0]), 0.0)
+        v = b * (P0 - P) / (a + P)
+        return [v, -P * dL, max(k + a * v, 0.0)]
+
+    T = 1 / frequency_Hz
+    sol = solve_ivp(rhs, (0, cycles * T), [0.0, 0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-13,
+                    t_eval=T * np.arange(cycles + 1), max_step=T / 40)
+    assert sol.success
+    return np.diff(sol.y[1]), np.diff(sol.y[2])
+
+
+@pytest.fixture(scope="module")
+def references():
+    return {loop: reference(hill_mj.preset(loop[0]), loop[1], loop[2], CYCLES) for loop in LOOPS}
+
+
+def left_sum_work(loop):
+    """The old Trace.work_mJ_g: the left Riemann sum of P v over steps, per cycle, mN/mm²·L0."""
+    tr = loop.trace
+    steps = tr.force_mN_mm2[:-1] * tr.velocity_L0_s[:-1] * np.diff(tr.time_s)
+    cycles = [loop.cycle_samples(k) for k in range(loop.cycles)]
+    return np.array([steps[c.start:c.stop - 1].sum() for c in cycles])
+
+
+@pytest.mark.parametrize("loop", LOOPS, ids=lambda x: "-".join(map(str, x)))
+@pytest.mark.parametrize("integrator, dt", [("rk4", 1e-3), ("rk4", 1e-4), ("euler", 1e-4)])
+def test_net_work_per_cycle_matches_the_independent_solver(loop, integrator, dt, references, record_property):
+    fiber, f, e = loop
+    result = work_loop(hill_mj.preset(fiber), frequency_Hz=f, strain_amplitude_L0=e, cycles=CYCLES, dt_s=dt,
+                       integrator=integrator)
+    net, heat = references[loop]
+    rel = np.abs(result.net_work_mN_mm2_L0 / net - 1)
+    record_property("max_relative_error", float(rel.max()))
+    assert np.all(rel < NET_WORK_RTOL), rel
+    np.testing.assert_allclose(result.heat_mN_mm2_L0, heat, rtol=NET_WORK_RTOL)
+    if dt == 1e-3:  # the old left sum fails the same check on the same samples
+        old = np.abs(left_sum_work(result) / net - 1)
+        assert np.all(old > NET_WORK_RTOL), old
+
+
+def test_euler_at_1ms_is_first_order(references):
+    """Explicit Euler's own state error at 1 ms: up to 1.36 % in the net work of a cycle after the first
+    (EDL), 5.2 % in the first, where the force rises from rest; tenfold less at 0.1 ms, every cycle. The
+    work formula adds nothing to it: it is the exact work of Euler's path."""
+    for loop in LOOPS:
+        fiber, f, e = loop
+        errors = [np.abs(work_loop(hill_mj.preset(fiber), frequency_Hz=f, strain_amplitude_L0=e, cycles=CYCLES,
+                                   dt_s=dt, integrator="euler").net_work_mN_mm2_L0 / references[loop][0] - 1)
+                  for dt in (1e-3, 1e-4)]
+        assert errors[0][0] < 0.055 and np.all(errors[0][1:] < 0.014), (loop, errors)
+        assert 8 < errors[0].max() / errors[1].max() < 12, (loop, errors)
+
+
+def _balance_residuals(result, work=None):
+    """Per cycle: (heat + net work + change of SE energy) / ∫ (k + b (P0 - P)) dt - 1 (Hill 1938, full activation)."""
+    p, tr = result.params, result.trace
+    work = result.net_work_mN_mm2_L0 if work is None else work
+    out = []
+    for k in range(result.cycles):
+        sl = result.cycle_samples(k)
+        t, P = tr.time_s[sl], tr.force_mN_mm2[sl]
+        rate = energetics.total_energy_rate(p, P)
+        total = np.sum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))
+        se = energetics.se_energy(p, P[-1]) - energetics.se_energy(p, P[0])
+        out.append((result.heat_mN_mm2_L0[k] + work[k] + se) / total - 1)
+    return np.abs(out)
+
+
+@pytest.mark.parametrize("loop", LOOPS, ids=lambda x: "-".join(map(str, x)))
+def test_energy_balance_closes_over_every_cycle(loop):
+    """Heat + work at the MTU ends + change of SE energy = ∫ (k + b (P0 - P)) dt per cycle: within 3e-4
+    under RK4 at 1 ms (measured 2.9e-4 at worst), second order; 1.2 % under Euler at 1 ms, first order.
+    With the old left-sum work it is off by 0.1 % (EDL, 2 % at 5 Hz) to 18 % (soleus, 5 % at 10 Hz) under RK4
+    at 1 ms, in every cycle more than three times that tolerance."""
+    fiber, f, e = loop
+    p = hill_mj.preset(fiber)
+    run = lambda dt, integrator: work_loop(p, frequency_Hz=f, strain_amplitude_L0=e, cycles=CYCLES, dt_s=dt,  # noqa: E731
+                                           integrator=integrator)
+    rk4 = [run(dt, "rk4") for dt in (1e-3, 2e-4)]
+    r1, r2 = (_balance_residuals(r).max() for r in rk4)
+    assert r1 < 3e-4 and r1 / r2 > 0.8 * 5**2, (r1, r2)
+    euler = _balance_residuals(run(1e-3, "euler")).max()
+    assert euler < 0.0125
+    assert _balance_residuals(rk4[0], left_sum_work(rk4[0])).min() > 3 * 3e-4
+
+
+@pytest.mark.parametrize("fiber, frequency_Hz", [("edl", 0.5), ("soleus", 2.0), ("edl", 2.0), ("edl", 20.0)])
+def test_small_loops_are_a_maxwell_element(fiber, frequency_Hz):
+    """Amplitude 1e-3 L0: the net work of the periodic loop equals -pi e² alpha w tau / (1 + (w tau)²)
+    (w tau from 0.2 to 8.5), at 1000 steps per cycle or 1 ms, to 2e-4; measured up to 9.5e-5
+    (the rest is the amplitude's nonlinearity)."""
+    p = hill_mj.preset(fiber)
+    result = work_loop(p, frequency_Hz=frequency_Hz, strain_amplitude_L0=1e-3, dt_s=min(1e-3, 1e-3 / frequency_Hz))
+    assert result.steady
+    closed = float(energetics.to_mJ_per_g(p, maxwell_net_work(p, frequency_Hz, 1e-3)))
+    assert result.steady_net_work_mJ_g == pytest.approx(closed, rel=2e-4)
+
+
+def test_until_periodic_stops_within_its_tolerance():
+    """The periodicity estimate is honest: 60 cycles later the net work has moved by less than
+    2 × periodic_rtol of it (soleus at 10 Hz needs 28 cycles: its loop relaxes slowly)."""
+    p = hill_mj.preset("soleus")
+    auto = work_loop(p, frequency_Hz=10.0, strain_amplitude_L0=0.05)
+    long = work_loop(p, frequency_Hz=10.0, strain_amplitude_L0=0.05, cycles=60)
+    assert auto.steady and long.steady and 10 < auto.cycles < 60
+    # The same run (up to the rounding of the clamp's times at a segment's start).
+    np.testing.assert_allclose(long.net_work_mN_mm2_L0[:auto.cycles], auto.net_work_mN_mm2_L0, rtol=1e-9)
+    drift = abs(long.net_work_mN_mm2_L0[-1] / auto.net_work_mN_mm2_L0[-1] - 1)
+    assert drift < 2 * DEFAULT_PERIODIC_RTOL
+    assert auto.periodic[-1] and not auto.periodic[:3].any()
+
+
+def test_a_loop_that_is_not_periodic_is_marked_and_refused_as_a_plain_value(tmp_path):
+    result = work_loop(hill_mj.preset("soleus"), frequency_Hz=10.0, strain_amplitude_L0=0.05, cycles=4)
+    assert not result.steady and not result.periodic.any()
+    with pytest.raises(NotSettledError, match=r"last of 4 cycles is not periodic .* run more cycles"):
+        result.steady_net_work_mJ_g
+    with pytest.raises(NotSettledError, match="mean power"):
+        result.steady_mean_power_mW_g
+    path = result.to_csv(tmp_path / "wl.csv")
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == WORK_LOOP_COLUMNS
+    data = np.array(rows[1:], dtype=float)
+    np.testing.assert_array_equal(data[:, WORK_LOOP_COLUMNS.index("periodic")], 0.0)
+    np.testing.assert_array_equal(data[:, 0], [1, 2, 3, 4])
+
+
+def test_units_and_columns():
+    p = hill_mj.preset("edl")
+    result = work_loop(p, frequency_Hz=5.0, strain_amplitude_L0=0.02)
+    density = 1000 / 1060  # mJ/g per mN/mm²·L0
+    np.testing.assert_allclose(result.net_work_mJ_g, result.net_work_mN_mm2_L0 * density, rtol=1e-14)
+    np.testing.assert_allclose(result.mean_power_mW_g, result.net_work_mJ_g * 5.0, rtol=1e-14)
+    np.testing.assert_allclose(result.cycle_start_s, 0.2 * np.arange(result.cycles), rtol=1e-14)
+    # The per-cycle works add up to the trace's cumulative work (trapezoid, mJ/g).
+    assert result.net_work_mJ_g.sum() == pytest.approx(result.trace.work_mJ_g[-1], rel=1e-9)
+    assert result.meta["protocol"] == "work_loop" and result.meta["frequency_Hz"] == 5.0
+    # A fully active Hill muscle absorbs work once its force has risen (the first cycle, from rest, need not).
+    assert np.all(result.net_work_mJ_g[1:] < 0)
+    with pytest.raises(KeyError, match="unknown work-loop column 'work'"):
+        result.column("work")
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(frequency_Hz=0.0), ProtocolError, r"frequency_Hz = 0\.0 Hz: must be a finite number in \(0, inf\)"),
+    (dict(frequency_Hz=math.nan), ProtocolError, "frequency_Hz = nan Hz"),
+    (dict(frequency_Hz=True), ProtocolError, "frequency_Hz = True"),
+    (dict(frequency_Hz="5"), ProtocolError, "frequency_Hz = '5'"),
+    (dict(frequency_Hz=60.0), ProtocolError, r"gives 16\.7 steps per cycle; at least 20 are needed: lower the "
+                                             r"frequency to at most 50 Hz or use dt_s <= 0\.000833 s"),
+    (dict(strain_amplitude_L0=0.0), ProtocolError, r"strain_amplitude_L0 = 0\.0 L0: must be a finite number in \(0, 0\.7\)"),
+    (dict(strain_amplitude_L0=0.7), ProtocolError, r"strain_amplitude_L0 = 0\.7 L0"),
+    (dict(strain_amplitude_L0=-0.05), ProtocolError, r"strain_amplitude_L0 = -0\.05 L0"),
+    (dict(cycles=3), ProtocolError, r"cycles = 3: must be None \(until periodic\) or an integer in \[4, 200\]"),
+    (dict(cycles=4.0), ProtocolError, r"cycles = 4\.0"),
+    (dict(cycles=201), ProtocolError, r"cycles = 201"),
+    (dict(phase=0.1), ProtocolError, r"phase = 0\.1: the MTU rig's muscle has no activation dynamics"),
+    (dict(duty=0.5), ProtocolError, r"duty = 0\.5: the MTU rig's muscle has no activation dynamics .* leave phase and duty unset"),
+    (dict(periodic_rtol=0.0), ProtocolError, r"periodic_rtol = 0\.0: must be a finite number in \(0, 1\)"),
+    (dict(dt_s=-1e-3), ProtocolError, r"dt_s = -0\.001 s"),
+    (dict(frequency_Hz=0.01, cycles=200), ProtocolError, r"200 cycles at 0\.01 Hz .* 20,000,000 steps, more than 5,000,000"),
+    (dict(integrator="rk5"), ProtocolError, "integrator = 'rk5': choose one of"),
+])
+def test_bad_arguments_are_refused(kwargs, error, match):
+    args = dict(frequency_Hz=5.0, strain_amplitude_L0=0.05, **{k: v for k, v in kwargs.items()
+                                                                if k not in ("frequency_Hz", "strain_amplitude_L0")})
+    args.update({k: v for k, v in kwargs.items() if k in ("frequency_Hz", "strain_amplitude_L0")})
+    with pytest.raises(error, match=match):
+        work_loop(hill_mj.preset("soleus"), **args)
+
+
+def test_a_preset_name_is_not_a_params():
+    with pytest.raises(TypeError, match=r"params must be a HillParams \(e\.g\. hill_mj\.preset\('soleus'\)\), got str"):
+        work_loop("soleus", frequency_Hz=5.0, strain_amplitude_L0=0.05)
+
+
+# --- the command line ------------------------------------------------------------------------------
+
+
+def run(*argv):
+    out, err = io.StringIO(), io.StringIO()
+    code = main(list(argv), output=out, errors=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_work_loop(tmp_path):
+    paths = {k: tmp_path / f"wl.{k}" for k in ("csv", "png", "rrd")}
+    code, out, err = run("work-loop", "--fiber", "edl", "--frequency", "5", "--amplitude", "0.02",
+                         "--csv", str(paths["csv"]), "--trace-csv", str(tmp_path / "trace.csv"),
+                         "--plot", str(paths["png"]), "--rrd", str(paths["rrd"]))
+    assert code == 0, err
+    expected = work_loop(hill_mj.preset("edl"), frequency_Hz=5.0, strain_amplitude_L0=0.02)
+    assert f"{expected.steady_net_work_mJ_g:.5g} mJ/g" in out and f"{expected.steady_mean_power_mW_g:.5g} mW/g" in out
+    assert "periodic" in out and "absorbed" in out
+    with open(paths["csv"], newline="") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == WORK_LOOP_COLUMNS and len(rows) == expected.cycles + 1
+    np.testing.assert_allclose(np.array(rows[1:], dtype=float)[:, 2], expected.net_work_mJ_g, rtol=1e-11)
+    for path in (*paths.values(), tmp_path / "trace.csv"):
+        assert path.stat().st_size > 0, path
+
+
+def test_cli_marks_a_loop_that_is_not_periodic():
+    code, out, err = run("work-loop", "--fiber", "soleus", "--frequency", "10", "--amplitude", "0.05", "--cycles", "4")
+    assert code == 0, err
+    assert "NOT periodic" in out and "not periodic" in err
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--frequency", "0"], r"frequency_Hz = 0\.0 Hz: must be a finite number in \(0, inf\)"),
+    (["--amplitude", "0.8"], r"strain_amplitude_L0 = 0\.8 L0"),
+    (["--phase", "0.25"], r"phase = 0\.25: the MTU rig's muscle has no activation dynamics"),
+    (["--cycles", "2"], r"cycles = 2"),
+    (["--set", "b=-1"], r"HillParams\.b_L0_s = -1\.0"),
+    (["--csv", "x.csv", "--trace-csv", "x.csv"], r"--csv and --trace-csv are the same file"),
+])
+def test_cli_bad_input_exits_2(argv, match, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    args = {"--frequency": "5", "--amplitude": "0.05"}
+    code, out, err = run("work-loop", *[x for k, v in args.items() if k not in argv for x in (k, v)], *argv)
+    assert code == 2
+    assert "Traceback" not in err
+    assert __import__("re").search(match, err), err
+    assert list(tmp_path.iterdir()) == []
