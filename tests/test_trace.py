@@ -39,7 +39,31 @@ def test_power_is_force_times_shortening_velocity(trace):
     np.testing.assert_allclose(
         trace.power_mW_g, trace.force_mN_mm2 * trace.velocity_L0_s * 1000 / 1060, rtol=1e-14
     )
-    assert trace.work_mJ_g[-1] > 0
+    # Work: -∫ P dL with P linear between samples (the trapezoid rule), in mJ/g.
+    P, L = trace.force_mN_mm2, trace.length_L0
+    steps = -0.5 * (P[1:] + P[:-1]) * np.diff(L)
+    np.testing.assert_allclose(trace.work_mJ_g, np.concatenate([[0], np.cumsum(steps)]) * 1000 / 1060, rtol=1e-12,
+                               atol=1e-15)
+    assert trace.work_mJ_g[0] == 0 and trace.work_mJ_g[-1] > 0
+
+
+@pytest.mark.parametrize("fiber", ["soleus", "edl"])
+def test_work_over_closed_loops_matches_an_independent_solver(fiber):
+    """Work at the MTU ends over 3 cycles of a 5 % sinusoid at 10 Hz (RK4, 1 ms) within 0.5 % of DOP853 on the
+    same ODE (measured 0.1 %). The left Riemann sum of P·v, Trace.work_mJ_g before, is off by 14 % (EDL)
+    and 68 % (soleus) of the last cycle: its bias ½ Σ ΔP ΔL does not cancel over a closed loop."""
+    from test_workloop import reference
+
+    p = hill_mj.preset(fiber)
+    sim = hill_mj.Simulation(p, dt_s=1e-3, integrator="rk4")
+    sim.run(hill_mj.Sinusoid(10.0, 0.05), 0.3)
+    tr = sim.trace()
+    net = reference(p, 10.0, 0.05, 3)[0]
+    cycle_ends = [0, 100, 200, 300]
+    work = np.diff(tr.work_mJ_g[cycle_ends]) * 1060 / 1000  # mN/mm²·L0
+    np.testing.assert_allclose(work, net, rtol=5e-3)
+    left = np.concatenate([[0], np.cumsum(tr.force_mN_mm2[:-1] * tr.velocity_L0_s[:-1] * np.diff(tr.time_s))])
+    assert abs(np.diff(left[cycle_ends])[-1] / net[-1] - 1) > 0.1
 
 
 def test_force_velocity_csv(tmp_path):
