@@ -325,7 +325,11 @@ def work_loop(
             )
     f = _number("frequency_Hz", frequency_Hz, "Hz", 0.0, math.inf)
     limit = 1.0 - params.Lse0_L0
-    amplitude = _number("strain_amplitude_L0", strain_amplitude_L0, "L0", 0.0, limit)
+    try:
+        amplitude = _number("strain_amplitude_L0", strain_amplitude_L0, "L0", 0.0, limit)
+    except ProtocolError as exc:
+        raise ProtocolError(f"{exc} (1 - Lse0 = {limit:g}): the MTU must stay longer than the SE's slack length "
+                            f"Lse0 = {params.Lse0_L0:g} L0, or the CE would have no length left") from None
     rtol = _number("periodic_rtol", periodic_rtol, "", 0.0, 1.0)
     dt = _number("dt_s", dt_s, "s", 0.0, math.inf)
     period = 1.0 / f

@@ -256,3 +256,20 @@ def test_cli_bad_input_exits_2(argv, match, tmp_path, monkeypatch):
     assert "Traceback" not in err
     assert __import__("re").search(match, err), err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_readme_work_loop_command_prints_what_readme_shows(tmp_path, monkeypatch):
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Work loops"):]
+    command = re.search(r"```bash\n(hill-mj work-loop [^\n]*)\n```", section).group(1)
+    shown = re.search(r"```\n(cycle .*?)```", section, re.S).group(1).splitlines()
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(*command.split()[1:])
+    assert code == 0, err
+    printed = out.splitlines()
+    assert printed[1] == shown[0] and printed[2] == shown[1]
+    assert shown[-1] in printed and shown[-2] in printed
+    assert (tmp_path / "loop.csv").exists() and (tmp_path / "loop.png").exists()
