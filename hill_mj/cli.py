@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("work-loop", parents=[common], help="Josephson's work loop: net work and power per cycle",
                        description="Sinusoidal length L = L0 (1 + amplitude sin(2 pi f t)) from rest, the muscle maximally "
-                                   "active throughout; prints the net work (-∮ P dL, positive when done by the muscle) "
+                                   "active throughout or (--phase, --duty) stimulated once per cycle; prints the net work (-∮ P dL, positive when done by the muscle) "
                                    "and mean power of every cycle, and whether it is periodic. --csv writes the "
                                    "per-cycle table, --trace-csv the time series.")
     p.add_argument("--frequency", type=float, required=True, metavar="HZ", help="cycle frequency, Hz")
@@ -150,9 +150,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=int, default=None, metavar="N",
                    help="number of cycles (default: until the net work is periodic, at most 200)")
     p.add_argument("--phase", type=float, default=None, metavar="FRACTION",
-                   help="stimulus phase (refused: the rig's muscle has no activation dynamics)")
+                   help="stimulate: onset after the cycle's start (L0, lengthening; 0.25 = peak length), as a fraction "
+                        "of the cycle, in [0, 1); with --duty, the muscle gets its fibre's activation dynamics "
+                        "(default: no stimulus, maximally active throughout)")
     p.add_argument("--duty", type=float, default=None, metavar="FRACTION",
-                   help="stimulus duty (refused: the rig's muscle has no activation dynamics)")
+                   help="stimulus duration as a fraction of the cycle, in (0, 1] (with --phase)")
     p.add_argument("--periodic-rtol", type=float, default=None, metavar="R",
                    help="periodicity tolerance, relative to a cycle's net work (default: 1e-4)")
     p.add_argument("--trace-csv", metavar="PATH", help="write the time series of the whole run as CSV")
@@ -365,6 +367,7 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
 
 
 def _work_loop(args: argparse.Namespace, out: TextIO) -> None:
+    from hill_mj.params import ACTIVATION_PRESETS
     from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, work_loop
 
     params = _params(args)
@@ -377,13 +380,21 @@ def _work_loop(args: argparse.Namespace, out: TextIO) -> None:
                 raise OutputError(f"{other} and {flag} are the same file: {value}; give each output its own path")
     paths = {flag: check_writable(value, what) for flag, value, what in outputs}
     rtol = DEFAULT_PERIODIC_RTOL if args.periodic_rtol is None else args.periodic_rtol
+    stimulated = args.phase is not None or args.duty is not None
+    activation = ACTIVATION_PRESETS[args.fiber] if stimulated else None
     result = work_loop(params, frequency_Hz=args.frequency, strain_amplitude_L0=args.amplitude, cycles=args.cycles,
-                       phase=args.phase, duty=args.duty, periodic_rtol=rtol, dt_s=args.dt, integrator=args.integrator,
-                       heat_model=energetics_for(args.energetics, args.fiber), meta={"fiber": args.fiber})
+                       activation=activation, phase=args.phase, duty=args.duty, periodic_rtol=rtol, dt_s=args.dt,
+                       integrator=args.integrator, heat_model=energetics_for(args.energetics, args.fiber),
+                       meta={"fiber": args.fiber})
     if not args.quiet:
         e = result.strain_amplitude_L0
+        if activation is None:
+            how = "maximal activation throughout"
+        else:
+            how = (f"stimulated from {args.phase:g} to {args.phase + args.duty:g} of each cycle ({args.fiber} activation "
+                   f"dynamics: tau_act {activation.tau_act_s:g} s, tau_deact {activation.tau_deact_s:g} s)")
         out.write(f"{args.fiber} work loop: {result.frequency_Hz:g} Hz, amplitude {e:g} L0 (L = {1 - e:g} to {1 + e:g} L0), "
-                  f"maximal activation throughout; dt = {args.dt:g} s ({args.integrator}), {result.cycles} cycles\n")
+                  f"{how}; dt = {args.dt:g} s ({args.integrator}), {result.cycles} cycles\n")
         out.write(f"{'cycle':>5} {'net work [mJ/g]':>16} {'[mN/mm²·L0]':>12} {'mean power [mW/g]':>18} "
                   f"{'heat [mJ/g]':>12}  periodic (estimated remaining change)\n")
         for k in range(result.cycles):

@@ -31,7 +31,7 @@ from hill_mj.energetics import HeatModel
 from hill_mj.clamps import Clamp, ClampError, ConstantVelocity, Isometric, check_lengths
 from hill_mj.model import INTEGRATORS, muscle
 from hill_mj.models import mtu
-from hill_mj.params import HillParams
+from hill_mj.params import Activation, HillParams
 from hill_mj.trace import ForceVelocityCurve, Trace
 
 __all__ = [
@@ -110,6 +110,9 @@ class Simulation:
         heat_model: a heat model of :mod:`hill_mj.energetics` (default: Hill 1938).
         load_mass, gravity_L0_s2: turn the rig for the isotonic experiment (see
             :func:`hill_mj.models.mtu.spec`); clamps still hold the length while they run.
+        activation: activation dynamics for the rig's muscle (with the lengthening branch, see
+            :func:`hill_mj.models.mtu.spec`); its excitation is then given to :meth:`run`. None
+            (the default): maximally active throughout.
         meta: labels copied into every Trace (e.g. ``fiber``, ``protocol``).
     """
 
@@ -122,6 +125,7 @@ class Simulation:
         heat_model: HeatModel | None = None,
         load_mass: float | None = None,
         gravity_L0_s2: float = 981.0,
+        activation: Activation | None = None,
         meta: dict | None = None,
     ):
         dt_s = _positive_finite("dt_s", dt_s, "s")
@@ -140,12 +144,12 @@ class Simulation:
         self.dt_s = dt_s
         self.integrator = integrator
         self.model = mtu.compile_model(params, timestep_s=dt_s, integrator=integrator, heat_model=heat_model,
-                                       load_mass=load_mass, gravity_L0_s2=gravity_L0_s2)
+                                       load_mass=load_mass, gravity_L0_s2=gravity_L0_s2, activation=activation)
         self.data = mujoco.MjData(self.model)
         self.muscle = muscle(self.model, mtu.MUSCLE)
         self.heat_model = self.muscle.heat_model
         self.meta = {"dt_s": dt_s, "integrator": integrator, "heat_model": self.heat_model.name, **(meta or {})}
-        self._chunks: list[tuple[np.ndarray, ...]] = []  # (time, L, CE shortening s, heat, v) per segment
+        self._chunks: list[tuple[np.ndarray, ...]] = []  # (time, L, CE shortening s, heat, v, A, u) per segment
         self._target_L0 = 1.0  # where the clamp has put the MTU at the current time
         self._max_deviation_L0 = 0.0
 
@@ -175,8 +179,13 @@ class Simulation:
         until_force_mN_mm2: float | None = None,
         until: Callable[[np.ndarray], bool] | None = None,
         check_every_steps: int | None = None,
+        excitation: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> bool:
         """Step for ``duration_s`` under ``clamp``, or until a stop condition holds.
+
+        ``excitation(times)`` (a muscle with activation dynamics only) gives the excitation u in
+        [0, 1] at each step's start; MuJoCo holds ctrl over the step. Without it the ctrl stays
+        as it is (0 from reset).
 
         ``until_force_mN_mm2`` stops at the first step after which the force has reached that
         value; ``until(force)`` is asked every ``check_every_steps`` steps with this segment's
@@ -193,6 +202,9 @@ class Simulation:
         check_lengths(p, times, L, clamp)
         velocity = np.diff(L) / -dt + 0.0  # shortening positive; + 0.0 turns -0.0 into 0.0
         qvel_next = -velocity
+        u = self._excitation(excitation, times[:-1])
+        a_rec = np.empty(n)
+        ctrl, j_act, k_act = memoryview(d.ctrl), self.muscle.activation_adr, self.muscle.actuator
         check = check_every_steps or max(10, int(round(STEADY_WINDOW_S / dt)))
 
         t_rec, s_rec, h_rec = np.empty(n), np.empty(n), np.empty(n)  # time, CE shortening, heat
@@ -207,7 +219,10 @@ class Simulation:
             for i in range(n):
                 qpos[j] = L[i]
                 qvel[jv] = qvel_next[i]
+                if excitation is not None:
+                    ctrl[k_act] = u[i]
                 t_rec[i], s_rec[i], h_rec[i] = d.time, act[ce], act[heat]
+                a_rec[i] = act[j_act] if j_act >= 0 else 1.0
                 mujoco.mj_step(m, d)
                 done = i + 1
                 dev = abs(qpos[j] - L[i + 1])
@@ -230,9 +245,11 @@ class Simulation:
             error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
         if error is not None:
             good, message = error
-            self._chunks.append((t_rec[:good], L[:good], s_rec[:good], h_rec[:good], velocity[:good]))
+            self._chunks.append((t_rec[:good], L[:good], s_rec[:good], h_rec[:good], velocity[:good], a_rec[:good],
+                                 u[:good]))
             raise SimulationError(message, self.trace(final=False))
-        self._chunks.append((t_rec[:done], L[:done], s_rec[:done], h_rec[:done], velocity[:done]))
+        self._chunks.append((t_rec[:done], L[:done], s_rec[:done], h_rec[:done], velocity[:done], a_rec[:done],
+                             u[:done]))
         self._target_L0 = float(L[done])
         self._max_deviation_L0 = max(self._max_deviation_L0, max_dev)
         return stopped
@@ -281,7 +298,9 @@ class Simulation:
                         stopped = True
                         break
         good = error[0] if error is not None else done
-        self._chunks.append((t_rec[:good], L_rec[:good], s_rec[:good], h_rec[:good], v_rec[:good]))
+        A, u = self._activation_now(), float(d.ctrl[mu.actuator])
+        self._chunks.append((t_rec[:good], L_rec[:good], s_rec[:good], h_rec[:good], v_rec[:good], np.full(good, A),
+                             np.full(good, u)))
         if error is not None:
             raise SimulationError(error[1], self.trace(final=False))
         self._target_L0 = float(qpos[j])
@@ -329,9 +348,14 @@ class Simulation:
                 )
         return None
 
-    def trace(self, *, final: bool = True, **meta) -> Trace:
-        """Everything sampled so far, plus (if ``final``) the current state, as a Trace."""
-        t, L, s, h, v = (np.concatenate([c[k] for c in self._chunks]) if self._chunks else np.empty(0) for k in range(5))
+    def trace(self, *, final: bool = True, ce_velocities: bool = True, **meta) -> Trace:
+        """Everything sampled so far, plus (if ``final``) the current state, as a Trace.
+
+        With activation dynamics the CE velocity of every sample is evaluated by the callback
+        (one mj_forward per sample); ``ce_velocities=False`` skips that, for a look at the run so
+        far: the Trace's ``ce_velocity_L0_s`` is then NaN."""
+        t, L, s, h, v, A, u = (np.concatenate([c[k] for c in self._chunks]) if self._chunks else np.empty(0)
+                               for k in range(7))
         if final:
             d, mu = self.data, self.muscle
             t = np.append(t, d.time)
@@ -339,6 +363,9 @@ class Simulation:
             s = np.append(s, d.act[mu.ce_adr])
             h = np.append(h, d.act[mu.heat_adr])
             v = np.append(v, v[-1] if len(v) else 0.0)
+            A = np.append(A, self._activation_now())
+            u = np.append(u, u[-1] if len(u) else float(d.ctrl[mu.actuator]))
+        activated = self.muscle.activation is not None
         return Trace(
             params=self.params,
             time_s=t,
@@ -349,7 +376,44 @@ class Simulation:
             heat_density=h,
             meta={**self.meta, "clamp_max_deviation_L0": self._max_deviation_L0, **meta},
             heat_model=self.heat_model,
+            activation=A if activated else None,
+            excitation=u if activated else None,
+            ce_velocity_samples=(self._ce_velocities(L, v, s, h, A, u) if ce_velocities else np.full(len(L), np.nan))
+            if activated else None,
         )
+
+    def _activation_now(self) -> float:
+        mu = self.muscle
+        return float(self.data.act[mu.activation_adr]) if mu.activation_adr >= 0 else 1.0
+
+    def _excitation(self, excitation: Callable[[np.ndarray], np.ndarray] | None, times: np.ndarray) -> np.ndarray:
+        """The excitation at each step start, checked; the current ctrl where none is given."""
+        if excitation is None:
+            return np.full(len(times), float(self.data.ctrl[self.muscle.actuator]))
+        if self.muscle.activation is None:
+            raise ProtocolError("an excitation was given, but the rig's muscle has no activation dynamics (it is "
+                                "maximally active throughout): create the Simulation with activation=...")
+        u = np.asarray(excitation(times), dtype=float)
+        if u.shape != times.shape or not np.all((u >= 0.0) & (u <= 1.0)):
+            raise ProtocolError(f"the excitation must give one value in [0, 1] per time (shape {times.shape}), got "
+                                f"shape {u.shape}" + (f", values {u.min():g} to {u.max():g}" if u.size else ""))
+        return u
+
+    def _ce_velocities(self, L, v, s, h, A, u) -> np.ndarray:
+        """CE shortening velocity at each sample as the callback computes it (activation, lengthening branch), L0/s."""
+        m, mu = self.model, self.muscle
+        d = mujoco.MjData(m)
+        j = m.jnt_qposadr[m.joint(mtu.JOINT).id]
+        jv = m.jnt_dofadr[m.joint(mtu.JOINT).id]
+        out = np.empty(len(L))
+        with actuator.installed():
+            for i in range(len(L)):
+                d.qpos[j], d.qvel[jv] = L[i], -v[i]
+                d.act[mu.ce_adr], d.act[mu.heat_adr], d.act[mu.activation_adr] = s[i], h[i], A[i]
+                d.ctrl[mu.actuator] = u[i]
+                mujoco.mj_forward(m, d)
+                out[i] = d.act_dot[mu.ce_adr]
+        return out
 
 
 # --- protocols -------------------------------------------------------------------------------

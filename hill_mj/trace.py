@@ -27,6 +27,8 @@ TRACE_COLUMNS = (
     "heat_mJ_g",
     "power_mW_g",
 )
+#: Further CSV columns of a time series with activation dynamics (dimensionless, in [0, 1]).
+ACTIVATION_COLUMNS = ("activation", "excitation")
 #: CSV columns of a force–velocity table, in order.
 FORCE_VELOCITY_COLUMNS = ("velocity_L0_s", "velocity_rel", "force_mN_mm2", "force_rel", "power_mW_g")
 
@@ -60,6 +62,17 @@ class Trace:
     heat_density: np.ndarray  # mN/mm²·L0 (kJ/m³), as MuJoCo integrated it in d.act
     meta: dict[str, Any] = dataclasses.field(default_factory=dict)
     heat_model: energetics.HeatModel = dataclasses.field(default_factory=energetics.Hill1938)
+    #: With activation dynamics: the activation A and the excitation u (held over the step that
+    #: follows) at each sample, and the CE velocity as the callback computed it; None: maximal
+    #: activation, Hill's hyperbola.
+    activation: np.ndarray | None = None
+    excitation: np.ndarray | None = None
+    ce_velocity_samples: np.ndarray | None = None
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The CSV's columns: :data:`TRACE_COLUMNS`, and ``activation``, ``excitation`` with activation dynamics."""
+        return TRACE_COLUMNS + (ACTIVATION_COLUMNS if self.activation is not None else ())
 
     # --- derived, all in the units their names carry -------------------------------------------
     @property
@@ -68,7 +81,10 @@ class Trace:
 
     @property
     def ce_velocity_L0_s(self) -> np.ndarray:
-        """CE shortening velocity on Hill's curve at the sampled force, L0/s."""
+        """CE shortening velocity, L0/s: on Hill's curve at the sampled force, or with activation
+        dynamics as the callback computed it at the sample."""
+        if self.ce_velocity_samples is not None:
+            return self.ce_velocity_samples
         return hill.ce_velocity(self.params, self.force_mN_mm2)
 
     @property
@@ -79,7 +95,8 @@ class Trace:
     @property
     def heat_rate_mW_g(self) -> np.ndarray:
         """Heat rate of the run's heat model at the sampled CE velocity (Hill 1938: k + a v_ce), mW/g."""
-        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s))
+        A = 1.0 if self.activation is None else self.activation
+        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s, A))
 
     @property
     def power_mW_g(self) -> np.ndarray:
@@ -118,14 +135,14 @@ class Trace:
         return len(self.time_s)
 
     def column(self, name: str) -> np.ndarray:
-        """One of :data:`TRACE_COLUMNS` by name."""
-        if name not in TRACE_COLUMNS:
-            raise KeyError(f"unknown trace column {name!r}; columns are {', '.join(TRACE_COLUMNS)}")
+        """One of :attr:`columns` by name."""
+        if name not in self.columns:
+            raise KeyError(f"unknown trace column {name!r}; columns are {', '.join(self.columns)}")
         return np.asarray(getattr(self, name))
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write :data:`TRACE_COLUMNS` to ``path`` atomically."""
-        return _write_csv(path, TRACE_COLUMNS, [self.column(c) for c in TRACE_COLUMNS], "time-series CSV")
+        """Write :attr:`columns` to ``path`` atomically."""
+        return _write_csv(path, self.columns, [self.column(c) for c in self.columns], "time-series CSV")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -8,9 +8,13 @@ RK4). Positive net work is work the muscle did on the clamp: its force–length 
 anticlockwise (higher force while shortening than while lengthening); a loop that runs clockwise
 absorbs work (negative net work).
 
-The rig's muscle has no activation dynamics: it is maximally active throughout every cycle, as in
-every other protocol here, so the stimulus phase and duty of Josephson's experiments do not
-exist for it and :func:`work_loop` refuses them. A fully active Hill muscle absorbs work in a
+By default the rig's muscle has no activation dynamics: it is maximally active throughout every
+cycle, as in every other protocol here, and :func:`work_loop` refuses a stimulus phase or duty.
+Given activation dynamics (``activation=``), it is stimulated as in Josephson's experiments: the
+excitation is 1 for ``duty`` of each cycle from ``phase`` of the cycle after its start (both
+fractions of the cycle; the cycle starts at L0 lengthening, so phase 0.25 is at peak length, the
+onset of shortening), else 0; such a muscle can relax, so it also gets the lengthening branch of
+:func:`hill_mj.model.add_muscle` (a relaxed CE follows a stretch). A fully active Hill muscle absorbs work in a
 sinusoidal loop: the CE's force is higher while it lengthens than while it shortens. For small
 amplitudes it is a Maxwell element, a dashpot of (a + P0)/b in series with the SE's spring alpha,
 whose net work per cycle is -pi e² alpha w tau / (1 + (w tau)²), w = 2 pi f, tau = (a + P0)/(b alpha)
@@ -43,7 +47,7 @@ import numpy as np
 from hill_mj import energetics
 from hill_mj.clamps import Sinusoid
 from hill_mj.energetics import HeatModel
-from hill_mj.params import HillParams
+from hill_mj.params import Activation, HillParams
 from hill_mj.protocols import DEFAULT_DT_S, DEFAULT_INTEGRATOR, NotSettledError, ProtocolError, Simulation
 from hill_mj.trace import Trace, _write_csv
 
@@ -51,6 +55,7 @@ __all__ = [
     "WorkLoop",
     "work_loop",
     "maxwell_net_work",
+    "stimulus_excitation",
     "WORK_LOOP_COLUMNS",
     "DEFAULT_PERIODIC_RTOL",
     "NET_WORK_FLOOR",
@@ -268,6 +273,15 @@ def _cycle_table(trace: Trace, period_s: float, cycles: int) -> tuple[np.ndarray
     return bounds[:-1], net, g, np.diff(heat), _periodic_errors(net, g)
 
 
+def stimulus_excitation(time_s: np.ndarray, frequency_Hz: float, phase: float, duty: float) -> np.ndarray:
+    """Josephson's stimulus: 1 from phase × period after each cycle's start for duty × period, else 0.
+
+    Times within 1e-9 of a cycle of an edge count as past it (so that edges at whole steps are
+    not lost to the rounding of the step times)."""
+    x = np.mod(np.asarray(time_s, dtype=float) * frequency_Hz - phase + 1e-9, 1.0)
+    return (x < duty).astype(float)
+
+
 def _number(name: str, value: object, unit: str, low: float, high: float, *, low_open: bool = True,
             high_open: bool = True) -> float:
     ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
@@ -286,6 +300,7 @@ def work_loop(
     frequency_Hz: float,
     strain_amplitude_L0: float,
     cycles: int | None = None,
+    activation: Activation | None = None,
     phase: float | None = None,
     duty: float | None = None,
     periodic_rtol: float = DEFAULT_PERIODIC_RTOL,
@@ -294,7 +309,8 @@ def work_loop(
     heat_model: HeatModel | None = None,
     meta: dict | None = None,
 ) -> WorkLoop:
-    """Josephson's work loop on the MTU rig: sinusoidal length about L0 from rest, maximal activation.
+    """Josephson's work loop on the MTU rig: sinusoidal length about L0 from rest, stimulated in phase
+    with it or (without ``activation``) maximally active throughout.
 
     Args:
         frequency_Hz: cycle frequency, Hz (> 0; a cycle must span at least
@@ -304,8 +320,14 @@ def work_loop(
             have no length left.
         cycles: how many cycles to run (at least :data:`MIN_CYCLES`); None runs until the net work
             is periodic (see the module docstring), at most :data:`MAX_CYCLES`.
-        phase, duty: the stimulus phase and duty of Josephson's experiments. The rig's muscle has
-            no activation dynamics (it is maximally active throughout), so both must be None.
+        activation: activation dynamics for the muscle (e.g. ``hill_mj.ACTIVATION_PRESETS["edl"]``),
+            which then also gets the lengthening branch (:func:`hill_mj.models.mtu.spec`); None (the
+            default): no activation dynamics, the muscle maximally active throughout every cycle.
+        phase, duty: with ``activation`` (and only then), both required. Each cycle the excitation is 1
+            from ``phase`` × period after the cycle's start (L0, lengthening; 0.25 is peak length, the
+            onset of shortening) for ``duty`` × period, else 0. phase in [0, 1), duty in (0, 1]. The
+            excitation is sampled at each step's start and held over the step (MuJoCo's ctrl), so the
+            stimulus edges fall on the first steps at or after those times.
         periodic_rtol: tolerance of the periodicity test, relative to a cycle's net work, in (0, 1).
         dt_s, integrator, heat_model, meta: as for :class:`hill_mj.protocols.Simulation`.
 
@@ -316,13 +338,23 @@ def work_loop(
     if not isinstance(params, HillParams):
         raise TypeError(f"work_loop: params must be a HillParams (e.g. hill_mj.preset('soleus')), got "
                         f"{type(params).__name__} {params!r}")
-    for name, value in (("phase", phase), ("duty", duty)):
-        if value is not None:
-            raise ProtocolError(
-                f"{name} = {value!r}: the MTU rig's muscle has no activation dynamics (it is maximally active "
-                f"throughout every cycle), so there is no stimulus whose phase or duty could be set; leave "
-                f"phase and duty unset"
-            )
+    if activation is None:
+        for name, value in (("phase", phase), ("duty", duty)):
+            if value is not None:
+                raise ProtocolError(
+                    f"{name} = {value!r}: without activation dynamics the MTU rig's muscle is maximally active "
+                    f"throughout every cycle, so there is no stimulus whose phase or duty could be set; leave "
+                    f"phase and duty unset, or give activation= (e.g. hill_mj.ACTIVATION_PRESETS['soleus'])"
+                )
+    else:
+        if not isinstance(activation, Activation):
+            raise TypeError(f"work_loop: activation must be a hill_mj.Activation or None, got "
+                            f"{type(activation).__name__}")
+        if phase is None or duty is None:
+            raise ProtocolError(f"phase = {phase!r}, duty = {duty!r}: a stimulated work loop (activation given) needs "
+                                f"both, as fractions of the cycle: phase in [0, 1), duty in (0, 1]")
+        phase = _number("phase", phase, "of the cycle", 0.0, 1.0, low_open=False)
+        duty = _number("duty", duty, "of the cycle", 0.0, 1.0, high_open=False)
     f = _number("frequency_Hz", frequency_Hz, "Hz", 0.0, math.inf)
     limit = 1.0 - params.Lse0_L0
     try:
@@ -352,16 +384,19 @@ def work_loop(
         )
 
     clamp = Sinusoid(f, amplitude)
-    sim = Simulation(params, dt_s=dt, integrator=integrator, heat_model=heat_model,
+    stimulus = None if activation is None else {"phase": phase, "duty": duty, "tau_act_s": activation.tau_act_s,
+                                                "tau_deact_s": activation.tau_deact_s}
+    sim = Simulation(params, dt_s=dt, integrator=integrator, heat_model=heat_model, activation=activation,
                      meta={"protocol": "work_loop", "frequency_Hz": f, "strain_amplitude_L0": amplitude,
-                           **(meta or {})})
+                           "stimulus": stimulus, **(meta or {})})
+    excitation = None if activation is None else (lambda t: stimulus_excitation(t, f, phase, duty))
     done = 0
     for k in range(1, most + 1):
         target = math.ceil(k * period / dt - 1e-9)  # the first sample at or after the cycle's end
-        sim.run(clamp, (target - done) * dt)
+        sim.run(clamp, (target - done) * dt, excitation=excitation)
         done = target
         if cycles is None and k >= MIN_CYCLES:
-            *_, errors = _cycle_table(sim.trace(), period, k)
+            *_, errors = _cycle_table(sim.trace(ce_velocities=False), period, k)
             if errors[-1] <= rtol and errors[-2] <= 10 * rtol:
                 break
     trace = sim.trace()

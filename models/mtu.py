@@ -7,8 +7,8 @@ from pathlib import Path
 import mujoco
 
 from hill_mj.energetics import HeatModel
-from hill_mj.model import INTEGRATORS, add_muscle
-from hill_mj.params import HillParams
+from hill_mj.model import ECCENTRIC_FORCE_RATIO, INTEGRATORS, add_muscle
+from hill_mj.params import Activation, HillParams
 
 __all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "spec", "compile_model"]
 
@@ -27,6 +27,7 @@ def spec(
     heat_model: HeatModel | None = None,
     load_mass: float | None = None,
     gravity_L0_s2: float = 981.0,
+    activation: Activation | None = None,
 ) -> mujoco.MjSpec:
     """The rig as an MjSpec, with a Hill muscle of ``params`` (and ``heat_model``, default Hill 1938)
     on its tendon and a ``rest`` key.
@@ -36,6 +37,11 @@ def spec(
     end, under gravity ``gravity_L0_s2`` (981 L0/s² is 9.81 m/s² for an MTU of L0 = 1 cm, the size
     of a mouse soleus), and the clamp motor's armature is gone, so the muscle lifts a load of
     load_mass × gravity mN/mm².
+
+    With ``activation`` the muscle has activation dynamics (its ctrl is the excitation) and, as a
+    muscle that can relax must, the lengthening branch of :func:`hill_mj.model.add_muscle`
+    (``eccentric_force_ratio`` = :data:`~hill_mj.model.ECCENTRIC_FORCE_RATIO`); without it (the
+    default) the muscle is maximally active throughout, with Hill's hyperbola for lengthening too.
     """
     if not (isinstance(timestep_s, (int, float)) and 0 < timestep_s < float("inf")):
         raise ValueError(f"timestep_s = {timestep_s!r} s: must be positive and finite")
@@ -54,7 +60,8 @@ def spec(
         joint.armature = 0.0
         s.geom("end").mass = float(load_mass)
         s.option.gravity = [0, 0, -float(gravity_L0_s2)]
-    add_muscle(s, params, name=MUSCLE, tendon=TENDON, length_ref_L0=1.0, heat_model=heat_model)
+    add_muscle(s, params, name=MUSCLE, tendon=TENDON, length_ref_L0=1.0, heat_model=heat_model, activation=activation,
+               eccentric_force_ratio=ECCENTRIC_FORCE_RATIO if activation is not None else 0.0)
     s.add_key(name=REST_KEY, qpos=[1.0])
     return s
 

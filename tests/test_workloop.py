@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 import hill_mj
 from hill_mj import NotSettledError, ProtocolError, energetics
 from hill_mj.cli import main
-from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, WORK_LOOP_COLUMNS, maxwell_net_work, work_loop
+from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, WORK_LOOP_COLUMNS, maxwell_net_work, stimulus_excitation, work_loop
 
 #: (fiber, frequency Hz, strain amplitude L0): slow and fast fibre, several frequencies and amplitudes.
 LOOPS = [("soleus", 10.0, 0.05), ("soleus", 2.0, 0.05), ("edl", 10.0, 0.05), ("edl", 5.0, 0.02)]
@@ -188,8 +188,9 @@ def test_units_and_columns():
     (dict(cycles=3), ProtocolError, r"cycles = 3: must be None \(until periodic\) or an integer in \[4, 200\]"),
     (dict(cycles=4.0), ProtocolError, r"cycles = 4\.0"),
     (dict(cycles=201), ProtocolError, r"cycles = 201"),
-    (dict(phase=0.1), ProtocolError, r"phase = 0\.1: the MTU rig's muscle has no activation dynamics"),
-    (dict(duty=0.5), ProtocolError, r"duty = 0\.5: the MTU rig's muscle has no activation dynamics .* leave phase and duty unset"),
+    (dict(phase=0.1), ProtocolError, r"phase = 0\.1: without activation dynamics the MTU rig's muscle is maximally active"),
+    (dict(duty=0.5), ProtocolError, r"duty = 0\.5: without activation dynamics .* leave phase and duty unset, or give "
+                                    r"activation="),
     (dict(periodic_rtol=0.0), ProtocolError, r"periodic_rtol = 0\.0: must be a finite number in \(0, 1\)"),
     (dict(dt_s=-1e-3), ProtocolError, r"dt_s = -0\.001 s"),
     (dict(frequency_Hz=0.01, cycles=200), ProtocolError, r"200 cycles at 0\.01 Hz .* 20,000,000 steps, more than 5,000,000"),
@@ -206,6 +207,114 @@ def test_bad_arguments_are_refused(kwargs, error, match):
 def test_a_preset_name_is_not_a_params():
     with pytest.raises(TypeError, match=r"params must be a HillParams \(e\.g\. hill_mj\.preset\('soleus'\)\), got str"):
         work_loop("soleus", frequency_Hz=5.0, strain_amplitude_L0=0.05)
+
+
+# --- stimulated loops (activation dynamics) ---------------------------------------------------------
+
+#: add_muscle's lengthening branch (its docstring): plateau F, yield time constant, speed limit in Vmax.
+ECCENTRIC_PLATEAU, YIELD_TIME_S, SPEED_LIMIT_VMAX = 1.8, 0.005, 10.0
+
+
+def stimulated_reference(p, act, f, e, phase, duty, first_cycle, s0, A0, cycles):
+    """Net work per cycle of a stimulated loop by DOP853 from the state (s0, A0) at the start of cycle
+    ``first_cycle`` (0-based): ds/dt = v_ce, dW/dt = -P dL/dt and Millard's dA/dt = (u - A)/tau, with the
+    CE law of add_muscle's docstring (Hill's hyperbola below q P0, q = A; above it the lengthening branch
+    v_e (q P0 - P)/(F q P0 - P), v_e = b (F - 1) q P0/(a + q P0), never below the yield floor
+    -max(dL/dt, 0) - (P - q P0)/(alpha tau_y)); integrated piecewise between the stimulus edges."""
+    w = 2 * math.pi * f
+    alpha, P0, a, b = p.alpha_mN_mm2_per_L0, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s
+    vcap = SPEED_LIMIT_VMAX * p.Vmax_L0_s
+
+    def rhs(t, y, u):
+        s, _, A = y
+        L, dL = 1 + e * math.sin(w * t), e * w * math.cos(w * t)
+        P = max(alpha * (L - 1 + s), 0.0)
+        q = min(max(A, 0.0), 1.0)
+        qP0 = q * P0
+        if P > qP0:
+            floor = -max(dL, 0.0) - (P - qP0) / (alpha * YIELD_TIME_S)
+            den = ECCENTRIC_PLATEAU * qP0 - P
+            v = b * (ECCENTRIC_PLATEAU - 1) * qP0 / (a + qP0) * (qP0 - P) / den if den > 0 else floor
+            v = max(v, floor)
+        else:
+            v = b * (qP0 - P) / (a + P)
+        v = min(max(v, -vcap), vcap)
+        tau = act.tau_act_s * (0.5 + 1.5 * q) if u > A else act.tau_deact_s / (0.5 + 1.5 * q)
+        return [v, -P * dL, (u - A) / tau]
+
+    T = 1 / f
+    end = (first_cycle + cycles) * T
+    edges = sorted({T * (first_cycle + k + x) for k in range(cycles + 1) for x in (0.0, phase, (phase + duty) % 1.0)})
+    edges = [x for x in edges if x <= end + 1e-12]
+    y, work = [s0, 0.0, A0], [0.0]
+    for t0, t1 in zip(edges[:-1], edges[1:]):
+        u = 1.0 if (t0 / T - phase + 1e-9) % 1.0 < duty else 0.0
+        sol = solve_ivp(rhs, (t0, t1), y, args=(u,), method="DOP853", rtol=1e-10, atol=1e-12)
+        assert sol.success
+        y = sol.y[:, -1]
+        if abs(t1 / T - round(t1 / T)) < 1e-9:
+            work.append(y[1])
+    return np.diff(work)
+
+
+#: (fiber, Hz, amplitude, phase, duty, sign of the net work): stimulated mostly while shortening (positive
+#: work) or while being stretched (negative).
+STIMULATED = [("edl", 5.0, 0.05, 0.1, 0.4, 1), ("edl", 5.0, 0.05, 0.5, 0.4, -1), ("edl", 10.0, 0.05, 0.2, 0.3, -1),
+              ("soleus", 2.0, 0.03, 0.05, 0.3, 1)]
+
+
+@pytest.mark.parametrize("loop", STIMULATED, ids=lambda x: "-".join(map(str, x)))
+@pytest.mark.parametrize("dt", [1e-3, 1e-4])
+def test_stimulated_net_work_matches_the_independent_solver(loop, dt):
+    """RK4: cycles 2-4 within 0.5 % of DOP853 started from MuJoCo's state at the start of cycle 2 (measured
+    2.3e-4 at 1 ms, 1e-5 at 0.1 ms). The first cycle starts from a fully relaxed muscle, whose SE force
+    sits at P = 0, where the relaxed CE's law jumps (the CE follows a stretch only once P > 0): there any
+    fixed step is first order (6 % of that cycle's small net work at 1 ms for EDL at 10 Hz, 0.7 % at 0.1 ms)."""
+    fiber, f, e, phase, duty, sign = loop
+    p, act = hill_mj.preset(fiber), hill_mj.ACTIVATION_PRESETS[fiber]
+    result = work_loop(p, frequency_Hz=f, strain_amplitude_L0=e, activation=act, phase=phase, duty=duty, cycles=4,
+                       dt_s=dt)
+    tr = result.trace
+    i = result.cycle_samples(1).start
+    net = stimulated_reference(p, act, f, e, phase, duty, 1, p.Lce0_L0 - tr.ce_length_L0[i], tr.activation[i], 3)
+    np.testing.assert_allclose(result.net_work_mN_mm2_L0[1:], net, rtol=NET_WORK_RTOL)
+    assert np.all(np.sign(net) == sign)
+
+
+def test_stimulus_and_the_trace_of_a_stimulated_loop(tmp_path):
+    """The excitation is 1 for duty of each cycle from phase on, sampled at step starts; the trace carries
+    the activation and excitation, and its CE velocity is the callback's (under Euler, the CE length moves
+    by exactly dt × it each step)."""
+    p, act = hill_mj.preset("edl"), hill_mj.ACTIVATION_PRESETS["edl"]
+    result = work_loop(p, frequency_Hz=10.0, strain_amplitude_L0=0.05, activation=act, phase=0.2, duty=0.3,
+                       cycles=4, integrator="euler")
+    tr = result.trace
+    u = tr.excitation[:-1].reshape(4, 100)
+    np.testing.assert_array_equal(u, np.tile((np.arange(100) >= 20) & (np.arange(100) < 50), (4, 1)))
+    np.testing.assert_array_equal(stimulus_excitation(np.array([0.0, 0.02, 0.0499, 0.05, 0.12]), 10.0, 0.2, 0.3),
+                                  [0, 1, 1, 0, 1])
+    assert tr.activation[0] == 0.0 and 0.8 < tr.activation.max() < 1.0
+    np.testing.assert_allclose(-np.diff(tr.ce_length_L0), 1e-3 * tr.ce_velocity_L0_s[:-1], rtol=1e-9, atol=1e-13)
+    header = open(tr.to_csv(tmp_path / "t.csv")).readline().strip().split(",")
+    assert header[-2:] == ["activation", "excitation"]
+    assert result.meta["stimulus"] == {"phase": 0.2, "duty": 0.3, "tau_act_s": 0.01, "tau_deact_s": 0.04}
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(phase=0.1), r"phase = 0\.1, duty = None: a stimulated work loop \(activation given\) needs both"),
+    (dict(duty=0.5), r"phase = None, duty = 0\.5"),
+    (dict(phase=1.0, duty=0.5), r"phase = 1\.0 of the cycle: must be a finite number in \[0, 1\)"),
+    (dict(phase=-0.1, duty=0.5), r"phase = -0\.1 of the cycle"),
+    (dict(phase=0.1, duty=0.0), r"duty = 0\.0 of the cycle: must be a finite number in \(0, 1\]"),
+    (dict(phase=0.1, duty=1.5), r"duty = 1\.5 of the cycle"),
+])
+def test_bad_stimuli_are_refused(kwargs, match):
+    with pytest.raises(ProtocolError, match=match):
+        work_loop(hill_mj.preset("edl"), frequency_Hz=5.0, strain_amplitude_L0=0.05,
+                  activation=hill_mj.ACTIVATION_PRESETS["edl"], **kwargs)
+    with pytest.raises(TypeError, match="activation must be a hill_mj.Activation or None, got str"):
+        work_loop(hill_mj.preset("edl"), frequency_Hz=5.0, strain_amplitude_L0=0.05, activation="edl", phase=0.1,
+                  duty=0.5)
 
 
 # --- the command line ------------------------------------------------------------------------------
@@ -234,6 +343,17 @@ def test_cli_work_loop(tmp_path):
         assert path.stat().st_size > 0, path
 
 
+def test_cli_stimulated_work_loop():
+    code, out, err = run("work-loop", "--fiber", "edl", "--frequency", "5", "--amplitude", "0.05", "--phase", "0.1",
+                         "--duty", "0.4")
+    assert code == 0, err
+    act = hill_mj.ACTIVATION_PRESETS["edl"]
+    expected = work_loop(hill_mj.preset("edl"), frequency_Hz=5.0, strain_amplitude_L0=0.05, activation=act, phase=0.1,
+                         duty=0.4)
+    assert f"net work {expected.steady_net_work_mJ_g:.5g} mJ/g" in out and "done by the muscle" in out
+    assert "stimulated from 0.1 to 0.5 of each cycle" in out and "tau_act 0.01 s, tau_deact 0.04 s" in out
+
+
 def test_cli_marks_a_loop_that_is_not_periodic():
     code, out, err = run("work-loop", "--fiber", "soleus", "--frequency", "10", "--amplitude", "0.05", "--cycles", "4")
     assert code == 0, err
@@ -243,7 +363,7 @@ def test_cli_marks_a_loop_that_is_not_periodic():
 @pytest.mark.parametrize("argv, match", [
     (["--frequency", "0"], r"frequency_Hz = 0\.0 Hz: must be a finite number in \(0, inf\)"),
     (["--amplitude", "0.8"], r"strain_amplitude_L0 = 0\.8 L0"),
-    (["--phase", "0.25"], r"phase = 0\.25: the MTU rig's muscle has no activation dynamics"),
+    (["--phase", "0.25"], r"phase = 0\.25, duty = None: a stimulated work loop \(activation given\) needs both"),
     (["--cycles", "2"], r"cycles = 2"),
     (["--set", "b=-1"], r"HillParams\.b_L0_s = -1\.0"),
     (["--csv", "x.csv", "--trace-csv", "x.csv"], r"--csv and --trace-csv are the same file"),
