@@ -86,6 +86,10 @@ def plot_work_loop(result, path: str | os.PathLike, *, title: str | None = None)
     work, power = result.net_work_mJ_g[-1], result.mean_power_mW_g[-1]
     periodic = "periodic" if result.steady else "NOT periodic"
     ax_l.plot(L, P, color="tab:red", lw=1.6, label=f"cycle {result.cycles} ({periodic})")
+    if tr.excitation is not None:  # the stimulated part of the last cycle
+        on = tr.excitation[sl] > 0
+        ax_l.plot(np.where(on, L, np.nan), np.where(on, P, np.nan), color="k", lw=4, alpha=0.45, solid_capstyle="butt",
+                  label="stimulus on")
     for fraction in (0.125, 0.375, 0.625, 0.875):  # arrows along the last cycle's direction
         i = int(fraction * (len(L) - 1))
         j = min(i + max(1, len(L) // 40), len(L) - 1)
@@ -108,14 +112,18 @@ def plot_work_loop(result, path: str | os.PathLike, *, title: str | None = None)
     ax_w.plot(cycles[~ok], result.net_work_mJ_g[~ok], "o", mfc="white", color="tab:blue", label="not periodic")
     ax_w.axhline(0.0, color="k", lw=0.6)
     ax_w.set_xlabel("cycle")
+    ax_w.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax_w.set_ylabel("net work per cycle [mJ/g]  (> 0: done by the muscle)")
     w_low, w_high = min(0.0, float(result.net_work_mJ_g.min())), max(0.0, float(result.net_work_mJ_g.max()))
     span = (w_high - w_low) or 1.0
     ax_w.set_ylim(w_low - 0.3 * span, w_high + 0.1 * span)  # room for the legend below the points
     ax_w.legend(loc="lower right", fontsize=8)
     m = result.meta
+    stimulus = m.get("stimulus")
+    how = ("maximal activation" if not stimulus else
+           f"stimulated {stimulus['phase']:g}–{stimulus['phase'] + stimulus['duty']:g} of the cycle")
     fig.suptitle(title or f"{m.get('fiber', '')} work loop: {result.frequency_Hz:g} Hz, amplitude "
-                          f"{result.strain_amplitude_L0:g} L0, maximal activation, dt = {m['dt_s']:g} s "
+                          f"{result.strain_amplitude_L0:g} L0, {how}, dt = {m['dt_s']:g} s "
                           f"({m['integrator']})".strip(), y=1.04)
     return save_figure(fig, path)
 
