@@ -371,11 +371,11 @@ def work_loop(
             f"least {MIN_STEPS_PER_CYCLE} are needed: lower the frequency to at most "
             f"{1.0 / (MIN_STEPS_PER_CYCLE * dt):.4g} Hz or use dt_s <= {period / MIN_STEPS_PER_CYCLE:.3g} s"
         )
-    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int) or not
+    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or not
                                MIN_CYCLES <= cycles <= MAX_CYCLES):
         raise ProtocolError(f"cycles = {cycles!r}: must be None (until periodic) or an integer in "
                             f"[{MIN_CYCLES}, {MAX_CYCLES}]")
-    most = MAX_CYCLES if cycles is None else cycles
+    most = MAX_CYCLES if cycles is None else int(cycles)
     steps = math.ceil(most * period / dt)
     if steps > MAX_STEPS:
         raise ProtocolError(

@@ -204,6 +204,16 @@ def test_bad_arguments_are_refused(kwargs, error, match):
         work_loop(hill_mj.preset("soleus"), **args)
 
 
+def test_an_excitation_needs_activation_dynamics():
+    sim = hill_mj.Simulation(hill_mj.preset("edl"))
+    with pytest.raises(ProtocolError, match="an excitation was given, but the rig's muscle has no activation dynamics"):
+        sim.run(hill_mj.Sinusoid(5.0, 0.05), 0.1, excitation=lambda t: np.ones_like(t))
+    sim = hill_mj.Simulation(hill_mj.preset("edl"), activation=hill_mj.ACTIVATION_PRESETS["edl"])
+    with pytest.raises(ProtocolError, match=r"one value in \[0, 1\] per time .* values 2 to 2"):
+        sim.run(hill_mj.Sinusoid(5.0, 0.05), 0.1, excitation=lambda t: np.full_like(t, 2.0))
+    assert work_loop(hill_mj.preset("edl"), frequency_Hz=5.0, strain_amplitude_L0=0.05, cycles=np.int64(4)).cycles == 4
+
+
 def test_a_preset_name_is_not_a_params():
     with pytest.raises(TypeError, match=r"params must be a HillParams \(e\.g\. hill_mj\.preset\('soleus'\)\), got str"):
         work_loop("soleus", frequency_Hz=5.0, strain_amplitude_L0=0.05)
