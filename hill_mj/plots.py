@@ -26,7 +26,7 @@ from hill_mj.trace import ForceVelocityCurve, Trace  # noqa: E402
 
 __all__ = [
     "save_figure", "finish",
-    "draw_trace", "plot_trace", "draw_force_velocity", "plot_force_velocity", "draw_fit", "plot_fit",
+    "draw_trace", "plot_trace", "draw_force_velocity", "plot_force_velocity", "draw_fit", "plot_fit", "draw_work_loop", "plot_work_loop",
     "draw_figure2", "figure2_force_velocity", "draw_figure3", "figure3_power_velocity",
     "draw_figure4", "figure4_isometric", "draw_figure5", "figure5_energetics",
 ]
@@ -129,6 +129,62 @@ def draw_fit(fit, *, title: str = "Hill hyperbola fitted to force–velocity dat
 def plot_fit(fit, path: str | os.PathLike, *, title: str = "Hill hyperbola fitted to force–velocity data") -> Path:
     """:func:`draw_fit` saved to ``path``."""
     return save_figure(draw_fit(fit, title=title), path)
+
+
+def draw_work_loop(result, *, title: str | None = None) -> plt.Figure:
+    """A work loop (:class:`hill_mj.workloop.WorkLoop`): force against MTU length, every cycle (the last in
+    colour, arrows along its direction, the sign of its net work labelled), and the net work per cycle."""
+    tr = result.trace
+    fig, (ax_l, ax_w) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1.25, 1]})
+    if result.cycles > 1:  # the earlier cycles as one line, broken between cycles
+        pieces = [(tr.length_L0[result.cycle_samples(k)], tr.force_mN_mm2[result.cycle_samples(k)])
+                  for k in range(result.cycles - 1)]
+        ax_l.plot(np.concatenate([np.append(L, np.nan) for L, _ in pieces]),
+                  np.concatenate([np.append(P, np.nan) for _, P in pieces]), color="0.75", lw=0.8,
+                  label="earlier cycles")
+    sl = result.cycle_samples(-1)
+    L, P = tr.length_L0[sl], tr.force_mN_mm2[sl]
+    work, power = result.net_work_mJ_g[-1], result.mean_power_mW_g[-1]
+    periodic = "periodic" if result.steady else "NOT periodic"
+    ax_l.plot(L, P, color="tab:red", lw=1.6, label=f"cycle {result.cycles} ({periodic})")
+    if tr.excitation is not None:  # the stimulated part of the last cycle
+        on = tr.excitation[sl] > 0
+        ax_l.plot(np.where(on, L, np.nan), np.where(on, P, np.nan), color="k", lw=4, alpha=0.45, solid_capstyle="butt",
+                  label="stimulus on")
+    for fraction in (0.125, 0.375, 0.625, 0.875):  # arrows along the last cycle's direction
+        i = int(fraction * (len(L) - 1))
+        j = min(i + max(1, len(L) // 40), len(L) - 1)
+        ax_l.annotate("", xy=(L[j], P[j]), xytext=(L[i], P[i]),
+                      arrowprops=dict(arrowstyle="-|>", color="tab:red", lw=1.4, mutation_scale=14))
+    ax_l.plot([L[0]], [P[0]], "o", color="tab:red", ms=5, label="cycle start (L0, lengthening)")
+    sense = ("anticlockwise: net work done by the muscle" if work > 0 else
+             "clockwise: net work absorbed by the muscle")
+    ax_l.set_title(f"{sense}\nnet work {work:.4g} mJ/g, mean power {power:.4g} mW/g (cycle {result.cycles})",
+                   fontsize=9)
+    ax_l.set_xlabel("MTU length L [L0]")
+    ax_l.set_ylabel("force P [mN/mm²]")
+    ok = result.periodic
+    cycles = result.cycle
+    ax_w.plot(cycles, result.net_work_mJ_g, "-", color="0.6", lw=0.8, label="net work, cycle by cycle")
+    ax_w.plot(cycles[ok], result.net_work_mJ_g[ok], "o", color="tab:blue", label="periodic")
+    ax_w.plot(cycles[~ok], result.net_work_mJ_g[~ok], "o", mfc="white", color="tab:blue", label="not periodic")
+    ax_w.axhline(0.0, color="k", lw=0.6, label="zero net work")
+    ax_w.set_xlabel("cycle [1]")
+    ax_w.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax_w.set_ylabel("net work per cycle [mJ/g]  (> 0: done by the muscle)")
+    m = result.meta
+    stimulus = m.get("stimulus")
+    how = ("maximal activation" if not stimulus else
+           f"stimulated {stimulus['phase']:g}–{stimulus['phase'] + stimulus['duty']:g} of the cycle")
+    fig.suptitle(title or f"{m.get('fiber', '')} work loop: {result.frequency_Hz:g} Hz, amplitude "
+                          f"{result.strain_amplitude_L0:g} L0, {how}, dt = {m['dt_s']:g} s "
+                          f"({m['integrator']})".strip(), y=1.04)
+    return finish(fig, (ax_l, ax_w))
+
+
+def plot_work_loop(result, path: str | os.PathLike, *, title: str | None = None) -> Path:
+    """:func:`draw_work_loop` saved to ``path``."""
+    return save_figure(draw_work_loop(result, title=title), path)
 
 
 # --- the paper's figures -----------------------------------------------------------------------

@@ -27,6 +27,8 @@ TRACE_COLUMNS = (
     "heat_mJ_g",
     "power_mW_g",
 )
+#: Further CSV columns of a time series with activation dynamics (dimensionless, in [0, 1]).
+ACTIVATION_COLUMNS = ("activation", "excitation")
 #: CSV columns of a force–velocity table, in order.
 FORCE_VELOCITY_COLUMNS = ("velocity_L0_s", "velocity_rel", "force_mN_mm2", "force_rel", "power_mW_g")
 
@@ -60,6 +62,17 @@ class Trace:
     heat_density: np.ndarray  # mN/mm²·L0 (kJ/m³), as MuJoCo integrated it in d.act
     meta: dict[str, Any] = dataclasses.field(default_factory=dict)
     heat_model: energetics.HeatModel = dataclasses.field(default_factory=energetics.Hill1938)
+    #: With activation dynamics: the activation A and the excitation u (held over the step that
+    #: follows) at each sample, and the CE velocity as the callback computed it; None: maximal
+    #: activation, Hill's hyperbola.
+    activation: np.ndarray | None = None
+    excitation: np.ndarray | None = None
+    ce_velocity_samples: np.ndarray | None = None
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The CSV's columns: :data:`TRACE_COLUMNS`, and ``activation``, ``excitation`` with activation dynamics."""
+        return TRACE_COLUMNS + (ACTIVATION_COLUMNS if self.activation is not None else ())
 
     # --- derived, all in the units their names carry -------------------------------------------
     @property
@@ -68,7 +81,10 @@ class Trace:
 
     @property
     def ce_velocity_L0_s(self) -> np.ndarray:
-        """CE shortening velocity on Hill's curve at the sampled force, L0/s."""
+        """CE shortening velocity, L0/s: on Hill's curve at the sampled force, or with activation
+        dynamics as the callback computed it at the sample."""
+        if self.ce_velocity_samples is not None:
+            return self.ce_velocity_samples
         return hill.ce_velocity(self.params, self.force_mN_mm2)
 
     @property
@@ -79,32 +95,54 @@ class Trace:
     @property
     def heat_rate_mW_g(self) -> np.ndarray:
         """Heat rate of the run's heat model at the sampled CE velocity (Hill 1938: k + a v_ce), mW/g."""
-        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s))
+        A = 1.0 if self.activation is None else self.activation
+        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s, A))
 
     @property
     def power_mW_g(self) -> np.ndarray:
-        """Mechanical power delivered at the MTU ends, P·v, mW/g."""
+        """Mechanical power delivered at the MTU ends at each sample, P·v, mW/g.
+
+        P is the force at the sample and v the MTU shortening velocity of :attr:`velocity_L0_s` (for
+        a clamp, that of the step that follows the sample). It is the integrand of the work, not a
+        step's mean power: its left sum is first-order biased (over a work loop it does not cancel);
+        the work is :attr:`work_mJ_g`, and a mean power over an interval is its work / duration.
+        """
         return energetics.to_mW_per_g(self.params, self.force_mN_mm2 * self.velocity_L0_s)
 
     @property
+    def step_work_density(self) -> np.ndarray:
+        """Work delivered at the MTU ends over each step, -(P_n + P_n+1)/2 · (L_n+1 - L_n), mN/mm²·L0.
+
+        The force is taken linear between consecutive samples (the trapezoid rule on the samples).
+        That is exactly the path MuJoCo's Euler update takes within a step: the clamp moves the
+        end along the straight line from L_n to L_n+1 and act, hence the SE force while the SE is
+        taut, moves linearly too; so under Euler this is the exact work of the integrated state,
+        and it keeps the discrete energy identity CE work = MTU work + change of SE energy. Under
+        RK4 it is second order in dt, as the clamp's straight-line path between samples is
+        (measured on 5 % work loops at 10 Hz, 1 ms: within 0.1 % of an independent DOP853
+        solution, 0.06 % of it from the path itself). One entry per step (len - 1).
+        """
+        P, L = self.force_mN_mm2, self.length_L0
+        return -0.5 * (P[1:] + P[:-1]) * np.diff(L)
+
+    @property
     def work_mJ_g(self) -> np.ndarray:
-        """Work delivered at the MTU ends since t = 0 (left Riemann sum of P·v over steps), mJ/g."""
-        dt = np.diff(self.time_s)
-        steps = self.power_mW_g[:-1] * dt
-        return np.concatenate([[0.0], np.cumsum(steps)])
+        """Work delivered at the MTU ends since t = 0, -∫ P dL, mJ/g: the cumulative sum of
+        :attr:`step_work_density` (trapezoid rule; exact for MuJoCo's Euler path, see there)."""
+        return energetics.to_mJ_per_g(self.params, np.concatenate([[0.0], np.cumsum(self.step_work_density)]))
 
     def __len__(self) -> int:
         return len(self.time_s)
 
     def column(self, name: str) -> np.ndarray:
-        """One of :data:`TRACE_COLUMNS` by name."""
-        if name not in TRACE_COLUMNS:
-            raise KeyError(f"unknown trace column {name!r}; columns are {', '.join(TRACE_COLUMNS)}")
+        """One of :attr:`columns` by name."""
+        if name not in self.columns:
+            raise KeyError(f"unknown trace column {name!r}; columns are {', '.join(self.columns)}")
         return np.asarray(getattr(self, name))
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write :data:`TRACE_COLUMNS` to ``path`` atomically."""
-        return _write_csv(path, TRACE_COLUMNS, [self.column(c) for c in TRACE_COLUMNS], "time-series CSV")
+        """Write :attr:`columns` to ``path`` atomically."""
+        return _write_csv(path, self.columns, [self.column(c) for c in self.columns], "time-series CSV")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

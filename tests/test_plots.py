@@ -209,6 +209,16 @@ def test_force_velocity_figure(caught, tmp_path):
     check(figures["fv.png"])
 
 
+@pytest.mark.parametrize("stimulated", [False, True])
+def test_work_loop_figure(caught, tmp_path, stimulated):
+    figures = caught
+    p = hill_mj.preset("edl")
+    kw = dict(activation=hill_mj.Activation(), phase=0.1, duty=0.4) if stimulated else {}
+    result = hill_mj.work_loop(p, frequency_Hz=5.0, strain_amplitude_L0=0.05, cycles=4, meta={"fiber": "edl"}, **kw)
+    plots.plot_work_loop(result, tmp_path / "loop.png")
+    check(figures["loop.png"])
+
+
 @pytest.mark.parametrize("with_sd", [True, False])
 def test_fit_figure(caught, tmp_path, with_sd):
     figures = caught
