@@ -94,9 +94,18 @@ class Trace:
 
     @property
     def heat_rate_mW_g(self) -> np.ndarray:
-        """Heat rate of the run's heat model at the sampled CE velocity (Hill 1938: k + a v_ce), mW/g."""
+        """Heat rate of the run's heat model at the sampled CE velocity (Hill 1938: k + a v_ce), mW/g,
+        with the sampled activation and (for Umberger's model, whose activation term reads it) the
+        excitation and the CE stress (the slider rig has no passive element: the SE's). The heat
+        MuJoCo integrated is :attr:`heat_mJ_g`."""
         A = 1.0 if self.activation is None else self.activation
-        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s, A))
+        state = {}
+        if isinstance(self.heat_model, energetics.Umberger2003):  # the rig's CE carries the SE's stress
+            state["active_stress_mN_mm2"] = self.force_mN_mm2
+            if self.excitation is not None:
+                state["excitation"] = self.excitation
+        return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s, A,
+                                                                             **state))
 
     @property
     def power_mW_g(self) -> np.ndarray:

@@ -403,3 +403,17 @@ def test_readme_work_loop_command_prints_what_readme_shows(tmp_path, monkeypatch
     assert printed[1] == shown[0] and printed[2] == shown[1]
     assert shown[-1] in printed and shown[-2] in printed
     assert (tmp_path / "loop.csv").exists() and (tmp_path / "loop.png").exists()
+
+
+def test_the_heat_rate_column_integrates_to_the_heat_mujoco_integrated_under_umbergers_model():
+    # Umberger's activation term reads the excitation and its work term the CE stress: the trace's
+    # heat-rate column must use the same state the callback used, so that its integral over a
+    # stimulated loop is the heat in act (first order in dt: the excitation switches within a step).
+    from hill_mj import energetics
+
+    p = hill_mj.preset("edl")
+    r = hill_mj.work_loop(p, frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4, activation=hill_mj.Activation(),
+                          phase=0.1, duty=0.4, heat_model=energetics.umberger2003("edl"), dt_s=1e-4)
+    tr = r.trace
+    integral = np.sum(0.5 * (tr.heat_rate_mW_g[1:] + tr.heat_rate_mW_g[:-1]) * np.diff(tr.time_s))
+    assert integral == pytest.approx(tr.heat_mJ_g[-1], rel=1e-3)
