@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
+import hill_mj
 from hill_mj import hill
-from hill_mj.fit import FitError, fit_hyperbola
+from hill_mj.fit import FitError, FitWarning, fit_hyperbola
 
 
 def test_recovers_exact_points(params):
@@ -31,10 +32,12 @@ def test_noisy_points_within_their_standard_errors(params):
         assert abs(value - true) < 4 * se
 
 
-def test_slack_points_are_left_out(params):
-    v = np.array([0.1, 0.3, 0.5, 0.7, 1.2]) * params.Vmax_L0_s
-    fit = fit_hyperbola(v, hill.steady_force(params, v))
+def test_slack_points_are_left_out_and_said_so(params):
+    v = np.array([0.0, 0.3, 0.5, 0.7, 1.2, 1.5]) * params.Vmax_L0_s
+    with pytest.warns(FitWarning, match=r"left out 2 point\(s\) with a force of exactly 0 \(at v = "):
+        fit = fit_hyperbola(v, hill.steady_force(params, v))
     assert fit.points_used == 4
+    np.testing.assert_allclose(fit.left_out_velocity_L0_s, v[4:])
     assert fit.b_L0_s == pytest.approx(params.b_L0_s, rel=1e-9)
 
 
@@ -43,7 +46,7 @@ def test_slack_points_are_left_out(params):
     [
         ([0.1, 0.2], [100.0, 80.0], "at least 3 distinct velocities"),
         ([0.1, 0.1, 0.1, 0.2], [100.0, 100.0, 100.0, 80.0], "at least 3 distinct velocities"),
-        ([0.1, 0.2, math.nan], [100.0, 80.0, 60.0], "must be finite"),
+        ([0.1, 0.2, math.nan], [100.0, 80.0, 60.0], "velocity_L0_s is not a finite number at point 3"),
         ([0.1, 0.2, 0.3], [100.0, 80.0], "1-D of equal length"),
     ],
 )
@@ -52,26 +55,45 @@ def test_bad_points(v, P, match):
         fit_hyperbola(v, P)
 
 
-def test_confidence_intervals_cover_the_truth_in_95_percent_of_seeded_trials(record_property):
-    """200 noisy data sets (12 points, known SD 1 % of P0): each 95 % CI must hold the true value."""
-    from scipy import stats  # noqa: F401  (the fit's intervals use Student's t)
+COVERAGE_TRIALS = 300
 
-    import hill_mj
+
+def _coverage(with_sd, trials=COVERAGE_TRIALS, points=6, noise=0.01):
+    """Fraction of seeded noisy EDL data sets whose 95 % intervals hold the true constants, with the fit's
+    quantile and with the other one (Student's t(n - 3) if the SDs are known, the normal quantile if not)."""
+    from scipy import stats
 
     p = hill_mj.HillParams.edl()
-    v = np.linspace(0.0, 0.9, 12) * p.Vmax_L0_s
-    sd = 0.01 * p.P0_mN_mm2
+    v = np.linspace(0.0, 0.9, points) * p.Vmax_L0_s
+    sd = np.full(v.size, noise * p.P0_mN_mm2)
     truth = {"P0": p.P0_mN_mm2, "a": p.a_mN_mm2, "b": p.b_L0_s, "a/P0": p.a_rel, "Vmax": p.Vmax_L0_s}
-    covered = dict.fromkeys(truth, 0)
-    trials = 200
-    for seed in range(trials):
-        rng = np.random.default_rng(seed)
-        fit = fit_hyperbola(v, hill.steady_force(p, v) + rng.normal(0, sd, v.size), force_sd=np.full(v.size, sd))
-        for name, (_, _, (lo, hi), _) in fit.summary().items():
+    other_q = stats.t.ppf(0.975, points - 3) if with_sd else stats.norm.ppf(0.975)
+    covered, covered_other = dict.fromkeys(truth, 0), dict.fromkeys(truth, 0)
+    rng = np.random.default_rng(2024)
+    for _ in range(trials):
+        fit = fit_hyperbola(v, hill.steady_force(p, v) + rng.normal(0, sd), force_sd=sd if with_sd else None)
+        for name, (value, se, (lo, hi), _) in fit.summary().items():
             covered[name] += lo <= truth[name] <= hi
-    coverage = {k: c / trials for k, c in covered.items()}
+            covered_other[name] += abs(value - truth[name]) <= other_q * se
+    return ({k: c / trials for k, c in covered.items()}, {k: c / trials for k, c in covered_other.items()})
+
+
+@pytest.mark.parametrize("with_sd", [True, False], ids=["force_sd known: normal quantile", "no force_sd: Student's t"])
+def test_95_percent_intervals_cover_the_truth_95_percent_of_the_time(with_sd, record_property):
+    """300 seeded data sets (6 points, SD 1 % of P0): coverage within 3 binomial SEs of 95 %.
+
+    The tolerance, 3 sqrt(0.95 0.05 / 300) = 0.038, excludes the other quantile: with known SDs,
+    Student's t(3) = 3.18 (the quantile before) covers ~100 %; without them, 1.96 covers ~87 %.
+    """
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FitWarning)  # e.g. Vmax not bounded above in a few draws
+        coverage, other = _coverage(with_sd)
     record_property("coverage", coverage)
-    assert all(c >= 0.95 for c in coverage.values()), coverage
+    tolerance = 3 * math.sqrt(0.95 * 0.05 / COVERAGE_TRIALS)
+    assert all(abs(c - 0.95) <= tolerance for c in coverage.values()), (coverage, tolerance)
+    assert all(abs(c - 0.95) > tolerance for c in other.values()), (other, tolerance)
 
 
 def test_agrees_with_an_independent_least_squares_fit(params):
@@ -92,7 +114,10 @@ def test_agrees_with_an_independent_least_squares_fit(params):
 @pytest.mark.parametrize(
     "v, P, sd, match",
     [
-        ([0.0, 0.5, 1.0], [100.0, -1.0, 30.0], None, r"force_mN_mm2 = -1.0 at point 2 is negative"),
+        ([0.0, 0.5, 1.0], [100.0, -10.0, 30.0], None,
+         r"force_mN_mm2 = -10.0 at point 2 is negative beyond noise; .* down to -5 mN/mm² \(0.05 of the largest"),
+        ([0.0, 0.5, 1.0], [100.0, 30.0, -3.5], [1.0, 1.0, 1.0], r"-3.5 at point 3 .* down to -3 mN/mm² \(3 × its force_sd"),
+        ([0.0, 0.5, 1.0], [-1.0, 0.0, -2.0], None, r"no force is positive"),
         ([0.0, 0.5, 1.0], [100.0, math.nan, 30.0], None, r"force_mN_mm2 is not a finite number at point 2"),
         ([0.0, -0.5, 1.0], [100.0, 50.0, 30.0], None, r"velocity_L0_s = -0.5 at point 2 is negative \(lengthening\)"),
         ([0.0, 0.5], [100.0, 50.0], None, r"need at least 3 distinct velocities"),
