@@ -322,7 +322,9 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
     fit = fit_hyperbola(v, P, sd)
     if not args.quiet:
         weighting = "weighted by 1/force_sd²" if sd is not None else "unweighted; SEs from the residual scatter"
-        out.write(f"{fit.points_used} points ({weighting}), {fit.dof} degrees of freedom\n")
+        left_out = f"; {fit.left_out_velocity_L0_s.size} with force exactly 0 left out" if fit.left_out_velocity_L0_s.size else ""
+        out.write(f"{fit.points_used} points ({weighting}{left_out}), {fit.dof} degrees of freedom\n")
+        out.write(f"95 % confidence intervals: value ± SE × {fit.interval_method}\n")
         out.write(f"{'':6} {'value':>12} {'SE':>10} {'95 % confidence interval':>28}  unit\n")
         for name, (value, se, (lo, hi), unit) in fit.summary().items():
             out.write(f"{name:6} {value:>12.6g} {se:>10.3g}   [{lo:>11.6g}, {hi:>11.6g}]  {unit}\n")
@@ -331,10 +333,14 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
             out.write(f"{vi:>10.4g} {Pi:>12.6g} {Pi - ri:>12.6g} {ri:>10.3g}\n")
     if params_out:
         fitted = fit.as_params(preset(args.like))
-        summary = {k: {"value": v, "se": se, "ci95": [lo, hi], "unit": u} for k, (v, se, (lo, hi), u) in fit.summary().items()}
+        json_number = lambda x: x if np.isfinite(x) else None  # noqa: E731  (JSON has no infinity: undetermined)
+        summary = {k: {"value": v, "se": json_number(se), "ci95": [json_number(lo), json_number(hi)], "unit": u}
+                   for k, (v, se, (lo, hi), u) in fit.summary().items()}
         save_params(fitted, params_out, name=f"fit of {args.data}",
                     source=f"hill-mj fit {args.data}: P0, a, b fitted; Lse0, k, density from the {args.like} preset; "
-                           f"alpha = P0/0.1", extra={"fit": summary, "points": fit.points_used})
+                           f"alpha = P0/0.1", extra={"fit": summary, "points": fit.points_used,
+                                                            "intervals": fit.interval_method,
+                                                            "left_out_velocity_L0_s": fit.left_out_velocity_L0_s.tolist()})
         if not args.quiet:
             out.write(f"wrote {params_out}\n")
     if plot:

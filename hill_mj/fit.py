@@ -12,10 +12,12 @@ P = P0 - (P0 w) v - u P v.
 **Refusals** (:class:`FitError`, saying what the data look like, with the numbers; nothing is
 fitted, since b = 1/u and Vmax = 1/w would be unbounded or meaningless):
 
-* *flat*: the hyperbola must explain significantly more of the forces than a constant does: with
-  ``force_sd``, RSS_constant - RSS_hyperbola (weighted) against χ²(2); without, the F test
-  ((RSS_c - RSS_h)/2) / (RSS_h/(n - 3)) against F(2, n - 3); refused at p >= 0.05 (and when all
-  forces are equal);
+* *flat*: all forces equal, or neither the hyperbola nor a straight line explains significantly
+  more of the forces than a constant does: with ``force_sd``, RSS_constant - RSS_model (weighted)
+  against χ²(2) (hyperbola) and χ²(1) (line); without, the F tests
+  ((RSS_c - RSS_h)/2) / (RSS_h/(n - 3)) against F(2, n - 3) and (RSS_c - RSS_l) / (RSS_l/(n - 2))
+  against F(1, n - 2); refused when both p >= 0.05 (the line is there so that forces that fall
+  but do not curve like a hyperbola are called what they are, straight or concave, not flat);
 * *rising or levelling off*: the best fit must have w Vmax_data > :data:`SHAPE_FLOOR` (a finite
   Vmax > 0; Vmax_data is the fastest velocity);
 * *straight or bending down*: u Vmax_data > :data:`SHAPE_FLOOR` and the 95 % interval of u
@@ -94,7 +96,7 @@ SD_CHECK_LEVEL = 0.01
 #: Fewest points for either test (with fewer, neither has a useful power or a valid χ² law).
 TEST_MIN_POINTS = 6
 #: Monte Carlo draws of the heteroscedasticity test's null distribution.
-TREND_DRAWS = 2000
+TREND_DRAWS = 1000
 #: Residuals with an RMS below this fraction of the largest force are numerically exact: no test.
 EXACT_RESIDUAL_FRACTION = 1e-6
 
@@ -304,25 +306,31 @@ def _interval_text(value: float, se: float, q: float) -> str:
     return f"95 % interval [{value - q * se:.3g}, {value + q * se:.3g}]"
 
 
-def _check_falls(P: np.ndarray, weight: np.ndarray, rss: float, dof: int, sd_known: bool) -> None:
-    """Raise FitError unless the hyperbola explains significantly more than a constant force."""
-    mean = float(np.sum(weight**2 * P) / np.sum(weight**2))
-    rss_flat = float(np.sum((weight * (P - mean)) ** 2))
-    numerically_flat = float(np.ptp(P)) <= EXACT_RESIDUAL_FRACTION * float(np.max(np.abs(P)))
+def _check_falls(v: np.ndarray, P: np.ndarray, weight: np.ndarray, rss: float, dof: int, sd_known: bool) -> None:
+    """Raise FitError unless the hyperbola or a straight line explains significantly more than a constant."""
+    def rss_of(X: np.ndarray) -> float:
+        coef, *_ = np.linalg.lstsq(X * weight[:, None], P * weight, rcond=None)
+        return float(np.sum((weight * (P - X @ coef)) ** 2))
+
+    ones = np.ones_like(v)
+    rss_flat, rss_line = rss_of(ones[:, None]), rss_of(np.column_stack([ones, v]))
     if sd_known:
-        p = float(stats.chi2.sf(max(rss_flat - rss, 0.0), 2))
-        test = f"χ² = {rss_flat - rss:.3g} for 2 degrees of freedom"
+        tests = [("hyperbola", "χ²", rss_flat - rss, (2,), stats.chi2.sf(max(rss_flat - rss, 0.0), 2)),
+                 ("straight line", "χ²", rss_flat - rss_line, (1,), stats.chi2.sf(max(rss_flat - rss_line, 0.0), 1))]
     elif dof >= 1:
-        F = math.inf if rss == 0 else (max(rss_flat - rss, 0.0) / 2) / (rss / dof)
-        p = float(stats.f.sf(F, 2, dof))
-        test = f"F = {F:.3g} for (2, {dof}) degrees of freedom"
+        F_h = math.inf if rss == 0 else (max(rss_flat - rss, 0.0) / 2) / (rss / dof)
+        F_l = math.inf if rss_line == 0 else max(rss_flat - rss_line, 0.0) / (rss_line / (dof + 1))
+        tests = [("hyperbola", "F", F_h, (2, dof), stats.f.sf(F_h, 2, dof)),
+                 ("straight line", "F", F_l, (1, dof + 1), stats.f.sf(F_l, 1, dof + 1))]
     else:
-        p, test = 0.0, ""
-    if numerically_flat or p >= 1 - CONFIDENCE:
-        detail = "all equal" if numerically_flat else f"the hyperbola explains no more than a constant force, {test}, " \
-                                                      f"p = {p:.2g} >= {1 - CONFIDENCE:.2g}"
-        raise FitError(f"the forces do not change with velocity (flat: {detail}); Hill's hyperbola needs forces that "
-                       f"fall with the shortening velocity; not a hyperbola, nothing fitted")
+        return  # 3 points without SDs: no scatter to test against; the shape checks decide
+    if all(p >= 1 - CONFIDENCE for *_, p in tests):
+        detail = "; ".join(f"a {name}: {s} = {x:.3g} for {' and '.join(map(str, dofs))} degrees of freedom, p = {p:.2g}"
+                           for name, s, x, dofs, p in tests)
+        raise FitError(f"the forces do not change with velocity (flat): neither Hill's hyperbola nor a straight line "
+                       f"explains them better than a constant force at the {100 * CONFIDENCE:g} % level ({detail}); "
+                       f"Hill's hyperbola needs forces that fall with the shortening velocity; not a hyperbola, "
+                       f"nothing fitted")
 
 
 def _check_shape(theta: np.ndarray, se: np.ndarray, q: float, fastest: float) -> None:
@@ -407,7 +415,9 @@ def fit_hyperbola(velocity_L0_s: ArrayLike, force_mN_mm2: ArrayLike, force_sd: A
         J = _rational_jacobian(theta, v) * weight[:, None]
     if result.status <= 0 or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(J))):
         raise FitError(f"the hyperbola fit did not converge: {result.message}")
-    _check_falls(P, weight, float(np.sum((weight * residuals) ** 2)), dof, sd is not None)
+    if np.ptp(P) <= EXACT_RESIDUAL_FRACTION * np.max(np.abs(P)):
+        raise FitError("the forces do not change with velocity (flat: all equal); Hill's hyperbola needs forces "
+                       "that fall with the shortening velocity; not a hyperbola, nothing fitted")
     singular = np.linalg.svd(J, compute_uv=False)
     if singular[-1] <= 1e-12 * singular[0]:
         raise FitError("the points do not determine three constants (the fit's Jacobian is singular); "
@@ -419,6 +429,7 @@ def fit_hyperbola(velocity_L0_s: ArrayLike, force_mN_mm2: ArrayLike, force_sd: A
         else:
             cov_theta = np.full((3, 3), np.inf)  # 3 points through a hyperbola: no scatter to estimate
     q = _quantile(sd is not None, dof)
+    _check_falls(v, P, weight, float(np.sum((weight * residuals) ** 2)), dof, sd is not None)
     _check_shape(theta, np.sqrt(np.diag(cov_theta)), q, float(v.max()))
     P0, w, u = (float(x) for x in theta)
     # (P0, w, u) -> (P0, a, b) = (P0, P0 w / u, 1 / u), and its Jacobian.

@@ -167,7 +167,12 @@ def test_fit_command_and_its_parameter_file_everywhere(tmp_path):
 
 
 FIT_BAD = [
-    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,-3\n1,20\n", "force_mN_mm2 = -3.0 at point 2 is negative"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,-30\n1,20\n", "force_mN_mm2 = -30.0 at point 2 is negative beyond noise"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,100\n1,100\n1.5,100\n", "do not change with velocity (flat: all equal)"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,101\n1,99.5\n1.5,100.3\n2,99.2\n", "do not change with velocity (flat): neither"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,110\n1,120\n1.5,130\n", "rise with velocity"),
+    ("velocity_L0_s,force_mN_mm2,force_sd\n0,100,1\n0.5,85,1\n1,70,1\n1.5,55,1\n", "lie on a straight line"),
+    ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,97.2\n1,88.9\n1.5,75\n2,55.6\n2.5,30.6\n", "bend downward (concave)"),
     ("velocity_L0_s,force_mN_mm2\n0,100\n0.5,nan\n1,20\n", "force_mN_mm2 is not a finite number at point 2"),
     ("velocity_L0_s,force_mN_mm2\n0,100\n1,20\n", "need at least 3 distinct velocities"),
     ("velocity_L0_s,force_mN_mm2\n0.8,60\n0.9,50\n1,40\n", "no point near isometric"),
@@ -182,6 +187,33 @@ def test_fit_refuses_bad_data(text, message, tmp_path):
     code, _, err = run("fit", str(data), "--params-out", str(tmp_path / "p.json"))
     assert code == 2 and message in err
     assert os.listdir(tmp_path) == ["d.csv"]
+
+
+def test_fit_intervals_zeros_negative_noise_and_a_byte_order_mark(tmp_path):
+    import json
+
+    p = hill_mj.HillParams.soleus()
+    v = np.linspace(0, 1.0, 9) * p.Vmax_L0_s
+    P = hill.steady_force(p, v) + np.random.default_rng(3).normal(0, 2.0, v.size)
+    P[-1] = -1.5  # noise around the zero force at Vmax: fitted
+    rows = [f"{x:.17g},{y:.17g},2.0" for x, y in zip(v, P)] + [f"{1.2 * p.Vmax_L0_s:.17g},0,2.0"]  # slack: left out
+    data = tmp_path / "excel.csv"
+    data.write_bytes(("velocity_L0_s,force_mN_mm2,force_sd\r\n" + "\r\n".join(rows) + "\r\n").encode("utf-8-sig"))
+    code, out, err = run("fit", str(data), "--params-out", str(tmp_path / "fit.json"))
+    assert code == 0, err
+    assert "9 points (weighted by 1/force_sd²; 1 with force exactly 0 left out), 6 degrees of freedom" in out
+    assert "95 % confidence intervals: value ± SE × normal quantile 1.96 (force_sd known)" in out
+    assert "warning: left out 1 point(s) with a force of exactly 0 (at v = 2.87324 L0/s)" in err
+    extra = json.loads((tmp_path / "fit.json").read_text())["extra"]
+    assert extra["left_out_velocity_L0_s"] == [1.2 * p.Vmax_L0_s] and extra["points"] == 9
+    lo, hi = extra["fit"]["P0"]["ci95"]
+    assert (hi - lo) / 2 == pytest.approx(1.959964 * extra["fit"]["P0"]["se"], rel=1e-6)
+    # Without SDs: Student's t with n - 3 degrees of freedom; 3 points: no interval, JSON null (not Infinity).
+    data.write_text("velocity_L0_s,force_mN_mm2\n0,100\n0.5,50\n1,30\n")
+    code, out, err = run("fit", str(data), "--params-out", str(tmp_path / "three.json"))
+    assert code == 0 and err == "", err
+    assert "value ± SE × none (3 points without force_sd" in out
+    assert json.loads((tmp_path / "three.json").read_text())["extra"]["fit"]["b"]["ci95"] == [None, None]
 
 
 def test_missing_parameter_file(tmp_path):

@@ -166,3 +166,142 @@ def test_fitted_preset_round_trips_through_the_simulation(tmp_path):
     again = fit_hyperbola(curve.velocity_L0_s, curve.force_mN_mm2)
     for name in ("P0_mN_mm2", "a_mN_mm2", "b_L0_s"):
         assert getattr(again, name) == pytest.approx(getattr(first, name), rel=1e-3)
+
+
+# --- refusals of data that are not a hyperbola ---------------------------------------------------
+
+V6 = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5])
+NOISE6 = np.array([1.0, -1.0, 0.5, -0.3, 0.8, -1.2])
+
+
+@pytest.mark.parametrize("with_sd", [False, True], ids=["no SDs", "SDs 1"])
+@pytest.mark.parametrize(
+    "P, match",
+    [
+        (np.full(6, 100.0), r"do not change with velocity \(flat: all equal\)"),
+        (100.0 + NOISE6, r"\(flat\): neither Hill's hyperbola nor a straight line explains them better than a constant force at the 95 % "
+                           r"level \(a hyperbola: (F|χ²) = .* p = 0.\d+; a straight line: (F|χ²) = .* p = 0.\d+\)"),
+        (100.0 + 10.0 * V6, r"rise with velocity: .* w = 1/Vmax = -0.1 s/L0"),
+        (20.0 + 80.0 / (1.0 + V6), r"level off at a positive force instead of falling to 0 \(a < 0\)"),
+        (100.0 - 30.0 * V6, r"lie on a straight line .* u = 1/b = .*95 % interval \[-"),
+        (100.0 - 30.0 * V6 + NOISE6, r"lie on a straight line .* u = 1/b = -0.0039"),
+        (100.0 * (1.0 - (V6 / 3.0) ** 2), r"bend downward \(concave\): .* u = 1/b = -0.238"),
+    ],
+    ids=["flat", "flat, noisy", "rising", "levelling off", "straight", "straight, noisy", "concave"],
+)
+def test_data_that_are_not_a_hyperbola_are_refused(P, match, with_sd):
+    with pytest.raises(FitError, match=match):
+        fit_hyperbola(V6, P, np.ones(6) if with_sd else None)
+
+
+def test_the_same_points_on_a_hyperbola_are_fitted():
+    """The refusals above are of the shape, not of the velocities or noise: a hyperbola with that noise fits."""
+    P = (2.0 * 100.0 - 30.0 * V6) / (2.0 + V6)
+    for sd in (None, np.ones(6)):
+        fit = fit_hyperbola(V6, P + NOISE6, sd)
+        assert abs(fit.b_L0_s - 2.0) < 3 * fit.b_se and abs(fit.a_mN_mm2 - 30.0) < 3 * fit.a_se
+
+
+def test_three_points_no_warnings_and_intervals_as_the_statistics_allow():
+    import warnings
+
+    v, P = [0.0, 0.5, 1.0], [100.0, 50.0, 30.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any numpy, scipy or hill_mj warning fails the test
+        bare = fit_hyperbola(v, P)
+        rows = bare.summary()
+        known = fit_hyperbola(v, P, [1.0, 1.0, 1.0])
+        known_rows = known.summary()
+    # Exactly through 3 points: P0 = 100, and b, a from the two other points (closed form).
+    assert bare.P0_mN_mm2 == pytest.approx(100.0) and bare.b_L0_s == pytest.approx(2 / 3) and bare.a_rel == pytest.approx(1 / 6)
+    assert all(se == math.inf and ci == (-math.inf, math.inf) for _, se, ci, _ in rows.values())
+    # With known SDs nothing needs estimating: finite SEs, normal-quantile intervals.
+    for value, se, (lo, hi), _ in known_rows.values():
+        assert 0 < se < math.inf and (hi - value) == pytest.approx(1.959964 * se, rel=1e-6) and lo < value
+    assert known.dof == 0 and known.check_p is None
+
+
+# --- noisy forces near Vmax -----------------------------------------------------------------------
+
+def test_slightly_negative_forces_near_vmax_are_fitted_like_any_point():
+    p = hill_mj.HillParams.edl()
+    v = np.linspace(0.0, 1.0, 12) * p.Vmax_L0_s  # the last point at Vmax, where P = 0
+    P = hill.steady_force(p, v) + np.random.default_rng(8).normal(0, 0.015 * p.P0_mN_mm2, v.size)
+    P[-1] = -0.02 * p.P0_mN_mm2  # noise: within 0.05 of the largest force, and within 3 SDs of 1.5 % P0
+    for sd in (None, np.full(v.size, 0.015 * p.P0_mN_mm2)):
+        fit = fit_hyperbola(v, P, sd)
+        assert fit.points_used == 12 and fit.force_mN_mm2[-1] == P[-1]
+        assert abs(fit.Vmax_L0_s - p.Vmax_L0_s) < 3 * fit.Vmax_se
+
+
+# --- residual checks ----------------------------------------------------------------------------
+
+def _edl_points(n, sd, seed):
+    p = hill_mj.HillParams.edl()
+    v = np.linspace(0.0, 0.9, n) * p.Vmax_L0_s
+    return v, hill.steady_force(p, v) + np.random.default_rng(seed).normal(0, sd, n)
+
+
+def test_no_heteroscedasticity_warning_for_equal_scatter():
+    import warnings
+
+    v, P = _edl_points(30, 2.0, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)
+        fit = fit_hyperbola(v, P)
+    assert fit.check_p > 0.01
+
+
+def test_heteroscedasticity_warning_for_scatter_proportional_to_the_force():
+    """SD 5 % of the force (30× larger at P0 than at 0.9 Vmax), 30 points: the test's power, measured 0.77
+    over these 100 seeded sets, must be at least 0.6 (0.77 less 3 binomial SEs, 0.13)."""
+    p = hill_mj.HillParams.edl()
+    v = np.linspace(0.0, 0.9, 30) * p.Vmax_L0_s
+    P = hill.steady_force(p, v)
+    with pytest.warns(FitWarning, match=r"scatter changes with the force \(Glejser test, p = .* < 0.01\).*force_sd"):
+        p_values = [fit_hyperbola(v, P + np.random.default_rng(seed).normal(0, 0.05 * P)).check_p
+                    for seed in range(100)]
+    assert np.mean(np.array(p_values) < 0.01) >= 0.6
+
+
+def test_heteroscedasticity_test_has_its_stated_false_alarm_rate():
+    """Over 300 seeded equal-scatter data sets (12 points), p < 0.01 in at most 1 % + 3 binomial SEs."""
+    import warnings
+
+    p_values = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FitWarning)
+        for seed in range(300):
+            p_values.append(fit_hyperbola(*_edl_points(12, 2.0, seed)).check_p)
+    rate = np.mean(np.array(p_values) < 0.01)
+    assert rate <= 0.01 + 3 * math.sqrt(0.01 * 0.99 / 300), rate
+    # and the p-values are spread over (0, 1] as a calibrated test's are, not piled up at 1
+    assert 0.4 < np.median(p_values) < 0.6
+
+
+def test_force_sd_that_contradicts_the_scatter_is_warned_of():
+    import warnings
+
+    v, P = _edl_points(12, 3.0, seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)
+        fit_hyperbola(v, P, np.full(v.size, 3.0))  # the true SD: no warning
+    with pytest.warns(FitWarning, match=r"scatter 3.\d times as much as force_sd says .* too narrow"):
+        fit_hyperbola(v, P, np.full(v.size, 1.0))
+    with pytest.warns(FitWarning, match=r"too wide"):
+        fit_hyperbola(v, P, np.full(v.size, 10.0))
+
+
+def test_reading_a_file_with_a_byte_order_mark_and_refusing_one_not_utf8(tmp_path):
+    from hill_mj.fit import read_force_velocity_csv
+
+    path = tmp_path / "excel.csv"
+    path.write_bytes("velocity_L0_s,force_mN_mm2,force_sd\r\n0,100,1\r\n0.5,50,1\r\n1.0,30,1\r\n".encode("utf-8-sig"))
+    v, P, sd = read_force_velocity_csv(path)
+    assert v.tolist() == [0, 0.5, 1.0] and P.tolist() == [100, 50, 30] and sd.tolist() == [1, 1, 1]
+    path.write_bytes(b"velocity_L0_s,force_mN_mm2\n0,100\n0.5,\xb550\n")
+    with pytest.raises(FitError, match=r"is not UTF-8 text"):
+        read_force_velocity_csv(path)
+    path.write_text("# measured 2024\nvelocity_L0_s,force_mN_mm2\n\n0,100\n# a note\n0.5,x\n")
+    with pytest.raises(FitError, match=r"line 6: force_mN_mm2 = 'x' is not a number"):
+        read_force_velocity_csv(path)
