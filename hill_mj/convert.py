@@ -250,7 +250,7 @@ def convert_muscles(
     spec: mujoco.MjSpec,
     *,
     fiber: str = "edl",
-    only: Iterable[str] | None = None,
+    only: Iterable[str] | str | None = None,
     force_length: bool = False,
     tendon_strain: float | None = None,
     tendon_fraction: float = DEFAULT_TENDON_FRACTION,
@@ -261,7 +261,7 @@ def convert_muscles(
 
     Args:
         fiber: the fibre preset giving the muscles' shape (a/P0, b, P0, heat rate).
-        only: the names to convert (default: every MuJoCo muscle).
+        only: the names to convert, or one name (default: every MuJoCo muscle).
         force_length: add the Gaussian force–length relation (``curves="hill"``; the ``mujoco``
             family has MuJoCo's own).
         tendon_strain: the SE's strain at the maximal force (default
@@ -297,7 +297,7 @@ def convert_muscles(
     except ValueError as exc:
         raise ModelError(f"convert_muscles: the model does not compile: {exc}") from None
     table = mujoco_muscles(original)
-    names = list(table) if only is None else list(only)
+    names = list(table) if only is None else [only] if isinstance(only, str) else list(only)
     unknown = [n for n in names if n not in table]
     if unknown:
         raise ModelError(f"convert_muscles: {', '.join(repr(n) for n in unknown)} not a MuJoCo muscle of the model; "

@@ -209,6 +209,23 @@ def preset(name: str) -> HillParams:
         ) from None
 
 
+def as_params(value: "HillParams | str", owner: str, name: str = "params") -> HillParams:
+    """``value`` if it is a HillParams, the preset it names if it is a preset name; else ParameterError.
+
+    ``owner`` (the function) and ``name`` (its argument) are named in the error.
+    """
+    if isinstance(value, HillParams):
+        return value
+    if isinstance(value, str):
+        if value in PRESETS:
+            return PRESETS[value]()
+        raise ParameterError(f"{owner}: {name} = {value!r} is not a preset name; use one of {', '.join(PRESETS)}, "
+                             f"or a HillParams (e.g. hill_mj.HillParams.edl())")
+    raise ParameterError(f"{owner}: {name} = {value!r} is a {type(value).__name__}; expected a HillParams "
+                         f"(e.g. hill_mj.HillParams.edl(), or hill_mj.params.load_params(file)) or a preset name "
+                         f"({', '.join(PRESETS)})")
+
+
 # --- parameter files -----------------------------------------------------------------------------
 
 #: Format version of parameter files written by :func:`save_params`.

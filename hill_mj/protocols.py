@@ -19,6 +19,7 @@ sampled up to the last good step.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import warnings
 from typing import Callable, Sequence
@@ -31,7 +32,7 @@ from hill_mj.energetics import HeatModel
 from hill_mj.clamps import Clamp, ClampError, ConstantVelocity, Isometric, check_lengths
 from hill_mj.model import INTEGRATORS, muscle
 from hill_mj.models import mtu
-from hill_mj.params import HillParams
+from hill_mj.params import HillParams, as_params
 from hill_mj.trace import ForceVelocityCurve, Trace
 
 __all__ = [
@@ -95,6 +96,15 @@ def _positive_finite(name: str, value: object, unit: str) -> float:
     return float(value)
 
 
+def takes_params(function: Callable) -> Callable:
+    """Let ``function``'s first argument, ``params``, be a HillParams or a preset name ("edl")."""
+    @functools.wraps(function)
+    def wrapper(params, *args, **kwargs):
+        return function(as_params(params, function.__name__), *args, **kwargs)
+
+    return wrapper
+
+
 def fastest_time_constant_s(p: HillParams) -> float:
     """Shortest time constant of the CE–SE loop, s: 1/(alpha |dv_ce/dP|) at P = 0."""
     return p.a_mN_mm2**2 / (p.alpha_mN_mm2_per_L0 * p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2))
@@ -104,7 +114,7 @@ class Simulation:
     """The MTU rig with one Hill muscle, stepped segment by segment under clamps, sampling every step.
 
     Args:
-        params: the muscle.
+        params: the muscle (a HillParams, or a preset name such as ``"edl"``).
         dt_s: MuJoCo time step, s.
         integrator: one of ``euler``, ``rk4``, ``implicit``, ``implicitfast``.
         heat_model: a heat model of :mod:`hill_mj.energetics` (default: Hill 1938).
@@ -115,7 +125,7 @@ class Simulation:
 
     def __init__(
         self,
-        params: HillParams,
+        params: HillParams | str,
         *,
         dt_s: float = DEFAULT_DT_S,
         integrator: str = DEFAULT_INTEGRATOR,
@@ -124,6 +134,7 @@ class Simulation:
         gravity_L0_s2: float = 981.0,
         meta: dict | None = None,
     ):
+        params = as_params(params, "Simulation")
         dt_s = _positive_finite("dt_s", dt_s, "s")
         if integrator not in INTEGRATORS:
             raise ProtocolError(f"integrator = {integrator!r}: choose one of {', '.join(INTEGRATORS)}")
@@ -355,8 +366,9 @@ class Simulation:
 # --- protocols -------------------------------------------------------------------------------
 
 
+@takes_params
 def isometric(
-    params: HillParams,
+    params: HillParams | str,
     *,
     duration_s: float = 2.0,
     length_L0: float = 1.0,
@@ -487,8 +499,9 @@ def _shorten(
     }
 
 
+@takes_params
 def isovelocity(
-    params: HillParams,
+    params: HillParams | str,
     velocity_L0_s: float,
     *,
     duration_s: float | None = None,
@@ -525,8 +538,9 @@ def isovelocity(
     return sim.trace(**info)
 
 
+@takes_params
 def isotonic(
-    params: HillParams,
+    params: HillParams | str,
     load_mN_mm2: float,
     *,
     gravity_L0_s2: float = 981.0,
@@ -576,15 +590,17 @@ def isotonic(
                      steady=True, steady_error_estimate=float(errors[-1]))
 
 
-def velocities_for_points(params: HillParams, points: int) -> np.ndarray:
+@takes_params
+def velocities_for_points(params: HillParams | str, points: int) -> np.ndarray:
     """``points`` velocities spread evenly over [0, 0.95 Vmax], L0/s."""
     if isinstance(points, bool) or not isinstance(points, int) or points < 2:
         raise ProtocolError(f"points = {points!r}: must be an integer >= 2")
     return np.linspace(0.0, FV_MAX_FRACTION_OF_VMAX * params.Vmax_L0_s, points)
 
 
+@takes_params
 def force_velocity(
-    params: HillParams,
+    params: HillParams | str,
     velocities_L0_s: Sequence[float],
     *,
     duration_s: float | None = None,

@@ -627,3 +627,13 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
         expected = float(mujoco_force_length(x_native - strain * slack * expected / L_opt, 0.5, 1.6))
     assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-3)
     assert native_F0 - expected > 0.5 * strain  # the tendon's share is visible
+
+
+def test_only_takes_one_name_as_a_string():
+    """only="biceps" is the muscle biceps, not the letters b, i, c, e, p, s (which are no muscles)."""
+    spec = _spec()
+    conversion = convert_muscles(spec, only="biceps")
+    assert [a.name for a in conversion] == ["biceps"]
+    assert [mu.name for mu in hill_mj.muscles(spec.compile())] == ["biceps"]
+    with pytest.raises(ModelError, match=r"'deltoid' not a MuJoCo muscle of the model"):
+        convert_muscles(_spec(), only="deltoid")

@@ -233,3 +233,32 @@ def test_isotonic_refuses_a_load_above_P0():
     p = hill_mj.HillParams.edl()
     with pytest.raises(ProtocolError, match=r"can lift only loads below P0"):
         hill_mj.isotonic(p, 1.1 * p.P0_mN_mm2)
+
+
+def test_a_preset_name_is_taken_where_a_hillparams_is_expected():
+    """hill_mj.isovelocity("edl", ...) runs the EDL preset: same steady force as with the HillParams."""
+    edl = hill_mj.HillParams.edl()
+    by_name = hill_mj.isovelocity("edl", 0.5 * edl.Vmax_L0_s)
+    assert by_name.params == edl
+    assert by_name.meta["steady_force_mN_mm2"] == hill_mj.isovelocity(edl, 0.5 * edl.Vmax_L0_s).meta["steady_force_mN_mm2"]
+    assert by_name.meta["steady_force_mN_mm2"] == pytest.approx(float(hill.steady_force(edl, 0.5 * edl.Vmax_L0_s)), rel=1e-6)
+    np.testing.assert_allclose(hill_mj.velocities_for_points("soleus", 3),
+                               np.array([0, 0.475, 0.95]) * hill_mj.HillParams.soleus().Vmax_L0_s, rtol=1e-15)
+    assert hill_mj.Simulation("holmes2006").params == hill_mj.HillParams.holmes2006()
+    assert hill_mj.isometric(params="soleus", duration_s=0.05).params == hill_mj.HillParams.soleus()
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: hill_mj.isovelocity("EDL", 1.0), r"isovelocity: params = 'EDL' is not a preset name; use one of soleus, edl"),
+        (lambda: hill_mj.isometric(None), r"isometric: params = None is a NoneType; expected a HillParams"),
+        (lambda: hill_mj.isotonic({"P0": 1}, 50.0), r"isotonic: params = \{'P0': 1\} is a dict; expected a HillParams"),
+        (lambda: hill_mj.force_velocity(3.0, [1.0]), r"force_velocity: params = 3.0 is a float"),
+        (lambda: hill_mj.velocities_for_points("x", 3), r"velocities_for_points: params = 'x' is not a preset name"),
+        (lambda: hill_mj.Simulation(["edl"]), r"Simulation: params = \['edl'\] is a list"),
+    ],
+)
+def test_anything_else_where_a_hillparams_is_expected_is_refused_by_name(call, match):
+    with pytest.raises(hill_mj.ParameterError, match=match):
+        call()
