@@ -86,7 +86,7 @@ CONFIDENCE = 0.95
 #: A negative force is accepted as noise down to this many of its force_sd ...
 NEGATIVE_FORCE_SDS = 3.0
 #: ... or, without force_sd, down to this fraction of the largest force.
-NEGATIVE_FORCE_FRACTION = 0.05
+NEGATIVE_FORCE_FRACTION = 0.1
 #: u and w times the fastest velocity below this are numerically a straight line or flat.
 SHAPE_FLOOR = 1e-9
 #: Level of the heteroscedasticity test (without force_sd).

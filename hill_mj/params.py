@@ -17,6 +17,7 @@ __all__ = [
     "ParameterError",
     "PRESETS",
     "preset",
+    "as_params",
     "SE_STRAIN_AT_P0_L0",
     "SE_SLACK_LENGTH_L0",
 ]

@@ -171,7 +171,8 @@ def plot_fit(fit, path: str | os.PathLike, *, title: str = "Hill hyperbola fitte
             label=f"fit: P0 = {s['P0'][0]:.4g} ± {s['P0'][1]:.2g} mN/mm², a/P0 = {s['a/P0'][0]:.3g} ± "
                   f"{s['a/P0'][1]:.2g},\n     b = {s['b'][0]:.3g} ± {s['b'][1]:.2g} L0/s, Vmax = {s['Vmax'][0]:.3g} L0/s")
     ax.set_ylabel("force P [mN/mm²]")
-    ax.set_ylim(bottom=0)
+    lowest = np.min(fit.force_mN_mm2 - (errors if errors is not None else 0.0))
+    ax.set_ylim(bottom=min(0.0, 1.1 * lowest))  # a slightly negative (noisy) force near Vmax stays in view
     ax.legend(fontsize=8)
     ax.set_title(title)
     ax_r.axhline(0, color="k", lw=0.8)

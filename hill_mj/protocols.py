@@ -46,6 +46,7 @@ __all__ = [
     "force_velocity",
     "velocities_for_points",
     "fastest_time_constant_s",
+    "takes_params",
     "DEFAULT_DT_S",
     "DEFAULT_INTEGRATOR",
     "DEFAULT_STEADY_RTOL",

@@ -114,8 +114,8 @@ def test_agrees_with_an_independent_least_squares_fit(params):
 @pytest.mark.parametrize(
     "v, P, sd, match",
     [
-        ([0.0, 0.5, 1.0], [100.0, -10.0, 30.0], None,
-         r"force_mN_mm2 = -10.0 at point 2 is negative beyond noise; .* down to -5 mN/mm² \(0.05 of the largest"),
+        ([0.0, 0.5, 1.0], [100.0, -10.5, 30.0], None,
+         r"force_mN_mm2 = -10.5 at point 2 is negative beyond noise; .* down to -10 mN/mm² \(0.1 of the largest"),
         ([0.0, 0.5, 1.0], [100.0, 30.0, -3.5], [1.0, 1.0, 1.0], r"-3.5 at point 3 .* down to -3 mN/mm² \(3 × its force_sd"),
         ([0.0, 0.5, 1.0], [-1.0, 0.0, -2.0], None, r"no force is positive"),
         ([0.0, 0.5, 1.0], [100.0, math.nan, 30.0], None, r"force_mN_mm2 is not a finite number at point 2"),
@@ -227,7 +227,7 @@ def test_slightly_negative_forces_near_vmax_are_fitted_like_any_point():
     p = hill_mj.HillParams.edl()
     v = np.linspace(0.0, 1.0, 12) * p.Vmax_L0_s  # the last point at Vmax, where P = 0
     P = hill.steady_force(p, v) + np.random.default_rng(8).normal(0, 0.015 * p.P0_mN_mm2, v.size)
-    P[-1] = -0.02 * p.P0_mN_mm2  # noise: within 0.05 of the largest force, and within 3 SDs of 1.5 % P0
+    P[-1] = -0.02 * p.P0_mN_mm2  # noise: within 0.1 of the largest force, and within 3 SDs of 1.5 % P0
     for sd in (None, np.full(v.size, 0.015 * p.P0_mN_mm2)):
         fit = fit_hyperbola(v, P, sd)
         assert fit.points_used == 12 and fit.force_mN_mm2[-1] == P[-1]
