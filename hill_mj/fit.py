@@ -89,6 +89,9 @@ NEGATIVE_FORCE_SDS = 3.0
 NEGATIVE_FORCE_FRACTION = 0.1
 #: u and w times the fastest velocity below this are numerically a straight line or flat.
 SHAPE_FLOOR = 1e-9
+#: The largest force (mN/mm²) and the fastest velocity (L0/s) must be within these (double
+#: precision squares and covariances stay finite and normal).
+MAGNITUDES = (1e-100, 1e100)
 #: Level of the heteroscedasticity test (without force_sd).
 HETEROSCEDASTICITY_LEVEL = 0.01
 #: Two-sided level of the χ² test of the residuals against the given force_sd.
@@ -264,9 +267,15 @@ def check_data(velocity_L0_s: ArrayLike, force_mN_mm2: ArrayLike, force_sd: Arra
         i = int(np.argmax(v < 0))
         raise FitError(f"{source}: velocity_L0_s = {float(v[i])!r} at point {i + 1} is negative (lengthening); "
                        f"Hill's hyperbola describes shortening, remove lengthening points")
-    if v.size and P.max() <= 0:
+    if v.size == 0:
+        raise FitError(f"{source}: no points; need at least 3 distinct velocities with a non-zero force")
+    if P.max() <= 0:
         raise FitError(f"{source}: no force is positive (the largest is {float(P.max())!r} mN/mm²); "
                        f"a muscle only pulls")
+    for what, x, unit in (("force", np.max(np.abs(P)), "mN/mm²"), ("velocity", np.max(v), "L0/s")):
+        if x > 0 and not MAGNITUDES[0] <= x <= MAGNITUDES[1]:
+            raise FitError(f"{source}: the largest {what}, {x:g} {unit}, is outside {MAGNITUDES[0]:g}–{MAGNITUDES[1]:g} "
+                           f"{unit}, beyond what the fit's arithmetic carries; check the column's unit")
     tolerance, rule = _negative_tolerance(P, sd)
     if np.any(P < -tolerance):
         i = int(np.argmax(P < -tolerance))
@@ -333,16 +342,20 @@ def _check_falls(v: np.ndarray, P: np.ndarray, weight: np.ndarray, rss: float, d
                        f"nothing fitted")
 
 
-def _check_shape(theta: np.ndarray, se: np.ndarray, q: float, fastest: float) -> None:
-    """Raise FitError unless the best fit is (significantly, in its curvature) a Hill hyperbola."""
+def _check_shape(theta: np.ndarray, se: np.ndarray, q: float, fastest: float, velocity_unit: float = 1.0) -> None:
+    """Raise FitError unless the best fit is (significantly, in its curvature) a Hill hyperbola.
+
+    ``theta`` = (P0, w, u) and ``se`` in velocities of ``velocity_unit`` (L0/s); messages in L0/s.
+    """
     P0, w, u = theta
+    k = 1.0 / velocity_unit  # w, u and their SEs in s/L0
     if not P0 > 0:
-        raise FitError(f"the best fit has an isometric force P0 = {P0:.4g} mN/mm² <= 0: not Hill's hyperbola")
+        raise FitError("the best fit has an isometric force P0 <= 0: not Hill's hyperbola, nothing fitted")
     if w * fastest <= SHAPE_FLOOR:
         rising = _rational(theta, np.array([fastest]))[0] > P0
         what = "rise with velocity" if rising else "level off at a positive force instead of falling to 0 (a < 0)"
         raise FitError(
-            f"the forces {what}: the best rational fit P0 (1 - w v)/(1 + u v) has w = 1/Vmax = {w:.3g} s/L0, so no "
+            f"the forces {what}: the best rational fit P0 (1 - w v)/(1 + u v) has w = 1/Vmax = {w * k:.3g} s/L0, so no "
             f"finite Vmax > 0; Hill's hyperbola needs forces that fall to 0 at Vmax; not a hyperbola, nothing fitted")
     upper = u + q * se[2] if math.isfinite(q * se[2]) else u
     lower = u - q * se[2] if math.isfinite(q * se[2]) else u
@@ -350,8 +363,8 @@ def _check_shape(theta: np.ndarray, se: np.ndarray, q: float, fastest: float) ->
         what = "bend downward (concave)" if upper < 0 or (u <= 0 and lower == upper) else \
             "lie on a straight line within their scatter"
         raise FitError(
-            f"the forces {what}: the best rational fit P0 (1 - w v)/(1 + u v) has u = 1/b = {u:.3g} s/L0 "
-            f"({_interval_text(u, se[2], q)}); u must be significantly > 0 for a finite b (b = a = ∞ is a straight "
+            f"the forces {what}: the best rational fit P0 (1 - w v)/(1 + u v) has u = 1/b = {u * k:.3g} s/L0 "
+            f"({_interval_text(u * k, se[2] * k, q)}); u must be significantly > 0 for a finite b (b = a = ∞ is a straight "
             f"line); Hill's hyperbola curves upward (convex); not a hyperbola, nothing fitted")
 
 
@@ -402,35 +415,46 @@ def fit_hyperbola(velocity_L0_s: ArrayLike, force_mN_mm2: ArrayLike, force_sd: A
     sd = None if sd is None else sd[~slack]
     weight = np.ones_like(v) if sd is None else 1.0 / sd
     dof = v.size - 3
-    # Linear form P = P0 - (P0 w) v - u (P v): exact for points on a hyperbola.
-    (P0, c, u), *_ = np.linalg.lstsq(np.column_stack([np.ones_like(v), -v, -P * v]) * weight[:, None], P * weight,
-                                     rcond=None)
-    start = np.array([P0, c / P0 if P0 != 0 else 0.0, u])
-    with np.errstate(all="ignore"):
-        result = least_squares(lambda th: (_rational(th, v) - P) * weight, start,
-                               jac=lambda th: _rational_jacobian(th, v) * weight[:, None],
-                               method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=10000)
-        theta = result.x
-        residuals = P - _rational(theta, v)
-        J = _rational_jacobian(theta, v) * weight[:, None]
-    if result.status <= 0 or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(J))):
-        raise FitError(f"the hyperbola fit did not converge: {result.message}")
     if np.ptp(P) <= EXACT_RESIDUAL_FRACTION * np.max(np.abs(P)):
         raise FitError("the forces do not change with velocity (flat: all equal); Hill's hyperbola needs forces "
                        "that fall with the shortening velocity; not a hyperbola, nothing fitted")
+    # Solved in units of the largest force and the fastest velocity (any magnitudes of the data give the
+    # same conditioning); the weighted residuals, (P - model) / sd, are the same in both units.
+    force_unit, velocity_unit = float(np.max(np.abs(P))), float(v.max())
+    vn, Pn = v / velocity_unit, P / force_unit
+    wn = np.ones_like(v) if sd is None else force_unit / sd
+    # Linear form P = P0 - (P0 w) v - u (P v): exact for points on a hyperbola.
+    (P0, c, u), *_ = np.linalg.lstsq(np.column_stack([np.ones_like(vn), -vn, -Pn * vn]) * wn[:, None], Pn * wn,
+                                     rcond=None)
+    start = np.array([P0, c / P0 if P0 != 0 else 0.0, u])
+    with np.errstate(all="ignore"):
+        result = least_squares(lambda th: (_rational(th, vn) - Pn) * wn, start,
+                               jac=lambda th: _rational_jacobian(th, vn) * wn[:, None],
+                               method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=10000)
+        theta_n = result.x
+        residuals_n = Pn - _rational(theta_n, vn)
+        J = _rational_jacobian(theta_n, vn) * wn[:, None]
+    if result.status <= 0 or not (np.all(np.isfinite(theta_n)) and np.all(np.isfinite(J))):
+        raise FitError(f"the hyperbola fit did not converge: {result.message}")
     singular = np.linalg.svd(J, compute_uv=False)
     if singular[-1] <= 1e-12 * singular[0]:
         raise FitError("the points do not determine three constants (the fit's Jacobian is singular); "
                        "add points spread from isometric to near Vmax")
-    cov_theta = np.linalg.inv(J.T @ J)
+    cov_n = np.linalg.inv(J.T @ J)
+    rss_n = float(np.sum((wn * residuals_n) ** 2))
     if sd is None:
         if dof >= 1:
-            cov_theta = cov_theta * float(np.sum(residuals**2)) / dof
+            cov_n = cov_n * rss_n / dof
         else:
-            cov_theta = np.full((3, 3), np.inf)  # 3 points through a hyperbola: no scatter to estimate
+            cov_n = np.full((3, 3), np.inf)  # 3 points through a hyperbola: no scatter to estimate
     q = _quantile(sd is not None, dof)
-    _check_falls(v, P, weight, float(np.sum((weight * residuals) ** 2)), dof, sd is not None)
-    _check_shape(theta, np.sqrt(np.diag(cov_theta)), q, float(v.max()))
+    _check_falls(vn, Pn, wn, rss_n, dof, sd is not None)
+    _check_shape(theta_n, np.sqrt(np.diag(cov_n)), q, 1.0, velocity_unit)
+    units = np.array([force_unit, 1.0 / velocity_unit, 1.0 / velocity_unit])
+    theta = theta_n * units
+    with np.errstate(over="ignore", invalid="ignore"):
+        cov_theta = cov_n * np.outer(units, units)
+    residuals = P - _rational(theta, v)
     P0, w, u = (float(x) for x in theta)
     # (P0, w, u) -> (P0, a, b) = (P0, P0 w / u, 1 / u), and its Jacobian.
     G = np.array([[1.0, 0.0, 0.0], [w / u, P0 / u, -P0 * w / u**2], [0.0, 0.0, -1.0 / u**2]])
@@ -441,7 +465,7 @@ def fit_hyperbola(velocity_L0_s: ArrayLike, force_mN_mm2: ArrayLike, force_sd: A
             f"{_interval_text(w, math.sqrt(cov_theta[1, 1]), q)}, which includes 0 (Vmax = ∞); Vmax's interval, "
             f"symmetric about {1 / w:.4g} L0/s, understates how large it may be; add points near Vmax",
             FitWarning, stacklevel=2)
-    check_p = _residual_check(v, P, sd, residuals, J / weight[:, None])
+    check_p = _residual_check(v, P, sd, residuals, J / wn[:, None])
     return HyperbolaFit(P0, P0 * w / u, 1.0 / u, covariance, v, P, sd, residuals, left_out, check_p)
 
 
@@ -501,8 +525,9 @@ def read_force_velocity_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.nda
     header = [h.strip() for h in rows[0][1]]
     missing = [c for c in DATA_COLUMNS[:2] if c not in header]
     if missing:
+        hint = "; the columns must be separated by commas" if len(header) == 1 and ";" in header[0] else ""
         raise FitError(f"{name}: missing column(s) {', '.join(missing)}; its header is {', '.join(header)}; "
-                       f"expected {', '.join(DATA_COLUMNS[:2])} and optionally force_sd")
+                       f"expected {', '.join(DATA_COLUMNS[:2])} and optionally force_sd{hint}")
     columns = {c: header.index(c) for c in DATA_COLUMNS if c in header}
     values: dict[str, list[float]] = {c: [] for c in columns}
     for line, row in rows[1:]:

@@ -118,6 +118,9 @@ def test_agrees_with_an_independent_least_squares_fit(params):
          r"force_mN_mm2 = -10.5 at point 2 is negative beyond noise; .* down to -10 mN/mm² \(0.1 of the largest"),
         ([0.0, 0.5, 1.0], [100.0, 30.0, -3.5], [1.0, 1.0, 1.0], r"-3.5 at point 3 .* down to -3 mN/mm² \(3 × its force_sd"),
         ([0.0, 0.5, 1.0], [-1.0, 0.0, -2.0], None, r"no force is positive"),
+        ([], [], None, r"no points; need at least 3 distinct velocities"),
+        ([0.0, 0.5, 1.0], [1e300, 5e299, 3e299], None, r"the largest force, 1e\+300 mN/mm², is outside 1e-100–1e\+100"),
+        ([0.0, 0.5e-200, 1e-200], [100.0, 50.0, 30.0], None, r"the largest velocity, 1e-200 L0/s, is outside"),
         ([0.0, 0.5, 1.0], [100.0, math.nan, 30.0], None, r"force_mN_mm2 is not a finite number at point 2"),
         ([0.0, -0.5, 1.0], [100.0, 50.0, 30.0], None, r"velocity_L0_s = -0.5 at point 2 is negative \(lengthening\)"),
         ([0.0, 0.5], [100.0, 50.0], None, r"need at least 3 distinct velocities"),
@@ -192,6 +195,19 @@ NOISE6 = np.array([1.0, -1.0, 0.5, -0.3, 0.8, -1.2])
 def test_data_that_are_not_a_hyperbola_are_refused(P, match, with_sd):
     with pytest.raises(FitError, match=match):
         fit_hyperbola(V6, P, np.ones(6) if with_sd else None)
+
+
+@pytest.mark.parametrize("force_unit, velocity_unit", [(1e-90, 1.0), (1e90, 1.0), (1.0, 1e-90), (1.0, 1e90), (1e3, 1e-3)])
+def test_any_magnitude_of_the_numbers_fits_the_same(force_unit, velocity_unit):
+    """The fit is solved in units of the data's largest force and fastest velocity: scaling the data scales
+    the constants, nothing else (to 1e-7: least squares pins its optimum to about sqrt(machine epsilon))."""
+    P = (2.0 * 100.0 - 30.0 * V6) / (2.0 + V6) + NOISE6
+    ref = fit_hyperbola(V6, P)
+    fit = fit_hyperbola(V6 * velocity_unit, P * force_unit)
+    assert fit.P0_mN_mm2 == pytest.approx(ref.P0_mN_mm2 * force_unit, rel=1e-7)
+    assert fit.a_mN_mm2 == pytest.approx(ref.a_mN_mm2 * force_unit, rel=1e-7)
+    assert fit.b_L0_s == pytest.approx(ref.b_L0_s * velocity_unit, rel=1e-7)
+    assert fit.a_rel_se == pytest.approx(ref.a_rel_se, rel=1e-6)
 
 
 def test_the_same_points_on_a_hyperbola_are_fitted():
@@ -301,6 +317,12 @@ def test_reading_a_file_with_a_byte_order_mark_and_refusing_one_not_utf8(tmp_pat
     assert v.tolist() == [0, 0.5, 1.0] and P.tolist() == [100, 50, 30] and sd.tolist() == [1, 1, 1]
     path.write_bytes(b"velocity_L0_s,force_mN_mm2\n0,100\n0.5,\xb550\n")
     with pytest.raises(FitError, match=r"is not UTF-8 text"):
+        read_force_velocity_csv(path)
+    path.write_text("velocity_L0_s;force_mN_mm2\n0;100\n")
+    with pytest.raises(FitError, match=r"missing column.*the columns must be separated by commas"):
+        read_force_velocity_csv(path)
+    path.write_text("velocity_L0_s,force_mN_mm2\n")
+    with pytest.raises(FitError, match=r"no points"):
         read_force_velocity_csv(path)
     path.write_text("# measured 2024\nvelocity_L0_s,force_mN_mm2\n\n0,100\n# a note\n0.5,x\n")
     with pytest.raises(FitError, match=r"line 6: force_mN_mm2 = 'x' is not a number"):
