@@ -74,7 +74,7 @@ from hill_mj.params import HillParams, SE_STRAIN_AT_P0_L0
 __all__ = ["HyperbolaFit", "FitError", "FitWarning", "fit_hyperbola", "check_data", "read_force_velocity_csv",
            "NEAR_ISOMETRIC_FRACTION", "DATA_COLUMNS", "CONFIDENCE", "NEGATIVE_FORCE_SDS", "NEGATIVE_FORCE_FRACTION",
            "SHAPE_FLOOR", "HETEROSCEDASTICITY_LEVEL", "SD_CHECK_LEVEL", "TEST_MIN_POINTS",
-           "EXACT_RESIDUAL_FRACTION"]
+           "EXACT_RESIDUAL_FRACTION", "TREND_DRAWS", "MAGNITUDES"]
 
 #: Columns of a force–velocity data file (``force_sd`` is optional).
 DATA_COLUMNS = ("velocity_L0_s", "force_mN_mm2", "force_sd")
@@ -126,7 +126,7 @@ class HyperbolaFit:
     residuals_mN_mm2: np.ndarray
     #: Velocities of the points left out (force exactly 0: a slack muscle), L0/s.
     left_out_velocity_L0_s: np.ndarray = dataclasses.field(default_factory=lambda: np.empty(0))
-    #: p-value of the Breusch–Pagan test (no force_sd) or the two-sided χ² test against force_sd;
+    #: p-value of the scatter-trend (Glejser) test (no force_sd) or the two-sided χ² test against force_sd;
     #: None when not run (see the module docstring).
     check_p: float | None = None
 
@@ -235,7 +235,7 @@ def _negative_tolerance(P: np.ndarray, sd: np.ndarray | None) -> tuple[np.ndarra
     if sd is not None:
         return NEGATIVE_FORCE_SDS * sd, f"{NEGATIVE_FORCE_SDS:g} × its force_sd"
     return np.full(P.shape, NEGATIVE_FORCE_FRACTION * max(float(P.max()), 0.0)), \
-        f"{NEGATIVE_FORCE_FRACTION:g} of the largest force (give a force_sd column to set it per point)"
+        f"{NEGATIVE_FORCE_FRACTION:g} of the largest force; a force_sd column sets it per point"
 
 
 def check_data(velocity_L0_s: ArrayLike, force_mN_mm2: ArrayLike, force_sd: ArrayLike | None = None,

@@ -269,8 +269,8 @@ def test_no_heteroscedasticity_warning_for_equal_scatter():
 
 
 def test_heteroscedasticity_warning_for_scatter_proportional_to_the_force():
-    """SD 5 % of the force (30× larger at P0 than at 0.9 Vmax), 30 points: the test's power, measured 0.77
-    over these 100 seeded sets, must be at least 0.6 (0.77 less 3 binomial SEs, 0.13)."""
+    """SD 5 % of the force (30× larger at P0 than at 0.9 Vmax), 30 points: the test's power, measured 0.76
+    over these 100 seeded sets, must be at least 0.6 (0.76 less 3 binomial SEs, 0.13)."""
     p = hill_mj.HillParams.edl()
     v = np.linspace(0.0, 0.9, 30) * p.Vmax_L0_s
     P = hill.steady_force(p, v)
