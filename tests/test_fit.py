@@ -7,7 +7,7 @@ import pytest
 
 import hill_mj
 from hill_mj import hill
-from hill_mj.fit import FitError, FitWarning, fit_hyperbola
+from hill_mj.fit import FitError, FitWarning, _hyperbola, fit_hyperbola
 
 
 def test_recovers_exact_points(params):
@@ -327,3 +327,20 @@ def test_reading_a_file_with_a_byte_order_mark_and_refusing_one_not_utf8(tmp_pat
     path.write_text("# measured 2024\nvelocity_L0_s,force_mN_mm2\n\n0,100\n# a note\n0.5,x\n")
     with pytest.raises(FitError, match=r"line 6: force_mN_mm2 = 'x' is not a number"):
         read_force_velocity_csv(path)
+
+
+def test_a_vmax_the_data_do_not_bound_is_warned_of():
+    """a/P0 = 0.25, b = 0.5 L0/s (Vmax = 2 L0/s), SD 3 % of P0: points only up to 0.25 Vmax leave Vmax
+    unbounded (its 1/Vmax interval reaches 0); the same noise over 0–0.9 Vmax does not."""
+    import warnings
+
+    P0, a, b = 100.0, 25.0, 0.5
+    noise = np.random.default_rng(0).normal(0, 3.0, 8)
+    near = np.linspace(0.0, 0.5, 8)
+    with pytest.warns(FitWarning, match=r"Vmax is not bounded above by the data: 1/Vmax = .* includes 0"):
+        fit_hyperbola(near, _hyperbola(near, P0, a, b) + noise, np.full(8, 3.0))
+    whole = np.linspace(0.0, 1.8, 8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)
+        fit = fit_hyperbola(whole, _hyperbola(whole, P0, a, b) + noise, np.full(8, 3.0))
+    assert abs(fit.Vmax_L0_s - 2.0) < 3 * fit.Vmax_se
