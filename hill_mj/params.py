@@ -17,6 +17,7 @@ __all__ = [
     "ParameterError",
     "PRESETS",
     "preset",
+    "as_params",
     "SE_STRAIN_AT_P0_L0",
     "SE_SLACK_LENGTH_L0",
 ]
@@ -207,6 +208,23 @@ def preset(name: str) -> HillParams:
         raise ParameterError(
             f"unknown fiber preset {name!r}; choose one of: {', '.join(PRESETS)}"
         ) from None
+
+
+def as_params(value: "HillParams | str", owner: str, name: str = "params") -> HillParams:
+    """``value`` if it is a HillParams, the preset it names if it is a preset name; else ParameterError.
+
+    ``owner`` (the function) and ``name`` (its argument) are named in the error.
+    """
+    if isinstance(value, HillParams):
+        return value
+    if isinstance(value, str):
+        if value in PRESETS:
+            return PRESETS[value]()
+        raise ParameterError(f"{owner}: {name} = {value!r} is not a preset name; use one of {', '.join(PRESETS)}, "
+                             f"or a HillParams (e.g. hill_mj.HillParams.edl())")
+    raise ParameterError(f"{owner}: {name} = {value!r} is a {type(value).__name__}; expected a HillParams "
+                         f"(e.g. hill_mj.HillParams.edl(), or hill_mj.params.load_params(file)) or a preset name "
+                         f"({', '.join(PRESETS)})")
 
 
 # --- parameter files -----------------------------------------------------------------------------

@@ -116,7 +116,8 @@ def draw_fit(fit, *, title: str = "Hill hyperbola fitted to force–velocity dat
             label=f"fit: P0 = {s['P0'][0]:.4g} ± {s['P0'][1]:.2g} mN/mm², a/P0 = {s['a/P0'][0]:.3g} ± "
                   f"{s['a/P0'][1]:.2g},\n     b = {s['b'][0]:.3g} ± {s['b'][1]:.2g} L0/s, Vmax = {s['Vmax'][0]:.3g} L0/s")
     ax.set_ylabel("force P [mN/mm²]")
-    ax.set_ylim(bottom=0)
+    lowest = np.min(fit.force_mN_mm2 - (errors if errors is not None else 0.0))
+    ax.set_ylim(bottom=min(0.0, 1.1 * lowest))  # a slightly negative (noisy) force near Vmax stays in view
     ax.set_title(title)
     ax_r.axhline(0, color="k", lw=0.8, label="zero residual")
     ax_r.errorbar(fit.velocity_L0_s, fit.residuals_mN_mm2, yerr=errors, fmt="o", capsize=3,

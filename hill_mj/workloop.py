@@ -48,7 +48,7 @@ from hill_mj import energetics
 from hill_mj.clamps import Sinusoid
 from hill_mj.energetics import HeatModel
 from hill_mj.params import Activation, HillParams
-from hill_mj.protocols import DEFAULT_DT_S, DEFAULT_INTEGRATOR, NotSettledError, ProtocolError, Simulation
+from hill_mj.protocols import DEFAULT_DT_S, DEFAULT_INTEGRATOR, NotSettledError, ProtocolError, Simulation, takes_params
 from hill_mj.trace import Trace, _write_csv
 
 __all__ = [
@@ -294,6 +294,7 @@ def _number(name: str, value: object, unit: str, low: float, high: float, *, low
     return float(value)
 
 
+@takes_params
 def work_loop(
     params: HillParams,
     *,

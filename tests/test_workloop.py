@@ -214,11 +214,6 @@ def test_an_excitation_needs_activation_dynamics():
     assert work_loop(hill_mj.preset("edl"), frequency_Hz=5.0, strain_amplitude_L0=0.05, cycles=np.int64(4)).cycles == 4
 
 
-def test_a_preset_name_is_not_a_params():
-    with pytest.raises(TypeError, match=r"params must be a HillParams \(e\.g\. hill_mj\.preset\('soleus'\)\), got str"):
-        work_loop("soleus", frequency_Hz=5.0, strain_amplitude_L0=0.05)
-
-
 # --- stimulated loops (activation dynamics) ---------------------------------------------------------
 
 #: add_muscle's lengthening branch (its docstring): plateau F, yield time constant, speed limit in Vmax.
@@ -417,3 +412,11 @@ def test_the_heat_rate_column_integrates_to_the_heat_mujoco_integrated_under_umb
     tr = r.trace
     integral = np.sum(0.5 * (tr.heat_rate_mW_g[1:] + tr.heat_rate_mW_g[:-1]) * np.diff(tr.time_s))
     assert integral == pytest.approx(tr.heat_mJ_g[-1], rel=1e-3)
+
+
+def test_work_loop_takes_a_preset_name_like_the_other_protocols():
+    by_name = hill_mj.work_loop("soleus", frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4)
+    by_params = hill_mj.work_loop(hill_mj.preset("soleus"), frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4)
+    assert np.array_equal(by_name.net_work_mJ_g, by_params.net_work_mJ_g)
+    with pytest.raises(hill_mj.ParameterError, match="work_loop: params = 'SOL'"):
+        hill_mj.work_loop("SOL", frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4)
