@@ -1,16 +1,29 @@
-"""Experiments on the MTU rig: isometric tetanus, constant-velocity (isovelocity) clamp, force–velocity.
+"""Experiments on the MTU rig: isometric tetanus, constant-velocity (isovelocity) clamp, isotonic lift, force–velocity.
 
 Each protocol builds the rig of :mod:`hill_mj.models.mtu`, steps it in MuJoCo with the Hill
 callback installed while a clamp holds the length, and returns what was sampled as a
 :class:`~hill_mj.trace.Trace` (or a :class:`~hill_mj.trace.ForceVelocityCurve`).
 
-Steady state is detected, not assumed. In a constant-velocity clamp the force relaxes onto
-Hill's P(v) geometrically (at the rate :func:`hill_mj.hill.relaxation_rate`), so the changes of
-the force over successive windows shrink by a constant ratio rho; their geometric tail
-|dP| rho / (1 - rho) estimates how far the force still is from its steady value. The force is
-steady when that estimate, relative to the force, is below ``steady_rtol``, having been below
-10 × ``steady_rtol`` one window earlier. Both MuJoCo's Euler and RK4 keep Hill's P(v) as their exact fixed point, so the steady force
-does not depend on the time step.
+Steady state is detected, not assumed, by one detector (:func:`remaining_error_bound`) for both
+the isovelocity force and the isotonic velocity. Near its steady value x*, a quantity x of a
+linear(ised) system decays like Re(C e^(-sigma + i omega) t) with a decay rate sigma >= the lower
+bound the CE's own Hill law gives (isovelocity: sigma = alpha |dv_ce/dP| at the largest force
+between P and its steady value, exact by the mean value theorem for the 1-D CE–SE loop;
+isotonic: the real part of the slowest root of the mass–SE–CE loop linearised at the load, with
+|dv_ce/dP| at the largest force of the last window). Then for any lag W,
+|x(t) - x(t - W)| >= |x(t) - x*| (e^(sigma W) - 1), so the largest such change over the last
+window (at least one period of the oscillation) divided by e^(sigma W) - 1 bounds what is left.
+The run is steady when that bound, relative to the value, is below ``steady_rtol``. Both MuJoCo's
+Euler and RK4 keep Hill's P(v) as their exact fixed point, so the steady force does not depend
+on the time step.
+
+A run has only the CE's length to settle in (0.7 L0 minus the SE's stretch, for the presets). If
+the CE runs out first, the run is repeated once from the end of the isometric hold, started at
+the first attempt's own estimate of the steady state (isovelocity: a one-step release that puts
+the SE force at it; isotonic: the load released already moving at it), so that only the
+estimate's error has to decay; the second attempt is judged by the same detector. A run that
+still cannot settle raises :class:`NotSettledError` with the figures; a fixed ``duration_s``
+returns a Trace whose ``meta["steady"]`` says whether it settled.
 
 A run that goes wrong stops with :class:`SimulationError`, whose ``trace`` holds everything
 sampled up to the last good step.
@@ -38,16 +51,19 @@ __all__ = [
     "Simulation",
     "SimulationError",
     "NotSettledError",
+    "CELengthError",
     "ProtocolError",
     "isometric",
     "isovelocity",
     "isotonic",
     "force_velocity",
     "velocities_for_points",
+    "remaining_error_bound",
     "fastest_time_constant_s",
     "DEFAULT_DT_S",
     "DEFAULT_INTEGRATOR",
     "DEFAULT_STEADY_RTOL",
+    "ISOTONIC_STEADY_RTOL",
     "DEFAULT_PLATEAU_FRACTION",
     "FV_MAX_FRACTION_OF_VMAX",
 ]
@@ -55,10 +71,11 @@ __all__ = [
 DEFAULT_DT_S = 0.001
 #: RK4: the isometric rise is within 1e-6 P0 of the closed form at 1 ms; Euler is first order.
 DEFAULT_INTEGRATOR = "rk4"
-#: Estimated remaining relative force error at which a constant-velocity clamp counts as steady.
+#: Bound on the remaining relative force error at which a constant-velocity clamp counts as steady.
 DEFAULT_STEADY_RTOL = 1e-7
-#: Steady-state tolerance of the isotonic experiment, whose mass-spring transient needs more of the
-#: MTU's length to die out: its velocity is read once the estimated remaining error is 1e-4.
+#: Steady-state tolerance of the isotonic experiment, whose mass–spring transient decays far more
+#: slowly (at alpha |dv_ce/dP| / 2 instead of alpha |dv_ce/dP|) while the load moves at v_ce(load):
+#: its velocity is read once the bound on the remaining relative error is 1e-4.
 ISOTONIC_STEADY_RTOL = 1e-4
 #: The isometric hold before shortening ends when the force reaches this fraction of P0.
 DEFAULT_PLATEAU_FRACTION = 0.99
@@ -86,7 +103,11 @@ class SimulationError(RuntimeError):
 
 
 class NotSettledError(SimulationError):
-    """A constant-velocity clamp ran out of length before its force was steady."""
+    """A run (isovelocity force, isotonic velocity) could not become steady within steady_rtol."""
+
+
+class CELengthError(SimulationError):
+    """The CE shortened by all of its length (or the MTU down to the SE slack length)."""
 
 
 def _positive_finite(name: str, value: object, unit: str) -> float:
@@ -148,6 +169,15 @@ class Simulation:
         self._chunks: list[tuple[np.ndarray, ...]] = []  # (time, L, CE shortening s, heat, v) per segment
         self._target_L0 = 1.0  # where the clamp has put the MTU at the current time
         self._max_deviation_L0 = 0.0
+        self._dof = int(self.model.jnt_dofadr[self.model.joint(mtu.JOINT).id])
+        self._qpos_adr = int(self.model.jnt_qposadr[self.model.joint(mtu.JOINT).id])
+        # The clamp motor's armature, engaged while a clamp holds the length, so that the end cannot
+        # move within a step also on the isotonic rig, whose own armature is 0 (the free lift).
+        # MuJoCo keeps armature plus the constant body inertia in dof_M0 (what mj_crb starts from).
+        dof = self._dof
+        self._free_inertia = (float(self.model.dof_armature[dof]), float(self.model.dof_M0[dof]))
+        extra = mtu.CLAMP_ARMATURE - self._free_inertia[0]
+        self._clamp_inertia = (mtu.CLAMP_ARMATURE, self._free_inertia[1] + max(extra, 0.0))
 
     def fork(self) -> "Simulation":
         """An independent copy that continues from the current state and record."""
@@ -203,35 +233,38 @@ class Simulation:
         alpha, l_ref = p.alpha_mN_mm2_per_L0, mu.length_ref_L0
         stopped, done, checked, max_dev, error = False, 0, 0, 0.0, None
 
-        with actuator.installed():
-            for i in range(n):
-                qpos[j] = L[i]
-                qvel[jv] = qvel_next[i]
-                t_rec[i], s_rec[i], h_rec[i] = d.time, act[ce], act[heat]
-                mujoco.mj_step(m, d)
-                done = i + 1
-                dev = abs(qpos[j] - L[i + 1])
-                if dev > max_dev:
-                    max_dev = dev
-                if until_force_mN_mm2 is not None and alpha * (L[i + 1] - l_ref + act[ce]) >= until_force_mN_mm2:
-                    stopped = True
-                    break
-                if done % check == 0 or done == n:
-                    error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
-                    checked = done
-                    if error is not None:
-                        break
-                    recent = slice(max(0, done - 2 * check - 1), done)
-                    if until is not None and until(self._forces(L[recent], s_rec[recent])):
+        m.dof_armature[self._dof], m.dof_M0[self._dof] = self._clamp_inertia
+        try:
+            with actuator.installed():
+                for i in range(n):
+                    qpos[j] = L[i]
+                    qvel[jv] = qvel_next[i]
+                    t_rec[i], s_rec[i], h_rec[i] = d.time, act[ce], act[heat]
+                    mujoco.mj_step(m, d)
+                    done = i + 1
+                    dev = abs(qpos[j] - L[i + 1])
+                    if dev > max_dev:
+                        max_dev = dev
+                    if until_force_mN_mm2 is not None and alpha * (L[i + 1] - l_ref + act[ce]) >= until_force_mN_mm2:
                         stopped = True
                         break
-
+                    if done % check == 0 or done == n:
+                        error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
+                        checked = done
+                        if error is not None:
+                            break
+                        recent = slice(max(0, done - 2 * check - 1), done)
+                        if until is not None and until(self._forces(L[recent], s_rec[recent])):
+                            stopped = True
+                            break
+        finally:
+            m.dof_armature[self._dof], m.dof_M0[self._dof] = self._free_inertia
         if error is None and checked < done:
             error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
         if error is not None:
-            good, message = error
+            good, message, kind = error
             self._chunks.append((t_rec[:good], L[:good], s_rec[:good], h_rec[:good], velocity[:good]))
-            raise SimulationError(message, self.trace(final=False))
+            raise kind(message, self.trace(final=False))
         self._chunks.append((t_rec[:done], L[:done], s_rec[:done], h_rec[:done], velocity[:done]))
         self._target_L0 = float(L[done])
         self._max_deviation_L0 = max(self._max_deviation_L0, max_dev)
@@ -246,10 +279,10 @@ class Simulation:
     ) -> bool:
         """Step for ``duration_s`` with no clamp: the MTU's end moves as MuJoCo's dynamics say.
 
-        ``until(velocity)`` is asked every ``check_every_steps`` steps with the shortening
-        velocities of the last ``2 * check_every_steps + 1`` samples. Returns True if it stopped
-        the segment. The CE running out of length or a non-finite state stops the run with a
-        :class:`SimulationError`.
+        ``until(velocity, force)`` is asked every ``check_every_steps`` steps with the shortening
+        velocities (L0/s) and forces (mN/mm²) of the last ``2 * check_every_steps + 1`` samples.
+        Returns True if it stopped the segment. The CE running out of length stops the run with a
+        :class:`CELengthError`, a non-finite state with a :class:`SimulationError`.
         """
         m, d, mu, p = self.model, self.data, self.muscle, self.params
         dt = self.dt_s
@@ -273,17 +306,17 @@ class Simulation:
                     checked = done
                     if error is None and qpos[j] <= p.Lse0_L0:
                         error = done - 1, (f"the MTU shortened to L = {qpos[j]:.4g} L0 at t = {d.time:.6g} s, "
-                                           f"down to the SE slack length Lse0 = {p.Lse0_L0:g} L0")
+                                           f"down to the SE slack length Lse0 = {p.Lse0_L0:g} L0"), CELengthError
                     if error is not None:
                         break
                     recent = slice(max(0, done - 2 * check - 1), done)
-                    if until is not None and until(v_rec[recent]):
+                    if until is not None and until(v_rec[recent], self._forces(L_rec[recent], s_rec[recent])):
                         stopped = True
                         break
         good = error[0] if error is not None else done
         self._chunks.append((t_rec[:good], L_rec[:good], s_rec[:good], h_rec[:good], v_rec[:good]))
         if error is not None:
-            raise SimulationError(error[1], self.trace(final=False))
+            raise error[2](error[1], self.trace(final=False))
         self._target_L0 = float(qpos[j])
         return stopped
 
@@ -291,26 +324,26 @@ class Simulation:
         """SE force at MTU lengths L and CE shortenings s, mN/mm²."""
         return np.maximum(self.params.alpha_mN_mm2_per_L0 * (L - self.muscle.length_ref_L0 + s), 0.0)
 
-    def _health(self, t, L, s, h, times, start: int, stop: int) -> tuple[int, str] | None:
-        """(index of the first bad sample, why) if samples ``start:stop`` show the run went wrong."""
+    def _health(self, t, L, s, h, times, start: int, stop: int) -> tuple[int, str, type] | None:
+        """(index of the first bad sample, why, error class) if samples ``start:stop`` show the run went wrong."""
         p, mu = self.params, self.muscle
         new = slice(start, stop)
         bad = ~(np.isfinite(s[new]) & np.isfinite(h[new]))
         if np.any(bad):
             i = start + int(np.argmax(bad))
-            return i, f"simulation diverged at t = {t[i]:.6g} s (step {i}): the muscle state is not finite"
+            return i, f"simulation diverged at t = {t[i]:.6g} s (step {i}): the muscle state is not finite", SimulationError
         slip = np.abs(t[new] - times[new]) > 0.5 * self.dt_s
         if np.any(slip):  # MuJoCo resets the data (and its clock) when accelerations blow up
             i = start + int(np.argmax(slip))
-            return i, f"simulation diverged at t = {times[i]:.6g} s (step {i}): MuJoCo reset the data"
+            return i, f"simulation diverged at t = {times[i]:.6g} s (step {i}): MuJoCo reset the data", SimulationError
         lce = mu.ce_length_ref_L0 - s[new]
         gone = lce <= 0
         if np.any(gone):
             i = start + int(np.argmax(gone))
             return i, (
-                f"the CE length reached {lce[i - start]:.4g} L0 at t = {t[i]:.6g} s (step {i}): the "
-                f"clamp shortened the MTU (L = {L[i]:.4g} L0) further than the CE can take up"
-            )
+                f"the CE ran out of length at t = {t[i]:.6g} s (step {i}): its length reached {lce[i - start]:.4g} L0 "
+                f"(from {mu.ce_length_ref_L0:.4g} L0 at rest) with the MTU shortened to L = {L[i]:.4g} L0"
+            ), CELengthError
         tail = slice(max(0, stop - 2 * _OSCILLATION_STEPS), stop)
         P = self._forces(L[tail], s[tail])
         if len(P) == 2 * _OSCILLATION_STEPS:
@@ -326,7 +359,7 @@ class Simulation:
                     f"long for the stiff CE–SE loop with the {self.integrator} integrator (explicit "
                     f"Euler needs dt < 2a²/(alpha b (P0 + a)) = {2 * fastest_time_constant_s(p):.3g} s "
                     f"near zero force with these parameters); use a smaller dt"
-                )
+                ), SimulationError
         return None
 
     def trace(self, *, final: bool = True, **meta) -> Trace:
@@ -417,20 +450,110 @@ def _hold(sim: Simulation, hold_s: float | None, plateau_fraction: float) -> flo
     return sim.time_s
 
 
-def _steady_error(force: np.ndarray, window: int) -> float:
-    """Estimated |P - P_steady| / P from the last three samples ``window`` steps apart."""
-    if len(force) < 2 * window + 1:
+def _window_steps(dt_s: float) -> int:
+    """Steps per steady-state window: STEADY_WINDOW_S, and at least 10."""
+    return max(10, int(round(STEADY_WINDOW_S / dt_s)))
+
+
+def remaining_error_bound(values: np.ndarray, *, lag_steps: int, span_steps: int, growth: float) -> float:
+    """Bound on |x_last - x_steady| from the changes of x over the last ``span_steps`` samples.
+
+    For x(t) - x* = Re(C e^((-sigma + i omega) t)) (one real or one oscillating mode, decay rate
+    at least sigma), |x(t) - x(t - W)| >= |C| e^(-sigma t) (e^(sigma W) - 1) at the peaks of the
+    oscillation, which any window of one period contains (every sample, for a real mode). So
+    max |x_i - x_(i - lag)| over the window divided by ``growth`` = e^(sigma W) - 1 (W the lag)
+    bounds the remaining |x - x*|. Returns inf if there are fewer than lag + span samples.
+    """
+    x = np.asarray(values, dtype=float)
+    if lag_steps < 1 or span_steps < 1 or len(x) < lag_steps + span_steps or not growth > 0:
         return math.inf
-    p2, p1, p0 = force[-1], force[-1 - window], force[-1 - 2 * window]
-    d1, d0 = p2 - p1, p1 - p0
-    if d1 == 0.0:
+    change = np.abs(x[-span_steps:] - x[-span_steps - lag_steps:len(x) - lag_steps])
+    return float(np.max(change)) / growth
+
+
+def _relative(bound: float, value: float) -> float:
+    """A bound on |x - x*| / |x*| from a bound on |x - x*| at a sample x."""
+    if bound == 0.0:
         return 0.0
-    if d0 == 0.0:
+    return bound / (abs(value) - bound) if abs(value) > bound else math.inf
+
+
+def _isovelocity_growth(sim: Simulation, force: np.ndarray, lag: int) -> float:
+    """e^(sigma W) - 1 over ``lag`` steps for the CE–SE loop of a constant-velocity clamp.
+
+    dP/dt = alpha (v_ce(P) - v) has its rate alpha |dv_ce/dP| = alpha b (P0 + a) / (a + P)^2 falling
+    with P, so between P and the steady force it is at least its value at the larger of the two:
+    the current force when the force falls, P0 (>= every steady force) when it rises. Under RK4 a
+    step contracts by 1 - x + x²/2 - x³/6 + x⁴/24 (x = sigma dt), a little less than e^-x; the
+    smaller contraction is used.
+    """
+    p = sim.params
+    rising = force[-1] > force[-1 - lag]
+    top = p.P0_mN_mm2 if rising else max(float(force[-1]), 0.0)
+    rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / (p.a_mN_mm2 + top) ** 2
+    x = rate * sim.dt_s
+    if sim.integrator == "rk4":
+        q = 1.0 - x + x * x / 2.0 - x**3 / 6.0 + x**4 / 24.0
+        per_step = max(q, math.exp(-x))
+        return per_step ** -lag - 1.0 if 0.0 < per_step < 1.0 else 0.0
+    return math.expm1(x * lag)
+
+
+def _force_error(sim: Simulation, force: np.ndarray, lag: int) -> float:
+    """Bound on the relative distance of the last force from its steady value (inf if unknown)."""
+    if len(force) < lag + 1:
         return math.inf
-    rho = abs(d1 / d0)
-    if rho >= 1.0 or p2 <= 0.0:
-        return math.inf
-    return abs(d1) * rho / (1.0 - rho) / p2
+    bound = remaining_error_bound(force, lag_steps=lag, span_steps=1, growth=_isovelocity_growth(sim, force, lag))
+    return _relative(bound, float(force[-1]))
+
+
+def _settle(sim: Simulation, velocity: float, length_L0: float, steady_rtol: float) -> tuple[bool, list[float], str]:
+    """Shorten at ``velocity`` from ``length_L0`` until the force is steady or the CE runs out of length.
+
+    Returns (steady, the bound at each check, why it stopped unsteady).
+    """
+    p = sim.params
+    window = _window_steps(sim.dt_s)
+    errors: list[float] = []
+
+    def steady(force: np.ndarray) -> bool:
+        errors.append(_force_error(sim, force, window))
+        return errors[-1] <= steady_rtol
+
+    clamp = ConstantVelocity(velocity, start_s=sim.time_s, length_L0=length_L0)
+    ce_start = float(sim.trace().ce_length_L0[-1])
+    # As long as the length allows: stop one step before L would reach Lse0.
+    budget = MAX_ISOMETRIC_S if velocity == 0 else (length_L0 - p.Lse0_L0) / velocity - sim.dt_s
+    try:
+        settled = sim.run(clamp, max(budget, sim.dt_s), until=steady, check_every_steps=window)
+    except CELengthError as exc:
+        tr = exc.trace
+        return False, errors, (f"the CE ran out of length: it shortened from {ce_start:.4g} L0 to "
+                               f"{tr.ce_length_L0[-1]:.3g} L0 by t = {tr.time_s[-1]:.4g} s, the MTU from "
+                               f"{length_L0:.4g} to {tr.length_L0[-1]:.4g} L0")
+    if settled:
+        return True, errors, ""
+    if velocity == 0:
+        return False, errors, f"the isometric force was still changing after {MAX_ISOMETRIC_S:g} s"
+    return False, errors, (f"the MTU shortened from {length_L0:.4g} to {sim._target_L0:.4g} L0, one step from the SE "
+                           f"slack length Lse0 = {p.Lse0_L0:g} L0, with the CE at {sim.trace().ce_length_L0[-1]:.3g} L0")
+
+
+def _release_to(base: Simulation, velocity: float, force_mN_mm2: float) -> tuple[Simulation, float]:
+    """A copy of ``base`` released in one step so that its SE force is ``force_mN_mm2``; (copy, release, L0).
+
+    The release shortens the MTU by (P_now - P_target)/alpha less what the CE takes up during the
+    step; that is found by Newton's method on trial steps (dP/d release = -alpha).
+    """
+    p, dt, start = base.params, base.dt_s, base.time_s
+    step = max((base.force() - force_mN_mm2) / p.alpha_mN_mm2_per_L0, 0.0) + velocity * dt
+    for _ in range(4):
+        trial = base.fork()
+        trial.run(ConstantVelocity(step / dt, start_s=start), dt)
+        step += (trial.force() - force_mN_mm2) / p.alpha_mN_mm2_per_L0
+    released = base.fork()
+    released.run(ConstantVelocity(step / dt, start_s=start), dt)
+    return released, step
 
 
 def _shorten(
@@ -438,50 +561,53 @@ def _shorten(
     velocity: float,
     duration_s: float | None,
     steady_rtol: float,
-) -> dict:
-    """Constant-velocity phase from the current state; returns what the Trace's meta records."""
+) -> tuple[Simulation, dict]:
+    """Constant-velocity phase from the current state; returns the simulation that ran it and the Trace's meta."""
     p = sim.params
     start = sim.time_s
-    clamp = ConstantVelocity(velocity, start_s=start)
-    window = max(10, int(round(STEADY_WINDOW_S / sim.dt_s)))
-    last_errors: list[float] = []
-
-    def steady(force: np.ndarray) -> bool:
-        last_errors.append(_steady_error(force, window))
-        # Below tolerance now, and already decaying geometrically one window earlier.
-        return len(last_errors) >= 2 and last_errors[-1] <= steady_rtol and last_errors[-2] <= 10 * steady_rtol
-
+    window = _window_steps(sim.dt_s)
+    release = 0.0
+    attempts = 1
     if duration_s is not None:
-        sim.run(clamp, _positive_finite("duration_s", duration_s, "s"))
-        force = sim.trace().force_mN_mm2
-        error = _steady_error(force[force.size - int(round(duration_s / sim.dt_s)) - 1:], window)
+        sim.run(ConstantVelocity(velocity, start_s=start), _positive_finite("duration_s", duration_s, "s"))
+        n = int(round(duration_s / sim.dt_s))
+        force = sim.trace().force_mN_mm2[-(n + 1):]
+        error = _force_error(sim, force, min(window, n))
         settled = error <= steady_rtol
     else:
-        # As long as the length allows: stop one step before L would reach Lse0.
-        budget = MAX_ISOMETRIC_S if velocity == 0 else (1.0 - p.Lse0_L0) / velocity - sim.dt_s
-        try:
-            settled = sim.run(clamp, max(budget, sim.dt_s), until=steady, check_every_steps=window)
-        except SimulationError as exc:
-            if "CE length" not in str(exc):
-                raise
-            settled = False
+        base = sim.fork()
+        settled, errors, why = _settle(sim, velocity, 1.0, steady_rtol)
+        first, first_why = (errors[-1] if errors else math.inf), why
+        if not settled and math.isfinite(first) and velocity > 0:
+            # Second attempt, started at the first one's estimate of the steady force.
+            estimate = float(sim.trace(final=False).force_mN_mm2[-1])
+            sim, release = _release_to(base, velocity, estimate)
+            attempts = 2
+            settled, errors, why = _settle(sim, velocity, 1.0 - release, steady_rtol)
         if not settled:
-            tr = sim.trace(final=False) if sim._chunks else sim.trace()
+            tr = sim.trace(final=False)
+            second = (f"; a second attempt, released in one step by {release:.4g} L0 to the first one's last force "
+                      f"({estimate:.6g} mN/mm²), stopped because {why}, with the bound at "
+                      f"{errors[-1] if errors else math.inf:.3g}" if attempts == 2 else "")
             raise NotSettledError(
-                f"isovelocity at {velocity:g} L0/s: the force was not steady (estimated error "
-                f"{last_errors[-1] if last_errors else math.inf:.3g} > steady_rtol = {steady_rtol:g}) "
-                f"before the MTU ran out of length (L = {tr.length_L0[-1]:.4g} L0 after shortening "
-                f"{1.0 - tr.length_L0[-1]:.4g} L0); use a looser steady_rtol or a slower velocity",
+                f"isovelocity at {velocity:g} L0/s: the force was not steady within steady_rtol = {steady_rtol:g} "
+                f"(bound on the remaining relative force error) when the run had to stop: {first_why}, with the "
+                f"bound at {first:.3g}{second}. Use a looser steady_rtol (hill-mj: --steady-rtol), a slower "
+                f"velocity, or a stiffer SE (a larger alpha, --set alpha=...: the force settles at a rate "
+                f"proportional to alpha); a fixed duration_s (--duration) returns the force marked as not steady",
                 tr,
             )
-        error = last_errors[-1]
+        error = errors[-1]
     settle = sim.time_s - start
-    return {
+    return sim, {
         "velocity_L0_s": velocity,
         "hold_s": start,
         "settle_time_s": settle,
-        "shortening_distance_L0": velocity * settle,
+        "shortening_distance_L0": velocity * settle + release if attempts == 1 else 1.0 - sim._target_L0,
+        "release_L0": release,
+        "attempts": attempts,
         "steady": bool(settled),
+        "steady_rtol": steady_rtol,
         "steady_error_estimate": float(error),
         "steady_force_mN_mm2": sim.force(),
     }
@@ -505,12 +631,16 @@ def isovelocity(
     Args:
         velocity_L0_s: shortening velocity, L0/s (>= 0).
         duration_s: how long to shorten, s; None shortens until the force is steady (see the
-            module docstring) and raises :class:`NotSettledError` if the length runs out first.
+            module docstring: a second attempt from the first's estimate if the CE runs out of
+            length first) and raises :class:`NotSettledError` if it cannot settle.
+        steady_rtol: bound on the remaining relative force error at which the force is steady.
         hold_s: isometric hold before shortening, s; None holds until the force reaches
             ``plateau_fraction`` × P0.
 
     The Trace's ``meta`` records ``hold_s``, ``settle_time_s``, ``shortening_distance_L0``,
-    ``steady``, ``steady_error_estimate`` and ``steady_force_mN_mm2``.
+    ``release_L0`` (the one-step release of a second attempt, else 0), ``attempts``, ``steady``,
+    ``steady_rtol``, ``steady_error_estimate`` (the bound on the remaining relative error) and
+    ``steady_force_mN_mm2``.
     """
     velocity = _check_velocity(params, velocity_L0_s)
     _check_rtol(steady_rtol)
@@ -521,8 +651,53 @@ def isovelocity(
         meta={"protocol": "isovelocity", **(meta or {})},
     )
     _hold(sim, hold_s, plateau_fraction)
-    info = _shorten(sim, velocity, duration_s, steady_rtol)
+    sim, info = _shorten(sim, velocity, duration_s, steady_rtol)
     return sim.trace(**info)
+
+
+def _isotonic_mode(params: HillParams, load: float, mass: float, top_force: float) -> tuple[float, float]:
+    """(decay rate sigma in 1/s, angular frequency omega in rad/s) of the lifted load's transient.
+
+    Linearised at the steady state (force = load, shortening at v_ce(load)), p = P - load and
+    w = u - v_ce(load) follow dp/dt = -alpha c p - alpha w, m dw/dt = p, with c = |dv_ce/dP|:
+    s² + alpha c s + alpha/m = 0. c = b (P0 + a)/(a + P)² is taken at ``top_force`` (the largest
+    force of the window), which gives the smallest rate the nonlinear transient can have there.
+    """
+    p = params
+    c = p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / (p.a_mN_mm2 + max(top_force, load)) ** 2
+    damping, stiffness = p.alpha_mN_mm2_per_L0 * c, p.alpha_mN_mm2_per_L0 / mass
+    disc = damping * damping - 4.0 * stiffness
+    if disc < 0:
+        return damping / 2.0, math.sqrt(-disc) / 2.0
+    return (damping - math.sqrt(disc)) / 2.0, 0.0
+
+
+def _lift(sim: Simulation, load: float, mass: float, start_velocity: float, steady_rtol: float
+          ) -> tuple[bool, list[float], str, bool]:
+    """Release the load moving at ``start_velocity`` (L0/s, shortening) and run until its velocity is steady.
+
+    Returns (steady, the bound at each check, why it stopped unsteady, whether the CE ran out of length).
+    """
+    p = sim.params
+    window = _window_steps(sim.dt_s)
+    # A window holds at least one period of the oscillation (1.25 periods of the linearised one).
+    _, omega = _isotonic_mode(p, load, mass, load)
+    span = window if omega == 0 else max(window, int(math.ceil(1.25 * 2.0 * math.pi / omega / sim.dt_s)))
+    errors: list[float] = []
+
+    def steady(velocity: np.ndarray, force: np.ndarray) -> bool:
+        sigma, _ = _isotonic_mode(p, load, mass, float(np.max(force[-2 * span:])))
+        bound = remaining_error_bound(velocity, lag_steps=span, span_steps=span, growth=math.expm1(sigma * span * sim.dt_s))
+        errors.append(_relative(bound, float(velocity[-1])))
+        return errors[-1] <= steady_rtol
+
+    sim.data.qpos[sim._qpos_adr] = sim._target_L0  # where the clamp held it (it moved < 1e-13 L0)
+    sim.data.qvel[sim._dof] = -start_velocity  # the slide's qvel is lengthening
+    try:
+        settled = sim.run_free(MAX_ISOMETRIC_S, until=steady, check_every_steps=span)
+    except CELengthError as exc:
+        return False, errors, str(exc), True
+    return settled, errors, "" if settled else f"the velocity was still changing after {MAX_ISOMETRIC_S:g} s", False
 
 
 def isotonic(
@@ -538,11 +713,16 @@ def isotonic(
 ) -> Trace:
     """Hill's afterloaded experiment: a mass hangs on the MTU and is lifted once the force reaches it.
 
-    The mass (load / gravity) rests on a support, the MTU held at L0, until the isometric force
-    reaches the load; then it is released, and MuJoCo's dynamics alone set the shortening
-    velocity, which settles where the force equals the load (detected as in the module
-    docstring, on the velocity). The Trace's ``meta`` holds ``load_mN_mm2``, ``release_s``,
-    ``steady_velocity_L0_s``, ``steady`` and ``steady_error_estimate``.
+    The mass (load / gravity) rests on a support, the MTU held at L0 by the clamp motor (the hold
+    is isometric: the end does not move), until the isometric force reaches the load; on that
+    step it is released, and MuJoCo's dynamics alone set the shortening velocity, which settles
+    where the force equals the load (detected as in the module docstring, on the velocity; if the
+    CE runs out of length first, the load is released again from the end of the hold by a one-step
+    quick release to a force equal to the load, already moving at the first attempt's last
+    velocity). The Trace's ``meta`` holds ``load_mN_mm2``, ``release_s`` (end of the hold),
+    ``release_velocity_L0_s`` and ``release_L0`` (0 unless a second attempt), ``attempts``,
+    ``steady_velocity_L0_s``, ``steady``, ``steady_rtol`` and ``steady_error_estimate`` (bound on
+    the remaining relative error).
     """
     load = _positive_finite("load_mN_mm2", load_mN_mm2, "mN/mm²")
     if load >= params.P0_mN_mm2:
@@ -550,30 +730,38 @@ def isotonic(
                             f"{params.P0_mN_mm2:g} mN/mm²")
     _check_rtol(steady_rtol)
     g = _positive_finite("gravity_L0_s2", gravity_L0_s2, "L0/s²")
-    sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model, load_mass=load / g,
+    mass = load / g
+    sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model, load_mass=mass,
                      gravity_L0_s2=g, meta={"protocol": "isotonic", **(meta or {})})
     if not sim.run(Isometric(), MAX_ISOMETRIC_S, until_force_mN_mm2=load):
         raise SimulationError(f"the isometric force never reached the load {load:g} mN/mm²", sim.trace())
     release = sim.time_s
-    sim.data.qvel[:] = 0.0
-    window = max(10, int(round(STEADY_WINDOW_S / sim.dt_s)))
-    errors: list[float] = []
-
-    def steady(velocity: np.ndarray) -> bool:
-        errors.append(_steady_error(velocity, window))
-        return len(errors) >= 2 and errors[-1] <= steady_rtol and errors[-2] <= 10 * steady_rtol
-
-    try:
-        settled = sim.run_free(MAX_ISOMETRIC_S, until=steady, check_every_steps=window)
-    except SimulationError as exc:
-        raise NotSettledError(f"isotonic at {load:g} mN/mm²: the velocity was not steady before the run stopped: {exc}",
-                              exc.trace) from None
+    base = sim.fork()
+    start_velocity, attempts, release_step = 0.0, 1, 0.0
+    settled, errors, why, ran_out = _lift(sim, load, mass, start_velocity, steady_rtol)
+    first, first_why = (errors[-1] if errors else math.inf), why
+    if not settled and ran_out and math.isfinite(first):
+        # From the end of the hold: one clamped step that brings the force down to the load (the hold
+        # ends up to one step's rise above it), then the load let go at the first attempt's velocity.
+        start_velocity, attempts = float(sim.trace(final=False).velocity_L0_s[-1]), 2
+        sim, release_step = _release_to(base, start_velocity, load)
+        settled, errors, why, _ = _lift(sim, load, mass, start_velocity, steady_rtol)
     if not settled:
-        raise NotSettledError(f"isotonic at {load:g} mN/mm²: the velocity was not steady within {MAX_ISOMETRIC_S:g} s",
-                              sim.trace())
+        second = (f"; a second attempt, released by {release_step:.3g} L0 in one step to a force equal to the load "
+                  f"and let go moving at the first one's last velocity ({start_velocity:.6g} L0/s), stopped because {why}, with the bound at "
+                  f"{errors[-1] if errors else math.inf:.3g}" if attempts == 2 else "")
+        raise NotSettledError(
+            f"isotonic at {load:g} mN/mm²: the velocity was not steady within steady_rtol = {steady_rtol:g} (bound "
+            f"on the remaining relative velocity error) when the run had to stop: {first_why}, with the bound at "
+            f"{first:.3g}{second}. Use a looser steady_rtol, a heavier load (it rises more slowly), or a stiffer "
+            f"SE (a larger alpha)",
+            sim.trace(final=False),
+        )
     trace = sim.trace()
-    return sim.trace(load_mN_mm2=load, release_s=release, steady_velocity_L0_s=float(trace.velocity_L0_s[-2]),
-                     steady=True, steady_error_estimate=float(errors[-1]))
+    return sim.trace(load_mN_mm2=load, release_s=release, release_velocity_L0_s=start_velocity,
+                     release_L0=release_step, attempts=attempts,
+                     steady_velocity_L0_s=float(trace.velocity_L0_s[-2]), steady=True, steady_rtol=steady_rtol,
+                     steady_error_estimate=float(errors[-1]))
 
 
 def velocities_for_points(params: HillParams, points: int) -> np.ndarray:
@@ -618,8 +806,7 @@ def force_velocity(
     for i, v in enumerate(velocities):
         if progress is not None:
             progress(i, len(velocities), v)
-        sim = base.fork()
-        info = _shorten(sim, v, duration_s, steady_rtol)
+        sim, info = _shorten(base.fork(), v, duration_s, steady_rtol)
         traces.append(sim.trace(**info))
         rows.append(info)
     col = lambda key: np.array([r[key] for r in rows], dtype=float)  # noqa: E731

@@ -10,13 +10,16 @@ from hill_mj.energetics import HeatModel
 from hill_mj.model import INTEGRATORS, add_muscle
 from hill_mj.params import HillParams
 
-__all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "spec", "compile_model"]
+__all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "CLAMP_ARMATURE", "spec", "compile_model"]
 
 XML_PATH = Path(__file__).with_name("mtu.xml")
 JOINT = "length"  # slide joint; qpos = MTU length in L0
 TENDON = "mtu"  # fixed tendon on JOINT; its length is the MTU length
 MUSCLE = "muscle"  # name of the Hill muscle the rig carries
 REST_KEY = "rest"  # keyframe: MTU at L0, CE at its initial length, no heat
+#: Armature of the slide joint in mtu.xml: the length-clamp motor's inertia. hill_mj.protocols
+#: engages it on the isotonic rig too while a clamp holds the length (the afterloaded hold).
+CLAMP_ARMATURE = float(mujoco.MjSpec.from_file(str(XML_PATH)).joint(JOINT).armature)
 
 
 def spec(

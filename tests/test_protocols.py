@@ -151,7 +151,8 @@ def test_divergence_stops_with_when_and_why_and_keeps_the_trace():
 
 def test_a_settling_criterion_that_cannot_be_met_says_so():
     p = hill_mj.HillParams.edl()
-    with pytest.raises(NotSettledError, match=r"not steady .* before the MTU ran out of length") as info:
+    with pytest.raises(NotSettledError, match=r"not steady within steady_rtol = 1e-15 .* the CE ran out of length: "
+                                              r"it shortened from 0.60\d+ L0 to 0.00\d+ L0") as info:
         hill_mj.isovelocity(p, 0.5 * p.Vmax_L0_s, steady_rtol=1e-15)
     assert len(info.value.trace) > 100
 
