@@ -25,6 +25,7 @@ from hill_mj.params import PRESETS, HillParams, ParameterError, load_params, pre
 from hill_mj.protocols import (
     DEFAULT_DT_S,
     DEFAULT_INTEGRATOR,
+    DEFAULT_STEADY_RTOL,
     FV_MAX_FRACTION_OF_VMAX,
     ProtocolError,
     SimulationError,
@@ -92,6 +93,25 @@ def _velocity_list(text: str) -> list[float]:
     return values
 
 
+def _steady_rtol(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < 1:  # also refuses nan
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: must be a number in (0, 1), the bound on the remaining relative error at which a force "
+            f"counts as steady (default {DEFAULT_STEADY_RTOL:g}; e.g. 1e-5 for muscles that need too much "
+            f"shortening to settle further)")
+    return value
+
+
+def _add_steady_rtol(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--steady-rtol", type=_steady_rtol, default=DEFAULT_STEADY_RTOL, metavar="R",
+                   help="a force is steady once the bound on its remaining relative error (from the CE's own "
+                        "relaxation rate) is below R (default: %(default)g)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _ArgumentParser(add_help=False)
     group = common.add_argument_group("muscle and simulation")
@@ -129,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hold", type=float, default=None, metavar="S", help="isometric hold, s (default: until 0.99 P0)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="shortening time, s (default: until the force is steady)")
+    _add_steady_rtol(p)
 
     p = sub.add_parser("force-velocity", parents=[common], help="steady force at several shortening velocities",
                        description="One isovelocity clamp per velocity; the steady force of each.")
@@ -137,7 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     which.add_argument("--points", type=int, default=None, metavar="N",
                        help=f"N velocities spread over 0–{FV_MAX_FRACTION_OF_VMAX} Vmax (default: 10)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="shortening time per velocity, s (default: until each force is steady)")
+                   help="shortening time per velocity, s (default: until each force is steady); forces that are "
+                        "not steady by then are marked so in the table, the CSV (a steady column) and the recording")
+    _add_steady_rtol(p)
 
     p = sub.add_parser("fit", help="fit Hill's P0, a, b to force-velocity data",
                        description="Weighted nonlinear least squares of Hill's hyperbola to a CSV with columns "
@@ -199,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=DEFAULT_DT_S, metavar="S", help="time step, s (default: %(default)s)")
     p.add_argument("--integrator", choices=list(INTEGRATORS), default=DEFAULT_INTEGRATOR,
                    help="integrator of the Barclay runs (Holmes's runs use Euler, as he did)")
+    _add_steady_rtol(p)
     p.add_argument("--no-recording", dest="record", action="store_false", help="skip runs.rrd")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
@@ -229,13 +253,22 @@ def _print_trace_summary(trace: Trace, out: TextIO) -> None:
         rel = (m["steady_force_mN_mm2"] - closed) / closed if closed else m["steady_force_mN_mm2"]
         out.write(
             f"held {m['hold_s']:.4g} s, then shortened at {v:g} L0/s for {m['settle_time_s']:.4g} s "
-            f"({m['shortening_distance_L0']:.4g} L0); force {'steady' if m['steady'] else 'NOT steady'} "
-            f"(estimated error {m['steady_error_estimate']:.2g})\n"
-            f"steady force {m['steady_force_mN_mm2']:.8g} mN/mm² (closed form {closed:.8g}, relative difference {rel:.2g})\n"
+            f"({m['shortening_distance_L0']:.4g} L0{_second_attempt(m)}); force "
+            f"{'steady' if m['steady'] else 'NOT steady'} (bound on the remaining relative error "
+            f"{m['steady_error_estimate']:.2g}, steady_rtol {m['steady_rtol']:g})\n"
+            f"{'steady' if m['steady'] else 'final (NOT steady)'} force {m['steady_force_mN_mm2']:.8g} mN/mm² "
+            f"(closed form {closed:.8g}, relative difference {rel:.2g})\n"
         )
     isometric_rate = float(energetics.to_mW_per_g(p, trace.heat_model.heat_rate(p, 0.0)))
     out.write(f"heat {trace.heat_mJ_g[-1]:.5g} mJ/g; heat rate at the end {trace.heat_rate_mW_g[-1]:.5g} mW/g "
               f"({trace.heat_model.name} heat model, isometric rate {isometric_rate:.5g} mW/g)\n")
+
+
+def _second_attempt(meta: dict) -> str:
+    if meta.get("attempts", 1) < 2:
+        return ""
+    return (f", on a second attempt released by {meta['release_L0']:.3g} L0 in one step to the first attempt's "
+            f"estimate, as the CE ran out of length on the first")
 
 
 def _print_curve_summary(curve: ForceVelocityCurve, out: TextIO) -> None:
@@ -243,13 +276,17 @@ def _print_curve_summary(curve: ForceVelocityCurve, out: TextIO) -> None:
     closed = hill.steady_force(p, curve.velocity_L0_s)
     out.write(f"Vmax = {p.Vmax_L0_s:.5g} L0/s, P0 = {p.P0_mN_mm2:.5g} mN/mm²\n")
     out.write(f"{'v [L0/s]':>10} {'v/Vmax':>8} {'P [mN/mm²]':>13} {'closed form':>13} {'rel. diff':>10} "
-              f"{'power [mW/g]':>13} {'settle [s]':>10} {'distance [L0]':>14}\n")
+              f"{'power [mW/g]':>13} {'settle [s]':>10} {'distance [L0]':>14} {'steady':>7}\n")
     for i in range(len(curve)):
         c = closed[i]
         rel = (curve.force_mN_mm2[i] - c) / c if c else curve.force_mN_mm2[i]
         out.write(f"{curve.velocity_L0_s[i]:>10.4g} {curve.velocity_rel[i]:>8.3f} {curve.force_mN_mm2[i]:>13.7g} "
                   f"{c:>13.7g} {rel:>10.2g} {curve.power_mW_g[i]:>13.5g} {curve.settle_time_s[i]:>10.4g} "
-                  f"{curve.shortening_distance_L0[i]:>14.4g}\n")
+                  f"{curve.shortening_distance_L0[i]:>14.4g} {'yes' if curve.steady[i] else 'NO':>7}\n")
+    if not curve.all_steady:
+        out.write(f"{int(np.count_nonzero(~curve.steady))} of {len(curve)} forces are NOT steady (bound on the "
+                  f"remaining relative error above --steady-rtol {curve.meta['steady_rtol']:g}): they are the forces "
+                  f"at the end of --duration, not steady values\n")
 
 
 def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
@@ -262,7 +299,7 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
         overrides.setdefault(fiber, {})[name] = value
     points = DEFAULT_POINTS if args.points is None else args.points
     reproduce(args.out, points=points, overrides=overrides, dt_s=args.dt, integrator=args.integrator,
-              record=args.record, output=out, quiet=args.quiet)
+              record=args.record, output=out, quiet=args.quiet, steady_rtol=args.steady_rtol)
 
 
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
@@ -370,7 +407,8 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
     if args.command == "isometric":
         result: Trace | ForceVelocityCurve = isometric(params, duration_s=args.duration, **common)
     elif args.command == "isovelocity":
-        result = isovelocity(params, args.velocity, hold_s=args.hold, duration_s=args.duration, **common)
+        result = isovelocity(params, args.velocity, hold_s=args.hold, duration_s=args.duration,
+                             steady_rtol=args.steady_rtol, **common)
     else:
         if args.velocities is not None:
             velocities = args.velocities
@@ -378,8 +416,15 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
             velocities = velocities_for_points(params, 10 if args.points is None else args.points)
         progress = None if args.quiet else (
             lambda i, n, v: out.write(f"\rforce-velocity: {i + 1}/{n} at {v:.4g} L0/s ") or out.flush())
-        result = force_velocity(params, velocities, duration_s=args.duration, progress=progress, **common)
+        result = force_velocity(params, velocities, duration_s=args.duration, progress=progress,
+                                steady_rtol=args.steady_rtol, **common)
         say("\n")
+        if not result.all_steady:
+            unsteady = ", ".join(f"{v:g}" for v in result.velocity_L0_s[~result.steady])
+            warnings.warn(f"the forces at {unsteady} L0/s are not steady after --duration {args.duration:g} s; they "
+                          f"are marked so (the table's steady column, a steady column of 0 in the CSV, the recording's "
+                          f"steady series): omit --duration to shorten until steady, or give a longer one",
+                          RuntimeWarning, stacklevel=1)
 
     if not args.quiet:
         (_print_curve_summary if isinstance(result, ForceVelocityCurve) else _print_trace_summary)(result, out)

@@ -59,6 +59,7 @@ __all__ = [
     "force_velocity",
     "velocities_for_points",
     "remaining_error_bound",
+    "check_steady_rtol",
     "fastest_time_constant_s",
     "DEFAULT_DT_S",
     "DEFAULT_INTEGRATOR",
@@ -416,9 +417,12 @@ def _check_velocity(params: HillParams, velocity_L0_s: object) -> float:
     return float(velocity_L0_s)
 
 
-def _check_rtol(steady_rtol: object) -> None:
+def check_steady_rtol(steady_rtol: object) -> float:
+    """``steady_rtol`` as a float, or a ProtocolError if it is not a number in (0, 1)."""
     if isinstance(steady_rtol, bool) or not isinstance(steady_rtol, (int, float)) or not 0 < steady_rtol < 1:
-        raise ProtocolError(f"steady_rtol = {steady_rtol!r}: must be in (0, 1)")
+        raise ProtocolError(f"steady_rtol = {steady_rtol!r}: must be a number in (0, 1), the bound on the remaining "
+                            f"relative error at which a run counts as steady (e.g. {DEFAULT_STEADY_RTOL:g})")
+    return float(steady_rtol)
 
 
 def _check_shortening(params: HillParams, velocity: float, duration_s: float) -> None:
@@ -606,6 +610,7 @@ def _shorten(
         "shortening_distance_L0": velocity * settle + release if attempts == 1 else 1.0 - sim._target_L0,
         "release_L0": release,
         "attempts": attempts,
+        "velocity_phase_start_s": start if attempts == 1 else start + sim.dt_s,
         "steady": bool(settled),
         "steady_rtol": steady_rtol,
         "steady_error_estimate": float(error),
@@ -638,12 +643,13 @@ def isovelocity(
             ``plateau_fraction`` × P0.
 
     The Trace's ``meta`` records ``hold_s``, ``settle_time_s``, ``shortening_distance_L0``,
-    ``release_L0`` (the one-step release of a second attempt, else 0), ``attempts``, ``steady``,
+    ``release_L0`` (the one-step release of a second attempt, else 0), ``attempts``,
+    ``velocity_phase_start_s`` (when shortening at ``velocity_L0_s`` began), ``steady``,
     ``steady_rtol``, ``steady_error_estimate`` (the bound on the remaining relative error) and
     ``steady_force_mN_mm2``.
     """
     velocity = _check_velocity(params, velocity_L0_s)
-    _check_rtol(steady_rtol)
+    steady_rtol = check_steady_rtol(steady_rtol)
     if duration_s is not None:
         _check_shortening(params, velocity, _positive_finite("duration_s", duration_s, "s"))
     sim = Simulation(
@@ -728,7 +734,7 @@ def isotonic(
     if load >= params.P0_mN_mm2:
         raise ProtocolError(f"load_mN_mm2 = {load:g} mN/mm²: the muscle can lift only loads below P0 = "
                             f"{params.P0_mN_mm2:g} mN/mm²")
-    _check_rtol(steady_rtol)
+    steady_rtol = check_steady_rtol(steady_rtol)
     g = _positive_finite("gravity_L0_s2", gravity_L0_s2, "L0/s²")
     mass = load / g
     sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model, load_mass=mass,
@@ -792,7 +798,7 @@ def force_velocity(
     its end. ``progress(i, n, v)`` is called before each velocity.
     """
     velocities = [_check_velocity(params, v) for v in velocities_L0_s]
-    _check_rtol(steady_rtol)
+    steady_rtol = check_steady_rtol(steady_rtol)
     if not velocities:
         raise ProtocolError("velocities_L0_s is empty: give at least one velocity")
     if duration_s is not None:
@@ -817,6 +823,7 @@ def force_velocity(
         settle_time_s=col("settle_time_s"),
         shortening_distance_L0=col("shortening_distance_L0"),
         steady_error_estimate=col("steady_error_estimate"),
+        steady=np.array([r["steady"] for r in rows], dtype=bool),
         traces=tuple(traces),
         meta={"protocol": "force_velocity", "dt_s": dt_s, "integrator": integrator,
               "heat_model": base.heat_model.name, "steady_rtol": steady_rtol, "duration_s": duration_s,

@@ -49,6 +49,7 @@ FORCE_VELOCITY_SERIES = (
     ("velocity", ("velocity_L0_s",), ("shortening velocity v [L0/s]",), ((31, 119, 180),)),
     ("force", ("force_mN_mm2",), ("steady force P [mN/mm²]",), ((214, 39, 40),)),
     ("power", ("power_mW_g",), ("steady power P·v [mW/g]",), ((227, 119, 194),)),
+    ("steady", ("steady",), ("force steady within steady_rtol [1 yes, 0 no]",), ((127, 127, 127),)),
 )
 
 Recordable = Union[Trace, ForceVelocityCurve]

@@ -111,12 +111,13 @@ def run_force_velocity(
     dt_s: float = protocols.DEFAULT_DT_S,
     integrator: str = protocols.DEFAULT_INTEGRATOR,
     progress: Callable[[int, int, float], None] | None = None,
+    steady_rtol: float = protocols.DEFAULT_STEADY_RTOL,
 ) -> ForceVelocityCurve:
-    """Constant-velocity clamps at ``points`` velocities over 0.02–0.95 Vmax, each until steady."""
+    """Constant-velocity clamps at ``points`` velocities over 0.02–0.95 Vmax, each until steady (within ``steady_rtol``)."""
     if isinstance(points, bool) or not isinstance(points, int) or points < 3:
         raise protocols.ProtocolError(f"points = {points!r}: must be an integer >= 3 (a hyperbola has 3 constants)")
     velocities = np.linspace(*FV_RANGE_OF_VMAX, points) * params.Vmax_L0_s
-    return protocols.force_velocity(params, velocities, dt_s=dt_s, integrator=integrator,
+    return protocols.force_velocity(params, velocities, dt_s=dt_s, integrator=integrator, steady_rtol=steady_rtol,
                                     meta={"fiber": fiber}, progress=progress)
 
 
@@ -148,12 +149,14 @@ def run_energetics(
     *,
     dt_s: float = protocols.DEFAULT_DT_S,
     integrator: str = protocols.DEFAULT_INTEGRATOR,
+    steady_rtol: float = protocols.DEFAULT_STEADY_RTOL,
 ) -> tuple[ForceVelocityCurve, Trace]:
     """The force–velocity clamps and the isometric tetanus again, with heat model ``option``."""
     model = energetics.energetics_for(option, fiber)
     velocities = np.linspace(*FV_RANGE_OF_VMAX, points) * params.Vmax_L0_s
     meta = {"fiber": fiber, "energetics": option}
-    curve = protocols.force_velocity(params, velocities, dt_s=dt_s, integrator=integrator, heat_model=model, meta=meta)
+    curve = protocols.force_velocity(params, velocities, dt_s=dt_s, integrator=integrator, heat_model=model, meta=meta,
+                                     steady_rtol=steady_rtol)
     iso = protocols.isometric(params, duration_s=ISOMETRIC_DURATION_S, dt_s=dt_s, integrator=integrator,
                               heat_model=model, meta=meta)
     return curve, iso
@@ -162,9 +165,15 @@ def run_energetics(
 # --- analysis ----------------------------------------------------------------------------------
 
 
+def _steady_end(trace: Trace) -> np.ndarray:
+    """Samples of the last STEADY_HEAT_WINDOW_S of a clamp, none before it shortened at its velocity."""
+    begin = max(trace.time_s[-1] - STEADY_HEAT_WINDOW_S, trace.meta.get("velocity_phase_start_s", -np.inf))
+    return trace.time_s >= begin
+
+
 def _end_rate(trace: Trace) -> tuple[float, float]:
     """(heat rate, power) over the steady end of a clamp, mW/g: heat slope and mean power."""
-    end = trace.time_s >= trace.time_s[-1] - STEADY_HEAT_WINDOW_S
+    end = _steady_end(trace)
     return _slope(trace.time_s[end], trace.heat_mJ_g[end]), float(np.mean(trace.power_mW_g[end]))
 
 
@@ -214,7 +223,7 @@ def analyse(fiber: str, params: HillParams, curve: ForceVelocityCurve, isometric
     iso_heat_rate = _slope(isometric.time_s[late], isometric.heat_mJ_g[late])
     # The run at 0.95 Vmax (the last velocity): heat slope and power over its steady end.
     fastest = curve.traces[-1]
-    end = fastest.time_s >= fastest.time_s[-1] - STEADY_HEAT_WINDOW_S
+    end = _steady_end(fastest)
     heat_rate = _slope(fastest.time_s[end], fastest.heat_mJ_g[end])
     power = float(np.mean(fastest.power_mW_g[end]))
     return FiberResults(
@@ -284,6 +293,7 @@ def simulate(
     dt_s: float = protocols.DEFAULT_DT_S,
     integrator: str = protocols.DEFAULT_INTEGRATOR,
     progress: Progress | None = None,
+    steady_rtol: float = protocols.DEFAULT_STEADY_RTOL,
 ) -> tuple[dict[str, tuple[ForceVelocityCurve, Trace]], Trace]:
     """Run every simulation: per paper fibre its force–velocity clamps and isometric tetanus; Holmes's run."""
     progress = progress or Progress(sys.stdout, quiet=True)
@@ -292,7 +302,7 @@ def simulate(
         p = params[fiber]
         label = f"{fiber} force–velocity ({points} clamps)"
         started = progress.start(label)
-        curve = run_force_velocity(p, fiber, points, dt_s=dt_s, integrator=integrator,
+        curve = run_force_velocity(p, fiber, points, dt_s=dt_s, integrator=integrator, steady_rtol=steady_rtol,
                                    progress=lambda i, n, v: progress.update(label, i, n, f"at {v:.3g} L0/s"))
         progress.done(label, started, f"longest shortening {curve.shortening_distance_L0.max():.3f} L0")
         label = f"{fiber} isometric tetanus ({ISOMETRIC_DURATION_S:g} s)"
@@ -314,6 +324,7 @@ def simulate_energetics(
     dt_s: float = protocols.DEFAULT_DT_S,
     integrator: str = protocols.DEFAULT_INTEGRATOR,
     progress: Progress | None = None,
+    steady_rtol: float = protocols.DEFAULT_STEADY_RTOL,
 ) -> dict[tuple[str, str], tuple[ForceVelocityCurve, Trace]]:
     """The runs of every heat model other than Hill 1938 (whose runs :func:`simulate` made)."""
     progress = progress or Progress(sys.stdout, quiet=True)
@@ -322,7 +333,8 @@ def simulate_energetics(
         for option in ENERGETICS_OPTIONS[1:]:
             label = f"{fiber} energetics: {option} ({points} clamps and a tetanus)"
             started = progress.start(label)
-            runs[fiber, option] = run_energetics(params[fiber], fiber, option, points, dt_s=dt_s, integrator=integrator)
+            runs[fiber, option] = run_energetics(params[fiber], fiber, option, points, dt_s=dt_s, integrator=integrator,
+                                                 steady_rtol=steady_rtol)
             progress.done(label, started)
     return runs
 
@@ -353,8 +365,11 @@ def reproduce(
     record: bool = True,
     output: TextIO | None = None,
     quiet: bool = False,
+    steady_rtol: float = protocols.DEFAULT_STEADY_RTOL,
 ) -> tuple[Reproduction, list[Path]]:
     """Run, analyse and write the whole reproduction into ``out_dir``; returns it and the files.
+
+    ``steady_rtol`` is the force–velocity clamps' steady-state tolerance (see :mod:`hill_mj.protocols`).
 
     Files are first written to a staging directory inside ``out_dir`` and moved into place only
     when all of them are complete, so a failure leaves ``out_dir`` as it was.
@@ -367,11 +382,14 @@ def reproduce(
     params = paper_params(overrides)
     if isinstance(points, bool) or not isinstance(points, int) or points < 3:
         raise protocols.ProtocolError(f"points = {points!r}: must be an integer >= 3 (a hyperbola has 3 constants)")
+    steady_rtol = protocols.check_steady_rtol(steady_rtol)
     timings: dict[str, float] = {}
 
     t0 = time.perf_counter()
-    runs, holmes = simulate(params, points=points, dt_s=dt_s, integrator=integrator, progress=progress)
-    energetics_runs = simulate_energetics(params, points=points, dt_s=dt_s, integrator=integrator, progress=progress)
+    runs, holmes = simulate(params, points=points, dt_s=dt_s, integrator=integrator, progress=progress,
+                            steady_rtol=steady_rtol)
+    energetics_runs = simulate_energetics(params, points=points, dt_s=dt_s, integrator=integrator, progress=progress,
+                                          steady_rtol=steady_rtol)
     timings["simulation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

@@ -14,7 +14,7 @@ from hill_mj import energetics, hill
 from hill_mj._io import atomic_open
 from hill_mj.params import HillParams
 
-__all__ = ["Trace", "ForceVelocityCurve", "TRACE_COLUMNS", "FORCE_VELOCITY_COLUMNS"]
+__all__ = ["Trace", "ForceVelocityCurve", "TRACE_COLUMNS", "FORCE_VELOCITY_COLUMNS", "STEADY_COLUMN"]
 
 #: CSV columns of a time series, in order.
 TRACE_COLUMNS = (
@@ -29,6 +29,8 @@ TRACE_COLUMNS = (
 )
 #: CSV columns of a force–velocity table, in order.
 FORCE_VELOCITY_COLUMNS = ("velocity_L0_s", "velocity_rel", "force_mN_mm2", "force_rel", "power_mW_g")
+#: Column added to a force–velocity CSV when any of its forces is not steady: 1 steady, 0 not.
+STEADY_COLUMN = "steady"
 
 _CSV_FORMAT = "{:.12g}"
 
@@ -112,8 +114,11 @@ class ForceVelocityCurve:
     """Steady forces of constant-velocity clamps, one row per velocity.
 
     ``settle_time_s`` is how long each clamp shortened before its force was steady and
-    ``shortening_distance_L0`` how far; ``steady_error_estimate`` is the criterion's estimate of
-    the remaining |P - P_steady| / P (see :func:`hill_mj.protocols.isovelocity`).
+    ``shortening_distance_L0`` how far; ``steady_error_estimate`` is the detector's bound on the
+    remaining |P - P_steady| / P_steady (see :mod:`hill_mj.protocols`). ``steady`` says, per row,
+    whether that bound was within the run's ``steady_rtol`` (only a fixed-duration clamp can end
+    unsteady); None means every row is steady. A force that is not steady is never a plain value:
+    the CSV then carries a ``steady`` column (1/0).
     """
 
     params: HillParams
@@ -124,6 +129,19 @@ class ForceVelocityCurve:
     steady_error_estimate: np.ndarray
     traces: tuple[Trace, ...] = ()
     meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+    steady: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        flags = np.ones(len(self.velocity_L0_s), dtype=bool) if self.steady is None else np.asarray(self.steady, dtype=bool)
+        if flags.shape != np.shape(self.velocity_L0_s):
+            raise ValueError(f"ForceVelocityCurve.steady has shape {flags.shape}; it needs one flag per velocity, "
+                             f"shape {np.shape(self.velocity_L0_s)}")
+        object.__setattr__(self, "steady", flags)
+
+    @property
+    def all_steady(self) -> bool:
+        """True if every force of the table is steady."""
+        return bool(np.all(self.steady))
 
     @property
     def velocity_rel(self) -> np.ndarray:
@@ -150,6 +168,9 @@ class ForceVelocityCurve:
         return np.asarray(getattr(self, name))
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write :data:`FORCE_VELOCITY_COLUMNS` to ``path`` atomically."""
+        """Write :data:`FORCE_VELOCITY_COLUMNS` to ``path`` atomically, plus :data:`STEADY_COLUMN` if any force is not steady."""
         arrays = [self.column(c) for c in FORCE_VELOCITY_COLUMNS]
-        return _write_csv(path, FORCE_VELOCITY_COLUMNS, arrays, "force-velocity CSV")
+        columns = FORCE_VELOCITY_COLUMNS
+        if not self.all_steady:
+            columns, arrays = columns + (STEADY_COLUMN,), arrays + [self.steady.astype(float)]
+        return _write_csv(path, columns, arrays, "force-velocity CSV")
