@@ -84,6 +84,9 @@ DEFAULT_PLATEAU_FRACTION = 0.99
 MAX_ISOMETRIC_S = 60.0
 #: Window over which force changes are compared for steady state, s (at least 10 steps).
 STEADY_WINDOW_S = 0.02
+#: Attempts at a steady state before giving up: the first from the isometric hold, each further one
+#: from the end of the hold again, started at the previous attempt's last value (see the module docstring).
+MAX_ATTEMPTS = 4
 #: ``--points N`` spreads velocities over [0, 0.95 Vmax], the range of Barclay et al. (1993).
 FV_MAX_FRACTION_OF_VMAX = 0.95
 #: Oscillation detector: over the last 2 × this many steps, at least this many / 2 reversals of
@@ -275,13 +278,15 @@ class Simulation:
         self,
         duration_s: float,
         *,
-        until: Callable[[np.ndarray], bool] | None = None,
+        until: Callable[[np.ndarray, np.ndarray], bool] | None = None,
         check_every_steps: int | None = None,
+        history_steps: int | None = None,
     ) -> bool:
         """Step for ``duration_s`` with no clamp: the MTU's end moves as MuJoCo's dynamics say.
 
         ``until(velocity, force)`` is asked every ``check_every_steps`` steps with the shortening
-        velocities (L0/s) and forces (mN/mm²) of the last ``2 * check_every_steps + 1`` samples.
+        velocities (L0/s) and forces (mN/mm²) of the last ``history_steps`` (default
+        ``2 * check_every_steps + 1``) samples of this segment.
         Returns True if it stopped the segment. The CE running out of length stops the run with a
         :class:`CELengthError`, a non-finite state with a :class:`SimulationError`.
         """
@@ -289,6 +294,7 @@ class Simulation:
         dt = self.dt_s
         n = int(round(_positive_finite("duration_s", duration_s, "s") / dt))
         check = check_every_steps or max(10, int(round(STEADY_WINDOW_S / dt)))
+        history = history_steps or 2 * check + 1
         times = d.time + dt * np.arange(n + 1)
         t_rec, L_rec, s_rec, h_rec, v_rec = (np.empty(n) for _ in range(5))
         qpos, qvel, act = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.act)
@@ -310,7 +316,7 @@ class Simulation:
                                            f"down to the SE slack length Lse0 = {p.Lse0_L0:g} L0"), CELengthError
                     if error is not None:
                         break
-                    recent = slice(max(0, done - 2 * check - 1), done)
+                    recent = slice(max(0, done - history), done)
                     if until is not None and until(v_rec[recent], self._forces(L_rec[recent], s_rec[recent])):
                         stopped = True
                         break
@@ -511,10 +517,11 @@ def _force_error(sim: Simulation, force: np.ndarray, lag: int) -> float:
     return _relative(bound, float(force[-1]))
 
 
-def _settle(sim: Simulation, velocity: float, length_L0: float, steady_rtol: float) -> tuple[bool, list[float], str]:
+def _settle(sim: Simulation, velocity: float, length_L0: float, steady_rtol: float
+            ) -> tuple[bool, list[float], str, bool]:
     """Shorten at ``velocity`` from ``length_L0`` until the force is steady or the CE runs out of length.
 
-    Returns (steady, the bound at each check, why it stopped unsteady).
+    Returns (steady, the bound at each check, why it stopped unsteady, whether the length ran out).
     """
     p = sim.params
     window = _window_steps(sim.dt_s)
@@ -534,13 +541,13 @@ def _settle(sim: Simulation, velocity: float, length_L0: float, steady_rtol: flo
         tr = exc.trace
         return False, errors, (f"the CE ran out of length: it shortened from {ce_start:.4g} L0 to "
                                f"{tr.ce_length_L0[-1]:.3g} L0 by t = {tr.time_s[-1]:.4g} s, the MTU from "
-                               f"{length_L0:.4g} to {tr.length_L0[-1]:.4g} L0")
+                               f"{length_L0:.4g} to {tr.length_L0[-1]:.4g} L0"), True
     if settled:
-        return True, errors, ""
+        return True, errors, "", False
     if velocity == 0:
-        return False, errors, f"the isometric force was still changing after {MAX_ISOMETRIC_S:g} s"
+        return False, errors, f"the isometric force was still changing after {MAX_ISOMETRIC_S:g} s", False
     return False, errors, (f"the MTU shortened from {length_L0:.4g} to {sim._target_L0:.4g} L0, one step from the SE "
-                           f"slack length Lse0 = {p.Lse0_L0:g} L0, with the CE at {sim.trace().ce_length_L0[-1]:.3g} L0")
+                           f"slack length Lse0 = {p.Lse0_L0:g} L0, with the CE at {sim.trace().ce_length_L0[-1]:.3g} L0"), True
 
 
 def _release_to(base: Simulation, velocity: float, force_mN_mm2: float) -> tuple[Simulation, float]:
@@ -580,19 +587,19 @@ def _shorten(
         settled = error <= steady_rtol
     else:
         base = sim.fork()
-        settled, errors, why = _settle(sim, velocity, 1.0, steady_rtol)
+        settled, errors, why, ran_out = _settle(sim, velocity, 1.0, steady_rtol)
         first, first_why = (errors[-1] if errors else math.inf), why
-        if not settled and math.isfinite(first) and velocity > 0:
-            # Second attempt, started at the first one's estimate of the steady force.
+        while not settled and ran_out and velocity > 0 and attempts < MAX_ATTEMPTS:
+            # Again from the end of the hold, released in one step to the last attempt's final force.
             estimate = float(sim.trace(final=False).force_mN_mm2[-1])
             sim, release = _release_to(base, velocity, estimate)
-            attempts = 2
-            settled, errors, why = _settle(sim, velocity, 1.0 - release, steady_rtol)
+            attempts += 1
+            settled, errors, why, ran_out = _settle(sim, velocity, 1.0 - release, steady_rtol)
         if not settled:
             tr = sim.trace(final=False)
-            second = (f"; a second attempt, released in one step by {release:.4g} L0 to the first one's last force "
-                      f"({estimate:.6g} mN/mm²), stopped because {why}, with the bound at "
-                      f"{errors[-1] if errors else math.inf:.3g}" if attempts == 2 else "")
+            second = (f"; attempt {attempts}, released in one step by {release:.4g} L0 to the previous one's last "
+                      f"force ({estimate:.6g} mN/mm²), stopped because {why}, with the bound at "
+                      f"{errors[-1] if errors else math.inf:.3g}" if attempts > 1 else "")
             raise NotSettledError(
                 f"isovelocity at {velocity:g} L0/s: the force was not steady within steady_rtol = {steady_rtol:g} "
                 f"(bound on the remaining relative force error) when the run had to stop: {first_why}, with the "
@@ -692,15 +699,21 @@ def _lift(sim: Simulation, load: float, mass: float, start_velocity: float, stea
     errors: list[float] = []
 
     def steady(velocity: np.ndarray, force: np.ndarray) -> bool:
-        sigma, _ = _isotonic_mode(p, load, mass, float(np.max(force[-2 * span:])))
-        bound = remaining_error_bound(velocity, lag_steps=span, span_steps=span, growth=math.expm1(sigma * span * sim.dt_s))
+        # Changes over a lag of one span (shorter while the run is younger than two spans, down to a
+        # step: the bound holds for any lag, it is only tightest at a whole period).
+        lag = min(span, len(velocity) - span)
+        if lag < 1:
+            errors.append(math.inf)
+            return False
+        sigma, _ = _isotonic_mode(p, load, mass, float(np.max(force[-(span + lag):])))
+        bound = remaining_error_bound(velocity, lag_steps=lag, span_steps=span, growth=math.expm1(sigma * lag * sim.dt_s))
         errors.append(_relative(bound, float(velocity[-1])))
         return errors[-1] <= steady_rtol
 
     sim.data.qpos[sim._qpos_adr] = sim._target_L0  # where the clamp held it (it moved < 1e-13 L0)
     sim.data.qvel[sim._dof] = -start_velocity  # the slide's qvel is lengthening
     try:
-        settled = sim.run_free(MAX_ISOMETRIC_S, until=steady, check_every_steps=span)
+        settled = sim.run_free(MAX_ISOMETRIC_S, until=steady, check_every_steps=window, history_steps=2 * span + 1)
     except CELengthError as exc:
         return False, errors, str(exc), True
     return settled, errors, "" if settled else f"the velocity was still changing after {MAX_ISOMETRIC_S:g} s", False
@@ -746,16 +759,17 @@ def isotonic(
     start_velocity, attempts, release_step = 0.0, 1, 0.0
     settled, errors, why, ran_out = _lift(sim, load, mass, start_velocity, steady_rtol)
     first, first_why = (errors[-1] if errors else math.inf), why
-    if not settled and ran_out and math.isfinite(first):
+    while not settled and ran_out and attempts < MAX_ATTEMPTS:
         # From the end of the hold: one clamped step that brings the force down to the load (the hold
-        # ends up to one step's rise above it), then the load let go at the first attempt's velocity.
-        start_velocity, attempts = float(sim.trace(final=False).velocity_L0_s[-1]), 2
+        # ends up to one step's rise above it), then the load let go at the last attempt's final velocity.
+        start_velocity = float(sim.trace(final=False).velocity_L0_s[-1])
         sim, release_step = _release_to(base, start_velocity, load)
-        settled, errors, why, _ = _lift(sim, load, mass, start_velocity, steady_rtol)
+        attempts += 1
+        settled, errors, why, ran_out = _lift(sim, load, mass, start_velocity, steady_rtol)
     if not settled:
-        second = (f"; a second attempt, released by {release_step:.3g} L0 in one step to a force equal to the load "
-                  f"and let go moving at the first one's last velocity ({start_velocity:.6g} L0/s), stopped because {why}, with the bound at "
-                  f"{errors[-1] if errors else math.inf:.3g}" if attempts == 2 else "")
+        second = (f"; attempt {attempts}, released by {release_step:.3g} L0 in one step to a force equal to the load "
+                  f"and let go moving at the previous one's last velocity ({start_velocity:.6g} L0/s), stopped because "
+                  f"{why}, with the bound at {errors[-1] if errors else math.inf:.3g}" if attempts > 1 else "")
         raise NotSettledError(
             f"isotonic at {load:g} mN/mm²: the velocity was not steady within steady_rtol = {steady_rtol:g} (bound "
             f"on the remaining relative velocity error) when the run had to stop: {first_why}, with the bound at "

@@ -7,13 +7,26 @@ import pytest
 
 import hill_mj
 from hill_mj import NotSettledError, ProtocolError, SimulationError, energetics, hill
-from hill_mj.protocols import DEFAULT_STEADY_RTOL
+from hill_mj.protocols import DEFAULT_STEADY_RTOL, ISOTONIC_STEADY_RTOL, remaining_error_bound
 
 # Ten velocities from 0.05 to 0.95 Vmax. The steady force is read where the criterion of
 # hill_mj.protocols says it has settled (estimated remaining error < 1e-7 of P), so the
 # 1e-6 tolerance below leaves a factor of 10 for the estimate.
 FRACTIONS_OF_VMAX = np.linspace(0.05, 0.95, 10)
 STEADY_RTOL_IN_TESTS = 1e-6
+
+# User-fitted and unusual parameters: a/P0 from 0.1 to 0.6, b from 0.3x to 3x the preset's.
+UNUSUAL = [
+    ("soleus", {}), ("edl", {}), ("holmes2006", {}),
+    ("soleus", {"a_rel": 0.1}), ("edl", {"a_rel": 0.45}), ("edl", {"a_rel": 0.6}), ("holmes2006", {"a_rel": 0.6}),
+    ("soleus", {"b_factor": 0.3}), ("edl", {"b_factor": 3.0}), ("holmes2006", {"b_factor": 3.0}),
+    ("soleus", {"a_rel": 0.6, "b_factor": 3.0}),
+]
+
+
+def _unusual(fiber, change):
+    p = hill_mj.preset(fiber)
+    return p.replace(a=change.get("a_rel", p.a_rel) * p.P0_mN_mm2, b=change.get("b_factor", 1.0) * p.b_L0_s)
 
 
 def test_steady_force_matches_hill_at_ten_velocities(params, record_property):
@@ -149,12 +162,15 @@ def test_divergence_stops_with_when_and_why_and_keeps_the_trace():
     assert "use a smaller dt" in str(info.value)
 
 
-def test_a_settling_criterion_that_cannot_be_met_says_so():
-    p = hill_mj.HillParams.edl()
-    with pytest.raises(NotSettledError, match=r"not steady within steady_rtol = 1e-15 .* the CE ran out of length: "
-                                              r"it shortened from 0.60\d+ L0 to 0.00\d+ L0") as info:
-        hill_mj.isovelocity(p, 0.5 * p.Vmax_L0_s, steady_rtol=1e-15)
-    assert len(info.value.trace) > 100
+def test_a_muscle_that_cannot_settle_says_the_CE_ran_out_and_what_to_change():
+    # A soft SE (stretch 0.5 L0 at P0) leaves the CE 0.2 L0 at the plateau and relaxes 5x more slowly.
+    p = hill_mj.HillParams.edl().replace(alpha=2 * 172.2)
+    with pytest.raises(NotSettledError, match=r"not steady within steady_rtol = 1e-07 .* the CE ran out of length: "
+                                              r"it shortened from 0.20\d+ L0 to 0.00\d+ L0 .*attempt 4, released") as info:
+        hill_mj.isovelocity(p, 0.5 * p.Vmax_L0_s)
+    message = str(info.value)
+    assert "--steady-rtol" in message and "a slower velocity" in message and "MTU ran out" not in message
+    assert len(info.value.trace) > 100 and info.value.trace.ce_length_L0.min() > 0
 
 
 def test_isovelocity_records_its_protocol():
@@ -215,22 +231,136 @@ def test_bad_protocol_arguments(call, error, match):
         call(hill_mj.HillParams.soleus())
 
 
-@pytest.mark.parametrize("fraction", [0.05, 0.3, 0.6, 0.9])
+@pytest.mark.parametrize("fraction", [0.05, 0.2, 0.3, 0.6, 0.9])
 def test_isotonic_velocity_against_load_is_hills_hyperbola(params, fraction, record_property):
-    """Hill's own experiment: MuJoCo's dynamics set the velocity; it settles on v_ce(load)."""
+    """Hill's own experiment: MuJoCo's dynamics set the velocity; it settles on v_ce(load), within the bound."""
     load = fraction * params.P0_mN_mm2
     tr = hill_mj.isotonic(params, load)
     v = tr.meta["steady_velocity_L0_s"]
     expected = float(hill.ce_velocity(params, load))
     record_property("relative_error", (v - expected) / expected)
-    assert v == pytest.approx(expected, rel=0.01)
+    assert tr.meta["steady"] and tr.meta["steady_error_estimate"] <= ISOTONIC_STEADY_RTOL
+    # The detector's figure bounds the true error of the oscillating transient.
+    assert abs(v - expected) / expected <= tr.meta["steady_error_estimate"]
     # The load really was lifted: free motion after the release, the force near the load at the end.
     after = tr.time_s > tr.meta["release_s"]
     assert np.all(np.diff(tr.length_L0[after]) <= 1e-12)
     assert tr.force_mN_mm2[-1] == pytest.approx(load, rel=0.01)
 
 
+@pytest.mark.parametrize("fraction", [0.05, 0.2, 0.6, 0.9])
+def test_isotonic_hold_is_isometric_and_releases_on_the_step_the_force_reaches_the_load(params, fraction):
+    load = fraction * params.P0_mN_mm2
+    tr = hill_mj.isotonic(params, load)
+    m, dt = tr.meta, tr.meta["dt_s"]
+    # The clamp motor holds the end: within every clamped step it moved by less than 1e-12 L0 (4.8e-4 L0 before).
+    assert m["clamp_max_deviation_L0"] < 1e-12
+    hold = tr.time_s <= m["release_s"] + 1e-12
+    np.testing.assert_array_equal(tr.length_L0[hold], 1.0)
+    np.testing.assert_allclose(tr.force_mN_mm2[hold], hill.isometric_force(params, tr.time_s[hold]),
+                               atol=1e-5 * params.P0_mN_mm2)
+    # Released on the first step after which the force has reached the load: t(load) of the closed form
+    # rounded up to the step (allowing for RK4's 1e-6 P0 error in the rise).
+    t_load = float(hill.isometric_rise_time(params, load))
+    assert t_load - 1e-3 * dt <= m["release_s"] < t_load + dt
+    assert tr.force_mN_mm2[hold][-2] < load <= tr.force_mN_mm2[hold][-1]
+
+
+@pytest.mark.parametrize("fiber, change", UNUSUAL)
+@pytest.mark.parametrize("fraction", [0.2, 0.6])
+def test_isotonic_velocity_of_unusual_muscles_within_the_bound(fiber, change, fraction):
+    p = _unusual(fiber, change)
+    load = fraction * p.P0_mN_mm2
+    tr = hill_mj.isotonic(p, load)
+    expected = float(hill.ce_velocity(p, load))
+    assert tr.meta["steady"] and tr.meta["steady_error_estimate"] <= ISOTONIC_STEADY_RTOL
+    assert abs(tr.meta["steady_velocity_L0_s"] - expected) / expected <= tr.meta["steady_error_estimate"]
+    assert tr.ce_length_L0.min() > 0
+
+
+def test_isotonic_that_cannot_settle_says_the_CE_ran_out():
+    p = hill_mj.HillParams.edl()
+    with pytest.raises(NotSettledError, match=r"isotonic at 34.44 mN/mm²: the velocity was not steady within "
+                                              r"steady_rtol = 1e-12 .*the CE ran out of length") as info:
+        hill_mj.isotonic(p, 0.2 * p.P0_mN_mm2, steady_rtol=1e-12)
+    assert "clamp" not in str(info.value) and len(info.value.trace) > 100
+
+
 def test_isotonic_refuses_a_load_above_P0():
     p = hill_mj.HillParams.edl()
     with pytest.raises(ProtocolError, match=r"can lift only loads below P0"):
         hill_mj.isotonic(p, 1.1 * p.P0_mN_mm2)
+
+
+# --- steady-state detection: one detector, a bound from the CE's own relaxation rate -------------------
+
+
+@pytest.mark.parametrize("sigma, omega", [(30.0, 0.0), (16.6, 223.0), (1.8, 104.0), (45.0, 300.0)])
+def test_remaining_error_bound_bounds_a_decaying_mode(sigma, omega):
+    """x = x* + e^(-sigma t) cos(omega t + phi): max |x_i - x_(i-lag)| / (e^(sigma W) - 1) >= |x_last - x*|."""
+    dt, x_star = 1e-3, 3.0
+    period = 2 * math.pi / omega if omega else 0.02
+    span = max(20, int(math.ceil(period / dt)))
+    t = np.arange(4 * span) * dt
+    growth = math.expm1(sigma * span * dt)
+    for phi in np.linspace(0, 2 * math.pi, 13):
+        x = x_star + np.exp(-sigma * t) * np.cos(omega * t + phi)
+        bound = remaining_error_bound(x, lag_steps=span, span_steps=span, growth=growth)
+        envelope = math.exp(-sigma * t[-1])
+        assert abs(x[-1] - x_star) <= bound * (1 + 1e-12)
+        # Not a wild over-estimate either: at most the envelope one window earlier, times
+        # |1 - e^(sigma W) e^(-i omega W)| / (e^(sigma W) - 1) for an oscillation.
+        q = math.exp(sigma * span * dt)
+        assert bound <= q * envelope * ((q + 1) / (q - 1) if omega else 1.0) * (1 + 1e-9)
+    # A real mode is bounded exactly by its last change.
+    x = x_star + np.exp(-sigma * t)
+    bound = remaining_error_bound(x, lag_steps=span, span_steps=1, growth=growth)
+    assert bound == pytest.approx(x[-1] - x_star, rel=1e-9)
+    assert remaining_error_bound(x[:span], lag_steps=span, span_steps=1, growth=growth) == math.inf
+
+
+@pytest.mark.parametrize("fiber, change", UNUSUAL)
+def test_steady_forces_of_unusual_muscles_match_hill_within_the_bound(fiber, change):
+    p = _unusual(fiber, change)
+    v = np.array([0.0, 0.2, 0.5, 0.8, 0.95]) * p.Vmax_L0_s
+    curve = hill_mj.force_velocity(p, v)
+    expected = hill.steady_force(p, v)
+    rel = np.abs(curve.force_mN_mm2 - expected) / expected
+    assert curve.all_steady and np.all(curve.steady_error_estimate <= DEFAULT_STEADY_RTOL)
+    # The detector's figure is a bound on the true error (round-off of the fixed point aside).
+    assert np.all(rel <= curve.steady_error_estimate + 1e-12), (rel, curve.steady_error_estimate)
+    for trace in curve.traces:  # no run ever took the CE below zero length
+        assert trace.ce_length_L0.min() > 0
+
+
+def test_a_muscle_that_needs_more_shortening_than_the_CE_has_settles_on_a_second_attempt():
+    # EDL with a/P0 = 0.45 (hill-mj force-velocity --fiber edl --set a=77.5 --points 10): at 0.5 Vmax the
+    # force needs ~0.64 L0 of shortening to reach 1e-7 from the plateau; the CE has 0.6 L0.
+    p = hill_mj.HillParams.edl().replace(a=77.5)
+    v = 0.5 * p.Vmax_L0_s
+    tr = hill_mj.isovelocity(p, v)
+    m = tr.meta
+    assert m["steady"] and m["attempts"] == 2
+    assert m["steady_force_mN_mm2"] == pytest.approx(float(hill.steady_force(p, v)), rel=DEFAULT_STEADY_RTOL)
+    # The second attempt: one step from L0 down by release_L0, then shortening at v.
+    i = int(np.searchsorted(tr.time_s, m["hold_s"] + 1e-12))
+    assert tr.length_L0[i - 1] == 1.0 and tr.length_L0[i] == pytest.approx(1.0 - m["release_L0"], abs=1e-12)
+    np.testing.assert_allclose(tr.velocity_L0_s[i:-1], v, rtol=1e-9)
+    # The release put the force within 1e-4 of the steady one at once (the first attempt's estimate).
+    assert abs(tr.force_mN_mm2[i] / m["steady_force_mN_mm2"] - 1) < 1e-4
+    assert m["shortening_distance_L0"] == pytest.approx(1.0 - tr.length_L0[-1], abs=1e-12)
+
+
+def test_a_fixed_duration_too_short_to_settle_is_marked_not_steady(tmp_path):
+    p = hill_mj.HillParams.soleus()
+    curve = hill_mj.force_velocity(p, [1.0, 0.5], duration_s=0.01)
+    assert list(curve.steady) == [False, False] and not curve.all_steady
+    assert np.all(curve.steady_error_estimate > DEFAULT_STEADY_RTOL)
+    # The bound is still a bound: the force after 10 ms is 6x the steady one, and the bound says more.
+    rel = np.abs(curve.force_mN_mm2 / hill.steady_force(p, curve.velocity_L0_s) - 1)
+    assert np.all(rel > 1) and np.all(rel <= curve.steady_error_estimate)
+    assert [t.meta["steady"] for t in curve.traces] == [False, False]
+    curve.to_csv(tmp_path / "fv.csv")
+    header = (tmp_path / "fv.csv").read_text().splitlines()[0].split(",")
+    assert header[-1] == "steady"
+    assert np.loadtxt(tmp_path / "fv.csv", delimiter=",", skiprows=1)[:, -1].tolist() == [0.0, 0.0]
