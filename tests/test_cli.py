@@ -102,6 +102,11 @@ BAD_INPUTS = [
     (["force-velocity", "--velocities", "a,b"], "is not a comma-separated list of numbers"),
     (["force-velocity", "--velocities", "1", "--points", "3"], "not allowed with argument"),
     (["isometric", "--csv", "/nonexistent-dir/x.csv"], "directory '/nonexistent-dir' does not exist"),
+    (["isovelocity", "--velocity", "1", "--steady-rtol", "0"], "argument --steady-rtol: '0': must be a number in (0, 1)"),
+    (["force-velocity", "--steady-rtol", "nan"], "argument --steady-rtol: 'nan': must be a number in (0, 1)"),
+    (["force-velocity", "--steady-rtol", "tight"], "argument --steady-rtol: 'tight': must be a number in (0, 1)"),
+    (["isovelocity", "--fiber", "edl", "--set", "alpha=344.4", "--velocity", "2.9", "--csv", "{tmp}/x.csv"],
+     "the CE ran out of length: it shortened from 0.20"),
     (["isometric", "--fiber", "edl", "--set", "alpha=1e6", "--integrator", "euler", "--csv", "{tmp}/d.csv"],
      "diverged at t = "),
     ([], "the following arguments are required: command"),
@@ -187,3 +192,51 @@ def test_fit_refuses_bad_data(text, message, tmp_path):
 def test_missing_parameter_file(tmp_path):
     code, _, err = run("isometric", "--params", str(tmp_path / "x.json"))
     assert code == 2 and "cannot read the parameter file" in err
+
+
+def test_force_velocity_of_a_curved_fast_fibre(tmp_path):
+    # a/P0 = 0.45 for EDL: the CE has less length than the force needs to settle from the plateau at
+    # 0.42-0.63 Vmax; those clamps settle on a second attempt (the table says so).
+    code, out, err = run("force-velocity", "--fiber", "edl", "--set", "a=77.5", "--points", "10",
+                         "--csv", str(tmp_path / "fv.csv"))
+    assert code == 0, err
+    p = hill_mj.HillParams.edl().replace(a=77.5)
+    header, data = read_csv(tmp_path / "fv.csv")
+    assert header == ["velocity_L0_s", "velocity_rel", "force_mN_mm2", "force_rel", "power_mW_g"]
+    np.testing.assert_allclose(data[:, 2], hill.steady_force(p, data[:, 0]), rtol=1e-7)
+    assert " NO" not in out and "NOT steady" not in out
+
+
+def test_a_fixed_duration_too_short_is_marked_not_steady_everywhere(tmp_path):
+    csv_path, rrd = tmp_path / "x.csv", tmp_path / "x.rrd"
+    code, out, err = run("force-velocity", "--velocities", "1", "--duration", "0.01", "--csv", str(csv_path),
+                         "--rrd", str(rrd))
+    assert code == 0, err
+    header, data = read_csv(csv_path)
+    assert header[-1] == "steady" and data[0, -1] == 0.0
+    assert data[0, 2] > 5 * float(hill.steady_force(hill_mj.HillParams.soleus(), 1.0))  # 203 mN/mm², not 33.6
+    row = next(line for line in out.splitlines() if line.split() and line.split()[0] == "1")
+    assert row.split()[-1] == "NO" and "1 of 1 forces are NOT steady" in out
+    assert "not steady after --duration 0.01 s" in err
+    series, _ = read_scalars(rrd)
+    assert series["/soleus/force_velocity/steady"][1] == [0.0]
+
+
+def test_steady_rtol_option(tmp_path):
+    # The soft-SE muscle refused above settles within a looser tolerance, and says which it used.
+    code, out, err = run("isovelocity", "--fiber", "edl", "--set", "alpha=344.4", "--velocity", "2.9",
+                         "--steady-rtol", "0.02", "--csv", str(tmp_path / "x.csv"))
+    assert code == 0, err
+    assert "force steady" in out and "steady_rtol 0.02" in out and "on a second attempt" in out
+    header, data = read_csv(tmp_path / "x.csv")
+    p = hill_mj.HillParams.edl().replace(alpha=344.4)
+    assert data[-1, header.index("force_mN_mm2")] == pytest.approx(float(hill.steady_force(p, 2.9)), rel=0.02)
+
+
+def test_reproduce_with_a_fitted_b_three_times_edls(tmp_path):
+    code, out, err = run("reproduce", "--out", str(tmp_path / "r"), "--points", "5", "--no-recording", "--quiet",
+                         "--set", "edl.b=3")
+    assert code == 0, err
+    _, data = read_csv(tmp_path / "r" / "edl_force_velocity.csv")
+    p = hill_mj.HillParams.edl().replace(b=3.0)
+    np.testing.assert_allclose(data[:, 2], hill.steady_force(p, data[:, 0]), rtol=1e-7)

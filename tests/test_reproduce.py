@@ -164,6 +164,7 @@ def test_a_failure_while_writing_leaves_the_directory_as_it_was(tmp_path, monkey
         (["--set", "b=1"], "is not FIBER.NAME=VALUE"),
         (["--points", "2"], "points = 2: must be an integer >= 3"),
         (["--dt", "-1"], "dt_s = -1.0 s"),
+        (["--steady-rtol", "1"], "argument --steady-rtol: '1': must be a number in (0, 1)"),
     ],
 )
 def test_cli_bad_input(argv, message, tmp_path):
