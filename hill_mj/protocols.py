@@ -18,12 +18,13 @@ Euler and RK4 keep Hill's P(v) as their exact fixed point, so the steady force d
 on the time step.
 
 A run has only the CE's length to settle in (0.7 L0 minus the SE's stretch, for the presets). If
-the CE runs out first, the run is repeated once from the end of the isometric hold, started at
-the first attempt's own estimate of the steady state (isovelocity: a one-step release that puts
-the SE force at it; isotonic: the load released already moving at it), so that only the
-estimate's error has to decay; the second attempt is judged by the same detector. A run that
-still cannot settle raises :class:`NotSettledError` with the figures; a fixed ``duration_s``
-returns a Trace whose ``meta["steady"]`` says whether it settled.
+the CE runs out first, the run is repeated from the end of the isometric hold (up to
+:data:`MAX_ATTEMPTS` in all), started at the previous attempt's last value (isovelocity: a
+one-step release that puts the SE force at it; isotonic: a one-step release to a force equal to
+the load, the load let go already moving at it), so that only that value's error has to decay;
+every attempt is judged by the same detector, on its own samples. A run that still cannot settle
+raises :class:`NotSettledError` with the figures; a fixed ``duration_s`` returns a Trace whose
+``meta["steady"]`` says whether it settled.
 
 A run that goes wrong stops with :class:`SimulationError`, whose ``trace`` holds everything
 sampled up to the last good step.

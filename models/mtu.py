@@ -37,7 +37,8 @@ def spec(
     With ``load_mass`` the rig is turned for Hill's afterloaded (isotonic) experiment: the MTU
     hangs from the origin along -z with a mass of ``load_mass`` (model units: mN/mm² s²/L0) at its
     end, under gravity ``gravity_L0_s2`` (981 L0/s² is 9.81 m/s² for an MTU of L0 = 1 cm, the size
-    of a mouse soleus), and the clamp motor's armature is gone, so the muscle lifts a load of
+    of a mouse soleus), and the clamp motor's armature is gone (hill_mj.protocols engages
+    CLAMP_ARMATURE again while a clamp holds the length), so the muscle lifts a load of
     load_mass × gravity mN/mm².
     """
     if not (isinstance(timestep_s, (int, float)) and 0 < timestep_s < float("inf")):

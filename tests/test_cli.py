@@ -234,7 +234,8 @@ def test_steady_rtol_option(tmp_path):
 
 
 def test_reproduce_with_a_fitted_b_three_times_edls(tmp_path):
-    code, out, err = run("reproduce", "--out", str(tmp_path / "r"), "--points", "5", "--no-recording", "--quiet",
+    # With 3 points the middle clamp, 0.485 Vmax = 4.28 L0/s, is the one that ran out of length.
+    code, out, err = run("reproduce", "--out", str(tmp_path / "r"), "--points", "3", "--no-recording", "--quiet",
                          "--set", "edl.b=3")
     assert code == 0, err
     _, data = read_csv(tmp_path / "r" / "edl_force_velocity.csv")
