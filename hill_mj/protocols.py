@@ -482,6 +482,11 @@ def remaining_error_bound(values: np.ndarray, *, lag_steps: int, span_steps: int
     return float(np.max(change)) / growth
 
 
+def _growth(exponent: float) -> float:
+    """e^exponent - 1, capped where it would overflow (the bound is then 0 to round-off anyway)."""
+    return math.expm1(min(exponent, 700.0))
+
+
 def _relative(bound: float, value: float) -> float:
     """A bound on |x - x*| / |x*| from a bound on |x - x*| at a sample x."""
     if bound == 0.0:
@@ -494,9 +499,11 @@ def _isovelocity_growth(sim: Simulation, force: np.ndarray, lag: int) -> float:
 
     dP/dt = alpha (v_ce(P) - v) has its rate alpha |dv_ce/dP| = alpha b (P0 + a) / (a + P)^2 falling
     with P, so between P and the steady force it is at least its value at the larger of the two:
-    the current force when the force falls, P0 (>= every steady force) when it rises. Under RK4 a
-    step contracts by 1 - x + x²/2 - x³/6 + x⁴/24 (x = sigma dt), a little less than e^-x; the
-    smaller contraction is used.
+    the current force when the force falls, P0 (>= every steady force) when it rises. A step of
+    the integrator multiplies the error by its stability function R(-x), x = sigma dt (RK4:
+    1 - x + x²/2 - x³/6 + x⁴/24, a little above e^-x; Euler, which also integrates act under
+    implicit and implicitfast: 1 - x); the weaker of |R(-x)| and e^-x is used, and no bound (0)
+    if a step would not contract at all.
     """
     p = sim.params
     rising = force[-1] > force[-1 - lag]
@@ -504,10 +511,11 @@ def _isovelocity_growth(sim: Simulation, force: np.ndarray, lag: int) -> float:
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / (p.a_mN_mm2 + top) ** 2
     x = rate * sim.dt_s
     if sim.integrator == "rk4":
-        q = 1.0 - x + x * x / 2.0 - x**3 / 6.0 + x**4 / 24.0
-        per_step = max(q, math.exp(-x))
-        return per_step ** -lag - 1.0 if 0.0 < per_step < 1.0 else 0.0
-    return math.expm1(x * lag)
+        stability = 1.0 - x + x * x / 2.0 - x**3 / 6.0 + x**4 / 24.0
+    else:
+        stability = 1.0 - x
+    per_step = max(abs(stability), math.exp(-x))
+    return _growth(-lag * math.log(per_step)) if per_step < 1.0 else 0.0
 
 
 def _force_error(sim: Simulation, force: np.ndarray, lag: int) -> float:
@@ -707,7 +715,7 @@ def _lift(sim: Simulation, load: float, mass: float, start_velocity: float, stea
             errors.append(math.inf)
             return False
         sigma, _ = _isotonic_mode(p, load, mass, float(np.max(force[-(span + lag):])))
-        bound = remaining_error_bound(velocity, lag_steps=lag, span_steps=span, growth=math.expm1(sigma * lag * sim.dt_s))
+        bound = remaining_error_bound(velocity, lag_steps=lag, span_steps=span, growth=_growth(sigma * lag * sim.dt_s))
         errors.append(_relative(bound, float(velocity[-1])))
         return errors[-1] <= steady_rtol
 
