@@ -286,10 +286,11 @@ def write_validation_md(result: "Reproduction", rows: list[Row], path: str | os.
                              f"{r.model_value:.5g}", f"{r.model_value - r.reference_value:+.3g}",
                              f"{(r.model_value - r.reference_value) / sd:+.2f}" if r.units == "mN/mm²" else "—"]
                             for r in rows if r.fiber == "holmes2006"]))
-    rtol = next(iter(result.fibers.values())).curve.meta.get("steady_rtol") if result.fibers else None
+    rtol = min(r.curve.meta["steady_rtol"] for r in result.fibers.values())
+    rtol_text = f"{rtol:g}".replace("e-0", "e-")  # 1e-7, not 1e-07
     lines.append("\n## Shortening needed before each force was steady\n\nThe steady force is read once the "
-                 f"bound on its remaining relative error, from the CE's own relaxation rate, is below "
-                 f"{rtol:g} (`hill_mj.protocols`); the Hill model "
+                 f"bound on its remaining relative error, from the CE's own relaxation rate, is below {rtol_text} "
+                 "(`hill_mj.protocols`); the Hill model "
                  "here has no force–length relation, so the distance shortened does not change the force.\n")
     run_rows = []
     for fiber, r in result.fibers.items():
