@@ -613,8 +613,9 @@ def _shorten(
                 f"isovelocity at {velocity:g} L0/s: the force was not steady within steady_rtol = {steady_rtol:g} "
                 f"(bound on the remaining relative force error) when the run had to stop: {first_why}, with the "
                 f"bound at {first:.3g}{second}. Use a looser steady_rtol (hill-mj: --steady-rtol), a slower "
-                f"velocity, or a stiffer SE (a larger alpha, --set alpha=...: the force settles at a rate "
-                f"proportional to alpha); a fixed duration_s (--duration) returns the force marked as not steady",
+                f"velocity, or a stiffer SE (a larger alpha: the force settles at a rate proportional to alpha); "
+                f"a fixed duration_s (hill-mj isovelocity and force-velocity: --duration) returns the force "
+                f"marked as not steady",
                 tr,
             )
         error = errors[-1]
