@@ -562,15 +562,25 @@ def _settle(sim: Simulation, velocity: float, length_L0: float, steady_rtol: flo
 def _release_to(base: Simulation, velocity: float, force_mN_mm2: float) -> tuple[Simulation, float]:
     """A copy of ``base`` released in one step so that its SE force is ``force_mN_mm2``; (copy, release, L0).
 
-    The release shortens the MTU by (P_now - P_target)/alpha less what the CE takes up during the
-    step; that is found by Newton's method on trial steps (dP/d release = -alpha).
+    The release shortens the MTU by (P_now - P_target)/alpha plus what the CE takes up during the
+    step; that is found by Newton's method on trial steps, on the SE's stretch force (not clamped at
+    zero, so that a trial that overshoots to a slack SE still says by how much): its slope in the
+    release is -alpha exactly under Euler, nearly so under RK4.
     """
     p, dt, start = base.params, base.dt_s, base.time_s
-    step = max((base.force() - force_mN_mm2) / p.alpha_mN_mm2_per_L0, 0.0) + velocity * dt
-    for _ in range(4):
+    alpha, tolerance = p.alpha_mN_mm2_per_L0, 1e-13 * p.P0_mN_mm2
+
+    def stretch_force(sim: Simulation) -> float:
+        return alpha * (sim._target_L0 - sim.muscle.length_ref_L0 + float(sim.data.act[sim.muscle.ce_adr]))
+
+    step = max((base.force() - force_mN_mm2) / alpha, 0.0)
+    for _ in range(8):
         trial = base.fork()
         trial.run(ConstantVelocity(step / dt, start_s=start), dt)
-        step += (trial.force() - force_mN_mm2) / p.alpha_mN_mm2_per_L0
+        miss = stretch_force(trial) - force_mN_mm2
+        step += miss / alpha
+        if abs(miss) <= tolerance:
+            break
     released = base.fork()
     released.run(ConstantVelocity(step / dt, start_s=start), dt)
     return released, step

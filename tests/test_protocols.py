@@ -279,10 +279,11 @@ def test_isotonic_velocity_of_unusual_muscles_within_the_bound(fiber, change, fr
 
 
 def test_isotonic_that_cannot_settle_says_the_CE_ran_out():
-    p = hill_mj.HillParams.edl()
+    # A soft SE (stretch 0.5 L0 at P0): the lift's oscillation is slower and the CE shorter.
+    p = hill_mj.HillParams.edl().replace(alpha=2 * 172.2)
     with pytest.raises(NotSettledError, match=r"isotonic at 34.44 mN/mm²: the velocity was not steady within "
-                                              r"steady_rtol = 1e-12 .*the CE ran out of length") as info:
-        hill_mj.isotonic(p, 0.2 * p.P0_mN_mm2, steady_rtol=1e-12)
+                                              r"steady_rtol = 1e-06 .*the CE ran out of length.*attempt 4") as info:
+        hill_mj.isotonic(p, 0.2 * p.P0_mN_mm2, steady_rtol=1e-6)
     assert "clamp" not in str(info.value) and len(info.value.trace) > 100
 
 
@@ -364,3 +365,13 @@ def test_a_fixed_duration_too_short_to_settle_is_marked_not_steady(tmp_path):
     header = (tmp_path / "fv.csv").read_text().splitlines()[0].split(",")
     assert header[-1] == "steady"
     assert np.loadtxt(tmp_path / "fv.csv", delimiter=",", skiprows=1)[:, -1].tolist() == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("integrator, dt_s", [("euler", 0.001), ("implicitfast", 0.001), ("rk4", 0.003)])
+def test_the_bound_holds_for_every_integrator_and_step(integrator, dt_s):
+    # The bound uses the integrator's own per-step contraction (Euler 1 - x, RK4 its quartic).
+    p = _unusual("edl", {"a_rel": 0.6, "b_factor": 3.0})
+    v = np.array([0.2, 0.5, 0.95]) * p.Vmax_L0_s
+    curve = hill_mj.force_velocity(p, v, integrator=integrator, dt_s=dt_s)
+    rel = np.abs(curve.force_mN_mm2 / hill.steady_force(p, v) - 1)
+    assert curve.all_steady and np.all(rel <= curve.steady_error_estimate + 1e-12), (rel, curve.steady_error_estimate)
