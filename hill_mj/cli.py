@@ -276,13 +276,18 @@ def _print_curve_summary(curve: ForceVelocityCurve, out: TextIO) -> None:
     closed = hill.steady_force(p, curve.velocity_L0_s)
     out.write(f"Vmax = {p.Vmax_L0_s:.5g} L0/s, P0 = {p.P0_mN_mm2:.5g} mN/mm²\n")
     out.write(f"{'v [L0/s]':>10} {'v/Vmax':>8} {'P [mN/mm²]':>13} {'closed form':>13} {'rel. diff':>10} "
-              f"{'power [mW/g]':>13} {'settle [s]':>10} {'distance [L0]':>14} {'steady':>7}\n")
+              f"{'power [mW/g]':>13} {'settle [s]':>10} {'distance [L0]':>14} {'attempt':>7} {'steady':>7}\n")
+    attempts = [t.meta.get("attempts", 1) for t in curve.traces] if curve.traces else [1] * len(curve)
     for i in range(len(curve)):
         c = closed[i]
         rel = (curve.force_mN_mm2[i] - c) / c if c else curve.force_mN_mm2[i]
         out.write(f"{curve.velocity_L0_s[i]:>10.4g} {curve.velocity_rel[i]:>8.3f} {curve.force_mN_mm2[i]:>13.7g} "
                   f"{c:>13.7g} {rel:>10.2g} {curve.power_mW_g[i]:>13.5g} {curve.settle_time_s[i]:>10.4g} "
-                  f"{curve.shortening_distance_L0[i]:>14.4g} {'yes' if curve.steady[i] else 'NO':>7}\n")
+                  f"{curve.shortening_distance_L0[i]:>14.4g} {attempts[i]:>7} {'yes' if curve.steady[i] else 'NO':>7}\n")
+    if max(attempts) > 1:
+        out.write("attempt > 1: the CE ran out of length before the force was steady, so the clamp was run again from "
+                  "the end of the hold, released in one step to the previous attempt's last force; settle and "
+                  "distance are the last attempt's\n")
     if not curve.all_steady:
         out.write(f"{int(np.count_nonzero(~curve.steady))} of {len(curve)} forces are NOT steady (bound on the "
                   f"remaining relative error above --steady-rtol {curve.meta['steady_rtol']:g}): they are the forces "
