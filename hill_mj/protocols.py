@@ -688,16 +688,17 @@ def isovelocity(
     return sim.trace(**info)
 
 
-def _isotonic_mode(params: HillParams, load: float, mass: float, top_force: float) -> tuple[float, float]:
+def _isotonic_mode(params: HillParams, mass: float, force: float) -> tuple[float, float]:
     """(decay rate sigma in 1/s, angular frequency omega in rad/s) of the lifted load's transient.
 
     Linearised at the steady state (force = load, shortening at v_ce(load)), p = P - load and
     w = u - v_ce(load) follow dp/dt = -alpha c p - alpha w, m dw/dt = p, with c = |dv_ce/dP|:
-    s² + alpha c s + alpha/m = 0. c = b (P0 + a)/(a + P)² is taken at ``top_force`` (the largest
-    force of the window), which gives the smallest rate the nonlinear transient can have there.
+    s² + alpha c s + alpha/m = 0, with c = b (P0 + a)/(a + P)² taken at ``force``. sigma rises
+    with c while the loop is underdamped (alpha c / 2) and falls with it once overdamped (the slow
+    root), so over a range of forces its smallest value is at one end of the range.
     """
     p = params
-    c = p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / (p.a_mN_mm2 + max(top_force, load)) ** 2
+    c = p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / (p.a_mN_mm2 + max(force, 0.0)) ** 2
     damping, stiffness = p.alpha_mN_mm2_per_L0 * c, p.alpha_mN_mm2_per_L0 / mass
     disc = damping * damping - 4.0 * stiffness
     if disc < 0:
@@ -714,7 +715,7 @@ def _lift(sim: Simulation, load: float, mass: float, start_velocity: float, stea
     p = sim.params
     window = _window_steps(sim.dt_s)
     # A window holds at least one period of the oscillation (1.25 periods of the linearised one).
-    _, omega = _isotonic_mode(p, load, mass, load)
+    _, omega = _isotonic_mode(p, mass, load)
     span = window if omega == 0 else max(window, int(math.ceil(1.25 * 2.0 * math.pi / omega / sim.dt_s)))
     errors: list[float] = []
 
@@ -725,7 +726,9 @@ def _lift(sim: Simulation, load: float, mass: float, start_velocity: float, stea
         if lag < 1:
             errors.append(math.inf)
             return False
-        sigma, _ = _isotonic_mode(p, load, mass, float(np.max(force[-(span + lag):])))
+        # The smallest decay rate over the forces of the window (the transient is nonlinear).
+        recent = force[-(span + lag):]
+        sigma = min(_isotonic_mode(p, mass, float(np.max(recent)))[0], _isotonic_mode(p, mass, float(np.min(recent)))[0])
         bound = remaining_error_bound(velocity, lag_steps=lag, span_steps=span, growth=_growth(sigma * lag * sim.dt_s))
         errors.append(_relative(bound, float(velocity[-1])))
         return errors[-1] <= steady_rtol
@@ -757,9 +760,9 @@ def isotonic(
     step it is released, and MuJoCo's dynamics alone set the shortening velocity, which settles
     where the force equals the load (detected as in the module docstring, on the velocity; if the
     CE runs out of length first, the load is released again from the end of the hold by a one-step
-    quick release to a force equal to the load, already moving at the first attempt's last
-    velocity). The Trace's ``meta`` holds ``load_mN_mm2``, ``release_s`` (end of the hold),
-    ``release_velocity_L0_s`` and ``release_L0`` (0 unless a second attempt), ``attempts``,
+    quick release to a force equal to the load, already moving at the previous attempt's last
+    velocity, up to MAX_ATTEMPTS in all). The Trace's ``meta`` holds ``load_mN_mm2``, ``release_s`` (end of the hold),
+    ``release_velocity_L0_s`` and ``release_L0`` (0 on the first attempt), ``attempts``,
     ``steady_velocity_L0_s``, ``steady``, ``steady_rtol`` and ``steady_error_estimate`` (bound on
     the remaining relative error).
     """
