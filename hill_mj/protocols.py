@@ -32,6 +32,7 @@ sampled up to the last good step.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import warnings
@@ -192,6 +193,16 @@ class Simulation:
         twin.meta = dict(self.meta)
         return twin
 
+    @contextlib.contextmanager
+    def _clamp_motor(self):
+        """The clamp motor's inertia on the slide for as long as a clamp holds the length."""
+        m, dof = self.model, self._dof
+        m.dof_armature[dof], m.dof_M0[dof] = self._clamp_inertia
+        try:
+            yield
+        finally:
+            m.dof_armature[dof], m.dof_M0[dof] = self._free_inertia
+
     @property
     def time_s(self) -> float:
         return float(self.data.time)
@@ -238,32 +249,28 @@ class Simulation:
         alpha, l_ref = p.alpha_mN_mm2_per_L0, mu.length_ref_L0
         stopped, done, checked, max_dev, error = False, 0, 0, 0.0, None
 
-        m.dof_armature[self._dof], m.dof_M0[self._dof] = self._clamp_inertia
-        try:
-            with actuator.installed():
-                for i in range(n):
-                    qpos[j] = L[i]
-                    qvel[jv] = qvel_next[i]
-                    t_rec[i], s_rec[i], h_rec[i] = d.time, act[ce], act[heat]
-                    mujoco.mj_step(m, d)
-                    done = i + 1
-                    dev = abs(qpos[j] - L[i + 1])
-                    if dev > max_dev:
-                        max_dev = dev
-                    if until_force_mN_mm2 is not None and alpha * (L[i + 1] - l_ref + act[ce]) >= until_force_mN_mm2:
+        with actuator.installed(), self._clamp_motor():
+            for i in range(n):
+                qpos[j] = L[i]
+                qvel[jv] = qvel_next[i]
+                t_rec[i], s_rec[i], h_rec[i] = d.time, act[ce], act[heat]
+                mujoco.mj_step(m, d)
+                done = i + 1
+                dev = abs(qpos[j] - L[i + 1])
+                if dev > max_dev:
+                    max_dev = dev
+                if until_force_mN_mm2 is not None and alpha * (L[i + 1] - l_ref + act[ce]) >= until_force_mN_mm2:
+                    stopped = True
+                    break
+                if done % check == 0 or done == n:
+                    error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
+                    checked = done
+                    if error is not None:
+                        break
+                    recent = slice(max(0, done - 2 * check - 1), done)
+                    if until is not None and until(self._forces(L[recent], s_rec[recent])):
                         stopped = True
                         break
-                    if done % check == 0 or done == n:
-                        error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
-                        checked = done
-                        if error is not None:
-                            break
-                        recent = slice(max(0, done - 2 * check - 1), done)
-                        if until is not None and until(self._forces(L[recent], s_rec[recent])):
-                            stopped = True
-                            break
-        finally:
-            m.dof_armature[self._dof], m.dof_M0[self._dof] = self._free_inertia
         if error is None and checked < done:
             error = self._health(t_rec, L, s_rec, h_rec, times, checked, done)
         if error is not None:
