@@ -10,13 +10,16 @@ from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, INTEGRATORS, add_muscle
 from hill_mj.params import Activation, HillParams
 
-__all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "spec", "compile_model"]
+__all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "CLAMP_ARMATURE", "spec", "compile_model"]
 
 XML_PATH = Path(__file__).with_name("mtu.xml")
 JOINT = "length"  # slide joint; qpos = MTU length in L0
 TENDON = "mtu"  # fixed tendon on JOINT; its length is the MTU length
 MUSCLE = "muscle"  # name of the Hill muscle the rig carries
 REST_KEY = "rest"  # keyframe: MTU at L0, CE at its initial length, no heat
+#: Armature of the slide joint in mtu.xml: the length-clamp motor's inertia. hill_mj.protocols
+#: engages it on the isotonic rig too while a clamp holds the length (the afterloaded hold).
+CLAMP_ARMATURE = float(mujoco.MjSpec.from_file(str(XML_PATH)).joint(JOINT).armature)
 
 
 def spec(
@@ -35,7 +38,8 @@ def spec(
     With ``load_mass`` the rig is turned for Hill's afterloaded (isotonic) experiment: the MTU
     hangs from the origin along -z with a mass of ``load_mass`` (model units: mN/mm² s²/L0) at its
     end, under gravity ``gravity_L0_s2`` (981 L0/s² is 9.81 m/s² for an MTU of L0 = 1 cm, the size
-    of a mouse soleus), and the clamp motor's armature is gone, so the muscle lifts a load of
+    of a mouse soleus), and the clamp motor's armature is gone (hill_mj.protocols engages
+    CLAMP_ARMATURE again while a clamp holds the length), so the muscle lifts a load of
     load_mass × gravity mN/mm².
 
     With ``activation`` the muscle has activation dynamics (its ctrl is the excitation) and, as a
