@@ -14,27 +14,75 @@ The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`
 :mod:`~hill_mj.trace`, :mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`, :mod:`~hill_mj.view`.
 """
 
-from hill_mj import curves, energetics, hill, plugin, units  # plugin: registers hill_mj's MuJoCo plugin
-from hill_mj._io import OutputError
-from hill_mj.actuator import act_dyn, forget, install, installed, is_installed, uninstall, update
-from hill_mj.attach import AttachedMuscle, attach_muscle
-from hill_mj.convert import convert_muscles, load, save
-from hill_mj.clamps import ClampError, ConstantVelocity, Isometric, LengthTrajectory
-from hill_mj.curves import MuJoCoCurves
-from hill_mj.model import ModelError, Muscle, add_muscle, check_time_step, muscle, muscles, relax
-from hill_mj.params import ACTIVATION_PRESETS, PRESETS, Activation, HillParams, ParameterError, preset
-from hill_mj.protocols import (
-    NotSettledError,
-    ProtocolError,
-    Simulation,
-    SimulationError,
-    force_velocity,
-    isometric,
-    isotonic,
-    isovelocity,
-    velocities_for_points,
-)
-from hill_mj.trace import ForceVelocityCurve, Trace
+import importlib
+import importlib.util
+import sys
+
+# Every name below is imported on first use (PEP 562), so that `import hill_mj` and `hill-mj --help`
+# load neither MuJoCo nor SciPy nor matplotlib. hill_mj's MuJoCo plugin is registered as soon as
+# MuJoCo is imported, by hill_mj or by you, before or after hill_mj (see _register_with_mujoco).
+_LAZY = {
+    "hill_mj._io": ("OutputError",),
+    "hill_mj.actuator": ("act_dyn", "forget", "install", "installed", "is_installed", "uninstall", "update"),
+    "hill_mj.attach": ("AttachedMuscle", "attach_muscle"),
+    "hill_mj.convert": ("convert_muscles", "load", "save"),
+    "hill_mj.clamps": ("ClampError", "ConstantVelocity", "Isometric", "LengthTrajectory"),
+    "hill_mj.curves": ("MuJoCoCurves",),
+    "hill_mj.model": ("ModelError", "Muscle", "add_muscle", "check_time_step", "muscle", "muscles", "relax"),
+    "hill_mj.params": ("ACTIVATION_PRESETS", "PRESETS", "Activation", "HillParams", "ParameterError", "preset"),
+    "hill_mj.protocols": ("NotSettledError", "ProtocolError", "Simulation", "SimulationError", "force_velocity",
+                          "isometric", "isotonic", "isovelocity", "velocities_for_points"),
+    "hill_mj.trace": ("ForceVelocityCurve", "Trace"),
+}
+_SUBMODULES = ("curves", "energetics", "hill", "plugin", "units")
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f"hill_mj.{name}")
+    else:
+        raise AttributeError(f"module 'hill_mj' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *__all__})
+
+
+class _RegisterWithMuJoCo:
+    """Import hook: once ``mujoco`` has been imported (by anyone), register hill_mj's plugin, so that
+    MuJoCo can load Hill models from then on, as if hill_mj had imported MuJoCo itself."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname != "mujoco":
+            return None
+        sys.meta_path[:] = [f for f in sys.meta_path if f is not self]  # once is enough
+        spec = importlib.util.find_spec("mujoco")
+        if spec is None or spec.loader is None:
+            return spec
+        loader = spec.loader
+
+        def exec_then_register(module):
+            del loader.exec_module  # back to the loader's own method
+            loader.exec_module(module)
+            importlib.import_module("hill_mj.plugin")  # registers the plugin
+
+        loader.exec_module = exec_then_register
+        return spec
+
+
+def _register_with_mujoco() -> None:
+    if "mujoco" in sys.modules:
+        importlib.import_module("hill_mj.plugin")
+    elif not any(isinstance(f, _RegisterWithMuJoCo) for f in sys.meta_path):
+        sys.meta_path.insert(0, _RegisterWithMuJoCo())
+
+
+_register_with_mujoco()
 
 __version__ = "0.1.0"
 

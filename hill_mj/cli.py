@@ -1,44 +1,57 @@
 """The ``hill-mj`` command line: isometric, isovelocity and force–velocity experiments on the MTU rig.
 
-Arguments are all checked before any simulation runs; output files are written atomically at the
-end. Errors go to stderr with exit code 2.
+Arguments, output paths (against each other and the inputs) and the size of the run are all checked
+before any simulation runs; the outputs are written at the end, all or none (hill_mj._io). Errors
+go to stderr as one line with exit code 2; Ctrl-C exits with 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import os
+import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
 import numpy as np
 
-from hill_mj import energetics, hill
-from hill_mj._io import OutputError, check_writable
-from hill_mj.clamps import ClampError
-from hill_mj.convert import CURVES, DEFAULT_CURVES
-from hill_mj.energetics import ENERGETICS, energetics_for
-from hill_mj.fit import FitError
-from hill_mj.model import INTEGRATORS, ModelError
-from hill_mj.params import PRESETS, HillParams, ParameterError, load_params, preset, save_params
-from hill_mj.protocols import (
+# Only modules that load neither MuJoCo nor SciPy nor matplotlib here, so that `hill-mj --help`
+# starts fast (tests/test_cli.py checks it); the others are imported where a command needs them.
+from hill_mj import budget, energetics, hill
+from hill_mj._io import OutputError, OutputPlan, describe_os_error
+from hill_mj.defaults import (
+    CURVES,
+    DEFAULT_CURVES,
     DEFAULT_DT_S,
     DEFAULT_INTEGRATOR,
     FV_MAX_FRACTION_OF_VMAX,
-    ProtocolError,
-    SimulationError,
-    force_velocity,
-    isometric,
-    isovelocity,
-    velocities_for_points,
+    INTEGRATOR_NAMES as INTEGRATORS,
 )
+from hill_mj.energetics import ENERGETICS, energetics_for
+from hill_mj.params import PRESETS, HillParams, load_params, preset, save_params
+from hill_mj.progress import Progress
 from hill_mj.trace import ForceVelocityCurve, Trace
-from hill_mj.view import ViewError
 
 __all__ = ["main", "build_parser"]
 
-_USER_ERRORS = (ParameterError, ProtocolError, ClampError, ModelError, OutputError, SimulationError, FitError, ViewError)
+#: The library's errors that mean bad input or a failed run (exit code 2, one line): (module, name).
+_USER_ERRORS = (
+    ("hill_mj.params", "ParameterError"), ("hill_mj.protocols", "ProtocolError"), ("hill_mj.clamps", "ClampError"),
+    ("hill_mj.model", "ModelError"), ("hill_mj._io", "OutputError"), ("hill_mj.protocols", "SimulationError"),
+    ("hill_mj.fit", "FitError"), ("hill_mj.view", "ViewError"), ("hill_mj.budget", "RunTooLargeError"),
+)
+#: Exit code after Ctrl-C (128 + SIGINT, as shells report it) and after SIGTERM (128 + SIGTERM).
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
+def _user_errors() -> tuple[type, ...]:
+    """The classes of :data:`_USER_ERRORS` whose modules are loaded (the others cannot have raised)."""
+    return tuple(getattr(sys.modules[m], name) for m, name in _USER_ERRORS if m in sys.modules)
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -92,6 +105,10 @@ def _velocity_list(text: str) -> list[float]:
     return values
 
 
+_YES_HELP = (f"run even if the estimate exceeds {budget.MAX_MEMORY_BYTES / 2**20:,.0f} MiB of memory or "
+             f"{budget.MAX_TIME_S / 60:g} min (without it such runs are refused before they start)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _ArgumentParser(add_help=False)
     group = common.add_argument_group("muscle and simulation")
@@ -114,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument("--csv", metavar="PATH", help="write the results as CSV")
     out.add_argument("--rrd", metavar="PATH", help="write a rerun recording of every run")
     out.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    out.add_argument("--yes", action="store_true", help=_YES_HELP)
 
     parser = _ArgumentParser(prog="hill-mj", description="Hill muscle–tendon experiments in MuJoCo.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -156,7 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "muscle-tendon units on the same tendons, keeping their names and excitations, "
                                    "and write a self-describing MJCF (load it with hill_mj.load).")
     p.add_argument("source", metavar="IN.xml")
-    p.add_argument("target", metavar="OUT.xml")
+    p.add_argument("target", metavar="OUT.xml", nargs="?", default=None,
+                   help="the converted model (MJCF, .xml); not IN.xml unless --in-place")
+    p.add_argument("--in-place", action="store_true", help="replace IN.xml with the converted model")
     p.add_argument("--fiber", choices=list(PRESETS), default="edl", help="fibre preset (default: %(default)s)")
     p.add_argument("--only", type=lambda t: [x.strip() for x in t.split(",") if x.strip()], default=None,
                    metavar="NAME,...", help="convert only these muscles")
@@ -200,7 +220,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", choices=list(INTEGRATORS), default=DEFAULT_INTEGRATOR,
                    help="integrator of the Barclay runs (Holmes's runs use Euler, as he did)")
     p.add_argument("--no-recording", dest="record", action="store_false", help="skip runs.rrd")
+    p.add_argument("--date", action="store_true",
+                   help="put today's date in validation.md (without it the report is the same on any day)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--yes", action="store_true", help=_YES_HELP)
     return parser
 
 
@@ -262,15 +285,21 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
         overrides.setdefault(fiber, {})[name] = value
     points = DEFAULT_POINTS if args.points is None else args.points
     reproduce(args.out, points=points, overrides=overrides, dt_s=args.dt, integrator=args.integrator,
-              record=args.record, output=out, quiet=args.quiet)
+              record=args.record, output=out, quiet=args.quiet, inputs=[path for _, path in args.params_files],
+              yes=args.yes, dated=args.date)
 
 
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
     import mujoco
 
     from hill_mj.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, save, trial_run
+    from hill_mj.model import ModelError
 
-    target = check_writable(args.target, "converted model")
+    if args.target is None and not args.in_place:
+        raise OutputError("give the output file OUT.xml, or --in-place to replace IN.xml")
+    plan = OutputPlan(inputs=[args.source])
+    target = plan.add(args.source if args.target is None else args.target, "converted model", suffixes=(".xml",),
+                      allow_input=args.in_place)
     try:
         spec = mujoco.MjSpec.from_file(args.source)
     except ValueError as exc:
@@ -296,7 +325,8 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
     for problem in problems:  # written anyway (--allow-unstable): say what the trial found, on stderr
         warnings.warn(f"trial run: {problem}", RuntimeWarning, stacklevel=1)
     source_dir = Path(args.source).resolve().parent
-    save(spec, target, source_dir=None if target.resolve().parent == source_dir else source_dir)
+    with plan.commit() as staged:
+        save(spec, staged(target), source_dir=None if target.resolve().parent == source_dir else source_dir)
     if not args.quiet:
         out.write(f"converted {len(conversion)} muscle(s) to Hill muscles ({args.fiber} fibres, {conversion.curves} "
                   f"curves), {len(conversion.fallbacks)} with a fallback, {len(conversion.skipped)} left as MuJoCo "
@@ -313,11 +343,16 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
         out.write(f"wrote {target}\n")
 
 
+#: Figure formats written by matplotlib that ``--plot`` accepts.
+_FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
 def _fit(args: argparse.Namespace, out: TextIO) -> None:
     from hill_mj.fit import fit_hyperbola, read_force_velocity_csv
 
-    params_out = check_writable(args.params_out, "parameter file") if args.params_out else None
-    plot = check_writable(args.plot, "figure") if args.plot else None
+    plan = OutputPlan(inputs=[args.data])
+    params_out = plan.add(args.params_out, "parameter file", suffixes=(".json",))
+    plot = plan.add(args.plot, "figure", suffixes=_FIGURE_SUFFIXES)
     v, P, sd = read_force_velocity_csv(args.data)
     fit = fit_hyperbola(v, P, sd)
     if not args.quiet:
@@ -329,20 +364,21 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
         out.write(f"{'v [L0/s]':>10} {'P [mN/mm²]':>12} {'fit':>12} {'residual':>10}\n")
         for vi, Pi, ri in zip(fit.velocity_L0_s, fit.force_mN_mm2, fit.residuals_mN_mm2):
             out.write(f"{vi:>10.4g} {Pi:>12.6g} {Pi - ri:>12.6g} {ri:>10.3g}\n")
-    if params_out:
-        fitted = fit.as_params(preset(args.like))
-        summary = {k: {"value": v, "se": se, "ci95": [lo, hi], "unit": u} for k, (v, se, (lo, hi), u) in fit.summary().items()}
-        save_params(fitted, params_out, name=f"fit of {args.data}",
-                    source=f"hill-mj fit {args.data}: P0, a, b fitted; Lse0, k, density from the {args.like} preset; "
-                           f"alpha = P0/0.1", extra={"fit": summary, "points": fit.points_used})
-        if not args.quiet:
-            out.write(f"wrote {params_out}\n")
-    if plot:
-        from hill_mj.plots import plot_fit
+    with plan.commit() as staged:
+        if params_out:
+            fitted = fit.as_params(preset(args.like))
+            summary = {k: {"value": v, "se": se, "ci95": [lo, hi], "unit": u}
+                       for k, (v, se, (lo, hi), u) in fit.summary().items()}
+            save_params(fitted, staged(params_out), name=f"fit of {args.data}",
+                        source=f"hill-mj fit {args.data}: P0, a, b fitted; Lse0, k, density from the {args.like} "
+                               f"preset; alpha = P0/0.1", extra={"fit": summary, "points": fit.points_used})
+        if plot:
+            from hill_mj.plots import plot_fit
 
-        plot_fit(fit, plot)
-        if not args.quiet:
-            out.write(f"wrote {plot}\n")
+            plot_fit(fit, staged(plot))
+    for path in (params_out, plot):
+        if path and not args.quiet:
+            out.write(f"wrote {path}\n")
 
 
 def _run(args: argparse.Namespace, out: TextIO) -> None:
@@ -360,41 +396,66 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
 
         view(args.model)
         return
+    from hill_mj.protocols import force_velocity, isometric, isovelocity, velocities_for_points
+
     params = _params(args)
-    csv_path = check_writable(args.csv, "CSV") if args.csv else None
-    rrd_path = check_writable(args.rrd, "rerun recording") if args.rrd else None
+    plan = OutputPlan(inputs=[args.params_file])
+    csv_path = plan.add(args.csv, "CSV", suffixes=(".csv",))
+    rrd_path = plan.add(args.rrd, "rerun recording", suffixes=(".rrd",))
     common = dict(dt_s=args.dt, integrator=args.integrator, heat_model=energetics_for(args.energetics, args.fiber),
                   meta={"fiber": args.fiber})
     say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
+    advice = "use a shorter --duration or a longer --dt"
 
     if args.command == "isometric":
+        budget.check(budget.isometric_steps(args.duration, args.dt), "this isometric run", yes=args.yes, advice=advice)
         result: Trace | ForceVelocityCurve = isometric(params, duration_s=args.duration, **common)
     elif args.command == "isovelocity":
+        budget.check(budget.isovelocity_steps(params, args.velocity, args.dt, hold_s=args.hold,
+                                              duration_s=args.duration), "this isovelocity run", yes=args.yes,
+                     advice=advice)
         result = isovelocity(params, args.velocity, hold_s=args.hold, duration_s=args.duration, **common)
     else:
         if args.velocities is not None:
             velocities = args.velocities
         else:
             velocities = velocities_for_points(params, 10 if args.points is None else args.points)
-        progress = None if args.quiet else (
-            lambda i, n, v: out.write(f"\rforce-velocity: {i + 1}/{n} at {v:.4g} L0/s ") or out.flush())
-        result = force_velocity(params, velocities, duration_s=args.duration, progress=progress, **common)
-        say("\n")
+        budget.check(budget.force_velocity_steps(params, velocities, args.dt, duration_s=args.duration),
+                     f"force-velocity at {len(velocities)} velocities", yes=args.yes,
+                     advice="use fewer velocities, a shorter --duration or a longer --dt")
+        progress = Progress(out, args.quiet)
+        label = f"force-velocity ({len(velocities)} clamps)"
+        started = progress.start(label)
+        result = force_velocity(params, velocities, duration_s=args.duration,
+                                progress=lambda i, n, v: progress.update(label, i, n, f"at {v:.4g} L0/s"), **common)
+        progress.done(label, started)
 
     if not args.quiet:
         (_print_curve_summary if isinstance(result, ForceVelocityCurve) else _print_trace_summary)(result, out)
-    if csv_path:
-        result.to_csv(csv_path)
-        say(f"wrote {csv_path}\n")
-    if rrd_path:
-        from hill_mj.recording import write_rrd  # rerun is only imported when a recording is asked for
+    with plan.commit() as staged:  # every output, or none
+        if csv_path:
+            result.to_csv(staged(csv_path))
+        if rrd_path:
+            from hill_mj.recording import write_rrd  # rerun is only imported when a recording is asked for
 
-        write_rrd(rrd_path, [result])
-        say(f"wrote {rrd_path}\n")
+            write_rrd(staged(rrd_path), [result])
+    for path in (csv_path, rrd_path):
+        if path:
+            say(f"wrote {path}\n")
+
+
+class _Terminated(Exception):
+    """SIGTERM arrived (``kill``): unwound like Ctrl-C, so that no partial output is left."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
 
 
 def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, errors: TextIO | None = None) -> int:
-    """Run the command line; returns the exit code (0, or 2 for bad input or a failed run)."""
+    """Run the command line; returns the exit code: 0; 2 for bad input, a failed run or an OS error
+    (one line on ``errors``, no traceback); 130 after Ctrl-C, 143 after SIGTERM. Outputs are
+    written all or none, so a non-zero exit leaves every output file as it was."""
     out = output or sys.stdout
     err = errors or sys.stderr
     parser = build_parser()
@@ -403,19 +464,41 @@ def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, err
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return int(exc.code or 0)
+    name = f"hill-mj {args.command}"
+    handler = None
+    if threading.current_thread() is threading.main_thread():
+        handler = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
-            warnings.showwarning = lambda message, *_, **__: err.write(
-                f"hill-mj {args.command}: warning: {message}\n"
-            )
+            warnings.showwarning = lambda message, *_, **__: err.write(f"{name}: warning: {message}\n")
             _run(args, out)
-    except _USER_ERRORS as exc:
-        err.write(f"hill-mj {args.command}: error: {exc}\n")
-        if isinstance(exc, SimulationError) and len(exc.trace):
-            err.write(f"hill-mj {args.command}: the run stopped at t = {exc.trace.time_s[-1]:.6g} s; "
-                      f"nothing was written\n")
+    except KeyboardInterrupt:
+        err.write(f"\n{name}: interrupted; no output was written or changed\n")
+        return EXIT_INTERRUPTED
+    except _Terminated:
+        err.write(f"\n{name}: terminated; no output was written or changed\n")
+        return EXIT_TERMINATED
+    except _user_errors() as exc:
+        err.write(f"{name}: error: {exc}\n")
+        if getattr(exc, "trace", None) is not None and len(exc.trace):  # a SimulationError
+            err.write(f"{name}: the run stopped at t = {exc.trace.time_s[-1]:.6g} s; nothing was written\n")
         return 2
+    except OSError as exc:  # a full disk, a folder that went away, a broken pipe, ...
+        err.write(f"{name}: error: {describe_os_error(exc)}; no output was written or changed\n")
+        return 2
+    except MemoryError:
+        err.write(f"{name}: error: out of memory; no output was written or changed (try a shorter run)\n")
+        return 2
+    except Exception as exc:  # a bug: one line, unless asked for the traceback
+        if os.environ.get("HILL_MJ_TRACEBACK"):
+            raise
+        err.write(f"{name}: internal error: {type(exc).__name__}: {exc} (a bug in hill_mj: please report it "
+                  f"with the command line; HILL_MJ_TRACEBACK=1 shows the traceback); no output was written\n")
+        return 2
+    finally:
+        if handler is not None:
+            signal.signal(signal.SIGTERM, handler)
     return 0
 
 

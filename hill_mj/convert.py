@@ -62,6 +62,7 @@ import numpy as np
 from hill_mj import actuator, plugin
 from hill_mj._io import atomic_open
 from hill_mj.curves import MuJoCoCurves, mujoco_passive
+from hill_mj.defaults import CURVES, DEFAULT_CURVES  # the curve families and the default
 from hill_mj.attach import DEFAULT_TENDON_STRAIN, attach_muscle, tendon_lengths_at_reset
 from hill_mj.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles, relax
 from hill_mj.params import Activation, ParameterError
@@ -129,11 +130,6 @@ MIN_TENDON_SLACK_FRACTION = 1e-6
 #: since a stiffer tendon only makes the fibre-tendon loop faster. Affects few muscles (MyoSuite's
 #: models: 0-6 % of their muscles, those with tendons 10-30x longer than their fibres).
 MAX_TENDON_STRETCH_FRACTION = 0.25
-
-#: Curve families for the converted muscles (see the module docstring).
-CURVES = ("mujoco", "hill")
-#: The default: the converted muscle is the native one plus a compliant tendon and heat.
-DEFAULT_CURVES = "mujoco"
 
 
 def _mujoco_curves(mu: MuscleData, length_offset: float = 0.0) -> MuJoCoCurves:

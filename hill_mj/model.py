@@ -65,6 +65,7 @@ import math
 import mujoco
 import numpy as np
 
+from hill_mj.defaults import INTEGRATOR_NAMES
 from hill_mj.curves import FAMILY_CODES, MUJOCO_FIBER_DAMPING, MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
@@ -142,13 +143,8 @@ FORCE_LIMIT = 1.0e30
 #: saved model may differ by this much.
 _MJCF_RTOL = 1e-5
 
-#: Integrator names accepted across hill_mj, mapped to MuJoCo's.
-INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
+#: Integrator names accepted across hill_mj (hill_mj.defaults.INTEGRATOR_NAMES), mapped to MuJoCo's.
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in INTEGRATOR_NAMES}
 
 
 class ModelError(ValueError):

@@ -28,6 +28,7 @@ import numpy as np
 
 from hill_mj import actuator
 from hill_mj.energetics import HeatModel
+from hill_mj.defaults import DEFAULT_DT_S, DEFAULT_INTEGRATOR, FV_MAX_FRACTION_OF_VMAX, MAX_ISOMETRIC_S  # noqa: F401
 from hill_mj.clamps import Clamp, ClampError, ConstantVelocity, Isometric, check_lengths
 from hill_mj.model import INTEGRATORS, muscle
 from hill_mj.models import mtu
@@ -52,9 +53,6 @@ __all__ = [
     "FV_MAX_FRACTION_OF_VMAX",
 ]
 
-DEFAULT_DT_S = 0.001
-#: RK4: the isometric rise is within 1e-6 P0 of the closed form at 1 ms; Euler is first order.
-DEFAULT_INTEGRATOR = "rk4"
 #: Estimated remaining relative force error at which a constant-velocity clamp counts as steady.
 DEFAULT_STEADY_RTOL = 1e-7
 #: Steady-state tolerance of the isotonic experiment, whose mass-spring transient needs more of the
@@ -62,12 +60,8 @@ DEFAULT_STEADY_RTOL = 1e-7
 ISOTONIC_STEADY_RTOL = 1e-4
 #: The isometric hold before shortening ends when the force reaches this fraction of P0.
 DEFAULT_PLATEAU_FRACTION = 0.99
-#: Longest isometric hold or isometric-at-v=0 run before giving up, s.
-MAX_ISOMETRIC_S = 60.0
 #: Window over which force changes are compared for steady state, s (at least 10 steps).
 STEADY_WINDOW_S = 0.02
-#: ``--points N`` spreads velocities over [0, 0.95 Vmax], the range of Barclay et al. (1993).
-FV_MAX_FRACTION_OF_VMAX = 0.95
 #: Oscillation detector: over the last 2 × this many steps, at least this many / 2 reversals of
 #: the force's direction, with a swing that is not dying out, mean the integration has gone unstable.
 _OSCILLATION_STEPS = 16

@@ -10,6 +10,7 @@ analysis uses the closed forms of :mod:`hill_mj.hill`; they appear only as refer
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import os
 import shutil
 import sys
@@ -21,9 +22,11 @@ from typing import Callable, Mapping, TextIO
 import numpy as np
 
 from hill_mj import energetics, protocols
-from hill_mj._io import OutputError
+from hill_mj import budget
+from hill_mj._io import OutputError, pid_alive, remove_stale
 from hill_mj.fit import HyperbolaFit, fit_hyperbola
 from hill_mj.params import HillParams, preset
+from hill_mj.progress import Progress
 from hill_mj.references import HOLMES_2006_TABLE1
 from hill_mj.trace import ForceVelocityCurve, Trace
 
@@ -238,31 +241,6 @@ def analyse(fiber: str, params: HillParams, curve: ForceVelocityCurve, isometric
 # --- everything --------------------------------------------------------------------------------
 
 
-class Progress:
-    """One line per protocol on a stream; updated in place on a terminal, silent if ``quiet``."""
-
-    def __init__(self, stream: TextIO, quiet: bool):
-        self.stream, self.quiet = stream, quiet
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
-
-    def start(self, label: str) -> float:
-        if not self.quiet:
-            self.stream.write(f"{label} …" + ("" if self.tty else "\n"))
-            self.stream.flush()
-        return time.perf_counter()
-
-    def update(self, label: str, i: int, n: int, detail: str) -> None:
-        if not self.quiet and self.tty:
-            self.stream.write(f"\r{label}: {i + 1}/{n} {detail}\033[K")
-            self.stream.flush()
-
-    def done(self, label: str, started: float, detail: str = "") -> None:
-        if not self.quiet:
-            line = f"{label}: done in {time.perf_counter() - started:.1f} s{(' — ' + detail) if detail else ''}"
-            self.stream.write(("\r" + line + "\033[K\n") if self.tty else f"  {line}\n")
-            self.stream.flush()
-
-
 def paper_params(overrides: Mapping[str, Mapping[str, float]] | None = None) -> dict[str, HillParams]:
     """The presets of the reproduction (soleus, edl, holmes2006) with ``{fiber: {name: value}}`` changes."""
     overrides = dict(overrides or {})
@@ -327,20 +305,111 @@ def simulate_energetics(
     return runs
 
 
-def _prepare_output_dir(out: Path) -> Path:
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"cannot write the reproduction to {str(out)!r}: it is a file, not a directory")
-    if not out.exists():
-        parent = out.parent if str(out.parent) else Path(".")
-        if not parent.is_dir():
-            raise OutputError(
-                f"cannot write the reproduction to {str(out)!r}: directory {str(parent)!r} does not exist"
-            )
-        if not os.access(parent, os.W_OK | os.X_OK):
-            raise OutputError(f"cannot create {str(out)!r}: directory {str(parent)!r} is not writable")
-    elif not os.access(out, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write the reproduction to {str(out)!r}: the directory is not writable")
-    return out
+#: The files a reproduction writes (``runs.rrd`` only with the recording), and the manifest that
+#: lists them in the folder, so that the next run knows which files it may replace.
+OUTPUT_FILES = (
+    "fig2_force_velocity.png", "fig3_power_velocity.png", "fig4_isometric.png", "fig5_energetics.png",
+    "soleus_force_velocity.csv", "soleus_isometric.csv", "edl_force_velocity.csv", "edl_isometric.csv",
+    "holmes2006_isometric.csv", "shortening_runs.csv", "energetics.csv", "validation.csv", "validation.md",
+    "runs.rrd",
+)
+MANIFEST = ".hill-mj-reproduce"
+
+
+def _manifest_names(folder: Path) -> set[str]:
+    try:
+        lines = (folder / MANIFEST).read_text().splitlines()
+    except OSError:
+        return set()
+    return {line.strip() for line in lines[1:] if line.strip()}
+
+
+def _prepare_output_dir(out_dir: str | os.PathLike, inputs=()) -> Path:
+    """Check, before any simulation, that ``out_dir`` can be replaced as a whole; return its real path.
+
+    The folder is written beside itself and swapped in at the end, so its parent must be writable,
+    and it must hold nothing but an earlier reproduction's files (nothing of the user's is deleted).
+    """
+    if str(out_dir) == "":
+        raise OutputError("the output folder is empty (--out \"\"): give a folder name, e.g. results")
+    out = Path(out_dir)
+    shown = str(out_dir)
+    target = out.resolve()  # a symlink to a folder: the folder is replaced, the link stays
+    cwd = Path.cwd().resolve()
+    if target == cwd or target in cwd.parents or target == Path.home().resolve() or target == Path(target.anchor):
+        raise OutputError(f"cannot write the reproduction to {shown!r}: it is the current folder, one of its "
+                          f"parents or your home folder, and the output folder is replaced as a whole; give a "
+                          f"folder of its own, e.g. results")
+    if target.exists() and not target.is_dir():
+        raise OutputError(f"cannot write the reproduction to {shown!r}: it is a file, not a directory")
+    parent = target.parent
+    if not parent.is_dir():
+        raise OutputError(f"cannot write the reproduction to {shown!r}: directory {str(out.parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (target.exists() and not os.access(target, os.W_OK | os.X_OK)):
+        raise OutputError(f"cannot write the reproduction to {shown!r}: directory "
+                          f"{str(out.parent if not target.exists() else out)!r} is not writable (the folder is "
+                          f"written beside itself and swapped in)")
+    for path in inputs:
+        real = Path(path).resolve()
+        if real == target or target in real.parents:
+            raise OutputError(f"the input {str(path)!r} is inside the output folder {shown!r}, which is replaced "
+                              f"as a whole: move it, or choose another --out")
+    if target.is_dir():
+        allowed = {*OUTPUT_FILES, MANIFEST, *_manifest_names(target)}
+        foreign = sorted(set(os.listdir(target)) - allowed)
+        if foreign:
+            listed = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+            raise OutputError(f"cannot write the reproduction to {shown!r}: it holds files hill-mj reproduce did not "
+                              f"write ({listed}), and the folder is replaced as a whole; move them, or choose "
+                              f"another --out")
+    return target
+
+
+def _recover(target: Path) -> None:
+    """Undo what killed earlier runs left: the old folder set aside but the new one not yet in place
+    (renamed back), staging folders and set-aside folders of processes that no longer run (removed)."""
+    parent, name = target.parent, target.name
+    if not target.exists():
+        for old in sorted(parent.glob(f".{name}.old-*")):
+            pid = old.name[len(f".{name}.old-"):].split("-", 1)[0]
+            if pid.isdigit() and not pid_alive(int(pid)):
+                os.rename(old, target)
+                break
+    remove_stale(parent, f".{name}.staging-")
+    remove_stale(parent, f".{name}.old-")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _swap_in(staging: Path, target: Path) -> None:
+    """Put ``staging`` where ``target`` is: two renames in one directory, the old folder removed after."""
+    if not target.exists():
+        os.rename(staging, target)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-", dir=target.parent))
+    os.rmdir(old)
+    os.rename(target, old)
+    try:
+        os.rename(staging, target)
+    except BaseException:
+        os.rename(old, target)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def estimate(params: Mapping[str, HillParams], *, points: int, dt_s: float) -> budget.Estimate:
+    """The reproduction's work: per paper fibre and heat model its clamps and tetanus; Holmes's run."""
+    total = budget.Estimate(HOLMES_2006_TABLE1["steps"], HOLMES_2006_TABLE1["steps"])
+    for fiber in PAPER_FIBERS:
+        p = params[fiber]
+        velocities = np.linspace(*FV_RANGE_OF_VMAX, points) * p.Vmax_L0_s
+        one = budget.force_velocity_steps(p, velocities, dt_s) + budget.isometric_steps(ISOMETRIC_DURATION_S, dt_s)
+        total = total + budget.Estimate(one.steps * len(ENERGETICS_OPTIONS), one.samples * len(ENERGETICS_OPTIONS))
+    return total
 
 
 def reproduce(
@@ -353,20 +422,31 @@ def reproduce(
     record: bool = True,
     output: TextIO | None = None,
     quiet: bool = False,
+    inputs=(),
+    yes: bool = False,
+    dated: bool = False,
 ) -> tuple[Reproduction, list[Path]]:
     """Run, analyse and write the whole reproduction into ``out_dir``; returns it and the files.
 
-    Files are first written to a staging directory inside ``out_dir`` and moved into place only
-    when all of them are complete, so a failure leaves ``out_dir`` as it was.
+    All or nothing: the files are written into a staging folder beside ``out_dir`` and, once all
+    are complete, the staging folder replaces ``out_dir`` (two renames; a run killed between them
+    is undone by the next run, which also removes staging folders that killed runs left). So an
+    error, Ctrl-C or a kill at any moment leaves ``out_dir`` as it was or wholly new, never a mix.
+    ``out_dir`` must hold nothing but an earlier reproduction's files (listed in its
+    :data:`MANIFEST`), and none of ``inputs`` (files the caller read). Runs estimated beyond
+    :mod:`hill_mj.budget`'s limits are refused unless ``yes``. ``dated`` puts today's date in
+    validation.md (off by default, so that the report is byte-identical from day to day).
     """
     from hill_mj import plots, report  # the output layer, imported where it is used
 
-    out = _prepare_output_dir(Path(out_dir))
+    out = _prepare_output_dir(out_dir, inputs)
     stream = output or sys.stdout
     progress = Progress(stream, quiet)
     params = paper_params(overrides)
     if isinstance(points, bool) or not isinstance(points, int) or points < 3:
         raise protocols.ProtocolError(f"points = {points!r}: must be an integer >= 3 (a hyperbola has 3 constants)")
+    budget.check(estimate(params, points=points, dt_s=dt_s), f"this reproduction ({points} clamps per fibre)", yes=yes,
+                 advice="use fewer --points or a longer --dt")
     timings: dict[str, float] = {}
 
     t0 = time.perf_counter()
@@ -382,11 +462,11 @@ def reproduce(
     timings["fitting"] = time.perf_counter() - t0
     result = Reproduction(fibers, holmes, timings)
 
-    out.mkdir(exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".reproduce-", dir=out))
-    written: list[str] = []
+    _recover(out)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-{os.getpid()}-", dir=out.parent))
     pending = None
     try:
+        os.chmod(staging, (out.stat().st_mode & 0o7777) if out.is_dir() else 0o777 & ~_umask())
         if record:
             from hill_mj import recording
 
@@ -413,7 +493,8 @@ def reproduce(
         report.write_shortening_runs(fibers, staging / "shortening_runs.csv")
         report.write_energetics_csv(fibers, staging / "energetics.csv")
         report.write_validation_csv(rows, staging / "validation.csv")
-        report.write_validation_md(result, rows, staging / "validation.md")
+        report.write_validation_md(result, rows, staging / "validation.md",
+                                   date=datetime.date.today() if dated else None)
         timings["tables"] = time.perf_counter() - t0
 
         if pending is not None:
@@ -422,17 +503,22 @@ def reproduce(
             pending = None
             timings["recording"] += time.perf_counter() - t0
 
-        for path in sorted(staging.iterdir()):
-            os.replace(path, out / path.name)
-            written.append(path.name)
+        written = sorted(path.name for path in staging.iterdir())
+        with open(staging / MANIFEST, "w") as f:
+            f.write("hill-mj reproduce wrote these files; the next run replaces the folder as a whole:\n")
+            f.write("".join(f"{name}\n" for name in written))
+            f.flush()
+            os.fsync(f.fileno())
+        _swap_in(staging, out)
     finally:
         if pending is not None:
             pending.finish()  # close the file before its directory goes
         shutil.rmtree(staging, ignore_errors=True)
 
-    files = [out / name for name in written]
+    out_shown = Path(out_dir)
+    files = [out_shown / name for name in written]
     if not quiet:
-        stream.write(f"\nwrote {len(files)} files to {out}:\n")
+        stream.write(f"\nwrote {len(files)} files to {out_shown}:\n")
         for path in files:
             stream.write(f"  {path.name:<28} {path.stat().st_size / 1024:>9.1f} KiB\n")
         stream.write("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()) + "\n")

@@ -35,8 +35,10 @@ def default_run(tmp_path_factory):
 
 def test_every_file_is_written_and_listed(default_run):
     out, _, files, printed = default_run
-    assert {p.name for p in files} == FILES
-    assert set(os.listdir(out)) == FILES  # and no staging directory left behind
+    assert {p.name for p in files} == FILES == set(reproduce.OUTPUT_FILES)
+    assert set(os.listdir(out)) == FILES | {reproduce.MANIFEST}
+    assert os.listdir(out.parent) == ["results"]  # no staging folder left behind
+    assert set((out / reproduce.MANIFEST).read_text().splitlines()[1:]) == FILES
     for name in FILES:
         assert name in printed
     assert "soleus force–velocity (5 clamps)" in printed and "done in" in printed
@@ -154,6 +156,7 @@ def test_a_failure_while_writing_leaves_the_directory_as_it_was(tmp_path, monkey
         reproduce.reproduce(out, points=3, quiet=True)
     assert os.listdir(out) == ["validation.md"]
     assert (out / "validation.md").read_text() == "an earlier report\n"
+    assert os.listdir(tmp_path) == ["out"]  # the staging folder is gone
 
 
 @pytest.mark.parametrize(
@@ -178,7 +181,7 @@ def test_cli_reproduce(tmp_path):
     code = main(["reproduce", "--out", str(tmp_path / "r"), "--points", "3", "--no-recording"], output=out,
                 errors=io.StringIO())
     assert code == 0
-    assert set(os.listdir(tmp_path / "r")) == FILES - {"runs.rrd"}
+    assert set(os.listdir(tmp_path / "r")) == FILES - {"runs.rrd"} | {reproduce.MANIFEST}
     assert "wrote 13 files" in out.getvalue()
 
 
@@ -207,3 +210,166 @@ def test_energetics_in_the_report(default_run):
     with open(out / "energetics.csv", newline="") as f:
         table = list(csv.DictReader(f))
     assert len(table) == 2 * 3 * POINTS and {r["energetics"] for r in table} == set(energetics.ENERGETICS)
+
+
+# --- all or nothing: the output folder is swapped in whole (failure injection) ---------------------
+
+
+def _snapshot(folder):
+    return {name: (folder / name).read_bytes() for name in sorted(os.listdir(folder))}
+
+
+def _dead_pid():
+    pid = 999_999
+    while hill_mj._io.pid_alive(pid):
+        pid -= 1
+    return pid
+
+
+@pytest.fixture()
+def earlier_run(default_run, tmp_path):
+    """A copy of a complete earlier reproduction in tmp_path/results."""
+    import shutil
+
+    out = tmp_path / "results"
+    shutil.copytree(default_run[0], out)
+    return out
+
+
+@pytest.mark.parametrize("failure", [KeyboardInterrupt, OSError(28, "No space left on device")])
+def test_an_interrupted_run_leaves_the_earlier_results_intact(earlier_run, monkeypatch, failure):
+    from hill_mj import report
+
+    before = _snapshot(earlier_run)
+
+    def fail(*args, **kwargs):  # the last table: everything else is written by then
+        raise failure
+
+    monkeypatch.setattr(report, "write_validation_md", fail)
+    with pytest.raises(type(failure) if isinstance(failure, Exception) else failure):
+        reproduce.reproduce(earlier_run, points=3, quiet=True, record=False)
+    assert _snapshot(earlier_run) == before
+    assert os.listdir(earlier_run.parent) == ["results"]
+
+
+def test_a_failed_swap_puts_the_old_folder_back(earlier_run, monkeypatch):
+    before = _snapshot(earlier_run)
+    real_rename, calls = os.rename, []
+
+    def rename(src, dst):  # the second rename of the swap (staging -> results) fails
+        calls.append((src, dst))
+        if len(calls) == 2:
+            raise OSError(5, "Input/output error")
+        real_rename(src, dst)
+
+    monkeypatch.setattr(os, "rename", rename)
+    with pytest.raises(OSError, match="Input/output"):
+        reproduce.reproduce(earlier_run, points=3, quiet=True, record=False)
+    assert _snapshot(earlier_run) == before
+    assert os.listdir(earlier_run.parent) == ["results"]
+
+
+def test_leftovers_of_killed_runs_are_recovered_and_removed(earlier_run):
+    parent, dead = earlier_run.parent, _dead_pid()
+    before = _snapshot(earlier_run)
+    # Killed after setting the old folder aside, before the new one was in place; and a staging folder.
+    os.rename(earlier_run, parent / f".results.old-{dead}-x1")
+    (parent / f".results.staging-{dead}-y2").mkdir()
+    (parent / f".results.staging-{dead}-y2" / "validation.md").write_text("half a report")
+    reproduce._recover(earlier_run)
+    assert os.listdir(parent) == ["results"] and _snapshot(earlier_run) == before
+    # A staging folder of a process that still runs (ours) is left alone.
+    alive = parent / f".results.staging-{os.getpid()}-z3"
+    alive.mkdir()
+    reproduce._recover(earlier_run)
+    assert alive.exists()
+
+
+def test_a_new_run_leaves_no_file_of_the_old_one(earlier_run):
+    (earlier_run / "validation.md").write_text("an old report")
+    reproduce.reproduce(earlier_run, points=3, quiet=True, record=False)
+    assert "runs.rrd" not in os.listdir(earlier_run)  # the earlier recording is not mixed with the new files
+    assert set(os.listdir(earlier_run)) == FILES - {"runs.rrd"} | {reproduce.MANIFEST}
+    assert "an old report" not in (earlier_run / "validation.md").read_text()
+
+
+def test_a_symlinked_output_folder_stays_a_link(earlier_run, tmp_path):
+    link = tmp_path / "link"
+    link.symlink_to(earlier_run)
+    reproduce.reproduce(link, points=3, quiet=True, record=False)
+    assert link.is_symlink() and link.resolve() == earlier_run.resolve()
+    assert "runs.rrd" not in os.listdir(earlier_run)
+
+
+@pytest.mark.parametrize(
+    "out, message",
+    [
+        ("", "the output folder is empty"),
+        (".", "it is the current folder"),
+        ("..", "one of its parents"),
+        ("{tmp}/file.txt", "it is a file, not a directory"),
+        ("{tmp}/mine", "it holds files hill-mj reproduce did not write (notes.txt)"),
+    ],
+)
+def test_output_folders_that_would_lose_a_users_files_are_refused(out, message, tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    (tmp_path / "file.txt").write_text("mine")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    (tmp_path / "mine" / "validation.md").write_text("mine")
+    before = sorted(os.listdir(tmp_path))
+    with pytest.raises(OutputError) as info:
+        reproduce.reproduce(out.replace("{tmp}", str(tmp_path)), points=3, quiet=True)
+    assert message in str(info.value)
+    assert sorted(os.listdir(tmp_path)) == before and (tmp_path / "mine" / "notes.txt").read_text() == "mine"
+    assert os.listdir(work) == []
+
+
+def test_an_input_inside_the_output_folder_is_refused(earlier_run):
+    with pytest.raises(OutputError, match="is inside the output folder"):
+        reproduce.reproduce(earlier_run, points=3, quiet=True, inputs=[earlier_run / "validation.csv"])
+
+
+def test_cli_refuses_an_empty_out(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    err = io.StringIO()
+    assert main(["reproduce", "--out", ""], output=io.StringIO(), errors=err) == 2
+    assert "the output folder is empty" in err.getvalue() and os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"points": 100_000}, "this reproduction (100000 clamps per fibre) could take up to"),
+    ({"dt_s": 1e-6}, "use fewer --points or a longer --dt; or pass --yes"),
+])
+def test_huge_reproductions_are_refused_before_they_start(kwargs, message, tmp_path):
+    with pytest.raises(hill_mj.budget.RunTooLargeError) as info:
+        reproduce.reproduce(tmp_path / "big", quiet=True, **{"points": 15, **kwargs})
+    assert message in str(info.value)
+    assert os.listdir(tmp_path) == []
+
+
+def test_the_default_reproduction_is_within_the_limits():
+    e = reproduce.estimate(reproduce.paper_params(), points=reproduce.DEFAULT_POINTS, dt_s=1e-3)
+    assert e.memory_bytes < hill_mj.budget.MAX_MEMORY_BYTES and e.time_s < hill_mj.budget.MAX_TIME_S
+
+
+def test_validation_md_is_the_same_on_another_day(default_run, tmp_path, monkeypatch):
+    import datetime
+
+    from hill_mj import report
+
+    out, result, _, _ = default_run
+    rows = report.validation_rows(result.fibers, result.holmes)
+
+    class Tomorrow(datetime.date):
+        @classmethod
+        def today(cls):
+            return cls(2031, 1, 2)
+
+    monkeypatch.setattr(datetime, "date", Tomorrow)
+    report.write_validation_md(result, rows, tmp_path / "tomorrow.md")
+    assert (tmp_path / "tomorrow.md").read_bytes() == (out / "validation.md").read_bytes()
+    report.write_validation_md(result, rows, tmp_path / "dated.md", date=Tomorrow.today())
+    assert "on 2031-01-02 with hill_mj" in (tmp_path / "dated.md").read_text()

@@ -1,0 +1,27 @@
+"""Option names and defaults shared by the library and the command line, importable without MuJoCo.
+
+``hill-mj --help`` builds its parser from these without loading MuJoCo, SciPy or matplotlib; the
+modules that use them (:mod:`~hill_mj.model`, :mod:`~hill_mj.protocols`, :mod:`~hill_mj.convert`)
+import them from here.
+"""
+
+from __future__ import annotations
+
+__all__ = ["INTEGRATOR_NAMES", "DEFAULT_DT_S", "DEFAULT_INTEGRATOR", "FV_MAX_FRACTION_OF_VMAX", "MAX_ISOMETRIC_S",
+           "CURVES",
+           "DEFAULT_CURVES"]
+
+#: Integrator names accepted across hill_mj (hill_mj.model.INTEGRATORS maps them to MuJoCo's).
+INTEGRATOR_NAMES = ("euler", "rk4", "implicit", "implicitfast")
+#: MuJoCo time step of the slider protocols, s.
+DEFAULT_DT_S = 0.001
+#: RK4: the isometric rise is within 1e-6 P0 of the closed form at 1 ms; Euler is first order.
+DEFAULT_INTEGRATOR = "rk4"
+#: Longest isometric hold or isometric-at-v=0 run before giving up, s.
+MAX_ISOMETRIC_S = 60.0
+#: ``--points N`` spreads velocities over [0, 0.95 Vmax], the range of Barclay et al. (1993).
+FV_MAX_FRACTION_OF_VMAX = 0.95
+#: Curve families for the converted muscles (see hill_mj.convert's docstring).
+CURVES = ("mujoco", "hill")
+#: The default: the converted muscle is the native one plus a compliant tendon and heat.
+DEFAULT_CURVES = "mujoco"
