@@ -50,11 +50,14 @@ unless ``--allow-unstable``): a short run under hill_mj's per-step health check.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 import os
+import re
 import warnings
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Iterator
 
 import mujoco
 import numpy as np
@@ -436,15 +439,81 @@ def _rebuild_keyframes(model: mujoco.MjModel, old_keys, old_act: dict[str, tuple
         key.act = data.act.copy()
 
 
+#: Significant digits of the numbers MuJoCo's XML writer prints while :func:`save` writes: 17, enough
+#: for every double to read back as the same bits (MuJoCo's default is 6).
+_FULL_PRECISION = 17
+#: An attribute and its value in MJCF text, and a number in such a value.
+_ATTRIBUTE = re.compile(r'([\w:]+)="([^"]*)"')
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+#: Attributes MuJoCo stores as float32 (colours and material properties): written as the shortest
+#: text of their float32 value ("0.9", not the double 0.8999999761581421).
+_FLOAT32_ATTRIBUTES = frozenset({"rgba", "emission", "specular", "shininess", "reflectance", "diffuse",
+                                 "ambient", "metallic", "roughness"})
+
+
+@contextlib.contextmanager
+def _xml_precision(digits: int) -> Iterator[None]:
+    """MuJoCo's XML writer prints numbers with ``digits`` significant digits inside the block (its
+    default is 6), through the (thread-local) setting MuJoCo's own tests use for this."""
+    lib = plugin._libmujoco()
+    getter, setter = lib._mjPRIVATE__get_xml_precision, lib._mjPRIVATE__set_xml_precision
+    getter.restype, getter.argtypes = ctypes.c_int, []
+    setter.restype, setter.argtypes = None, [ctypes.c_int]
+    before = getter()
+    setter(digits)
+    try:
+        yield
+    finally:
+        setter(before)
+
+
+def _shortest(text: str, float32: bool) -> str:
+    """The shortest text that reads back as the same number ("0.10000000000000001" -> "0.1"); a
+    number of fewer than 16 significant digits is left as it is."""
+    if sum(c.isdigit() for c in re.split("[eE]", text)[0]) < 16:
+        return text
+    value = float(text)
+    short = str(np.float32(value)) if float32 and float(np.float32(value)) == value else repr(value)
+    if short.endswith(".0"):
+        short = short[:-2]
+    same = np.float32(short) == np.float32(value) if float32 else float(short) == value
+    return short if same else text
+
+
+def _shorten_numbers(mjcf: str) -> str:
+    def attribute(match: re.Match) -> str:
+        name, value = match.group(1), match.group(2)
+        float32 = name in _FLOAT32_ATTRIBUTES
+        return f'{name}="{_NUMBER.sub(lambda m: _shortest(m.group(0), float32), value)}"'
+
+    return _ATTRIBUTE.sub(attribute, mjcf)
+
+
+def to_xml(spec: mujoco.MjSpec) -> str:
+    """``spec`` as MJCF with every number at full precision (shortest round-trip form), so that a saved
+    and reloaded model has the same bits as the one compiled from ``spec``. MuJoCo's own
+    ``MjSpec.to_xml`` keeps 6 significant digits, which moved a reloaded muscle's force by up to 1.5e-2 F0
+    (tests/test_convert.py)."""
+    try:
+        with _xml_precision(_FULL_PRECISION):
+            text = spec.to_xml()
+    except (AttributeError, OSError):  # a MuJoCo without the setter: its default precision, said so
+        warnings.warn("this MuJoCo cannot write MJCF numbers at full precision; the saved model keeps 6 "
+                      "significant digits", RuntimeWarning, stacklevel=2)
+        return spec.to_xml()
+    return _shorten_numbers(text)
+
+
 def save(spec: mujoco.MjSpec, path: str | os.PathLike, *, source_dir: str | os.PathLike | None = None) -> Path:
-    """Write ``spec`` as MJCF to ``path`` atomically. With ``source_dir`` (the original file's
-    folder), asset folders are made absolute so the new file finds the same meshes and textures."""
+    """Write ``spec`` as MJCF to ``path`` atomically, every number at full precision (:func:`to_xml`).
+    With ``source_dir`` (the original file's folder), asset folders are made absolute so the new file
+    finds the same meshes and textures."""
     path = Path(path)
     if source_dir is not None:
         for attr in ("meshdir", "texturedir"):
             folder = getattr(spec, attr, "") or ""
             setattr(spec, attr, str((Path(source_dir) / folder).resolve()))
-    text = spec.to_xml()
+    text = to_xml(spec)
     if _has_hill_muscles(text):
         text = plugin.header_comment() + text
     with atomic_open(path, "model file") as f:

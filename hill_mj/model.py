@@ -139,8 +139,8 @@ YIELD_TIME_S = 0.005
 #: Lower end of the actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
-#: MJCF files store numbers to 6 significant digits (MjSpec.to_xml), so copies of one value in a
-#: saved model may differ by this much.
+#: hill_mj.save writes every number in full, but MJCF written by MjSpec.to_xml itself keeps 6
+#: significant digits, so copies of one value in such a file may differ by this much.
 _MJCF_RTOL = 1e-5
 
 #: Integrator names accepted across hill_mj (hill_mj.defaults.INTEGRATOR_NAMES), mapped to MuJoCo's.

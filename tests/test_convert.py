@@ -5,12 +5,14 @@ import io
 import os
 import re
 import warnings
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
 import hill_mj
+import hill_mj.models
 from hill_mj import ModelError
 from hill_mj.cli import main
 from hill_mj.convert import convert_muscles, mujoco_muscles
@@ -627,3 +629,65 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
         expected = float(mujoco_force_length(x_native - strain * slack * expected / L_opt, 0.5, 1.6))
     assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-3)
     assert native_F0 - expected > 0.5 * strain  # the tendon's share is visible
+
+
+# --- saved models keep full precision ----------------------------------------------------------
+
+
+def _forces_F0(model, seconds=0.2, seed=3):
+    """Every Hill muscle's force / F0 at every step of a run under random excitations."""
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(seed)
+    mus = hill_mj.muscles(model)
+    forces = []
+    with hill_mj.installed():
+        for i in range(int(round(seconds / model.opt.timestep))):
+            if i % 20 == 0:
+                data.ctrl[:] = rng.uniform(0.0, 1.0, model.nu)
+            mujoco.mj_step(model, data)
+            forces.append([mu.force_N(data) / mu.max_force_N for mu in mus])
+    return np.array(forces)
+
+
+def _converted_hand():
+    spec = mujoco.MjSpec.from_file(str(Path(hill_mj.models.__file__).parent / "hand.xml"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        hill_mj.convert_muscles(spec)
+    return spec
+
+
+def _built_elbow():
+    from hill_mj.models import elbow
+
+    return elbow.spec()
+
+
+@pytest.mark.parametrize("make", [_converted_hand, _built_elbow], ids=["converted hand", "built elbow"])
+def test_a_saved_and_reloaded_model_gives_the_same_forces(make, tmp_path):
+    # MuJoCo writes 6 significant digits by default: the reloaded models' forces then differ by up to
+    # 1.5e-2 F0 (hand) and 8.3e-5 F0 (elbow) within 0.2 s of random excitation. hill_mj.save writes
+    # every number in full, and the forces agree to the bit.
+    spec = make()
+    original = spec.compile()
+    hill_mj.save(spec, tmp_path / "saved.xml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reloaded = hill_mj.load(tmp_path / "saved.xml", install=False)
+    a, b = _forces_F0(original), _forces_F0(reloaded)
+    assert a.shape == b.shape and a.shape[1] >= 2 and np.abs(a).max() > 0.05  # the muscles pull
+    assert np.abs(a - b).max() <= 1e-9
+    for field in ("actuator_gainprm", "actuator_biasprm", "actuator_dynprm", "numeric_data", "tendon_lengthspring"):
+        np.testing.assert_array_equal(getattr(original, field), getattr(reloaded, field))
+
+
+def test_saved_numbers_are_written_in_their_shortest_exact_form(tmp_path):
+    from hill_mj.convert import to_xml
+
+    spec = mujoco.MjSpec.from_string('<mujoco><worldbody><body name="b"><joint/><geom name="g1" size="0.1" '
+                                     'rgba="0.9 0.1 0.2 1"/></body></worldbody></mujoco>')
+    spec.geom("g1").size[0] = 1.0 / 3.0
+    text = to_xml(spec)
+    assert 'rgba="0.9 0.1 0.2 1"' in text  # float32 colours as written, not 0.8999999761581421
+    assert f'size="{1.0 / 3.0!r}"' in text  # a double in full: 0.3333333333333333
+    assert mujoco.MjSpec.from_string(text).compile().geom_size[0, 0] == 1.0 / 3.0
