@@ -398,10 +398,10 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         return
     from hill_mj.protocols import force_velocity, isometric, isovelocity, velocities_for_points
 
-    params = _params(args)
     plan = OutputPlan(inputs=[args.params_file])
     csv_path = plan.add(args.csv, "CSV", suffixes=(".csv",))
     rrd_path = plan.add(args.rrd, "rerun recording", suffixes=(".rrd",))
+    params = _params(args)
     common = dict(dt_s=args.dt, integrator=args.integrator, heat_model=energetics_for(args.energetics, args.fiber),
                   meta={"fiber": args.fiber})
     say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
@@ -444,6 +444,11 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
             say(f"wrote {path}\n")
 
 
+def _end_progress_line(out: TextIO) -> str:
+    """A newline if ``out`` is a terminal (a progress line may be open there), else nothing."""
+    return "\n" if getattr(out, "isatty", None) and out.isatty() else ""
+
+
 class _Terminated(Exception):
     """SIGTERM arrived (``kill``): unwound like Ctrl-C, so that no partial output is left."""
 
@@ -474,10 +479,10 @@ def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, err
             warnings.showwarning = lambda message, *_, **__: err.write(f"{name}: warning: {message}\n")
             _run(args, out)
     except KeyboardInterrupt:
-        err.write(f"\n{name}: interrupted; no output was written or changed\n")
+        err.write(f"{_end_progress_line(out)}{name}: interrupted; no output was written or changed\n")
         return EXIT_INTERRUPTED
     except _Terminated:
-        err.write(f"\n{name}: terminated; no output was written or changed\n")
+        err.write(f"{_end_progress_line(out)}{name}: terminated; no output was written or changed\n")
         return EXIT_TERMINATED
     except _user_errors() as exc:
         err.write(f"{name}: error: {exc}\n")

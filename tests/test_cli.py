@@ -187,3 +187,209 @@ def test_fit_refuses_bad_data(text, message, tmp_path):
 def test_missing_parameter_file(tmp_path):
     code, _, err = run("isometric", "--params", str(tmp_path / "x.json"))
     assert code == 2 and "cannot read the parameter file" in err
+
+
+# --- never over an input or another output; all or none; clean failures ----------------------------
+
+
+def _fit_data(tmp_path):
+    p = hill_mj.HillParams.edl()
+    return _data_file(tmp_path / "data.csv", p, np.linspace(0, 0.9, 8) * p.Vmax_L0_s, 1.0)
+
+
+def _listing(folder):
+    return {name: (folder / name).read_bytes() for name in sorted(os.listdir(folder))}
+
+
+OVERWRITES = [
+    (["fit", "{tmp}/data.csv", "--params-out", "{tmp}/data.csv"],
+     "the parameter file '{tmp}/data.csv' is the input file"),
+    (["fit", "{tmp}/data.csv", "--params-out", "{tmp}/link.json"], "is the input file"),  # a symlink to data.csv
+    (["fit", "{tmp}/data.csv", "--params-out", "{tmp}/hard.json"], "is the input file"),  # a hard link to it
+    (["fit", "{tmp}/data.csv", "--plot", "{tmp}/p.xyz"], "must end in '.png' or '.pdf' or '.svg'"),
+    (["fit", "{tmp}/data.csv", "--params-out", "{tmp}/fit.txt"], "must end in '.json' (the format written)"),
+    (["fit", "{tmp}/data.csv", "--params-out", "{tmp}/out.json", "--plot", "{tmp}/out.json"],
+     "the figure and the parameter file are the same file"),
+    (["convert", "{tmp}/arm.xml", "{tmp}/arm.xml"], "is the input file"),
+    (["convert", "{tmp}/arm.xml", "{tmp}/./arm.xml"], "is the input file"),
+    (["convert", "{tmp}/arm.xml", "{tmp}/out.mjb"], "must end in '.xml'"),
+    (["convert", "{tmp}/arm.xml"], "give the output file OUT.xml, or --in-place"),
+    (["isometric", "--csv", "{tmp}/x.csv", "--rrd", "{tmp}/x.csv"], "the rerun recording and the CSV are the same file"),
+    (["isometric", "--csv", "{tmp}/x.rrd"], "must end in '.csv'"),
+    (["isometric", "--rrd", "{tmp}/x.csv"], "must end in '.rrd'"),
+    (["isometric", "--csv", ""], "the CSV path is empty"),
+    (["isometric", "--csv", "{tmp}/data.csv/x.csv"], "'{tmp}/data.csv' is a file, not a directory"),
+    (["isometric", "--csv", "{tmp}"], "it is a directory"),
+    (["isovelocity", "--velocity", "1", "--params", "{tmp}/p.json", "--csv", "{tmp}/p.json"], "is the input file"),
+    (["isometric", "--params", "{tmp}/p.csv", "--csv", "{tmp}/p.csv"], "is the input file"),
+]
+
+
+@pytest.mark.parametrize("argv, message", OVERWRITES)
+def test_no_output_overwrites_an_input_or_another_output(argv, message, tmp_path):
+    data = _fit_data(tmp_path)
+    (tmp_path / "link.json").symlink_to(data)
+    os.link(data, tmp_path / "hard.json")
+    (tmp_path / "arm.xml").write_text("<mujoco/>")
+    (tmp_path / "p.json").write_text("{}")
+    (tmp_path / "p.csv").write_text("{}")
+    before = _listing(tmp_path)
+    code, out, err = run(*[a.replace("{tmp}", str(tmp_path)) for a in argv])
+    assert code == 2, err
+    assert message.replace("{tmp}", str(tmp_path)) in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert _listing(tmp_path) == before
+
+
+def test_convert_in_place(tmp_path):
+    from test_convert import ARM
+
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM.replace('<muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>', ""))
+    code, out, err = run("convert", str(source), "--in-place", "--only", "biceps,triceps", "--quiet")
+    assert code == 0, err
+    assert os.listdir(tmp_path) == ["arm.xml"]
+    model = hill_mj.load(source, install=False)
+    assert [mu.name for mu in hill_mj.muscles(model)] == ["biceps", "triceps"]
+
+
+def test_a_symlinked_output_is_written_through_the_link(tmp_path):
+    target = tmp_path / "real.csv"
+    target.write_text("old")
+    (tmp_path / "link.csv").symlink_to(target)
+    assert run("isometric", "--duration", "0.05", "--quiet", "--csv", str(tmp_path / "link.csv"))[0] == 0
+    assert (tmp_path / "link.csv").is_symlink() and target.read_text().startswith("time_s,")
+
+
+@pytest.mark.parametrize("where", ["fsync", "replace"])
+def test_a_full_disk_gives_one_line_and_leaves_nothing(where, tmp_path, monkeypatch):
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, where, full)
+    code, out, err = run("isometric", "--duration", "0.05", "--quiet", "--csv", str(tmp_path / "x.csv"),
+                         "--rrd", str(tmp_path / "x.rrd"))
+    assert code == 2
+    assert err == "hill-mj isometric: error: no space left on the device (disk full); no output was written or changed\n"
+    assert os.listdir(tmp_path) == []  # no output, no temporary file
+
+
+def test_outputs_appear_all_or_none(tmp_path, monkeypatch):
+    from hill_mj import recording
+
+    (tmp_path / "x.csv").write_text("an earlier result\n")
+
+    def broken(*args, **kwargs):
+        raise OSError(5, "Input/output error", str(tmp_path / "x.rrd"))
+
+    monkeypatch.setattr(recording, "write_rrd", broken)
+    code, out, err = run("isometric", "--duration", "0.05", "--quiet", "--csv", str(tmp_path / "x.csv"),
+                         "--rrd", str(tmp_path / "x.rrd"))
+    assert code == 2 and "Input/output error" in err and "x.rrd" in err
+    assert os.listdir(tmp_path) == ["x.csv"] and (tmp_path / "x.csv").read_text() == "an earlier result\n"
+
+
+@pytest.mark.parametrize("failure, code, message", [
+    (KeyboardInterrupt(), 130, "hill-mj isometric: interrupted; no output was written or changed"),
+    (MemoryError(), 2, "hill-mj isometric: error: out of memory"),
+    (PermissionError(13, "Permission denied", "/somewhere/x.csv"), 2,
+     "hill-mj isometric: error: Permission denied: '/somewhere/x.csv'"),
+    (ZeroDivisionError("float division by zero"), 2,
+     "hill-mj isometric: internal error: ZeroDivisionError: float division by zero (a bug in hill_mj"),
+])
+def test_every_failure_is_one_line_and_leaves_nothing(failure, code, message, tmp_path, monkeypatch):
+    from hill_mj import protocols
+
+    def fail(*args, **kwargs):
+        raise failure
+
+    monkeypatch.setattr(protocols, "isometric", fail)
+    got, out, err = run("isometric", "--csv", str(tmp_path / "x.csv"))
+    assert got == code
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_killed_run_exits_cleanly_and_leaves_nothing(sig, code, tmp_path):
+    import signal
+    import time
+
+    # 300 simulated seconds (about 15 s of work): long enough to be running when the signal comes.
+    proc = subprocess.Popen([sys.executable, "-m", "hill_mj", "isometric", "--duration", "300", "--quiet",
+                             "--csv", str(tmp_path / "x.csv"), "--rrd", str(tmp_path / "x.rrd")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while "hill_mj.protocols" not in _loaded_modules(proc) and time.monotonic() < deadline:
+        time.sleep(0.2)  # until it simulates (imports done)
+    time.sleep(0.5)
+    proc.send_signal(getattr(signal, sig))
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "no output was written or changed" in err
+    assert os.listdir(tmp_path) == []
+
+
+def _loaded_modules(proc):
+    """Whether the child has got as far as the simulation: its open files include the C kernel or MuJoCo."""
+    try:
+        maps = open(f"/proc/{proc.pid}/maps").read()
+    except OSError:
+        return ""
+    return "hill_mj.protocols" if "libmujoco" in maps else ""
+
+
+HUGE = [
+    (["isometric", "--duration", "1e6"], "this isometric run could take up to 1e+09 steps"),
+    (["isometric", "--dt", "1e-7"], "this isometric run could take up to 2e+07 steps"),
+    (["isovelocity", "--velocity", "1", "--dt", "1e-8"], "this isovelocity run could take up to"),
+    (["force-velocity", "--points", "1000000"], "force-velocity at 1000000 velocities could take up to"),
+    (["force-velocity", "--velocities", "1,2", "--duration", "0.3", "--dt", "1e-8"], "use fewer velocities"),
+    (["reproduce", "--out", "{tmp}/r", "--points", "100000"], "this reproduction (100000 clamps per fibre)"),
+]
+
+
+@pytest.mark.parametrize("argv, message", HUGE)
+def test_huge_runs_are_refused_before_they_start(argv, message, tmp_path):
+    code, out, err = run(*[a.replace("{tmp}", str(tmp_path)) for a in argv], "--csv" if argv[0] != "reproduce"
+                         else "--quiet", *([str(tmp_path / "x.csv")] if argv[0] != "reproduce" else []))
+    assert code == 2 and message in err and "or pass --yes to run it anyway" in err
+    assert os.listdir(tmp_path) == []
+
+
+def test_progress_of_a_piped_run_has_no_carriage_returns():
+    code, out, err = run("force-velocity", "--velocities", "0.5,1,1.5")
+    assert code == 0, err
+    assert "\r" not in out and "\033" not in out
+    assert "force-velocity (3 clamps) …\n" in out and "force-velocity (3 clamps): done in" in out
+
+
+def test_import_of_the_cli_loads_no_heavy_library():
+    code = ("import sys, hill_mj.cli; heavy = [m for m in ('mujoco', 'scipy', 'matplotlib', 'rerun') "
+            "if m in sys.modules]; print(heavy)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"
+    result = subprocess.run([sys.executable, "-m", "hill_mj", "--help"], capture_output=True, text=True)
+    assert result.returncode == 0 and "reproduce" in result.stdout
+
+
+def test_the_plugin_is_registered_when_mujoco_is_imported_after_hill_mj(tmp_path):
+    # A Hill model carries hill_mj's plugin marker: plain MuJoCo loads it once hill_mj is imported,
+    # whether before or after mujoco.
+    spec = conftest_slider_with_muscle()
+    hill_mj.save(spec, tmp_path / "m.xml")
+    for order in ("import hill_mj, mujoco", "import mujoco, hill_mj"):
+        code = f"{order}; m = mujoco.MjModel.from_xml_path({str(tmp_path / 'm.xml')!r}); print(m.nplugin)"
+        result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert result.returncode == 0 and result.stdout.strip() == "1", result.stderr
+
+
+def conftest_slider_with_muscle():
+    from conftest import slider_spec
+
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, hill_mj.HillParams.soleus(), name="m", tendon="mtu0")
+    return spec
