@@ -41,8 +41,8 @@ _WHERE = {name: module for module, names in _LAZY.items() for name in names}
 def __getattr__(name: str):
     if name in _WHERE:
         value = getattr(importlib.import_module(_WHERE[name]), name)
-    elif name in _SUBMODULES:
-        value = importlib.import_module(f"hill_mj.{name}")
+    elif name in _SUBMODULES or importlib.util.find_spec(f"hill_mj.{name}") is not None:
+        value = importlib.import_module(f"hill_mj.{name}")  # any submodule, as `import hill_mj` gave them
     else:
         raise AttributeError(f"module 'hill_mj' has no attribute {name!r}")
     globals()[name] = value
