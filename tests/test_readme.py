@@ -1,7 +1,14 @@
 """The README's Python quick start runs as written (with a stand-in for the user's model file)."""
 
 import re
+import shlex
 from pathlib import Path
+
+import pytest
+
+import hill_mj
+from hill_mj import hill
+from hill_mj.cli import build_parser
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -26,6 +33,10 @@ def test_python_quick_start(tmp_path, monkeypatch, capsys):
     printed = capsys.readouterr().out.split()
     steady, closed = float(printed[0]), float(printed[1])
     assert abs(steady - closed) < 1e-6 * closed
+    # The muscle on the user's tendon pulls: 0.1 s into a tetanus, the closed-form isometric rise.
+    flexor = float(printed[2])
+    p = hill_mj_params()
+    assert abs(flexor - float(hill.isometric_force(p, 0.1))) < 0.01 * p.P0_mN_mm2
     assert (tmp_path / "edl_2.0.csv").exists()
 
 
@@ -52,3 +63,29 @@ def test_limb_model_example(tmp_path, monkeypatch, capsys):
     exec(compile("import mujoco\nimport hill_mj\n" + code, "README.md", "exec"), {})
     force_N, activation, ce_length_m, heat_J = (float(x) for x in capsys.readouterr().out.split())
     assert force_N > 100.0 and 0.9 < activation <= 1.0 and 0.0 < ce_length_m < 0.32 and heat_J > 0.0
+
+
+def hill_mj_params():
+    return hill_mj.HillParams.edl().replace(b=1.5)  # the quick start's
+
+
+def test_every_hill_mj_name_in_the_readme_exists():
+    names = set(re.findall(r"(?<![\w/])hill_mj\.([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*)", README.read_text()))
+    assert "check_time_step" in names
+    for name in sorted(names):
+        obj = hill_mj
+        for part in name.split("."):
+            obj = getattr(obj, part)  # AttributeError names what the README shows but hill_mj lacks
+
+
+def _readme_commands():
+    for block in re.findall(r"```bash\n(.*?)```", README.read_text(), re.S):
+        for line in block.splitlines():
+            for part in line.split("#")[0].split("&&"):
+                if part.strip().startswith("hill-mj "):
+                    yield part.strip()
+
+
+@pytest.mark.parametrize("command", list(_readme_commands()))
+def test_every_command_in_the_readme_parses(command):
+    build_parser().parse_args(shlex.split(command)[1:])  # argparse exits with 2 on an unknown option
