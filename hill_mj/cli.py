@@ -407,14 +407,20 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
     say: Callable[[str], None] = (lambda s: None) if args.quiet else out.write
     advice = "use a shorter --duration or a longer --dt"
 
-    if args.command == "isometric":
-        budget.check(budget.isometric_steps(args.duration, args.dt), "this isometric run", yes=args.yes, advice=advice)
-        result: Trace | ForceVelocityCurve = isometric(params, duration_s=args.duration, **common)
-    elif args.command == "isovelocity":
-        budget.check(budget.isovelocity_steps(params, args.velocity, args.dt, hold_s=args.hold,
-                                              duration_s=args.duration), "this isovelocity run", yes=args.yes,
-                     advice=advice)
-        result = isovelocity(params, args.velocity, hold_s=args.hold, duration_s=args.duration, **common)
+    if args.command in ("isometric", "isovelocity"):
+        if args.command == "isometric":
+            size = budget.isometric_steps(args.duration, args.dt)
+        else:
+            size = budget.isovelocity_steps(params, args.velocity, args.dt, hold_s=args.hold, duration_s=args.duration)
+        budget.check(size, f"this {args.command} run", yes=args.yes, advice=advice)
+        progress, label = Progress(out, args.quiet or size.time_s < LONG_RUN_S), args.command
+        started = progress.start(label)
+        run = isometric if args.command == "isometric" else isovelocity
+        options = dict(duration_s=args.duration) if args.command == "isometric" else dict(
+            velocity_L0_s=args.velocity, hold_s=args.hold, duration_s=args.duration)
+        result: Trace | ForceVelocityCurve = run(params, progress=lambda t: progress.advance(
+            label, t, size.steps * args.dt), **options, **common)
+        progress.done(label, started)
     else:
         if args.velocities is not None:
             velocities = args.velocities
@@ -442,6 +448,10 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
     for path in (csv_path, rrd_path):
         if path:
             say(f"wrote {path}\n")
+
+
+#: Single runs estimated to take longer than this (s) show their progress.
+LONG_RUN_S = 3.0
 
 
 def _end_progress_line(out: TextIO) -> str:

@@ -10,10 +10,12 @@ from __future__ import annotations
 import time
 from typing import Callable, TextIO
 
-__all__ = ["Progress", "LOG_EVERY_S", "format_duration"]
+__all__ = ["Progress", "LOG_EVERY_S", "TTY_EVERY_S", "format_duration"]
 
 #: Off a terminal, the shortest time between two progress lines of one task, s.
 LOG_EVERY_S = 5.0
+#: On a terminal, the shortest time between two rewrites of the line, s.
+TTY_EVERY_S = 0.2
 
 
 def format_duration(seconds: float) -> str:
@@ -65,6 +67,20 @@ class Progress:
         elif now - self._last_line.get(label, started) >= LOG_EVERY_S:
             self._last_line[label] = now
             self._write(f"  {text}\n")
+
+    def advance(self, label: str, done: float, total: float, unit: str = "s simulated") -> None:
+        """``done`` of ``total`` (e.g. simulated seconds) so far; the time left is extrapolated."""
+        if self.quiet or done <= 0:
+            return
+        now = self.clock()
+        started = self._started.setdefault(label, now)
+        every = TTY_EVERY_S if self.tty else LOG_EVERY_S
+        if now - self._last_line.get(label, started) < every:
+            return
+        self._last_line[label] = now
+        left = max(total - done, 0.0) * (now - started) / done
+        text = f"{label}: {done:.4g} of {total:.4g} {unit}, about {format_duration(left)} left"
+        self._write(f"\r{text}\033[K" if self.tty else f"  {text}\n")
 
     def done(self, label: str, started: float, detail: str = "") -> None:
         """A task ended."""

@@ -143,6 +143,9 @@ class Simulation:
         self._target_L0 = 1.0  # where the clamp has put the MTU at the current time
         self._max_deviation_L0 = 0.0
 
+    #: Called with the simulated time, s, every few steps (at the health checks) while a segment runs.
+    progress: Callable[[float], None] | None = None
+
     def fork(self) -> "Simulation":
         """An independent copy that continues from the current state and record."""
         twin = copy.copy(self)
@@ -215,6 +218,8 @@ class Simulation:
                     checked = done
                     if error is not None:
                         break
+                    if self.progress is not None:
+                        self.progress(d.time)
                     recent = slice(max(0, done - 2 * check - 1), done)
                     if until is not None and until(self._forces(L[recent], s_rec[recent])):
                         stopped = True
@@ -358,10 +363,13 @@ def isometric(
     integrator: str = DEFAULT_INTEGRATOR,
     heat_model: HeatModel | None = None,
     meta: dict | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> Trace:
-    """Isometric tetanus: the MTU held at ``length_L0`` for ``duration_s`` from rest."""
+    """Isometric tetanus: the MTU held at ``length_L0`` for ``duration_s`` from rest.
+    ``progress(t)`` is called with the simulated time, s, every few steps."""
     sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
                      meta={"protocol": "isometric", **(meta or {})})
+    sim.progress = progress
     sim.run(Isometric(length_L0), duration_s)
     return sim.trace()
 
@@ -493,6 +501,7 @@ def isovelocity(
     integrator: str = DEFAULT_INTEGRATOR,
     heat_model: HeatModel | None = None,
     meta: dict | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> Trace:
     """Isometric until the force plateaus, then shortening at a constant velocity (Barclay 1993).
 
@@ -504,7 +513,8 @@ def isovelocity(
             ``plateau_fraction`` × P0.
 
     The Trace's ``meta`` records ``hold_s``, ``settle_time_s``, ``shortening_distance_L0``,
-    ``steady``, ``steady_error_estimate`` and ``steady_force_mN_mm2``.
+    ``steady``, ``steady_error_estimate`` and ``steady_force_mN_mm2``. ``progress(t)`` is called
+    with the simulated time, s, every few steps.
     """
     velocity = _check_velocity(params, velocity_L0_s)
     _check_rtol(steady_rtol)
@@ -514,6 +524,7 @@ def isovelocity(
         params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
         meta={"protocol": "isovelocity", **(meta or {})},
     )
+    sim.progress = progress
     _hold(sim, hold_s, plateau_fraction)
     info = _shorten(sim, velocity, duration_s, steady_rtol)
     return sim.trace(**info)

@@ -58,3 +58,29 @@ def test_quiet_writes_nothing():
 
 def test_durations_read_in_their_unit():
     assert [format_duration(s) for s in (42, 210, 7200)] == ["42 s", "3.5 min", "2.0 h"]
+
+
+def test_advance_reports_the_simulated_time_and_what_is_left():
+    stream, clock = io.StringIO(), Clock()
+    p = Progress(stream, False, clock=clock)
+    p.start("isometric")
+    for t in range(1, 31):
+        clock.t = 0.5 * t  # 2 simulated seconds per wall second
+        p.advance("isometric", float(t), 30.0)
+    lines = stream.getvalue().splitlines()[1:]
+    assert lines == ["  isometric: 10 of 30 s simulated, about 10 s left",
+                     "  isometric: 20 of 30 s simulated, about 5 s left",
+                     "  isometric: 30 of 30 s simulated, about 0 s left"]
+
+
+def test_a_long_single_run_shows_its_progress_in_plain_lines(monkeypatch):
+    from hill_mj import budget, progress
+    from hill_mj.cli import main
+
+    monkeypatch.setattr(budget, "SECONDS_PER_STEP", 1.0)  # estimated as long: progress on
+    monkeypatch.setattr(progress, "LOG_EVERY_S", 0.0)
+    out = io.StringIO()
+    assert main(["isometric", "--duration", "0.2", "--yes"], output=out, errors=io.StringIO()) == 0
+    text = out.getvalue()
+    assert text.startswith("isometric …\n  isometric: ") and "of 0.2 s simulated, about" in text
+    assert "\r" not in text and "  isometric: done in" in text
