@@ -413,7 +413,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         else:
             size = budget.isovelocity_steps(params, args.velocity, args.dt, hold_s=args.hold, duration_s=args.duration)
         budget.check(size, f"this {args.command} run", yes=args.yes, advice=advice)
-        progress, label = Progress(out, args.quiet or size.time_s < LONG_RUN_S), args.command
+        progress, label = Progress(out, args.quiet or not size.time_s >= LONG_RUN_S), args.command
         started = progress.start(label)
         run = isometric if args.command == "isometric" else isovelocity
         options = dict(duration_s=args.duration) if args.command == "isometric" else dict(
@@ -486,6 +486,7 @@ def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, err
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
+            warnings.simplefilter("ignore", ResourceWarning)  # e.g. a file an interrupted import left open
             warnings.showwarning = lambda message, *_, **__: err.write(f"{name}: warning: {message}\n")
             _run(args, out)
     except KeyboardInterrupt:

@@ -320,7 +320,9 @@ def test_a_killed_run_exits_cleanly_and_leaves_nothing(sig, code, tmp_path):
     # 300 simulated seconds (about 15 s of work): long enough to be running when the signal comes.
     proc = subprocess.Popen([sys.executable, "-m", "hill_mj", "isometric", "--duration", "300", "--quiet",
                              "--csv", str(tmp_path / "x.csv"), "--rrd", str(tmp_path / "x.rrd")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # as at a terminal: a shell's background job would start with SIGINT ignored
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while "hill_mj.protocols" not in _loaded_modules(proc) and time.monotonic() < deadline:
         time.sleep(0.2)  # until it simulates (imports done)
