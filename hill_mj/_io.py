@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import IO, Iterable, Iterator
@@ -47,8 +48,9 @@ def check_writable(path: str | os.PathLike, what: str) -> Path:
         raise OutputError(
             f"cannot write the {what} to {str(path)!r}: directory {str(parent)!r} is not writable"
         )
-    if path.exists() and not os.access(path, os.W_OK) and not os.access(parent, os.W_OK):
-        raise OutputError(f"cannot write the {what} to {str(path)!r}: the file is read-only")
+    if path.is_file() and not os.stat(path).st_mode & 0o222:  # the mode bits: root's os.access says yes
+        raise OutputError(f"cannot write the {what} to {str(path)!r}: the file is read-only (its permissions "
+                          f"say it is not to be changed); make it writable or choose another name")
     return path
 
 
@@ -61,6 +63,8 @@ def describe_os_error(exc: OSError) -> str:
         reason = "no space left on the device (disk full)"
     elif exc.errno == errno.EDQUOT:
         reason = "disk quota exceeded"
+    elif exc.errno == errno.EPIPE:
+        reason = "the output stream was closed (broken pipe)"
     files = [f for f in (exc.filename, exc.filename2) if f]
     where = " ".join(repr(os.fsdecode(f)) for f in files)
     return f"{reason}{': ' + where if where else ''}"
@@ -122,10 +126,26 @@ def _target(path: Path) -> Path:
     return path.resolve() if path.is_symlink() else path
 
 
+def _is_stream(path: Path) -> bool:
+    """An existing target that is not a regular file (``/dev/stdout``, a named pipe): written directly,
+    as it cannot be replaced by a rename; so is anything under /dev or /proc (``/dev/stdout`` may be a
+    link to a regular file, which is the caller's and not to be renamed over)."""
+    if Path(path).absolute().parts[1:2] in (("dev",), ("proc",)):
+        return True
+    try:
+        return not stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:  # does not exist (yet)
+        return False
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, what: str = "file") -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (same suffix); on success it is renamed to ``path``."""
-    path = _target(check_writable(path, what))
+    path = check_writable(path, what)
+    if _is_stream(path):
+        yield path
+        return
+    path = _target(path)
     prefix = f".{path.name}.tmp"
     remove_stale(path.parent, prefix)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f"{prefix}{os.getpid()}-", suffix=path.suffix)
@@ -147,7 +167,8 @@ def atomic_open(path: str | os.PathLike, what: str = "file", **open_kwargs) -> I
         with open(tmp, "w", **open_kwargs) as f:
             yield f
             f.flush()
-            os.fsync(f.fileno())
+            if not _is_stream(tmp):  # a pipe cannot be synced
+                os.fsync(f.fileno())
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -194,7 +215,7 @@ class OutputPlan:
                 if _same_file(path, other):
                     raise OutputError(f"the {what} {str(path)!r} is the input file {str(other)!r}: writing it "
                                       f"would overwrite the input; give another name")
-        if suffixes is not None and path.suffix.lower() not in suffixes:
+        if suffixes is not None and path.suffix.lower() not in suffixes and not _is_stream(path):
             allowed = " or ".join(repr(s) for s in suffixes)
             raise OutputError(f"the {what} {str(path)!r} must end in {allowed} (the format written), "
                               f"not {path.suffix or 'no extension'!r}")
@@ -213,6 +234,9 @@ class OutputPlan:
             if path not in staged:
                 if all(p != path for p, _ in self.outputs):
                     raise ValueError(f"{str(path)!r} is not a planned output")
+                if _is_stream(path):
+                    staged[path] = path
+                    return path
                 target = _target(path)
                 prefix = f".{target.name}.tmp"
                 remove_stale(target.parent, prefix)

@@ -292,14 +292,16 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
     import mujoco
 
-    from hill_mj.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, save, trial_run
+    from hill_mj.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, model_files, save, trial_run
     from hill_mj.model import ModelError
 
     if args.target is None and not args.in_place:
         raise OutputError("give the output file OUT.xml, or --in-place to replace IN.xml")
-    plan = OutputPlan(inputs=[args.source])
-    target = plan.add(args.source if args.target is None else args.target, "converted model", suffixes=(".xml",),
-                      allow_input=args.in_place)
+    files = model_files(args.source)  # the model and every file it includes or loads
+    target_name = args.source if args.target is None else args.target
+    in_place = args.in_place and os.path.exists(target_name) and os.path.samefile(target_name, args.source)
+    plan = OutputPlan(inputs=files[1:] if in_place else files)
+    target = plan.add(target_name, "converted model", suffixes=(".xml",))
     try:
         spec = mujoco.MjSpec.from_file(args.source)
     except ValueError as exc:

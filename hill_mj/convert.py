@@ -521,6 +521,37 @@ def save(spec: mujoco.MjSpec, path: str | os.PathLike, *, source_dir: str | os.P
     return path
 
 
+def model_files(path: str | os.PathLike) -> list[Path]:
+    """The files an MJCF file reads: itself, its ``<include>``d files (recursively) and every
+    ``file=`` of its assets (meshes, textures, height fields, skins) that exists, found as MuJoCo
+    finds them (relative to the model's folder, or to ``meshdir``/``texturedir``/``assetdir``).
+    A file that cannot be parsed is returned alone (MuJoCo reports what is wrong with it)."""
+    import xml.etree.ElementTree as ElementTree
+
+    path = Path(path)
+    found, pending, folders = [path], [path], [""]
+    while pending:
+        current = pending.pop()
+        try:
+            root = ElementTree.parse(current).getroot()
+        except (OSError, ElementTree.ParseError):
+            continue
+        for compiler in root.iter("compiler"):
+            folders += [compiler.get(a) for a in ("meshdir", "texturedir", "assetdir") if compiler.get(a)]
+        for element in root.iter():
+            name = element.get("file")
+            if not name:
+                continue
+            for folder in dict.fromkeys(folders):
+                candidate = path.parent / folder / name
+                if candidate.is_file() and candidate not in found:
+                    found.append(candidate)
+                    if element.tag == "include":
+                        pending.append(candidate)
+                    break
+    return found
+
+
 def _has_hill_muscles(mjcf: str) -> bool:
     """Whether an MJCF text describes Hill muscles (carries their numerics)."""
     return f'name="{NUMERIC_PREFIX}' in mjcf

@@ -198,7 +198,7 @@ def _fit_data(tmp_path):
 
 
 def _listing(folder):
-    return {name: (folder / name).read_bytes() for name in sorted(os.listdir(folder))}
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 OVERWRITES = [
@@ -222,6 +222,10 @@ OVERWRITES = [
     (["isometric", "--csv", "{tmp}"], "it is a directory"),
     (["isovelocity", "--velocity", "1", "--params", "{tmp}/p.json", "--csv", "{tmp}/p.json"], "is the input file"),
     (["isometric", "--params", "{tmp}/p.csv", "--csv", "{tmp}/p.csv"], "is the input file"),
+    (["isometric", "--csv", "{tmp}/readonly.csv"], "the file is read-only"),
+    (["convert", "{tmp}/model.xml", "{tmp}/parts.xml"], "is the input file '{tmp}/parts.xml'"),  # <include>d
+    (["convert", "{tmp}/model.xml", "{tmp}/parts.xml", "--in-place"], "is the input file '{tmp}/parts.xml'"),
+    (["convert", "{tmp}/model.xml", "{tmp}/assets/shape.xml"], "is the input file"),  # a mesh file, in meshdir
 ]
 
 
@@ -233,6 +237,13 @@ def test_no_output_overwrites_an_input_or_another_output(argv, message, tmp_path
     (tmp_path / "arm.xml").write_text("<mujoco/>")
     (tmp_path / "p.json").write_text("{}")
     (tmp_path / "p.csv").write_text("{}")
+    (tmp_path / "readonly.csv").write_text("keep")
+    os.chmod(tmp_path / "readonly.csv", 0o444)
+    (tmp_path / "model.xml").write_text('<mujoco><compiler meshdir="assets"/><include file="parts.xml"/>'
+                                        '<asset><mesh file="shape.xml"/></asset></mujoco>')
+    (tmp_path / "parts.xml").write_text("<mujoco/>")
+    (tmp_path / "assets").mkdir()
+    (tmp_path / "assets" / "shape.xml").write_text("not really a mesh")
     before = _listing(tmp_path)
     code, out, err = run(*[a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert code == 2, err
@@ -395,3 +406,27 @@ def conftest_slider_with_muscle():
     spec = slider_spec(1)
     hill_mj.add_muscle(spec, hill_mj.HillParams.soleus(), name="m", tendon="mtu0")
     return spec
+
+
+def test_a_named_pipe_or_dev_stdout_is_written_directly(tmp_path):
+    import threading
+
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    received = []
+    reader = threading.Thread(target=lambda: received.append(open(fifo).read()))
+    reader.start()
+    assert run("isometric", "--duration", "0.003", "--quiet", "--csv", str(fifo))[0] == 0
+    reader.join(timeout=30)
+    assert received[0].startswith("time_s,length_L0,") and len(received[0].splitlines()) == 5
+    assert sorted(os.listdir(tmp_path)) == ["pipe.csv"]  # no temporary file beside it
+    result = subprocess.run([sys.executable, "-m", "hill_mj", "isometric", "--duration", "0.003", "--quiet",
+                             "--csv", "/dev/stdout"], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.startswith("time_s,"), result.stderr
+
+
+def test_a_closed_output_stream_is_one_line():
+    result = subprocess.run(f"{sys.executable} -m hill_mj force-velocity --velocities 0.5,1 | head -c 1",
+                            shell=True, capture_output=True, text=True)
+    assert "the output stream was closed (broken pipe)" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
