@@ -2,6 +2,10 @@
 
 import sys
 
-from hill_mj.cli import main
+try:
+    from hill_mj.cli import main
+except KeyboardInterrupt:  # Ctrl-C while starting: one line, as main() does
+    sys.stderr.write("hill-mj: interrupted\n")
+    sys.exit(130)
 
 sys.exit(main())

@@ -481,6 +481,9 @@ def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, err
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return int(exc.code or 0)
+    except KeyboardInterrupt:
+        err.write("hill-mj: interrupted\n")
+        return EXIT_INTERRUPTED
     name = f"hill-mj {args.command}"
     handler = None
     if threading.current_thread() is threading.main_thread():
