@@ -8,7 +8,6 @@ go to stderr as one line with exit code 2; Ctrl-C exits with 130.
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import signal
 import sys
