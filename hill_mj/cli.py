@@ -460,6 +460,23 @@ def _end_progress_line(out: TextIO) -> str:
     return "\n" if getattr(out, "isatty", None) and out.isatty() else ""
 
 
+def _exit_now(code: int, argv: Sequence[str] | None) -> int:
+    """Return ``code``; but as the program itself (``argv`` None), end the process with it now.
+
+    A Ctrl-C that lands while an extension module runs Python code during its import (MuJoCo's
+    bindings do) makes CPython kill itself with SIGINT at exit even though the KeyboardInterrupt
+    was handled; there is nothing left to finish (every output was discarded), so exit directly.
+    """
+    if argv is not None:
+        return code
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 class _Terminated(Exception):
     """SIGTERM arrived (``kill``): unwound like Ctrl-C, so that no partial output is left."""
 
@@ -495,10 +512,10 @@ def main(argv: Sequence[str] | None = None, *, output: TextIO | None = None, err
             _run(args, out)
     except KeyboardInterrupt:
         err.write(f"{_end_progress_line(out)}{name}: interrupted; no output was written or changed\n")
-        return EXIT_INTERRUPTED
+        return _exit_now(EXIT_INTERRUPTED, argv)
     except _Terminated:
         err.write(f"{_end_progress_line(out)}{name}: terminated; no output was written or changed\n")
-        return EXIT_TERMINATED
+        return _exit_now(EXIT_TERMINATED, argv)
     except _user_errors() as exc:
         err.write(f"{name}: error: {exc}\n")
         if getattr(exc, "trace", None) is not None and len(exc.trace):  # a SimulationError
