@@ -415,7 +415,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
             size = budget.isovelocity_steps(params, args.velocity, args.dt, hold_s=args.hold, duration_s=args.duration)
         budget.check(size, f"this {args.command} run", yes=args.yes, advice=advice)
         progress, label = Progress(out, args.quiet or not size.time_s >= LONG_RUN_S), args.command
-        started = progress.start(label)
+        started = progress.start(label, f"estimated {size.describe()}")
         run = isometric if args.command == "isometric" else isovelocity
         options = dict(duration_s=args.duration) if args.command == "isometric" else dict(
             velocity_L0_s=args.velocity, hold_s=args.hold, duration_s=args.duration)
@@ -427,12 +427,12 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
             velocities = args.velocities
         else:
             velocities = velocities_for_points(params, 10 if args.points is None else args.points)
-        budget.check(budget.force_velocity_steps(params, velocities, args.dt, duration_s=args.duration),
-                     f"force-velocity at {len(velocities)} velocities", yes=args.yes,
-                     advice="use fewer velocities, a shorter --duration or a longer --dt")
+        size = budget.check(budget.force_velocity_steps(params, velocities, args.dt, duration_s=args.duration),
+                            f"force-velocity at {len(velocities)} velocities", yes=args.yes,
+                            advice="use fewer velocities, a shorter --duration or a longer --dt")
         progress = Progress(out, args.quiet)
         label = f"force-velocity ({len(velocities)} clamps)"
-        started = progress.start(label)
+        started = progress.start(label, f"estimated {size.describe()}" if size.time_s >= LONG_RUN_S else "")
         result = force_velocity(params, velocities, duration_s=args.duration,
                                 progress=lambda i, n, v: progress.update(label, i, n, f"at {v:.4g} L0/s"), **common)
         progress.done(label, started)

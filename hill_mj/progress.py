@@ -46,12 +46,12 @@ class Progress:
         self.stream.write(text)
         self.stream.flush()
 
-    def start(self, label: str) -> float:
-        """A task begins; returns its start time."""
+    def start(self, label: str, detail: str = "") -> float:
+        """A task begins (``detail``: e.g. its estimated size); returns its start time."""
         now = self.clock()
         self._started[label] = self._last_line[label] = now
         if not self.quiet:
-            self._write(f"{label} …" + ("" if self.tty else "\n"))
+            self._write(f"{label}{' (' + detail + ')' if detail else ''} …" + ("" if self.tty else "\n"))
         return now
 
     def update(self, label: str, i: int, n: int, detail: str = "") -> None:

@@ -82,5 +82,7 @@ def test_a_long_single_run_shows_its_progress_in_plain_lines(monkeypatch):
     out = io.StringIO()
     assert main(["isometric", "--duration", "0.2", "--yes"], output=out, errors=io.StringIO()) == 0
     text = out.getvalue()
-    assert text.startswith("isometric …\n  isometric: ") and "of 0.2 s simulated, about" in text
+    # 200 steps at the patched 1 s each: the estimate is said before the run
+    assert text.startswith("isometric (estimated 200 steps, about 0 MiB of memory and 3.3 min) …\n  isometric: ")
+    assert "of 0.2 s simulated, about" in text
     assert "\r" not in text and "  isometric: done in" in text
