@@ -68,6 +68,7 @@ import math
 import mujoco
 import numpy as np
 
+from hill_mj.defaults import INTEGRATOR_NAMES
 from hill_mj.curves import FAMILY_CODES, MUJOCO_FIBER_DAMPING, MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
@@ -145,17 +146,12 @@ YIELD_TIME_S = 0.005
 #: Lower end of the actuator's forcerange: effectively unlimited tension, finite so that
 #: ``MjSpec.to_xml`` writes it back faithfully.
 FORCE_LIMIT = 1.0e30
-#: MJCF files store numbers to 6 significant digits (MjSpec.to_xml), so copies of one value in a
-#: saved model may differ by this much.
+#: hill_mj.save writes every number in full, but MJCF written by MjSpec.to_xml itself keeps 6
+#: significant digits, so copies of one value in such a file may differ by this much.
 _MJCF_RTOL = 1e-5
 
-#: Integrator names accepted across hill_mj, mapped to MuJoCo's.
-INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
+#: Integrator names accepted across hill_mj (hill_mj.defaults.INTEGRATOR_NAMES), mapped to MuJoCo's.
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in INTEGRATOR_NAMES}
 
 
 class ModelError(ValueError):

@@ -44,6 +44,13 @@ import numpy as np
 
 from hill_mj import actuator
 from hill_mj.energetics import HeatModel
+from hill_mj.defaults import (  # noqa: F401  (re-exported)
+    DEFAULT_DT_S,
+    DEFAULT_INTEGRATOR,
+    DEFAULT_STEADY_RTOL,
+    FV_MAX_FRACTION_OF_VMAX,
+    MAX_ISOMETRIC_S,
+)
 from hill_mj.clamps import Clamp, ClampError, ConstantVelocity, Isometric, check_lengths
 from hill_mj.model import INTEGRATORS, muscle
 from hill_mj.models import mtu
@@ -73,26 +80,17 @@ __all__ = [
     "FV_MAX_FRACTION_OF_VMAX",
 ]
 
-DEFAULT_DT_S = 0.001
-#: RK4: the isometric rise is within 1e-6 P0 of the closed form at 1 ms; Euler is first order.
-DEFAULT_INTEGRATOR = "rk4"
-#: Bound on the remaining relative force error at which a constant-velocity clamp counts as steady.
-DEFAULT_STEADY_RTOL = 1e-7
 #: Steady-state tolerance of the isotonic experiment, whose mass–spring transient decays far more
 #: slowly (at alpha |dv_ce/dP| / 2 instead of alpha |dv_ce/dP|) while the load moves at v_ce(load):
 #: its velocity is read once the bound on the remaining relative error is 1e-4.
 ISOTONIC_STEADY_RTOL = 1e-4
 #: The isometric hold before shortening ends when the force reaches this fraction of P0.
 DEFAULT_PLATEAU_FRACTION = 0.99
-#: Longest isometric hold or isometric-at-v=0 run before giving up, s.
-MAX_ISOMETRIC_S = 60.0
 #: Window over which force changes are compared for steady state, s (at least 10 steps).
 STEADY_WINDOW_S = 0.02
 #: Attempts at a steady state before giving up: the first from the isometric hold, each further one
 #: from the end of the hold again, started at the previous attempt's last value (see the module docstring).
 MAX_ATTEMPTS = 4
-#: ``--points N`` spreads velocities over [0, 0.95 Vmax], the range of Barclay et al. (1993).
-FV_MAX_FRACTION_OF_VMAX = 0.95
 #: Oscillation detector: over the last 2 × this many steps, at least this many / 2 reversals of
 #: the force's direction, with a swing that is not dying out, mean the integration has gone unstable.
 _OSCILLATION_STEPS = 16
@@ -201,6 +199,9 @@ class Simulation:
         extra = mtu.CLAMP_ARMATURE - self._free_inertia[0]
         self._clamp_inertia = (mtu.CLAMP_ARMATURE, self._free_inertia[1] + max(extra, 0.0))
 
+    #: Called with the simulated time, s, every few steps (at the health checks) while a segment runs.
+    progress: Callable[[float], None] | None = None
+
     def fork(self) -> "Simulation":
         """An independent copy that continues from the current state and record."""
         twin = copy.copy(self)
@@ -294,6 +295,8 @@ class Simulation:
                     checked = done
                     if error is not None:
                         break
+                    if self.progress is not None:
+                        self.progress(d.time)
                     recent = slice(max(0, done - 2 * check - 1), done)
                     if until is not None and until(self._forces(L[recent], s_rec[recent])):
                         stopped = True
@@ -489,10 +492,13 @@ def isometric(
     integrator: str = DEFAULT_INTEGRATOR,
     heat_model: HeatModel | None = None,
     meta: dict | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> Trace:
-    """Isometric tetanus: the MTU held at ``length_L0`` for ``duration_s`` from rest."""
+    """Isometric tetanus: the MTU held at ``length_L0`` for ``duration_s`` from rest.
+    ``progress(t)`` is called with the simulated time, s, every few steps."""
     sim = Simulation(params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
                      meta={"protocol": "isometric", **(meta or {})})
+    sim.progress = progress
     sim.run(Isometric(length_L0), duration_s)
     return sim.trace()
 
@@ -742,6 +748,7 @@ def isovelocity(
     integrator: str = DEFAULT_INTEGRATOR,
     heat_model: HeatModel | None = None,
     meta: dict | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> Trace:
     """Isometric until the force plateaus, then shortening at a constant velocity (Barclay 1993).
 
@@ -758,7 +765,8 @@ def isovelocity(
     ``release_L0`` (the one-step release of a second attempt, else 0), ``attempts``,
     ``velocity_phase_start_s`` (when shortening at ``velocity_L0_s`` began), ``steady``,
     ``steady_rtol``, ``steady_error_estimate`` (the bound on the remaining relative error) and
-    ``steady_force_mN_mm2``.
+    ``steady_force_mN_mm2``. ``progress(t)`` is called with the simulated time, s, every few
+    steps.
     """
     velocity = _check_velocity(params, velocity_L0_s)
     steady_rtol = check_steady_rtol(steady_rtol)
@@ -768,6 +776,7 @@ def isovelocity(
         params, dt_s=dt_s, integrator=integrator, heat_model=heat_model,
         meta={"protocol": "isovelocity", **(meta or {})},
     )
+    sim.progress = progress
     _hold(sim, hold_s, plateau_fraction)
     sim, info = _shorten(sim, velocity, duration_s, steady_rtol)
     return sim.trace(**info)

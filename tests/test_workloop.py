@@ -371,7 +371,7 @@ def test_cli_marks_a_loop_that_is_not_periodic():
     (["--phase", "0.25"], r"phase = 0\.25, duty = None: a stimulated work loop \(activation given\) needs both"),
     (["--cycles", "2"], r"cycles = 2"),
     (["--set", "b=-1"], r"HillParams\.b_L0_s = -1\.0"),
-    (["--csv", "x.csv", "--trace-csv", "x.csv"], r"--csv and --trace-csv are the same file"),
+    (["--csv", "x.csv", "--trace-csv", "x.csv"], r"the time-series CSV and the CSV are the same file"),
 ])
 def test_cli_bad_input_exits_2(argv, match, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
