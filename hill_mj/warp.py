@@ -1,0 +1,676 @@
+"""The Hill update on MuJoCo Warp: one Warp kernel serving every Hill muscle of every world.
+
+The third engine of the same update (after the Python reference :mod:`hill_mj.actuator` and the C
+kernel ``hill_mj/_kernel.c``): it reads the same parameter slots (the layout in :mod:`hill_mj.model`'s
+docstring) and repeats the C kernel's arithmetic, in MuJoCo Warp's float32. Its ``act_dyn`` callback
+(MuJoCo Warp's ``Model.callback.act_dyn``) launches one kernel over (world, Hill muscle) that writes
+
+    act_dot = [dA/dt,] dH/dt, ds/dt     as the CPU engines do (explicit or backward Euler, per actearly)
+    actuator_force = gain (s or s + dt ds/dt) + bias, within forcerange   (see below)
+
+Install it with :func:`install` on a ``mujoco_warp`` model, or put a compiled hill_mj model on the
+device with its Hill state in one call with :func:`put`; read each world's muscles with
+:func:`forces_N`, :func:`activations`, :func:`ce_lengths_m`, :func:`heat_J`.
+
+Two things MuJoCo Warp (checked: 4.0.0 and 4.1.0) does differently from MuJoCo, and what is done here:
+
+1. It never integrates the activations of a user-dyntype actuator: its ``next_act`` returns them
+   unchanged, so a Hill muscle would stay at rest with no force. :func:`install` relabels the Hill
+   actuators' dyntype as ``integrator`` on the device copy only (their act_dot still comes from this
+   kernel; integrator's update act + dt act_dot is MuJoCo's for dyntype user), for the versions listed
+   in :data:`USER_DYNTYPE_NOT_INTEGRATED` (README: "Thousands of worlds").
+2. It calls ``act_dyn`` after its actuator-force kernel, where MuJoCo calls it before, so an actearly
+   actuator's force is computed before its act_dot is known. The kernel therefore writes every Hill
+   muscle's force itself, as MuJoCo computes it (fixed gain, affine bias, forcerange).
+
+A model-level plugin instance (hill_mj's marker, :mod:`hill_mj.plugin`) also makes ``put_model`` fail
+(it keeps only geom plugins but sizes their arrays by ``nplugin``); :func:`put_model` works around it.
+
+Float32: MuJoCo Warp's state is float32, so this kernel is too. The C kernel's stopping tolerances in
+L0 (X_TOL_L0 = 1e-11) lie below float32's resolution of a CE shortening; the iterations here stop
+where the change is within :data:`ULPS` float32 steps of the iterate instead (or after the same
+maximal number of evaluations), which changes the result by less than float32 can represent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import weakref
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+try:
+    import mujoco_warp as mjw
+    import warp as wp
+    from mujoco_warp._src import io as _mjw_io
+except ImportError as exc:  # pragma: no cover - the optional extra
+    raise ImportError(
+        f"hill_mj.warp needs MuJoCo Warp and Warp ({exc}); install them with: pip install 'hill_mj[warp]'"
+    ) from exc
+
+from hill_mj import actuator as _reference
+from hill_mj.curves import MUJOCO_FIBER_DAMPING
+from hill_mj.model import (
+    ACTIVATION_EXACT,
+    FAMILY_MUJOCO,
+    HEAT_LINEAR,
+    HEAT_VELOCITY_DEPENDENT,
+    TAG,
+    ModelError,
+    muscles,
+)
+
+__all__ = ["put", "put_model", "install", "uninstall", "hill_actuators", "forces_N", "activations",
+           "ce_lengths_m", "ce_lengths_L0", "heat_J", "set_muscle_parameters", "USER_DYNTYPE_NOT_INTEGRATED",
+           "user_dyntype_integrated", "WarpModelError", "ULPS"]
+
+
+class WarpModelError(ModelError):
+    """A model cannot be put on MuJoCo Warp with hill_mj's update as asked."""
+
+
+#: MuJoCo Warp versions measured to leave a user-dyntype actuator's act unchanged (see the module
+#: docstring); the Hill actuators are relabelled on their device copy for these (and any older).
+USER_DYNTYPE_NOT_INTEGRATED = ("4.0.0", "4.1.0")
+#: Iterations stop when the iterate moves by at most this many float32 steps of itself.
+ULPS = 4.0
+_EPS32 = float(np.finfo(np.float32).eps)
+
+# The C kernel's constants (hill_mj/_kernel.c), from the Python reference that defines them.
+_SECANT_TRUST = _reference.SECANT_TRUST
+_FROZEN_FORCE_TOL = _reference.FROZEN_FORCE_TOL
+_SECANT_TRUST_L0 = _reference.SECANT_TRUST_L0
+_SECANT_STEPS = _reference.SECANT_STEPS
+_X_TOL = _reference.X_TOL_L0
+_MAX_ITERATIONS = _reference.MAX_ITERATIONS
+_MIN_TAU = 1e-15  # mjMINVAL, as in MuJoCo's muscle dynamics
+
+vec10 = wp.types.vector(length=10, dtype=wp.float32)
+
+
+def _version_tuple(text: str) -> tuple[int, ...]:
+    return tuple(int(x) for x in re.findall(r"\d+", text)[:3])
+
+
+def user_dyntype_integrated(version: str | None = None) -> bool:
+    """Whether MuJoCo Warp ``version`` (default: the installed one) is taken to integrate the act of a
+    user-dyntype actuator: False up to the last version in :data:`USER_DYNTYPE_NOT_INTEGRATED`."""
+    version = mjw.__version__ if version is None else version
+    return _version_tuple(version) > max(_version_tuple(v) for v in USER_DYNTYPE_NOT_INTEGRATED)
+
+
+# --- the update, in Warp -------------------------------------------------------------------------
+
+@wp.struct
+class Law:
+    """The constants of one muscle's velocity law (hill_mj.actuator._build's ``law``)."""
+
+    family: float
+    P0: float
+    a: float
+    b: float
+    alpha: float
+    lce_ref: float
+    lopt: float
+    shape: float
+    ecc: float
+    vcap: float
+    tau_y: float
+    fpmax: float
+    lmin: float
+    lmax: float
+    vmax: float
+    inv_lopt: float
+    inv_P0: float
+    fa: float
+    fc: float
+    i1: float
+    i3: float
+    y: float
+    inv_y: float
+
+
+@wp.func
+def _clip01(x: float) -> float:
+    return wp.min(wp.max(x, 0.0), 1.0)
+
+
+@wp.func
+def _converged(change: float, x: float) -> bool:
+    """The iteration's stop: the C kernel's X_TOL_L0, or a change within ULPS float32 steps of x."""
+    return wp.abs(change) <= wp.max(wp.static(_X_TOL), wp.static(ULPS * _EPS32) * wp.abs(x))
+
+
+@wp.func
+def _force_length(x: float, k: Law) -> float:
+    if x < k.lmin or x > k.lmax:
+        return 0.0
+    t = float(0.0)
+    if x <= k.fa:
+        t = (x - k.lmin) * k.i1
+        return 0.5 * t * t
+    if x <= 1.0:
+        t = (1.0 - x) * k.i1
+        return 1.0 - 0.5 * t * t
+    if x <= k.fc:
+        t = (x - 1.0) * k.i3
+        return 1.0 - 0.5 * t * t
+    t = (k.lmax - x) * k.i3
+    return 0.5 * t * t
+
+
+@wp.func
+def _passive_slope(x: float, k: Law) -> float:
+    if x <= 1.0:
+        return 0.0
+    if x <= k.fc:
+        return (x - 1.0) * k.i3 * k.i3
+    return k.i3
+
+
+@wp.func
+def _passive(x: float, k: Law) -> float:
+    if x <= 1.0:
+        return 0.0
+    if x <= k.fc:
+        t = (x - 1.0) * k.i3
+        return 0.5 * t * t
+    return 0.5 + (x - k.fc) * k.i3
+
+
+@wp.func
+def _mujoco_velocity(f: float, q: float, k: Law, beta: float) -> float:
+    """hill_mj.curves.mujoco_velocity: the inverse of q FV(V) + beta V = f."""
+    if f <= -beta:
+        return f / beta
+    if f <= q:
+        if q <= 0.0:
+            return f / beta
+        rhs = f + beta
+        return 2.0 * rhs / (beta + wp.sqrt(beta * beta + 4.0 * q * rhs)) - 1.0
+    top = q * k.ecc + beta * k.y
+    if f <= top:
+        rhs2 = top - f
+        return k.y - 2.0 * rhs2 / (beta + wp.sqrt(beta * beta + 4.0 * (q * k.inv_y) * rhs2))
+    return (f - q * k.ecc) / beta
+
+
+@wp.func
+def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> float:
+    """hill_mj.actuator.ce_velocity: the CE shortening velocity, L0/s, at CE shortening x."""
+    P = wp.max(k.alpha * (e + x), 0.0)
+    v = float(0.0)
+    if k.family == wp.static(FAMILY_MUJOCO):
+        xl = (k.lce_ref - x) * k.inv_lopt + k.shape  # shape: the curves' length_offset
+        q = A * _force_length(xl, k)
+        f = P * k.inv_P0 - k.fpmax * _passive(xl, k)
+        v = -_mujoco_velocity(f, q, k, wp.static(MUJOCO_FIBER_DAMPING)) * k.vmax
+    else:
+        q = A
+        if k.shape > 0.0:
+            xx = (k.lce_ref - x) / k.lopt - 1.0
+            q = A * wp.exp(-xx * xx / k.shape)
+        if k.fpmax > 0.0:
+            P = P - k.P0 * k.fpmax * _passive((k.lce_ref - x) * k.inv_lopt, k)
+        qP0 = q * k.P0
+        if k.ecc > 0.0 and P > qP0:  # lengthening branch, towards the eccentric plateau ecc q P0
+            floor = -wp.max(lengthening, 0.0) - (P - qP0) / (k.alpha * k.tau_y)
+            den = k.ecc * qP0 - P
+            v = floor
+            if den > 0.0:
+                v = k.b * (k.ecc - 1.0) * qP0 / (k.a + qP0) * (qP0 - P) / den
+            v = wp.max(v, floor)
+        elif P < 0.0:  # the passive element pulls harder than the SE: the CE recoils
+            ceiling = wp.max(-lengthening, 0.0) - P / (k.alpha * k.tau_y)
+            v = wp.max(k.b * qP0 / k.a, ceiling)
+        else:
+            v = k.b * (qP0 - P) / (k.a + P)
+    if k.vcap > 0.0:
+        v = wp.clamp(v, -k.vcap, k.vcap)
+    return v
+
+
+@wp.func
+def _illinois(k: Law, e: float, lengthening: float, s: float, A: float, dt: float, lo_in: float,
+              f_lo_in: float, hi_in: float, f_hi_in: float) -> float:
+    """hill_mj.actuator._illinois: the root of x - s - dt v(x) between lo and hi."""
+    lo = lo_in
+    f_lo = f_lo_in
+    hi = hi_in
+    f_hi = f_hi_in
+    x = hi
+    for _it in range(wp.static(_MAX_ITERATIONS)):
+        x = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        f_x = x - s - dt * ce_velocity(k, e, lengthening, x, A)
+        if wp.abs(f_x) <= wp.static(_X_TOL) or _converged(x - hi, x):
+            break
+        if (f_x > 0.0) != (f_hi > 0.0):
+            lo = hi
+            f_lo = f_hi
+        else:
+            f_lo = 0.5 * f_lo
+        hi = x
+        f_hi = f_x
+    return x
+
+
+@wp.func
+def _frozen_root(k: Law, ps: float, kk: float, s: float, x_lengths: float, A: float, dt: float) -> float:
+    """hill_mj.actuator._mujoco_frozen_root: G(x_lengths), the backward-Euler root with FL held
+    there and FP on its tangent there (ps = P_s/P0, kk = alpha dt vmax / P0)."""
+    xl = (k.lce_ref - x_lengths) * k.inv_lopt + k.shape
+    q = A * _force_length(xl, k)
+    fp = k.fpmax * _passive(xl, k)
+    slope = k.fpmax * _passive_slope(xl, k) * k.inv_lopt
+    rest = fp + slope * (x_lengths - s)
+    stiffness = slope * dt * k.vmax
+    V = _mujoco_velocity(ps - rest, q, k, wp.static(MUJOCO_FIBER_DAMPING) + kk + stiffness)
+    if ps - kk * V < 0.0:  # the SE goes slack over the step
+        V = _mujoco_velocity(-rest, q, k, wp.static(MUJOCO_FIBER_DAMPING) + stiffness)
+    v = wp.clamp(-V * k.vmax, -k.vcap, k.vcap)
+    return s + dt * v
+
+
+@wp.func
+def solve_backward_euler(k: Law, e: float, lengthening: float, s: float, A: float, dt: float) -> float:
+    """hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x)."""
+    if k.family == wp.static(FAMILY_MUJOCO):
+        ps = k.alpha * (e + s) * k.inv_P0
+        kk = k.alpha * dt * k.vmax * k.inv_P0
+        x0 = _frozen_root(k, ps, kk, s, s, A, dt)
+        xs = (k.lce_ref - s) * k.inv_lopt + k.shape
+        x_0 = (k.lce_ref - x0) * k.inv_lopt + k.shape
+        dq = A * (_force_length(x_0, k) - _force_length(xs, k))
+        dfp = k.fpmax * (_passive(x_0, k) - _passive(xs, k) - _passive_slope(xs, k) * (x_0 - xs))
+        if wp.abs(dq) * k.ecc + wp.abs(dfp) <= wp.static(_FROZEN_FORCE_TOL):
+            return x0
+        x1 = _frozen_root(k, ps, kk, s, x0, A, dt)
+        stiffness_P0 = k.alpha / k.P0
+        xa = s
+        ha = x0 - s
+        xb = x0
+        hb = x1 - x0
+        for _it in range(wp.static(_SECANT_STEPS)):
+            a_a = wp.abs(ha)
+            a_b = wp.abs(hb)
+            if a_b <= wp.static(_X_TOL) or _converged(hb, xb):
+                return xb + hb
+            if not (2.0 * a_b < a_a):  # G does not contract here: the bracketed search
+                break
+            if 10.0 * stiffness_P0 * a_b * a_b <= wp.static(_FROZEN_FORCE_TOL) * (a_a - a_b):
+                return xb + hb
+            xc = xb - hb * (xb - xa) / (hb - ha)
+            if a_b < wp.static(_SECANT_TRUST) * a_a and a_b <= wp.static(_SECANT_TRUST_L0):
+                return xc
+            hc = _frozen_root(k, ps, kk, s, xc, A, dt) - xc
+            xa = xb
+            ha = hb
+            xb = xc
+            hb = hc
+    v0 = ce_velocity(k, e, lengthening, s, A)
+    if v0 == 0.0:
+        return s
+    lo = s
+    f_lo = -dt * v0
+    hi = s + dt * v0
+    f_hi = hi - s - dt * ce_velocity(k, e, lengthening, hi, A)
+    if f_hi == 0.0:
+        return hi
+    if (f_hi > 0.0) == (f_lo > 0.0):  # v does not fall with x here: the bracket v_cap gives
+        span = dt * wp.abs(v0)
+        if k.vcap > 0.0:
+            span = dt * k.vcap
+        lo = s - span
+        hi = s + span
+        f_lo = lo - s - dt * ce_velocity(k, e, lengthening, lo, A)
+        f_hi = hi - s - dt * ce_velocity(k, e, lengthening, hi, A)
+        if (f_hi > 0.0) == (f_lo > 0.0):  # no sign change (only with v beyond its cap): Euler's
+            return s + dt * v0
+    return _illinois(k, e, lengthening, s, A, dt, lo, f_lo, hi, f_hi)
+
+
+@wp.func
+def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: float) -> float:
+    """hill_mj.actuator.activation_after: MuJoCo's activation ODE solved exactly over dt, u held."""
+    if u > a0:
+        w = u - a0
+        c = 0.5 + 1.5 * u
+        T = dt / tau_act
+        y = T / (0.5 + 1.5 * a0)
+        for _it in range(wp.static(_MAX_ITERATIONS)):
+            ey = wp.exp(-y)
+            step = (c * y - 1.5 * w * (1.0 - ey) - T) / (c - 1.5 * w * ey)
+            y = y - step
+            if step <= wp.static(ULPS * _EPS32) * y:
+                break
+        return u - w * wp.exp(-y)
+    if u < a0:
+        R = wp.exp((0.5 + 1.5 * u) * dt / tau_deact) * (0.5 + 1.5 * a0) / (a0 - u)
+        return (0.5 + R * u) / (R - 1.5)
+    return a0
+
+
+@wp.func
+def heat_rate(code: float, h: float, c: float, x1: float, x2: float, x3: float, lopt: float, vmax: float,
+              v: float, A: float) -> float:
+    """dH/dt >= 0, mN/mm²·L0/s, of the heat model with code ``code`` (biasprm[5]) and constants
+    h, c, x1, x2, x3 (biasprm[3:9], see hill_mj.model.kernel_constants) at CE shortening velocity v
+    (L0/s) and activation A: hill_mj.actuator._nonlinear_heat and the linear model, in the C
+    kernel's order of operations. The one place the Warp engine computes heat."""
+    rate = float(0.0)
+    if code == wp.static(HEAT_LINEAR):
+        rate = A * (h + c * v)
+    elif code == wp.static(HEAT_VELOCITY_DEPENDENT):
+        rate = A * (h + c * (1.0 + x1 * wp.max(v, 0.0)) * v)
+    else:  # Umberger 2003: r, S, density/1000; vmax per CE length
+        r = x1
+        S = x2
+        vmax_opt = vmax / lopt
+        alpha_st = 100.0 / (vmax_opt / 2.5)
+        alpha_ft = 153.0 / vmax_opt
+        maintenance = S * (128.0 * (1.0 - r) + 25.0)
+        vn = v / lopt
+        if vn >= 0.0:
+            rate = wp.pow(A, 0.6) * maintenance + S * A * A * (wp.min(alpha_st * vn, 100.0) * r
+                                                               + alpha_ft * vn * (1.0 - r))
+        else:
+            rate = wp.pow(A, 0.6) * maintenance + S * A * 4.0 * alpha_st * -vn
+        rate = wp.max(rate, 1.0) * x3
+    return wp.max(rate, 0.0)  # no heat is absorbed
+
+
+@wp.kernel
+def _hill_kernel(
+    hill: wp.array(dtype=int),
+    timestep: wp.array(dtype=float),
+    actuator_ctrladr: wp.array(dtype=int),
+    actuator_actadr: wp.array(dtype=int),
+    actuator_actnum: wp.array(dtype=int),
+    actuator_actearly: wp.array(dtype=bool),
+    actuator_dynprm: wp.array2d(dtype=vec10),
+    actuator_gainprm: wp.array2d(dtype=vec10),
+    actuator_biasprm: wp.array2d(dtype=vec10),
+    actuator_forcerange: wp.array2d(dtype=wp.vec2),
+    act: wp.array2d(dtype=float),
+    ctrl: wp.array2d(dtype=float),
+    actuator_length: wp.array2d(dtype=float),
+    actuator_velocity: wp.array2d(dtype=float),
+    act_dot: wp.array2d(dtype=float),
+    actuator_force: wp.array2d(dtype=float),
+):
+    world, j = wp.tid()
+    i = hill[j]
+    k = actuator_dynprm[world % actuator_dynprm.shape[0], i]  # TAG P0 a b alpha l_ref lce_ref 1/X shape lopt
+    g = actuator_gainprm[world % actuator_gainprm.shape[0], i]  # -alpha F, plateau, vcap, tau_act, tau_deact, ...
+    bp = actuator_biasprm[world % actuator_biasprm.shape[0], i]  # alpha F L_ref, -alpha F / X, 0, h c code x1 x2 x3
+    dt = timestep[world % timestep.shape[0]]
+    first = actuator_actadr[i]
+    n = actuator_actnum[i]
+
+    law = Law()
+    law.family = g[6]
+    law.P0 = k[1]
+    law.a = k[2]
+    law.b = k[3]
+    law.alpha = k[4]
+    law.lce_ref = k[6]
+    law.lopt = k[9]
+    law.shape = k[8]
+    law.ecc = g[1]
+    law.vcap = g[2]
+    law.tau_y = g[5]
+    law.fpmax = g[7]
+    law.lmin = g[8]
+    law.lmax = g[9]
+    law.vmax = law.b * law.P0 / law.a  # hill_mj.actuator.curve_constants
+    law.inv_lopt = 1.0 / law.lopt
+    law.inv_P0 = 1.0 / law.P0
+    law.fa = 0.5 * (law.lmin + 1.0)
+    law.fc = 0.5 * (1.0 + law.lmax)
+    law.i1 = 0.0
+    if law.lmin < 1.0:
+        law.i1 = 2.0 / (1.0 - law.lmin)
+    law.i3 = 0.0
+    if law.lmax > 1.0:
+        law.i3 = 2.0 / (law.lmax - 1.0)
+    law.y = law.ecc - 1.0
+    law.inv_y = 0.0
+    if law.y > 0.0:
+        law.inv_y = 1.0 / law.y
+
+    s = act[world, first + n - 1]
+    A = float(1.0)
+    if n == 3:  # MuJoCo's muscle activation dynamics
+        a_raw = act[world, first]
+        u = _clip01(ctrl[world, actuator_ctrladr[i]])
+        Ac = _clip01(a_raw)
+        du = u - a_raw
+        tau = float(0.0)
+        if g[6] == wp.static(FAMILY_MUJOCO) and g[5] > 0.0:  # MuJoCo's smooth switch
+            tau_d = g[4] / (0.5 + 1.5 * Ac)
+            z = du / g[5] + 0.5
+            if z <= 0.0:
+                z = 0.0
+            elif z >= 1.0:
+                z = 1.0
+            else:
+                z = z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0)
+            tau = tau_d + (g[3] * (0.5 + 1.5 * Ac) - tau_d) * z
+        elif du > 0.0:
+            tau = g[3] * (0.5 + 1.5 * Ac)
+        else:
+            tau = g[4] / (0.5 + 1.5 * Ac)
+        da = du / wp.max(tau, wp.static(_MIN_TAU))
+        if bp[9] == wp.static(ACTIVATION_EXACT) and a_raw >= 0.0 and a_raw <= 1.0:
+            da = (activation_after(u, a_raw, g[3], g[4], dt) - a_raw) / dt
+        act_dot[world, first] = da
+        A = Ac
+    L = actuator_length[world, i]
+    e = L * k[7] - k[5]
+    lengthening = actuator_velocity[world, i] * k[7]
+    v = float(0.0)
+    early = actuator_actearly[i]
+    if early:
+        v = (solve_backward_euler(law, e, lengthening, s, A, dt) - s) / dt
+    else:
+        v = ce_velocity(law, e, lengthening, s, A)
+    act_dot[world, first + n - 1] = v
+    act_dot[world, first + n - 2] = heat_rate(bp[5], bp[3], bp[4], bp[6], bp[7], bp[8], k[9], law.vmax, v, A)
+    # The SE force as MuJoCo computes it: fixed gain on act (on act + dt act_dot with actearly), affine bias.
+    s_force = s
+    if early:
+        s_force = s + dt * v
+    frc = g[0] * s_force + (bp[0] + bp[1] * L + bp[2] * actuator_velocity[world, i])
+    fr = actuator_forcerange[world % actuator_forcerange.shape[0], i]
+    actuator_force[world, i] = wp.clamp(frc, fr[0], fr[1])
+
+
+# --- installing it on a MuJoCo Warp model ---------------------------------------------------------
+
+def hill_actuators(model: mujoco.MjModel) -> np.ndarray:
+    """The actuator ids of the Hill muscles of ``model`` (tagged, dyntype user, actdim 2 or 3), the
+    ones the kernel serves (checked against their numerics by :func:`hill_mj.muscles`)."""
+    table = muscles(model)
+    return np.array([mu.actuator for mu in table], dtype=np.int32)
+
+
+@dataclasses.dataclass
+class _Callback:
+    """MuJoCo Warp's ``act_dyn``: the previous callback (for other user actuators), then the Hill kernel."""
+
+    hill: wp.array
+    previous: Callable | None
+
+    def __call__(self, m, d) -> None:
+        if self.previous is not None:
+            self.previous(m, d)
+        wp.launch(
+            _hill_kernel,
+            dim=(d.nworld, self.hill.shape[0]),
+            inputs=[self.hill, m.opt.timestep, m.actuator_ctrladr, m.actuator_actadr, m.actuator_actnum,
+                    m.actuator_actearly, m.actuator_dynprm, m.actuator_gainprm, m.actuator_biasprm,
+                    m.actuator_forcerange, d.act, d.ctrl, d.actuator_length, d.actuator_velocity],
+            outputs=[d.act_dot, d.actuator_force],
+        )
+
+
+_installed: dict[int, tuple] = {}  # id(device model) -> (callback, original dyntypes)
+
+
+def install(m_warp, model: mujoco.MjModel, *, workaround: bool | None = None) -> None:
+    """Make the MuJoCo Warp model ``m_warp`` (``mujoco_warp.put_model(model)``) run hill_mj's update
+    for every Hill muscle of ``model``, in every world. A callback already in
+    ``m_warp.callback.act_dyn`` keeps running first (for other user-dyntype actuators).
+
+    ``workaround``: relabel the Hill actuators' dyntype as integrator on the device copy (see the
+    module docstring); default: for the MuJoCo Warp versions that need it
+    (:func:`user_dyntype_integrated`). False leaves MuJoCo Warp as it is (the test of the upstream
+    behaviour uses it).
+    """
+    if id(m_warp) in _installed:
+        raise WarpModelError("hill_mj.warp.install: hill_mj's update is already installed on this MuJoCo Warp model")
+    ids = hill_actuators(model)
+    if ids.size == 0:
+        raise WarpModelError("hill_mj.warp.install: the model has no Hill muscles (build them with hill_mj.add_muscle, "
+                             "attach_muscle or convert_muscles)")
+    if m_warp.nu != model.nu or m_warp.na != model.na:
+        raise WarpModelError(f"hill_mj.warp.install: the MuJoCo Warp model (nu {m_warp.nu}, na {m_warp.na}) is not a "
+                             f"copy of this model (nu {model.nu}, na {model.na})")
+    workaround = not user_dyntype_integrated() if workaround is None else bool(workaround)
+    dyntypes = m_warp.actuator_dyntype.numpy()
+    original = dyntypes.copy()
+    if workaround:
+        dyntypes[ids] = int(mujoco.mjtDyn.mjDYN_INTEGRATOR)
+        m_warp.actuator_dyntype.assign(dyntypes)
+    callback = _Callback(wp.array(ids, dtype=int, device=m_warp.actuator_dyntype.device), m_warp.callback.act_dyn)
+    m_warp.callback.act_dyn = callback
+    _installed[id(m_warp)] = (callback, original)
+    weakref.finalize(m_warp, _installed.pop, id(m_warp), None)
+
+
+def uninstall(m_warp) -> None:
+    """Undo :func:`install`: the previous ``act_dyn`` callback and the original dyntypes come back."""
+    entry = _installed.get(id(m_warp))
+    if entry is None or m_warp.callback.act_dyn is not entry[0]:
+        raise WarpModelError("hill_mj.warp.uninstall: hill_mj's update is not the act_dyn callback of this model")
+    callback, original = _installed.pop(id(m_warp))
+    m_warp.callback.act_dyn = callback.previous
+    m_warp.actuator_dyntype.assign(original)
+
+
+# --- putting a hill_mj model on the device ---------------------------------------------------------
+
+_PARAMETER_FIELDS = ("actuator_dynprm", "actuator_gainprm", "actuator_biasprm")
+
+
+def put_model(model: mujoco.MjModel, *, batch_sizes: dict[str, int] | None = None):
+    """``mujoco_warp.put_model(model)``, also for a model carrying model-level plugin instances
+    (hill_mj's marker): MuJoCo Warp keeps only geom plugins but sizes their arrays by ``nplugin``;
+    here they are sized by the plugins it keeps. No Hill update is installed (see :func:`install`)."""
+    geom_plugins = int(np.count_nonzero(model.geom_plugin != -1))
+    if model.nplugin == geom_plugins:
+        return mjw.put_model(model, batch_sizes=batch_sizes)
+    original = _mjw_io._create_array
+
+    def create_array(data, spec, sizes, batch_size=1):
+        if getattr(spec, "shape", None) == ("nplugin",) and data is not None:
+            sizes = {**sizes, "nplugin": len(data)}
+        return original(data, spec, sizes, batch_size)
+
+    _mjw_io._create_array = create_array
+    try:
+        m_warp = mjw.put_model(model, batch_sizes=batch_sizes)
+    finally:
+        _mjw_io._create_array = original
+    m_warp.nplugin = len(m_warp.plugin)
+    return m_warp
+
+
+def put(model: mujoco.MjModel, *, nworld: int = 1, data: mujoco.MjData | None = None,
+        per_world: bool = False, nconmax: int | None = None, njmax: int | None = None):
+    """``model`` (a compiled hill_mj model) on MuJoCo Warp with ``nworld`` worlds and hill_mj's
+    update installed: returns ``(m_warp, d_warp)``, ready for ``mujoco_warp.step(m_warp, d_warp)``.
+
+    Every world starts from the state in ``data`` (default: ``mujoco.MjData(model)``, the model's
+    initial state, muscles at rest; ``data`` is copied, not changed). ``per_world``: give the Hill muscles' parameter
+    slots one copy per world, to be set with :func:`set_muscle_parameters`. ``nconmax``, ``njmax``:
+    as for ``mujoco_warp.put_data``. Excitations go in ``d_warp.ctrl`` (nworld x nu), as for MuJoCo.
+    """
+    if isinstance(nworld, bool) or not isinstance(nworld, (int, np.integer)) or nworld < 1:
+        raise ValueError(f"hill_mj.warp.put: nworld = {nworld!r} is not allowed: it must be a positive integer")
+    if data is None:
+        data = mujoco.MjData(model)
+    batch = {name: int(nworld) for name in _PARAMETER_FIELDS} if per_world and nworld > 1 else None
+    m_warp = put_model(model, batch_sizes=batch)
+    d_warp = mjw.put_data(model, data, nworld=int(nworld), nconmax=nconmax, njmax=njmax)
+    install(m_warp, model)
+    return m_warp, d_warp
+
+
+def set_muscle_parameters(m_warp, model: mujoco.MjModel, world: int, variant: mujoco.MjModel) -> None:
+    """Give world ``world`` of ``m_warp`` (put with ``per_world=True``) the Hill muscles of
+    ``variant``: a model with the same structure as ``model`` whose Hill muscles have other
+    parameters (e.g. the same MJCF converted with another fibre preset or tendon strain). Their
+    parameter slots are copied, MuJoCo's SE force and the Hill update alike. The world's state is
+    not changed: set its act to the variant's rest state yourself (e.g. from ``mujoco.MjData(variant)``)."""
+    ids = hill_actuators(model)
+    if not np.array_equal(hill_actuators(variant), ids) or variant.nu != model.nu or variant.na != model.na:
+        raise WarpModelError("hill_mj.warp.set_muscle_parameters: variant must have the same actuators and Hill "
+                             "muscles as model")
+    for name in _PARAMETER_FIELDS:
+        field = getattr(m_warp, name)
+        if field.shape[0] == 1 and world != 0:
+            raise WarpModelError(f"hill_mj.warp.set_muscle_parameters: {name} has one copy for all worlds; put the "
+                                 f"model with per_world=True")
+        if not 0 <= world < field.shape[0]:
+            raise ValueError(f"hill_mj.warp.set_muscle_parameters: world = {world!r} is not allowed: the model has "
+                             f"{field.shape[0]} copies of {name} (worlds 0 to {field.shape[0] - 1})")
+        values = field.numpy()
+        values[world, ids] = getattr(variant, name)[ids]
+        field.assign(values)
+
+
+# --- reading each world's muscles -----------------------------------------------------------------
+
+def _table(model: mujoco.MjModel):
+    table = muscles(model)
+    if not table:
+        raise WarpModelError("the model has no Hill muscles")
+    return table
+
+
+def forces_N(model: mujoco.MjModel, d_warp) -> np.ndarray:
+    """Muscle (tendon) forces, N, nworld x muscles (in the order of :func:`hill_mj.muscles`)."""
+    table = _table(model)
+    return -d_warp.actuator_force.numpy()[:, [mu.actuator for mu in table]].astype(float)
+
+
+def activations(model: mujoco.MjModel, d_warp) -> np.ndarray:
+    """Activations A in [0, 1], nworld x muscles (1 for a muscle without activation dynamics)."""
+    table = _table(model)
+    act = d_warp.act.numpy()
+    return np.stack([act[:, mu.activation_adr].astype(float) if mu.activation_adr >= 0
+                     else np.ones(act.shape[0]) for mu in table], axis=1)
+
+
+def ce_lengths_L0(model: mujoco.MjModel, d_warp) -> np.ndarray:
+    """CE (fibre) lengths, L0 of each muscle, nworld x muscles."""
+    table = _table(model)
+    act = d_warp.act.numpy()
+    return np.stack([mu.ce_length_ref_L0 - act[:, mu.ce_adr].astype(float) for mu in table], axis=1)
+
+
+def ce_lengths_m(model: mujoco.MjModel, d_warp) -> np.ndarray:
+    """CE (fibre) lengths, m, nworld x muscles."""
+    table = _table(model)
+    return ce_lengths_L0(model, d_warp) * np.array([mu.length_scale_m for mu in table])
+
+
+def heat_J(model: mujoco.MjModel, d_warp) -> np.ndarray:
+    """Heat produced since reset, J, nworld x muscles."""
+    table = _table(model)
+    act = d_warp.act.numpy()
+    return np.stack([act[:, mu.heat_adr].astype(float) * mu.force_scale_N * mu.length_scale_m for mu in table], axis=1)

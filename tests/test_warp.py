@@ -1,0 +1,319 @@
+"""hill_mj.warp, the Hill update on MuJoCo Warp, run on whatever Warp device is present (CPU in CI).
+
+The kernel against the CPU engines at random states for every curve family, heat model and update;
+the slider rig against the closed forms (isometric rise, isovelocity steady force and heat) with
+per-world muscles; a converted limb model over 1 s against CPU MuJoCo + hill_mj with per-world
+excitations and muscle parameters; and the upstream behaviour the workaround exists for.
+
+float32: MuJoCo Warp's state is float32 (eps = 1.19e-7), the CPU engines' float64. The tolerances
+below are derived from eps where they can be (each says how); Warp compiles its kernels on first
+use (about a minute per model on 2 CPU cores, cached in ~/.cache/warp afterwards).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+
+try:
+    import mujoco_warp as mjw
+    import warp as wp
+
+    from hill_mj import warp as hw
+except ImportError as exc:  # the optional extra: CI installs it, so there its absence fails
+    if os.environ.get("CI"):
+        raise
+    pytest.skip(f"hill_mj[warp] is not installed ({exc})", allow_module_level=True)
+
+import hill_mj
+from hill_mj import energetics, hill
+from hill_mj.compare import excitation_sequence
+from hill_mj.convert import convert_muscles
+from hill_mj.models import mtu, realistic
+
+from conftest import slider_spec
+
+pytestmark = pytest.mark.warp
+
+EPS32 = float(np.finfo(np.float32).eps)
+
+
+def _cpu_forward(m: mujoco.MjModel, states: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """act_dot and actuator_force of CPU MuJoCo + hill_mj (the C kernel) at each state."""
+    dots, forces = [], []
+    with hill_mj.installed("compiled"):
+        for st in states:
+            d = mujoco.MjData(m)
+            for key, value in st.items():
+                getattr(d, key)[:] = value
+            mujoco.mj_forward(m, d)
+            dots.append(d.act_dot.copy())
+            forces.append(d.actuator_force.copy())
+    return np.array(dots), np.array(forces)
+
+
+def _warp_forward(m: mujoco.MjModel, states: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """The same on MuJoCo Warp: one world per state, one forward pass."""
+    m_w, d_w = hw.put(m, nworld=len(states))
+    for key in states[0]:
+        getattr(d_w, key).assign(np.array([st[key] for st in states], dtype=np.float32))
+    mjw.forward(m_w, d_w)
+    return d_w.act_dot.numpy().astype(float), d_w.actuator_force.numpy().astype(float)
+
+
+# --- the kernel against the CPU engines, feature by feature ----------------------------------------
+
+#: One slider MTU per feature set: (add_muscle options, the preset).
+FEATURES = {
+    "plain": ({}, "soleus"),
+    "force_length_eccentric_shortening_heat": (
+        dict(force_length_shape=0.45, eccentric_force_ratio=1.8, activation=hill_mj.Activation(),
+             heat_model=energetics.barclay1993_shortening_heat("edl")), "edl"),
+    "passive_umberger_implicit_exact": (
+        dict(mujoco_curves=hill_mj.MuJoCoCurves(fpmax=0.5, lmax=1.6), implicit=True, activation=hill_mj.Activation(),
+             activation_update="exact", heat_model=energetics.umberger2003("soleus")), "soleus"),
+    "hill_implicit_eccentric": (dict(implicit=True, eccentric_force_ratio=1.8), "edl"),
+    "mujoco_smoothing": (
+        dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(0.01, 0.04, 0.1)), "edl"),
+    "mujoco_exact_umberger": (
+        dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(), activation_update="exact",
+             heat_model=energetics.umberger2003("edl")), "edl"),
+}
+
+
+@pytest.fixture(scope="module")
+def feature_model() -> mujoco.MjModel:
+    spec = slider_spec(len(FEATURES), "Euler")
+    for i, (name, (options, preset)) in enumerate(FEATURES.items()):
+        hill_mj.add_muscle(spec, hill_mj.preset(preset), name=name, tendon=f"mtu{i}", **options)
+    return spec.compile()
+
+
+def _random_states(m: mujoco.MjModel, n: int, seed: int = 1) -> list[dict]:
+    """Random MTU lengths (0.94-1.04 L0, qpos), lengthening rates (qvel), CE shortenings s (near the
+    rest of each length, so that the SE force spans slack to above P0), activations and excitations."""
+    rng = np.random.default_rng(seed)
+    table = hill_mj.muscles(m)
+    states = []
+    for _ in range(n):
+        qpos = rng.uniform(0.94, 1.04, m.nq)
+        act = np.zeros(m.na)
+        for mu in table:
+            length = qpos[mu.actuator]  # slider i carries muscle i, its tendon length is qpos[i]
+            rest = mu.length_ref_L0 - length  # the SE just taut
+            act[mu.ce_adr] = rest + rng.uniform(-0.2, 1.3) * mu.params.P0_mN_mm2 / mu.params.alpha_mN_mm2_per_L0
+            act[mu.heat_adr] = rng.uniform(0.0, 5.0)
+            if mu.activation_adr >= 0:
+                act[mu.activation_adr] = rng.uniform(0.0, 1.0)
+        states.append(dict(qpos=qpos, qvel=rng.uniform(-0.5, 0.5, m.nv), act=act, ctrl=rng.uniform(0.0, 1.0, m.nu)))
+    return states
+
+
+def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
+    m = feature_model
+    states = _random_states(m, 16)
+    # float32 inputs: give the CPU engine the same (rounded) state, so that only the arithmetic differs.
+    states = [{k: np.float32(v).astype(float) for k, v in st.items()} for st in states]
+    cpu_dot, cpu_force = _cpu_forward(m, states)
+    warp_dot, warp_force = _warp_forward(m, states)
+    for mu in hill_mj.muscles(m):
+        p = mu.params
+        # The SE force alpha (L - L_ref + s) (F = X = 1 here) rounds 4 operations on numbers of magnitude
+        # <= 1 L0 (L, L_ref), each by at most eps/2: within 2 alpha eps; 4 alpha eps with a margin
+        # (measured: 0.2 alpha eps).
+        force_tol = 4.0 * EPS32 * p.alpha_mN_mm2_per_L0
+        np.testing.assert_allclose(-warp_force[:, mu.actuator], -cpu_force[:, mu.actuator], rtol=0, atol=force_tol,
+                                   err_msg=f"{mu.name}: force")
+        # v_ce: that force error times the law's slope |dv/dP|, at most b (P0 + a) / a² on Hill's hyperbola
+        # (at P = 0) and at most 1 / (alpha dt) for the backward-Euler update (the SE's stiffness over the
+        # step damps it), plus the law's own float32 rounding (1e-5 relative); the backward-Euler v is
+        # (x - s)/dt, so the roundings of x and s add 8 eps s / dt.
+        v_cpu = cpu_dot[:, mu.ce_adr]
+        slope = (1.0 / (p.alpha_mN_mm2_per_L0 * m.opt.timestep) if mu.implicit
+                 else p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / p.a_mN_mm2**2)
+        s_max = np.abs([st["act"][mu.ce_adr] for st in states]).max()
+        v_tol = slope * force_tol + 1e-5 * np.abs(v_cpu) + (8.0 * EPS32 * s_max / m.opt.timestep if mu.implicit else 0.0)
+        np.testing.assert_array_less(np.abs(warp_dot[:, mu.ce_adr] - v_cpu), v_tol + 1e-12, err_msg=f"{mu.name}: v_ce")
+        np.testing.assert_allclose(warp_dot[:, mu.heat_adr], cpu_dot[:, mu.heat_adr], rtol=1e-4,
+                                   atol=1e-4 * np.abs(cpu_dot[:, mu.heat_adr]).max(), err_msg=f"{mu.name}: heat rate")
+        if mu.activation_adr >= 0:  # (the exact update divides A's float32 rounding by dt: 8 eps / dt)
+            np.testing.assert_allclose(warp_dot[:, mu.activation_adr], cpu_dot[:, mu.activation_adr], rtol=1e-5,
+                                       atol=8 * EPS32 / m.opt.timestep, err_msg=f"{mu.name}: dA/dt")
+    assert np.all(cpu_dot[:, [mu.ce_adr for mu in hill_mj.muscles(m)]] != 0.0)  # the states are not at rest
+
+
+# --- the slider rig against the closed forms --------------------------------------------------------
+
+RIG_PRESETS = ("edl", "holmes2006", "soleus")
+
+
+def _put_rig(presets: tuple[str, ...], integrator: str):
+    """The slider rig (1 ms), one world per preset: the host model of world 0, the per-world muscles,
+    and the device model and data with each world's muscle parameters."""
+    models = [mtu.compile_model(hill_mj.preset(name), integrator=integrator) for name in presets]
+    m = models[0]
+    m_w, d_w = hw.put(m, nworld=len(models), per_world=True)
+    for w, variant in enumerate(models):
+        hw.set_muscle_parameters(m_w, m, w, variant)
+    return m, [hill_mj.muscles(v)[0] for v in models], m_w, d_w
+
+
+def test_isometric_rise_against_the_closed_form():
+    m, table, m_w, d_w = _put_rig(RIG_PRESETS, "rk4")
+    steps = 120
+    t = m.opt.timestep * np.arange(1, steps + 1)
+    P = np.empty((steps, len(table)))
+    alpha = np.array([mu.params.alpha_mN_mm2_per_L0 for mu in table])
+    for k in range(steps):
+        mjw.step(m_w, d_w)
+        # The SE stress at the state after the step, alpha (L - L_ref + s) with L_ref = 1 (d.actuator_force
+        # is the one of RK4's last stage).
+        P[k] = alpha * (d_w.qpos.numpy()[:, 0] - 1.0 + d_w.act.numpy()[:, table[0].ce_adr])
+    for w, mu in enumerate(table):
+        p = mu.params
+        # RK4 at 1 ms follows the closed form within 1e-5 P0 (the CPU engine's test, test_cli); float32
+        # adds a rounding of s at each of the 4 stages of every step, each at most ulp(s)/2 <= eps s_max:
+        s_max = p.P0_mN_mm2 / p.alpha_mN_mm2_per_L0
+        tol = 1e-5 * p.P0_mN_mm2 + 4 * steps * EPS32 * s_max * p.alpha_mN_mm2_per_L0
+        np.testing.assert_allclose(P[:, w], hill.isometric_force(p, t), rtol=0, atol=tol, err_msg=RIG_PRESETS[w])
+        assert P[-1, w] > 0.3 * p.P0_mN_mm2  # a real rise, not a force stuck at 0
+
+
+def test_isovelocity_steady_force_and_heat_against_the_closed_forms():
+    # Euler: its fixed point is exact (the CE shortens by v dt per step exactly when v_ce(P) = v).
+    m, table, m_w, d_w = _put_rig(("edl", "soleus"), "euler")
+    v = np.array([0.5 * mu.params.Vmax_L0_s for mu in table])  # L0/s, shortening
+    # From the isometric plateau (the SE stretched by P0/alpha), shortening at v from t = 0: the force
+    # settles onto P(v) at about hill.relaxation_rate (the linearised rate; the large first step settles
+    # slower). After 16 of its time constants the CPU engine is within 2e-7 (EDL) and 2.4e-6 P0 (soleus)
+    # of P(v), inside the 1e-5 P0 allowed below.
+    settle_s = max(16.0 / float(hill.relaxation_rate(mu.params, vk)) for mu, vk in zip(table, v))
+    steps = int(np.ceil(settle_s / m.opt.timestep))
+    act = d_w.act.numpy()
+    act[:, table[0].ce_adr] = [mu.params.P0_mN_mm2 / mu.params.alpha_mN_mm2_per_L0 for mu in table]
+    d_w.act.assign(act)
+    d_w.qvel.assign((-v).reshape(-1, 1).astype(np.float32))  # the armature (1e9) holds it
+    for _ in range(steps):
+        mjw.step(m_w, d_w)
+    mjw.forward(m_w, d_w)
+    P = hw.forces_N(m, d_w)[:, 0]  # the rig's F is 1: N are mN/mm² here
+    rate = d_w.act_dot.numpy()[:, table[0].heat_adr].astype(float)
+    for w, mu in enumerate(table):
+        p = mu.params
+        # float32 qpos integrates L with increments rounded to ulp(1)/2 = eps/2 each step: the MTU's
+        # velocity is v within eps/(2 dt), which moves P(v) by |dP/dv| that; the SE stress itself is
+        # within 4 alpha eps (see the kernel test), and 1e-5 P0 for the settling.
+        P_v = float(hill.steady_force(p, v[w]))
+        dP_dv = (p.a_mN_mm2 + P_v) / (p.b_L0_s + v[w])
+        tol = dP_dv * EPS32 / (2 * m.opt.timestep) + 4 * EPS32 * p.alpha_mN_mm2_per_L0 + 1e-5 * p.P0_mN_mm2
+        assert abs(P[w] - P_v) <= tol, (mu.name, P[w], P_v, tol)
+        assert P_v < 0.5 * p.P0_mN_mm2  # the force left the plateau
+        expected_rate = float(energetics.steady_heat_rate(mu.heat_model, p, v[w]))
+        heat_tol = p.a_mN_mm2 * tol / dP_dv + 1e-5 * expected_rate  # dH/dt = h + a v_ce (Hill 1938)
+        assert abs(rate[w] - expected_rate) <= heat_tol, (mu.name, rate[w], expected_rate, heat_tol)
+
+
+# --- a converted limb model over 1 s against CPU MuJoCo + hill_mj ----------------------------------
+
+LIMB_WORLDS = 4
+LIMB_TENDON_STRAINS = (None, 0.02, 0.06, 0.03)  # per world: the default strain, then stiffer and more compliant
+
+
+def _arms(strain):
+    """models/arms.xml (28 MuJoCo muscles) converted with the default curves (MuJoCo's, backward Euler)."""
+    spec = mujoco.MjSpec.from_file(str(realistic.path(realistic.ARMS)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the conversion's one-line notes on its fallbacks
+        convert_muscles(spec, tendon_strain=strain)
+    return spec.compile()
+
+
+def test_a_converted_limb_model_follows_cpu_mujoco_for_1_s():
+    models = [_arms(s) for s in LIMB_TENDON_STRAINS]
+    m = models[0]
+    assert hill_mj.muscles(m) and all(mu.curves == "mujoco" and mu.implicit for mu in hill_mj.muscles(m))
+    m_w, d_w = hw.put(m, nworld=LIMB_WORLDS, per_world=True)
+    for w, variant in enumerate(models):
+        hw.set_muscle_parameters(m_w, m, w, variant)
+    steps = int(round(1.0 / m.opt.timestep))
+    u = np.stack([excitation_sequence(steps, m.opt.timestep, m.nu, seed=w) for w in range(LIMB_WORLDS)], axis=1)
+    for k in range(steps):
+        d_w.ctrl.assign(u[k].astype(np.float32))
+        mjw.step(m_w, d_w)
+    q_warp, f_warp, h_warp = d_w.qpos.numpy(), hw.forces_N(m, d_w), hw.heat_J(m, d_w)
+    with hill_mj.installed("compiled"):
+        for w, variant in enumerate(models):
+            d = mujoco.MjData(variant)
+            for k in range(steps):
+                d.ctrl[:] = u[k, w]
+                mujoco.mj_step(variant, d)
+            table = hill_mj.muscles(variant)
+            F0 = np.array([mu.max_force_N for mu in table])
+            force = np.array([mu.force_N(d) for mu in table])
+            heat = np.array([mu.heat_J(d) for mu in table])
+            # Measured: joints within 4e-6 rad, forces within 5e-5 F0, heat within 2e-5 of its total. The
+            # bounds: 25x that, far below the differences between worlds (the tendon strains change
+            # the joints by > 1e-2 rad) and far above float32's eps.
+            np.testing.assert_allclose(q_warp[w], d.qpos, rtol=0, atol=1e-4, err_msg=f"world {w}: joints, rad")
+            np.testing.assert_array_less(np.abs(f_warp[w] - force) / F0, 1e-3, err_msg=f"world {w}: forces / F0")
+            np.testing.assert_allclose(h_warp[w], heat, rtol=5e-4, atol=5e-4 * heat.max(), err_msg=f"world {w}: heat, J")
+            assert np.max(force / F0) > 0.1 and heat.max() > 0  # the muscles worked
+    # The worlds differ (their excitations and tendons), so agreement is per world, not a broadcast.
+    assert np.min(np.abs(q_warp[0] - q_warp[1]).max()) > 1e-2
+
+
+# --- MuJoCo Warp's own behaviour, which the workaround exists for -----------------------------------
+
+@pytest.mark.xfail(not hw.user_dyntype_integrated(), strict=True,
+                   reason="MuJoCo Warp <= 4.1.0 never integrates user-dyntype activations (README)")
+def test_upstream_integrates_user_dyntype_activations():
+    """Without the workaround, one step of a Hill muscle on MuJoCo Warp must move its act as MuJoCo
+    does (act + dt act_dot). Known to fail (strict xfail) up to hill_mj.warp.USER_DYNTYPE_NOT_INTEGRATED:
+    act stays at rest. When a release integrates them, this passes there and the workaround is off."""
+    m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
+    m_w = hw.put_model(m)
+    d_w = mjw.put_data(m, mujoco.MjData(m), nworld=1)
+    hw.install(m_w, m, workaround=False)
+    mjw.step(m_w, d_w)
+    act_dot = d_w.act_dot.numpy()[0]
+    assert np.all(act_dot != 0.0)  # the callback ran: heat and shortening rates are positive
+    np.testing.assert_allclose(d_w.act.numpy()[0], m.opt.timestep * act_dot, rtol=1e-6)
+
+
+def test_the_workaround_integrates_them_as_mujoco_does():
+    m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
+    m_w, d_w = hw.put(m)
+    mjw.step(m_w, d_w)
+    act_dot = d_w.act_dot.numpy()[0]
+    np.testing.assert_allclose(d_w.act.numpy()[0], m.opt.timestep * act_dot, rtol=1e-6)
+    assert hw.user_dyntype_integrated("4.1.0") is False and hw.user_dyntype_integrated("4.2.0") is True
+
+
+def test_install_and_uninstall_restore_the_device_model():
+    m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
+    m_w = hw.put_model(m)
+    before = m_w.actuator_dyntype.numpy().copy()
+    hw.install(m_w, m, workaround=True)
+    assert m_w.actuator_dyntype.numpy()[0] == mujoco.mjtDyn.mjDYN_INTEGRATOR
+    assert m.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_USER  # the host model is not changed
+    with pytest.raises(hw.WarpModelError, match="already installed"):
+        hw.install(m_w, m)
+    hw.uninstall(m_w)
+    assert m_w.callback.act_dyn is None and np.array_equal(m_w.actuator_dyntype.numpy(), before)
+
+
+@pytest.mark.parametrize("nworld, match", [(0, "nworld = 0"), (2.5, "nworld = 2.5"), (True, "nworld = True")])
+def test_put_refuses_a_bad_world_count(nworld, match):
+    m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
+    with pytest.raises(ValueError, match=match):
+        hw.put(m, nworld=nworld)
+
+
+def test_install_refuses_a_model_without_hill_muscles():
+    m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><joint/><geom size='.1'/></body></worldbody></mujoco>")
+    with pytest.raises(hw.WarpModelError, match="no Hill muscles"):
+        hw.install(hw.put_model(m), m)
