@@ -317,3 +317,19 @@ def test_install_refuses_a_model_without_hill_muscles():
     m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><joint/><geom size='.1'/></body></worldbody></mujoco>")
     with pytest.raises(hw.WarpModelError, match="no Hill muscles"):
         hw.install(hw.put_model(m), m)
+
+
+def test_the_readme_example_runs(capsys):
+    """README's "Thousands of worlds" example as written, with 4 worlds and 10 steps instead of 1024 and 500."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "hill_mj.warp.put" in b)
+    assert "nworld=1024" in code and "range(500)" in code
+    code = code.replace("1024", "4").replace("range(500)", "range(10)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the conversion's notes on its fallbacks
+        exec(compile(code, "README.md", "exec"), {})
+    shape, heat = capsys.readouterr().out.rsplit(")", 1)
+    assert shape.strip() == "(4, 28" and float(heat) > 0.0
