@@ -331,5 +331,5 @@ def test_the_readme_example_runs(capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the conversion's notes on its fallbacks
         exec(compile(code, "README.md", "exec"), {})
-    shape, heat = capsys.readouterr().out.rsplit(")", 1)
+    shape, heat = capsys.readouterr().out.strip().splitlines()[-1].rsplit(")", 1)  # (Warp may print first)
     assert shape.strip() == "(4, 28" and float(heat) > 0.0
