@@ -37,7 +37,7 @@ from __future__ import annotations
 import dataclasses
 import re
 import weakref
-from typing import Callable
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -590,46 +590,62 @@ def put_model(model: mujoco.MjModel, *, batch_sizes: dict[str, int] | None = Non
 
 
 def put(model: mujoco.MjModel, *, nworld: int = 1, data: mujoco.MjData | None = None,
-        per_world: bool = False, nconmax: int | None = None, njmax: int | None = None):
+        per_world: bool = False, variants: Sequence[mujoco.MjModel] | None = None,
+        nconmax: int | None = None, njmax: int | None = None):
     """``model`` (a compiled hill_mj model) on MuJoCo Warp with ``nworld`` worlds and hill_mj's
     update installed: returns ``(m_warp, d_warp)``, ready for ``mujoco_warp.step(m_warp, d_warp)``.
 
     Every world starts from the state in ``data`` (default: ``mujoco.MjData(model)``, the model's
     initial state, muscles at rest; ``data`` is copied, not changed). ``per_world``: give the Hill muscles' parameter
-    slots one copy per world, to be set with :func:`set_muscle_parameters`. ``nconmax``, ``njmax``:
+    slots one copy per world, to be set with :func:`set_muscle_parameters`; ``variants``: one model per
+    world whose Hill muscles that world gets (implies ``per_world``). ``nconmax``, ``njmax``:
     as for ``mujoco_warp.put_data``. Excitations go in ``d_warp.ctrl`` (nworld x nu), as for MuJoCo.
     """
     if isinstance(nworld, bool) or not isinstance(nworld, (int, np.integer)) or nworld < 1:
         raise ValueError(f"hill_mj.warp.put: nworld = {nworld!r} is not allowed: it must be a positive integer")
     if data is None:
         data = mujoco.MjData(model)
+    if variants is not None:
+        variants = list(variants)
+        if len(variants) != nworld:
+            raise ValueError(f"hill_mj.warp.put: {len(variants)} variants for nworld = {nworld}: give one model per world")
+        per_world = True
     batch = {name: int(nworld) for name in _PARAMETER_FIELDS} if per_world and nworld > 1 else None
     m_warp = put_model(model, batch_sizes=batch)
     d_warp = mjw.put_data(model, data, nworld=int(nworld), nconmax=nconmax, njmax=njmax)
     install(m_warp, model)
+    if variants is not None:
+        set_muscle_parameters(m_warp, model, range(nworld), variants)
     return m_warp, d_warp
 
 
-def set_muscle_parameters(m_warp, model: mujoco.MjModel, world: int, variant: mujoco.MjModel) -> None:
+def set_muscle_parameters(m_warp, model: mujoco.MjModel, world: int | Sequence[int],
+                          variant: mujoco.MjModel | Sequence[mujoco.MjModel]) -> None:
     """Give world ``world`` of ``m_warp`` (put with ``per_world=True``) the Hill muscles of
     ``variant``: a model with the same structure as ``model`` whose Hill muscles have other
     parameters (e.g. the same MJCF converted with another fibre preset or tendon strain). Their
-    parameter slots are copied, MuJoCo's SE force and the Hill update alike. The world's state is
-    not changed: set its act to the variant's rest state yourself (e.g. from ``mujoco.MjData(variant)``)."""
+    parameter slots are copied, MuJoCo's SE force and the Hill update alike. A sequence of worlds
+    takes a sequence of variants, one each. The worlds' state is not changed: set their act to each
+    variant's rest state yourself if it differs (e.g. from ``mujoco.MjData(variant)``)."""
+    worlds = [world] if isinstance(world, (int, np.integer)) else list(world)
+    variants = [variant] if isinstance(variant, mujoco.MjModel) else list(variant)
+    if len(worlds) != len(variants):
+        raise ValueError(f"hill_mj.warp.set_muscle_parameters: {len(worlds)} worlds but {len(variants)} variants")
     ids = hill_actuators(model)
-    if not np.array_equal(hill_actuators(variant), ids) or variant.nu != model.nu or variant.na != model.na:
-        raise WarpModelError("hill_mj.warp.set_muscle_parameters: variant must have the same actuators and Hill "
-                             "muscles as model")
+    for v in variants:
+        if not np.array_equal(hill_actuators(v), ids) or v.nu != model.nu or v.na != model.na:
+            raise WarpModelError("hill_mj.warp.set_muscle_parameters: every variant must have the same actuators "
+                                 "and Hill muscles as model")
     for name in _PARAMETER_FIELDS:
         field = getattr(m_warp, name)
-        if field.shape[0] == 1 and world != 0:
-            raise WarpModelError(f"hill_mj.warp.set_muscle_parameters: {name} has one copy for all worlds; put the "
-                                 f"model with per_world=True")
-        if not 0 <= world < field.shape[0]:
-            raise ValueError(f"hill_mj.warp.set_muscle_parameters: world = {world!r} is not allowed: the model has "
-                             f"{field.shape[0]} copies of {name} (worlds 0 to {field.shape[0] - 1})")
+        bad = [w for w in worlds if not (isinstance(w, (int, np.integer)) and 0 <= w < field.shape[0])]
+        if bad:
+            hint = "; put the model with per_world=True" if field.shape[0] == 1 else ""
+            raise ValueError(f"hill_mj.warp.set_muscle_parameters: world = {bad[0]!r} is not allowed: the model has "
+                             f"{field.shape[0]} copies of {name} (worlds 0 to {field.shape[0] - 1}){hint}")
         values = field.numpy()
-        values[world, ids] = getattr(variant, name)[ids]
+        for w, v in zip(worlds, variants):
+            values[w, ids] = getattr(v, name)[ids]
         field.assign(values)
 
 

@@ -156,9 +156,7 @@ def _put_rig(presets: tuple[str, ...], integrator: str):
     and the device model and data with each world's muscle parameters."""
     models = [mtu.compile_model(hill_mj.preset(name), integrator=integrator) for name in presets]
     m = models[0]
-    m_w, d_w = hw.put(m, nworld=len(models), per_world=True)
-    for w, variant in enumerate(models):
-        hw.set_muscle_parameters(m_w, m, w, variant)
+    m_w, d_w = hw.put(m, nworld=len(models), variants=models)
     return m, [hill_mj.muscles(v)[0] for v in models], m_w, d_w
 
 
@@ -237,7 +235,7 @@ def test_a_converted_limb_model_follows_cpu_mujoco_for_1_s():
     m = models[0]
     assert hill_mj.muscles(m) and all(mu.curves == "mujoco" and mu.implicit for mu in hill_mj.muscles(m))
     m_w, d_w = hw.put(m, nworld=LIMB_WORLDS, per_world=True)
-    for w, variant in enumerate(models):
+    for w, variant in enumerate(models):  # one world at a time here (put's variants= does all at once)
         hw.set_muscle_parameters(m_w, m, w, variant)
     steps = int(round(1.0 / m.opt.timestep))
     u = np.stack([excitation_sequence(steps, m.opt.timestep, m.nu, seed=w) for w in range(LIMB_WORLDS)], axis=1)
@@ -333,3 +331,16 @@ def test_the_readme_example_runs(capsys):
         exec(compile(code, "README.md", "exec"), {})
     shape, heat = capsys.readouterr().out.strip().splitlines()[-1].rsplit(")", 1)  # (Warp may print first)
     assert shape.strip() == "(4, 28" and float(heat) > 0.0
+
+
+def test_per_world_parameters_need_per_world_copies():
+    edl = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
+    soleus = mtu.compile_model(hill_mj.HillParams.soleus(), integrator="euler")
+    m_w, _ = hw.put(edl, nworld=2)  # one copy of the parameters for both worlds
+    with pytest.raises(ValueError, match="world = 1 is not allowed.*per_world=True"):
+        hw.set_muscle_parameters(m_w, edl, 1, soleus)
+    with pytest.raises(ValueError, match="1 variants for nworld = 2"):
+        hw.put(edl, nworld=2, variants=[soleus])
+    m_w, _ = hw.put(edl, nworld=2, variants=[edl, soleus])
+    dynprm = m_w.actuator_dynprm.numpy()
+    np.testing.assert_allclose(dynprm[:, 0], np.float32([edl.actuator_dynprm[0], soleus.actuator_dynprm[0]]))
