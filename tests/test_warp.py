@@ -202,12 +202,13 @@ def test_isovelocity_steady_force_and_heat_against_the_closed_forms():
     rate = d_w.act_dot.numpy()[:, table[0].heat_adr].astype(float)
     for w, mu in enumerate(table):
         p = mu.params
-        # float32 qpos integrates L with increments rounded to ulp(1)/2 = eps/2 each step: the MTU's
-        # velocity is v within eps/(2 dt), which moves P(v) by |dP/dv| that; the SE stress itself is
+        # float32 qpos and act integrate L and s (both below 1 L0) with increments rounded by at most
+        # eps/2 each step: the MTU's and the CE's velocities are v within eps/(2 dt) each, which moves
+        # P(v) by at most |dP/dv| eps/dt; the SE stress itself is
         # within 4 alpha eps (see the kernel test), and 1e-5 P0 for the settling.
         P_v = float(hill.steady_force(p, v[w]))
         dP_dv = (p.a_mN_mm2 + P_v) / (p.b_L0_s + v[w])
-        tol = dP_dv * EPS32 / (2 * m.opt.timestep) + 4 * EPS32 * p.alpha_mN_mm2_per_L0 + 1e-5 * p.P0_mN_mm2
+        tol = dP_dv * EPS32 / m.opt.timestep + 4 * EPS32 * p.alpha_mN_mm2_per_L0 + 1e-5 * p.P0_mN_mm2
         assert abs(P[w] - P_v) <= tol, (mu.name, P[w], P_v, tol)
         assert P_v < 0.5 * p.P0_mN_mm2  # the force left the plateau
         expected_rate = float(energetics.steady_heat_rate(mu.heat_model, p, v[w]))
