@@ -58,7 +58,6 @@ from hill_mj.model import (
     FAMILY_MUJOCO,
     HEAT_LINEAR,
     HEAT_VELOCITY_DEPENDENT,
-    TAG,
     ModelError,
     muscles,
 )

@@ -21,7 +21,6 @@ import pytest
 
 try:
     import mujoco_warp as mjw
-    import warp as wp
 
     from hill_mj import warp as hw
 except ImportError as exc:  # the optional extra: CI installs it, so there its absence fails
