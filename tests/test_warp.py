@@ -13,6 +13,7 @@ use (about a minute per model on 2 CPU cores, cached in ~/.cache/warp afterwards
 from __future__ import annotations
 
 import os
+import re
 import warnings
 
 import mujoco
@@ -284,6 +285,21 @@ def test_upstream_integrates_user_dyntype_activations():
     np.testing.assert_allclose(d_w.act.numpy()[0], m.opt.timestep * act_dot, rtol=1e-6)
 
 
+#: MuJoCo Warp up to the last version checked here (4.1.0), where put_model fails on model-level plugins.
+PLUGIN_SIZING_BUG = tuple(int(x) for x in re.findall(r"\d+", mjw.__version__)[:3]) <= (4, 1, 0)
+
+
+@pytest.mark.xfail(PLUGIN_SIZING_BUG, strict=True, raises=RuntimeError,
+                   reason="MuJoCo Warp <= 4.1.0 sizes its plugin arrays by nplugin but keeps only geom plugins (README)")
+def test_upstream_puts_a_model_with_a_model_level_plugin():
+    """mujoco_warp.put_model itself on a Hill model, which carries hill_mj's marker (a model-level plugin
+    instance); hill_mj.warp.put_model works around its failure (README: "Thousands of worlds", 3.)."""
+    m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
+    if m.nplugin == 0:
+        pytest.skip("hill_mj's marker plugin is not built here, so the model has no plugin instance")
+    assert mjw.put_model(m).nu == 1
+
+
 def test_the_workaround_integrates_them_as_mujoco_does():
     m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
     m_w, d_w = hw.put(m)
@@ -321,7 +337,6 @@ def test_install_refuses_a_model_without_hill_muscles():
 
 def test_the_readme_example_runs(capsys):
     """README's "Thousands of worlds" example as written, with 4 worlds and 10 steps instead of 1024 and 500."""
-    import re
     from pathlib import Path
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
