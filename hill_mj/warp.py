@@ -53,6 +53,7 @@ except ImportError as exc:  # pragma: no cover - the optional extra
 
 from hill_mj import actuator as _reference
 from hill_mj.curves import MUJOCO_FIBER_DAMPING
+from hill_mj.energetics import UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
     FAMILY_MUJOCO,
@@ -102,6 +103,13 @@ def user_dyntype_integrated(version: str | None = None) -> bool:
 
 
 # --- the update, in Warp -------------------------------------------------------------------------
+
+# Umberger's option bits (biasprm[3]), from hill_mj.energetics: one source for every engine.
+_UMBERGER_FIBER_LENGTH = UMBERGER_OPTIONS["fiber_length_dependence"]
+_UMBERGER_RECRUITMENT = UMBERGER_OPTIONS["use_bhargava_recruitment_model"]
+_UMBERGER_FORBID_NEGATIVE = UMBERGER_OPTIONS["forbid_negative_total_power"]
+_UMBERGER_MINIMUM = UMBERGER_OPTIONS["enforce_minimum_heat_rate_per_muscle"]
+_UMBERGER_NEGATIVE_WORK = UMBERGER_OPTIONS["include_negative_mechanical_work"]
 
 @wp.struct
 class Law:
@@ -353,31 +361,87 @@ def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: 
 
 
 @wp.func
-def heat_rate(code: float, h: float, c: float, x1: float, x2: float, x3: float, lopt: float, vmax: float,
-              v: float, A: float) -> float:
-    """dH/dt >= 0, mN/mm²·L0/s, of the heat model with code ``code`` (biasprm[5]) and constants
-    h, c, x1, x2, x3 (biasprm[3:9], see hill_mj.model.kernel_constants) at CE shortening velocity v
-    (L0/s) and activation A: hill_mj.actuator._nonlinear_heat and the linear model, in the C
-    kernel's order of operations. The one place the Warp engine computes heat."""
+def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
+    """hill_mj.actuator.fibre_state: (l = Lce/Lopt, the force-length factor F_iso(l), the CE stress
+    >= 0, mN/mm²) at CE shortening x, for Umberger's heat (_kernel.c fibre_state)."""
+    P = wp.max(k.alpha * (e + x), 0.0)
+    length = float(0.0)
+    fl = float(1.0)
+    if k.family == wp.static(FAMILY_MUJOCO):
+        length = (k.lce_ref - x) * k.inv_lopt + k.shape  # shape: the curves' length_offset
+        fl = _force_length(length, k)
+        P = P - k.P0 * k.fpmax * _passive(length, k)
+    else:
+        length = (k.lce_ref - x) / k.lopt
+        if k.shape > 0.0:
+            xx = length - 1.0
+            fl = wp.exp(-xx * xx / k.shape)
+        if k.fpmax > 0.0:
+            P = P - k.P0 * k.fpmax * _passive((k.lce_ref - x) * k.inv_lopt, k)
+    return wp.vec3(length, fl, wp.max(P, 0.0))
+
+
+@wp.func
+def _umberger(options: int, r_in: float, S: float, to_model: float, v: float, a: float, u: float, f: wp.vec3,
+              lopt: float, vmax: float) -> float:
+    """Umberger et al. 2003 with OpenSim's options (bits of biasprm[3], hill_mj.energetics.UMBERGER_OPTIONS),
+    in _kernel.c umberger's order of operations."""
+    r = r_in
+    vmax_opt = vmax / lopt
+    alpha_st = 100.0 / (vmax_opt / 2.5)
+    alpha_ft = 153.0 / vmax_opt
+    A = (u + a) * 0.5
+    if u > a:
+        A = u
+    if (options & wp.static(_UMBERGER_RECRUITMENT)) != 0:  # Bhargava et al. 2004: slow fibres first
+        if u == 0.0:
+            r = 1.0
+        else:
+            slow = r * wp.sin(0.5 * wp.pi * u)
+            r = slow / (slow + (1.0 - r) * (1.0 - wp.cos(0.5 * wp.pi * u)))
+    am0 = 128.0 * (1.0 - r) + 25.0
+    stretched = (options & wp.static(_UMBERGER_FIBER_LENGTH)) != 0 and f[0] > 1.0
+    if stretched:
+        am0 = am0 * (0.4 + 0.6 * f[1])
+    am = wp.pow(A, 0.6) * (S * am0)
+    vn = v / lopt
+    sh = float(0.0)
+    if vn >= 0.0:
+        sh = S * A * A * (wp.min(alpha_st * vn, 100.0) * r + alpha_ft * vn * (1.0 - r))
+    else:
+        coefficient = float(0.3)
+        if (options & wp.static(_UMBERGER_NEGATIVE_WORK)) != 0:
+            coefficient = 4.0
+        sh = S * A * coefficient * alpha_st * -vn
+    if stretched:
+        sh = sh * f[1]
+    if (options & wp.static(_UMBERGER_FORBID_NEGATIVE)) != 0:  # heat + CE work >= 0
+        w = float(0.0)
+        if vn >= 0.0 or (options & wp.static(_UMBERGER_NEGATIVE_WORK)) != 0:
+            w = f[2] * v / to_model
+        total = am + sh + w
+        if total < 0.0:
+            sh = sh - total
+    rate = am + sh
+    if (options & wp.static(_UMBERGER_MINIMUM)) != 0 and rate < 1.0:
+        rate = 1.0
+    return rate * to_model
+
+
+@wp.func
+def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: float) -> float:
+    """dH/dt >= 0, mN/mm²·L0/s, of the heat model in biasprm ``bp`` (code bp[5]; h, c in bp[3:5];
+    Umberger's options, r, S, density/1000 in bp[3], bp[6:9]; see hill_mj.model.kernel_constants) at
+    CE shortening x (the step's end for the implicit update), its velocity v (L0/s), activation A
+    and excitation u: in _kernel.c's order of operations. The one place the Warp engine computes heat."""
+    code = bp[5]
     rate = float(0.0)
     if code == wp.static(HEAT_LINEAR):
-        rate = A * (h + c * v)
+        rate = A * (bp[3] + bp[4] * v)
     elif code == wp.static(HEAT_VELOCITY_DEPENDENT):
-        rate = A * (h + c * (1.0 + x1 * wp.max(v, 0.0)) * v)
-    else:  # Umberger 2003: r, S, density/1000; vmax per CE length
-        r = x1
-        S = x2
-        vmax_opt = vmax / lopt
-        alpha_st = 100.0 / (vmax_opt / 2.5)
-        alpha_ft = 153.0 / vmax_opt
-        maintenance = S * (128.0 * (1.0 - r) + 25.0)
-        vn = v / lopt
-        if vn >= 0.0:
-            rate = wp.pow(A, 0.6) * maintenance + S * A * A * (wp.min(alpha_st * vn, 100.0) * r
-                                                               + alpha_ft * vn * (1.0 - r))
-        else:
-            rate = wp.pow(A, 0.6) * maintenance + S * A * 4.0 * alpha_st * -vn
-        rate = wp.max(rate, 1.0) * x3
+        rate = A * (bp[3] + bp[4] * (1.0 + bp[6] * wp.max(v, 0.0)) * v)
+    else:
+        rate = _umberger(int(bp[3]), bp[6], bp[7], bp[8], v, A, u, _fibre_state(k, e, x), k.lopt, k.vmax)
     return wp.max(rate, 0.0)  # no heat is absorbed
 
 
@@ -442,6 +506,7 @@ def _hill_kernel(
 
     s = act[world, first + n - 1]
     A = float(1.0)
+    u = float(1.0)  # the excitation (1 without activation dynamics, as the C kernel's)
     if n == 3:  # MuJoCo's muscle activation dynamics
         a_raw = act[world, first]
         u = _clip01(ctrl[world, actuator_ctrladr[i]])
@@ -471,13 +536,15 @@ def _hill_kernel(
     e = L * k[7] - k[5]
     lengthening = actuator_velocity[world, i] * k[7]
     v = float(0.0)
+    x = s
     early = actuator_actearly[i]
     if early:
-        v = (solve_backward_euler(law, e, lengthening, s, A, dt) - s) / dt
+        x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        v = (x - s) / dt
     else:
         v = ce_velocity(law, e, lengthening, s, A)
     act_dot[world, first + n - 1] = v
-    act_dot[world, first + n - 2] = heat_rate(bp[5], bp[3], bp[4], bp[6], bp[7], bp[8], k[9], law.vmax, v, A)
+    act_dot[world, first + n - 2] = heat_rate(bp, law, e, x, v, A, u)
     # The SE force as MuJoCo computes it: fixed gain on act (on act + dt act_dot with actearly), affine bias.
     s_force = s
     if early:

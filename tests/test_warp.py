@@ -82,6 +82,13 @@ FEATURES = {
     "mujoco_exact_umberger": (
         dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(), activation_update="exact",
              heat_model=energetics.umberger2003("edl")), "edl"),
+    # Umberger's options other than OpenSim's defaults (the bits of biasprm[3]), on a stretched-fibre
+    # force-length curve: every branch of the heat function is reached by some option set here or above.
+    "umberger_options_off": (
+        dict(force_length_shape=0.45, activation=hill_mj.Activation(),
+             heat_model=energetics.Umberger2003(0.5, 1.5, use_bhargava_recruitment_model=False,
+                                                enforce_minimum_heat_rate_per_muscle=False,
+                                                include_negative_mechanical_work=False)), "soleus"),
 }
 
 
