@@ -8,7 +8,8 @@ Quick start::
 
 The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`~hill_mj.hill`
 (closed forms), :mod:`~hill_mj.curves` (curve families), :mod:`~hill_mj.energetics`;
-:mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator` (the callback), :mod:`~hill_mj.plugin`
+:mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator` (the callback), :mod:`~hill_mj.equilibrium`
+(equilibrium start), :mod:`~hill_mj.plugin`
 (the model marker and health check), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.attach`,
 :mod:`~hill_mj.convert`, :mod:`~hill_mj.compare` (limb models); :mod:`~hill_mj.protocols`, :mod:`~hill_mj.workloop`;
 :mod:`~hill_mj.trace`, :mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`, :mod:`~hill_mj.view`.
@@ -28,7 +29,9 @@ _LAZY = {
     "hill_mj.convert": ("convert_muscles", "load", "save"),
     "hill_mj.clamps": ("ClampError", "ConstantVelocity", "Isometric", "LengthTrajectory", "Sinusoid"),
     "hill_mj.curves": ("MuJoCoCurves",),
-    "hill_mj.model": ("ModelError", "Muscle", "add_muscle", "check_time_step", "muscle", "muscles", "relax"),
+    "hill_mj.equilibrium": ("equilibrate", "equilibrium_shortening"),
+    "hill_mj.model": ("ModelError", "Muscle", "add_muscle", "check_time_step", "muscle", "muscles", "relax",
+                      "EXCITATION"),
     "hill_mj.params": ("ACTIVATION_PRESETS", "PRESETS", "Activation", "HillParams", "ParameterError", "preset"),
     "hill_mj.protocols": ("NotSettledError", "ProtocolError", "Simulation", "SimulationError", "force_velocity",
                           "isometric", "isotonic", "isovelocity", "velocities_for_points"),
@@ -111,6 +114,9 @@ __all__ = [
     "muscle",
     "Muscle",
     "relax",
+    "equilibrate",
+    "equilibrium_shortening",
+    "EXCITATION",
     "check_time_step",
     "act_dyn",
     "update",

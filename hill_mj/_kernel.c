@@ -33,6 +33,7 @@
 #define HEAT_UMBERGER 2.0
 #define FAMILY_MUJOCO 1.0
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
+#define ACTIVATION_EXCITATION 2.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXCITATION: actdim 2, A = u */
 #define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
 #define SECANT_TRUST 0.02         /* hill_mj.actuator.SECANT_TRUST */
 #define FROZEN_FORCE_TOL 1e-4     /* hill_mj.actuator.FROZEN_FORCE_TOL */
@@ -324,7 +325,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
   const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
   if (n == 2 && !m->actuator_actearly[i] && g[6] != FAMILY_MUJOCO && g[7] == 0.0 && k[8] == 0.0 && g[1] == 0.0 &&
-      hp[2] == HEAT_LINEAR) { /* the slider rig's plain muscle (hill_mj.actuator.act_dyn's `plain`) */
+      hp[2] == HEAT_LINEAR && hp[6] != ACTIVATION_EXCITATION) { /* the slider rig's plain muscle (hill_mj.actuator.act_dyn's `plain`) */
     const mjtNum* act = d->act + first;
     mjtNum* dot = d->act_dot + first;
     mjtNum P = k[4] * (d->actuator_length[i] * k[7] - k[5] + act[1]);
@@ -372,6 +373,9 @@ static void hill(const mjModel* m, mjData* d, int i) {
     }
     dot[0] = da;
     A = Ac;
+  } else if (hp[6] == ACTIVATION_EXCITATION) { /* no activation dynamics: A = u */
+    u = clip01(d->ctrl[i]);
+    A = u;
   }
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
   const mjtNum lengthening = d->actuator_velocity[i] * inv_x;

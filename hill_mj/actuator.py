@@ -41,7 +41,7 @@ import mujoco
 
 from hill_mj.curves import MUJOCO_FIBER_DAMPING
 from hill_mj import plugin
-from hill_mj.model import ACTIVATION_EXACT, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
+from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
@@ -88,12 +88,11 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         else:
             heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         implicit = bool(m.actuator_actearly[i])
-        exact_activation = float(m.actuator_biasprm[i, 9]) == ACTIVATION_EXACT
+        exact_activation = float(m.actuator_biasprm[i, 9])  # ACTIVATION_EXACT, or ACTIVATION_EXCITATION: A = u
         smoothing = tau_y if family == FAMILY_MUJOCO else 0.0  # gainprm[5]: the activation's smoothing width
-        plain = (mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
+        plain = (mu.activation is None and not mu.follows_excitation and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
                  and fpmax == 0.0 and not implicit)
-        law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-               *curve_constants(P0, a, b, lopt, lmin, lmax, ecc))
+        law = velocity_law(m.actuator_dynprm[i], m.actuator_gainprm[i])
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
                     law))
@@ -149,9 +148,12 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         else:
             tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
         da = du / (tau if tau > 1e-15 else 1e-15)
-        if exact_activation and 0.0 <= a_raw <= 1.0:  # the ODE's own solution over the step
+        if exact_activation == ACTIVATION_EXACT and 0.0 <= a_raw <= 1.0:  # the ODE's own solution over the step
             da = (activation_after(u, a_raw, tau_act, tau_deact, dt) - a_raw) / dt
         dot[j_act] = da
+    elif exact_activation == ACTIVATION_EXCITATION:  # no activation dynamics: A = u
+        u = ctrl[i]
+        A = u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
     e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
     lengthening = velocity[i] * inv_x
     if implicit:
@@ -169,6 +171,15 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         rate = heat(v, A)
     dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
     return 1.0
+
+
+def velocity_law(dynprm, gainprm) -> tuple:
+    """The constants of a Hill actuator's velocity law (what :func:`ce_velocity` and
+    :func:`solve_backward_euler` read), from its dynprm and gainprm (:mod:`hill_mj.model`)."""
+    _, P0, a, b, alpha, _, lce_ref, _, shape, lopt = (float(x) for x in dynprm[:10])
+    _, ecc, vcap, _, _, tau_y, family, fpmax, lmin, lmax = (float(x) for x in gainprm[:10])
+    return (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+            *curve_constants(P0, a, b, lopt, lmin, lmax, ecc))
 
 
 def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float) -> tuple:

@@ -28,7 +28,7 @@ import mujoco
 from hill_mj import units
 from hill_mj.curves import MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel
-from hill_mj.model import ECCENTRIC_FORCE_RATIO, FORCE_LENGTH_SHAPE, ModelError, add_muscle
+from hill_mj.model import ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
 
 __all__ = ["attach_muscle", "AttachedMuscle", "DEFAULT_TENDON_STRAIN", "tendon_lengths_at_reset"]
@@ -103,6 +103,7 @@ def attach_muscle(
     implicit: bool = True,
     activation_update: str | None = None,
     replace: bool = False,
+    initial_activation: float | None = None,
 ) -> AttachedMuscle:
     """Add a Hill MTU called ``name`` on the tendon ``tendon`` (fixed or spatial) of ``spec``.
 
@@ -118,7 +119,8 @@ def attach_muscle(
         k_mW_g: isometric heat rate per mass (default: the fibre's).
         mass_kg: the muscle's mass (default: PCSA × L_opt × 1060 kg/m³).
         activation: "fiber" (the fibre's time constants), an :class:`~hill_mj.params.Activation`,
-            or None for maximal activation with no excitation input.
+            None for maximal activation with no excitation input, or "excitation"
+            (:data:`hill_mj.EXCITATION`) for no activation dynamics, the activation equal to the excitation.
         force_length: add the Gaussian force–length relation (Thelen 2003, shape 0.45).
         eccentric_force_ratio: the lengthening branch's plateau (default 1.8; 0 keeps Hill's
             hyperbola, under which a relaxed muscle brakes any stretch, see :func:`add_muscle`).
@@ -138,6 +140,11 @@ def attach_muscle(
             muscles have; the default without ``implicit``, and what conversions use).
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (as
             :func:`hill_mj.convert_muscles` does).
+        initial_activation: None (default): the reset state is the muscle's rest, below. A value in
+            [0, 1]: the reset state (the model's initial pose) is the muscle's equilibrium at that
+            activation, its SE carrying what the CE does there (:func:`hill_mj.equilibrate`'s
+            balance; at 0 the rest). ``mj_resetData`` zeroes an activation state, so set act A (and
+            ctrl) to this activation after a reset, or the muscle starts from A = 0.
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
     the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`).
@@ -167,9 +174,10 @@ def attach_muscle(
     if tendon_strain is not None and se_stiffness_N_m is not None:
         raise ParameterError(f"{owner}: give at most one of tendon_strain and se_stiffness_N_m")
     k = shape.k_mW_g if k_mW_g is None else _value(owner, "k_mW_g", k_mW_g, "mW/g", allow_zero=True)
-    if isinstance(activation, str):
+    if isinstance(activation, str) and activation != EXCITATION:
         if activation != "fiber":
-            raise ParameterError(f"{owner}: activation = {activation!r}: use 'fiber', an Activation, or None")
+            raise ParameterError(f"{owner}: activation = {activation!r}: use 'fiber', an Activation, "
+                                 f"{EXCITATION!r} or None")
         activation = ACTIVATION_PRESETS[fiber]
 
     if tendon_length_m is None:
@@ -215,9 +223,11 @@ def attach_muscle(
         raise ParameterError(f"{owner}: {exc}") from None
     pull = 0.0 if mujoco_curves is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha,
                                                                  mujoco_curves)
+    start = {} if initial_activation is None else {"initial_activation": initial_activation, "initial_length_L0": 1.0}
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
                length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves, implicit=implicit,
-               activation_update=activation_update or ("exact" if implicit else "euler"), replace=replace)
+               activation_update=activation_update or ("exact" if implicit and activation != EXCITATION else "euler"),
+               replace=replace, **start)
     return AttachedMuscle(name, params, F, X, mass, F0)

@@ -7,13 +7,14 @@ numeric:
     Its ``act`` holds the muscle's state, ``[H, s]`` or ``[A, H, s]``:
 
     * A, the activation in [0, 1] (only with activation dynamics, see
-      :class:`~hill_mj.params.Activation`; without them A = 1 throughout);
+      :class:`~hill_mj.params.Activation`; without them A = 1 throughout, or, for a muscle whose
+      activation follows its excitation (``activation=EXCITATION``), A = u at every evaluation);
     * H, the heat produced since reset, mN/mm²·L0;
     * s = Lce_ref - Lce, the CE shortening since reset, L0 (0 at reset, positive when the CE
       has shortened, like every velocity here).
 
     Its ctrl is the excitation u in [0, 1] (yours to set, as for a MuJoCo muscle; unused
-    without activation dynamics). MuJoCo integrates ``act`` from the ``act_dot`` that hill_mj's
+    without activation dynamics unless the activation follows it). MuJoCo integrates ``act`` from the ``act_dot`` that hill_mj's
     ``mjcb_act_dyn`` callback writes (:mod:`hill_mj.actuator`): dA/dt, dH/dt and ds/dt = v_ce.
 
     MuJoCo itself computes the SE force from the last act, s: with the fixed gain -alpha F and
@@ -43,7 +44,7 @@ muscle of any model by itself, with no lookup and no cache:
               fpmax, lmin, lmax: :mod:`hill_mj.curves`)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
-              0: MuJoCo's own Euler step of it; the heat model, :data:`HEAT_LINEAR` etc.:
+              0: MuJoCo's own Euler step of it (or, actdim 2, A = 1), 2 (actdim 2): A = u, no dynamics; the heat model, :data:`HEAT_LINEAR` etc.:
               code 0: h, c; code 1: h, c0, x1 = c1/Vmax; code 2, Umberger 2003: h = its option
               bits (:data:`hill_mj.energetics.UMBERGER_OPTIONS`, 31 = all, OpenSim's defaults),
               c = 0, x1 = r, x2 = S, x3 = density/1000 (W/kg to the model's unit))
@@ -81,6 +82,7 @@ __all__ = [
     "muscle",
     "relax",
     "rest_shortening",
+    "EXCITATION",
     "check_time_step",
     "loop_rate_per_s",
     "kernel_constants",
@@ -120,6 +122,13 @@ FAMILY_HILL, FAMILY_MUJOCO = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"]
 #: exact solution of the same ODE over the step (excitation held), accurate at any time step.
 ACTIVATION_EULER, ACTIVATION_EXACT = 0.0, 1.0
 ACTIVATION_UPDATES = {"euler": ACTIVATION_EULER, "exact": ACTIVATION_EXACT}
+#: ``activation=EXCITATION``: a muscle without activation dynamics whose activation is its excitation,
+#: A = clip(u, 0, 1) at every evaluation (code ACTIVATION_EXCITATION in biasprm[9], actdim 2), as
+#: distinct from ``activation=None``, maximal activation throughout (code 0, actdim 2).
+EXCITATION = "excitation"
+ACTIVATION_EXCITATION = 2.0
+#: Every code biasprm[9] (and the numeric's activation_update) may hold, by name.
+_ACTIVATION_CODES = {**ACTIVATION_UPDATES, EXCITATION: ACTIVATION_EXCITATION}
 #: Heat-model codes in biasprm[5]: dH/dt = max(A (h + c v), 0) (0), Hill's with a velocity-dependent
 #: coefficient (1), Umberger 2003 (2).
 HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER = 0.0, 1.0, 2.0
@@ -217,6 +226,8 @@ def add_muscle(
     implicit: bool = False,
     activation_update: str = "euler",
     replace: bool = False,
+    initial_activation: float | None = None,
+    initial_length_L0: float | None = None,
 ) -> None:
     """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``.
 
@@ -226,7 +237,9 @@ def add_muscle(
             reference length (the CE's optimal length when a force–length relation is on).
         heat_model: one of :mod:`hill_mj.energetics`'s (default: Hill 1938).
         activation: first-order activation dynamics; None means maximal activation throughout
-            (the muscle then has no excitation input).
+            (the muscle then has no excitation input); :data:`EXCITATION` ("excitation") means no
+            activation dynamics with the activation equal to the excitation, A = ctrl (clipped to
+            [0, 1]) at once.
         force_length_shape: 0 for none (the default), else the Gaussian shape factor of
             f_L = exp(-(Lce/Lopt - 1)² / shape) scaling the CE's force capacity
             (:data:`FORCE_LENGTH_SHAPE` is Thelen's 0.45).
@@ -259,6 +272,15 @@ def add_muscle(
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (keeping its
             position among the actuators, hence its ctrl index, and its ctrlrange if it has one);
             otherwise ``name`` must be new.
+        initial_activation: None (default): the muscle's reset state (s = 0) has the SE just taut at
+            MTU length ``length_ref_L0``. A value in [0, 1]: L_ref is shifted (and ``length_ref_L0``
+            stored as shifted) so that the reset state is the muscle's equilibrium at that activation
+            with the MTU ``initial_length_L0`` long and still (:func:`hill_mj.equilibrium.balance_shortening`):
+            its SE force is what the CE carries there. The optimal length is the unshifted one.
+            ``mj_resetData`` zeroes an activation state A, so give it this activation (act A, and
+            ctrl) for the reset state to be at rest.
+        initial_length_L0: the MTU length at the reset pose, L0 (default ``length_ref_L0``); only
+            with ``initial_activation``.
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model
@@ -266,8 +288,12 @@ def add_muscle(
         raise TypeError(f"{owner}: params must be a HillParams, got {type(params).__name__}")
     if not isinstance(heat_model, (Hill1938, ShorteningHeat, Umberger2003)):
         raise TypeError(f"{owner}: heat_model must be a heat model of hill_mj.energetics, got {type(heat_model).__name__}")
-    if activation is not None and not isinstance(activation, Activation):
-        raise TypeError(f"{owner}: activation must be a hill_mj.Activation or None, got {type(activation).__name__}")
+    follows = isinstance(activation, str) and activation == EXCITATION
+    if follows:
+        activation = None
+    elif activation is not None and not isinstance(activation, Activation):
+        raise TypeError(f"{owner}: activation must be a hill_mj.Activation, {EXCITATION!r} or None, "
+                        f"got {activation!r}")
     tendons = [t.name for t in spec.tendons]
     if tendon not in tendons:
         raise ModelError(
@@ -302,6 +328,10 @@ def add_muscle(
                              f"curves='mujoco' and activation_update='euler'")
     if activation_update == "exact" and not implicit:
         raise ParameterError(f"{owner}: activation_update = 'exact' needs implicit=True")
+    if follows and activation_update != "euler":
+        raise ParameterError(f"{owner}: activation_update = {activation_update!r} does not apply to "
+                             f"activation = {EXCITATION!r} (no activation dynamics to update)")
+    update_code = ACTIVATION_EXCITATION if follows else ACTIVATION_UPDATES[activation_update]
     family = FAMILY_CODES[curves]
     if family == FAMILY_MUJOCO:
         if not implicit:
@@ -319,12 +349,31 @@ def add_muscle(
         mujoco_curves.fvmax if family == FAMILY_MUJOCO else 0.0)
     lopt = float(length_ref_L0 - params.Lse0_L0) if optimal_length_L0 is None else _positive(
         "optimal_length_L0", optimal_length_L0, "L0", owner)
+    if initial_activation is not None and (isinstance(initial_activation, bool) or not isinstance(
+            initial_activation, (int, float)) or not 0.0 <= initial_activation <= 1.0):
+        raise ParameterError(f"{owner}: initial_activation = {initial_activation!r} is not allowed: it must be None "
+                             f"or in [0, 1]")
+    if initial_length_L0 is not None and initial_activation is None:
+        raise ParameterError(f"{owner}: initial_length_L0 = {initial_length_L0!r} needs initial_activation")
+    start_length = float(length_ref_L0) if initial_length_L0 is None else _positive(
+        "initial_length_L0", initial_length_L0, "L0", owner)
     F = _positive("force_scale_N", force_scale_N, "N per mN/mm²", owner)
     X = _positive("length_scale_m", length_scale_m, "m per L0", owner)
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
-    dynprm, gainprm, biasprm = kernel_constants(params, heat_model, float(length_ref_L0), activation,
-                                                float(force_length_shape) or offset, lopt, float(eccentric_force_ratio), F, X,
-                                                *curve, implicit, ACTIVATION_UPDATES[activation_update])
+    def constants(length_ref: float) -> tuple[list[float], list[float], list[float]]:
+        return kernel_constants(params, heat_model, length_ref, activation, float(force_length_shape) or offset, lopt,
+                                float(eccentric_force_ratio), F, X, *curve, implicit, update_code)
+
+    length_ref_L0 = float(length_ref_L0)
+    dynprm, gainprm, biasprm = constants(length_ref_L0)
+    if initial_activation is not None:  # s = 0 at the equilibrium: L_ref shorter by its CE shortening there
+        from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
+        from hill_mj.equilibrium import balance_shortening
+
+        x = balance_shortening(velocity_law(dynprm, gainprm), start_length - length_ref_L0, 0.0,
+                               float(initial_activation), owner=owner)
+        length_ref_L0 -= x
+        dynprm, gainprm, biasprm = constants(length_ref_L0)
 
     act = spec.actuator(name) if replace else spec.add_actuator(name=name)
     act.trntype, act.target = mujoco.mjtTrn.mjTRN_TENDON, tendon
@@ -336,15 +385,15 @@ def add_muscle(
     act.forcerange = [-FORCE_LIMIT, 0.0]
     act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
     act.actearly = implicit
-    if activation is not None:
+    if activation is not None or follows:
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [0.0, 1.0]
 
     record = [getattr(params, f.name) for f in dataclasses.fields(HillParams)] + [
-        float(length_ref_L0), heat_model.code, *heat_model.numeric(),
+        length_ref_L0, heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
-        ACTIVATION_UPDATES[activation_update], offset, activation.smoothing_width if activation else 0.0,
+        update_code, offset, activation.smoothing_width if activation else 0.0,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
@@ -375,7 +424,7 @@ class Muscle:
     curves: str  # the curve family (hill_mj.curves)
     mujoco_curves: MuJoCoCurves | None  # the mujoco family's curves, or the hill family's passive element
     implicit: bool  # backward-Euler update (actearly) rather than explicit
-    activation_update: str  # "euler" (MuJoCo's) or "exact"
+    activation_update: str  # "euler" (MuJoCo's) or "exact"; "excitation": no dynamics, A = u
     actuator: int  # the muscle's actuator: its ctrl is the excitation, its force the SE force
     ce_adr: int  # index in d.act (and d.act_dot) of the CE shortening s = Lce_ref - Lce
     heat_adr: int  # index in d.act of H
@@ -415,8 +464,16 @@ class Muscle:
         """Heat produced since reset, mN/mm²·L0 (see :func:`hill_mj.energetics.to_mJ_per_g`)."""
         return float(d.act[self.heat_adr])
 
+    @property
+    def follows_excitation(self) -> bool:
+        """Whether the activation is the excitation, A = u (``activation=EXCITATION``: no dynamics)."""
+        return self.activation_update == EXCITATION
+
     def activation_level(self, d: mujoco.MjData) -> float:
-        """Activation A in [0, 1] (1 for a muscle without activation dynamics)."""
+        """Activation A in [0, 1] (1 for a muscle without activation dynamics; the clipped ctrl for
+        one whose activation follows its excitation)."""
+        if self.follows_excitation:
+            return min(max(float(d.ctrl[self.actuator]), 0.0), 1.0)
         return 1.0 if self.activation_adr < 0 else float(d.act[self.activation_adr])
 
     def force_N(self, d: mujoco.MjData) -> float:
@@ -486,9 +543,11 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         ecc, F, X = values["eccentric_force_ratio"], values["force_scale_N"], values["length_scale_m"]
         family, fpmax, lmin, lmax, fvmax = (values[f] for f in ("curve_family", "fpmax", "lmin", "lmax", "fvmax"))
         implicit = values["implicit"] == 1.0
-        updates = {code: name for name, code in ACTIVATION_UPDATES.items()}
+        updates = {code: name for name, code in _ACTIVATION_CODES.items()}
         _check(values["activation_update"] in updates, numeric_name,
-               f"activation_update code {values['activation_update']!r} is not one of {ACTIVATION_UPDATES}")
+               f"activation_update code {values['activation_update']!r} is not one of {_ACTIVATION_CODES}")
+        _check(not (activation and values["activation_update"] == ACTIVATION_EXCITATION), numeric_name,
+               "activation_update 'excitation' (A = u) excludes activation time constants")
         activation_update = updates[values["activation_update"]]
         names = {code: name for name, code in FAMILY_CODES.items()}
         _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")
@@ -514,7 +573,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"and an affine bias")
         # MuJoCo's own SE force, and the constants the callback reads, must both match the record.
         expected = kernel_constants(params, heat_model, length_ref, activation, shape or offset, lopt, ecc, F, X,
-                                    family, fpmax, lmin, lmax, fvmax, implicit, ACTIVATION_UPDATES[activation_update])
+                                    family, fpmax, lmin, lmax, fvmax, implicit, _ACTIVATION_CODES[activation_update])
         _check(bool(model.actuator_actearly[k]) == implicit, numeric_name,
                f"actuator {name!r} has actearly = {bool(model.actuator_actearly[k])}, but its numeric says "
                f"implicit = {implicit} (actearly is on exactly for the backward-Euler update)")

@@ -56,6 +56,7 @@ from hill_mj.curves import MUJOCO_FIBER_DAMPING
 from hill_mj.energetics import UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
+    ACTIVATION_EXCITATION,
     FAMILY_MUJOCO,
     HEAT_LINEAR,
     HEAT_VELOCITY_DEPENDENT,
@@ -532,6 +533,9 @@ def _hill_kernel(
             da = (activation_after(u, a_raw, g[3], g[4], dt) - a_raw) / dt
         act_dot[world, first] = da
         A = Ac
+    elif bp[9] == wp.static(ACTIVATION_EXCITATION):  # no activation dynamics: A = u
+        u = _clip01(ctrl[world, actuator_ctrladr[i]])
+        A = u
     L = actuator_length[world, i]
     e = L * k[7] - k[5]
     lengthening = actuator_velocity[world, i] * k[7]
@@ -731,10 +735,13 @@ def forces_N(model: mujoco.MjModel, d_warp) -> np.ndarray:
 
 
 def activations(model: mujoco.MjModel, d_warp) -> np.ndarray:
-    """Activations A in [0, 1], nworld x muscles (1 for a muscle without activation dynamics)."""
+    """Activations A in [0, 1], nworld x muscles (1 for a muscle without activation dynamics, the
+    clipped ctrl for one whose activation follows its excitation)."""
     table = _table(model)
     act = d_warp.act.numpy()
+    ctrl = d_warp.ctrl.numpy()
     return np.stack([act[:, mu.activation_adr].astype(float) if mu.activation_adr >= 0
+                     else np.clip(ctrl[:, mu.actuator].astype(float), 0.0, 1.0) if mu.follows_excitation
                      else np.ones(act.shape[0]) for mu in table], axis=1)
 
 
