@@ -67,7 +67,8 @@ from hill_mj._io import atomic_open
 from hill_mj.curves import MuJoCoCurves, mujoco_passive
 from hill_mj.defaults import CURVES, DEFAULT_CURVES  # the curve families and the default
 from hill_mj.attach import DEFAULT_TENDON_STRAIN, attach_muscle, tendon_lengths_at_reset
-from hill_mj.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles, relax
+from hill_mj.equilibrium import equilibrate
+from hill_mj.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles
 from hill_mj.params import Activation, ParameterError
 
 __all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData", "Conversion", "CURVES",
@@ -255,6 +256,7 @@ def convert_muscles(
     tendon_fraction: float = DEFAULT_TENDON_FRACTION,
     skip_unconvertible: bool = False,
     curves: str = DEFAULT_CURVES,
+    initial_activation: float | None = None,
 ) -> Conversion:
     """Replace the MuJoCo muscles of ``spec`` (all, or those named in ``only``) with Hill MTUs, in place.
 
@@ -274,10 +276,17 @@ def convert_muscles(
             RuntimeWarning naming it and the cause, instead of raising.
         curves: ``"mujoco"`` (default: MuJoCo's force–length, force–velocity and passive curves)
             or ``"hill"`` (Hill's hyperbola, MuJoCo's passive element), see the module docstring.
+        initial_activation: None (default): each muscle's reset state is its rest at the initial pose
+            (its equilibrium at activation 0, the native muscle's activation after ``mj_resetData``).
+            A value in [0, 1]: its equilibrium at that activation there
+            (:func:`hill_mj.attach.attach_muscle`'s ``initial_activation``), for a start with the
+            activation set to it (act A and ctrl; ``mj_resetData`` zeroes A), free of the force
+            transient of a fibre starting at its rest length while active.
 
     Every fallback taken and every muscle skipped is a RuntimeWarning of one line, naming the muscle.
     Keyframes keep their ctrl (the actuators keep their order); their act is rebuilt, each Hill
-    muscle at rest in the keyframe's pose (:func:`hill_mj.relax`), other actuators' act kept.
+    muscle in equilibrium (:func:`hill_mj.equilibrate`) in the keyframe's pose at the keyframe's
+    activation of the native muscle (its act; 0 if the keyframe has none), other actuators' act kept.
 
     Returns a :class:`Conversion` (a list of the added muscles, with what was skipped and why).
 
@@ -325,6 +334,7 @@ def convert_muscles(
                 force_length=force_length,
                 tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu, offset),
                 activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
+                initial_activation=initial_activation,
             ))
         except (ParameterError, ModelError) as exc:
             if not skip_unconvertible:
@@ -420,22 +430,33 @@ def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: in
 
 
 def _rebuild_keyframes(model: mujoco.MjModel, old_keys, old_act: dict[str, tuple[int, int]]) -> None:
-    """Each keyframe's act for the converted ``model``: Hill muscles at rest in the keyframe's
-    pose, the other actuators' act as it was."""
+    """Each keyframe's act for the converted ``model``: Hill muscles in equilibrium in the keyframe's
+    pose at the native muscle's activation in the keyframe (its one act, clipped to [0, 1]; 0 without
+    one), the other actuators' act as it was."""
     if not old_keys:
         return
     data = mujoco.MjData(model)
-    hill = {mu.name for mu in muscles(model)}
+    table = muscles(model)
+    hill = {mu.name: mu for mu in table}
     for key, act in old_keys:
         new = np.zeros(model.na)
         for i in range(model.nu):
             name = model.actuator(i).name
             adr, num = int(model.actuator_actadr[i]), int(model.actuator_actnum[i])
-            if name not in hill and num and len(act) and name in old_act and old_act[name][1] == num:
-                new[adr:adr + num] = act[old_act[name][0]:old_act[name][0] + num]
+            old = old_act.get(name)
+            if name in hill:
+                mu = hill[name]
+                if mu.activation_adr >= 0 and len(act) and old is not None and old[1] == 1:
+                    new[mu.activation_adr] = min(max(float(act[old[0]]), 0.0), 1.0)
+            elif num and len(act) and old is not None and old[1] == num:
+                new[adr:adr + num] = act[old[0]:old[0] + num]
         data.qpos[:] = key.qpos if len(key.qpos) else model.qpos0
         data.act[:] = new
-        relax(model, data)
+        data.ctrl[:] = key.ctrl if len(key.ctrl) else 0.0  # an activation that follows its excitation reads it
+        try:
+            equilibrate(model, data)
+        except ModelError as exc:
+            raise ModelError(f"convert_muscles: keyframe {key.name!r}: {exc}") from None
         key.act = data.act.copy()
 
 

@@ -159,7 +159,7 @@ BAD = [
     (dict(tendon_strain=3.0), ParameterError, r"the tendon would stretch by .* at least the whole fibre length"),
     (dict(tendon_strain=0.04, se_stiffness_N_m=1e4), ParameterError, r"give at most one of tendon_strain and se_stiffness_N_m"),
     (dict(fiber="gastroc"), ParameterError, r"unknown fiber preset 'gastroc'"),
-    (dict(activation="slow"), ParameterError, r"activation = 'slow': use 'fiber', an Activation, or None"),
+    (dict(activation="slow"), ParameterError, r"activation = 'slow': use 'fiber', an Activation, 'excitation' or None"),
 ]
 
 
