@@ -229,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tendon-fraction", type=float, default=None, metavar="F",
                    help="tendon slack length / tendon length at the initial pose, for muscles whose MuJoCo "
                         "lengthrange and range leave no tendon (default: 0.5)")
+    p.add_argument("--initial-activation", type=float, default=None, metavar="A",
+                   help="start each muscle in equilibrium at activation A in [0, 1] at the initial pose (its fibre "
+                        "and tendon forces balanced; set act and ctrl to A after a reset); default: at rest")
     p.add_argument("--skip-unconvertible", action="store_true",
                    help="leave every muscle that cannot be converted (on a joint or site, gear not 1, "
                         "refused for its sizes) as a MuJoCo muscle, one line per muscle saying why")
@@ -373,7 +376,8 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
     # stderr through main()'s handler, with or without --quiet.
     conversion = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length,
                                  tendon_strain=args.tendon_strain, tendon_fraction=fraction,
-                                 skip_unconvertible=args.skip_unconvertible, curves=args.curves)
+                                 skip_unconvertible=args.skip_unconvertible, curves=args.curves,
+                                 initial_activation=args.initial_activation)
     if not conversion:
         raise ModelError(f"{args.source!r} has no MuJoCo muscle to convert (nothing written)")
     if conversion.diverging and not args.allow_unstable:

@@ -298,6 +298,9 @@ def convert_muscles(
                              f"{', '.join(repr(c) for c in CURVES)}")
     if not (isinstance(tendon_fraction, (int, float)) and 0 < tendon_fraction < 1):
         raise ParameterError(f"convert_muscles: tendon_fraction = {tendon_fraction!r}: must be between 0 and 1")
+    if initial_activation is not None and (isinstance(initial_activation, bool) or not isinstance(
+            initial_activation, (int, float)) or not 0 <= initial_activation <= 1):
+        raise ParameterError(f"convert_muscles: initial_activation = {initial_activation!r}: must be None or in [0, 1]")
     if tendon_strain is not None and not (isinstance(tendon_strain, (int, float)) and 0 < tendon_strain < math.inf):
         raise ParameterError(f"convert_muscles: tendon_strain = {tendon_strain!r}: must be positive and finite")
     try:

@@ -328,3 +328,24 @@ def test_balance_shortening_is_the_same_root_as_equilibrium_shortening():
 
     law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
     assert balance_shortening(law, 1.02 - mu.length_ref_L0, 0.0, 0.4) == equilibrium_shortening(m, mu, 1.02, 0.4)
+
+
+def test_hill_mj_convert_initial_activation(tmp_path):
+    import io
+
+    from hill_mj.cli import main
+
+    source = tmp_path / "arm.xml"
+    source.write_text(ARM)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["convert", str(source), str(tmp_path / "bad.xml"), "--initial-activation", "1.5"], output=out,
+                errors=err) == 2
+    assert "initial_activation = 1.5: must be None or in [0, 1]" in err.getvalue()
+    assert not (tmp_path / "bad.xml").exists()
+    code = main(["convert", str(source), str(tmp_path / "arm_hill.xml"), "--initial-activation", "0.5", "--quiet"],
+                output=out, errors=err)
+    assert code == 0, err.getvalue()
+    m = hill_mj.load(tmp_path / "arm_hill.xml", install=False)
+    forces, F0 = _locked_forces(m, 0.5, 5)
+    assert np.all(np.max(np.abs(np.diff(forces, axis=0)), axis=0) / F0 < TRANSIENT_TOL_F0)
+    np.testing.assert_array_equal(forces[0], _locked_forces(_converted(0.5), 0.5, 1)[0][0])  # the file is the model

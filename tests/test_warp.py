@@ -89,6 +89,10 @@ FEATURES = {
              heat_model=energetics.Umberger2003(0.5, 1.5, use_bhargava_recruitment_model=False,
                                                 enforce_minimum_heat_rate_per_muscle=False,
                                                 include_negative_mechanical_work=False)), "soleus"),
+    # No activation dynamics, the activation equal to the (random) excitation: A = ctrl, not 1.
+    "hill_activation_is_excitation": (dict(activation=hill_mj.EXCITATION, force_length_shape=0.45), "edl"),
+    "mujoco_activation_is_excitation": (dict(curves="mujoco", implicit=True, activation=hill_mj.EXCITATION,
+                                             heat_model=energetics.umberger2003("edl")), "edl"),
 }
 
 
