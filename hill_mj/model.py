@@ -109,7 +109,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
     "curve_family", "fpmax", "lmin", "lmax", "fvmax",  # hill_mj.curves; fpmax 0: no passive element
     "implicit",  # 1: backward-Euler update (actearly), 0: explicit
-    "activation_update",  # ACTIVATION_UPDATES code
+    "activation_update",  # ACTIVATION_UPDATES code, or ACTIVATION_EXCITATION (A = u, no dynamics)
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
 )
@@ -632,7 +632,8 @@ def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = 
     rest in the model's initial pose (``mj_resetData`` restores that); call this after posing a
     model elsewhere (``qpos``), before stepping, or the first step meets an SE stretched or slack
     by the change in tendon length. The heat stays as it was. Positions are brought up to date
-    first (``mj_fwdPosition``).
+    first (``mj_fwdPosition``). This rest is the equilibrium at activation 0; for one at any
+    activation (or with the MTU moving), :func:`hill_mj.equilibrate`.
     """
     table = muscles(model)
     if names is not None:
