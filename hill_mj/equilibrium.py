@@ -116,6 +116,10 @@ def equilibrate(model: mujoco.MjModel, data: mujoco.MjData, muscles: list[str] |
     first (``mj_fwdPosition``, ``mj_fwdVelocity``). Nothing is written unless every muscle has an
     equilibrium (else a ModelError naming it).
 
+    With ``moving``, an explicit muscle's next act_dot of s is the MTU's shortening velocity; a
+    backward-Euler one's is the CE velocity at the end of its step, which differs by the change of
+    the law over that step (0 for a static pose).
+
     :func:`hill_mj.relax` is the same at activation 0.
     """
     table = _muscles(model)
