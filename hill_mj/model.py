@@ -14,8 +14,9 @@ numeric:
       has shortened, like every velocity here).
 
     Its ctrl is the excitation u in [0, 1] (yours to set, as for a MuJoCo muscle; unused
-    without activation dynamics unless the activation follows it). MuJoCo integrates ``act`` from the ``act_dot`` that hill_mj's
-    ``mjcb_act_dyn`` callback writes (:mod:`hill_mj.actuator`): dA/dt, dH/dt and ds/dt = v_ce.
+    without activation dynamics unless the activation follows it). MuJoCo integrates ``act``
+    from the ``act_dot`` that hill_mj's ``mjcb_act_dyn`` callback writes (:mod:`hill_mj.actuator`):
+    dA/dt, dH/dt and ds/dt = v_ce.
 
     MuJoCo itself computes the SE force from the last act, s: with the fixed gain -alpha F and
     the affine bias (alpha F L_ref, -alpha F / X, 0) the actuator force is
@@ -44,7 +45,8 @@ muscle of any model by itself, with no lookup and no cache:
               fpmax, lmin, lmax: :mod:`hill_mj.curves`)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
-              0: MuJoCo's own Euler step of it (or, actdim 2, A = 1), 2 (actdim 2): A = u, no dynamics; the heat model, :data:`HEAT_LINEAR` etc.:
+              0: MuJoCo's own Euler step of it; actdim 2 with code 0 or 1: A = 1; 2 (actdim 2): A = u;
+              the heat model, :data:`HEAT_LINEAR` etc.:
               code 0: h, c; code 1: h, c0, x1 = c1/Vmax; code 2, Umberger 2003: h = its option
               bits (:data:`hill_mj.energetics.UMBERGER_OPTIONS`, 31 = all, OpenSim's defaults),
               c = 0, x1 = r, x2 = S, x3 = density/1000 (W/kg to the model's unit))
