@@ -213,6 +213,32 @@ def test_attach_initial_activation_zero_is_todays_rest_and_none_changes_nothing(
     assert mu0.length_ref_L0 == pytest.approx(mu.length_ref_L0, rel=1e-12)
 
 
+@pytest.mark.parametrize("curves", ["mujoco", "hill"])
+def test_an_always_on_attached_muscle_started_at_full_activation_holds_its_force_from_reset(curves):
+    # activation=None: A = 1 from reset on, so initial_activation=1 makes mj_resetData's state itself the
+    # equilibrium; the default (at rest) starts the isometric rise instead.
+    def run(**extra):
+        spec = mujoco.MjSpec.from_string(ARM)
+        for key in ("biceps", "triceps"):
+            spec.delete(spec.actuator(key))
+        hill_mj.attach_muscle(spec, name="m", tendon="flexor", max_force_N=300.0, optimal_length_m=0.08,
+                              tendon_slack_length_m=0.2, curves=curves, mujoco_curves=MuJoCoCurves(),
+                              activation=None, force_length=curves == "hill", **extra)
+        m = spec.compile()
+        forces, F0 = _locked_forces(m, None, 10)
+        return forces[:, 0], F0[0], hill_mj.muscle(m, "m"), m
+
+    rest, F0, _, _ = run()
+    held, _, mu, m = run(initial_activation=1.0)
+    assert np.max(np.abs(np.diff(held))) / F0 < TRANSIENT_TOL_F0
+    assert np.max(np.abs(np.diff(rest))) / F0 > 1e-2
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    lce = mu.ce_length(d)
+    assert d.act[mu.ce_adr] == 0.0 and held[0] == pytest.approx(
+        _closed_form_stress(mu, lce, 1.0) * mu.force_scale_N, abs=FORCE_TOL_P0 * F0)
+
+
 def _converted(initial_activation):
     spec = mujoco.MjSpec.from_string(ARM)
     hill_mj.convert_muscles(spec, initial_activation=initial_activation)
@@ -220,13 +246,14 @@ def _converted(initial_activation):
 
 
 def _locked_forces(m, A, steps):
-    """Muscle forces, N, over ``steps`` steps from the reset state with act A and ctrl set to A and the
-    elbow held at its initial pose (so any change of force is the muscles' own transient)."""
+    """Muscle forces, N, over ``steps`` steps from the reset state with act A and ctrl set to A (None:
+    as reset) and the elbow held at its initial pose (so any change of force is the muscles' own transient)."""
     d = mujoco.MjData(m)
     table = hill_mj.muscles(m)
     for mu in table:
-        d.act[mu.activation_adr] = A
-        d.ctrl[mu.actuator] = A
+        if A is not None:
+            d.act[mu.activation_adr] = A
+            d.ctrl[mu.actuator] = A
     out = []
     with hill_mj.installed(on_fault="ignore"):
         for _ in range(steps):
