@@ -40,13 +40,14 @@ else:
     hill_mj.convert_muscles(spec)
     m = spec.compile()
 import numpy as np
-states = np.load(sys.argv[5])  # the native model's qpos, qvel before each step
+with np.load(sys.argv[5]) as states:  # the native model's qpos, qvel before each step, read once
+    qpos, qvel = states["qpos"], states["qvel"]
 d = mujoco.MjData(m)
 d.ctrl[:] = ctrl
 with hill_mj.installed():
     for k in range(steps):
-        d.qpos[:] = states["qpos"][k]
-        d.qvel[:] = states["qvel"][k]
+        d.qpos[:] = qpos[k]
+        d.qvel[:] = qvel[k]
         mujoco.mj_step(m, d)
 print(m.nu)
 """
