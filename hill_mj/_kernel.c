@@ -31,7 +31,29 @@
 #define HEAT_LINEAR 0.0
 #define HEAT_VELOCITY_DEPENDENT 1.0
 #define HEAT_UMBERGER 2.0
+#define FAMILY_HILL 0.0
 #define FAMILY_MUJOCO 1.0
+#define FAMILY_DEGROOTE 2.0 /* hill_mj.curves.FAMILY_CODES["degroote2016"] */
+/* hill_mj.curves.DEGROOTE_*: De Groote et al. 2016 as OpenSim's DeGrooteFregly2016Muscle has them */
+#define DG_B11 0.8150671134243542
+#define DG_B21 1.055033428970575
+#define DG_B31 0.162384573599574
+#define DG_B41 0.063303448465465
+#define DG_B12 0.433004984392647
+#define DG_B22 0.716775413397760
+#define DG_B32 -0.029947116970696
+#define DG_B42 0.200356847296188
+#define DG_B13 0.1
+#define DG_B23 1.0
+#define DG_B33 0.353553390593274
+#define DG_B43 0.0
+#define DG_D1 -0.3211346127989808
+#define DG_D2 -8.149
+#define DG_D3 -0.374
+#define DG_D4 0.8825327733249912
+#define DG_KPE 4.0
+#define DG_MIN_FIBER_LENGTH 0.2
+#define DG_NEWTON_STEPS 60 /* hill_mj.curves.DEGROOTE_NEWTON_STEPS */
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
 #define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
 #define SECANT_TRUST 0.02         /* hill_mj.actuator.SECANT_TRUST */
@@ -93,6 +115,40 @@ static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta) {
   return (f - q * fvmax) / beta;
 }
 
+/* hill_mj.actuator._degroote_force_length: De Groote's active force-length curve, 1/width given. */
+static mjtNum degroote_force_length(mjtNum x, mjtNum inv_width) {
+  const mjtNum y = (x - 1.0) * inv_width + 1.0;
+  const mjtNum t1 = (y - DG_B21) / (DG_B31 + DG_B41 * y);
+  const mjtNum t2 = (y - DG_B22) / (DG_B32 + DG_B42 * y);
+  const mjtNum t3 = (y - DG_B23) / (DG_B33 + DG_B43 * y);
+  return DG_B11 * exp(-0.5 * t1 * t1) + DG_B12 * exp(-0.5 * t2 * t2) + DG_B13 * exp(-0.5 * t3 * t3);
+}
+
+/* hill_mj.actuator._degroote_velocity: V with q FV(V) + beta V = f, c2 = beta / |d2|. */
+static mjtNum degroote_velocity(mjtNum f, mjtNum q, mjtNum c2) {
+  const mjtNum c1 = q * -DG_D1;
+  const mjtNum R = f - q * DG_D4 - c2 * DG_D3;
+  const mjtNum a = R > 0.0 ? R : -R;
+  mjtNum w;
+  if (c2 == 0.0) {
+    if (c1 == 0.0) return f > 0.0 ? INFINITY : (f < 0.0 ? -INFINITY : 0.0);
+    w = a / c1;
+  } else if (c1 == 0.0) {
+    w = asinh(a / c2);
+  } else {
+    w = a / c1;
+    const mjtNum w2 = asinh(a / c2);
+    if (w2 < w) w = w2;
+    for (int it = 0; it < DG_NEWTON_STEPS; it++) {
+      const mjtNum step = (c1 * w + c2 * sinh(w) - a) / (c1 + c2 * cosh(w));
+      w = w - step;
+      if (step <= 1e-15 * w) break;
+    }
+  }
+  if (R < 0.0) w = -w;
+  return (sinh(w) + DG_D3) / -DG_D2;
+}
+
 /* ---- Umberger 2003 with OpenSim's options: hill_mj.actuator.fibre_state and umberger_heat ---- */
 #define UMBERGER_FIBER_LENGTH 1    /* hill_mj.energetics.UMBERGER_OPTIONS, the bits of biasprm[3] */
 #define UMBERGER_RECRUITMENT 2
@@ -109,6 +165,10 @@ static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
     length = (k->lce_ref - x) * k->inv_lopt + k->shape; /* shape: the curves' length_offset */
     fl = mujoco_force_length(length, k);
     P = P - k->P0 * k->fpmax * mujoco_passive(length, k);
+  } else if (k->family == FAMILY_DEGROOTE) {
+    length = (k->lce_ref - x) * k->inv_lopt;
+    fl = degroote_force_length(length, k->i3);
+    P = P - k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
   } else {
     length = (k->lce_ref - x) / k->lopt;
     if (k->shape > 0.0) {
@@ -173,6 +233,11 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
     const mjtNum q = A * mujoco_force_length(xl, k);
     const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
     v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING) * k->vmax;
+  } else if (k->family == FAMILY_DEGROOTE) { /* fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2| */
+    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
+    const mjtNum q = A * degroote_force_length(xl, k->i3);
+    const mjtNum f = P * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
+    v = -degroote_velocity(f, q, k->y) * k->vmax;
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
@@ -323,7 +388,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, plateau, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax */
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
   const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
-  if (n == 2 && !m->actuator_actearly[i] && g[6] != FAMILY_MUJOCO && g[7] == 0.0 && k[8] == 0.0 && g[1] == 0.0 &&
+  if (n == 2 && !m->actuator_actearly[i] && g[6] == FAMILY_HILL && g[7] == 0.0 && k[8] == 0.0 && g[1] == 0.0 &&
       hp[2] == HEAT_LINEAR) { /* the slider rig's plain muscle (hill_mj.actuator.act_dyn's `plain`) */
     const mjtNum* act = d->act + first;
     mjtNum* dot = d->act_dot + first;
@@ -336,7 +401,18 @@ static void hill(const mjModel* m, mjData* d, int i) {
     return;
   }
   Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
-  if (law.family == FAMILY_MUJOCO || law.fpmax > 0.0) { /* hill_mj.actuator.curve_constants */
+  if (law.family == FAMILY_DEGROOTE) { /* hill_mj.actuator.curve_constants, the degroote2016 family */
+    law.vmax = law.b * law.P0 / law.a;
+    law.inv_lopt = 1.0 / law.lopt;
+    law.inv_P0 = 1.0 / law.P0;
+    const mjtNum offset = exp(DG_KPE * (DG_MIN_FIBER_LENGTH - 1.0) / law.fpmax);
+    law.fa = DG_KPE / law.fpmax;
+    law.fc = offset;
+    law.i1 = 1.0 / (exp(DG_KPE) - offset);
+    law.i3 = 1.0 / law.lmin;
+    law.y = law.lmax / -DG_D2;
+    law.inv_y = 0.0;
+  } else if (law.family == FAMILY_MUJOCO || law.fpmax > 0.0) { /* hill_mj.actuator.curve_constants */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;
     law.inv_P0 = 1.0 / law.P0;

@@ -39,9 +39,10 @@ from typing import Callable, Iterator
 
 import mujoco
 
-from hill_mj.curves import MUJOCO_FIBER_DAMPING
+from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
+                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, MUJOCO_FIBER_DAMPING)
 from hill_mj import plugin
-from hill_mj.model import ACTIVATION_EXACT, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
+from hill_mj.model import ACTIVATION_EXACT, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
@@ -93,7 +94,7 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         plain = (mu.activation is None and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
                  and fpmax == 0.0 and not implicit)
         law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-               *curve_constants(P0, a, b, lopt, lmin, lmax, ecc))
+               *curve_constants(P0, a, b, lopt, lmin, lmax, ecc, family, fpmax))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
                     law))
@@ -171,11 +172,20 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     return 1.0
 
 
-def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float) -> tuple:
+def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float,
+                    family: float = FAMILY_MUJOCO, fpmax: float = 0.0) -> tuple:
     """What the velocity law needs besides the slots, computed once: vmax = b P0 / a, 1/Lopt, 1/P0,
     the force-length curve's joints (lmin + 1)/2 and (1 + lmax)/2 with 2/(1 - lmin) and
     2/(lmax - 1) (the reciprocal half-widths of its pieces), and y = fvmax - 1 with 1/y (0 if y = 0:
-    MuJoCo's curve is then flat for lengthening). The compiled kernel computes the same, per call."""
+    MuJoCo's curve is then flat for lengthening). The compiled kernel computes the same, per call.
+
+    For the degroote2016 family (fpmax = e0, lmin = width scale w, lmax = damping beta) the four
+    joint slots hold kPE/e0, the passive curve's offset exp(kPE (0.2 - 1)/e0), 1/(exp(kPE) - offset)
+    and 1/w, and y, 1/y hold beta/|d2| and 0."""
+    if family == FAMILY_DEGROOTE:
+        offset = math.exp(DEGROOTE_KPE * (DEGROOTE_MIN_FIBER_LENGTH - 1.0) / fpmax)
+        return (b * P0 / a, 1.0 / lopt, 1.0 / P0, DEGROOTE_KPE / fpmax, offset,
+                1.0 / (math.exp(DEGROOTE_KPE) - offset), 1.0 / lmin, lmax / -DEGROOTE_D2, 0.0)
     y = fvmax - 1.0
     return (b * P0 / a, 1.0 / lopt, 1.0 / P0, 0.5 * (lmin + 1.0), 0.5 * (1.0 + lmax),
             2.0 / (1.0 - lmin) if lmin < 1.0 else 0.0, 2.0 / (lmax - 1.0) if lmax > 1.0 else 0.0,
@@ -196,6 +206,11 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
         f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
         v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
+    elif family == FAMILY_DEGROOTE:  # fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2|
+        xl = (lce_ref - x) * inv_lopt
+        q = A * _degroote_force_length(xl, i3)
+        f = P * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
+        v = -_degroote_velocity(f, q, y) * vmax
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
@@ -424,6 +439,44 @@ def _mujoco_velocity(f: float, q: float, fvmax: float, beta: float, y: float, in
     return (f - q * fvmax) / beta
 
 
+def _degroote_force_length(x: float, inv_width: float) -> float:
+    """hill_mj.curves.degroote_force_length, one value, with 1/active_force_width_scale given."""
+    y = (x - 1.0) * inv_width + 1.0
+    t1 = (y - _B21) / (_B31 + _B41 * y)
+    t2 = (y - _B22) / (_B32 + _B42 * y)
+    t3 = (y - _B23) / (_B33 + _B43 * y)
+    return _B11 * math.exp(-0.5 * t1 * t1) + _B12 * math.exp(-0.5 * t2 * t2) + _B13 * math.exp(-0.5 * t3 * t3)
+
+
+(_B11, _B21, _B31, _B41), (_B12, _B22, _B32, _B42), (_B13, _B23, _B33, _B43) = DEGROOTE_ACTIVE_FL
+
+
+def _degroote_velocity(f: float, q: float, c2: float) -> float:
+    """hill_mj.curves.degroote_velocity with c2 = fiber_damping / |d2| given."""
+    c1 = q * -DEGROOTE_D1
+    R = f - q * DEGROOTE_D4 - c2 * DEGROOTE_D3
+    a = R if R > 0.0 else -R
+    if c2 == 0.0:
+        if c1 == 0.0:
+            return math.inf if f > 0.0 else (-math.inf if f < 0.0 else 0.0)
+        w = a / c1
+    elif c1 == 0.0:
+        w = math.asinh(a / c2)
+    else:
+        w = a / c1
+        w2 = math.asinh(a / c2)
+        if w2 < w:
+            w = w2
+        for _ in range(DEGROOTE_NEWTON_STEPS):
+            step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
+            w = w - step
+            if step <= 1e-15 * w:
+                break
+    if R < 0.0:
+        w = -w
+    return (math.sinh(w) + DEGROOTE_D3) / -DEGROOTE_D2
+
+
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     """Write the act_dot of every Hill muscle of ``m`` for the state in ``d`` (as MuJoCo's calls
     to :func:`act_dyn` would, without running the rest of the dynamics)."""
@@ -472,6 +525,10 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
         length = (lce_ref - x) * inv_lopt + shape
         fl = _mujoco_force_length(length, lmin, lmax, fa, fc, i1, i3)
         P = P - P0 * fpmax * _mujoco_passive(length, fc, i3)
+    elif family == FAMILY_DEGROOTE:
+        length = (lce_ref - x) * inv_lopt
+        fl = _degroote_force_length(length, i3)
+        P = P - P0 * ((math.exp(fa * (length - 1.0)) - fc) * i1)
     else:
         length = (lce_ref - x) / lopt
         fl = 1.0

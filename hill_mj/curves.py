@@ -35,7 +35,32 @@ estimate of it. With x = Lce/Lopt and V = -v_ce / (vmax Lopt) (lengthening posit
     velocity V solves q FV(V) + beta V = (P - P0 FP)/P0 with q = A FL: piecewise a quadratic or a
     line, solved in closed form (:func:`mujoco_velocity`).
 
-Both families keep a parallel elastic (passive) element: MuJoCo's FP with its ``fpmax`` and
+``degroote2016`` (code 2): the analytic curves of De Groote, Kinney, Rao & Fregly (2016), with the
+constants and modifications of OpenSim's ``DeGrooteFregly2016Muscle`` (opensim-core,
+OpenSim/Actuators/DeGrooteFregly2016Muscle.h: b11 and d1, d4 adjusted so that FL(1) = 1, FV(-1) = 0
+and FV(0) = 1; the passive curve shifted to be 0 at the minimum fibre length 0.2 Lopt; the tendon
+curve's c2 = 1, c3 = 0.2 so that it is 0 at zero strain). With l = Lce/Lopt and V the normalised
+lengthening velocity (units of ``max_contraction_velocity`` Lopt/s, V = -v_ce / vmax):
+
+    P = P0 [A FL(l) FV(V) + FP(l) + beta V]                              (force balance, no pennation)
+    FL(l) = sum_i b1i exp(-0.5 (y - b2i)² / (b3i + b4i y)²),  y = (l - 1)/w + 1
+            (w: ``active_force_width_scale``; b_ji in :data:`DEGROOTE_ACTIVE_FL`)
+    FP(l) = (exp(kPE (l - 1)/e0) - exp(kPE (0.2 - 1)/e0)) / (exp(kPE) - exp(kPE (0.2 - 1)/e0)),
+            kPE = 4, e0 = ``passive_fiber_strain_at_one_norm_force`` (FP(1 + e0) = 1)
+    FV(V) = d1 log(d2 V + d3 + sqrt((d2 V + d3)² + 1)) + d4 = d1 asinh(d2 V + d3) + d4,
+            its inverse V = (sinh((FV - d4)/d1) - d3)/d2
+    FT(lT) = c1 exp(kT (lT - 1)) - c3, kT = log((1 + c3)/c1) / e_T,  lT = tendon length / slack length,
+            e_T = ``tendon_strain_at_one_norm_force`` (FT(1 + e_T) = 1)
+
+    beta is OpenSim's ``fiber_damping`` (0 by default in OpenSim 4.6). Given P, V solves
+    q FV(V) + beta V = P/P0 - FP with q = A FL: with w = -asinh(d2 V + d3) this is
+    q |d1| w + (beta/|d2|) sinh w = P/P0 - FP - q d4 + beta d3/|d2|, odd and increasing in w,
+    solved by Newton's method from an upper bound of |w| (:func:`degroote_velocity`); beta = 0 gives
+    the closed-form inverse. hill_mj's SE stays linear (MuJoCo's fixed gain and affine bias),
+    through FT's point (1 + e_T, 1): :func:`degroote_tendon_force` is the published curve, for
+    comparison, not used by the engines.
+
+Every family keeps a parallel elastic (passive) element: MuJoCo's FP with its ``fpmax`` and
 ``lmax`` (``fpmax = 0`` switches it off, the default for the ``hill`` family's slider rig).
 
 Adding a family: its velocity law here (equations and sources), the same arithmetic in
@@ -43,6 +68,8 @@ Adding a family: its velocity law here (equations and sources), the same arithme
 in the engine-agreement tests.
 
 References:
+    De Groote F, Kinney AL, Rao AV, Fregly BJ (2016) Ann Biomed Eng 44:2922–2936.
+    OpenSim DeGrooteFregly2016Muscle (opensim-core, OpenSim/Actuators/DeGrooteFregly2016Muscle.h).
     Hill AV (1938) Proc R Soc Lond B 126:136–195.
     Katz B (1939) J Physiol 96:45–64.
     Thelen DG (2003) J Biomech Eng 125:70–77.
@@ -64,6 +91,14 @@ from hill_mj.params import ParameterError
 __all__ = [
     "FAMILIES",
     "FAMILY_CODES",
+    "DeGrooteCurves",
+    "degroote_force_length",
+    "degroote_force_velocity",
+    "degroote_force_velocity_inverse",
+    "degroote_passive",
+    "degroote_tendon_force",
+    "degroote_velocity",
+    "DEGROOTE_SPEED_LIMIT",
     "MuJoCoCurves",
     "MUJOCO_FIBER_DAMPING",
     "mujoco_force_length",
@@ -74,7 +109,7 @@ __all__ = [
 ]
 
 #: Curve families by name, with the code stored in a Hill actuator's gainprm[6].
-FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0}
+FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0, "degroote2016": 2.0}
 FAMILIES = tuple(FAMILY_CODES)
 #: Fibre damping of the ``mujoco`` family, normalised force per normalised lengthening velocity
 #: (F0 per vmax Lopt/s): it makes a relaxed fibre's velocity well defined (Millard et al. 2013 use 0.1
@@ -192,16 +227,153 @@ def mujoco_velocity(f: float, q: float, fvmax: float, beta: float = MUJOCO_FIBER
 
 
 def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: float, alpha: float,
-                        curves: "MuJoCoCurves") -> float:
+                        curves: "MuJoCoCurves | DeGrooteCurves") -> float:
     """The stress P a relaxed fibre's passive element pulls against its SE at rest, in P0's units:
     the root of P = P0 fpmax FP(x), x = (Lce - P / alpha) / Lopt + length_offset, where Lce
     (``fibre_length_L0``) is the fibre length with the SE carrying nothing and alpha the SE's
     stiffness (stress per L0). The left side rises with P and the right falls, so the root is
-    unique, in [0, the passive stress at Lce]; 0 where the fibre is not stretched beyond its optimum."""
+    unique, in [0, the passive stress at Lce]; 0 where the fibre is not stretched beyond its optimum
+    (for MuJoCo's curves; De Groote's passive curve pulls from 0.2 Lopt on)."""
 
     def excess(P: float) -> float:
+        if isinstance(curves, DeGrooteCurves):  # FP < 0 below 0.2 Lopt: no pull there
+            x = (fibre_length_L0 - P / alpha) / optimal_length_L0
+            return P - P0 * float(degroote_passive(x, curves.passive_fiber_strain_at_one_norm_force))
         x = (fibre_length_L0 - P / alpha) / optimal_length_L0 + curves.length_offset
         return P - P0 * curves.fpmax * float(mujoco_passive(x, curves.lmax))
 
     top = -excess(0.0)
     return 0.0 if top <= 0.0 else float(brentq(excess, 0.0, top, xtol=1e-14, rtol=1e-15))
+
+
+# --- De Groote et al. 2016 (OpenSim's DeGrooteFregly2016Muscle) --------------------------------------
+
+#: The active force–length curve's Gaussian-like terms (b1i, b2i, b3i, b4i), i = 1, 2, 3: De Groote et
+#: al. (2016) supplement, with OpenSim's b11 (FL(1) = 1); dimensionless (l in Lopt).
+DEGROOTE_ACTIVE_FL = (
+    (0.8150671134243542, 1.055033428970575, 0.162384573599574, 0.063303448465465),
+    (0.433004984392647, 0.716775413397760, -0.029947116970696, 0.200356847296188),
+    (0.1, 1.0, 0.353553390593274, 0.0),  # b33 = 0.5 sqrt(0.5)
+)
+#: The force–velocity curve's d1..d4 (OpenSim's d1, d4: FV(-1) = 0, FV(0) = 1); V in max_contraction_velocity.
+DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4 = -0.3211346127989808, -8.149, -0.374, 0.8825327733249912
+#: The passive curve's exponential shape kPE and the fibre length, Lopt, at which it is 0.
+DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH = 4.0, 0.2
+#: The tendon curve's c1, c2, c3 (OpenSim's: FT(1) = 0).
+DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3 = 0.2, 1.0, 0.2
+#: The fastest a degroote2016 fibre shortens or lengthens, in max_contraction_velocity (as
+#: MUJOCO_SPEED_LIMIT for MuJoCo's curves: a relaxed, lightly damped fibre follows any path jump).
+DEGROOTE_SPEED_LIMIT = 1000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class DeGrooteCurves:
+    """The curve parameters of a ``degroote2016`` muscle, OpenSim's names and defaults
+    (DeGrooteFregly2016Muscle's properties).
+
+    Attributes:
+        max_contraction_velocity: vmax, optimal fibre lengths per second (OpenSim's default 10).
+        passive_fiber_strain_at_one_norm_force: e0, the fibre strain at which the passive force is F0
+            (dimensionless, default 0.6).
+        active_force_width_scale: w >= 1 widens the active force–length curve w-fold about l = 1
+            (dimensionless, default 1).
+        fiber_damping: beta, the fibre's linear damping, F0 per (vmax Lopt/s) (default 0, OpenSim 4.6's;
+            some older OpenSim versions had 0.01). Without it a relaxed fibre (A FL = 0) has no defined
+            velocity: it moves at DEGROOTE_SPEED_LIMIT until its passive force balances its tendon.
+        tendon_strain_at_one_norm_force: e_T, the tendon strain at F0 (default 0.049). hill_mj's
+            tendon is linear: :func:`hill_mj.attach_muscle` makes it pass through (e_T, F0) unless
+            given a tendon_strain; :func:`degroote_tendon_force` is the published curve.
+    """
+
+    max_contraction_velocity: float = 10.0
+    passive_fiber_strain_at_one_norm_force: float = 0.6
+    active_force_width_scale: float = 1.0
+    fiber_damping: float = 0.0
+    tendon_strain_at_one_norm_force: float = 0.049
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(f"DeGrooteCurves.{field.name} = {value!r} is not a finite number")
+            object.__setattr__(self, field.name, float(value))
+        for name, ok, allowed in (
+            ("max_contraction_velocity", self.max_contraction_velocity > 0, "positive (optimal fibre lengths/s)"),
+            ("passive_fiber_strain_at_one_norm_force", self.passive_fiber_strain_at_one_norm_force > 0, "positive"),
+            ("active_force_width_scale", self.active_force_width_scale >= 1, "at least 1 (OpenSim's range)"),
+            ("fiber_damping", self.fiber_damping >= 0, "zero or positive (F0 per vmax Lopt/s)"),
+            ("tendon_strain_at_one_norm_force", self.tendon_strain_at_one_norm_force > 0, "positive"),
+        ):
+            if not ok:
+                raise ParameterError(f"DeGrooteCurves.{name} = {getattr(self, name)!r} is not allowed: it must be "
+                                     f"{allowed}")
+
+
+def degroote_force_length(l: ArrayLike, active_force_width_scale: float = 1.0) -> np.ndarray:
+    """De Groote's active force–length multiplier FL at normalised fibre length l (Lopt)."""
+    y = (np.asarray(l, dtype=float) - 1.0) / active_force_width_scale + 1.0
+    return sum(b1 * np.exp(-0.5 * (y - b2) ** 2 / (b3 + b4 * y) ** 2) for b1, b2, b3, b4 in DEGROOTE_ACTIVE_FL)
+
+
+def degroote_passive(l: ArrayLike, passive_fiber_strain_at_one_norm_force: float = 0.6) -> np.ndarray:
+    """De Groote's passive force–length multiplier FP at normalised fibre length l (OpenSim's form:
+    0 at l = 0.2, 1 at l = 1 + e0, negative below 0.2)."""
+    e0 = passive_fiber_strain_at_one_norm_force
+    offset = math.exp(DEGROOTE_KPE * (DEGROOTE_MIN_FIBER_LENGTH - 1.0) / e0)
+    return (np.exp(DEGROOTE_KPE * (np.asarray(l, dtype=float) - 1.0) / e0) - offset) / (math.exp(DEGROOTE_KPE) - offset)
+
+
+def degroote_force_velocity(V: ArrayLike) -> np.ndarray:
+    """De Groote's force–velocity multiplier FV at normalised lengthening velocity V (vmax Lopt/s):
+    0 at V = -1, 1 at V = 0, increasing without bound (d1 asinh), about 1.79 at V = 1."""
+    t = DEGROOTE_D2 * np.asarray(V, dtype=float) + DEGROOTE_D3
+    return DEGROOTE_D1 * np.log(t + np.sqrt(t * t + 1.0)) + DEGROOTE_D4
+
+
+def degroote_force_velocity_inverse(fv: ArrayLike) -> np.ndarray:
+    """The inverse of :func:`degroote_force_velocity`: V = (sinh((FV - d4)/d1) - d3)/d2 (OpenSim's
+    corrected form; the supplement of De Groote et al. misses the -d3)."""
+    return (np.sinh((np.asarray(fv, dtype=float) - DEGROOTE_D4) / DEGROOTE_D1) - DEGROOTE_D3) / DEGROOTE_D2
+
+
+def degroote_tendon_force(normalized_tendon_length: ArrayLike, tendon_strain_at_one_norm_force: float = 0.049) -> np.ndarray:
+    """De Groote's tendon force–length multiplier FT at tendon length / slack length lT (OpenSim's c1,
+    c2, c3): 0 at lT = 1, 1 at lT = 1 + e_T, -c3 = -0.2 as lT falls (not clipped; hill_mj's own SE is
+    linear and tension-only)."""
+    kT = math.log((1.0 + DEGROOTE_C3) / DEGROOTE_C1) / (1.0 + tendon_strain_at_one_norm_force - DEGROOTE_C2)
+    return DEGROOTE_C1 * np.exp(kT * (np.asarray(normalized_tendon_length, dtype=float) - DEGROOTE_C2)) - DEGROOTE_C3
+
+
+def degroote_velocity(f: float, q: float, fiber_damping: float) -> float:
+    """The normalised lengthening velocity V with q FV(V) + beta V = f (q >= 0, beta = fiber_damping
+    >= 0), FV De Groote's: the scalar reference the engines reproduce (module docstring).
+
+    With w = -asinh(d2 V + d3) the equation is c1 w + c2 sinh w = R, c1 = q |d1|, c2 = beta/|d2|,
+    R = f - q d4 - c2 d3: the left side is odd, increasing, and convex for w > 0, so w = sign(R) w+
+    with w+ the root for |R|, which Newton's method reaches monotonically from the upper bound
+    min(|R|/c1, asinh(|R|/c2)). V = (sinh w + d3)/|d2|. With q = beta = 0 the velocity is not defined:
+    +/- inf (the engines cap it at DEGROOTE_SPEED_LIMIT), 0 for f = 0.
+    """
+    c1, c2 = q * -DEGROOTE_D1, fiber_damping / -DEGROOTE_D2
+    R = f - q * DEGROOTE_D4 - c2 * DEGROOTE_D3
+    a = R if R > 0.0 else -R
+    if c2 == 0.0:
+        if c1 == 0.0:
+            return math.inf if f > 0.0 else (-math.inf if f < 0.0 else 0.0)
+        w = a / c1
+    elif c1 == 0.0:
+        w = math.asinh(a / c2)
+    else:
+        w = min(a / c1, math.asinh(a / c2))
+        for _ in range(DEGROOTE_NEWTON_STEPS):
+            step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
+            w = w - step
+            if step <= 1e-15 * w:
+                break
+    if R < 0.0:
+        w = -w
+    return (math.sinh(w) + DEGROOTE_D3) / -DEGROOTE_D2
+
+
+#: The most Newton steps :func:`degroote_velocity` takes (it converges quadratically in 5-8).
+DEGROOTE_NEWTON_STEPS = 60

@@ -39,8 +39,12 @@ muscle of any model by itself, with no lookup and no cache:
               the hill family's Gaussian force-length shape, the mujoco family's length_offset)
     gainprm = [-alpha F, plateau, v_cap, tau_act, tau_deact, tau_yield, family, fpmax, lmin, lmax]
               (fixed gain reads [0]; plateau: the hill family's eccentric_force_ratio, the mujoco
-              family's fvmax; tau_yield: the mujoco family's activation smoothing width; family,
-              fpmax, lmin, lmax: :mod:`hill_mj.curves`)
+              family's fvmax, the degroote2016 family's largest active and damping force, F0, at its
+              speed limit (FV(DEGROOTE_SPEED_LIMIT) + beta DEGROOTE_SPEED_LIMIT: the health check's
+              bound); tau_yield: the mujoco family's activation smoothing width; family,
+              fpmax, lmin, lmax: :mod:`hill_mj.curves`; for the degroote2016 family (code 2) the
+              last three hold its passive_fiber_strain_at_one_norm_force, active_force_width_scale
+              and fiber_damping, and dynprm[8] is 0)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
               0: MuJoCo's own Euler step of it; the heat model, :data:`HEAT_LINEAR` etc.:
@@ -69,7 +73,9 @@ import mujoco
 import numpy as np
 
 from hill_mj.defaults import INTEGRATOR_NAMES
-from hill_mj.curves import FAMILY_CODES, MUJOCO_FIBER_DAMPING, MuJoCoCurves, passive_rest_stress
+from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
+                            MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves, degroote_force_velocity,
+                            passive_rest_stress)
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 
@@ -106,6 +112,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
     "curve_family", "fpmax", "lmin", "lmax", "fvmax",  # hill_mj.curves; fpmax 0: no passive element
+    # (degroote2016: fpmax, lmin, lmax hold e0, the width scale and the fibre damping; fvmax 0)
     "implicit",  # 1: backward-Euler update (actearly), 0: explicit
     "activation_update",  # ACTIVATION_UPDATES code
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
@@ -115,7 +122,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: the layout number is in the decimals).
 TAG = 1938.05
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
-FAMILY_HILL, FAMILY_MUJOCO = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"]
+FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
 #: exact solution of the same ODE over the step (excitation held), accurate at any time step.
 ACTIVATION_EULER, ACTIVATION_EXACT = 0.0, 1.0
@@ -170,10 +177,12 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
               force_length_shape, optimal_length]
     taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
     plateau = fvmax if family == FAMILY_MUJOCO else eccentric
-    capped = eccentric > 0 or fpmax > 0 or implicit or family == FAMILY_MUJOCO
-    limit = MUJOCO_SPEED_LIMIT if family == FAMILY_MUJOCO else ECCENTRIC_SPEED_LIMIT
+    if family == FAMILY_DEGROOTE:  # lmax: the fibre damping
+        plateau = float(degroote_force_velocity(DEGROOTE_SPEED_LIMIT)) + lmax * DEGROOTE_SPEED_LIMIT
+    capped = eccentric > 0 or fpmax > 0 or implicit or family != FAMILY_HILL
+    limit = {FAMILY_MUJOCO: MUJOCO_SPEED_LIMIT, FAMILY_DEGROOTE: DEGROOTE_SPEED_LIMIT}.get(family, ECCENTRIC_SPEED_LIMIT)
     vcap = limit * p.Vmax_L0_s if capped else 0.0
-    tau_y = YIELD_TIME_S if eccentric > 0 or fpmax > 0 else 0.0
+    tau_y = YIELD_TIME_S if family == FAMILY_HILL and (eccentric > 0 or fpmax > 0) else 0.0
     if family == FAMILY_MUJOCO:  # gainprm[5]: the activation's smoothing width (no yield floor there)
         tau_y = activation.smoothing_width if activation is not None else 0.0
     gainprm = [-alpha * F, plateau, vcap, *taus, tau_y, family, fpmax, lmin, lmax]
@@ -214,6 +223,7 @@ def add_muscle(
     mass_kg: float | None = None,
     curves: str = "hill",
     mujoco_curves: MuJoCoCurves | None = None,
+    degroote_curves: DeGrooteCurves | None = None,
     implicit: bool = False,
     activation_update: str = "euler",
     replace: bool = False,
@@ -248,8 +258,13 @@ def add_muscle(
             options above) or "mujoco" (MuJoCo's own force–length, force–velocity and passive
             curves, with ``mujoco_curves``; its vmax is ``params``' Vmax = b P0 / a, and the
             force-length and lengthening options above do not apply).
+            "degroote2016" (De Groote et al. 2016's curves as OpenSim has them, with
+            ``degroote_curves``; its vmax is ``params``' Vmax, which must equal
+            ``degroote_curves.max_contraction_velocity`` × Lopt if ``degroote_curves`` is given).
         mujoco_curves: the "mujoco" family's curves (default: MuJoCo's defaults); for the "hill"
             family, its ``fpmax`` and ``lmax`` give the passive element (None: no passive element).
+        degroote_curves: the "degroote2016" family's curves (:class:`hill_mj.curves.DeGrooteCurves`;
+            default OpenSim's defaults, with params' vmax).
         implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
             ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
             required for the "mujoco" family).
@@ -289,6 +304,11 @@ def add_muscle(
         raise ParameterError(f"{owner}: eccentric_force_ratio = {eccentric_force_ratio!r}: must be 0 (off) or above 1")
     if curves not in FAMILY_CODES:
         raise ParameterError(f"{owner}: curves = {curves!r}: choose one of {', '.join(FAMILY_CODES)}")
+    if degroote_curves is not None and not isinstance(degroote_curves, DeGrooteCurves):
+        raise TypeError(f"{owner}: degroote_curves must be a hill_mj.curves.DeGrooteCurves or None, "
+                        f"got {type(degroote_curves).__name__}")
+    if degroote_curves is not None and curves != "degroote2016":
+        raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
     if mujoco_curves is not None and not isinstance(mujoco_curves, MuJoCoCurves):
         raise TypeError(f"{owner}: mujoco_curves must be a hill_mj.curves.MuJoCoCurves or None, "
                         f"got {type(mujoco_curves).__name__}")
@@ -311,14 +331,34 @@ def add_muscle(
             raise ParameterError(f"{owner}: force_length_shape and eccentric_force_ratio belong to the 'hill' family; "
                                  f"the 'mujoco' family takes its curves from mujoco_curves")
         mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
+    if family == FAMILY_DEGROOTE:
+        if not implicit:
+            raise ParameterError(f"{owner}: curves = 'degroote2016' needs implicit=True (a relaxed fibre's damping "
+                                 f"alone sets its speed, too stiff for an explicit update)")
+        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
+            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
+                                 f"to curves='degroote2016'; it takes its curves from degroote_curves")
     offset = mujoco_curves.length_offset if family == FAMILY_MUJOCO else 0.0
     if family == FAMILY_HILL and mujoco_curves is not None and mujoco_curves.length_offset:
         raise ParameterError(f"{owner}: mujoco_curves.length_offset belongs to the 'mujoco' curves")
-    curve = (family, 0.0, 0.0, 0.0, 0.0) if mujoco_curves is None else (
-        family, mujoco_curves.fpmax, mujoco_curves.lmin if family == FAMILY_MUJOCO else 0.0, mujoco_curves.lmax,
-        mujoco_curves.fvmax if family == FAMILY_MUJOCO else 0.0)
     lopt = float(length_ref_L0 - params.Lse0_L0) if optimal_length_L0 is None else _positive(
         "optimal_length_L0", optimal_length_L0, "L0", owner)
+    if family == FAMILY_DEGROOTE:
+        vmax_lopt = params.Vmax_L0_s / lopt
+        if degroote_curves is not None and not math.isclose(degroote_curves.max_contraction_velocity, vmax_lopt,
+                                                            rel_tol=1e-9):
+            raise ParameterError(
+                f"{owner}: degroote_curves.max_contraction_velocity = {degroote_curves.max_contraction_velocity!r} "
+                f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
+                f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+        c = degroote_curves or DeGrooteCurves(max_contraction_velocity=vmax_lopt)
+        curve = (family, c.passive_fiber_strain_at_one_norm_force, c.active_force_width_scale, c.fiber_damping, 0.0)
+    elif mujoco_curves is None:
+        curve = (family, 0.0, 0.0, 0.0, 0.0)
+    else:
+        curve = (
+        family, mujoco_curves.fpmax, mujoco_curves.lmin if family == FAMILY_MUJOCO else 0.0, mujoco_curves.lmax,
+        mujoco_curves.fvmax if family == FAMILY_MUJOCO else 0.0)
     F = _positive("force_scale_N", force_scale_N, "N per mN/mm²", owner)
     X = _positive("length_scale_m", length_scale_m, "m per L0", owner)
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
@@ -380,6 +420,7 @@ class Muscle:
     ce_adr: int  # index in d.act (and d.act_dot) of the CE shortening s = Lce_ref - Lce
     heat_adr: int  # index in d.act of H
     activation_adr: int  # index in d.act of the activation A, else -1
+    degroote_curves: DeGrooteCurves | None = None  # the degroote2016 family's curves
 
     @property
     def max_force_N(self) -> float:
@@ -494,7 +535,15 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")
         curves = names[family]
         offset = values["length_offset"]
-        if family == FAMILY_MUJOCO:
+        degroote_curves = None
+        if family == FAMILY_DEGROOTE:
+            try:
+                degroote_curves = DeGrooteCurves(params.Vmax_L0_s / lopt, fpmax, lmin, lmax,
+                                                 params.P0_mN_mm2 / (params.alpha_mN_mm2_per_L0 * params.Lse0_L0))
+            except ParameterError as exc:
+                raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
+            mujoco_curves = None
+        elif family == FAMILY_MUJOCO:
             mujoco_curves = MuJoCoCurves(lmin=lmin, lmax=lmax, vmax_Lopt_s=params.Vmax_L0_s / lopt, fpmax=fpmax,
                                          fvmax=fvmax, length_offset=offset)
         elif fpmax > 0:
@@ -548,6 +597,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 ce_adr=first + actdim - 1,
                 heat_adr=first + actdim - 2,
                 activation_adr=first if activation else -1,
+                degroote_curves=degroote_curves,
             )
         )
     return tuple(found)
@@ -596,8 +646,8 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     Lce = Lce_ref - s (:mod:`hill_mj.curves`). The left side rises with s and the right falls, so
     the root is unique; without a passive element it is s = L_ref - L (the SE just taut)."""
     taut = mu.length_ref_L0 - length_L0
-    c = mu.mujoco_curves
-    if c is None or c.fpmax == 0.0:
+    c = mu.degroote_curves or mu.mujoco_curves
+    if c is None or (isinstance(c, MuJoCoCurves) and c.fpmax == 0.0):
         return taut
     # With the SE just taut (s = taut) the fibre is Lce_ref - taut long; carrying P it is P / alpha shorter.
     alpha = mu.params.alpha_mN_mm2_per_L0
@@ -620,6 +670,9 @@ def loop_rate_per_s(mu: Muscle) -> float:
     force, beyond 2/rate it diverges; the backward-Euler update (``implicit``) has no such limit.
     (Near P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
     p = mu.params
+    if mu.curves == "degroote2016":  # FV'(0) = d1 d2 / sqrt(1 + d3²)
+        slope = DEGROOTE_D1 * DEGROOTE_D2 / math.sqrt(1.0 + DEGROOTE_D3 * DEGROOTE_D3)
+        return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (slope + mu.degroote_curves.fiber_damping))
     if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)

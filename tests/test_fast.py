@@ -7,9 +7,9 @@ from mujoco import rollout
 
 import hill_mj
 from hill_mj import actuator, energetics, fast
-from hill_mj.curves import MuJoCoCurves
+from hill_mj.curves import DeGrooteCurves, MuJoCoCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
-from hill_mj.params import ACTIVATION_PRESETS
+from hill_mj.params import ACTIVATION_PRESETS, HillParams
 from conftest import slider_spec
 
 
@@ -129,6 +129,12 @@ FEATURES = {
     "hill-exact-activation": {"implicit": True, "activation_update": "exact"},
     "mujoco-exact-activation": {"curves": "mujoco", "implicit": True, "activation_update": "exact",
                                 "mujoco_curves": MuJoCoCurves(fvmax=1.4)},
+    "degroote2016": {"curves": "degroote2016", "implicit": True},  # OpenSim's defaults: no fibre damping
+    "degroote2016-damped-wide": {"curves": "degroote2016", "implicit": True, "activation_update": "exact",
+                                 "optimal_length_L0": 0.62,  # the fibre near 1.06 Lopt: on the passive curve
+                                 "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
+                                                                   passive_fiber_strain_at_one_norm_force=0.4,
+                                                                   active_force_width_scale=1.5, fiber_damping=0.01)},
 }
 
 
