@@ -39,6 +39,8 @@ import re
 import weakref
 from typing import Callable, Sequence
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -52,10 +54,12 @@ except ImportError as exc:  # pragma: no cover - the optional extra
     ) from exc
 
 from hill_mj import actuator as _reference
-from hill_mj.curves import MUJOCO_FIBER_DAMPING
+from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
+                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, MUJOCO_FIBER_DAMPING)
 from hill_mj.energetics import UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
+    FAMILY_DEGROOTE,
     FAMILY_MUJOCO,
     HEAT_LINEAR,
     HEAT_VELOCITY_DEPENDENT,
@@ -205,6 +209,58 @@ def _mujoco_velocity(f: float, q: float, k: Law, beta: float) -> float:
     return (f - q * k.ecc) / beta
 
 
+(_B11, _B21, _B31, _B41), (_B12, _B22, _B32, _B42), (_B13, _B23, _B33, _B43) = DEGROOTE_ACTIVE_FL
+
+
+@wp.func
+def _degroote_force_length(x: float, inv_width: float) -> float:
+    """hill_mj.actuator._degroote_force_length: De Groote's active force-length curve."""
+    y = (x - 1.0) * inv_width + 1.0
+    t1 = (y - wp.static(_B21)) / (wp.static(_B31) + wp.static(_B41) * y)
+    t2 = (y - wp.static(_B22)) / (wp.static(_B32) + wp.static(_B42) * y)
+    t3 = (y - wp.static(_B23)) / (wp.static(_B33) + wp.static(_B43) * y)
+    return (wp.static(_B11) * wp.exp(-0.5 * t1 * t1) + wp.static(_B12) * wp.exp(-0.5 * t2 * t2)
+            + wp.static(_B13) * wp.exp(-0.5 * t3 * t3))
+
+
+@wp.func
+def _asinh(z: float) -> float:
+    """asinh(z) for z >= 0 (Warp has no asinh): log(z + sqrt(z² + 1)), log(2 z) where z² would overflow."""
+    if z > 1.0e8:
+        return wp.log(2.0 * z)
+    return wp.log(z + wp.sqrt(z * z + 1.0))
+
+
+@wp.func
+def _degroote_velocity(f: float, q: float, c2: float) -> float:
+    """hill_mj.actuator._degroote_velocity: V with q FV(V) + beta V = f (c2 = beta / |d2|); Newton's
+    steps stop within ULPS float32 steps of w. With q = beta = 0, +/- 1e30 (capped by the caller)."""
+    c1 = q * wp.static(-DEGROOTE_D1)
+    R = f - q * wp.static(DEGROOTE_D4) - c2 * wp.static(DEGROOTE_D3)
+    a = wp.abs(R)
+    w = float(0.0)
+    if c2 == 0.0:
+        if c1 == 0.0:
+            if f > 0.0:
+                return 1.0e30
+            if f < 0.0:
+                return -1.0e30
+            return 0.0
+        w = a / c1
+    elif c1 == 0.0:
+        w = _asinh(a / c2)
+    else:
+        w = wp.min(a / c1, _asinh(a / c2))
+        for _it in range(wp.static(DEGROOTE_NEWTON_STEPS)):
+            step = (c1 * w + c2 * wp.sinh(w) - a) / (c1 + c2 * wp.cosh(w))
+            w = w - step
+            if step <= wp.static(ULPS * _EPS32) * w:
+                break
+    if R < 0.0:
+        w = -w
+    return (wp.sinh(w) + wp.static(DEGROOTE_D3)) / wp.static(-DEGROOTE_D2)
+
+
 @wp.func
 def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> float:
     """hill_mj.actuator.ce_velocity: the CE shortening velocity, L0/s, at CE shortening x."""
@@ -215,6 +271,11 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
         q = A * _force_length(xl, k)
         f = P * k.inv_P0 - k.fpmax * _passive(xl, k)
         v = -_mujoco_velocity(f, q, k, wp.static(MUJOCO_FIBER_DAMPING)) * k.vmax
+    elif k.family == wp.static(FAMILY_DEGROOTE):  # fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2|
+        xd = (k.lce_ref - x) * k.inv_lopt
+        qd = A * _degroote_force_length(xd, k.i3)
+        fd = P * k.inv_P0 - (wp.exp(k.fa * (xd - 1.0)) - k.fc) * k.i1
+        v = -_degroote_velocity(fd, qd, k.y) * k.vmax
     else:
         q = A
         if k.shape > 0.0:
@@ -371,6 +432,10 @@ def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
         length = (k.lce_ref - x) * k.inv_lopt + k.shape  # shape: the curves' length_offset
         fl = _force_length(length, k)
         P = P - k.P0 * k.fpmax * _passive(length, k)
+    elif k.family == wp.static(FAMILY_DEGROOTE):
+        length = (k.lce_ref - x) * k.inv_lopt
+        fl = _degroote_force_length(length, k.i3)
+        P = P - k.P0 * ((wp.exp(k.fa * (length - 1.0)) - k.fc) * k.i1)
     else:
         length = (k.lce_ref - x) / k.lopt
         if k.shape > 0.0:
@@ -503,6 +568,14 @@ def _hill_kernel(
     law.inv_y = 0.0
     if law.y > 0.0:
         law.inv_y = 1.0 / law.y
+    if law.family == wp.static(FAMILY_DEGROOTE):  # hill_mj.actuator.curve_constants, the degroote2016 family
+        offset = wp.exp(wp.static(DEGROOTE_KPE * (DEGROOTE_MIN_FIBER_LENGTH - 1.0)) / law.fpmax)
+        law.fa = wp.static(DEGROOTE_KPE) / law.fpmax
+        law.fc = offset
+        law.i1 = 1.0 / (wp.static(math.exp(DEGROOTE_KPE)) - offset)
+        law.i3 = 1.0 / law.lmin
+        law.y = law.lmax / wp.static(-DEGROOTE_D2)
+        law.inv_y = 0.0
 
     s = act[world, first + n - 1]
     A = float(1.0)

@@ -82,6 +82,15 @@ FEATURES = {
     "mujoco_exact_umberger": (
         dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(), activation_update="exact",
              heat_model=energetics.umberger2003("edl")), "edl"),
+    # De Groote's curves (OpenSim's defaults, no fibre damping), and damped, wide, on the passive curve,
+    # with Umberger's heat (it reads De Groote's FL and passive force).
+    "degroote2016": (dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation()), "edl"),
+    "degroote2016_damped_umberger": (
+        dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(), activation_update="exact",
+             optimal_length_L0=0.62, heat_model=energetics.umberger2003("soleus"),
+             degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
+                                                    passive_fiber_strain_at_one_norm_force=0.4,
+                                                    active_force_width_scale=1.5, fiber_damping=0.01)), "soleus"),
     # Umberger's options other than OpenSim's defaults (the bits of biasprm[3]), on a stretched-fibre
     # force-length curve: every branch of the heat function is reached by some option set here or above.
     "umberger_options_off": (
