@@ -54,6 +54,7 @@
 #define DG_KPE 4.0
 #define DG_MIN_FIBER_LENGTH 0.2
 #define DG_NEWTON_STEPS 60 /* hill_mj.curves.DEGROOTE_NEWTON_STEPS */
+#define DG_W_MAX 20.0      /* hill_mj.curves.DEGROOTE_W_MAX */
 #define ACTIVATION_EXACT 1.0  /* biasprm[9], hill_mj.model.ACTIVATION_EXACT */
 #define MUJOCO_FIBER_DAMPING 0.0001 /* hill_mj.curves.MUJOCO_FIBER_DAMPING */
 #define SECANT_TRUST 0.02         /* hill_mj.actuator.SECANT_TRUST */
@@ -139,12 +140,20 @@ static mjtNum degroote_velocity(mjtNum f, mjtNum q, mjtNum c2) {
     w = a / c1;
     const mjtNum w2 = asinh(a / c2);
     if (w2 < w) w = w2;
-    for (int it = 0; it < DG_NEWTON_STEPS; it++) {
-      const mjtNum step = (c1 * w + c2 * sinh(w) - a) / (c1 + c2 * cosh(w));
-      w = w - step;
-      if (step <= 1e-15 * w) break;
+    int newton = 1;
+    if (w > DG_W_MAX) {
+      newton = c1 * DG_W_MAX + c2 * sinh(DG_W_MAX) >= a;
+      w = DG_W_MAX;
+    }
+    if (newton) {
+      for (int it = 0; it < DG_NEWTON_STEPS; it++) {
+        const mjtNum step = (c1 * w + c2 * sinh(w) - a) / (c1 + c2 * cosh(w));
+        w = w - step;
+        if (step <= 1e-15 * w) break;
+      }
     }
   }
+  if (w > DG_W_MAX) w = DG_W_MAX;
   if (R < 0.0) w = -w;
   return (sinh(w) + DG_D3) / -DG_D2;
 }

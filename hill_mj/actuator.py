@@ -40,7 +40,7 @@ from typing import Callable, Iterator
 import mujoco
 
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
-                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, MUJOCO_FIBER_DAMPING)
+                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING)
 from hill_mj import plugin
 from hill_mj.model import ACTIVATION_EXACT, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
@@ -467,11 +467,18 @@ def _degroote_velocity(f: float, q: float, c2: float) -> float:
         w2 = math.asinh(a / c2)
         if w2 < w:
             w = w2
-        for _ in range(DEGROOTE_NEWTON_STEPS):
-            step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
-            w = w - step
-            if step <= 1e-15 * w:
-                break
+        newton = True
+        if w > DEGROOTE_W_MAX:
+            newton = c1 * DEGROOTE_W_MAX + c2 * math.sinh(DEGROOTE_W_MAX) >= a
+            w = DEGROOTE_W_MAX
+        if newton:
+            for _ in range(DEGROOTE_NEWTON_STEPS):
+                step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
+                w = w - step
+                if step <= 1e-15 * w:
+                    break
+    if w > DEGROOTE_W_MAX:
+        w = DEGROOTE_W_MAX
     if R < 0.0:
         w = -w
     return (math.sinh(w) + DEGROOTE_D3) / -DEGROOTE_D2

@@ -26,7 +26,7 @@ import math
 import mujoco
 
 from hill_mj import units
-from hill_mj.curves import MuJoCoCurves, passive_rest_stress
+from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
@@ -100,6 +100,7 @@ def attach_muscle(
     tendon_length_m: float | None = None,
     curves: str = "hill",
     mujoco_curves: MuJoCoCurves | None = None,
+    degroote_curves: DeGrooteCurves | None = None,
     implicit: bool = True,
     activation_update: str | None = None,
     replace: bool = False,
@@ -127,10 +128,16 @@ def attach_muscle(
             compiled to measure it).
         curves: the CE's curve family (:mod:`hill_mj.curves`): "hill" (Hill's hyperbola, the
             options above) or "mujoco" (MuJoCo's own curves from ``mujoco_curves``, including its
-            vmax; ``b_per_s``, ``force_length`` and ``eccentric_force_ratio`` then do not apply).
+            vmax; ``b_per_s``, ``force_length`` and ``eccentric_force_ratio`` then do not apply), or
+            "degroote2016" (De Groote et al. 2016's curves as OpenSim has them, from ``degroote_curves``,
+            including its max_contraction_velocity; the same options do not apply, nor ``mujoco_curves``).
         mujoco_curves: a MuJoCo muscle's curves (:class:`hill_mj.curves.MuJoCoCurves`; default
             MuJoCo's defaults for the "mujoco" family); for the "hill" family its ``fpmax`` and
             ``lmax`` give the passive element (None: none).
+        degroote_curves: the "degroote2016" family's curves (:class:`hill_mj.curves.DeGrooteCurves`,
+            default OpenSim's defaults). Its ``tendon_strain_at_one_norm_force`` is the linear tendon's
+            strain at F0 unless ``tendon_strain`` or ``se_stiffness_N_m`` is given (hill_mj's tendon is
+            linear; De Groote's exponential tendon curve is not applied).
         implicit: the backward-Euler update of the fibre–tendon loop, stable at any time step
             (default); False for the explicit one.
         activation_update: "exact" (the default with ``implicit``: the activation ODE solved over
@@ -163,6 +170,22 @@ def attach_muscle(
                                  f"speed from mujoco_curves.vmax_Lopt_s")
         b_per_s = mujoco_curves.vmax_Lopt_s * a_rel  # so that Vmax = b / a_rel = vmax
         force_length, eccentric_force_ratio = False, 0.0
+    if degroote_curves is not None and not isinstance(degroote_curves, DeGrooteCurves):
+        raise TypeError(f"{owner}: degroote_curves must be a hill_mj.DeGrooteCurves or None, "
+                        f"got {type(degroote_curves).__name__}")
+    if degroote_curves is not None and curves != "degroote2016":
+        raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
+    if curves == "degroote2016":
+        degroote_curves = DeGrooteCurves() if degroote_curves is None else degroote_curves
+        for option, value, off in (("b_per_s", b_per_s, None), ("mujoco_curves", mujoco_curves, None),
+                                   ("force_length", force_length, False)):
+            if value is not off:
+                raise ParameterError(f"{owner}: {option} = {value!r} does not apply to curves='degroote2016' (its "
+                                     f"curves and speed come from degroote_curves)")
+        b_per_s = degroote_curves.max_contraction_velocity * a_rel  # so that Vmax = b / a_rel = vmax
+        eccentric_force_ratio = 0.0
+        if tendon_strain is None and se_stiffness_N_m is None:
+            tendon_strain = degroote_curves.tendon_strain_at_one_norm_force
     b_per_s = shape.b_L0_s / shape.Lce0_L0 if b_per_s is None else _value(owner, "b_per_s", b_per_s, "L_opt/s")
     if tendon_strain is not None and se_stiffness_N_m is not None:
         raise ParameterError(f"{owner}: give at most one of tendon_strain and se_stiffness_N_m")
@@ -213,11 +236,12 @@ def attach_muscle(
         params = HillParams(P0, a_rel * P0, b_per_s * L_opt / X, alpha, Lse0, k, density)
     except ParameterError as exc:
         raise ParameterError(f"{owner}: {exc}") from None
-    pull = 0.0 if mujoco_curves is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha,
-                                                                 mujoco_curves)
+    passive = degroote_curves if curves == "degroote2016" else mujoco_curves
+    pull = 0.0 if passive is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha, passive)
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
-               length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves, implicit=implicit,
+               length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves,
+               degroote_curves=degroote_curves if curves == "degroote2016" else None, implicit=implicit,
                activation_update=activation_update or ("exact" if implicit else "euler"), replace=replace)
     return AttachedMuscle(name, params, F, X, mass, F0)

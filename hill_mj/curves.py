@@ -99,6 +99,7 @@ __all__ = [
     "degroote_tendon_force",
     "degroote_velocity",
     "DEGROOTE_SPEED_LIMIT",
+    "DEGROOTE_W_MAX",
     "MuJoCoCurves",
     "MUJOCO_FIBER_DAMPING",
     "mujoco_force_length",
@@ -326,8 +327,8 @@ def degroote_passive(l: ArrayLike, passive_fiber_strain_at_one_norm_force: float
 def degroote_force_velocity(V: ArrayLike) -> np.ndarray:
     """De Groote's force–velocity multiplier FV at normalised lengthening velocity V (vmax Lopt/s):
     0 at V = -1, 1 at V = 0, increasing without bound (d1 asinh), about 1.79 at V = 1."""
-    t = DEGROOTE_D2 * np.asarray(V, dtype=float) + DEGROOTE_D3
-    return DEGROOTE_D1 * np.log(t + np.sqrt(t * t + 1.0)) + DEGROOTE_D4
+    # log(t + sqrt(t² + 1)) is asinh(t), which numpy computes without the form's cancellation at t << 0
+    return DEGROOTE_D1 * np.arcsinh(DEGROOTE_D2 * np.asarray(V, dtype=float) + DEGROOTE_D3) + DEGROOTE_D4
 
 
 def degroote_force_velocity_inverse(fv: ArrayLike) -> np.ndarray:
@@ -351,8 +352,9 @@ def degroote_velocity(f: float, q: float, fiber_damping: float) -> float:
     With w = -asinh(d2 V + d3) the equation is c1 w + c2 sinh w = R, c1 = q |d1|, c2 = beta/|d2|,
     R = f - q d4 - c2 d3: the left side is odd, increasing, and convex for w > 0, so w = sign(R) w+
     with w+ the root for |R|, which Newton's method reaches monotonically from the upper bound
-    min(|R|/c1, asinh(|R|/c2)). V = (sinh w + d3)/|d2|. With q = beta = 0 the velocity is not defined:
-    +/- inf (the engines cap it at DEGROOTE_SPEED_LIMIT), 0 for f = 0.
+    min(|R|/c1, asinh(|R|/c2)). V = (sinh w + d3)/|d2|. |w| stops at DEGROOTE_W_MAX (|V| about 6e7,
+    far beyond DEGROOTE_SPEED_LIMIT, at which the engines cap it), so that sinh never overflows. With
+    q = beta = 0 the velocity is not defined: +/- inf (capped by the engines), 0 for f = 0.
     """
     c1, c2 = q * -DEGROOTE_D1, fiber_damping / -DEGROOTE_D2
     R = f - q * DEGROOTE_D4 - c2 * DEGROOTE_D3
@@ -365,11 +367,18 @@ def degroote_velocity(f: float, q: float, fiber_damping: float) -> float:
         w = math.asinh(a / c2)
     else:
         w = min(a / c1, math.asinh(a / c2))
-        for _ in range(DEGROOTE_NEWTON_STEPS):
-            step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
-            w = w - step
-            if step <= 1e-15 * w:
-                break
+        newton = True
+        if w > DEGROOTE_W_MAX:  # start at W_MAX if the root is below it, else stop there (beyond any cap)
+            newton = c1 * DEGROOTE_W_MAX + c2 * math.sinh(DEGROOTE_W_MAX) >= a
+            w = DEGROOTE_W_MAX
+        if newton:
+            for _ in range(DEGROOTE_NEWTON_STEPS):
+                step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
+                w = w - step
+                if step <= 1e-15 * w:
+                    break
+    if w > DEGROOTE_W_MAX:
+        w = DEGROOTE_W_MAX
     if R < 0.0:
         w = -w
     return (math.sinh(w) + DEGROOTE_D3) / -DEGROOTE_D2
@@ -377,3 +386,6 @@ def degroote_velocity(f: float, q: float, fiber_damping: float) -> float:
 
 #: The most Newton steps :func:`degroote_velocity` takes (it converges quadratically in 5-8).
 DEGROOTE_NEWTON_STEPS = 60
+#: The largest |w| = |asinh(d2 V + d3)| :func:`degroote_velocity` returns: |V| = 5.9e7 vmax, beyond
+#: DEGROOTE_SPEED_LIMIT (sinh(20) = 2.4e8: no overflow, in float32 either).
+DEGROOTE_W_MAX = 20.0

@@ -55,7 +55,7 @@ except ImportError as exc:  # pragma: no cover - the optional extra
 
 from hill_mj import actuator as _reference
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
-                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, MUJOCO_FIBER_DAMPING)
+                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING)
 from hill_mj.energetics import UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
@@ -251,11 +251,17 @@ def _degroote_velocity(f: float, q: float, c2: float) -> float:
         w = _asinh(a / c2)
     else:
         w = wp.min(a / c1, _asinh(a / c2))
-        for _it in range(wp.static(DEGROOTE_NEWTON_STEPS)):
-            step = (c1 * w + c2 * wp.sinh(w) - a) / (c1 + c2 * wp.cosh(w))
-            w = w - step
-            if step <= wp.static(ULPS * _EPS32) * w:
-                break
+        newton = bool(True)
+        if w > wp.static(DEGROOTE_W_MAX):
+            newton = c1 * wp.static(DEGROOTE_W_MAX) + c2 * wp.static(math.sinh(DEGROOTE_W_MAX)) >= a
+            w = wp.static(DEGROOTE_W_MAX)
+        if newton:
+            for _it in range(wp.static(DEGROOTE_NEWTON_STEPS)):
+                step = (c1 * w + c2 * wp.sinh(w) - a) / (c1 + c2 * wp.cosh(w))
+                w = w - step
+                if step <= wp.static(ULPS * _EPS32) * w:
+                    break
+    w = wp.min(w, wp.static(DEGROOTE_W_MAX))
     if R < 0.0:
         w = -w
     return (wp.sinh(w) + wp.static(DEGROOTE_D3)) / wp.static(-DEGROOTE_D2)
