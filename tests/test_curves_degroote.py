@@ -148,3 +148,152 @@ def test_the_defaults_are_opensims():
             c.fiber_damping, c.tendon_strain_at_one_norm_force) == (
         m.get_max_contraction_velocity(), m.get_passive_fiber_strain_at_one_norm_force(),
         m.get_active_force_width_scale(), m.get_fiber_damping(), m.get_tendon_strain_at_one_norm_force())
+
+
+# --- the engines' scalar curves ---------------------------------------------------------------------
+
+def _law(curves: DeGrooteCurves, dt: float = 1e-3) -> tuple:
+    """The velocity-law constants of a degroote2016 muscle with ``curves`` (hill_mj.actuator._build's law)."""
+    spec = slider_spec(1)
+    spec.option.timestep = dt
+    p = hill_mj.HillParams.edl()
+    lopt = 1.0 - p.Lse0_L0
+    c = DeGrooteCurves(p.Vmax_L0_s / lopt, curves.passive_fiber_strain_at_one_norm_force, curves.active_force_width_scale,
+                       curves.fiber_damping)
+    hill_mj.add_muscle(spec, p, name="m", tendon="mtu0", activation=hill_mj.Activation(), curves="degroote2016",
+                       degroote_curves=c, implicit=True)
+    m = spec.compile()
+    return actuator._build(m, mujoco.MjData(m))[0][1][-1]
+
+
+@pytest.mark.parametrize("curves", OPENSIM_CURVES, ids=["defaults", "changed"])
+def test_the_actuators_scalar_curves_are_the_numpy_curves(curves):
+    law = _law(curves)
+    fa, fc, i1, i3, c2 = law[17], law[18], law[19], law[20], law[21]
+    for x in LENGTHS:
+        assert actuator._degroote_force_length(x, i3) == pytest.approx(
+            float(degroote_force_length(x, curves.active_force_width_scale)), rel=1e-14, abs=1e-300)
+        assert (math.exp(fa * (x - 1.0)) - fc) * i1 == pytest.approx(
+            float(degroote_passive(x, curves.passive_fiber_strain_at_one_norm_force)), rel=1e-13, abs=1e-16)
+    for q in (0.0, 0.2, 1.0):
+        for f in np.linspace(-1.5, 2.5, 41):
+            assert actuator._degroote_velocity(f, q, c2) == pytest.approx(degroote_velocity(f, q, curves.fiber_damping),
+                                                                          rel=1e-13, abs=1e-13)
+
+
+# --- parameters --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("field, value, message", [
+    ("max_contraction_velocity", 0.0, "max_contraction_velocity = 0.0 is not allowed: it must be positive"),
+    ("passive_fiber_strain_at_one_norm_force", -0.1,
+     "passive_fiber_strain_at_one_norm_force = -0.1 is not allowed: it must be positive"),
+    ("active_force_width_scale", 0.9, "active_force_width_scale = 0.9 is not allowed: it must be at least 1"),
+    ("fiber_damping", -0.01, "fiber_damping = -0.01 is not allowed: it must be zero or positive"),
+    ("tendon_strain_at_one_norm_force", 0.0, "tendon_strain_at_one_norm_force = 0.0 is not allowed: it must be positive"),
+    ("fiber_damping", math.nan, "fiber_damping = nan is not a finite number"),
+    ("active_force_width_scale", True, "active_force_width_scale = True is not a finite number"),
+])
+def test_degroote_curves_refuse_bad_values(field, value, message):
+    with pytest.raises(ParameterError, match=re.escape(f"DeGrooteCurves.{message}")):
+        DeGrooteCurves(**{field: value})
+
+
+EDL = hill_mj.ACTIVATION_PRESETS["edl"]
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"curves": "degroote2016"}, "curves = 'degroote2016' needs implicit=True"),
+    ({"curves": "degroote2016", "implicit": True, "eccentric_force_ratio": 1.8},
+     "force_length_shape, eccentric_force_ratio and mujoco_curves do not apply to curves='degroote2016'"),
+    ({"curves": "degroote2016", "implicit": True, "mujoco_curves": hill_mj.MuJoCoCurves()},
+     "force_length_shape, eccentric_force_ratio and mujoco_curves do not apply to curves='degroote2016'"),
+    ({"curves": "mujoco", "implicit": True, "degroote_curves": DeGrooteCurves()},
+     "degroote_curves belongs to curves='degroote2016', not curves='mujoco'"),
+    ({"curves": "degroote2016", "implicit": True, "degroote_curves": DeGrooteCurves()},  # vmax 10 Lopt/s
+     "degroote_curves.max_contraction_velocity = 10.0 Lopt/s differs from params' Vmax"),
+    ({"curves": "degroote2016", "implicit": True, "activation": hill_mj.Activation(0.01, 0.04, 0.1)},
+     "activation.smoothing_width = 0.1 needs curves='mujoco'"),
+    ({"curves": "DeGroote", "implicit": True}, "curves = 'DeGroote': choose one of hill, mujoco, degroote2016"),
+])
+def test_add_muscle_refuses_inconsistent_degroote_options(options, message):
+    spec = slider_spec(1)
+    options = {"activation": EDL, **options}
+    with pytest.raises(ParameterError, match=re.escape(f"add_muscle('m'): {message}")):
+        hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", **options)
+    assert len(spec.actuators) == 0  # nothing half-added
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"b_per_s": 5.0}, "b_per_s = 5.0 does not apply to curves='degroote2016'"),
+    ({"force_length": True}, "force_length = True does not apply to curves='degroote2016'"),
+    ({"mujoco_curves": hill_mj.MuJoCoCurves()}, "mujoco_curves = MuJoCoCurves("),
+])
+def test_attach_muscle_refuses_options_of_other_families(options, message):
+    spec = slider_spec(1)
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        hill_mj.attach_muscle(spec, name="m", tendon="mtu0", fiber="edl", max_force_N=1000.0, optimal_length_m=0.4,
+                              tendon_slack_length_m=0.55, curves="degroote2016", **options)
+    assert len(spec.actuators) == 0
+
+
+def _attached(curves: DeGrooteCurves | None = None, dt: float = 1e-3, **options):
+    spec = slider_spec(1)
+    spec.option.timestep = dt
+    hill_mj.attach_muscle(spec, name="m", tendon="mtu0", fiber="edl", max_force_N=1000.0, optimal_length_m=0.4,
+                          tendon_slack_length_m=0.55, curves="degroote2016", degroote_curves=curves, **options)
+    m = spec.compile()
+    return m, hill_mj.muscle(m, "m")
+
+
+def test_attached_curves_round_trip_through_the_compiled_model():
+    c = DeGrooteCurves(12.0, 0.45, 1.3, 0.02, 0.06)
+    m, mu = _attached(c)
+    assert mu.curves == "degroote2016" and mu.implicit and mu.mujoco_curves is None
+    for field in ("max_contraction_velocity", "passive_fiber_strain_at_one_norm_force", "active_force_width_scale",
+                  "fiber_damping", "tendon_strain_at_one_norm_force"):  # the last: the linear tendon's strain at F0
+        assert getattr(mu.degroote_curves, field) == pytest.approx(getattr(c, field), rel=1e-12), field
+    assert m.actuator_gainprm[mu.actuator, 6] == 2.0
+    # the health check's plateau: FV and the damping at the speed limit
+    assert m.actuator_gainprm[mu.actuator, 1] == pytest.approx(
+        float(degroote_force_velocity(DEGROOTE_SPEED_LIMIT)) + 0.02 * DEGROOTE_SPEED_LIMIT, rel=1e-12)
+
+
+# --- a muscle's steady states against the force balance ------------------------------------------
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+@pytest.mark.parametrize("curves", [DeGrooteCurves(), DeGrooteCurves(10.0, 0.4, 1.5, 0.01)], ids=["defaults", "changed"])
+@pytest.mark.parametrize("length_m", [0.93, 1.0, 1.08])
+def test_isometric_tetanus_and_rest_settle_on_the_force_balance(engine, curves, length_m):
+    # Held isometric at full excitation, the fibre comes to rest (V = 0: FV = 1, no damping force) where
+    # the tendon's force is F0 (FL(l) + FP(l)); relaxed, where it is F0 FP(l).
+    m, mu = _attached(curves, activation=None)
+    d = mujoco.MjData(m)
+    F0 = mu.max_force_N
+    d.qpos[0] = length_m
+    hill_mj.relax(m, d)
+    with hill_mj.installed(engine):
+        for _ in range(1500):
+            mujoco.mj_step(m, d)
+            d.qpos[0], d.qvel[0] = length_m, 0.0
+    l = mu.ce_length(d) / mu.optimal_length_L0
+    expected = F0 * (float(degroote_force_length(l, curves.active_force_width_scale))
+                     + float(degroote_passive(l, curves.passive_fiber_strain_at_one_norm_force)))
+    assert abs(mu.ce_velocity(d)) < 1e-9
+    assert mu.force_N(d) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_relaxed_muscle_rests_on_its_passive_curve(engine):
+    m, mu = _attached(DeGrooteCurves(10.0, 0.6, 1.0, 0.01))
+    d = mujoco.MjData(m)
+    for length_m in (0.95, 1.05, 1.12):
+        d.qpos[0] = length_m
+        hill_mj.relax(m, d)  # rest_shortening: the SE carries exactly the passive pull
+        mujoco.mj_forward(m, d)
+        l = mu.ce_length(d) / mu.optimal_length_L0
+        assert mu.force_N(d) == pytest.approx(mu.max_force_N * float(degroote_passive(l, 0.6)), rel=1e-9)
+        with hill_mj.installed(engine):  # and stays there: no excitation, no motion
+            for _ in range(50):
+                d.qpos[0], d.qvel[0] = length_m, 0.0
+                mujoco.mj_step(m, d)
+        assert mu.force_N(d) == pytest.approx(mu.max_force_N * float(degroote_passive(l, 0.6)), rel=1e-7)

@@ -1,5 +1,5 @@
 """The backward-Euler update of the fibre–tendon loop: stable at 0.5–5 ms steps for a loop 10x faster
-than the step, within 2 % F0 of an independent stiff solver (scipy's Radau) on the same ODE, and
+than the step, within 2 % F0 (2.5 % for De Groote's steeper curves) of an independent stiff solver (scipy's Radau) on the same ODE, and
 converging to it as dt -> 0."""
 
 from __future__ import annotations
@@ -13,13 +13,15 @@ from scipy.integrate import solve_ivp
 
 import hill_mj
 from hill_mj import actuator, hill
-from hill_mj.curves import MUJOCO_FIBER_DAMPING, MuJoCoCurves
+from hill_mj.curves import DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves
 
 from conftest import slider_spec
 
 F0_N = 100.0
 OPT_M, SLACK_M = 0.4, 0.6  # the fibre is optimal at the slider's reset length of 1 m
 CURVES = MuJoCoCurves(vmax_Lopt_s=1.5, fpmax=1.3, fvmax=1.4)
+# De Groote's curves at the same vmax, OpenSim's other defaults (no fibre damping)
+DEGROOTE = DeGrooteCurves(max_contraction_velocity=CURVES.vmax_Lopt_s)
 # MTU length (m) against time (s): an isometric rise, then one cycle of a raised cosine, shortening then
 # lengthening back (a smooth transient: velocity and force are continuous), its peak speed a fraction
 # of vmax.
@@ -43,6 +45,9 @@ def stiffness_for_rate(family: str, rate_per_s: float) -> float:
     if family == "hill":
         b = p.b_L0_s / p.Lce0_L0 * OPT_M
         alpha = rate_per_s * (p.a_mN_mm2 + p.P0_mN_mm2) / b  # alpha b / (a + P0)
+    elif family == "degroote2016":  # FV'(0) = d1 d2 / sqrt(1 + d3²)
+        slope = DEGROOTE_D1 * DEGROOTE_D2 / math.sqrt(1.0 + DEGROOTE_D3**2) + DEGROOTE.fiber_damping
+        alpha = rate_per_s * p.P0_mN_mm2 * slope / vmax_L0
     else:
         alpha = rate_per_s * p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING) / vmax_L0  # alpha vmax / (P0 FV'(0))
     return alpha * (F0_N / p.P0_mN_mm2)  # X = 1 m
@@ -53,7 +58,7 @@ def build(family: str, dt: float, stiffness_N_m: float) -> mujoco.MjModel:
     spec.option.timestep = dt
     hill_mj.attach_muscle(spec, name="m", tendon="mtu0", fiber="edl", max_force_N=F0_N, optimal_length_m=OPT_M,
                           tendon_slack_length_m=SLACK_M, se_stiffness_N_m=stiffness_N_m, curves=family,
-                          mujoco_curves=CURVES)
+                          **({"degroote_curves": DEGROOTE} if family == "degroote2016" else {"mujoco_curves": CURVES}))
     return spec.compile()
 
 
@@ -107,7 +112,7 @@ def reference(m: mujoco.MjModel, peak_vmax: float = 0.3) -> tuple[np.ndarray, np
     return t, np.maximum(alpha * (L * inv_x - l_ref + s), 0.0) * mu.force_scale_N
 
 
-@pytest.fixture(scope="module", params=["hill", "mujoco"])
+@pytest.fixture(scope="module", params=["hill", "mujoco", "degroote2016"])
 def family(request):
     return request.param
 
@@ -127,7 +132,11 @@ def test_a_loop_ten_times_faster_than_the_step_is_stable_and_accurate(family, dt
     t_ref, F_ref = reference(m, peak_vmax)
     ref = np.interp(t, t_ref, F_ref)
     error = np.abs(F - ref) / F0_N
-    assert error.max() < 0.02, f"max |F - F_ref| = {error.max():.4f} F0 at t = {t[np.argmax(error)]:.4f} s"
+    # The error is first order in dt (the update's and the clamp's half-step velocity lag); De Groote's
+    # force-velocity curve is steeper at V = 0 (FV'(0) = 2.45 against MuJoCo's 2), so the same lag costs
+    # it 2.45/2 as much: 0.61, 1.22, 2.43 % F0 at 0.5, 1, 2 ms (MuJoCo's curves 0.47, 0.93, 1.85 %).
+    limit = 0.025 if family == "degroote2016" else 0.02
+    assert error.max() < limit, f"max |F - F_ref| = {error.max():.4f} F0 at t = {t[np.argmax(error)]:.4f} s"
     # No overshoot: the isometric rise stays below its plateau, the whole run below the reference's peak.
     iso = t < T_HOLD
     assert F[iso].max() <= F_ref[t_ref < T_HOLD].max() * (1 + 1e-6)
