@@ -297,3 +297,17 @@ def test_a_relaxed_muscle_rests_on_its_passive_curve(engine):
                 d.qpos[0], d.qvel[0] = length_m, 0.0
                 mujoco.mj_step(m, d)
         assert mu.force_N(d) == pytest.approx(mu.max_force_N * float(degroote_passive(l, 0.6)), rel=1e-7)
+
+
+@pytest.mark.parametrize("eT", [0.033, 0.049, 0.1])
+def test_the_tendon_curve_is_the_exponential_of_its_strain(eT):
+    # FT = c1 exp(kT (lT - 1)) - c3 with kT = ln((1 + c3)/c1)/e_T: its slope at F0 is kT (1 + c3) = 1.2 kT
+    # (43.9 F0 per unit strain at e_T = 0.049, 2.15x the linear tendon's 1/e_T through the same point).
+    kT = math.log(1.2 / 0.2) / eT
+    lT = np.linspace(0.97, 1.0 + 1.5 * eT, 61)
+    np.testing.assert_allclose(degroote_tendon_force(lT, eT), 0.2 * np.exp(kT * (lT - 1.0)) - 0.2, rtol=0, atol=1e-14)
+    h = 1e-6
+    slope = (float(degroote_tendon_force(1.0 + eT + h, eT)) - float(degroote_tendon_force(1.0 + eT - h, eT))) / (2 * h)
+    assert slope == pytest.approx(1.2 * kT, rel=1e-7)
+    if eT == 0.049:
+        assert 1.2 * kT * eT == pytest.approx(2.15, abs=0.005)

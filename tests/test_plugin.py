@@ -197,3 +197,23 @@ def test_without_the_plugin_a_marked_model_still_loads(tmp_path, monkeypatch):
     assert m.nplugin == 0 and m.nu == 1
     spec = rig()
     assert not plugin.has_marker(spec)  # nor do new models get one
+
+
+def test_a_degroote_force_beyond_what_the_fibres_can_carry():
+    # De Groote's FV grows without bound, so the bound is the force at the speed limit: F0 (FV(1000) +
+    # beta 1000 + FP(l)), FP(l) = 0 for a fibre shortened below 0.2 Lopt. The SE stretched by 100 L0 cannot
+    # relax within a step (the fibre lengthens by at most 1000 vmax dt).
+    from hill_mj.curves import DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_velocity
+
+    p = hill_mj.HillParams.edl()
+    lopt = 1.0 - p.Lse0_L0
+    curves = DeGrooteCurves(max_contraction_velocity=p.Vmax_L0_s / lopt, fiber_damping=0.01)
+    m = rig(1, curves="degroote2016", implicit=True, degroote_curves=curves).compile()
+    d = mujoco.MjData(m)
+    d.act[-1] = 100.0
+    with hill_mj.installed():
+        (message,) = caught_steps(m, d, 1)
+    assert d.act[-1] > 90.0  # the fibre still far shorter than 0.2 Lopt: no passive force
+    plateau = float(degroote_force_velocity(DEGROOTE_SPEED_LIMIT)) + 0.01 * DEGROOTE_SPEED_LIMIT
+    bound = p.P0_mN_mm2 * (plateau * 1.05 + 0.01)
+    assert f"its force {-d.actuator_force[0]:g} N is beyond the {bound:g} N its fibres can carry" in message
