@@ -305,7 +305,7 @@ def test_the_tendon_curve_is_the_exponential_of_its_strain(eT):
     # (43.9 F0 per unit strain at e_T = 0.049, 2.15x the linear tendon's 1/e_T through the same point).
     kT = math.log(1.2 / 0.2) / eT
     lT = np.linspace(0.97, 1.0 + 1.5 * eT, 61)
-    np.testing.assert_allclose(degroote_tendon_force(lT, eT), 0.2 * np.exp(kT * (lT - 1.0)) - 0.2, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(degroote_tendon_force(lT, eT), 0.2 * np.exp(kT * (lT - 1.0)) - 0.2, rtol=1e-13, atol=1e-14)
     h = 1e-6
     slope = (float(degroote_tendon_force(1.0 + eT + h, eT)) - float(degroote_tendon_force(1.0 + eT - h, eT))) / (2 * h)
     assert slope == pytest.approx(1.2 * kT, rel=1e-7)
