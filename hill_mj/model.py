@@ -255,9 +255,9 @@ def add_muscle(
         force_scale_N, length_scale_m: F and X of the module docstring (1 for the slider rig).
         mass_kg: the muscle's mass, for reports; None if not known.
         curves: the CE's curve family (:mod:`hill_mj.curves`): "hill" (Hill's hyperbola with the
-            options above) or "mujoco" (MuJoCo's own force–length, force–velocity and passive
+            options above), "mujoco" (MuJoCo's own force–length, force–velocity and passive
             curves, with ``mujoco_curves``; its vmax is ``params``' Vmax = b P0 / a, and the
-            force-length and lengthening options above do not apply).
+            force-length and lengthening options above do not apply) or
             "degroote2016" (De Groote et al. 2016's curves as OpenSim has them, with
             ``degroote_curves``; its vmax is ``params``' Vmax, which must equal
             ``degroote_curves.max_contraction_velocity`` × Lopt if ``degroote_curves`` is given).
@@ -267,7 +267,7 @@ def add_muscle(
             default OpenSim's defaults, with params' vmax).
         implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
             ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
-            required for the "mujoco" family).
+            required for the "mujoco" and "degroote2016" families).
         activation_update: "euler", MuJoCo's own Euler step of the activation (as for its
             muscles), or "exact", the exact solution of the same ODE over the step with the
             excitation held (:func:`hill_mj.actuator.activation_after`; needs ``implicit``).
