@@ -39,8 +39,8 @@ from typing import Callable, Iterator
 
 import mujoco
 
-from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
-                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING)
+from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
+                            MUJOCO_FIBER_DAMPING, degroote_velocity_scaled)
 from hill_mj import plugin
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
@@ -462,37 +462,8 @@ def _degroote_force_length(x: float, inv_width: float) -> float:
 (_B11, _B21, _B31, _B41), (_B12, _B22, _B32, _B42), (_B13, _B23, _B33, _B43) = DEGROOTE_ACTIVE_FL
 
 
-def _degroote_velocity(f: float, q: float, c2: float) -> float:
-    """hill_mj.curves.degroote_velocity with c2 = fiber_damping / |d2| given."""
-    c1 = q * -DEGROOTE_D1
-    R = f - q * DEGROOTE_D4 - c2 * DEGROOTE_D3
-    a = R if R > 0.0 else -R
-    if c2 == 0.0:
-        if c1 == 0.0:
-            return math.inf if f > 0.0 else (-math.inf if f < 0.0 else 0.0)
-        w = a / c1
-    elif c1 == 0.0:
-        w = math.asinh(a / c2)
-    else:
-        w = a / c1
-        w2 = math.asinh(a / c2)
-        if w2 < w:
-            w = w2
-        newton = True
-        if w > DEGROOTE_W_MAX:
-            newton = c1 * DEGROOTE_W_MAX + c2 * math.sinh(DEGROOTE_W_MAX) >= a
-            w = DEGROOTE_W_MAX
-        if newton:
-            for _ in range(DEGROOTE_NEWTON_STEPS):
-                step = (c1 * w + c2 * math.sinh(w) - a) / (c1 + c2 * math.cosh(w))
-                w = w - step
-                if step <= 1e-15 * w:
-                    break
-    if w > DEGROOTE_W_MAX:
-        w = DEGROOTE_W_MAX
-    if R < 0.0:
-        w = -w
-    return (math.sinh(w) + DEGROOTE_D3) / -DEGROOTE_D2
+#: hill_mj.curves.degroote_velocity with c2 = fiber_damping / |d2| given: one scalar for every caller.
+_degroote_velocity = degroote_velocity_scaled
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:

@@ -356,7 +356,12 @@ def degroote_velocity(f: float, q: float, fiber_damping: float) -> float:
     far beyond DEGROOTE_SPEED_LIMIT, at which the engines cap it), so that sinh never overflows. With
     q = beta = 0 the velocity is not defined: +/- inf (capped by the engines), 0 for f = 0.
     """
-    c1, c2 = q * -DEGROOTE_D1, fiber_damping / -DEGROOTE_D2
+    return degroote_velocity_scaled(f, q, fiber_damping / -DEGROOTE_D2)
+
+
+def degroote_velocity_scaled(f: float, q: float, c2: float) -> float:
+    """:func:`degroote_velocity` with c2 = fiber_damping / |d2| given (the engines store c2, not beta)."""
+    c1 = q * -DEGROOTE_D1
     R = f - q * DEGROOTE_D4 - c2 * DEGROOTE_D3
     a = R if R > 0.0 else -R
     if c2 == 0.0:
