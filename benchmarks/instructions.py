@@ -1,14 +1,18 @@
 """Step cost in instructions, not seconds: a model with MuJoCo muscles against its hill_mj conversion,
 counted by valgrind's callgrind, so the figure does not move with the load of the machine.
 
-    python benchmarks/instructions.py MODEL.xml [MODEL2.xml ...] [--steps 500] [--ctrl 0.3]
+    python benchmarks/instructions.py MODEL.xml [MODEL2.xml ...] [--steps 500] [--ctrl 0.3] [--with-constraints]
 
 For each model and each variant (native; converted with hill_mj's defaults), two processes run under
 ``valgrind --tool=callgrind``: one takes 100 warm-up steps, the other the same plus --steps more, with
 every excitation at --ctrl; the difference of their instruction totals over --steps is the cost of a
 step (start-up, compilation and the conversion's trial run cancel). Both variants replay the same
-joint trajectory, the native model's (qpos and qvel set before each step), so that contacts and the
-constraint solver's iterations are the same work in both and the difference is the muscles'.
+joint trajectory, the native model's (qpos and qvel set before each step). Constraints (contacts,
+joint limits) are off by default: with other muscle forces on the same state the constraint solver
+iterates differently (the 6-muscle elbow at a joint limit: 157,000 native against 71,000 converted
+instructions a step), which says nothing about the muscles; with them off the ratio is the muscles'
+share of an unconstrained step, an upper bound of their share of a constrained one.
+``--with-constraints`` keeps them.
 Prints instructions per step, the ratio converted / native and the added instructions per
 actuator-step. Instructions are not time (a division costs more cycles than an addition, a cache
 miss far more), so this complements ``benchmarks/real_model.py``'s interleaved timings rather than
@@ -32,13 +36,15 @@ _CHILD = r"""
 import sys, warnings
 warnings.simplefilter("ignore")
 import mujoco, hill_mj
-path, which, steps, ctrl = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+path, which, steps, ctrl, constraints = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), sys.argv[6]
 if which == "native":
     m = mujoco.MjModel.from_xml_path(path)
 else:
     spec = mujoco.MjSpec.from_file(path)
     hill_mj.convert_muscles(spec)
     m = spec.compile()
+if constraints == "off":
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
 import numpy as np
 with np.load(sys.argv[5]) as states:  # the native model's qpos, qvel before each step, read once
     qpos, qvel = states["qpos"], states["qvel"]
@@ -68,12 +74,13 @@ def record(model: str, steps: int, ctrl: float, path: str) -> None:
     np.savez(path, qpos=qpos, qvel=qvel)
 
 
-def count(model: str, which: str, steps: int, ctrl: float, states: str) -> tuple[int, int]:
+def count(model: str, which: str, steps: int, ctrl: float, states: str, constraints: bool) -> tuple[int, int]:
     """(instructions, actuators) of one counted process that takes ``steps`` steps along ``states``."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "callgrind.out")
         run = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c",
-                              _CHILD, model, which, str(steps), repr(ctrl), states], capture_output=True, text=True)
+                              _CHILD, model, which, str(steps), repr(ctrl), states, "on" if constraints else "off"],
+                             capture_output=True, text=True)
         if run.returncode != 0:
             raise RuntimeError(f"{model} ({which}): {run.stderr.strip().splitlines()[-1] if run.stderr else 'failed'}")
         total = re.search(r"Collected : (\d+)", run.stderr)
@@ -87,6 +94,7 @@ def main(argv=None) -> int:
     parser.add_argument("models", nargs="+", metavar="MODEL.xml")
     parser.add_argument("--steps", type=int, default=500, help="counted steps (default 500)")
     parser.add_argument("--ctrl", type=float, default=0.3, help="every excitation, in [0, 1] (default 0.3)")
+    parser.add_argument("--with-constraints", action="store_true", help="keep contacts and joint limits")
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error(f"--steps {args.steps}: must be at least 1")
@@ -103,8 +111,8 @@ def main(argv=None) -> int:
                 states = os.path.join(tmp, "states.npz")
                 record(model, WARMUP_STEPS + args.steps, args.ctrl, states)
                 for which in ("native", "converted"):
-                    base, n = count(model, which, WARMUP_STEPS, args.ctrl, states)
-                    more, _ = count(model, which, WARMUP_STEPS + args.steps, args.ctrl, states)
+                    base, n = count(model, which, WARMUP_STEPS, args.ctrl, states, args.with_constraints)
+                    more, _ = count(model, which, WARMUP_STEPS + args.steps, args.ctrl, states, args.with_constraints)
                     per_step[which] = (more - base) / args.steps
         except (RuntimeError, OSError, ValueError) as exc:
             print(f"instructions: error: {exc}", file=sys.stderr)
