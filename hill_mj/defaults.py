@@ -7,10 +7,14 @@ import them from here.
 
 from __future__ import annotations
 
-__all__ = ["INTEGRATOR_NAMES", "DEFAULT_DT_S", "DEFAULT_INTEGRATOR", "DEFAULT_STEADY_RTOL", "FV_MAX_FRACTION_OF_VMAX", "MAX_ISOMETRIC_S",
+__all__ = ["TAG", "INTEGRATOR_NAMES", "DEFAULT_DT_S", "DEFAULT_INTEGRATOR", "DEFAULT_STEADY_RTOL", "FV_MAX_FRACTION_OF_VMAX", "MAX_ISOMETRIC_S",
            "CURVES",
            "DEFAULT_CURVES"]
 
+#: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
+#: the layout number is in the decimals). Here, not in hill_mj.model, because hill_mj.plugin needs it
+#: while MuJoCo is still being imported (hill_mj's import hook registers the plugin then).
+TAG = 1938.05
 #: Integrator names accepted across hill_mj (hill_mj.model.INTEGRATORS maps them to MuJoCo's).
 INTEGRATOR_NAMES = ("euler", "rk4", "implicit", "implicitfast")
 #: MuJoCo time step of the slider protocols, s.

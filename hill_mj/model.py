@@ -75,7 +75,7 @@ import math
 import mujoco
 import numpy as np
 
-from hill_mj.defaults import INTEGRATOR_NAMES
+from hill_mj.defaults import INTEGRATOR_NAMES, TAG
 from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
                             MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves, degroote_force_velocity,
                             passive_rest_stress)
@@ -122,9 +122,6 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
 )
-#: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
-#: the layout number is in the decimals).
-TAG = 1938.05
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the

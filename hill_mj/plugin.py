@@ -11,7 +11,7 @@ from pathlib import Path
 
 import mujoco
 
-from hill_mj.model import TAG
+from hill_mj.defaults import TAG
 
 __all__ = ["NAME", "INSTANCE", "MODES", "HOWTO", "register", "available", "why_unavailable", "add_marker",
            "has_marker", "strip_marker", "strip_marker_xml", "model_from_xml_path", "header_comment",

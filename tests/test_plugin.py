@@ -217,3 +217,20 @@ def test_a_degroote_force_beyond_what_the_fibres_can_carry():
     plateau = float(degroote_force_velocity(DEGROOTE_SPEED_LIMIT)) + 0.01 * DEGROOTE_SPEED_LIMIT
     bound = p.P0_mN_mm2 * (plateau * 1.05 + 0.01)
     assert f"its force {-d.actuator_force[0]:g} N is beyond the {bound:g} N its fibres can carry" in message
+
+
+def test_every_public_name_loads_first_in_a_fresh_interpreter():
+    # hill_mj's import hook registers the plugin while MuJoCo is being imported; a name whose module
+    # imports MuJoCo (hill_mj.ModelError, first thing in a session) once hit a circular import there.
+    import subprocess
+    import sys
+
+    import hill_mj
+
+    first = {}  # one name per module behind hill_mj's lazy names: the first access imports the module
+    for name in hill_mj.__all__:
+        first.setdefault(hill_mj._WHERE.get(name, "hill_mj"), name)
+    assert "hill_mj.model" in first
+    for module, name in first.items():
+        run = subprocess.run([sys.executable, "-c", f"import hill_mj; hill_mj.{name}"], capture_output=True, text=True)
+        assert run.returncode == 0, f"hill_mj.{name} ({module}): {run.stderr.strip().splitlines()[-1]}"
