@@ -72,6 +72,10 @@ def hill_mj_params():
 def test_every_hill_mj_name_in_the_readme_exists():
     names = set(re.findall(r"(?<![\w/])hill_mj\.([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*)", README.read_text()))
     assert "check_time_step" in names
+    try:
+        import mujoco_warp  # noqa: F401  (hill_mj.warp's names need the optional warp extra)
+    except ImportError:
+        names = {n for n in names if n.split(".")[0] != "warp"}  # (CI installs it: checked there)
     for name in sorted(names):
         obj = hill_mj
         for part in name.split("."):
