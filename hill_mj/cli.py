@@ -245,6 +245,20 @@ def build_parser() -> argparse.ArgumentParser:
                         "excitations under the per-step health check)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors and warnings (on stderr)")
 
+    p = sub.add_parser("from-osim", help="put an OpenSim model's muscles on a MuJoCo model of the same body",
+                       description="Read the Millard2012Equilibrium, Thelen2003 and DeGrooteFregly2016 muscles of an "
+                                   "OpenSim model (.osim) and put each, with its parameters, as a degroote2016 Hill "
+                                   "muscle on the MuJoCo tendon of its name (or NAME_tendon), replacing the actuator "
+                                   "there; print one line per muscle with what did not carry over (pennation, "
+                                   "Thelen's or Millard's own curves), and write a self-describing MJCF.")
+    p.add_argument("osim", metavar="MODEL.osim")
+    p.add_argument("source", metavar="MUJOCO.xml")
+    p.add_argument("target", metavar="OUT.xml", help="the model with the Hill muscles (MJCF, .xml); not an input")
+    p.add_argument("--skip-unmatched", action="store_true",
+                   help="skip every OpenSim muscle that cannot be put on the model (no tendon of its name, another "
+                        "muscle class, sizes refused), one line each saying why, instead of exiting with an error")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
     p = sub.add_parser("view", help="open a model with Hill muscles in MuJoCo's interactive viewer",
                        description="MuJoCo's viewer with hill_mj's update installed: drag the ctrl sliders (the "
                                    "muscles' excitations) and watch the muscles. Needs a display.")
@@ -411,6 +425,38 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
         out.write(f"wrote {target}\n")
 
 
+def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
+    import mujoco
+
+    from hill_mj.convert import model_files, save
+    from hill_mj.model import ModelError
+    from hill_mj.osim import from_osim
+
+    plan = OutputPlan(inputs=[args.osim, *model_files(args.source)])
+    target = plan.add(args.target, "model with the OpenSim muscles", suffixes=(".xml",))
+    try:
+        spec = mujoco.MjSpec.from_file(args.source)
+    except ValueError as exc:
+        raise ModelError(f"cannot read the model {args.source!r}: {exc}") from None
+    result = from_osim(args.osim, spec, skip_unmatched=args.skip_unmatched)
+    if not result.mapped:
+        raise ModelError(f"no OpenSim muscle of {args.osim!r} could be put on {args.source!r} (nothing written)")
+    source_dir = Path(args.source).resolve().parent
+    with plan.commit() as staged:
+        save(spec, staged(target), source_dir=None if target.resolve().parent == source_dir else source_dir)
+    if args.quiet:
+        return
+    out.write(f"put {len(result.mapped)} OpenSim muscle(s) on the model as degroote2016 Hill muscles, skipped "
+              f"{len(result.skipped)}:\n")
+    for m in result.mapped:
+        a, how = m.attached, f"replaced {m.replaced!r}" if m.replaced else "added"
+        out.write(f"  {m.name:<16} {m.osim_class} -> tendon {m.tendon!r} ({how}): F0 {a.max_force_N:.6g} N; "
+                  f"{'; '.join(m.notes)}\n")
+    for name, why in result.skipped.items():
+        out.write(f"  {name:<16} skipped: {why}\n")
+    out.write(f"wrote {target}\n")
+
+
 #: Figure formats written by matplotlib that ``--plot`` accepts.
 _FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -527,6 +573,9 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         return
     if args.command == "convert":
         _convert(args, out)
+        return
+    if args.command == "from-osim":
+        _from_osim(args, out)
         return
     if args.command == "work-loop":
         _work_loop(args, out)

@@ -1,0 +1,355 @@
+"""Muscles read from an OpenSim model (.osim) onto the same body's MuJoCo model, as Hill muscles.
+
+:func:`read_osim` parses the ``.osim`` XML with :mod:`xml.etree` (no ``opensim`` needed): every
+``<Millard2012EquilibriumMuscle>``, ``<Thelen2003Muscle>`` and ``<DeGrooteFregly2016Muscle>``
+under the model's ``<ForceSet>`` (``Model/ForceSet/objects``), and of each these properties (its
+child elements; OpenSim writes only those that differ from the class default, so an absent one
+takes OpenSim 4.6's class default, :data:`OSIM_DEFAULTS`, checked against ``opensim`` in the tests):
+
+=================================  ==================================================================
+hill_mj                            OpenSim property (all three classes unless named)
+=================================  ==================================================================
+max force F0, N                    ``max_isometric_force``
+optimal fibre length, m            ``optimal_fiber_length``
+tendon slack length, m             ``tendon_slack_length``
+(reported, not modelled)           ``pennation_angle_at_optimal``, rad
+vmax, L_opt/s                      ``max_contraction_velocity``
+activation, deactivation tau, s    ``activation_time_constant``, ``deactivation_time_constant``
+no activation dynamics (A = u)     ``ignore_activation_dynamics`` true
+tendon strain at F0                DeGroote ``tendon_strain_at_one_norm_force``; Thelen
+                                   ``FmaxTendonStrain``; Millard ``TendonForceLengthCurve`` /
+                                   ``strain_at_one_norm_force``
+passive fibre strain at F0         DeGroote ``passive_fiber_strain_at_one_norm_force``; Thelen
+                                   ``FmaxMuscleStrain``; Millard ``FiberForceLengthCurve`` /
+                                   ``strain_at_one_norm_force``
+active force width scale           DeGroote ``active_force_width_scale``
+fibre damping                      DeGroote ``fiber_damping``
+=================================  ==================================================================
+
+:func:`from_osim` puts each on the MuJoCo tendon of the same name (else ``name + "_tendon"``) as a
+``degroote2016`` Hill muscle (:func:`hill_mj.attach_muscle`), replacing the one actuator on that
+tendon if there is one (a MuJoCo muscle converted by MyoConverter, say; it takes the OpenSim name).
+Every muscle gets De Groote et al.'s (2016) curves, the closest analytic family hill_mj has: for a
+Thelen or Millard muscle they are *not* its own curves (its active force–length, force–velocity and
+passive curve shapes differ; only the strains above carry over), which its notes say. hill_mj's
+tendon is linear, through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What
+hill_mj does not model is reported per muscle, never dropped silently: pennation, a rigid tendon
+(``ignore_tendon_compliance``), Millard's fibre damping and minimum activation, De Groote's
+activation smoothing, Thelen's curve shapes. MuJoCo actuators with no OpenSim muscle are left as
+they are (:attr:`OsimImport.untouched`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import xml.etree.ElementTree as ET
+
+from hill_mj.model import ModelError
+from hill_mj.params import ParameterError
+
+__all__ = ["OSIM_CLASSES", "OSIM_DEFAULTS", "OsimMuscle", "MappedMuscle", "OsimImport", "read_osim", "from_osim",
+           "TENDON_SUFFIX"]
+
+#: The OpenSim muscle classes read.
+OSIM_CLASSES = ("DeGrooteFregly2016Muscle", "Thelen2003Muscle", "Millard2012EquilibriumMuscle")
+
+#: The suffix tried after the exact name when looking for a muscle's MuJoCo tendon.
+TENDON_SUFFIX = "_tendon"
+
+_COMMON = {"max_isometric_force": 1000.0, "optimal_fiber_length": 0.1, "tendon_slack_length": 0.2,
+           "pennation_angle_at_optimal": 0.0, "max_contraction_velocity": 10.0,
+           "ignore_tendon_compliance": False, "ignore_activation_dynamics": False}
+
+#: OpenSim 4.6's class defaults of the properties read (what an absent property means).
+OSIM_DEFAULTS = {
+    "DeGrooteFregly2016Muscle": {**_COMMON, "activation_time_constant": 0.015, "deactivation_time_constant": 0.06,
+                                 "tendon_strain_at_one_norm_force": 0.049,
+                                 "passive_fiber_strain_at_one_norm_force": 0.6, "active_force_width_scale": 1.0,
+                                 "fiber_damping": 0.0, "activation_dynamics_smoothing": 0.1},
+    "Thelen2003Muscle": {**_COMMON, "activation_time_constant": 0.015, "deactivation_time_constant": 0.05,
+                         "FmaxTendonStrain": 0.04, "FmaxMuscleStrain": 0.6, "KshapeActive": 0.45,
+                         "KshapePassive": 5.0, "Af": 0.25, "Flen": 1.4, "minimum_activation": 0.01},
+    "Millard2012EquilibriumMuscle": {**_COMMON, "activation_time_constant": 0.01, "deactivation_time_constant": 0.04,
+                                     "TendonForceLengthCurve/strain_at_one_norm_force": 0.049,
+                                     "FiberForceLengthCurve/strain_at_one_norm_force": 0.7,
+                                     "fiber_damping": 0.1, "minimum_activation": 0.01},
+}
+
+#: Each class's names of the two strains (tendon at F0, passive fibre at F0).
+_STRAINS = {
+    "DeGrooteFregly2016Muscle": ("tendon_strain_at_one_norm_force", "passive_fiber_strain_at_one_norm_force"),
+    "Thelen2003Muscle": ("FmaxTendonStrain", "FmaxMuscleStrain"),
+    "Millard2012EquilibriumMuscle": ("TendonForceLengthCurve/strain_at_one_norm_force",
+                                     "FiberForceLengthCurve/strain_at_one_norm_force"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class OsimMuscle:
+    """One OpenSim muscle as read from the .osim file (absent properties at OpenSim's class defaults).
+
+    ``properties`` holds every property of :data:`OSIM_DEFAULTS` for its class, by OpenSim's name;
+    ``given`` the names the file set explicitly."""
+
+    name: str
+    osim_class: str
+    properties: dict
+    given: frozenset
+
+    @property
+    def max_force_N(self) -> float:
+        return self.properties["max_isometric_force"]
+
+    @property
+    def optimal_length_m(self) -> float:
+        return self.properties["optimal_fiber_length"]
+
+    @property
+    def tendon_slack_length_m(self) -> float:
+        return self.properties["tendon_slack_length"]
+
+    @property
+    def pennation_rad(self) -> float:
+        return self.properties["pennation_angle_at_optimal"]
+
+    @property
+    def vmax_Lopt_s(self) -> float:
+        return self.properties["max_contraction_velocity"]
+
+    @property
+    def tendon_strain(self) -> float:
+        """The tendon strain at F0 of the muscle's tendon curve."""
+        return self.properties[_STRAINS[self.osim_class][0]]
+
+    @property
+    def passive_strain(self) -> float:
+        """The fibre strain at which the passive force reaches F0."""
+        return self.properties[_STRAINS[self.osim_class][1]]
+
+
+@dataclasses.dataclass(frozen=True)
+class MappedMuscle:
+    """One OpenSim muscle put on the MuJoCo model: where, what it replaced, and what did not carry over."""
+
+    name: str
+    osim_class: str
+    tendon: str
+    replaced: str | None  # the MuJoCo actuator it replaced (its old name), or None if added
+    attached: object  # hill_mj.AttachedMuscle
+    notes: tuple[str, ...]
+
+
+@dataclasses.dataclass
+class OsimImport:
+    """What :func:`from_osim` did: ``mapped`` (in file order), ``skipped`` (OpenSim name -> why, only
+    with ``skip_unmatched``) and ``untouched`` (the MuJoCo actuators no OpenSim muscle replaced)."""
+
+    mapped: list
+    skipped: dict
+    untouched: list
+
+
+def _fail(path, what: str) -> ModelError:
+    return ModelError(f"{os.fspath(path)!r}: {what}")
+
+
+def _number(path, muscle: str, prop: str, text) -> float:
+    try:
+        value = float((text or "").strip())
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise _fail(path, f"muscle {muscle!r}: property {prop} = {text!r} is not a finite number")
+    return value
+
+
+def _flag(path, muscle: str, prop: str, text) -> bool:
+    word = (text or "").strip().lower()
+    if word not in ("true", "false"):
+        raise _fail(path, f"muscle {muscle!r}: property {prop} = {text!r} is not true or false")
+    return word == "true"
+
+
+def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
+    """The muscles of the OpenSim model file ``path``: (the muscles of :data:`OSIM_CLASSES`, in file
+    order; the other muscles of its ForceSet, name -> their class). Raises
+    :class:`~hill_mj.model.ModelError` naming the file for a file that cannot be read or parsed, a
+    document with no Model, a property that is not a number, or a muscle name given twice."""
+    try:
+        root = ET.parse(path).getroot()
+    except OSError as exc:
+        raise _fail(path, f"cannot read the OpenSim model: {exc.strerror or exc}") from None
+    except ET.ParseError as exc:
+        raise _fail(path, f"is not well-formed XML: {exc}") from None
+    model = root if root.tag == "Model" else root.find("Model")
+    if model is None:
+        raise _fail(path, f"has no <Model> (root element <{root.tag}>): not an OpenSim model")
+    found, others = [], {}
+    for forces in model.findall("ForceSet/objects"):
+        for element in forces:
+            name = element.get("name", "")
+            if element.tag not in OSIM_CLASSES:
+                if "Muscle" in element.tag:
+                    others[name] = element.tag
+                continue
+            if not name:
+                raise _fail(path, f"a <{element.tag}> has no name")
+            if any(m.name == name for m in found):
+                raise _fail(path, f"muscle name {name!r} appears twice")
+            props, given = dict(OSIM_DEFAULTS[element.tag]), set()
+            for prop, default in OSIM_DEFAULTS[element.tag].items():
+                if "/" in prop:  # a curve object's property: <Curve name=...><prop>; older files nest <Curve><Curve>
+                    curve, leaf = prop.split("/")
+                    node = next((n for c in element.findall(curve) for n in c.iter(leaf)), None)
+                else:
+                    node = element.find(prop)
+                if node is None:
+                    continue
+                given.add(prop)
+                parse = _flag if isinstance(default, bool) else _number
+                props[prop] = parse(path, name, prop, node.text)
+            found.append(OsimMuscle(name, element.tag, props, frozenset(given)))
+    return found, others
+
+
+def _notes(m: OsimMuscle) -> list[str]:
+    """What of ``m`` hill_mj does not model, one phrase each."""
+    p, notes = m.properties, []
+    if m.osim_class != "DeGrooteFregly2016Muscle":
+        own = "Thelen's" if m.osim_class == "Thelen2003Muscle" else "Millard's"
+        notes.append(f"curves are De Groote's (degroote2016), not {own}: only vmax and the tendon and passive "
+                     f"strains at F0 carry over")
+    if m.pennation_rad != 0.0:
+        notes.append(f"pennation {m.pennation_rad:.6g} rad ignored: hill_mj has no pennation yet")
+    notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
+    if p["ignore_tendon_compliance"]:
+        notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
+    if m.osim_class == "Millard2012EquilibriumMuscle" and p["fiber_damping"] != 0.0:
+        notes.append(f"Millard's fiber_damping {p['fiber_damping']:.6g} not carried over (damping 0)")
+    if p.get("minimum_activation", 0.0) > 0.0 and not p["ignore_activation_dynamics"]:
+        notes.append(f"minimum_activation {p['minimum_activation']:.6g} not modelled (hill_mj's activation goes to 0)")
+    if m.osim_class == "DeGrooteFregly2016Muscle" and not p["ignore_activation_dynamics"]:
+        notes.append(f"activation_dynamics_smoothing {p['activation_dynamics_smoothing']:.6g} not modelled: the "
+                     f"activation time constant switches at u = A")
+    return notes
+
+
+def _targets(model, name: str):
+    """(tendon, its actuators) for the OpenSim muscle ``name`` in the compiled ``model``, or (None, why)."""
+    import mujoco
+
+    for tendon in (name, name + TENDON_SUFFIX):
+        tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, tendon)
+        if tid >= 0:
+            on = [model.actuator(i).name for i in range(model.nu)
+                  if model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_TENDON and model.actuator_trnid[i, 0] == tid]
+            return tendon, on
+    return None, f"no MuJoCo tendon named {name!r} or {name + TENDON_SUFFIX!r}"
+
+
+def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activation: float | None = None,
+              fiber: str = "edl") -> OsimImport:
+    """Put every muscle of the OpenSim model ``osim_path`` on the MuJoCo ``spec`` (in place) as a Hill muscle.
+
+    Each OpenSim muscle (:func:`read_osim`) goes on the tendon of its name, else of ``name +
+    "_tendon"``, as a ``degroote2016`` muscle (:func:`hill_mj.attach_muscle`) named as in OpenSim,
+    with its F0, optimal fibre length, tendon slack length, vmax, time constants and curve strains
+    (see the module docstring). One actuator on that tendon is replaced (renamed to the OpenSim
+    name; keyframes keep its ctrl, their act is rebuilt in equilibrium as :func:`hill_mj.convert_muscles`
+    does); with none, the muscle is added (keyframe ctrl 0).
+
+    Args:
+        skip_unmatched: skip (and list in ``skipped``, with why) every muscle that cannot be put on the
+            model: no tendon of its name, several actuators on it, an actuator of its name elsewhere,
+            a gear other than 1, sizes attach_muscle refuses, another OpenSim muscle class. Without
+            it the first such muscle raises :class:`~hill_mj.model.ModelError`, before ``spec`` changes
+            for any target problem (a refusal of attach_muscle can come after earlier muscles were put on).
+        initial_activation: as :func:`hill_mj.attach_muscle`'s (None: each muscle starts at rest).
+        fiber: the fibre preset of the heat rate and a/P0 (:func:`hill_mj.attach_muscle`; the curves
+            and vmax are De Groote's and the file's).
+
+    The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
+    """
+    import mujoco
+    import numpy as np
+
+    from hill_mj.attach import attach_muscle, tendon_lengths_at_reset
+    from hill_mj.convert import _rebuild_keyframes
+    from hill_mj.curves import DeGrooteCurves
+    from hill_mj.model import EXCITATION
+    from hill_mj.params import Activation
+
+    read, others = read_osim(osim_path)
+    try:
+        original = spec.compile()
+    except ValueError as exc:
+        raise ModelError(f"from_osim: the MuJoCo model does not compile: {exc}") from None
+    actuators = [original.actuator(i).name for i in range(original.nu)]
+    skipped = {n: f"OpenSim class {c} is not one of {', '.join(OSIM_CLASSES)}" for n, c in others.items()}
+    plan = []
+    for m in read:
+        tendon, on = _targets(original, m.name)
+        why = None
+        if tendon is None:
+            why = on
+        elif len(on) > 1:
+            why = f"tendon {tendon!r} has {len(on)} actuators ({', '.join(map(repr, on))}); from_osim replaces one"
+        elif m.name in actuators and on != [m.name]:
+            why = f"the MuJoCo model has an actuator {m.name!r} that is not on tendon {tendon!r}"
+        elif on and original.actuator_gear[actuators.index(on[0]), 0] != 1.0:
+            why = (f"actuator {on[0]!r} on tendon {tendon!r} has gear "
+                   f"{original.actuator_gear[actuators.index(on[0]), 0]:g}; hill_mj needs gear 1")
+        if why is None:
+            plan.append((m, tendon, on[0] if on else None))
+        else:
+            skipped[m.name] = why
+    if skipped and not skip_unmatched:
+        listed = "; ".join(f"{name!r}: {why}" for name, why in list(skipped.items())[:3])
+        more = f" and {len(skipped) - 3} more" if len(skipped) > 3 else ""
+        raise ModelError(f"from_osim: {len(skipped)} OpenSim muscle(s) cannot be put on the MuJoCo model "
+                         f"(nothing changed): {listed}{more}; skip_unmatched=True / --skip-unmatched skips them")
+    lengths = tendon_lengths_at_reset(spec)
+    old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
+               for i in range(original.nu)}
+    old_keys = [(key, np.array(key.act, dtype=float)) for key in spec.keys]
+    mapped = []
+    for m, tendon, old in plan:
+        p = m.properties
+        try:
+            curves = DeGrooteCurves(
+                max_contraction_velocity=m.vmax_Lopt_s, tendon_strain_at_one_norm_force=m.tendon_strain,
+                passive_fiber_strain_at_one_norm_force=m.passive_strain,
+                active_force_width_scale=p.get("active_force_width_scale", 1.0),
+                fiber_damping=p["fiber_damping"] if m.osim_class == "DeGrooteFregly2016Muscle" else 0.0)
+            activation = (EXCITATION if p["ignore_activation_dynamics"] else
+                          Activation(p["activation_time_constant"], p["deactivation_time_constant"]))
+            if old is not None and old != m.name:
+                spec.actuator(old).name = m.name
+            attached = attach_muscle(
+                spec, name=m.name, tendon=tendon, max_force_N=m.max_force_N, optimal_length_m=m.optimal_length_m,
+                tendon_slack_length_m=m.tendon_slack_length_m, curves="degroote2016", degroote_curves=curves,
+                activation=activation, fiber=fiber, tendon_length_m=lengths[tendon], replace=old is not None,
+                initial_activation=initial_activation)
+        except (ParameterError, ModelError) as exc:
+            if old is not None and old != m.name:
+                spec.actuator(m.name).name = old
+            if not skip_unmatched:
+                raise ModelError(f"from_osim: OpenSim muscle {m.name!r} cannot be put on tendon {tendon!r}: {exc} "
+                                 f"(skip_unmatched=True / --skip-unmatched skips it)") from None
+            skipped[m.name] = str(exc)
+            continue
+        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached, tuple(_notes(m))))
+    done = {mm.replaced for mm in mapped}
+    untouched = [a for a in actuators if a not in done]
+    if old_keys:
+        for key, _ in old_keys:
+            key.act = []
+            if len(key.ctrl):  # added muscles come last: their excitation 0
+                key.ctrl = np.concatenate([key.ctrl, np.zeros(len(spec.actuators) - len(key.ctrl))])
+        for mm in mapped:  # _rebuild_keyframes finds the old act by the actuator's name
+            if mm.replaced is not None and mm.replaced in old_act and mm.replaced != mm.name:
+                old_act[mm.name] = old_act.pop(mm.replaced)
+        _rebuild_keyframes(spec.compile(), old_keys, old_act)
+    return OsimImport(mapped, skipped, untouched)

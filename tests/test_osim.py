@@ -1,0 +1,307 @@
+"""hill_mj.osim: OpenSim muscles read from .osim files onto MuJoCo models (XML-only tests, then
+tests against OpenSim itself, marked `opensim`, when it is installed)."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj.cli import main
+from hill_mj.osim import OSIM_CLASSES, OSIM_DEFAULTS, from_osim, read_osim
+
+# Three independent sliders, a fixed tendon on each: joint qpos = tendon length (ref = the initial length).
+MJCF = """
+<mujoco>
+  <option timestep="0.001" gravity="0 0 0"/>
+  <worldbody>
+    {bodies}
+  </worldbody>
+  <tendon>{tendons}</tendon>
+  {actuators}
+</mujoco>
+"""
+BODY = """<body name="b_{n}" pos="0 {y} 0"><joint name="q_{n}" type="slide" axis="1 0 0" ref="{L}" armature="1e9"/>
+      <geom size="0.01" mass="0.001"/></body>"""
+
+
+def mjcf(lengths: dict[str, float], *, tendon_names=None, actuators: str = "") -> str:
+    names = tendon_names or {n: n for n in lengths}
+    bodies = "\n    ".join(BODY.format(n=n, y=0.1 * i, L=L) for i, (n, L) in enumerate(lengths.items()))
+    tendons = "".join(f'<fixed name="{names[n]}"><joint joint="q_{n}" coef="1"/></fixed>' for n in lengths)
+    return MJCF.format(bodies=bodies, tendons=tendons, actuators=f"<actuator>{actuators}</actuator>" if actuators else "")
+
+
+def osim_xml(muscles: str) -> str:
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40600"><Model name="m"><ForceSet name="forceset"><objects>{muscles}</objects>
+<groups /></ForceSet></Model></OpenSimDocument>"""
+
+
+HAND = osim_xml("""
+<DeGrooteFregly2016Muscle name="dg"><max_isometric_force>800</max_isometric_force>
+  <optimal_fiber_length>0.12</optimal_fiber_length><tendon_slack_length>0.15</tendon_slack_length>
+  <tendon_strain_at_one_norm_force>0.04</tendon_strain_at_one_norm_force></DeGrooteFregly2016Muscle>
+<Thelen2003Muscle name="th"><pennation_angle_at_optimal>0.1</pennation_angle_at_optimal></Thelen2003Muscle>
+<Millard2012EquilibriumMuscle name="mi"><TendonForceLengthCurve name="mi_t">
+  <strain_at_one_norm_force>0.045</strain_at_one_norm_force></TendonForceLengthCurve></Millard2012EquilibriumMuscle>
+<RigidTendonMuscle name="rt"/>
+<CoordinateActuator name="motor"/>""")
+
+
+@pytest.fixture
+def hand(tmp_path):
+    path = tmp_path / "hand.osim"
+    path.write_text(HAND)
+    return path
+
+
+# --- reading the XML (no opensim) -------------------------------------------------------------------
+
+def test_read_takes_given_properties_and_opensims_defaults_for_the_rest(hand):
+    found, others = read_osim(hand)
+    assert [(m.name, m.osim_class) for m in found] == [("dg", "DeGrooteFregly2016Muscle"), ("th", "Thelen2003Muscle"),
+                                                       ("mi", "Millard2012EquilibriumMuscle")]
+    assert others == {"rt": "RigidTendonMuscle"}  # a muscle of another class; the CoordinateActuator is no muscle
+    dg, th, mi = found
+    assert (dg.max_force_N, dg.optimal_length_m, dg.tendon_slack_length_m, dg.tendon_strain) == (800, 0.12, 0.15, 0.04)
+    assert dg.vmax_Lopt_s == 10.0 and dg.passive_strain == 0.6 and dg.given == {
+        "max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "tendon_strain_at_one_norm_force"}
+    assert th.pennation_rad == 0.1 and th.tendon_strain == 0.04 and th.passive_strain == 0.6
+    assert th.properties["activation_time_constant"] == 0.015 and th.properties["deactivation_time_constant"] == 0.05
+    assert mi.tendon_strain == 0.045 and mi.passive_strain == 0.7  # the curve object's property, and its default
+    assert mi.properties["deactivation_time_constant"] == 0.04
+
+
+@pytest.mark.parametrize("text, message", [
+    ("<Model>", "not well-formed XML"),
+    ("<mujoco/>", "has no <Model>"),
+    (osim_xml('<Thelen2003Muscle name="a"><max_isometric_force>lots</max_isometric_force></Thelen2003Muscle>'),
+     "property max_isometric_force = 'lots' is not a finite number"),
+    (osim_xml('<Thelen2003Muscle name="a"><ignore_tendon_compliance>maybe</ignore_tendon_compliance>'
+              '</Thelen2003Muscle>'), "ignore_tendon_compliance = 'maybe' is not true or false"),
+    (osim_xml('<Thelen2003Muscle name="a"/><DeGrooteFregly2016Muscle name="a"/>'), "'a' appears twice"),
+])
+def test_read_refuses_bad_files_naming_what_is_wrong(tmp_path, text, message):
+    path = tmp_path / "bad.osim"
+    path.write_text(text)
+    with pytest.raises(hill_mj.ModelError, match=message):
+        read_osim(path)
+    with pytest.raises(hill_mj.ModelError, match="cannot read"):
+        read_osim(tmp_path / "missing.osim")
+
+
+def _spec_for_hand(**kw) -> mujoco.MjSpec:
+    return mujoco.MjSpec.from_string(mjcf({"dg": 0.29, "th": 0.32, "mi": 0.32}, **kw))
+
+
+def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
+    spec = _spec_for_hand(tendon_names={"dg": "dg", "th": "th_tendon", "mi": "mi"},
+                          actuators='<muscle name="mi_native" tendon="mi" lengthrange="0.25 0.4"/><motor name="m" joint="q_dg"/>')
+    with pytest.raises(hill_mj.ModelError, match="'rt': OpenSim class RigidTendonMuscle"):
+        from_osim(hand, spec)
+    result = from_osim(hand, spec, skip_unmatched=True)
+    assert list(result.skipped) == ["rt"] and result.untouched == ["m"]
+    assert [(m.name, m.tendon, m.replaced) for m in result.mapped] == [
+        ("dg", "dg", None), ("th", "th_tendon", None), ("mi", "mi", "mi_native")]
+    model = spec.compile()
+    assert [model.actuator(i).name for i in range(model.nu)] == ["mi", "m", "dg", "th"]  # replaced in place
+    table = {mu.name: mu for mu in hill_mj.muscles(model)}
+    found, _ = read_osim(hand)
+    for m in found:
+        mu = table[m.name]
+        assert mu.curves == "degroote2016"
+        got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
+               mu.degroote_curves.max_contraction_velocity, mu.degroote_curves.tendon_strain_at_one_norm_force,
+               mu.degroote_curves.passive_fiber_strain_at_one_norm_force, mu.activation.tau_act_s,
+               mu.activation.tau_deact_s)
+        want = (m.max_force_N, m.optimal_length_m, m.tendon_slack_length_m, m.vmax_Lopt_s, m.tendon_strain,
+                m.passive_strain, m.properties["activation_time_constant"], m.properties["deactivation_time_constant"])
+        np.testing.assert_allclose(got, want, rtol=1e-12, err_msg=m.name)
+        # the linear tendon passes through (strain at F0, F0): its stiffness is F0 / (strain x slack)
+        alpha_N_m = mu.params.alpha_mN_mm2_per_L0 * mu.force_scale_N / mu.length_scale_m
+        assert alpha_N_m == pytest.approx(m.max_force_N / (m.tendon_strain * m.tendon_slack_length_m), rel=1e-12)
+    notes = {m.name: " | ".join(m.notes) for m in result.mapped}
+    assert "pennation 0.1 rad ignored: hill_mj has no pennation yet" in notes["th"]
+    assert "not Thelen's" in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
+    assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
+
+
+def test_from_osim_refuses_before_changing_the_spec(hand):
+    spec = _spec_for_hand(tendon_names={"dg": "dg", "th": "elsewhere", "mi": "mi"})
+    before = spec.to_xml()
+    with pytest.raises(hill_mj.ModelError, match="'th'.*no MuJoCo tendon named 'th' or 'th_tendon'"):
+        from_osim(hand, spec)
+    assert spec.to_xml() == before
+
+
+def test_from_osim_keyframes_keep_ctrl_and_get_the_new_act(hand):
+    spec = _spec_for_hand(actuators='<muscle name="mi" tendon="mi" lengthrange="0.25 0.4"/>')
+    spec.add_key(name="k", qpos=[0.29, 0.32, 0.32], ctrl=[0.5])
+    result = from_osim(hand, spec, skip_unmatched=True)
+    model = spec.compile()
+    assert len(result.mapped) == 3
+    np.testing.assert_array_equal(model.key_ctrl[0], [0.5, 0.0, 0.0])  # the added muscles' excitations 0
+    assert model.key_act.shape == (1, model.na)
+
+
+# --- the command line -------------------------------------------------------------------------------
+
+def _run(args):
+    out, err = io.StringIO(), io.StringIO()
+    code = main([str(a) for a in args], output=out, errors=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_from_osim(tmp_path, hand):
+    xml = tmp_path / "body.xml"
+    xml.write_text(mjcf({"dg": 0.29, "th": 0.32, "mi": 0.32}))
+    target = tmp_path / "out.xml"
+    code, out, err = _run(["from-osim", hand, xml, target])
+    assert code == 2 and "'rt'" in err and "--skip-unmatched" in err and not target.exists()
+    code, out, err = _run(["from-osim", hand, xml, target, "--skip-unmatched"])
+    assert code == 0, err
+    lines = out.splitlines()
+    assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
+    assert "pennation 0.1 rad ignored" in out and "skipped" in out
+    assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
+    code, out, err = _run(["from-osim", hand, xml, xml])  # never over an input
+    assert code == 2 and err.count("\n") == 1
+    code, out, err = _run(["from-osim", tmp_path / "none.osim", xml, tmp_path / "o2.xml"])
+    assert code == 2 and "cannot read" in err and err.count("\n") == 1
+
+
+# --- against OpenSim itself ---------------------------------------------------------------------------
+
+def _opensim(osim):
+    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
+    osim.Logger.setLevelString("warn")
+    return osim
+
+
+def _slider_model(osim, muscles):
+    """An OpenSim model with one body per muscle on a slider from the ground; the muscle runs from
+    the ground to the body, so its length is the slider's coordinate."""
+    model = osim.Model()
+    for i, (muscle, length) in enumerate(muscles):
+        name = muscle.getName()
+        body = osim.Body(f"b_{name}", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+        model.addBody(body)
+        joint = osim.SliderJoint(f"q_{name}", model.getGround(), osim.Vec3(0, 0.1 * i, 0), osim.Vec3(0), body,
+                                 osim.Vec3(0), osim.Vec3(0))
+        joint.upd_coordinates(0).set_default_value(length)
+        model.addJoint(joint)
+        muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0, 0.1 * i, 0))
+        muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+        model.addForce(muscle)
+    model.finalizeConnections()
+    return model
+
+
+def _three(osim):
+    dg = osim.DeGrooteFregly2016Muscle()
+    dg.setName("dg")
+    for setter, value in [("max_isometric_force", 800.0), ("optimal_fiber_length", 0.12), ("tendon_slack_length", 0.15),
+                          ("max_contraction_velocity", 8.0), ("activation_time_constant", 0.02),
+                          ("deactivation_time_constant", 0.07), ("tendon_strain_at_one_norm_force", 0.04),
+                          ("passive_fiber_strain_at_one_norm_force", 0.5), ("active_force_width_scale", 1.2),
+                          ("fiber_damping", 0.01)]:
+        getattr(dg, f"set_{setter}")(value)
+    th = osim.Thelen2003Muscle("th", 600.0, 0.09, 0.2, 0.1)
+    for setter, value in [("max_contraction_velocity", 9.0), ("activation_time_constant", 0.012),
+                          ("deactivation_time_constant", 0.045), ("FmaxTendonStrain", 0.035),
+                          ("FmaxMuscleStrain", 0.55)]:
+        getattr(th, f"set_{setter}")(value)
+    mi = osim.Millard2012EquilibriumMuscle("mi", 1200.0, 0.11, 0.18, 0.0)
+    for setter, value in [("max_contraction_velocity", 11.0), ("activation_time_constant", 0.011),
+                          ("deactivation_time_constant", 0.042)]:
+        getattr(mi, f"set_{setter}")(value)
+    mi.upd_TendonForceLengthCurve().set_strain_at_one_norm_force(0.045)
+    mi.upd_FiberForceLengthCurve().set_strain_at_one_norm_force(0.65)
+    return [(dg, 0.27), (th, 0.29), (mi, 0.29)]
+
+
+@pytest.mark.opensim
+def test_the_defaults_are_opensims():
+    osim = _opensim(pytest.importorskip("opensim"))
+    for cls in OSIM_CLASSES:
+        m = getattr(osim, cls)()
+        for prop, default in OSIM_DEFAULTS[cls].items():
+            if "/" in prop:
+                curve, leaf = prop.split("/")
+                value = getattr(getattr(m, f"get_{curve}")(), f"get_{leaf}")()
+            else:
+                value = getattr(m, f"get_{prop}")()
+            assert value == default, (cls, prop)
+
+
+@pytest.mark.opensim
+def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tmp_path):
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscles = _three(osim)
+    path = tmp_path / "three.osim"
+    model = _slider_model(osim, muscles)  # owns the muscles: keep it alive while they are read
+    model.printToXML(str(path))
+    spec = mujoco.MjSpec.from_string(mjcf({m.getName(): L for m, L in muscles}))
+    result = from_osim(path, spec)
+    assert not result.skipped and len(result.mapped) == 3
+    table = {mu.name: mu for mu in hill_mj.muscles(spec.compile())}
+    strains = {"dg": (0.04, 0.5), "th": (0.035, 0.55), "mi": (0.045, 0.65)}
+    for m, _ in muscles:
+        mu = table[m.getName()]
+        got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
+               mu.degroote_curves.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
+               mu.degroote_curves.tendon_strain_at_one_norm_force,
+               mu.degroote_curves.passive_fiber_strain_at_one_norm_force)
+        want = (m.getMaxIsometricForce(), m.getOptimalFiberLength(), m.getTendonSlackLength(),
+                m.getMaxContractionVelocity(), m.get_activation_time_constant(), m.get_deactivation_time_constant(),
+                *strains[m.getName()])
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
+    dg = table["dg"].degroote_curves
+    assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
+    notes = {m.name: m.notes for m in result.mapped}
+    assert any(n.startswith("pennation 0.1 rad ignored") for n in notes["th"])
+
+
+#: MTU lengths of the isometric comparison, m, for the DeGroote muscle (L_opt 0.12 m, slack 0.15 m):
+#: fibres near 0.8, 1.0 and 1.1 L_opt at full activation.
+ISOMETRIC_LENGTHS_M = (0.252, 0.276, 0.288)
+
+
+@pytest.mark.opensim
+def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp_path):
+    """At full activation the muscle's equilibrium tendon force matches OpenSim's (equilibrateMuscles,
+    getTendonForce) within 1 % F0. The tendons differ (hill_mj's linear, through OpenSim's (e_T, F0),
+    De Groote's exponential): both carry the same force at F0, so the fibre lengths, and through the
+    force–length curve the forces, differ little near full force."""
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscle, _ = _three(osim)[0]
+    F0 = muscle.getMaxIsometricForce()
+    muscle.set_fiber_damping(0.0)  # a static pose: no velocity, so no damping either way
+    differences = []
+    for L in ISOMETRIC_LENGTHS_M:
+        path = tmp_path / "dg.osim"
+        model = _slider_model(osim, [(muscle.clone(), L)])
+        model.printToXML(str(path))
+        state = model.initSystem()
+        m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
+        m.setActivation(state, 1.0)
+        model.equilibrateMuscles(state)
+        model.realizeDynamics(state)
+        theirs = m.getTendonForce(state)
+
+        spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
+        from_osim(path, spec)
+        mj = spec.compile()
+        d = mujoco.MjData(mj)
+        d.ctrl[:] = 1.0
+        hill_mj.equilibrate(mj, d, activation=1.0)
+        mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
+        mu = hill_mj.muscle(mj, "dg")
+        ours = mu.force(d) * mu.force_scale_N
+        differences.append((ours - theirs) / F0)
+    assert np.all(np.abs(differences) < 0.01), differences
