@@ -46,6 +46,9 @@ import math
 import os
 import xml.etree.ElementTree as ET
 
+import mujoco  # before hill_mj.model, whose import of it registers the plugin, which imports hill_mj.model
+import numpy as np
+
 from hill_mj.model import ModelError
 from hill_mj.params import ParameterError
 
@@ -238,8 +241,6 @@ def _notes(m: OsimMuscle) -> list[str]:
 
 def _targets(model, name: str):
     """(tendon, its actuators) for the OpenSim muscle ``name`` in the compiled ``model``, or (None, why)."""
-    import mujoco
-
     for tendon in (name, name + TENDON_SUFFIX):
         tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, tendon)
         if tid >= 0:
@@ -272,10 +273,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
 
     The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
     """
-    import mujoco
-    import numpy as np
-
-    from hill_mj.attach import attach_muscle, tendon_lengths_at_reset
+    from hill_mj.attach import attach_muscle
     from hill_mj.convert import _rebuild_keyframes
     from hill_mj.curves import DeGrooteCurves
     from hill_mj.model import EXCITATION
@@ -286,6 +284,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         original = spec.compile()
     except ValueError as exc:
         raise ModelError(f"from_osim: the MuJoCo model does not compile: {exc}") from None
+    data = mujoco.MjData(original)
+    mujoco.mj_forward(original, data)
+    lengths = {original.tendon(i).name: float(data.ten_length[i]) for i in range(original.ntendon)}
     actuators = [original.actuator(i).name for i in range(original.nu)]
     skipped = {n: f"OpenSim class {c} is not one of {', '.join(OSIM_CLASSES)}" for n, c in others.items()}
     plan = []
@@ -301,6 +302,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         elif on and original.actuator_gear[actuators.index(on[0]), 0] != 1.0:
             why = (f"actuator {on[0]!r} on tendon {tendon!r} has gear "
                    f"{original.actuator_gear[actuators.index(on[0]), 0]:g}; hill_mj needs gear 1")
+        elif lengths[tendon] <= m.tendon_slack_length_m:
+            why = (f"tendon {tendon!r} is {lengths[tendon]:.6g} m long at the initial pose, no longer than the "
+                   f"tendon slack length {m.tendon_slack_length_m:.6g} m, so the fibres would have no length")
         if why is None:
             plan.append((m, tendon, on[0] if on else None))
         else:
@@ -310,7 +314,6 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         more = f" and {len(skipped) - 3} more" if len(skipped) > 3 else ""
         raise ModelError(f"from_osim: {len(skipped)} OpenSim muscle(s) cannot be put on the MuJoCo model "
                          f"(nothing changed): {listed}{more}; skip_unmatched=True / --skip-unmatched skips them")
-    lengths = tendon_lengths_at_reset(spec)
     old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
                for i in range(original.nu)}
     old_keys = [(key, np.array(key.act, dtype=float)) for key in spec.keys]

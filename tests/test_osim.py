@@ -149,6 +149,56 @@ def test_from_osim_keyframes_keep_ctrl_and_get_the_new_act(hand):
     assert model.key_act.shape == (1, model.na)
 
 
+def test_no_activation_dynamics_and_a_rigid_tendon_are_mapped_or_reported(tmp_path):
+    path = tmp_path / "flags.osim"
+    path.write_text(osim_xml('<DeGrooteFregly2016Muscle name="dg"><ignore_activation_dynamics>true'
+                             '</ignore_activation_dynamics><ignore_tendon_compliance>true</ignore_tendon_compliance>'
+                             '</DeGrooteFregly2016Muscle>'))
+    spec = mujoco.MjSpec.from_string(mjcf({"dg": 0.32}))
+    (mapped,) = from_osim(path, spec).mapped
+    mu = hill_mj.muscle(spec.compile(), "dg")
+    assert mu.activation is None and mu.activation_update == "excitation"  # A = u, as OpenSim without dynamics
+    assert any("ignore_tendon_compliance" in n for n in mapped.notes)
+    assert not any("activation_dynamics_smoothing" in n for n in mapped.notes)  # no dynamics to smooth
+
+
+def test_a_tendon_too_short_is_named_or_skipped(hand):
+    short = mjcf({"dg": 0.14, "th": 0.32, "mi": 0.32})  # dg's tendon shorter than its slack length 0.15 m
+    spec = mujoco.MjSpec.from_string(short)
+    with pytest.raises(hill_mj.ModelError, match="'dg': tendon 'dg' is 0.14 m long .*slack length 0.15 m"):
+        from_osim(hand, spec)
+    result = from_osim(hand, mujoco.MjSpec.from_string(short), skip_unmatched=True)
+    assert set(result.skipped) == {"dg", "rt"} and [m.name for m in result.mapped] == ["th", "mi"]
+
+
+def test_a_muscle_attach_muscle_refuses_is_named_or_skipped(tmp_path):
+    path = tmp_path / "one.osim"  # at F0 the tendon stretches 0.04 x 0.15 m = 6 mm, more than the 5 mm of fibre
+    path.write_text(osim_xml('<DeGrooteFregly2016Muscle name="dg"><tendon_slack_length>0.15</tendon_slack_length>'
+                             '<tendon_strain_at_one_norm_force>0.04</tendon_strain_at_one_norm_force>'
+                             '</DeGrooteFregly2016Muscle>'))
+    spec = mujoco.MjSpec.from_string(mjcf({"dg": 0.155}, actuators='<motor name="dg" tendon="dg"/>'))
+    with pytest.raises(hill_mj.ModelError, match="OpenSim muscle 'dg' cannot be put on tendon 'dg'.*stretch"):
+        from_osim(path, spec)
+    result = from_osim(path, spec, skip_unmatched=True)
+    assert list(result.skipped) == ["dg"] and not result.mapped
+    assert spec.compile().actuator("dg").dyntype == mujoco.mjtDyn.mjDYN_NONE  # the motor as it was (a Hill muscle: user)
+
+
+def test_reading_and_mapping_need_no_opensim(hand, tmp_path):
+    """The core never imports opensim: with it made unimportable, read_osim and from_osim still work."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['opensim'] = None\n"
+            "import mujoco, hill_mj\n"
+            f"spec = mujoco.MjSpec.from_string({mjcf({'dg': 0.29, 'th': 0.32, 'mi': 0.32})!r})\n"
+            f"r = hill_mj.from_osim({str(hand)!r}, spec, skip_unmatched=True)\n"
+            "print(len(r.mapped))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["3"]
+
+
 # --- the command line -------------------------------------------------------------------------------
 
 def _run(args):
@@ -169,6 +219,8 @@ def test_cli_from_osim(tmp_path, hand):
     assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
     assert "pennation 0.1 rad ignored" in out and "skipped" in out
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
+    code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
+    assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
     code, out, err = _run(["from-osim", hand, xml, xml])  # never over an input
     assert code == 2 and err.count("\n") == 1
     code, out, err = _run(["from-osim", tmp_path / "none.osim", xml, tmp_path / "o2.xml"])
@@ -268,40 +320,43 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
 
 
 #: MTU lengths of the isometric comparison, m, for the DeGroote muscle (L_opt 0.12 m, slack 0.15 m):
-#: fibres near 0.8, 1.0 and 1.1 L_opt at full activation.
-ISOMETRIC_LENGTHS_M = (0.252, 0.276, 0.288)
+#: fibres near 0.8, 1.0 and 1.2 L_opt.
+ISOMETRIC_LENGTHS_M = (0.252, 0.276, 0.300)
 
 
 @pytest.mark.opensim
-def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp_path):
-    """At full activation the muscle's equilibrium tendon force matches OpenSim's (equilibrateMuscles,
-    getTendonForce) within 1 % F0. The tendons differ (hill_mj's linear, through OpenSim's (e_T, F0),
-    De Groote's exponential): both carry the same force at F0, so the fibre lengths, and through the
-    force–length curve the forces, differ little near full force."""
+@pytest.mark.parametrize("activation", [1.0, 0.5, 0.2])
+def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp_path, activation):
+    """The muscle's equilibrium tendon force (hill_mj.equilibrate) matches OpenSim's (equilibrateMuscles,
+    getTendonForce) within 1 % F0, and its fibre length OpenSim's within 0.02 L_opt. The tendons
+    differ (hill_mj's linear, through OpenSim's (e_T, F0); De Groote's exponential, with a toe): at
+    F0 they stretch alike, below it hill_mj's stretches less, so its fibre is longer. Measured:
+    force differences -0.11 to +0.26 % F0 at full activation, +0.06 to +0.61 % F0 at 0.5 and 0.2;
+    fibre lengths within 0.003 L_opt at full activation, 0.010 L_opt at 0.5 and 0.2."""
     osim = _opensim(pytest.importorskip("opensim"))
     muscle, _ = _three(osim)[0]
-    F0 = muscle.getMaxIsometricForce()
+    F0, L_opt = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength()
     muscle.set_fiber_damping(0.0)  # a static pose: no velocity, so no damping either way
-    differences = []
+    forces, fibres = [], []
     for L in ISOMETRIC_LENGTHS_M:
         path = tmp_path / "dg.osim"
         model = _slider_model(osim, [(muscle.clone(), L)])
         model.printToXML(str(path))
         state = model.initSystem()
         m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
-        m.setActivation(state, 1.0)
+        m.setActivation(state, activation)
         model.equilibrateMuscles(state)
         model.realizeDynamics(state)
-        theirs = m.getTendonForce(state)
 
         spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
         from_osim(path, spec)
         mj = spec.compile()
         d = mujoco.MjData(mj)
-        d.ctrl[:] = 1.0
-        hill_mj.equilibrate(mj, d, activation=1.0)
+        d.ctrl[:] = activation
+        hill_mj.equilibrate(mj, d, activation=activation)
         mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
         mu = hill_mj.muscle(mj, "dg")
-        ours = mu.force(d) * mu.force_scale_N
-        differences.append((ours - theirs) / F0)
-    assert np.all(np.abs(differences) < 0.01), differences
+        forces.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
+        fibres.append(mu.ce_length(d) * mu.length_scale_m / L_opt - m.getNormalizedFiberLength(state))
+    assert np.all(np.abs(forces) < 0.01), forces
+    assert np.all(np.abs(fibres) < 0.02), fibres
