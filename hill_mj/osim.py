@@ -142,6 +142,7 @@ class MappedMuscle:
     replaced: str | None  # the MuJoCo actuator it replaced (its old name), or None if added
     attached: object  # hill_mj.AttachedMuscle
     notes: tuple[str, ...]
+    osim: OsimMuscle | None = None  # what was read
 
 
 @dataclasses.dataclass
@@ -343,7 +344,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                                  f"(skip_unmatched=True / --skip-unmatched skips it)") from None
             skipped[m.name] = str(exc)
             continue
-        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached, tuple(_notes(m))))
+        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached, tuple(_notes(m)), m))
     done = {mm.replaced for mm in mapped}
     untouched = [a for a in actuators if a not in done]
     if old_keys:

@@ -218,6 +218,8 @@ def test_cli_from_osim(tmp_path, hand):
     lines = out.splitlines()
     assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
     assert "pennation 0.1 rad ignored" in out and "skipped" in out
+    dg = next(line for line in lines if line.lstrip().startswith("dg "))
+    assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
     assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
@@ -315,6 +317,7 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
     dg = table["dg"].degroote_curves
     assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
+    assert table["mi"].degroote_curves.fiber_damping == 0.0  # Millard's 0.1 is not De Groote's damping: reported
     notes = {m.name: m.notes for m in result.mapped}
     assert any(n.startswith("pennation 0.1 rad ignored") for n in notes["th"])
 
