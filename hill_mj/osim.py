@@ -264,10 +264,12 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
 
     Args:
         skip_unmatched: skip (and list in ``skipped``, with why) every muscle that cannot be put on the
-            model: no tendon of its name, several actuators on it, an actuator of its name elsewhere,
-            a gear other than 1, sizes attach_muscle refuses, another OpenSim muscle class. Without
-            it the first such muscle raises :class:`~hill_mj.model.ModelError`, before ``spec`` changes
-            for any target problem (a refusal of attach_muscle can come after earlier muscles were put on).
+            model: another OpenSim muscle class, no tendon of its name, several actuators on it, an
+            actuator of its name elsewhere, a gear other than 1, a tendon no longer than the slack
+            length at the initial pose, parameters attach_muscle refuses. Without it such muscles
+            raise one :class:`~hill_mj.model.ModelError` naming them (up to three) and why, before
+            ``spec`` changes, except for a refusal of attach_muscle, which can come after earlier
+            muscles were put on (it names its muscle).
         initial_activation: as :func:`hill_mj.attach_muscle`'s (None: each muscle starts at rest).
         fiber: the fibre preset of the heat rate and a/P0 (:func:`hill_mj.attach_muscle`; the curves
             and vmax are De Groote's and the file's).

@@ -363,3 +363,44 @@ def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp
         fibres.append(mu.ce_length(d) * mu.length_scale_m / L_opt - m.getNormalizedFiberLength(state))
     assert np.all(np.abs(forces) < 0.01), forces
     assert np.all(np.abs(fibres) < 0.02), fibres
+
+
+#: How far a Thelen and a Millard muscle, given De Groote's curves, are from OpenSim's own isometric
+#: equilibrium force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0),
+#: F0: measured -8.0 to +2.2 % (Thelen: its Gaussian force-length curve is narrower than De
+#: Groote's) and -2.7 to +2.0 % (Millard). The README states these; this keeps them true.
+CURVE_FAMILY_GAP = {"th": 0.085, "mi": 0.03}
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("index, name", [(1, "th"), (2, "mi")])
+def test_thelen_and_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscle, _ = _three(osim)[index]
+    muscle.set_pennation_angle_at_optimal(0.0)  # not modelled: leave it out of the comparison
+    if name == "mi":
+        muscle.set_fiber_damping(0.0)
+    F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
+    gaps = []
+    for activation in (1.0, 0.5):
+        for fibre in (0.8, 1.0, 1.2):
+            L = 1.03 * slack + fibre * L_opt
+            path = tmp_path / f"{name}.osim"
+            model = _slider_model(osim, [(muscle.clone(), L)])
+            model.printToXML(str(path))
+            state = model.initSystem()
+            m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
+            m.setActivation(state, activation)
+            model.equilibrateMuscles(state)
+            model.realizeDynamics(state)
+            spec = mujoco.MjSpec.from_string(mjcf({name: L}))
+            from_osim(path, spec)
+            mj = spec.compile()
+            d = mujoco.MjData(mj)
+            d.ctrl[:] = activation
+            hill_mj.equilibrate(mj, d, activation=activation)
+            mujoco.mj_forward(mj, d)
+            mu = hill_mj.muscle(mj, name)
+            gaps.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
+    assert max(abs(g) for g in gaps) < CURVE_FAMILY_GAP[name], gaps
+    assert max(abs(g) for g in gaps) > 0.005, gaps  # the curves are not the same: a gap exists (else the README is wrong)
