@@ -1,0 +1,406 @@
+"""hill_mj.osim: OpenSim muscles read from .osim files onto MuJoCo models (XML-only tests, then
+tests against OpenSim itself, marked `opensim`, when it is installed)."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj.cli import main
+from hill_mj.osim import OSIM_CLASSES, OSIM_DEFAULTS, from_osim, read_osim
+
+# Three independent sliders, a fixed tendon on each: joint qpos = tendon length (ref = the initial length).
+MJCF = """
+<mujoco>
+  <option timestep="0.001" gravity="0 0 0"/>
+  <worldbody>
+    {bodies}
+  </worldbody>
+  <tendon>{tendons}</tendon>
+  {actuators}
+</mujoco>
+"""
+BODY = """<body name="b_{n}" pos="0 {y} 0"><joint name="q_{n}" type="slide" axis="1 0 0" ref="{L}" armature="1e9"/>
+      <geom size="0.01" mass="0.001"/></body>"""
+
+
+def mjcf(lengths: dict[str, float], *, tendon_names=None, actuators: str = "") -> str:
+    names = tendon_names or {n: n for n in lengths}
+    bodies = "\n    ".join(BODY.format(n=n, y=0.1 * i, L=L) for i, (n, L) in enumerate(lengths.items()))
+    tendons = "".join(f'<fixed name="{names[n]}"><joint joint="q_{n}" coef="1"/></fixed>' for n in lengths)
+    return MJCF.format(bodies=bodies, tendons=tendons, actuators=f"<actuator>{actuators}</actuator>" if actuators else "")
+
+
+def osim_xml(muscles: str) -> str:
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40600"><Model name="m"><ForceSet name="forceset"><objects>{muscles}</objects>
+<groups /></ForceSet></Model></OpenSimDocument>"""
+
+
+HAND = osim_xml("""
+<DeGrooteFregly2016Muscle name="dg"><max_isometric_force>800</max_isometric_force>
+  <optimal_fiber_length>0.12</optimal_fiber_length><tendon_slack_length>0.15</tendon_slack_length>
+  <tendon_strain_at_one_norm_force>0.04</tendon_strain_at_one_norm_force></DeGrooteFregly2016Muscle>
+<Thelen2003Muscle name="th"><pennation_angle_at_optimal>0.1</pennation_angle_at_optimal></Thelen2003Muscle>
+<Millard2012EquilibriumMuscle name="mi"><TendonForceLengthCurve name="mi_t">
+  <strain_at_one_norm_force>0.045</strain_at_one_norm_force></TendonForceLengthCurve></Millard2012EquilibriumMuscle>
+<RigidTendonMuscle name="rt"/>
+<CoordinateActuator name="motor"/>""")
+
+
+@pytest.fixture
+def hand(tmp_path):
+    path = tmp_path / "hand.osim"
+    path.write_text(HAND)
+    return path
+
+
+# --- reading the XML (no opensim) -------------------------------------------------------------------
+
+def test_read_takes_given_properties_and_opensims_defaults_for_the_rest(hand):
+    found, others = read_osim(hand)
+    assert [(m.name, m.osim_class) for m in found] == [("dg", "DeGrooteFregly2016Muscle"), ("th", "Thelen2003Muscle"),
+                                                       ("mi", "Millard2012EquilibriumMuscle")]
+    assert others == {"rt": "RigidTendonMuscle"}  # a muscle of another class; the CoordinateActuator is no muscle
+    dg, th, mi = found
+    assert (dg.max_force_N, dg.optimal_length_m, dg.tendon_slack_length_m, dg.tendon_strain) == (800, 0.12, 0.15, 0.04)
+    assert dg.vmax_Lopt_s == 10.0 and dg.passive_strain == 0.6 and dg.given == {
+        "max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "tendon_strain_at_one_norm_force"}
+    assert th.pennation_rad == 0.1 and th.tendon_strain == 0.04 and th.passive_strain == 0.6
+    assert th.properties["activation_time_constant"] == 0.015 and th.properties["deactivation_time_constant"] == 0.05
+    assert mi.tendon_strain == 0.045 and mi.passive_strain == 0.7  # the curve object's property, and its default
+    assert mi.properties["deactivation_time_constant"] == 0.04
+
+
+@pytest.mark.parametrize("text, message", [
+    ("<Model>", "not well-formed XML"),
+    ("<mujoco/>", "has no <Model>"),
+    (osim_xml('<Thelen2003Muscle name="a"><max_isometric_force>lots</max_isometric_force></Thelen2003Muscle>'),
+     "property max_isometric_force = 'lots' is not a finite number"),
+    (osim_xml('<Thelen2003Muscle name="a"><ignore_tendon_compliance>maybe</ignore_tendon_compliance>'
+              '</Thelen2003Muscle>'), "ignore_tendon_compliance = 'maybe' is not true or false"),
+    (osim_xml('<Thelen2003Muscle name="a"/><DeGrooteFregly2016Muscle name="a"/>'), "'a' appears twice"),
+])
+def test_read_refuses_bad_files_naming_what_is_wrong(tmp_path, text, message):
+    path = tmp_path / "bad.osim"
+    path.write_text(text)
+    with pytest.raises(hill_mj.ModelError, match=message):
+        read_osim(path)
+    with pytest.raises(hill_mj.ModelError, match="cannot read"):
+        read_osim(tmp_path / "missing.osim")
+
+
+def _spec_for_hand(**kw) -> mujoco.MjSpec:
+    return mujoco.MjSpec.from_string(mjcf({"dg": 0.29, "th": 0.32, "mi": 0.32}, **kw))
+
+
+def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
+    spec = _spec_for_hand(tendon_names={"dg": "dg", "th": "th_tendon", "mi": "mi"},
+                          actuators='<muscle name="mi_native" tendon="mi" lengthrange="0.25 0.4"/><motor name="m" joint="q_dg"/>')
+    with pytest.raises(hill_mj.ModelError, match="'rt': OpenSim class RigidTendonMuscle"):
+        from_osim(hand, spec)
+    result = from_osim(hand, spec, skip_unmatched=True)
+    assert list(result.skipped) == ["rt"] and result.untouched == ["m"]
+    assert [(m.name, m.tendon, m.replaced) for m in result.mapped] == [
+        ("dg", "dg", None), ("th", "th_tendon", None), ("mi", "mi", "mi_native")]
+    model = spec.compile()
+    assert [model.actuator(i).name for i in range(model.nu)] == ["mi", "m", "dg", "th"]  # replaced in place
+    table = {mu.name: mu for mu in hill_mj.muscles(model)}
+    found, _ = read_osim(hand)
+    for m in found:
+        mu = table[m.name]
+        assert mu.curves == "degroote2016"
+        got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
+               mu.degroote_curves.max_contraction_velocity, mu.degroote_curves.tendon_strain_at_one_norm_force,
+               mu.degroote_curves.passive_fiber_strain_at_one_norm_force, mu.activation.tau_act_s,
+               mu.activation.tau_deact_s)
+        want = (m.max_force_N, m.optimal_length_m, m.tendon_slack_length_m, m.vmax_Lopt_s, m.tendon_strain,
+                m.passive_strain, m.properties["activation_time_constant"], m.properties["deactivation_time_constant"])
+        np.testing.assert_allclose(got, want, rtol=1e-12, err_msg=m.name)
+        # the linear tendon passes through (strain at F0, F0): its stiffness is F0 / (strain x slack)
+        alpha_N_m = mu.params.alpha_mN_mm2_per_L0 * mu.force_scale_N / mu.length_scale_m
+        assert alpha_N_m == pytest.approx(m.max_force_N / (m.tendon_strain * m.tendon_slack_length_m), rel=1e-12)
+    notes = {m.name: " | ".join(m.notes) for m in result.mapped}
+    assert "pennation 0.1 rad ignored: hill_mj has no pennation yet" in notes["th"]
+    assert "not Thelen's" in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
+    assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
+
+
+def test_from_osim_refuses_before_changing_the_spec(hand):
+    spec = _spec_for_hand(tendon_names={"dg": "dg", "th": "elsewhere", "mi": "mi"})
+    before = spec.to_xml()
+    with pytest.raises(hill_mj.ModelError, match="'th'.*no MuJoCo tendon named 'th' or 'th_tendon'"):
+        from_osim(hand, spec)
+    assert spec.to_xml() == before
+
+
+def test_from_osim_keyframes_keep_ctrl_and_get_the_new_act(hand):
+    spec = _spec_for_hand(actuators='<muscle name="mi" tendon="mi" lengthrange="0.25 0.4"/>')
+    spec.add_key(name="k", qpos=[0.29, 0.32, 0.32], ctrl=[0.5])
+    result = from_osim(hand, spec, skip_unmatched=True)
+    model = spec.compile()
+    assert len(result.mapped) == 3
+    np.testing.assert_array_equal(model.key_ctrl[0], [0.5, 0.0, 0.0])  # the added muscles' excitations 0
+    assert model.key_act.shape == (1, model.na)
+
+
+def test_no_activation_dynamics_and_a_rigid_tendon_are_mapped_or_reported(tmp_path):
+    path = tmp_path / "flags.osim"
+    path.write_text(osim_xml('<DeGrooteFregly2016Muscle name="dg"><ignore_activation_dynamics>true'
+                             '</ignore_activation_dynamics><ignore_tendon_compliance>true</ignore_tendon_compliance>'
+                             '</DeGrooteFregly2016Muscle>'))
+    spec = mujoco.MjSpec.from_string(mjcf({"dg": 0.32}))
+    (mapped,) = from_osim(path, spec).mapped
+    mu = hill_mj.muscle(spec.compile(), "dg")
+    assert mu.activation is None and mu.activation_update == "excitation"  # A = u, as OpenSim without dynamics
+    assert any("ignore_tendon_compliance" in n for n in mapped.notes)
+    assert not any("activation_dynamics_smoothing" in n for n in mapped.notes)  # no dynamics to smooth
+
+
+def test_a_tendon_too_short_is_named_or_skipped(hand):
+    short = mjcf({"dg": 0.14, "th": 0.32, "mi": 0.32})  # dg's tendon shorter than its slack length 0.15 m
+    spec = mujoco.MjSpec.from_string(short)
+    with pytest.raises(hill_mj.ModelError, match="'dg': tendon 'dg' is 0.14 m long .*slack length 0.15 m"):
+        from_osim(hand, spec)
+    result = from_osim(hand, mujoco.MjSpec.from_string(short), skip_unmatched=True)
+    assert set(result.skipped) == {"dg", "rt"} and [m.name for m in result.mapped] == ["th", "mi"]
+
+
+def test_a_muscle_attach_muscle_refuses_is_named_or_skipped(tmp_path):
+    path = tmp_path / "one.osim"  # at F0 the tendon stretches 0.04 x 0.15 m = 6 mm, more than the 5 mm of fibre
+    path.write_text(osim_xml('<DeGrooteFregly2016Muscle name="dg"><tendon_slack_length>0.15</tendon_slack_length>'
+                             '<tendon_strain_at_one_norm_force>0.04</tendon_strain_at_one_norm_force>'
+                             '</DeGrooteFregly2016Muscle>'))
+    spec = mujoco.MjSpec.from_string(mjcf({"dg": 0.155}, actuators='<motor name="dg" tendon="dg"/>'))
+    with pytest.raises(hill_mj.ModelError, match="OpenSim muscle 'dg' cannot be put on tendon 'dg'.*stretch"):
+        from_osim(path, spec)
+    result = from_osim(path, spec, skip_unmatched=True)
+    assert list(result.skipped) == ["dg"] and not result.mapped
+    assert spec.compile().actuator("dg").dyntype == mujoco.mjtDyn.mjDYN_NONE  # the motor as it was (a Hill muscle: user)
+
+
+def test_reading_and_mapping_need_no_opensim(hand, tmp_path):
+    """The core never imports opensim: with it made unimportable, read_osim and from_osim still work."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['opensim'] = None\n"
+            "import mujoco, hill_mj\n"
+            f"spec = mujoco.MjSpec.from_string({mjcf({'dg': 0.29, 'th': 0.32, 'mi': 0.32})!r})\n"
+            f"r = hill_mj.from_osim({str(hand)!r}, spec, skip_unmatched=True)\n"
+            "print(len(r.mapped))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["3"]
+
+
+# --- the command line -------------------------------------------------------------------------------
+
+def _run(args):
+    out, err = io.StringIO(), io.StringIO()
+    code = main([str(a) for a in args], output=out, errors=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_from_osim(tmp_path, hand):
+    xml = tmp_path / "body.xml"
+    xml.write_text(mjcf({"dg": 0.29, "th": 0.32, "mi": 0.32}))
+    target = tmp_path / "out.xml"
+    code, out, err = _run(["from-osim", hand, xml, target])
+    assert code == 2 and "'rt'" in err and "--skip-unmatched" in err and not target.exists()
+    code, out, err = _run(["from-osim", hand, xml, target, "--skip-unmatched"])
+    assert code == 0, err
+    lines = out.splitlines()
+    assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
+    assert "pennation 0.1 rad ignored" in out and "skipped" in out
+    dg = next(line for line in lines if line.lstrip().startswith("dg "))
+    assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
+    assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
+    code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
+    assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
+    code, out, err = _run(["from-osim", hand, xml, xml])  # never over an input
+    assert code == 2 and err.count("\n") == 1
+    code, out, err = _run(["from-osim", tmp_path / "none.osim", xml, tmp_path / "o2.xml"])
+    assert code == 2 and "cannot read" in err and err.count("\n") == 1
+
+
+# --- against OpenSim itself ---------------------------------------------------------------------------
+
+def _opensim(osim):
+    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
+    osim.Logger.setLevelString("warn")
+    return osim
+
+
+def _slider_model(osim, muscles):
+    """An OpenSim model with one body per muscle on a slider from the ground; the muscle runs from
+    the ground to the body, so its length is the slider's coordinate."""
+    model = osim.Model()
+    for i, (muscle, length) in enumerate(muscles):
+        name = muscle.getName()
+        body = osim.Body(f"b_{name}", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+        model.addBody(body)
+        joint = osim.SliderJoint(f"q_{name}", model.getGround(), osim.Vec3(0, 0.1 * i, 0), osim.Vec3(0), body,
+                                 osim.Vec3(0), osim.Vec3(0))
+        joint.upd_coordinates(0).set_default_value(length)
+        model.addJoint(joint)
+        muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0, 0.1 * i, 0))
+        muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+        model.addForce(muscle)
+    model.finalizeConnections()
+    return model
+
+
+def _three(osim):
+    dg = osim.DeGrooteFregly2016Muscle()
+    dg.setName("dg")
+    for setter, value in [("max_isometric_force", 800.0), ("optimal_fiber_length", 0.12), ("tendon_slack_length", 0.15),
+                          ("max_contraction_velocity", 8.0), ("activation_time_constant", 0.02),
+                          ("deactivation_time_constant", 0.07), ("tendon_strain_at_one_norm_force", 0.04),
+                          ("passive_fiber_strain_at_one_norm_force", 0.5), ("active_force_width_scale", 1.2),
+                          ("fiber_damping", 0.01)]:
+        getattr(dg, f"set_{setter}")(value)
+    th = osim.Thelen2003Muscle("th", 600.0, 0.09, 0.2, 0.1)
+    for setter, value in [("max_contraction_velocity", 9.0), ("activation_time_constant", 0.012),
+                          ("deactivation_time_constant", 0.045), ("FmaxTendonStrain", 0.035),
+                          ("FmaxMuscleStrain", 0.55)]:
+        getattr(th, f"set_{setter}")(value)
+    mi = osim.Millard2012EquilibriumMuscle("mi", 1200.0, 0.11, 0.18, 0.0)
+    for setter, value in [("max_contraction_velocity", 11.0), ("activation_time_constant", 0.011),
+                          ("deactivation_time_constant", 0.042)]:
+        getattr(mi, f"set_{setter}")(value)
+    mi.upd_TendonForceLengthCurve().set_strain_at_one_norm_force(0.045)
+    mi.upd_FiberForceLengthCurve().set_strain_at_one_norm_force(0.65)
+    return [(dg, 0.27), (th, 0.29), (mi, 0.29)]
+
+
+@pytest.mark.opensim
+def test_the_defaults_are_opensims():
+    osim = _opensim(pytest.importorskip("opensim"))
+    for cls in OSIM_CLASSES:
+        m = getattr(osim, cls)()
+        for prop, default in OSIM_DEFAULTS[cls].items():
+            if "/" in prop:
+                curve, leaf = prop.split("/")
+                value = getattr(getattr(m, f"get_{curve}")(), f"get_{leaf}")()
+            else:
+                value = getattr(m, f"get_{prop}")()
+            assert value == default, (cls, prop)
+
+
+@pytest.mark.opensim
+def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tmp_path):
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscles = _three(osim)
+    path = tmp_path / "three.osim"
+    model = _slider_model(osim, muscles)  # owns the muscles: keep it alive while they are read
+    model.printToXML(str(path))
+    spec = mujoco.MjSpec.from_string(mjcf({m.getName(): L for m, L in muscles}))
+    result = from_osim(path, spec)
+    assert not result.skipped and len(result.mapped) == 3
+    table = {mu.name: mu for mu in hill_mj.muscles(spec.compile())}
+    strains = {"dg": (0.04, 0.5), "th": (0.035, 0.55), "mi": (0.045, 0.65)}
+    for m, _ in muscles:
+        mu = table[m.getName()]
+        got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
+               mu.degroote_curves.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
+               mu.degroote_curves.tendon_strain_at_one_norm_force,
+               mu.degroote_curves.passive_fiber_strain_at_one_norm_force)
+        want = (m.getMaxIsometricForce(), m.getOptimalFiberLength(), m.getTendonSlackLength(),
+                m.getMaxContractionVelocity(), m.get_activation_time_constant(), m.get_deactivation_time_constant(),
+                *strains[m.getName()])
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
+    dg = table["dg"].degroote_curves
+    assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
+    assert table["mi"].degroote_curves.fiber_damping == 0.0  # Millard's 0.1 is not De Groote's damping: reported
+    notes = {m.name: m.notes for m in result.mapped}
+    assert any(n.startswith("pennation 0.1 rad ignored") for n in notes["th"])
+
+
+#: MTU lengths of the isometric comparison, m, for the DeGroote muscle (L_opt 0.12 m, slack 0.15 m):
+#: fibres near 0.8, 1.0 and 1.2 L_opt.
+ISOMETRIC_LENGTHS_M = (0.252, 0.276, 0.300)
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("activation", [1.0, 0.5, 0.2])
+def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp_path, activation):
+    """The muscle's equilibrium tendon force (hill_mj.equilibrate) matches OpenSim's (equilibrateMuscles,
+    getTendonForce) within 1 % F0, and its fibre length OpenSim's within 0.02 L_opt. The tendons
+    differ (hill_mj's linear, through OpenSim's (e_T, F0); De Groote's exponential, with a toe): at
+    F0 they stretch alike, below it hill_mj's stretches less, so its fibre is longer. Measured:
+    force differences -0.11 to +0.26 % F0 at full activation, +0.06 to +0.61 % F0 at 0.5 and 0.2;
+    fibre lengths within 0.003 L_opt at full activation, 0.010 L_opt at 0.5 and 0.2."""
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscle, _ = _three(osim)[0]
+    F0, L_opt = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength()
+    muscle.set_fiber_damping(0.0)  # a static pose: no velocity, so no damping either way
+    forces, fibres = [], []
+    for L in ISOMETRIC_LENGTHS_M:
+        path = tmp_path / "dg.osim"
+        model = _slider_model(osim, [(muscle.clone(), L)])
+        model.printToXML(str(path))
+        state = model.initSystem()
+        m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
+        m.setActivation(state, activation)
+        model.equilibrateMuscles(state)
+        model.realizeDynamics(state)
+
+        spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
+        from_osim(path, spec)
+        mj = spec.compile()
+        d = mujoco.MjData(mj)
+        d.ctrl[:] = activation
+        hill_mj.equilibrate(mj, d, activation=activation)
+        mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
+        mu = hill_mj.muscle(mj, "dg")
+        forces.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
+        fibres.append(mu.ce_length(d) * mu.length_scale_m / L_opt - m.getNormalizedFiberLength(state))
+    assert np.all(np.abs(forces) < 0.01), forces
+    assert np.all(np.abs(fibres) < 0.02), fibres
+
+
+#: How far a Thelen and a Millard muscle, given De Groote's curves, are from OpenSim's own isometric
+#: equilibrium force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0),
+#: F0: measured -8.0 to +2.2 % (Thelen: its Gaussian force-length curve is narrower than De
+#: Groote's) and -2.7 to +2.0 % (Millard). The README states these; this keeps them true.
+CURVE_FAMILY_GAP = {"th": 0.085, "mi": 0.03}
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("index, name", [(1, "th"), (2, "mi")])
+def test_thelen_and_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscle, _ = _three(osim)[index]
+    muscle.set_pennation_angle_at_optimal(0.0)  # not modelled: leave it out of the comparison
+    if name == "mi":
+        muscle.set_fiber_damping(0.0)
+    F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
+    gaps = []
+    for activation in (1.0, 0.5):
+        for fibre in (0.8, 1.0, 1.2):
+            L = 1.03 * slack + fibre * L_opt
+            path = tmp_path / f"{name}.osim"
+            model = _slider_model(osim, [(muscle.clone(), L)])
+            model.printToXML(str(path))
+            state = model.initSystem()
+            m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
+            m.setActivation(state, activation)
+            model.equilibrateMuscles(state)
+            model.realizeDynamics(state)
+            spec = mujoco.MjSpec.from_string(mjcf({name: L}))
+            from_osim(path, spec)
+            mj = spec.compile()
+            d = mujoco.MjData(mj)
+            d.ctrl[:] = activation
+            hill_mj.equilibrate(mj, d, activation=activation)
+            mujoco.mj_forward(mj, d)
+            mu = hill_mj.muscle(mj, name)
+            gaps.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
+    assert max(abs(g) for g in gaps) < CURVE_FAMILY_GAP[name], gaps
+    assert max(abs(g) for g in gaps) > 0.005, gaps  # the curves are not the same: a gap exists (else the README is wrong)
