@@ -46,7 +46,7 @@ import math
 import os
 import xml.etree.ElementTree as ET
 
-import mujoco  # before hill_mj.model, whose import of it registers the plugin, which imports hill_mj.model
+import mujoco
 import numpy as np
 
 from hill_mj.model import ModelError
