@@ -570,26 +570,21 @@ def _work_loop(args: argparse.Namespace, out: TextIO) -> None:
         say(f"wrote {path}\n")
 
 
-def _run(args: argparse.Namespace, out: TextIO) -> None:
-    if args.command == "reproduce":
-        _reproduce(args, out)
-        return
-    if args.command == "fit":
-        _fit(args, out)
-        return
-    if args.command == "convert":
-        _convert(args, out)
-        return
-    if args.command == "from-osim":
-        _from_osim(args, out)
-        return
-    if args.command == "work-loop":
-        _work_loop(args, out)
-        return
-    if args.command == "view":
-        from hill_mj.view import view
+def _view(args: argparse.Namespace, out: TextIO) -> None:
+    from hill_mj.view import view
 
-        view(args.model)
+    view(args.model)
+
+
+#: The subcommands with a handler of their own; the slider protocols share _run's body.
+_HANDLERS = {"reproduce": _reproduce, "fit": _fit, "convert": _convert, "from-osim": _from_osim,
+             "work-loop": _work_loop, "view": _view}
+
+
+def _run(args: argparse.Namespace, out: TextIO) -> None:
+    handler = _HANDLERS.get(args.command)
+    if handler is not None:
+        handler(args, out)
         return
     from hill_mj.protocols import force_velocity, isometric, isovelocity, velocities_for_points
 
