@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import hill_mj
+from hill_mj.curves import degroote_tendon_force
 from hill_mj.osim import from_osim
 
 pytestmark = pytest.mark.opensim
@@ -244,6 +245,72 @@ def test_after_an_excitation_step_opensims_force_rises_faster_by_its_stiffer_ten
     rise = (f_os > 0.5 * F0_N) & (t < 0.1)
     assert np.all(f_os[rise] > f_01[rise]) and np.all(f_os[rise] > f_1[rise])
     assert np.max(np.abs(f_1 - f_01)) < np.max(np.abs(f_os - f_01)) / 2.0
+
+
+def reference(name: str, fibre0_m: float, tendon: str):
+    """The same muscle's ODE solved by scipy (Radau, rtol 1e-10): the fibre length l with
+    dl/dt = vmax L_opt FV^-1((F_T/F0 - FP(l)) / (u FL(l))), F_T the tendon force at L(t) - l of
+    ``tendon`` "degroote" (De Groote's curve, OpenSim's) or "linear" (hill_mj's line through
+    (e_T, F0)), from ``fibre0_m``: (times s, tendon forces N, fibre lengths m) on the RECORD_S grid."""
+    from scipy.integrate import solve_ivp
+
+    from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
+                                degroote_tendon_force)
+
+    length, excitation, duration = _case(name)
+
+    def tendon_force(t, l):
+        strain = (length(t)[0] - l) / SLACK_M - 1.0
+        return float(degroote_tendon_force(1.0 + strain, E_T)) if tendon == "degroote" else max(strain, 0.0) / E_T
+
+    def rhs(t, y):
+        l = y[0] / L_OPT_M
+        active = excitation(t) * float(degroote_force_length(l))
+        fv = (tendon_force(t, y[0]) - float(degroote_passive(l))) / active
+        return [10.0 * L_OPT_M * float(degroote_force_velocity_inverse(fv))]
+
+    times = np.arange(0.0, duration + 1e-9, RECORD_S)
+    pieces = [(0.0, duration)] if not name.endswith("step") else [(0.0, STEP_T0_S), (STEP_T0_S, STEP_T1_S),
+                                                                   (STEP_T1_S, duration)]
+    t_all, l_all, y0 = [], [], [fibre0_m]
+    for start, stop in pieces:  # each piece of u(t) smooth
+        grid = times[(times >= start - 1e-12) & (times < stop - 1e-12)]
+        sol = solve_ivp(rhs, (start, stop), y0, method="Radau", t_eval=np.append(grid, stop), rtol=1e-10, atol=1e-13,
+                        max_step=1e-3)
+        assert sol.success, sol.message
+        t_all.append(sol.t[:-1])
+        l_all.append(sol.y[0, :-1])
+        y0 = sol.y[:, -1]
+    t_all.append([duration])
+    l_all.append(y0)
+    t, l = np.concatenate(t_all), np.concatenate(l_all)
+    return t, F0_N * np.array([tendon_force(x, y) for x, y in zip(t, l)]), l
+
+
+@pytest.mark.parametrize("name", ["iso-1.0-step", "iso-0.8-step", "shorten-1.0", "lengthen-0.3", "sine-1.0", "sine-0.3"])
+def test_the_gap_is_the_tendon_curve(tmp_path, name):
+    """The whole gap is the tendon: the muscle's ODE solved by scipy with De Groote's tendon curve
+    reproduces OpenSim's forward simulation within 1e-7 F0 and 1e-8 L_opt (measured 1.2e-8 F0, 8e-10
+    L_opt: the same model, OpenSim's curves being hill_mj.curves'); with hill_mj's linear tendon it
+    reproduces hill_mj at 0.1 ms within 0.25 % F0 and 3e-4 L_opt (measured 0.19 % F0, 2e-4 L_opt:
+    hill_mj's backward-Euler step error, 1.8 % F0 at 1 ms in the rise after a step). OpenSim's states also satisfy
+    hill_mj.curves.degroote_tendon_force to 1e-12 (its tendon force at its tendon length), and
+    OpenSim at accuracy 1e-8 is within 1e-6 F0 of itself at 1e-11 (measured 1.2e-8)."""
+    osim = _opensim()
+    t, f_os, l_os, _, L_os = opensim_run(osim, name, tmp_path / "m.osim")
+    np.testing.assert_allclose(degroote_tendon_force((L_os - l_os) / SLACK_M, E_T), f_os / F0_N, rtol=0, atol=1e-12)
+    _, f_mj, l_mj, _ = hill_run(name, tmp_path / "m.osim", 1e-4)
+    _, f_dg, l_dg = reference(name, l_os[0], "degroote")
+    _, f_lin, l_lin = reference(name, l_mj[0], "linear")
+    assert np.max(np.abs(f_dg - f_os)) < 1e-7 * F0_N and np.max(np.abs(l_dg - l_os)) < 1e-8 * L_OPT_M
+    assert np.max(np.abs(f_lin - f_mj)) < 2.5e-3 * F0_N and np.max(np.abs(l_lin - l_mj)) < 3e-4 * L_OPT_M
+    global OSIM_ACCURACY
+    saved, OSIM_ACCURACY = OSIM_ACCURACY, 1e-11
+    try:
+        _, f_tight, _, _, _ = opensim_run(osim, name, tmp_path / "tight.osim")
+    finally:
+        OSIM_ACCURACY = saved
+    assert np.max(np.abs(f_tight - f_os)) < 1e-6 * F0_N
 
 
 if __name__ == "__main__":
