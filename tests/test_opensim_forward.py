@@ -1,6 +1,57 @@
 """Forward simulations against OpenSim's own: one DeGrooteFregly2016Muscle on a prescribed MTU length.
 
-TABLE_PLACEHOLDER
+The muscle (F0 1000 N, L_opt 0.1 m, tendon slack 0.2 m, OpenSim's default curves: e_T 0.049, vmax
+10 L_opt/s, fibre damping 0; pennation 0, as hill_mj has none; ``ignore_activation_dynamics``, so
+activation = excitation on both sides and the comparison is the fibre-tendon dynamics alone) is
+built with the opensim API between the ground and a body on a SliderJoint whose coordinate is
+prescribed (Constant, LinearFunction, Sine), excited by a PrescribedController (Constant, or a
+StepFunction 0.3 -> 1 over 50-60 ms), saved as .osim, started with ``equilibrateMuscles`` and run
+by OpenSim's Manager: RungeKuttaMerson at accuracy 1e-8 (within 1.2e-8 F0 of itself at 1e-11).
+hill_mj reads the .osim with ``from_osim`` onto a MuJoCo slider whose tendon length is set to L(t)
+every step (qpos, and qvel = dL/dt), starts with ``hill_mj.equilibrate(moving=True)`` and steps at
+1 ms and 0.1 ms (backward Euler, the default of ``from_osim``). Cases: isometric at fibres near 0.8,
+1.0 and 1.2 L_opt (MTU length 1.03 slack + f L_opt) at excitation 1, 0.3 and the step, 0.2 s;
+isovelocity shortening and lengthening at 0.5 L_opt/s from 1.0 L_opt, 0.2 s; a sinusoid of 0.05
+L_opt at 2 Hz, one cycle. Compared every 2 ms: tendon force and fibre length.
+
+Measured, max over the run of |hill_mj - OpenSim| (force F0 / fibre length L_opt):
+
+==============  ===============  ===============  =========================
+case            dt 1 ms          dt 0.1 ms        of it, the tendon (exact)
+==============  ===============  ===============  =========================
+iso-0.8-1.0     0.0097 / 0.0083  0.0097 / 0.0083  0.0097 / 0.0083
+iso-0.8-0.3     0.0066 / 0.0194  0.0066 / 0.0194  0.0066 / 0.0194
+iso-0.8-step    0.0467 / 0.0214  0.0384 / 0.0199  0.0375 / 0.0197
+iso-1.0-1.0     0.0000 / 0.0000  0.0000 / 0.0000  0.0000 / 0.0000
+iso-1.0-0.3     0.0025 / 0.0207  0.0025 / 0.0207  0.0025 / 0.0207
+iso-1.0-step    0.1002 / 0.0224  0.0907 / 0.0208  0.0897 / 0.0207
+iso-1.2-1.0     0.0072 / 0.0051  0.0072 / 0.0051  0.0072 / 0.0051
+iso-1.2-0.3     0.0019 / 0.0210  0.0019 / 0.0210  0.0019 / 0.0210
+iso-1.2-step    0.0926 / 0.0229  0.0842 / 0.0214  0.0833 / 0.0212
+shorten-1.0     0.0071 / 0.0087  0.0114 / 0.0083  0.0118 / 0.0082
+shorten-0.3     0.0023 / 0.0207  0.0050 / 0.0203  0.0055 / 0.0202
+lengthen-1.0    0.0085 / 0.0079  0.0063 / 0.0075  0.0067 / 0.0074
+lengthen-0.3    0.0070 / 0.0208  0.0029 / 0.0213  0.0033 / 0.0214
+sine-1.0        0.0221 / 0.0075  0.0227 / 0.0070  0.0229 / 0.0070
+sine-0.3        0.0096 / 0.0210  0.0055 / 0.0210  0.0054 / 0.0210
+==============  ===============  ===============  =========================
+
+The last column is the same ODE solved by scipy (Radau, rtol 1e-10) with hill_mj's linear tendon
+against it with De Groote's exponential one; the latter equals OpenSim's run to 1.2e-8 F0. So every
+difference is the tendon curve, plus hill_mj's step error (its run at 0.1 ms is within 0.19 % F0
+of the exact linear-tendon ODE, at 1 ms 1.8 % in the rise after a step and 0.6 % elsewhere). The
+tendons agree at F0 (both through (e_T, F0)) and at slack; in between De Groote's toe stretches more
+below F0 (at 0.3 F0 a strain of 0.0251 against the line's 0.0147: 2.1 mm, the 0.02 L_opt shorter
+fibre of every 0.3 case) and is stiffer above 0.36 F0 (2.15x at F0), so OpenSim's force rises
+faster after the excitation step (up to 9 % F0 ahead) and swings more in the sinusoid (2.3 % F0).
+The 1 % F0 target holds at constant excitation from equilibrium, isometric (every case) and
+isovelocity (every case but shortening at full excitation: 1.1 % F0 at 0.1 ms, 0.7 % at 1 ms), and
+in the sinusoid at 0.3; it fails after an excitation step (3.8-10 % F0) and in the sinusoid at full
+excitation (2.2 %), where the tests assert the measured values with a 15 % margin. The 1 % L_opt
+fibre-length target holds at full excitation only (0.5-0.9 %; 1.9-2.3 % at 0.3 and after the step). No
+single linear tendon does better: hill_mj's e_T chosen to match De Groote's stiffness at F0
+(0.0228) makes the step case 12 % F0 and the static full-activation case 2.1 % F0 apart, at 0.65 F0
+(0.0322) 4.9 % and 1.6 %, with fibres 0.03-0.05 L_opt off (measured, not used).
 """
 
 from __future__ import annotations
