@@ -79,9 +79,7 @@ def mtu_length_m(fibre_Lopt: float) -> float:
     return 1.03 * SLACK_M + fibre_Lopt * L_OPT_M
 
 
-#: case name -> (MTU length L(t) m and its rate m/s as a function of t, excitation u(t), duration s).
-#: The OpenSim side uses the same functions as OpenSim Function objects (see _osim_functions).
-L1 = mtu_length_m(1.0)
+L1 = mtu_length_m(1.0)  # the moving cases' MTU length at t = 0, m
 V_ISO_M_S = 0.5 * L_OPT_M  # 0.5 L_opt/s
 SINE_AMP_M, SINE_HZ = 0.05 * L_OPT_M, 2.0
 STEP_T0_S, STEP_T1_S = 0.05, 0.06  # the excitation step 0.3 -> 1, OpenSim's smooth StepFunction
@@ -98,6 +96,9 @@ def _smooth_step(t: float) -> float:
 
 
 def _case(name: str):
+    """Case ``name`` (see CASES) -> (t -> (MTU length m, its rate m/s), t -> excitation, duration s).
+    OpenSim gets the same functions as its Function objects (:func:`_osim_functions`); the tests
+    check that its MTU lengths and activations are these."""
     kind, _, rest = name.partition("-")
     if kind == "iso":  # iso-<fibre>-<excitation>
         fibre, u = rest.split("-")
