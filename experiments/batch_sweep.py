@@ -123,18 +123,18 @@ def figure(params, ratio, v_rel, force_rel, closed_rel, sample, cpu_rel, path: P
     ax.plot([], [], "k-", lw=1.0, label="Hill's closed form P(v)")
     ax.plot([], [], "ko", ms=2.5, label="MuJoCo Warp, one world per point")
     ax.plot(v_rel[sample], cpu_rel, "x", color="crimson", ms=6, label="CPU MuJoCo + hill_mj (sample)")
-    ax.set_xlabel("shortening velocity v / Vmax")
-    ax.set_ylabel("steady force P / P0")
+    ax.set_xlabel("shortening velocity v / Vmax [1]")
+    ax.set_ylabel("steady force P / P0 [1]")
     ax.set_title(f"{len(v_rel)} clamps in one batch, a/P0 {ratio.min():.2f}–{ratio.max():.2f}")
     ax.legend(loc="upper right", fontsize=8)
     sm = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(ratio.min(), ratio.max()))
-    fig.colorbar(sm, ax=ax, label="a / P0")
+    fig.colorbar(sm, ax=ax, label="a / P0 [1]")
     ax_err.semilogy(v_rel, np.maximum(np.abs(force_rel - closed_rel), 1e-10), ".", ms=3, color="0.3",
                     label="|MuJoCo Warp − closed form|")
     ax_err.semilogy(v_rel[sample], np.maximum(np.abs(force_rel[sample] - cpu_rel), 1e-10), "x", color="crimson",
                     ms=6, label="|MuJoCo Warp − CPU MuJoCo|")
-    ax_err.set_xlabel("shortening velocity v / Vmax")
-    ax_err.set_ylabel("force difference / P0 (differences of 0 drawn at 1e-10)")
+    ax_err.set_xlabel("shortening velocity v / Vmax [1]")
+    ax_err.set_ylabel("force difference / P0 [1] (differences of 0 drawn at 1e-10)")
     ax_err.set_title("float32 on the device against float64")
     ax_err.set_ylim(bottom=1e-11)  # room below the data for the legend
     ax_err.legend(loc="lower right", fontsize=8)
