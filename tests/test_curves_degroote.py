@@ -13,7 +13,7 @@ import pytest
 
 import hill_mj
 from hill_mj import actuator
-from hill_mj.curves import (DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_length, degroote_force_velocity,
+from hill_mj.curves import (DEGROOTE_D2, DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_length, degroote_force_velocity,
                             degroote_force_velocity_inverse, degroote_passive, degroote_tendon_force, degroote_velocity)
 from hill_mj.params import ParameterError
 
@@ -175,10 +175,14 @@ def test_the_actuators_scalar_curves_are_the_numpy_curves(curves):
             float(degroote_force_length(x, curves.active_force_width_scale)), rel=1e-14, abs=1e-300)
         assert (math.exp(fa * (x - 1.0)) - fc) * i1 == pytest.approx(
             float(degroote_passive(x, curves.passive_fiber_strain_at_one_norm_force)), rel=1e-13, abs=1e-16)
-    for q in (0.0, 0.2, 1.0):
-        for f in np.linspace(-1.5, 2.5, 41):
-            assert actuator._degroote_velocity(f, q, c2) == pytest.approx(degroote_velocity(f, q, curves.fiber_damping),
-                                                                          rel=1e-13, abs=1e-13)
+    # The engine's velocity is the shared scalar (curves.degroote_velocity_scaled) fed the law's c2: what
+    # is checked here is that slot, by the force balance q FV(V) + beta V = f the velocity must solve.
+    assert c2 == pytest.approx(curves.fiber_damping / -DEGROOTE_D2, rel=1e-15)
+    for q in (0.2, 1.0) if curves.fiber_damping == 0.0 else (0.0, 0.2, 1.0):
+        for f in np.linspace(-1.5, 2.5, 41) * (q if curves.fiber_damping == 0.0 else 1.0):
+            V = actuator._degroote_velocity(f, q, c2)
+            balance = q * float(degroote_force_velocity(V)) + curves.fiber_damping * V
+            assert balance == pytest.approx(f, abs=1e-12 * max(1.0, abs(f), curves.fiber_damping * abs(V)))
 
 
 # --- parameters --------------------------------------------------------------------------------------

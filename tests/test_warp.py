@@ -325,6 +325,7 @@ def test_the_workaround_integrates_them_as_mujoco_does():
     m_w, d_w = hw.put(m)
     mjw.step(m_w, d_w)
     act_dot = d_w.act_dot.numpy()[0]
+    assert np.all(act_dot != 0.0)  # the callback ran (else act = dt act_dot = 0 would pass below)
     np.testing.assert_allclose(d_w.act.numpy()[0], m.opt.timestep * act_dot, rtol=1e-6)
     assert hw.user_dyntype_integrated("4.1.0") is False and hw.user_dyntype_integrated("4.2.0") is True
 
