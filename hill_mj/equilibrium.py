@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from hill_mj.actuator import ce_velocity, velocity_law
-from hill_mj.model import ModelError, Muscle, muscles as _muscles
+from hill_mj.model import ModelError, Muscle, selected_muscles
 
 __all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "EQUILIBRIUM_XTOL_L0"]
 
@@ -122,16 +122,7 @@ def equilibrate(model: mujoco.MjModel, data: mujoco.MjData, muscles: list[str] |
 
     :func:`hill_mj.relax` is the same at activation 0.
     """
-    table = _muscles(model)
-    if muscles is not None:
-        if isinstance(muscles, str):
-            muscles = [muscles]
-        known = {mu.name for mu in table}
-        unknown = [n for n in muscles if n not in known]
-        if unknown:
-            raise ModelError(f"equilibrate: no Hill muscle {', '.join(repr(n) for n in unknown)} in the model; its "
-                             f"Hill muscles are: {', '.join(repr(n) for n in sorted(known)) or '(none)'}")
-        table = tuple(mu for mu in table if mu.name in muscles)
+    table = selected_muscles(model, muscles, "equilibrate")
     if isinstance(activation, Mapping):
         unknown = [n for n in activation if n not in {mu.name for mu in table}]
         if unknown:

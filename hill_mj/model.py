@@ -673,7 +673,23 @@ def muscle(model: mujoco.MjModel, name: str) -> Muscle:
     )
 
 
-def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = None) -> None:
+def selected_muscles(model: mujoco.MjModel, names: list[str] | str | None, owner: str) -> tuple[Muscle, ...]:
+    """The Hill muscles of ``model`` (:func:`muscles`) named in ``names`` (one name, a list, or None:
+    all), or a ModelError from ``owner`` naming those the model does not have."""
+    table = muscles(model)
+    if names is None:
+        return table
+    if isinstance(names, str):
+        names = [names]
+    known = {mu.name for mu in table}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ModelError(f"{owner}: no Hill muscle {', '.join(repr(n) for n in unknown)} in the model; its "
+                         f"Hill muscles are: {', '.join(repr(n) for n in sorted(known)) or '(none)'}")
+    return tuple(mu for mu in table if mu.name in names)
+
+
+def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | str | None = None) -> None:
     """Put Hill muscles (all, or those in ``names``) at rest in ``data``'s current pose.
 
     A muscle at rest has no activation and its SE carries what its passive element pulls (nothing
@@ -684,14 +700,7 @@ def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | None = 
     first (``mj_fwdPosition``). This rest is the equilibrium at activation 0; for one at any
     activation (or with the MTU moving), :func:`hill_mj.equilibrate`.
     """
-    table = muscles(model)
-    if names is not None:
-        known = {mu.name for mu in table}
-        unknown = [n for n in names if n not in known]
-        if unknown:
-            raise ModelError(f"relax: no Hill muscle {', '.join(repr(n) for n in unknown)} in the model; its "
-                             f"Hill muscles are: {', '.join(repr(n) for n in sorted(known)) or '(none)'}")
-        table = tuple(mu for mu in table if mu.name in names)
+    table = selected_muscles(model, names, "relax")
     mujoco.mj_fwdPosition(model, data)
     for mu in table:
         data.act[mu.ce_adr] = rest_shortening(mu, mu.length(data))

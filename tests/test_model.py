@@ -138,3 +138,22 @@ def test_rig_model_has_rest_key(params):
     m = mtu.compile_model(params)
     assert m.nkey == 1 and m.key(mtu.REST_KEY).qpos[0] == 1.0
     np.testing.assert_array_equal(m.key(mtu.REST_KEY).act, np.zeros(m.na))
+
+
+def test_relax_and_equilibrate_take_one_name_as_a_string():
+    # one muscle selection for both (hill_mj.model.selected_muscles): "m0" is the muscle m0, not the
+    # letters m and 0
+    from conftest import slider_spec
+
+    spec = slider_spec(2)
+    for i in range(2):
+        hill_mj.add_muscle(spec, hill_mj.preset("edl"), name=f"m{i}", tendon=f"mtu{i}")
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    d.qpos[:] = [0.97, 0.98]
+    hill_mj.relax(m, d, "m0")
+    mu0, mu1 = hill_mj.muscles(m)
+    assert d.act[mu0.ce_adr] == hill_mj.model.rest_shortening(mu0, mu0.length(d)) != 0.0
+    assert d.act[mu1.ce_adr] == 0.0  # the other muscle left alone
+    with pytest.raises(hill_mj.ModelError, match=r"equilibrate: no Hill muscle 'm9' in the model"):
+        hill_mj.equilibrate(m, d, "m9")
