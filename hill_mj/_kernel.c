@@ -327,16 +327,19 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
   if (k->family == FAMILY_MUJOCO) {
     const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
     mjtNum at[3];
-    const mjtNum x0 = mujoco_frozen_root(k, fz, s, s, A, dt, at);
-    { /* hill_mj.actuator: the force error of holding FL, and FP on its tangent, at s (FROZEN_FORCE_TOL) */
-      const mjtNum xs = (k->lce_ref - s) * k->inv_lopt + k->shape, x_0 = (k->lce_ref - x0) * k->inv_lopt + k->shape;
+    mjtNum shortening = -lengthening; /* the first guess: the fibre moving with the MTU, capped */
+    if (k->vcap > 0.0) shortening = shortening < -k->vcap ? -k->vcap : (shortening > k->vcap ? k->vcap : shortening);
+    const mjtNum xg = s + dt * shortening;
+    const mjtNum x0 = mujoco_frozen_root(k, fz, s, xg, A, dt, at);
+    { /* hill_mj.actuator: the force error of holding FL, and FP on its tangent, at xg (FROZEN_FORCE_TOL) */
+      const mjtNum xs = (k->lce_ref - xg) * k->inv_lopt + k->shape, x_0 = (k->lce_ref - x0) * k->inv_lopt + k->shape;
       const mjtNum dq = A * (mujoco_force_length(x_0, k) - at[0]);
       const mjtNum dfp = k->fpmax * (mujoco_passive(x_0, k) - at[1] - at[2] * (x_0 - xs));
       if ((dq > 0.0 ? dq : -dq) * k->ecc + (dfp > 0.0 ? dfp : -dfp) <= FROZEN_FORCE_TOL) return x0;
     }
     const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt, NULL);
     const mjtNum stiffness_P0 = k->alpha / k->P0;
-    mjtNum xa = s, ha = x0 - s, xb = x0, hb = x1 - x0;
+    mjtNum xa = xg, ha = x0 - xg, xb = x0, hb = x1 - x0;
     for (int it = 0; it < SECANT_STEPS; it++) {
       const mjtNum a_a = ha > 0.0 ? ha : -ha, a_b = hb > 0.0 ? hb : -hb;
       if (a_b <= X_TOL) return xb + hb;

@@ -261,9 +261,10 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
 
     For MuJoCo's curves the root with the fibre's length-dependent factors (FL, FP) held at x is
     in closed form, G(x) (:func:`_mujoco_frozen_root`), and the root is the fixed point of G,
-    which changes little over a step (|G'| of 0.01-0.1). G(s) is taken where holding the factors
-    at s changes the force balance by at most FROZEN_FORCE_TOL F0 (slow or relaxed fibres: most
-    muscle-steps); else secant steps on h(x) = G(x) - x, stopping where G's contraction bounds the
+    which changes little over a step (|G'| of 0.01-0.1). G(xg), with xg the fibre moved with the
+    MTU over the step (a rigid tendon's guess), is taken where holding the factors at xg changes
+    the force balance by at most FROZEN_FORCE_TOL F0 (94 % of MyoTorso's muscle-steps under random
+    excitation, against 44 % with the factors held at s); else secant steps on h(x) = G(x) - x, stopping where G's contraction bounds the
     SE stress error to FROZEN_FORCE_TOL / 10 P0 or the secant root is within X_TOL_L0 of the root;
     the bracketed search below where G does not contract. For Hill's curves (and where the tries
     do not settle it) the root is bracketed: where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root
@@ -274,12 +275,19 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     if law[0] == FAMILY_MUJOCO:  # the secant method on h(x) = G(x) - x, G the closed-form root
         alpha, vmax, inv_P0 = law[4], law[14], law[16]
         frozen = (alpha * (e + s) * inv_P0, alpha * dt * vmax * inv_P0)
-        x0 = _mujoco_frozen_root(law, frozen, s, s, A, dt)
-        # The force error of holding FL, and FP on its tangent, at s over the step, in F0 (FV <= fvmax):
-        # where it is below FROZEN_FORCE_TOL, x0 is the root within that (its SE stress within
-        # FROZEN_FORCE_TOL P0 of the exact root's).
-        _, _, _, _, _, lce_ref, _, offset, fvmax, _, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3, _, _ = law
-        xs, x_0 = (lce_ref - s) * inv_lopt + offset, (lce_ref - x0) * inv_lopt + offset
+        _, _, _, _, _, lce_ref, _, offset, fvmax, vcap, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3, _, _ = law
+        # The first guess: the fibre moving with the MTU over the step (a rigid tendon's), capped as
+        # the law is; the root's own fibre length when the tendon carries a steady force.
+        shortening = -lengthening
+        if vcap > 0.0:
+            shortening = -vcap if shortening < -vcap else (vcap if shortening > vcap else shortening)
+        xg = s + dt * shortening
+        x0 = _mujoco_frozen_root(law, frozen, s, xg, A, dt)
+        # The force error of holding FL, and FP on its tangent, at xg over the step, in F0 (FV <= fvmax):
+        # where it is below FROZEN_FORCE_TOL, x0 meets the force balance within that (its SE stress
+        # as close to the exact root's where the tendon is the stiffer; up to 10x further where the
+        # fibre's force-length slope cancels much of the tendon's: tests/test_implicit.py).
+        xs, x_0 = (lce_ref - xg) * inv_lopt + offset, (lce_ref - x0) * inv_lopt + offset
         dq = A * (_mujoco_force_length(x_0, lmin, lmax, fa, fc, i1, i3) - _mujoco_force_length(xs, lmin, lmax, fa, fc, i1, i3))
         dfp = fpmax * (_mujoco_passive(x_0, fc, i3) - _mujoco_passive(xs, fc, i3)
                        - _mujoco_passive_slope(xs, fc, i3) * (x_0 - xs))
@@ -287,7 +295,7 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
             return x0
         x1 = _mujoco_frozen_root(law, frozen, s, x0, A, dt)
         stiffness_P0 = law[4] / law[1]  # alpha / P0: the SE stress per L0, in P0
-        xa, ha, xb, hb = s, x0 - s, x0, x1 - x0  # h(x) = G(x) - x at two points
+        xa, ha, xb, hb = xg, x0 - xg, x0, x1 - x0  # h(x) = G(x) - x at two points
         for _ in range(SECANT_STEPS):
             a_a, a_b = (ha if ha > 0.0 else -ha), (hb if hb > 0.0 else -hb)
             if a_b <= X_TOL_L0:

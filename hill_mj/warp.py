@@ -355,8 +355,12 @@ def solve_backward_euler(k: Law, e: float, lengthening: float, s: float, A: floa
     if k.family == wp.static(FAMILY_MUJOCO):
         ps = k.alpha * (e + s) * k.inv_P0
         kk = k.alpha * dt * k.vmax * k.inv_P0
-        x0 = _frozen_root(k, ps, kk, s, s, A, dt)
-        xs = (k.lce_ref - s) * k.inv_lopt + k.shape
+        shortening = -lengthening  # the first guess: the fibre moving with the MTU, capped
+        if k.vcap > 0.0:
+            shortening = wp.clamp(shortening, -k.vcap, k.vcap)
+        xg = s + dt * shortening
+        x0 = _frozen_root(k, ps, kk, s, xg, A, dt)
+        xs = (k.lce_ref - xg) * k.inv_lopt + k.shape
         x_0 = (k.lce_ref - x0) * k.inv_lopt + k.shape
         dq = A * (_force_length(x_0, k) - _force_length(xs, k))
         dfp = k.fpmax * (_passive(x_0, k) - _passive(xs, k) - _passive_slope(xs, k) * (x_0 - xs))
@@ -364,8 +368,8 @@ def solve_backward_euler(k: Law, e: float, lengthening: float, s: float, A: floa
             return x0
         x1 = _frozen_root(k, ps, kk, s, x0, A, dt)
         stiffness_P0 = k.alpha / k.P0
-        xa = s
-        ha = x0 - s
+        xa = xg
+        ha = x0 - xg
         xb = x0
         hb = x1 - x0
         for _it in range(wp.static(_SECANT_STEPS)):

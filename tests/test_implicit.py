@@ -260,3 +260,63 @@ def test_at_5_ms_the_error_left_is_mujocos_own_velocity_lag():
     t, F = simulate(hill_m, 0.1)
     t_ref, F_ref = reference(hill_m, 0.1)
     assert np.abs(F - np.interp(t, t_ref, F_ref)).max() / F0_N < 0.02
+
+
+def _mujoco_law(lce_ref: float, vmax_L0_s: float, alpha: float, fpmax: float = 1.3, fvmax: float = 1.4) -> tuple:
+    """A velocity law of MuJoCo's curves in normalised units (P0 = 1, Lopt = 1, lmin 0.5, lmax 1.6)."""
+    a, b = 0.25, 0.25 * vmax_L0_s  # vmax = b P0 / a
+    return (1.0, 1.0, a, b, alpha, lce_ref, 1.0, 0.0, fvmax, 10 * vmax_L0_s, 0.0, fpmax, 0.5, 1.6,
+            *actuator.curve_constants(1.0, a, b, 1.0, 0.5, 1.6, fvmax, 1.0, fpmax))
+
+
+def test_the_mujoco_curves_root_balances_the_force_within_its_tolerance_at_random_states():
+    # The backward-Euler step's force balance is met within FROZEN_FORCE_TOL F0; its SE stress is then
+    # that close to the exact root's (found by bracketing r(x) = x - s - dt v(x) with scipy's brentq)
+    # where the tendon's stiffness dominates, and up to 10x further where the fibre's force-length
+    # slope cancels much of it (measured: 7 of 2000 random states beyond FROZEN_FORCE_TOL, the
+    # largest 9.9e-4 P0; holding FL at s as the first guess: 4, 2.2e-3 P0). The first guess is the
+    # MTU's own velocity, here random and often far from the fibre's.
+    from scipy.optimize import brentq
+
+    rng = np.random.default_rng(7)
+    errors = []
+    for _ in range(1000):
+        alpha = 10.0 ** rng.uniform(0.5, 3.5)  # tendon strain at F0 from 0.03 % to 32 %
+        law = _mujoco_law(lce_ref=rng.uniform(0.6, 1.5), vmax_L0_s=rng.uniform(1.0, 10.0), alpha=alpha)
+        s, e = rng.uniform(-0.2, 0.2), rng.uniform(-0.05, 1.5) / alpha
+        A, dt = rng.uniform(0.0, 1.0), rng.choice([5e-4, 1e-3, 2e-3, 5e-3])
+        lengthening = rng.uniform(-2.0, 2.0) * law[14]
+        x = actuator.solve_backward_euler(law, e, lengthening, s, A, dt)
+
+        def r(y):
+            return y - s - dt * actuator.ce_velocity(law, e, lengthening, y, A)
+        span = 1.001 * dt * law[9]  # beyond the capped velocity's reach: r changes sign
+        exact = brentq(r, s - span, s + span, xtol=1e-14, rtol=1e-14)
+        errors.append(alpha * abs(x - exact))  # SE stress, P0
+    errors = np.array(errors)
+    assert np.mean(errors > actuator.FROZEN_FORCE_TOL) <= 0.01
+    assert errors.max() <= 10 * actuator.FROZEN_FORCE_TOL, errors.max()
+
+
+def test_a_fibre_moving_with_its_mtu_needs_one_closed_form_root_per_step(monkeypatch):
+    # A stiff tendon shortening steadily on the ascending limb (FL changes by 1e-3 per step): the first
+    # guess, the fibre moving with the MTU, holds FL where the root is, so one closed-form root per
+    # step settles it (holding FL where the fibre starts the step would not: its error, 7e-4 F0,
+    # is beyond FROZEN_FORCE_TOL).
+    calls = []
+    original = actuator._mujoco_frozen_root
+    monkeypatch.setattr(actuator, "_mujoco_frozen_root", lambda *args: calls.append(1) or original(*args))
+    alpha, dt, speed = 500.0, 2e-3, 0.3  # speed: MTU shortening, L0/s
+    law = _mujoco_law(lce_ref=0.8, vmax_L0_s=1.5, alpha=alpha)
+    A, s, e = 0.5, 0.0, 0.0
+    steps = 0
+    for k in range(200):
+        x = actuator.solve_backward_euler(law, e, -speed, s, A, dt)
+        if k >= 100:  # past the transient to the steady force
+            steps += 1
+        else:
+            calls.clear()
+        s, e = x, e - dt * speed
+    assert len(calls) == steps
+    fl = lambda y: actuator._mujoco_force_length((0.8 - y), 0.5, 1.6, *law[17:21])
+    assert A * abs(fl(s) - fl(s - dt * speed)) * law[8] > 5 * actuator.FROZEN_FORCE_TOL
