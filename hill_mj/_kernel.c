@@ -65,6 +65,7 @@
 #define X_TOL 1e-11               /* hill_mj.actuator.X_TOL_L0 */
 #define MAX_ITERATIONS 60         /* hill_mj.actuator.MAX_ITERATIONS */
 #define MIN_TAU 1e-15 /* mjMINVAL, as in MuJoCo's muscle dynamics */
+#define PENNATION_COT_MAX 0.10050378152592121 /* hill_mj.pennation.PENNATION_COT_MAX: cot(acos(0.1)) */
 
 static mjfAct previous = NULL; /* a compiled callback installed before ours, for other actuators */
 
@@ -75,7 +76,18 @@ static mjtNum clip01(mjtNum x) { return x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x); }
 typedef struct {
   mjtNum family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax;
   mjtNum vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y;
+  mjtNum width; /* the pennated fibre's thickness h = Lopt sin(alpha_opt), L0; 0: no pennation */
 } Law;
+
+/* hill_mj.pennation.fibre_geometry: the fibre length l_M of a fibre of thickness width > 0 whose length
+ * along the tendon is projected, and cos(alpha) in *cos_out, the angle bounded at acos(0.1). */
+static mjtNum fibre_geometry(mjtNum projected, mjtNum width, mjtNum* cos_out) {
+  const mjtNum shortest = width * PENNATION_COT_MAX;
+  const mjtNum lp = projected > shortest ? projected : shortest;
+  const mjtNum lm = sqrt(lp * lp + width * width);
+  *cos_out = lp / lm;
+  return lm;
+}
 
 /* hill_mj.actuator._mujoco_force_length, _mujoco_passive and _mujoco_velocity: MuJoCo's active and
  * passive force-length curves and the inverse of q FV(V) + beta V = f, in the same operation order. */
@@ -176,7 +188,13 @@ static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
     fl = mujoco_force_length(length, k);
     P = P - k->P0 * k->fpmax * mujoco_passive(length, k);
   } else if (k->family == FAMILY_DEGROOTE) {
-    length = (k->lce_ref - x) * k->inv_lopt;
+    if (k->width > 0.0) { /* pennated: the fibre's length and stress (hill_mj.pennation) */
+      mjtNum cosa;
+      length = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
+      P = P / cosa;
+    } else {
+      length = (k->lce_ref - x) * k->inv_lopt;
+    }
     fl = degroote_force_length(length, k->i3);
     P = P - k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
   } else {
@@ -244,10 +262,18 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
     const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
     v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING) * k->vmax;
   } else if (k->family == FAMILY_DEGROOTE) { /* fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2| */
-    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
-    const mjtNum q = A * degroote_force_length(xl, k->i3);
-    const mjtNum f = P * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
-    v = -degroote_velocity(f, q, k->y) * k->vmax;
+    if (k->width > 0.0) { /* pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos */
+      mjtNum cosa;
+      const mjtNum xl = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
+      const mjtNum q = A * degroote_force_length(xl, k->i3);
+      const mjtNum f = P / cosa * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
+      v = -degroote_velocity(f, q, k->y) * k->vmax / cosa;
+    } else {
+      const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
+      const mjtNum q = A * degroote_force_length(xl, k->i3);
+      const mjtNum f = P * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
+      v = -degroote_velocity(f, q, k->y) * k->vmax;
+    }
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
@@ -422,6 +448,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
     law.i3 = 1.0 / law.lmin;
     law.y = law.lmax / -DG_D2;
     law.inv_y = 0.0;
+    law.width = k[8] != 0.0 ? law.lopt * sin(k[8]) : 0.0; /* hill_mj.actuator.law_width: dynprm[8] the angle */
   } else if (law.family == FAMILY_MUJOCO || law.fpmax > 0.0) { /* hill_mj.actuator.curve_constants */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;
@@ -465,8 +492,13 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
   const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
   const mjtNum x = implicit ? solve_backward_euler(&law, e, lengthening, s, A, dt) : s;
-  const mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
+  mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
   dot[n - 1] = v;
+  if (law.width > 0.0) { /* heat models read the fibre's velocity v_M = v cos(alpha) */
+    mjtNum cosa;
+    fibre_geometry(law.lce_ref - x, law.width, &cosa);
+    v = v * cosa;
+  }
   const mjtNum h = hp[0], c = hp[1], code = hp[2];
   mjtNum heat;
   if (code == HEAT_LINEAR) {

@@ -61,13 +61,21 @@ static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
   /* MuJoCo's curves (family 1 in gainprm[6]) read the fibre length plus the offset in dynprm[8], and
    * their fibre damping (1e-4 F0 per vmax, at up to 1000 vmax) adds at most 0.1 F0. */
   const int mujoco_curves = g[6] == 1.0;
-  const mjtNum x = lce / k[9] + (mujoco_curves ? k[8] : 0.0);
   if (g[6] == 2.0) { /* De Groote's curves (hill_mj.curves.degroote_passive, e0 in gainprm[7]); their
                       * plateau already holds FV and the damping at the speed limit */
+    mjtNum x = lce / k[9];
+    if (k[8] != 0.0) { /* pennated (hill_mj.pennation, the angle in dynprm[8]): the passive element reads the
+                        * fibre length sqrt(lce^2 + h^2), the angle bounded at acos(0.1); the tendon carries
+                        * cos(alpha) <= 1 of the fibre force, so the fibre's bound holds for it */
+      const mjtNum h = k[9] * sin(k[8]), shortest = h * 0.10050378152592121 /* hill_mj.pennation.PENNATION_COT_MAX */;
+      const mjtNum lp = lce > shortest ? lce : shortest;
+      x = sqrt(lp * lp + h * h) / k[9];
+    }
     const mjtNum offset = exp(4.0 * (0.2 - 1.0) / g[7]);
     const mjtNum passive = (exp(4.0 * (x - 1.0) / g[7]) - offset) / (exp(4.0) - offset);
     return F0 * (plateau + (passive > 0.0 ? passive : 0.0)) * BOUND_MARGIN + BOUND_SLACK * F0;
   }
+  const mjtNum x = lce / k[9] + (mujoco_curves ? k[8] : 0.0);
   const mjtNum passive = g[9] != 0.0 ? g[7] * passive_curve(x, g[9]) : 0.0;
   const mjtNum damping = mujoco_curves ? 0.1 : 0.0;
   return F0 * (plateau + passive + damping) * BOUND_MARGIN + BOUND_SLACK * F0;

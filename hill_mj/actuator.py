@@ -10,7 +10,9 @@ excitation u (``d.ctrl``), and writes
     dH/dt = max(A (h + c v_ce), 0)               (Hill 1938: h = k, c = a; or the muscle's heat model)
     ds/dt = v_ce = b (q P0 - P) / (a + P),       P = max(alpha (L - L_ref + s), 0)
 
-where q = A f_L(Lce) is the CE's force capacity (f_L = 1 without a force–length relation).
+where q = A f_L(Lce) is the CE's force capacity (f_L = 1 without a force–length relation). A
+pennated fibre (:mod:`hill_mj.pennation`) has s the shortening of its projection on the tendon and
+ds/dt = v_M / cos(alpha); its heat reads the fibre velocity v_M.
 MuJoCo then integrates ``act`` and applies the SE force -P itself. Nothing about the muscle is
 kept in Python: the parameters come from the model and the state from ``d``, so the callback may
 be called any number of times per step, from any of MuJoCo's entry points.
@@ -42,6 +44,7 @@ import mujoco
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
                             MUJOCO_FIBER_DAMPING, degroote_velocity_scaled)
 from hill_mj import plugin
+from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
@@ -164,6 +167,9 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         x = s
         v = ce_velocity(law, e, lengthening, s, A)
     dot[j_ce] = v
+    width = law[23]
+    if width > 0.0:  # heat models read the fibre's velocity v_M = v cos(alpha), not its projection's
+        v = v * _fibre_geometry(law[5] - x, width)[1]
     if heat is None:
         rate = A * (h + c * v)
     elif type(heat) is tuple:  # Umberger 2003 at the state the velocity belongs to (x: the step's end if implicit)
@@ -180,7 +186,14 @@ def velocity_law(dynprm, gainprm) -> tuple:
     _, P0, a, b, alpha, _, lce_ref, _, shape, lopt = (float(x) for x in dynprm[:10])
     _, ecc, vcap, _, _, tau_y, family, fpmax, lmin, lmax = (float(x) for x in gainprm[:10])
     return (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-            *curve_constants(P0, a, b, lopt, lmin, lmax, ecc, family, fpmax))
+            *curve_constants(P0, a, b, lopt, lmin, lmax, ecc, family, fpmax), law_width(family, shape, lopt))
+
+
+def law_width(family: float, slot: float, lopt: float) -> float:
+    """The fibre thickness h = Lopt sin(alpha_opt), L0, that a velocity law carries last
+    (:mod:`hill_mj.pennation`): from the pennation angle in dynprm[8] for the families that keep it there
+    (the degroote2016 family), else 0 (no pennation)."""
+    return fibre_width(lopt, slot) if family == FAMILY_DEGROOTE else 0.0
 
 
 def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float,
@@ -206,9 +219,11 @@ def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lma
 def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) -> float:
     """The CE shortening velocity, L0/s, of a muscle with constants ``law`` (see :func:`_build`) at
     CE shortening x (L0), MTU length beyond L_ref e (L0), MTU lengthening rate (L0/s) and
-    activation A: the velocity law of its curve family (:mod:`hill_mj.curves`)."""
+    activation A: the velocity law of its curve family (:mod:`hill_mj.curves`). With pennation (the
+    law's last constant, the fibre thickness h > 0) x is the shortening of the fibre's projection on
+    the tendon and the velocity that projection's, v_M / cos(alpha) (:mod:`hill_mj.pennation`)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y) = law
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law
     P = alpha * (e + x)
     if P < 0.0:
         P = 0.0
@@ -218,10 +233,17 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
         v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
     elif family == FAMILY_DEGROOTE:  # fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2|
-        xl = (lce_ref - x) * inv_lopt
-        q = A * _degroote_force_length(xl, i3)
-        f = P * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
-        v = -_degroote_velocity(f, q, y) * vmax
+        if width > 0.0:  # pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+            lm, cos = _fibre_geometry(lce_ref - x, width)
+            xl = lm * inv_lopt
+            q = A * _degroote_force_length(xl, i3)
+            f = P / cos * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
+            v = -_degroote_velocity(f, q, y) * vmax / cos
+        else:
+            xl = (lce_ref - x) * inv_lopt
+            q = A * _degroote_force_length(xl, i3)
+            f = P * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
+            v = -_degroote_velocity(f, q, y) * vmax
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
@@ -278,7 +300,7 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
         # The force error of holding FL, and FP on its tangent, at s over the step, in F0 (FV <= fvmax):
         # where it is below FROZEN_FORCE_TOL, x0 is the root within that (its SE stress within
         # FROZEN_FORCE_TOL P0 of the exact root's).
-        _, _, _, _, _, lce_ref, _, offset, fvmax, _, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3, _, _ = law
+        _, _, _, _, _, lce_ref, _, offset, fvmax, _, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3, _, _, _ = law
         xs, x_0 = (lce_ref - s) * inv_lopt + offset, (lce_ref - x0) * inv_lopt + offset
         dq = A * (_mujoco_force_length(x_0, lmin, lmax, fa, fc, i1, i3) - _mujoco_force_length(xs, lmin, lmax, fa, fc, i1, i3))
         dfp = fpmax * (_mujoco_passive(x_0, fc, i3) - _mujoco_passive(xs, fc, i3)
@@ -349,7 +371,7 @@ def _mujoco_frozen_root(law: tuple, frozen: tuple, s: float, x_lengths: float, A
     If that leaves the SE slack, q FV(V) + (beta + S) V = -rest with P = 0. The velocity is capped
     at +/- v_cap as the law is."""
     (_, _, _, _, _, lce_ref, _, offset, fvmax, vcap, _, fpmax, lmin, lmax, vmax, inv_lopt, _, fa, fc, i1, i3, y,
-     inv_y) = law
+     inv_y, _) = law
     ps, k = frozen
     xl = (lce_ref - x_lengths) * inv_lopt + offset
     q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
@@ -504,9 +526,11 @@ def umberger_constants(options: float, r: float, S: float, to_model: float, lopt
 def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
     """What the Umberger heat model reads of a fibre at CE shortening x (L0) and MTU length beyond
     L_ref e (L0): (l = Lce/Lopt, as the fibre's curves read it; the active force-length factor
-    F_iso(l), 1 without one; the CE's stress, the SE stress less the passive element's, >= 0)."""
+    F_iso(l), 1 without one; the CE's stress, the SE stress less the passive element's, >= 0). With
+    pennation (:mod:`hill_mj.pennation`) l is the fibre's l_M / Lopt and the stress the fibre's,
+    P / cos(alpha) less the passive element's."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y) = law
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law
     P = alpha * (e + x)
     if P < 0.0:
         P = 0.0
@@ -515,7 +539,12 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
         fl = _mujoco_force_length(length, lmin, lmax, fa, fc, i1, i3)
         P = P - P0 * fpmax * _mujoco_passive(length, fc, i3)
     elif family == FAMILY_DEGROOTE:
-        length = (lce_ref - x) * inv_lopt
+        if width > 0.0:  # pennated: the fibre's length and stress (F_M = P / cos), hill_mj.pennation
+            lm, cos = _fibre_geometry(lce_ref - x, width)
+            length = lm * inv_lopt
+            P = P / cos
+        else:
+            length = (lce_ref - x) * inv_lopt
         fl = _degroote_force_length(length, i3)
         P = P - P0 * ((math.exp(fa * (length - 1.0)) - fc) * i1)
     else:

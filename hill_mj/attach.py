@@ -30,6 +30,7 @@ from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
+from hill_mj.pennation import check_pennation_angle, fibre_width
 
 __all__ = ["attach_muscle", "AttachedMuscle", "DEFAULT_TENDON_STRAIN", "tendon_lengths_at_reset"]
 
@@ -105,6 +106,7 @@ def attach_muscle(
     activation_update: str | None = None,
     replace: bool = False,
     initial_activation: float | None = None,
+    pennation_angle_rad: float = 0.0,
 ) -> AttachedMuscle:
     """Add a Hill MTU called ``name`` on the tendon ``tendon`` (fixed or spatial) of ``spec``.
 
@@ -152,11 +154,20 @@ def attach_muscle(
             activation, its SE carrying what the CE does there (:func:`hill_mj.equilibrate`'s
             balance; at 0 the rest). ``mj_resetData`` zeroes an activation state, so set act A (and
             ctrl) to this activation after a reset, or the muscle starts from A = 0.
+        pennation_angle_rad: the fibres' pennation angle at their optimal length, rad, in [0, pi/2)
+            (OpenSim's ``pennation_angle_at_optimal``; default 0, none): the constant-thickness model of
+            :mod:`hill_mj.pennation`, for ``curves="degroote2016"`` only. The fibres' length along the
+            tendon at the initial pose is then the tendon length less the slack length (the fibres
+            themselves are sqrt(that² + (L_opt sin(pennation))²) long).
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
     the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`).
     """
     owner = f"attach_muscle({name!r})"
+    pennation = check_pennation_angle(pennation_angle_rad, owner)
+    if pennation != 0.0 and curves != "degroote2016":
+        raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves='degroote2016' "
+                             f"(the {curves!r} family has no parameter slot for a pennation angle); use 0")
     shape = preset(fiber)
     L_opt = _value(owner, "optimal_length_m", optimal_length_m, "m")
     L_slack = _value(owner, "tendon_slack_length_m", tendon_slack_length_m, "m")
@@ -245,7 +256,8 @@ def attach_muscle(
     except ParameterError as exc:
         raise ParameterError(f"{owner}: {exc}") from None
     passive = degroote_curves if curves == "degroote2016" else mujoco_curves
-    pull = 0.0 if passive is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha, passive)
+    pull = 0.0 if passive is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha, passive,
+                                                           fibre_width_L0=fibre_width(L_opt / X, pennation))
     start = {} if initial_activation is None else {"initial_activation": initial_activation, "initial_length_L0": 1.0}
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
@@ -253,5 +265,5 @@ def attach_muscle(
                length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves,
                degroote_curves=degroote_curves if curves == "degroote2016" else None, implicit=implicit,
                activation_update=activation_update or ("exact" if implicit and activation != EXCITATION else "euler"),
-               replace=replace, **start)
+               replace=replace, pennation_angle_rad=pennation, **start)
     return AttachedMuscle(name, params, F, X, mass, F0)

@@ -42,7 +42,8 @@ and FV(0) = 1; the passive curve shifted to be 0 at the minimum fibre length 0.2
 curve's c2 = 1, c3 = 0.2 so that it is 0 at zero strain). With l = Lce/Lopt and V the normalised
 lengthening velocity (units of ``max_contraction_velocity`` Lopt/s, V = -v_ce / vmax):
 
-    P = P0 [A FL(l) FV(V) + FP(l) + beta V]                              (force balance, no pennation)
+    P = P0 [A FL(l) FV(V) + FP(l) + beta V]                              (force balance, no pennation;
+            with pennation P / cos(alpha) on the left, l the fibre's l_M / Lopt: :mod:`hill_mj.pennation`)
     FL(l) = sum_i b1i exp(-0.5 (y - b2i)² / (b3i + b4i y)²),  y = (l - 1)/w + 1
             (w: ``active_force_width_scale``; b_ji in :data:`DEGROOTE_ACTIVE_FL`)
     FP(l) = (exp(kPE (l - 1)/e0) - exp(kPE (0.2 - 1)/e0)) / (exp(kPE) - exp(kPE (0.2 - 1)/e0)),
@@ -228,17 +229,27 @@ def mujoco_velocity(f: float, q: float, fvmax: float, beta: float = MUJOCO_FIBER
 
 
 def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: float, alpha: float,
-                        curves: "MuJoCoCurves | DeGrooteCurves") -> float:
+                        curves: "MuJoCoCurves | DeGrooteCurves", *, fibre_width_L0: float = 0.0) -> float:
     """The stress P a relaxed fibre's passive element pulls against its SE at rest, in P0's units:
     the root of P = P0 fpmax FP(x), x = (Lce - P / alpha) / Lopt + length_offset, where Lce
     (``fibre_length_L0``) is the fibre length with the SE carrying nothing and alpha the SE's
     stiffness (stress per L0). The left side rises with P and the right falls, so the root is
     unique, in [0, the passive stress at Lce]; 0 where the fibre is not stretched beyond its optimum
-    (for MuJoCo's curves; De Groote's passive curve pulls from 0.2 Lopt on)."""
+    (for MuJoCo's curves; De Groote's passive curve pulls from 0.2 Lopt on).
+
+    A pennated De Groote fibre of thickness ``fibre_width_L0`` = h > 0 (:mod:`hill_mj.pennation`): Lce
+    is its length along the tendon, and the balance P = P0 FP(l_M / Lopt) cos(alpha) with l_M, alpha
+    those of the projected length Lce - P / alpha (the tendon carries the passive force's component)."""
+    from hill_mj.pennation import fibre_geometry
 
     def excess(P: float) -> float:
         if isinstance(curves, DeGrooteCurves):  # FP < 0 below 0.2 Lopt: no pull there
-            x = (fibre_length_L0 - P / alpha) / optimal_length_L0
+            projected = fibre_length_L0 - P / alpha
+            if fibre_width_L0 > 0.0:
+                lm, cos = fibre_geometry(projected, fibre_width_L0)
+                return P - P0 * cos * float(degroote_passive(lm / optimal_length_L0,
+                                                             curves.passive_fiber_strain_at_one_norm_force))
+            x = projected / optimal_length_L0
             return P - P0 * float(degroote_passive(x, curves.passive_fiber_strain_at_one_norm_force))
         x = (fibre_length_L0 - P / alpha) / optimal_length_L0 + curves.length_offset
         return P - P0 * curves.fpmax * float(mujoco_passive(x, curves.lmax))

@@ -11,7 +11,8 @@ numeric:
       activation follows its excitation (``activation=EXCITATION``), A = u at every evaluation);
     * H, the heat produced since reset, mN/mm²·L0;
     * s = Lce_ref - Lce, the CE shortening since reset, L0 (0 at reset, positive when the CE
-      has shortened, like every velocity here).
+      has shortened, like every velocity here). For a pennated fibre Lce is its length along the
+      tendon, l_M cos(alpha) (:mod:`hill_mj.pennation`), so that the SE equation below holds as it is.
 
     Its ctrl is the excitation u in [0, 1] (yours to set, as for a MuJoCo muscle; unused
     without activation dynamics unless the activation follows it). MuJoCo integrates ``act``
@@ -46,7 +47,8 @@ muscle of any model by itself, with no lookup and no cache:
               bound); tau_yield: the mujoco family's activation smoothing width; family,
               fpmax, lmin, lmax: :mod:`hill_mj.curves`; for the degroote2016 family (code 2) the
               last three hold its passive_fiber_strain_at_one_norm_force, active_force_width_scale
-              and fiber_damping, and dynprm[8] is 0)
+              and fiber_damping, and dynprm[8] its pennation angle at optimal fibre length, rad,
+              :mod:`hill_mj.pennation`: 0 for none)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
               0: MuJoCo's own Euler step of it; actdim 2 with code 0 or 1: A = 1; 2 (actdim 2): A = u;
@@ -81,6 +83,7 @@ from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEE
                             passive_rest_stress)
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
+from hill_mj.pennation import check_pennation_angle, fibre_geometry, fibre_width
 
 __all__ = [
     "Muscle",
@@ -105,9 +108,10 @@ NUMERIC_PREFIX = "hill_mj/"
 #: Layout of the custom numeric ``hill_mj/<name>``: a layout version, then the fields below.
 #: Version 6: ``heat_p3`` of an Umberger 2003 heat model holds its option bits (version 5 had 0 there,
 #: and no options; such numerics are refused, every other version-5 numeric has the same layout and
-#: meaning and loads).
-NUMERIC_VERSION = 6.0
-_LOADABLE_VERSIONS = (5.0, NUMERIC_VERSION)
+#: meaning and loads). Version 7 appends ``pennation_angle_rad``; versions 5 and 6, one value
+#: shorter, load as pennation 0.
+NUMERIC_VERSION = 7.0
+_LOADABLE_VERSIONS = (5.0, 6.0, NUMERIC_VERSION)
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
     "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits
@@ -121,6 +125,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "activation_update",  # ACTIVATION_UPDATES code, or ACTIVATION_EXCITATION (A = u, no dynamics)
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
+    "pennation_angle_rad",  # pennation angle at optimal fibre length, rad (hill_mj.pennation; degroote2016's dynprm[8])
 )
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
@@ -177,12 +182,12 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
                      force_length_shape: float, optimal_length: float, eccentric: float, force_scale: float,
                      length_scale: float, family: float = 0.0, fpmax: float = 0.0, lmin: float = 0.0,
                      lmax: float = 0.0, fvmax: float = 0.0, implicit: bool = False,
-                     activation_update: float = 0.0) -> tuple[list[float], list[float], list[float]]:
+                     activation_update: float = 0.0, pennation: float = 0.0) -> tuple[list[float], list[float], list[float]]:
     """The dynprm, gainprm and biasprm of a Hill actuator (see the module docstring)."""
     p, F, X = params, force_scale, length_scale
     alpha = p.alpha_mN_mm2_per_L0
     dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
-              force_length_shape, optimal_length]
+              pennation if family == FAMILY_DEGROOTE else force_length_shape, optimal_length]
     taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
     plateau = fvmax if family == FAMILY_MUJOCO else eccentric
     if family == FAMILY_DEGROOTE:  # lmax: the fibre damping
@@ -237,6 +242,7 @@ def add_muscle(
     replace: bool = False,
     initial_activation: float | None = None,
     initial_length_L0: float | None = None,
+    pennation_angle_rad: float = 0.0,
 ) -> None:
     """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``.
 
@@ -295,6 +301,10 @@ def add_muscle(
             ctrl) for the reset state to be at rest.
         initial_length_L0: the MTU length at the reset pose, L0 (default ``length_ref_L0``); only
             with ``initial_activation``.
+        pennation_angle_rad: the fibre's pennation angle at its optimal length, rad, in [0, pi/2)
+            (OpenSim's ``pennation_angle_at_optimal``; 0, the default: none), with the constant-thickness
+            model of :mod:`hill_mj.pennation`: the CE state is then the fibre's length along the tendon,
+            ``length_ref_L0 - Lse0`` at reset. Only the "degroote2016" family has a slot for it.
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model
@@ -352,6 +362,10 @@ def add_muscle(
                              f"activation = {EXCITATION!r} (no activation dynamics to update)")
     update_code = ACTIVATION_EXCITATION if follows else ACTIVATION_UPDATES[activation_update]
     family = FAMILY_CODES[curves]
+    pennation = check_pennation_angle(pennation_angle_rad, owner)
+    if pennation != 0.0 and family != FAMILY_DEGROOTE:
+        raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves='degroote2016' "
+                             f"(the {curves!r} family has no parameter slot for a pennation angle); use 0")
     if family == FAMILY_MUJOCO:
         if not implicit:
             raise ParameterError(f"{owner}: curves = 'mujoco' needs implicit=True (MuJoCo's curves are flat where "
@@ -401,7 +415,7 @@ def add_muscle(
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
     def constants(length_ref: float) -> tuple[list[float], list[float], list[float]]:
         return kernel_constants(params, heat_model, length_ref, activation, float(force_length_shape) or offset, lopt,
-                                float(eccentric_force_ratio), F, X, *curve, implicit, update_code)
+                                float(eccentric_force_ratio), F, X, *curve, implicit, update_code, pennation)
 
     length_ref_L0 = float(length_ref_L0)
     dynprm, gainprm, biasprm = constants(length_ref_L0)
@@ -432,7 +446,7 @@ def add_muscle(
         length_ref_L0, heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
-        update_code, offset, activation.smoothing_width if activation else 0.0,
+        update_code, offset, activation.smoothing_width if activation else 0.0, pennation,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
@@ -469,6 +483,7 @@ class Muscle:
     heat_adr: int  # index in d.act of H
     activation_adr: int  # index in d.act of the activation A, else -1
     degroote_curves: DeGrooteCurves | None = None  # the degroote2016 family's curves
+    pennation_angle_rad: float = 0.0  # pennation angle at optimal fibre length, rad (hill_mj.pennation)
 
     @property
     def max_force_N(self) -> float:
@@ -485,8 +500,31 @@ class Muscle:
         return float(d.actuator_length[self.actuator]) * (1.0 / self.length_scale_m)
 
     def ce_length(self, d: mujoco.MjData) -> float:
-        """CE length Lce, L0."""
+        """CE length Lce, L0: with pennation, the fibre's length along the tendon, l_M cos(alpha)
+        (:meth:`fibre_length` is the fibre's own)."""
         return self.ce_length_ref_L0 - float(d.act[self.ce_adr])
+
+    @property
+    def fibre_width_L0(self) -> float:
+        """The pennated fibre's constant thickness h = Lopt sin(alpha_opt), L0 (0 without pennation)."""
+        return fibre_width(self.optimal_length_L0, self.pennation_angle_rad)
+
+    def _geometry(self, d: mujoco.MjData) -> tuple[float, float]:
+        h, lp = self.fibre_width_L0, self.ce_length(d)
+        return fibre_geometry(lp, h) if h > 0.0 else (lp, 1.0)
+
+    def fibre_length(self, d: mujoco.MjData) -> float:
+        """Fibre length l_M, L0: sqrt(Lce² + h²) with pennation (:mod:`hill_mj.pennation`), else Lce."""
+        return self._geometry(d)[0]
+
+    def pennation_rad(self, d: mujoco.MjData) -> float:
+        """The fibre's present pennation angle, rad (0 without pennation)."""
+        return math.acos(min(self._geometry(d)[1], 1.0))
+
+    def fibre_velocity(self, d: mujoco.MjData) -> float:
+        """Fibre shortening velocity v_M = v_ce cos(alpha), L0/s, at the present act (:meth:`ce_velocity`
+        is that of the fibre's projection on the tendon)."""
+        return self.ce_velocity(d) * self._geometry(d)[1]
 
     def se_length(self, d: mujoco.MjData) -> float:
         """SE length Lse = L - Lce, L0."""
@@ -525,11 +563,15 @@ class Muscle:
         return float(d.actuator_length[self.actuator])
 
     def ce_length_m(self, d: mujoco.MjData) -> float:
-        """CE (fibre) length, m."""
+        """CE length along the tendon, m (the fibre length without pennation)."""
         return self.ce_length(d) * self.length_scale_m
 
+    def fibre_length_m(self, d: mujoco.MjData) -> float:
+        """Fibre length l_M, m (:meth:`fibre_length`)."""
+        return self.fibre_length(d) * self.length_scale_m
+
     def ce_velocity_m_s(self, d: mujoco.MjData) -> float:
-        """CE (fibre) shortening velocity, m/s."""
+        """CE shortening velocity along the tendon, m/s (the fibre's without pennation)."""
         return self.ce_velocity(d) * self.length_scale_m
 
     def heat_J(self, d: mujoco.MjData) -> float:
@@ -557,13 +599,14 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         name = numeric_name[len(NUMERIC_PREFIX):]
         adr, size = model.numeric_adr[i], model.numeric_size[i]
         data = model.numeric_data[adr:adr + size]
-        if size != 1 + len(NUMERIC_FIELDS) or data[0] not in _LOADABLE_VERSIONS:
+        fields = NUMERIC_FIELDS if size and data[0] == NUMERIC_VERSION else NUMERIC_FIELDS[:-1]  # 5, 6: no pennation
+        if size != 1 + len(fields) or data[0] not in _LOADABLE_VERSIONS:
             raise ModelError(
                 f"numeric {numeric_name!r} has {size} values (version {data[0] if size else '?'}); "
                 f"hill_mj expects {1 + len(NUMERIC_FIELDS)}: version {NUMERIC_VERSION:g}, "
                 f"{', '.join(NUMERIC_FIELDS)}; rebuild the muscle with this hill_mj"
             )
-        values = dict(zip(NUMERIC_FIELDS, (float(x) for x in data[1:])))
+        values = {"pennation_angle_rad": 0.0, **dict(zip(fields, (float(x) for x in data[1:])))}
         if data[0] == 5.0 and values["heat_model"] == HEAT_UMBERGER:
             raise ModelError(
                 f"numeric {numeric_name!r} was written by an older hill_mj (numeric version 5), whose "
@@ -582,6 +625,9 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         length_ref, shape, lopt = values["length_ref_L0"], values["force_length_shape"], values["optimal_length_L0"]
         ecc, F, X = values["eccentric_force_ratio"], values["force_scale_N"], values["length_scale_m"]
         family, fpmax, lmin, lmax, fvmax = (values[f] for f in ("curve_family", "fpmax", "lmin", "lmax", "fvmax"))
+        pennation = values["pennation_angle_rad"]
+        _check(0.0 <= pennation < 0.5 * math.pi and (pennation == 0.0 or family == FAMILY_DEGROOTE), numeric_name,
+               f"pennation_angle_rad = {pennation!r} must be in [0, pi/2), and 0 unless the family is degroote2016")
         implicit = values["implicit"] == 1.0
         updates = {code: name for name, code in _ACTIVATION_CODES.items()}
         _check(values["activation_update"] in updates, numeric_name,
@@ -621,7 +667,8 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"and an affine bias")
         # MuJoCo's own SE force, and the constants the callback reads, must both match the record.
         expected = kernel_constants(params, heat_model, length_ref, activation, shape or offset, lopt, ecc, F, X,
-                                    family, fpmax, lmin, lmax, fvmax, implicit, _ACTIVATION_CODES[activation_update])
+                                    family, fpmax, lmin, lmax, fvmax, implicit, _ACTIVATION_CODES[activation_update],
+                                    pennation)
         _check(bool(model.actuator_actearly[k]) == implicit, numeric_name,
                f"actuator {name!r} has actearly = {bool(model.actuator_actearly[k])}, but its numeric says "
                f"implicit = {implicit} (actearly is on exactly for the backward-Euler update)")
@@ -656,6 +703,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 heat_adr=first + actdim - 2,
                 activation_adr=first if activation else -1,
                 degroote_curves=degroote_curves,
+                pennation_angle_rad=pennation,
             )
         )
     return tuple(found)
@@ -719,7 +767,8 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
         return taut
     # With the SE just taut (s = taut) the fibre is Lce_ref - taut long; carrying P it is P / alpha shorter.
     alpha = mu.params.alpha_mN_mm2_per_L0
-    P = passive_rest_stress(mu.ce_length_ref_L0 - taut, mu.optimal_length_L0, mu.params.P0_mN_mm2, alpha, c)
+    P = passive_rest_stress(mu.ce_length_ref_L0 - taut, mu.optimal_length_L0, mu.params.P0_mN_mm2, alpha, c,
+                            fibre_width_L0=mu.fibre_width_L0)
     return taut + P / alpha
 
 
@@ -738,9 +787,10 @@ def loop_rate_per_s(mu: Muscle) -> float:
     force, beyond 2/rate it diverges; the backward-Euler update (``implicit``) has no such limit.
     (Near P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
     p = mu.params
-    if mu.curves == "degroote2016":  # FV'(0) = d1 d2 / sqrt(1 + d3²)
+    if mu.curves == "degroote2016":  # FV'(0) = d1 d2 / sqrt(1 + d3²); pennation: dv_p/dP = dv_M/dF_M / cos²
         slope = DEGROOTE_D1 * DEGROOTE_D2 / math.sqrt(1.0 + DEGROOTE_D3 * DEGROOTE_D3)
-        return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (slope + mu.degroote_curves.fiber_damping))
+        cos2 = math.cos(mu.pennation_angle_rad) ** 2
+        return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (slope + mu.degroote_curves.fiber_damping) * cos2)
     if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)

@@ -12,8 +12,9 @@ hill_mj                            OpenSim property (all three classes unless na
 max force F0, N                    ``max_isometric_force``
 optimal fibre length, m            ``optimal_fiber_length``
 tendon slack length, m             ``tendon_slack_length``
-(reported, not modelled)           ``pennation_angle_at_optimal``, rad
+pennation angle at optimal, rad    ``pennation_angle_at_optimal`` (constant thickness, :mod:`hill_mj.pennation`)
 vmax, L_opt/s                      ``max_contraction_velocity``
+(the bound acos(0.1) of hill_mj)    Thelen, Millard ``maximum_pennation_angle`` (reported if it differs)
 activation, deactivation tau, s    ``activation_time_constant``, ``deactivation_time_constant``
 no activation dynamics (A = u)     ``ignore_activation_dynamics`` true
 tendon strain at F0                DeGroote ``tendon_strain_at_one_norm_force``; Thelen
@@ -33,7 +34,7 @@ Every muscle gets De Groote et al.'s (2016) curves, the closest analytic family 
 Thelen or Millard muscle they are *not* its own curves (its active force–length, force–velocity and
 passive curve shapes differ; only the strains above carry over), which its notes say. hill_mj's
 tendon is linear, through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What
-hill_mj does not model is reported per muscle, never dropped silently: pennation, a rigid tendon
+hill_mj does not model is reported per muscle, never dropped silently: a rigid tendon
 (``ignore_tendon_compliance``), Millard's fibre damping and minimum activation, De Groote's
 activation smoothing, Thelen's curve shapes. MuJoCo actuators with no OpenSim muscle are left as
 they are (:attr:`OsimImport.untouched`).
@@ -51,6 +52,7 @@ import numpy as np
 
 from hill_mj.model import ModelError
 from hill_mj.params import ParameterError
+from hill_mj.pennation import MAX_PENNATION_ANGLE_RAD
 
 __all__ = ["OSIM_CLASSES", "OSIM_DEFAULTS", "OsimMuscle", "MappedMuscle", "OsimImport", "read_osim", "from_osim",
            "TENDON_SUFFIX"]
@@ -73,11 +75,13 @@ OSIM_DEFAULTS = {
                                  "fiber_damping": 0.0, "activation_dynamics_smoothing": 0.1},
     "Thelen2003Muscle": {**_COMMON, "activation_time_constant": 0.015, "deactivation_time_constant": 0.05,
                          "FmaxTendonStrain": 0.04, "FmaxMuscleStrain": 0.6, "KshapeActive": 0.45,
-                         "KshapePassive": 5.0, "Af": 0.25, "Flen": 1.4, "minimum_activation": 0.01},
+                         "KshapePassive": 5.0, "Af": 0.25, "Flen": 1.4, "minimum_activation": 0.01,
+                         "maximum_pennation_angle": MAX_PENNATION_ANGLE_RAD},
     "Millard2012EquilibriumMuscle": {**_COMMON, "activation_time_constant": 0.01, "deactivation_time_constant": 0.04,
                                      "TendonForceLengthCurve/strain_at_one_norm_force": 0.049,
                                      "FiberForceLengthCurve/strain_at_one_norm_force": 0.7,
-                                     "fiber_damping": 0.1, "minimum_activation": 0.01},
+                                     "fiber_damping": 0.1, "minimum_activation": 0.01,
+                                     "maximum_pennation_angle": MAX_PENNATION_ANGLE_RAD},
 }
 
 #: Each class's names of the two strains (tendon at F0, passive fibre at F0).
@@ -225,8 +229,12 @@ def _notes(m: OsimMuscle) -> list[str]:
         own = "Thelen's" if m.osim_class == "Thelen2003Muscle" else "Millard's"
         notes.append(f"curves are De Groote's (degroote2016), not {own}: only vmax and the tendon and passive "
                      f"strains at F0 carry over")
-    if m.pennation_rad != 0.0:
-        notes.append(f"pennation {m.pennation_rad:.6g} rad ignored: hill_mj has no pennation yet")
+    if m.pennation_rad != 0.0 and m.osim_class == "DeGrooteFregly2016Muscle":
+        notes.append(f"pennation {m.pennation_rad:.6g} rad: its angle is bounded at acos(0.1) "
+                     f"(hill_mj.pennation), OpenSim's DeGroote muscle has no bound")
+    elif m.pennation_rad != 0.0 and p.get("maximum_pennation_angle", MAX_PENNATION_ANGLE_RAD) != MAX_PENNATION_ANGLE_RAD:
+        notes.append(f"maximum_pennation_angle {p['maximum_pennation_angle']:.6g} rad not carried over: hill_mj "
+                     f"bounds the angle at acos(0.1) = {MAX_PENNATION_ANGLE_RAD:.6g} rad")
     notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
     if p["ignore_tendon_compliance"]:
         notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
@@ -337,7 +345,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                 spec, name=m.name, tendon=tendon, max_force_N=m.max_force_N, optimal_length_m=m.optimal_length_m,
                 tendon_slack_length_m=m.tendon_slack_length_m, curves="degroote2016", degroote_curves=curves,
                 activation=activation, fiber=fiber, tendon_length_m=lengths[tendon], replace=old is not None,
-                initial_activation=initial_activation)
+                initial_activation=initial_activation, pennation_angle_rad=m.pennation_rad)
         except (ParameterError, ModelError) as exc:
             if old is not None and old != m.name:
                 spec.actuator(m.name).name = old

@@ -56,6 +56,7 @@ except ImportError as exc:  # pragma: no cover - the optional extra
 from hill_mj import actuator as _reference
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
                             DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING)
+from hill_mj.pennation import PENNATION_COT_MAX
 from hill_mj.energetics import UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
@@ -143,6 +144,16 @@ class Law:
     i3: float
     y: float
     inv_y: float
+    width: float  # the pennated fibre's thickness h = Lopt sin(alpha_opt), L0; 0: no pennation
+
+
+@wp.func
+def _fibre_geometry(projected: float, width: float) -> wp.vec2:
+    """hill_mj.pennation.fibre_geometry: (l_M, cos alpha) of a fibre of thickness width > 0 whose
+    length along the tendon is ``projected``, the angle bounded at acos(0.1)."""
+    lp = wp.max(projected, width * wp.static(PENNATION_COT_MAX))
+    lm = wp.sqrt(lp * lp + width * width)
+    return wp.vec2(lm, lp / lm)
 
 
 @wp.func
@@ -280,9 +291,14 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
         v = -_mujoco_velocity(f, q, k, wp.static(MUJOCO_FIBER_DAMPING)) * k.vmax
     elif k.family == wp.static(FAMILY_DEGROOTE):  # fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2|
         xd = (k.lce_ref - x) * k.inv_lopt
+        cosa = float(1.0)
+        if k.width > 0.0:  # pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+            geo = _fibre_geometry(k.lce_ref - x, k.width)
+            xd = geo[0] * k.inv_lopt
+            cosa = geo[1]
         qd = A * _degroote_force_length(xd, k.i3)
-        fd = P * k.inv_P0 - (wp.exp(k.fa * (xd - 1.0)) - k.fc) * k.i1
-        v = -_degroote_velocity(fd, qd, k.y) * k.vmax
+        fd = P / cosa * k.inv_P0 - (wp.exp(k.fa * (xd - 1.0)) - k.fc) * k.i1
+        v = -_degroote_velocity(fd, qd, k.y) * k.vmax / cosa
     else:
         q = A
         if k.shape > 0.0:
@@ -441,6 +457,10 @@ def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
         P = P - k.P0 * k.fpmax * _passive(length, k)
     elif k.family == wp.static(FAMILY_DEGROOTE):
         length = (k.lce_ref - x) * k.inv_lopt
+        if k.width > 0.0:  # pennated: the fibre's length and stress (hill_mj.pennation)
+            geo = _fibre_geometry(k.lce_ref - x, k.width)
+            length = geo[0] * k.inv_lopt
+            P = P / geo[1]
         fl = _degroote_force_length(length, k.i3)
         P = P - k.P0 * ((wp.exp(k.fa * (length - 1.0)) - k.fc) * k.i1)
     else:
@@ -583,6 +603,9 @@ def _hill_kernel(
         law.i3 = 1.0 / law.lmin
         law.y = law.lmax / wp.static(-DEGROOTE_D2)
         law.inv_y = 0.0
+    law.width = 0.0
+    if law.family == wp.static(FAMILY_DEGROOTE) and k[8] != 0.0:  # hill_mj.actuator.law_width: dynprm[8] the angle
+        law.width = law.lopt * wp.sin(k[8])
 
     s = act[world, first + n - 1]
     A = float(1.0)
@@ -627,7 +650,10 @@ def _hill_kernel(
     else:
         v = ce_velocity(law, e, lengthening, s, A)
     act_dot[world, first + n - 1] = v
-    act_dot[world, first + n - 2] = heat_rate(bp, law, e, x, v, A, u)
+    v_fibre = v  # heat models read the fibre's velocity v_M = v cos(alpha)
+    if law.width > 0.0:
+        v_fibre = v * _fibre_geometry(law.lce_ref - x, law.width)[1]
+    act_dot[world, first + n - 2] = heat_rate(bp, law, e, x, v_fibre, A, u)
     # The SE force as MuJoCo computes it: fixed gain on act (on act + dt act_dot with actearly), affine bias.
     s_force = s
     if early:
@@ -825,14 +851,14 @@ def activations(model: mujoco.MjModel, d_warp) -> np.ndarray:
 
 
 def ce_lengths_L0(model: mujoco.MjModel, d_warp) -> np.ndarray:
-    """CE (fibre) lengths, L0 of each muscle, nworld x muscles."""
+    """CE lengths along the tendon (the fibre lengths without pennation), L0 of each muscle, nworld x muscles."""
     table = _table(model)
     act = d_warp.act.numpy()
     return np.stack([mu.ce_length_ref_L0 - act[:, mu.ce_adr].astype(float) for mu in table], axis=1)
 
 
 def ce_lengths_m(model: mujoco.MjModel, d_warp) -> np.ndarray:
-    """CE (fibre) lengths, m, nworld x muscles."""
+    """CE lengths along the tendon (the fibre lengths without pennation), m, nworld x muscles."""
     table = _table(model)
     return ce_lengths_L0(model, d_warp) * np.array([mu.length_scale_m for mu in table])
 

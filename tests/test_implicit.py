@@ -182,7 +182,7 @@ def test_the_backward_euler_step_of_hills_hyperbola_is_the_quadratics_root():
     p = hill_mj.preset("edl")
     law = (0.0, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, p.Lce0_L0, p.Lce0_L0, 0.0, 0.0,
            10 * p.Vmax_L0_s, 0.0, 0.0, 0.0, 0.0,
-           *actuator.curve_constants(p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.Lce0_L0, 0.0, 0.0, 0.0))
+           *actuator.curve_constants(p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.Lce0_L0, 0.0, 0.0, 0.0), 0.0)
     for dt in (1e-4, 1e-3, 1e-2):
         for P_n in (0.0, 0.3 * p.P0_mN_mm2, 0.9 * p.P0_mN_mm2, 1.2 * p.P0_mN_mm2):
             for q in (1.0, 0.4):
