@@ -135,6 +135,14 @@ FEATURES = {
                                  "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
                                                                    passive_fiber_strain_at_one_norm_force=0.4,
                                                                    active_force_width_scale=1.5, fiber_damping=0.01)},
+    # pennated (hill_mj.pennation): fibres at 0.4 rad, and damped at 0.3 rad with Umberger's heat (it reads
+    # the fibre's length, stress and velocity, not their projections on the tendon)
+    "degroote2016-pennated": {"curves": "degroote2016", "implicit": True, "pennation_angle_rad": 0.4},
+    "degroote2016-pennated-damped-umberger": {
+        "curves": "degroote2016", "implicit": True, "activation_update": "exact", "pennation_angle_rad": 0.3,
+        "optimal_length_L0": 0.62, "heat_model": energetics.Umberger2003(0.4),
+        "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
+                                          passive_fiber_strain_at_one_norm_force=0.4, fiber_damping=0.01)},
 }
 
 

@@ -91,6 +91,14 @@ FEATURES = {
              degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
                                                     passive_fiber_strain_at_one_norm_force=0.4,
                                                     active_force_width_scale=1.5, fiber_damping=0.01)), "soleus"),
+    # pennated (hill_mj.pennation): 0.4 rad; and 0.3 rad, damped, with Umberger's heat on the fibre velocity
+    "degroote2016_pennated": (dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(),
+                                   pennation_angle_rad=0.4), "edl"),
+    "degroote2016_pennated_damped_umberger": (
+        dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(), pennation_angle_rad=0.3,
+             optimal_length_L0=0.62, heat_model=energetics.umberger2003("soleus"),
+             degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
+                                                    fiber_damping=0.01)), "soleus"),
     # Umberger's options other than OpenSim's defaults (the bits of biasprm[3]), on a stretched-fibre
     # force-length curve: every branch of the heat function is reached by some option set here or above.
     "umberger_options_off": (

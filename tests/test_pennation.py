@@ -1,0 +1,272 @@
+"""Pennation (hill_mj.pennation): the constant-thickness geometry, and pennated De Groote fibres in the
+engines, against closed forms, an energy balance and an independent solver on the fibre length."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import hill_mj
+from hill_mj import actuator
+from hill_mj.actuator import ce_velocity, velocity_law
+from hill_mj.curves import (DeGrooteCurves, degroote_force_length, degroote_force_velocity,
+                            degroote_force_velocity_inverse, degroote_passive)
+from hill_mj.model import NUMERIC_FIELDS, NUMERIC_PREFIX, ModelError
+from hill_mj.params import ParameterError
+from hill_mj.pennation import (MAX_PENNATION_ANGLE_RAD, MIN_PENNATION_COS, fibre_geometry, fibre_length,
+                               fibre_width, pennation_angle, projected_length)
+from conftest import slider_spec
+
+#: Pennation angles at optimal fibre length, rad: OpenSim models' range (0.2-0.5 rad).
+ANGLES = (0.2, 0.35, 0.5)
+EDL = hill_mj.HillParams.edl()
+LOPT = 0.7  # the slider rig's optimal (and reference projected) fibre length, L0: L_ref 1 - Lse0 0.3
+
+
+# --- the geometry ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+def test_the_thickness_stays_constant_and_the_fibre_projects_onto_the_tendon(alpha_opt):
+    h = fibre_width(LOPT, alpha_opt)
+    assert h == LOPT * math.sin(alpha_opt)
+    lm, cos = fibre_geometry(LOPT * math.cos(alpha_opt), h)  # the optimal fibre: its angle is alpha_opt
+    assert lm == pytest.approx(LOPT, rel=1e-15) and math.acos(cos) == pytest.approx(alpha_opt, rel=1e-13)
+    for lp in np.linspace(0.2, 1.5, 27) * LOPT:
+        lm, cos = fibre_geometry(lp, h)
+        sin = math.sqrt(1.0 - cos * cos)
+        assert lm * sin == pytest.approx(h, rel=1e-12)  # h = l_M sin(alpha): constant
+        assert lm * cos == pytest.approx(lp, rel=1e-15)  # l_p = l_M cos(alpha)
+        assert projected_length(lm, h) == pytest.approx(lp, rel=1e-14)
+        assert math.sin(pennation_angle(lp, h)) * fibre_length(lp, h) == pytest.approx(h, rel=1e-12)
+        # the velocity relation: dl_M/dl_p = cos(alpha), so v_p = v_M / cos(alpha)
+        d = 1e-6 * lp
+        slope = (fibre_length(lp + d, h) - fibre_length(lp - d, h)) / (2 * d)
+        assert slope == pytest.approx(cos, rel=1e-8)
+
+
+def test_the_angle_is_bounded_at_acos_0_1_and_no_pennation_is_the_identity():
+    h = fibre_width(LOPT, 0.5)
+    for lp in (0.1 * h, 0.0, -0.3):  # shorter than h cot(acos(0.1)) = 0.1005 h
+        lm, cos = fibre_geometry(lp, h)
+        assert cos == pytest.approx(MIN_PENNATION_COS, rel=1e-15)
+        assert lm == pytest.approx(h / math.sin(MAX_PENNATION_ANGLE_RAD), rel=1e-15)
+    assert MAX_PENNATION_ANGLE_RAD == math.acos(0.1)
+    assert fibre_width(LOPT, 0.0) == 0.0 and fibre_length(0.63, 0.0) == 0.63 and pennation_angle(0.63, 0.0) == 0.0
+
+
+# --- a pennated muscle on the slider rig -------------------------------------------------------------
+
+def pennated_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001, **options):
+    spec = slider_spec(1, integrator)
+    spec.option.timestep = timestep
+    options.setdefault("activation", hill_mj.Activation())
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True,
+                       pennation_angle_rad=alpha_opt, **options)
+    return spec.compile()
+
+
+def fibre_law_force(l_M: float, V: float, A: float, curves: DeGrooteCurves) -> float:
+    """The fibre force F_M / P0 of De Groote's curves at normalised fibre length and lengthening velocity."""
+    return (A * float(degroote_force_length(l_M, curves.active_force_width_scale)) * float(degroote_force_velocity(V))
+            + float(degroote_passive(l_M, curves.passive_fiber_strain_at_one_norm_force)) + curves.fiber_damping * V)
+
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+@pytest.mark.parametrize("activation", [1.0, 0.5])
+def test_the_equilibrium_tendon_force_is_the_fibre_force_times_cos_alpha(engine, alpha_opt, activation):
+    m = pennated_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    curves, h = mu.degroote_curves, LOPT * math.sin(alpha_opt)
+    for L in (0.86, 0.98, 1.1):  # fibres from about 0.8 to 1.3 Lopt
+        d = mujoco.MjData(m)
+        d.qpos[0] = L
+        hill_mj.equilibrate(m, d, activation=activation)
+        with hill_mj.installed(engine):
+            mujoco.mj_forward(m, d)
+        l_p = mu.ce_length_ref_L0 - d.act[mu.ce_adr]
+        l_M = math.sqrt(l_p**2 + h**2)
+        cos = l_p / l_M
+        P = mu.force(d)
+        assert P == pytest.approx(EDL.P0_mN_mm2 * fibre_law_force(l_M / LOPT, 0.0, activation, curves) * cos,
+                                  abs=1e-9 * EDL.P0_mN_mm2)
+        assert abs(d.act_dot[mu.ce_adr]) < 1e-6  # at rest
+        assert mu.fibre_length(d) == pytest.approx(l_M, rel=1e-15)
+        assert mu.pennation_rad(d) == pytest.approx(math.asin(h / l_M), rel=1e-12)
+        assert mu.fibre_length(d) > mu.ce_length(d)
+
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+def test_the_velocity_law_gives_the_projection_the_fibre_velocity_over_cos_alpha(alpha_opt):
+    m = pennated_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
+    h, vmax = LOPT * math.sin(alpha_opt), EDL.Vmax_L0_s
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        x, A = rng.uniform(-0.25, 0.2), rng.uniform(0.3, 1.0)  # fibres 0.75-1.3 Lopt along the tendon
+        l_p = mu.ce_length_ref_L0 - x
+        l_M, cos = math.hypot(l_p, h), l_p / math.hypot(l_p, h)
+        l = l_M / LOPT
+        q = A * float(degroote_force_length(l))
+        F_M = rng.uniform(0.1, 1.6) * q * EDL.P0_mN_mm2 + EDL.P0_mN_mm2 * float(degroote_passive(l))  # fibre stress
+        e = F_M * cos / EDL.alpha_mN_mm2_per_L0 - x  # the MTU length giving that tendon stress P = F_M cos
+        V = float(degroote_force_velocity_inverse((F_M / EDL.P0_mN_mm2 - float(degroote_passive(l))) / q))
+        v_M = -V * vmax  # fibre shortening velocity, L0/s (no damping: OpenSim's inverse curve)
+        assert ce_velocity(law, e, 0.0, x, A) == pytest.approx(v_M / cos, rel=1e-9, abs=1e-12 * vmax)
+
+
+def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
+    """Energy: along two stretch-shorten cycles, the work the tendon does on the fibre's projection,
+    sum P dl_p, equals the work of the fibre force of De Groote's law along the fibre, sum F_M dl_M
+    (F_T v_p = F_M v_M): it fails if the tendon carried F_M rather than F_M cos(alpha), or if the fibre
+    moved as its projection does. Measured: 1.2e-5 of sum |P dl_p| (the steps' first-order error)."""
+    dt = 1e-4
+    m = pennated_model(0.45, timestep=dt, activation=hill_mj.EXCITATION)
+    mu = hill_mj.muscle(m, "m")
+    curves = mu.degroote_curves
+    d = mujoco.MjData(m)
+    d.ctrl[0] = 0.8
+    hill_mj.equilibrate(m, d, activation=0.8)
+    w = 2 * np.pi / 0.2
+
+    def length(t):
+        return 1.0 + 0.05 * np.sin(w * t), 0.05 * w * np.cos(w * t)
+
+    rows = []
+    with hill_mj.installed("compiled"):
+        for _ in range(2000):  # two cycles
+            d.qpos[0], d.qvel[0] = length(d.time + dt)  # the step's end: backward Euler solves there
+            lp0, lm0 = mu.ce_length(d), mu.fibre_length(d)
+            mujoco.mj_step(m, d)  # its force: the step's end state's (actearly), as the fibre velocity
+            rows.append((mu.force(d), mu.ce_length(d) - lp0, mu.fibre_length(d) - lm0, mu.fibre_length(d),
+                         mu.fibre_velocity(d)))
+    P, dlp, dlm, lm, vm = (np.array(c) for c in zip(*rows))
+    F_M = np.array([EDL.P0_mN_mm2 * fibre_law_force(l / LOPT, -v / EDL.Vmax_L0_s, 0.8, curves) for l, v in zip(lm, vm)])
+    on_projection = np.sum(P * dlp)
+    along_fibre = np.sum(F_M * dlm)
+    scale = np.sum(np.abs(P * dlp))
+    assert abs(on_projection - along_fibre) < 1e-4 * scale, (on_projection, along_fibre, scale)
+    assert np.ptp(lm) > 0.02  # the fibre moved ...
+    assert P.max() > 0.5 * EDL.P0_mN_mm2  # ... under load
+
+
+@pytest.mark.parametrize("alpha_opt", [0.25, 0.5])
+def test_a_moving_pennated_muscle_follows_an_independent_solver_on_the_fibre_length(alpha_opt):
+    """scipy's solve_ivp integrates the same muscle with the fibre length l_M as the state (not the
+    engines' projected shortening): l_p = sqrt(l_M² - h²), P = alpha_SE (L - l_p - Lse0), the fibre
+    stress P / cos(alpha) into De Groote's inverse force-velocity curve, dl_M/dt = -v_M. MuJoCo's
+    backward-Euler run at 0.1 ms follows it within 0.1 % P0 (its error is first order in dt; measured
+    0.021 % P0 at 0.25 and 0.5 rad)."""
+    dt = 1e-4
+    m = pennated_model(alpha_opt, timestep=dt, activation=hill_mj.EXCITATION)
+    mu = hill_mj.muscle(m, "m")
+    h, A = LOPT * math.sin(alpha_opt), 0.7
+    w = 2 * np.pi / 0.25
+
+    def length(t):
+        return 1.0 - 0.04 * np.sin(w * t), -0.04 * w * np.cos(w * t)
+
+    d = mujoco.MjData(m)
+    d.ctrl[0] = A
+    d.qpos[0] = 1.0
+    hill_mj.equilibrate(m, d, activation=A)
+    lm0 = mu.fibre_length(d)
+    steps = 2500
+    force = np.empty(steps)
+    with hill_mj.installed("compiled"):
+        for k in range(steps):
+            d.qpos[0], d.qvel[0] = length((k + 1) * dt)
+            mujoco.mj_step(m, d)
+            force[k] = mu.force(d)  # MuJoCo's SE force from the step's end state (actearly)
+    lref = mu.length_ref_L0
+
+    def rhs(t, y):
+        l_p = math.sqrt(y[0] ** 2 - h**2)
+        P = max(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
+        l = y[0] / LOPT
+        f = P / (l_p / y[0]) / EDL.P0_mN_mm2 - float(degroote_passive(l))
+        V = float(degroote_force_velocity_inverse(f / (A * float(degroote_force_length(l)))))
+        return [V * EDL.Vmax_L0_s]  # lengthening positive: dl_M/dt = -v_M
+
+    t = (np.arange(steps) + 1) * dt
+    sol = solve_ivp(rhs, (0.0, t[-1]), [lm0], t_eval=t, method="LSODA", rtol=1e-10, atol=1e-12)
+    assert sol.success
+    l_p = np.sqrt(sol.y[0] ** 2 - h**2)
+    P_ref = np.maximum(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
+    gap = np.abs(force - P_ref).max() / EDL.P0_mN_mm2
+    assert gap < 1e-3, gap
+    assert np.ptp(P_ref) > 0.3 * EDL.P0_mN_mm2  # the force swung
+
+
+# --- parameters, numerics, families --------------------------------------------------------------------
+
+@pytest.mark.parametrize("value, match", [
+    (-0.1, r"pennation_angle_rad = -0.1 rad is not allowed: it must be in \[0, pi/2\)"),
+    (math.pi / 2, r"pennation_angle_rad = 1.57\d* rad is not allowed"),
+    (float("nan"), r"pennation_angle_rad = nan rad is not allowed"),
+    (True, r"pennation_angle_rad = True rad is not allowed"),
+    ("0.2", r"pennation_angle_rad = '0.2' rad is not allowed"),
+])
+def test_a_bad_pennation_angle_is_refused_naming_it(value, match):
+    with pytest.raises(ParameterError, match=match):
+        pennated_model(value)
+    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
+                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
+                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
+    with pytest.raises(ParameterError, match=match.replace("pennation", r"attach_muscle\('m'\): pennation")):
+        hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=100.0, optimal_length_m=0.1,
+                              tendon_slack_length_m=0.15, curves="degroote2016", pennation_angle_rad=value)
+
+
+@pytest.mark.parametrize("curves", ["hill", "mujoco"])
+def test_families_without_a_slot_refuse_pennation_naming_the_parameter(curves):
+    spec = slider_spec(1)
+    with pytest.raises(ParameterError, match=rf"pennation_angle_rad = 0.3 rad needs curves='degroote2016' \(the "
+                                             rf"'{curves}' family has no parameter slot"):
+        hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves=curves, implicit=True, pennation_angle_rad=0.3)
+    assert not spec.actuators  # nothing was added
+
+
+def test_the_numeric_stores_the_angle_and_older_versions_load_as_pennation_0():
+    m = pennated_model(0.3)
+    mu = hill_mj.muscle(m, "m")
+    assert mu.pennation_angle_rad == 0.3 and NUMERIC_FIELDS[-1] == "pennation_angle_rad"
+    assert m.actuator_dynprm[mu.actuator, 8] == 0.3
+    assert mu.fibre_width_L0 == pytest.approx(LOPT * math.sin(0.3), rel=1e-15)
+    # a version-6 numeric (no pennation field) of an unpennated muscle still loads, as pennation 0
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True)
+    numeric = spec.numeric(NUMERIC_PREFIX + "m")
+    data = list(numeric.data)
+    assert data[0] == 7.0 and data[-1] == 0.0 and len(data) == 1 + len(NUMERIC_FIELDS)
+    numeric.data = [6.0, *data[1:-1]]
+    old = hill_mj.muscle(spec.compile(), "m")
+    assert old.pennation_angle_rad == 0.0 and old.fibre_width_L0 == 0.0
+    # a numeric that says pennated while its actuator is not is refused
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True)
+    spec.numeric(NUMERIC_PREFIX + "m").data = [*list(spec.numeric(NUMERIC_PREFIX + "m").data)[:-1], 0.3]
+    with pytest.raises(ModelError, match="do not match its numeric"):
+        hill_mj.muscles(spec.compile())
+
+
+def test_heat_reads_the_fibre_velocity_not_the_projection():
+    """Hill 1938 heat, dH/dt = A (h + a v): with pennation v is the fibre's v_M = v_p cos(alpha)."""
+    m = pennated_model(0.5)
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    d.qpos[0], d.qvel[0] = 0.97, -0.3
+    hill_mj.equilibrate(m, d, activation=1.0)
+    d.act[mu.ce_adr] -= 0.002  # off equilibrium, the tendon less stretched: the fibre shortens
+    with hill_mj.installed("python"):
+        mujoco.mj_forward(m, d)
+    v_p, A = d.act_dot[mu.ce_adr], d.act[mu.activation_adr]
+    x = d.act[mu.ce_adr] + m.opt.timestep * v_p  # the backward-Euler step's end, where v_p belongs
+    l_p = mu.ce_length_ref_L0 - x
+    cos = l_p / math.hypot(l_p, LOPT * math.sin(0.5))
+    h, c = m.actuator_biasprm[mu.actuator, 3:5]
+    assert v_p > 0.05
+    assert d.act_dot[mu.heat_adr] == pytest.approx(A * (h + c * v_p * cos), rel=1e-12)
+    assert d.act_dot[mu.heat_adr] != pytest.approx(A * (h + c * v_p), rel=1e-3)
