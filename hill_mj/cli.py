@@ -455,7 +455,7 @@ def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
                 f"{o.properties['deactivation_time_constant'] * 1e3:.4g} ms")
         out.write(f"  {m.name:<16} {m.osim_class} -> tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
                   f"{o.optimal_length_m:.6g} m, slack {o.tendon_slack_length_m:.6g} m, vmax {o.vmax_Lopt_s:.4g} "
-                  f"L_opt/s, {taus}; {'; '.join(m.notes)}\n")
+                  f"L_opt/s, {taus}, pennation {o.pennation_rad:.4g} rad; {'; '.join(m.notes)}\n")
     for name, why in result.skipped.items():
         out.write(f"  {name:<16} skipped: {why}\n")
     if result.untouched:

@@ -126,7 +126,8 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
         alpha_N_m = mu.params.alpha_mN_mm2_per_L0 * mu.force_scale_N / mu.length_scale_m
         assert alpha_N_m == pytest.approx(m.max_force_N / (m.tendon_strain * m.tendon_slack_length_m), rel=1e-12)
     notes = {m.name: " | ".join(m.notes) for m in result.mapped}
-    assert "pennation 0.1 rad ignored: hill_mj has no pennation yet" in notes["th"]
+    assert table["th"].pennation_angle_rad == 0.1 and table["dg"].pennation_angle_rad == 0.0  # applied, not reported
+    assert "pennation" not in notes["th"]  # Thelen's own bound is hill_mj's, acos(0.1)
     assert "not Thelen's" in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
     assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
 
@@ -217,7 +218,7 @@ def test_cli_from_osim(tmp_path, hand):
     assert code == 0, err
     lines = out.splitlines()
     assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
-    assert "pennation 0.1 rad ignored" in out and "skipped" in out
+    assert "pennation 0.1 rad" in out and "ignored" not in out and "skipped" in out
     dg = next(line for line in lines if line.lstrip().startswith("dg "))
     assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
@@ -310,16 +311,17 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
                mu.degroote_curves.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
                mu.degroote_curves.tendon_strain_at_one_norm_force,
-               mu.degroote_curves.passive_fiber_strain_at_one_norm_force)
+               mu.degroote_curves.passive_fiber_strain_at_one_norm_force, mu.pennation_angle_rad)
         want = (m.getMaxIsometricForce(), m.getOptimalFiberLength(), m.getTendonSlackLength(),
                 m.getMaxContractionVelocity(), m.get_activation_time_constant(), m.get_deactivation_time_constant(),
-                *strains[m.getName()])
+                *strains[m.getName()], m.getPennationAngleAtOptimalFiberLength())
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
     dg = table["dg"].degroote_curves
     assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
     assert table["mi"].degroote_curves.fiber_damping == 0.0  # Millard's 0.1 is not De Groote's damping: reported
     notes = {m.name: m.notes for m in result.mapped}
-    assert any(n.startswith("pennation 0.1 rad ignored") for n in notes["th"])
+    assert table["th"].pennation_angle_rad == 0.1  # Thelen2003Muscle("th", 600, 0.09, 0.2, 0.1)
+    assert not any("pennation" in n for n in notes["th"])  # applied, with Thelen's own bound acos(0.1)
 
 
 #: MTU lengths of the isometric comparison, m, for the DeGroote muscle (L_opt 0.12 m, slack 0.15 m):
@@ -377,7 +379,7 @@ CURVE_FAMILY_GAP = {"th": 0.085, "mi": 0.03}
 def test_thelen_and_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
     osim = _opensim(pytest.importorskip("opensim"))
     muscle, _ = _three(osim)[index]
-    muscle.set_pennation_angle_at_optimal(0.0)  # not modelled: leave it out of the comparison
+    muscle.set_pennation_angle_at_optimal(0.0)  # the gap measured is the curves' alone
     if name == "mi":
         muscle.set_fiber_damping(0.0)
     F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
@@ -404,3 +406,56 @@ def test_thelen_and_millard_muscles_differ_from_opensim_by_their_curves_only_as_
             gaps.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
     assert max(abs(g) for g in gaps) < CURVE_FAMILY_GAP[name], gaps
     assert max(abs(g) for g in gaps) > 0.005, gaps  # the curves are not the same: a gap exists (else the README is wrong)
+
+
+#: Pennated DeGroote muscles against OpenSim's equilibrium: the hill_mj muscle's tendon force within
+#: PENNATED_FORCE_TOL F0, its fibre length within PENNATED_FIBRE_TOL L_opt and its pennation angle within
+#: PENNATED_ANGLE_TOL rad of OpenSim's, at fibres near 0.8, 1.0 and 1.2 L_opt and activations 1 and 0.5.
+#: What limits the agreement is the tendon: hill_mj's is linear through OpenSim's (e_T, F0), De Groote's
+#: exponential with a toe, so below F0 hill_mj's stretches less and its fibre is longer, on a different
+#: point of the force-length curve (the geometry itself agrees to rounding where the fibre lengths are
+#: the same: test_pennation.py), and the fibre's angle follows its length. Measured at 0.2, 0.35 and 0.5 rad:
+#: force -0.15 to +0.66 % F0, fibre +0.0003 to +0.0100 L_opt, angle within 0.0032, 0.0056, 0.0078 rad.
+PENNATED_FORCE_TOL, PENNATED_FIBRE_TOL, PENNATED_ANGLE_TOL = 0.01, 0.02, 0.01
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("pennation", [0.2, 0.35, 0.5])
+def test_a_pennated_degroote_muscles_equilibrium_is_opensims(tmp_path, pennation):
+    osim = _opensim(pytest.importorskip("opensim"))
+    muscle, _ = _three(osim)[0]
+    muscle.set_fiber_damping(0.0)  # a static pose
+    muscle.set_pennation_angle_at_optimal(pennation)
+    F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
+    h = L_opt * math.sin(pennation)
+    gaps = []
+    for fibre in (0.8, 1.0, 1.2):
+        L = 1.02 * slack + math.sqrt((fibre * L_opt) ** 2 - h**2)  # the fibre near `fibre` L_opt
+        path = tmp_path / "dg.osim"
+        model = _slider_model(osim, [(muscle.clone(), L)])
+        model.printToXML(str(path))
+        spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
+        result = from_osim(path, spec)
+        mj = spec.compile()
+        mu = hill_mj.muscle(mj, "dg")
+        assert mu.pennation_angle_rad == pennation and "bounded at acos(0.1)" in " ".join(result.mapped[0].notes)
+        for activation in (1.0, 0.5):
+            state = model.initSystem()
+            m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
+            m.setActivation(state, activation)
+            model.equilibrateMuscles(state)
+            model.realizeDynamics(state)
+            d = mujoco.MjData(mj)
+            d.ctrl[:] = activation
+            hill_mj.equilibrate(mj, d, activation=activation)
+            mujoco.mj_forward(mj, d)
+            gaps.append(((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0,
+                         mu.fibre_length_m(d) / L_opt - m.getNormalizedFiberLength(state),
+                         mu.pennation_rad(d) - m.getPennationAngle(state)))
+            # each side's own geometry: h = l_M sin(alpha) on both
+            assert m.getFiberLength(state) * math.sin(m.getPennationAngle(state)) == pytest.approx(h, rel=1e-9)
+            assert mu.fibre_length_m(d) * math.sin(mu.pennation_rad(d)) == pytest.approx(h, rel=1e-9)
+    force, fibre, angle = np.array(gaps).T
+    assert np.all(np.abs(force) < PENNATED_FORCE_TOL), force
+    assert np.all(np.abs(fibre) < PENNATED_FIBRE_TOL), fibre
+    assert np.all(np.abs(angle) < PENNATED_ANGLE_TOL), angle
