@@ -1,7 +1,7 @@
 """Forward simulations against OpenSim's own: one DeGrooteFregly2016Muscle on a prescribed MTU length.
 
 The muscle (F0 1000 N, L_opt 0.1 m, tendon slack 0.2 m, OpenSim's default curves: e_T 0.049, vmax
-10 L_opt/s, fibre damping 0; pennation 0, as hill_mj has none; ``ignore_activation_dynamics``, so
+10 L_opt/s, fibre damping 0; pennation 0, and 0.4 rad in the ``pen-`` cases; ``ignore_activation_dynamics``, so
 activation = excitation on both sides and the comparison is the fibre-tendon dynamics alone) is
 built with the opensim API between the ground and a body on a SliderJoint whose coordinate is
 prescribed (Constant, LinearFunction, Sine), excited by a PrescribedController (Constant, or a
@@ -12,7 +12,8 @@ every step (qpos, and qvel = dL/dt), starts with ``hill_mj.equilibrate(moving=Tr
 1 ms and 0.1 ms (backward Euler, the default of ``from_osim``). Cases: isometric at fibres near 0.8,
 1.0 and 1.2 L_opt (MTU length 1.03 slack + f L_opt) at excitation 1, 0.3 and the step, 0.2 s;
 isovelocity shortening and lengthening at 0.5 L_opt/s from 1.0 L_opt, 0.2 s; a sinusoid of 0.05
-L_opt at 2 Hz, one cycle. Compared every 2 ms: tendon force and fibre length.
+L_opt at 2 Hz, one cycle; and five of them pennated at 0.4 rad (``pen-``, PENNATED_MEASURED, with the pennation
+angle compared too). Compared every 2 ms: tendon force and fibre length.
 
 Measured, max over the run of |hill_mj - OpenSim| (force F0 / fibre length L_opt):
 
@@ -74,12 +75,22 @@ RECORD_S = 0.002  # the comparison grid, s
 OSIM_ACCURACY = 1e-8  # OpenSim's integrator accuracy (RungeKuttaMerson, its default method)
 
 
-def mtu_length_m(fibre_Lopt: float) -> float:
-    """An MTU length at which the fibre is near ``fibre_Lopt`` L_opt (the tendon 3 % beyond slack)."""
-    return 1.03 * SLACK_M + fibre_Lopt * L_OPT_M
+#: The pennation angle at optimal fibre length of the ``pen-`` cases, rad.
+PENNATION_RAD = 0.4
 
 
-L1 = mtu_length_m(1.0)  # the moving cases' MTU length at t = 0, m
+def mtu_length_m(fibre_Lopt: float, pennation: float = 0.0) -> float:
+    """An MTU length at which the fibre is near ``fibre_Lopt`` L_opt (the tendon 3 % beyond slack), its
+    projection on the tendon sqrt(l_M² - h²) with h = L_opt sin(pennation)."""
+    return 1.03 * SLACK_M + math.sqrt((fibre_Lopt * L_OPT_M) ** 2 - (L_OPT_M * math.sin(pennation)) ** 2)
+
+
+def _split(name: str) -> tuple[str, float]:
+    """A case name -> (the case without its ``pen-`` prefix, its pennation angle, rad)."""
+    return (name[4:], PENNATION_RAD) if name.startswith("pen-") else (name, 0.0)
+
+
+L1 = mtu_length_m(1.0)  # the moving cases' MTU length at t = 0, m (unpennated)
 V_ISO_M_S = 0.5 * L_OPT_M  # 0.5 L_opt/s
 SINE_AMP_M, SINE_HZ = 0.05 * L_OPT_M, 2.0
 STEP_T0_S, STEP_T1_S = 0.05, 0.06  # the excitation step 0.3 -> 1, OpenSim's smooth StepFunction
@@ -99,10 +110,12 @@ def _case(name: str):
     """Case ``name`` (see CASES) -> (t -> (MTU length m, its rate m/s), t -> excitation, duration s).
     OpenSim gets the same functions as its Function objects (:func:`_osim_functions`); the tests
     check that its MTU lengths and activations are these."""
+    name, pennation = _split(name)
+    L1 = mtu_length_m(1.0, pennation)
     kind, _, rest = name.partition("-")
     if kind == "iso":  # iso-<fibre>-<excitation>
         fibre, u = rest.split("-")
-        L = mtu_length_m(float(fibre))
+        L = mtu_length_m(float(fibre), pennation)
         length = (lambda t: (L, 0.0))
         excitation = _smooth_step if u == "step" else (lambda t, u=float(u): u)
         return length, excitation, 0.2
@@ -128,10 +141,12 @@ def _opensim():
 
 
 def _osim_functions(osim, name: str):
+    name, pennation = _split(name)
+    L1 = mtu_length_m(1.0, pennation)
     kind, _, rest = name.partition("-")
     if kind == "iso":
         fibre, u = rest.split("-")
-        length = osim.Constant(mtu_length_m(float(fibre)))
+        length = osim.Constant(mtu_length_m(float(fibre), pennation))
         excitation = osim.StepFunction(STEP_T0_S, STEP_T1_S, 0.3, 1.0) if u == "step" else osim.Constant(float(u))
     elif kind in ("shorten", "lengthen"):
         v = -V_ISO_M_S if kind == "shorten" else V_ISO_M_S
@@ -144,7 +159,7 @@ def _osim_functions(osim, name: str):
 
 def opensim_run(osim, name: str, path):
     """OpenSim's forward simulation of case ``name``, the model saved to ``path`` (.osim): (times s,
-    tendon forces N, fibre lengths m, activations) on the RECORD_S grid."""
+    tendon forces N, fibre lengths m, activations, MTU lengths m, pennation angles rad) on the RECORD_S grid."""
     _, _, duration = _case(name)
     length, excitation = _osim_functions(osim, name)
     model = osim.Model()
@@ -162,7 +177,7 @@ def opensim_run(osim, name: str, path):
     muscle.set_optimal_fiber_length(L_OPT_M)
     muscle.set_tendon_slack_length(SLACK_M)
     muscle.set_tendon_strain_at_one_norm_force(E_T)
-    muscle.set_pennation_angle_at_optimal(0.0)
+    muscle.set_pennation_angle_at_optimal(_split(name)[1])
     muscle.set_ignore_activation_dynamics(True)  # activation = excitation on both sides
     muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
     muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
@@ -187,9 +202,10 @@ def opensim_run(osim, name: str, path):
         if t > 0.0:
             state = manager.integrate(float(t))
         model.realizeDynamics(state)
-        rows.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state), m.getLength(state)))
+        rows.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state), m.getLength(state),
+                     m.getPennationAngle(state)))
     rows = np.array(rows)
-    return times, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+    return times, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4]
 
 
 MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
@@ -202,7 +218,7 @@ def hill_run(name: str, path, dt: float):
     """hill_mj's run of case ``name``: the muscle read from ``path`` with from_osim onto a MuJoCo
     slider whose tendon ``m`` (length = qpos) follows L(t), started with hill_mj.equilibrate at
     the excitation (and, moving, at the MTU's velocity), MuJoCo steps of ``dt`` s: (times s, tendon
-    forces N, fibre lengths m, MTU lengths m) on the RECORD_S grid. Each recorded state is the
+    forces N, fibre lengths m, MTU lengths m, pennation angles rad) on the RECORD_S grid. Each recorded state is the
     step's end: act after mj_step (the backward-Euler CE state) with the tendon length then."""
     length, excitation, duration = _case(name)
     spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
@@ -226,25 +242,28 @@ def hill_run(name: str, path, dt: float):
             if k % every == 0:
                 mujoco.mj_fwdPosition(m, d)
                 lse_m = mu.se_length(d) * mu.length_scale_m
-                rows.append((F0_N * max(lse_m - SLACK_M, 0.0) / (E_T * SLACK_M), mu.ce_length_m(d), mu.length_m(d)))
+                rows.append((F0_N * max(lse_m - SLACK_M, 0.0) / (E_T * SLACK_M), mu.fibre_length_m(d), mu.length_m(d),
+                             mu.pennation_rad(d)))
             if k == n:
                 break
             clamp(k * dt)
             mujoco.mj_step(m, d)
             d.qpos[0] = length((k + 1) * dt)[0]  # the step's end: the MTU where L(t) puts it
     rows = np.array(rows)
-    return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2]
+    return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
 
 
 def differences(name: str, dt: float, tmp_path):
     osim = _opensim()
     path = tmp_path / "m.osim"
-    t, f_os, l_os, a_os, L_os = opensim_run(osim, name, path)
-    _, f_mj, l_mj, L_mj = hill_run(name, path, dt)
+    t, f_os, l_os, a_os, L_os, p_os = opensim_run(osim, name, path)
+    _, f_mj, l_mj, L_mj, p_mj = hill_run(name, path, dt)
     _, excitation, _ = _case(name)
     np.testing.assert_allclose(a_os, [excitation(x) for x in t], atol=1e-9)  # OpenSim's activation is u
     np.testing.assert_allclose(L_mj, L_os, atol=1e-12)  # the same MTU lengths
-    return np.max(np.abs(f_mj - f_os)) / F0_N, np.max(np.abs(l_mj - l_os)) / L_OPT_M
+    if _split(name)[1] == 0.0:
+        assert np.all(p_os == 0.0) and np.all(p_mj == 0.0)
+    return np.max(np.abs(f_mj - f_os)) / F0_N, np.max(np.abs(l_mj - l_os)) / L_OPT_M, np.max(np.abs(p_mj - p_os))
 
 
 #: Measured max |hill_mj - OpenSim| over each run (force F0, fibre length L_opt), at dt 1 ms and 0.1 ms
@@ -277,10 +296,37 @@ def bound(measured: float, target: float) -> float:
 @pytest.mark.parametrize("dt", [1e-3, 1e-4], ids=["1ms", "0.1ms"])
 @pytest.mark.parametrize("name", CASES)
 def test_tendon_force_and_fibre_length_follow_opensims_forward_simulation(tmp_path, name, dt):
-    df, dl = differences(name, dt, tmp_path)
+    df, dl, _ = differences(name, dt, tmp_path)
     want_f, want_l = MEASURED[name][0 if dt == 1e-3 else 1]
     assert df < bound(want_f, TARGET_F0), (df, want_f)
     assert dl < bound(want_l, TARGET_LOPT), (dl, want_l)
+
+
+#: Pennated cases (PENNATION_RAD = 0.4 rad), the same protocols at the MTU lengths of the same fibre lengths.
+PENNATED_CASES = ["pen-iso-0.8-1.0", "pen-iso-1.2-0.3", "pen-shorten-1.0", "pen-lengthen-0.3", "pen-sine-1.0"]
+#: Measured max |hill_mj - OpenSim| over each pennated run (force F0, fibre length L_opt, pennation angle
+#: rad), at dt 1 ms and 0.1 ms. As without pennation the gap is the tendon curve
+#: (test_the_gap_is_the_tendon_curve: scipy on the pennated ODE with De Groote's tendon is OpenSim's run
+#: within 1.4e-8 F0, with hill_mj's linear one hill_mj's within 0.06 % F0); the fibre's angle follows
+#: its length (d alpha / d l_M = -tan(alpha) / l_M: 0.0104 L_opt is 0.0044 rad at 1.0 L_opt).
+PENNATED_MEASURED = {  # name: ((dF, dl, dalpha) at 1 ms, the same at 0.1 ms)
+    "pen-iso-0.8-1.0": ((0.0132, 0.0104, 0.0076), (0.0132, 0.0104, 0.0076)),
+    "pen-iso-1.2-0.3": ((0.0012, 0.0196, 0.0054), (0.0012, 0.0196, 0.0054)),
+    "pen-shorten-1.0": ((0.0080, 0.0100, 0.0054), (0.0122, 0.0096, 0.0052)),
+    "pen-lengthen-0.3": ((0.0078, 0.0193, 0.0078), (0.0036, 0.0197, 0.0078)),
+    "pen-sine-1.0": ((0.0161, 0.0091, 0.0043), (0.0168, 0.0087, 0.0041)),
+}
+TARGET_RAD = 0.01
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1e-4], ids=["1ms", "0.1ms"])
+@pytest.mark.parametrize("name", PENNATED_CASES)
+def test_a_pennated_muscle_follows_opensims_forward_simulation(tmp_path, name, dt):
+    df, dl, dp = differences(name, dt, tmp_path)
+    want_f, want_l, want_p = PENNATED_MEASURED[name][0 if dt == 1e-3 else 1]
+    assert df < bound(want_f, TARGET_F0), (df, want_f)
+    assert dl < bound(want_l, TARGET_LOPT), (dl, want_l)
+    assert dp < bound(want_p, TARGET_RAD), (dp, want_p)
 
 
 @pytest.mark.parametrize("fibre", ["0.8", "1.0", "1.2"])
@@ -291,9 +337,9 @@ def test_after_an_excitation_step_opensims_force_rises_faster_by_its_stiffer_ten
     gap is the model, not hill_mj's step: hill_mj at 1 ms and 0.1 ms differ by under half their gap to
     OpenSim (measured 16 N against 38 N at 0.8 L_opt, where the gap is smallest)."""
     name = f"iso-{fibre}-step"
-    t, f_os, _, _, _ = opensim_run(_opensim(), name, tmp_path / "m.osim")
-    _, f_1, _, _ = hill_run(name, tmp_path / "m.osim", 1e-3)
-    _, f_01, _, _ = hill_run(name, tmp_path / "m.osim", 1e-4)
+    t, f_os, _, _, _, _ = opensim_run(_opensim(), name, tmp_path / "m.osim")
+    _, f_1, _, _, _ = hill_run(name, tmp_path / "m.osim", 1e-3)
+    _, f_01, _, _, _ = hill_run(name, tmp_path / "m.osim", 1e-4)
     rise = (f_os > 0.5 * F0_N) & (t < 0.1)
     assert np.all(f_os[rise] > f_01[rise]) and np.all(f_os[rise] > f_1[rise])
     assert np.max(np.abs(f_1 - f_01)) < np.max(np.abs(f_os - f_01)) / 2.0
@@ -301,24 +347,28 @@ def test_after_an_excitation_step_opensims_force_rises_faster_by_its_stiffer_ten
 
 def reference(name: str, fibre0_m: float, tendon: str):
     """The same muscle's ODE solved by scipy (Radau, rtol 1e-10): the fibre length l with
-    dl/dt = vmax L_opt FV^-1((F_T/F0 - FP(l)) / (u FL(l))), F_T the tendon force at L(t) - l of
+    dl/dt = vmax L_opt FV^-1((F_T/(F0 cos) - FP(l)) / (u FL(l))), F_T the tendon force at L(t) - l cos of
     ``tendon`` "degroote" (De Groote's curve, OpenSim's) or "linear" (hill_mj's line through
-    (e_T, F0)), from ``fibre0_m``: (times s, tendon forces N, fibre lengths m) on the RECORD_S grid."""
+    (e_T, F0)), from ``fibre0_m``: (times s, tendon forces N, fibre lengths m) on the RECORD_S grid.
+    Pennated (``pen-`` cases): l cos = sqrt(l² - h²), h = L_opt sin(PENNATION_RAD), written out here,
+    not hill_mj.pennation's."""
     from scipy.integrate import solve_ivp
 
     from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
                                 degroote_tendon_force)
 
     length, excitation, duration = _case(name)
+    h = L_OPT_M * math.sin(_split(name)[1])
 
     def tendon_force(t, l):
-        strain = (length(t)[0] - l) / SLACK_M - 1.0
+        strain = (length(t)[0] - math.sqrt(l * l - h * h)) / SLACK_M - 1.0
         return float(degroote_tendon_force(1.0 + strain, E_T)) if tendon == "degroote" else max(strain, 0.0) / E_T
 
     def rhs(t, y):
         l = y[0] / L_OPT_M
         active = excitation(t) * float(degroote_force_length(l))
-        fv = (tendon_force(t, y[0]) - float(degroote_passive(l))) / active
+        cos = math.sqrt(y[0] ** 2 - h * h) / y[0]
+        fv = (tendon_force(t, y[0]) / cos - float(degroote_passive(l))) / active
         return [10.0 * L_OPT_M * float(degroote_force_velocity_inverse(fv))]
 
     times = np.arange(0.0, duration + 1e-9, RECORD_S)
@@ -339,19 +389,23 @@ def reference(name: str, fibre0_m: float, tendon: str):
     return t, F0_N * np.array([tendon_force(x, y) for x, y in zip(t, l)]), l
 
 
-@pytest.mark.parametrize("name", ["iso-1.0-step", "iso-0.8-step", "shorten-1.0", "lengthen-0.3", "sine-1.0", "sine-0.3"])
+@pytest.mark.parametrize("name", ["iso-1.0-step", "iso-0.8-step", "shorten-1.0", "lengthen-0.3", "sine-1.0", "sine-0.3",
+                                  "pen-iso-0.8-1.0", "pen-sine-1.0"])
 def test_the_gap_is_the_tendon_curve(tmp_path, name):
     """The whole gap is the tendon: the muscle's ODE solved by scipy with De Groote's tendon curve
     reproduces OpenSim's forward simulation within 1e-7 F0 and 1e-8 L_opt (measured 1.2e-8 F0, 8e-10
     L_opt: the same model, OpenSim's curves being hill_mj.curves'); with hill_mj's linear tendon it
-    reproduces hill_mj at 0.1 ms within 0.25 % F0 and 3e-4 L_opt (measured 0.19 % F0, 2e-4 L_opt:
+    reproduces hill_mj at 0.1 ms within 0.25 % F0 and 3e-4 L_opt (measured 0.19 % F0, 2e-4 L_opt; pennated
+    1.4e-8 F0 and 6e-10 L_opt to OpenSim, 0.06 % F0 and 5e-5 L_opt to hill_mj:
     hill_mj's backward-Euler step error, 1.8 % F0 at 1 ms in the rise after a step). OpenSim's states also satisfy
     hill_mj.curves.degroote_tendon_force to 1e-12 (its tendon force at its tendon length), and
     OpenSim at accuracy 1e-8 is within 1e-6 F0 of itself at 1e-11 (measured 1.2e-8)."""
     osim = _opensim()
-    t, f_os, l_os, _, L_os = opensim_run(osim, name, tmp_path / "m.osim")
-    np.testing.assert_allclose(degroote_tendon_force((L_os - l_os) / SLACK_M, E_T), f_os / F0_N, rtol=0, atol=1e-12)
-    _, f_mj, l_mj, _ = hill_run(name, tmp_path / "m.osim", 1e-4)
+    t, f_os, l_os, _, L_os, _ = opensim_run(osim, name, tmp_path / "m.osim")
+    h = L_OPT_M * math.sin(_split(name)[1])  # the tendon is the MTU less the fibre's projection sqrt(l² - h²)
+    np.testing.assert_allclose(degroote_tendon_force((L_os - np.sqrt(l_os**2 - h**2)) / SLACK_M, E_T), f_os / F0_N,
+                               rtol=0, atol=1e-12)
+    _, f_mj, l_mj, _, _ = hill_run(name, tmp_path / "m.osim", 1e-4)
     _, f_dg, l_dg = reference(name, l_os[0], "degroote")
     _, f_lin, l_lin = reference(name, l_mj[0], "linear")
     assert np.max(np.abs(f_dg - f_os)) < 1e-7 * F0_N and np.max(np.abs(l_dg - l_os)) < 1e-8 * L_OPT_M
@@ -359,7 +413,7 @@ def test_the_gap_is_the_tendon_curve(tmp_path, name):
     global OSIM_ACCURACY
     saved, OSIM_ACCURACY = OSIM_ACCURACY, 1e-11
     try:
-        _, f_tight, _, _, _ = opensim_run(osim, name, tmp_path / "tight.osim")
+        _, f_tight, _, _, _, _ = opensim_run(osim, name, tmp_path / "tight.osim")
     finally:
         OSIM_ACCURACY = saved
     assert np.max(np.abs(f_tight - f_os)) < 1e-6 * F0_N
@@ -370,6 +424,6 @@ if __name__ == "__main__":
     from pathlib import Path
 
     with tempfile.TemporaryDirectory() as tmp:
-        for name in CASES:
+        for name in CASES + PENNATED_CASES:
             out = [differences(name, dt, Path(tmp)) for dt in (1e-3, 1e-4)]
-            print(f"{name:16s} " + "  ".join(f"{f:.4f} {l:.4f}" for f, l in out))
+            print(f"{name:20s} " + "  ".join(f"{f:.4f} {l:.4f} {p:.4f}" for f, l, p in out))
