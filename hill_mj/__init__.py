@@ -7,7 +7,7 @@ Quick start::
     trace.to_csv("soleus_isometric.csv")
 
 The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`~hill_mj.hill`
-(closed forms), :mod:`~hill_mj.curves` (curve families), :mod:`~hill_mj.energetics`;
+(closed forms), :mod:`~hill_mj.curves` (curve families), :mod:`~hill_mj.pennation`, :mod:`~hill_mj.energetics`;
 :mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator` (the callback), :mod:`~hill_mj.equilibrium`
 (equilibrium start), :mod:`~hill_mj.plugin`
 (the model marker and health check), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.attach`,

@@ -14,7 +14,9 @@ fibre shortens, so v_ce falls with x and the root is bracketed between
 * and a larger x found by doubling the SE stretch from P0 / alpha, up to the fibre's whole length.
 
 Solving on the family's own law (Brent's method on a bracket of a monotone function) makes this
-family-agnostic: a new curve family needs nothing here. For a static pose the balance is, per
+family-agnostic: a new curve family needs nothing here, nor pennation (:mod:`hill_mj.pennation`: s and
+v_ce are then those of the fibre's projection on the tendon, which moves with the MTU at equilibrium, and
+the law balances the tendon force against the fibre force times cos(alpha)). For a static pose the balance is, per
 family, SE stress = P0 q + passive (Hill's hyperbola at v = 0; MuJoCo's P = P0 [A FL + FP]), which the
 tests check in closed form.
 """

@@ -14,7 +14,7 @@ optimal fibre length, m            ``optimal_fiber_length``
 tendon slack length, m             ``tendon_slack_length``
 pennation angle at optimal, rad    ``pennation_angle_at_optimal`` (constant thickness, :mod:`hill_mj.pennation`)
 vmax, L_opt/s                      ``max_contraction_velocity``
-(the bound acos(0.1) of hill_mj)    Thelen, Millard ``maximum_pennation_angle`` (reported if it differs)
+angle bound acos(0.1), rad          Thelen, Millard ``maximum_pennation_angle`` (reported if it differs)
 activation, deactivation tau, s    ``activation_time_constant``, ``deactivation_time_constant``
 no activation dynamics (A = u)     ``ignore_activation_dynamics`` true
 tendon strain at F0                DeGroote ``tendon_strain_at_one_norm_force``; Thelen

@@ -32,8 +32,10 @@ OpenSim's DeGrooteFregly2016Muscle has no such bound (its fibre is sqrt(l_p² + 
 bounds the angle at :data:`MAX_PENNATION_ANGLE_RAD` = acos(0.1) for every family: the geometry is
 taken at l_p = max(l_p, h cot(alpha_max)), where cos(alpha) = 0.1. It binds only where the fibre is
 shorter than h / sin(alpha_max) = 1.005 h: at alpha_opt = 0.5 rad below 0.482 Lopt, where De Groote's
-active force is 0.07 F0; inside OpenSim's DeGroote domain (l_M >= 0.2 Lopt) only for alpha_opt above
-0.2 rad, and there only under shortenings no isometric or moving comparison here reaches.
+active force-length factor is 0.045; at alpha_opt below 0.2 rad only below OpenSim's DeGroote fibre
+domain (0.2 Lopt). Beyond it the fibre's length and angle stay at the bound's while its projection moves
+on (v_p = v_M / 0.1), and hill_mj and OpenSim's DeGroote muscle part; no comparison here comes near it
+(fibres 0.8-1.2 Lopt).
 
 Where the angle lives: ``dynprm[8]`` of a ``degroote2016`` actuator (:mod:`hill_mj.model`), and the numeric's
 ``pennation_angle_rad``; :func:`pennation_slot_family` says which families have the slot. The engines carry

@@ -270,3 +270,34 @@ def test_heat_reads_the_fibre_velocity_not_the_projection():
     assert v_p > 0.05
     assert d.act_dot[mu.heat_adr] == pytest.approx(A * (h + c * v_p * cos), rel=1e-12)
     assert d.act_dot[mu.heat_adr] != pytest.approx(A * (h + c * v_p), rel=1e-3)
+
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon_balances(alpha_opt):
+    """relax (rest_shortening: the passive element's pull times cos(alpha) against the SE, solved by
+    curves.passive_rest_stress) and equilibrate at activation 0 (the velocity law) find the same rest;
+    attach_muscle builds a pennated muscle at that rest in the initial pose."""
+    m = pennated_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    for L in (0.95, 1.05, 1.15):  # the fibre stretched: De Groote's passive curve pulls
+        s_rest = hill_mj.model.rest_shortening(mu, L)
+        s_eq = hill_mj.equilibrium_shortening(m, mu, L, 0.0)
+        assert s_rest == pytest.approx(s_eq, abs=1e-11)
+        l_p = mu.ce_length_ref_L0 - s_rest
+        l_M = math.hypot(l_p, mu.fibre_width_L0)
+        P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
+        assert P == pytest.approx(EDL.P0_mN_mm2 * float(degroote_passive(l_M / LOPT)) * l_p / l_M, rel=1e-9)
+    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
+                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
+                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
+    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
+                          tendon_slack_length_m=0.15, curves="degroote2016", pennation_angle_rad=alpha_opt)
+    m = spec.compile()
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    with hill_mj.installed("compiled"):
+        mujoco.mj_forward(m, d)
+    assert mu.pennation_angle_rad == alpha_opt
+    assert mu.ce_length_m(d) == pytest.approx(0.3 - 0.15 - mu.force_N(d) / (500.0 / (0.049 * 0.15)), rel=1e-12)
+    assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest: relaxed (A = 0 at reset), its passive pull balanced
+    assert mu.force_N(d) > 0.0  # the fibre, 0.15 m along the tendon, is beyond 0.2 L_opt: De Groote's FP pulls
