@@ -301,3 +301,23 @@ def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon
     assert mu.ce_length_m(d) == pytest.approx(0.3 - 0.15 - mu.force_N(d) / (500.0 / (0.049 * 0.15)), rel=1e-12)
     assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest: relaxed (A = 0 at reset), its passive pull balanced
     assert mu.force_N(d) > 0.0  # the fibre, 0.15 m along the tendon, is beyond 0.2 L_opt: De Groote's FP pulls
+
+
+def test_the_health_check_bounds_a_pennated_fibre_by_its_own_length_not_its_projection():
+    """The health check (hill_mj/_plugin.c) bounds the tendon force by what the fibre can carry: its
+    plateau plus its passive force, at the fibre length l_M (longer than its projection l_p). A relaxed
+    muscle held far stretched (the MTU 6 L0, fibre 2.17 Lopt, 42 P0 in the passive element along the
+    tendon) is healthy; the passive force at l_p would bound it at 36 P0 and report a false fault."""
+    m = pennated_model(0.5)
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    d.qpos[0] = 6.0
+    hill_mj.relax(m, d)
+    with hill_mj.installed("compiled", on_fault="raise"):
+        for _ in range(20):
+            d.qpos[0], d.qvel[0] = 6.0, 0.0
+            mujoco.mj_step(m, d)  # raises if the health check finds the force beyond its bound
+    P0, plateau = EDL.P0_mN_mm2, m.actuator_gainprm[mu.actuator, 1]
+    projected_bound = P0 * ((plateau + float(degroote_passive(mu.ce_length(d) / LOPT))) * 1.05 + 0.01)
+    assert mu.force(d) > projected_bound  # the bound on l_p (BOUND_MARGIN 1.05, BOUND_SLACK 0.01) would fail
+    assert mu.fibre_length(d) / LOPT == pytest.approx(2.165, abs=0.005)
