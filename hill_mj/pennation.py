@@ -38,9 +38,12 @@ on (v_p = v_M / 0.1), and hill_mj and OpenSim's DeGroote muscle part; no compari
 (fibres 0.8-1.2 Lopt).
 
 Where the angle lives: ``dynprm[8]`` of a ``degroote2016`` actuator (:mod:`hill_mj.model`), and the numeric's
-``pennation_angle_rad``; :func:`pennation_slot_family` says which families have the slot. The engines carry
-h = Lopt sin(alpha_opt) (:func:`fibre_width`) in their velocity law, so that a family's law only calls
-:func:`fibre_geometry` on its projected length: the functions here know nothing of any curve family.
+``pennation_angle_rad``; :data:`PENNATION_FAMILIES` lists the families with that slot (the others refuse a
+pennation angle). The engines carry h = Lopt sin(alpha_opt) (:func:`fibre_width`) as the last constant of
+their velocity law (:func:`hill_mj.actuator.law_width`; ``Law.width`` in ``_kernel.c`` and
+:mod:`hill_mj.warp`), so that a family's law only calls :func:`fibre_geometry` on its projected length and
+divides by cos(alpha) as above: nothing here knows any curve family, and a family that gains a slot for
+the angle needs one line in ``law_width`` (and its kernels' copies) and those calls in its branch.
 
 References:
     Millard M, Uchida T, Seth A, Delp SL (2013) J Biomech Eng 135:021005 (the fixed-width model, eq. 4-6).

@@ -321,3 +321,19 @@ def test_the_health_check_bounds_a_pennated_fibre_by_its_own_length_not_its_proj
     projected_bound = P0 * ((plateau + float(degroote_passive(mu.ce_length(d) / LOPT))) * 1.05 + 0.01)
     assert mu.force(d) > projected_bound  # the bound on l_p (BOUND_MARGIN 1.05, BOUND_SLACK 0.01) would fail
     assert mu.fibre_length(d) / LOPT == pytest.approx(2.165, abs=0.005)
+
+
+def test_umbergers_heat_reads_the_fibres_length_and_stress():
+    """actuator.fibre_state, what Umberger's heat model reads: with pennation the fibre's own length
+    l_M / Lopt, its force-length factor there, and its active stress P / cos(alpha) - P0 FP(l_M)."""
+    m = pennated_model(0.4)
+    mu = hill_mj.muscle(m, "m")
+    law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
+    for x, e in ((-0.1, 0.15), (0.0, 0.06), (0.12, -0.05)):
+        l_p = mu.ce_length_ref_L0 - x
+        l_M = math.hypot(l_p, LOPT * math.sin(0.4))
+        P = EDL.alpha_mN_mm2_per_L0 * (e + x)
+        want = (l_M / LOPT, float(degroote_force_length(l_M / LOPT)),
+                max(P * l_M / l_p - EDL.P0_mN_mm2 * float(degroote_passive(l_M / LOPT)), 0.0))
+        np.testing.assert_allclose(actuator.fibre_state(law, e, x), want, rtol=1e-13)
+        assert want[2] > 0.0
