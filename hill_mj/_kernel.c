@@ -34,6 +34,7 @@
 #define FAMILY_HILL 0.0
 #define FAMILY_MUJOCO 1.0
 #define FAMILY_DEGROOTE 2.0 /* hill_mj.curves.FAMILY_CODES["degroote2016"] */
+#define FAMILY_THELEN 3.0   /* hill_mj.curves.FAMILY_CODES["thelen2003"] */
 /* hill_mj.curves.DEGROOTE_*: De Groote et al. 2016 as OpenSim's DeGrooteFregly2016Muscle has them */
 #define DG_B11 0.8150671134243542
 #define DG_B21 1.055033428970575
@@ -159,6 +160,20 @@ static mjtNum degroote_velocity(mjtNum f, mjtNum q, mjtNum c2) {
   return (sinh(w) + DG_D3) / -DG_D2;
 }
 
+/* hill_mj.curves.thelen_velocity_scaled: OpenSim's calcdlceN, V at active force f with q = a FL,
+ * c = 0.25 + 0.75 a, 1/Af, k = (2 + 2/Af)/(Flen - 1), Flen and top = t Flen. */
+static mjtNum thelen_velocity(mjtNum f, mjtNum q, mjtNum c, mjtNum inv_af, mjtNum k, mjtNum flen, mjtNum top) {
+  if (q <= 0.0) return f > 0.0 ? INFINITY : (f < 0.0 ? -INFINITY : 0.0);
+  const mjtNum edge = top * q;
+  if (0.0 < f && f < edge) {
+    if (f <= q) return c * (f - q) / (q + f * inv_af);
+    return c * (f - q) / (k * (q * flen - f));
+  }
+  if (f <= 0.0) return c * (1.0 + inv_af) / q * f - c;
+  const mjtNum b0 = k * (q * flen - edge);
+  return c * (edge - q) / b0 + (c / b0 + c * (edge - q) * k / (b0 * b0)) * (f - edge);
+}
+
 /* ---- Umberger 2003 with OpenSim's options: hill_mj.actuator.fibre_state and umberger_heat ---- */
 #define UMBERGER_FIBER_LENGTH 1    /* hill_mj.energetics.UMBERGER_OPTIONS, the bits of biasprm[3] */
 #define UMBERGER_RECRUITMENT 2
@@ -179,6 +194,11 @@ static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
     length = (k->lce_ref - x) * k->inv_lopt;
     fl = degroote_force_length(length, k->i3);
     P = P - k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
+  } else if (k->family == FAMILY_THELEN) {
+    length = (k->lce_ref - x) * k->inv_lopt;
+    const mjtNum xx = length - 1.0;
+    fl = exp(-xx * xx / k->shape);
+    if (length > 1.0) P = P - k->P0 * ((exp(k->fa * xx) - 1.0) * k->fc);
   } else {
     length = (k->lce_ref - x) / k->lopt;
     if (k->shape > 0.0) {
@@ -248,6 +268,13 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
     const mjtNum q = A * degroote_force_length(xl, k->i3);
     const mjtNum f = P * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
     v = -degroote_velocity(f, q, k->y) * k->vmax;
+  } else if (k->family == FAMILY_THELEN) { /* ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen */
+    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
+    const mjtNum Am = A > k->lmax ? A : k->lmax; /* OpenSim's activation floor */
+    const mjtNum xx = xl - 1.0;
+    const mjtNum q = Am * exp(-xx * xx / k->shape);
+    const mjtNum f = P * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
+    v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax;
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
@@ -411,7 +438,18 @@ static void hill(const mjModel* m, mjData* d, int i) {
     return;
   }
   Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
-  if (law.family == FAMILY_DEGROOTE) { /* hill_mj.actuator.curve_constants, the degroote2016 family */
+  if (law.family == FAMILY_THELEN) { /* hill_mj.actuator.curve_constants, the thelen2003 family */
+    law.vmax = law.b * law.P0 / law.a;
+    law.inv_lopt = 1.0 / law.lopt;
+    law.inv_P0 = 1.0 / law.P0;
+    const mjtNum inv_af = law.P0 / law.a;
+    law.fa = law.lmin / law.fpmax;
+    law.fc = 1.0 / expm1(law.lmin);
+    law.i1 = inv_af;
+    law.i3 = (2.0 + 2.0 * inv_af) / (law.ecc - 1.0);
+    law.y = law.tau_y * law.ecc;
+    law.inv_y = 0.0;
+  } else if (law.family == FAMILY_DEGROOTE) { /* hill_mj.actuator.curve_constants, the degroote2016 family */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;
     law.inv_P0 = 1.0 / law.P0;

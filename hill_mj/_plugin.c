@@ -17,6 +17,7 @@
 #define CHATTER_FRACTION 0.05
 #define BOUND_MARGIN 1.05
 #define BOUND_SLACK 0.01
+#define THELEN_SPEED_LIMIT 1000.0 /* hill_mj.curves.THELEN_SPEED_LIMIT, in vmax */
 
 enum { IGNORE = 0, WARN = 1, RAISE = 2 };
 
@@ -62,6 +63,17 @@ static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
    * their fibre damping (1e-4 F0 per vmax, at up to 1000 vmax) adds at most 0.1 F0. */
   const int mujoco_curves = g[6] == 1.0;
   const mjtNum x = lce / k[9] + (mujoco_curves ? k[8] : 0.0);
+  if (g[6] == 3.0) { /* Thelen's curves (hill_mj.curves.thelen_velocity, thelen_passive): the active force at
+                      * THELEN_SPEED_LIMIT at full activation and FL = 1, the largest at any activation
+                      * (it scales with a / (0.25 + 0.75 a)); Af = a/P0 (dynprm[2:4]), Flen in
+                      * gainprm[1], t in [5], FmaxMuscleStrain, KshapePassive in [7], [8] */
+    const mjtNum af = k[2] / k[1], flen = g[1], edge = g[5] * g[1];
+    const mjtNum kk = (2.0 + 2.0 / af) / (flen - 1.0), b0 = kk * (flen - edge);
+    const mjtNum v_edge = (edge - 1.0) / b0, slope = 1.0 / b0 + (edge - 1.0) * kk / (b0 * b0);
+    const mjtNum active = edge + (THELEN_SPEED_LIMIT - v_edge) / slope;
+    const mjtNum passive = x > 1.0 ? expm1(g[8] * (x - 1.0) / g[7]) / expm1(g[8]) : 0.0;
+    return F0 * (active + passive) * BOUND_MARGIN + BOUND_SLACK * F0;
+  }
   if (g[6] == 2.0) { /* De Groote's curves (hill_mj.curves.degroote_passive, e0 in gainprm[7]); their
                       * plateau already holds FV and the damping at the speed limit */
     const mjtNum offset = exp(4.0 * (0.2 - 1.0) / g[7]);

@@ -40,9 +40,9 @@ from typing import Callable, Iterator
 import mujoco
 
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
-                            MUJOCO_FIBER_DAMPING, degroote_velocity_scaled)
+                            MUJOCO_FIBER_DAMPING, degroote_velocity_scaled, thelen_velocity_scaled)
 from hill_mj import plugin
-from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
+from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
@@ -180,11 +180,11 @@ def velocity_law(dynprm, gainprm) -> tuple:
     _, P0, a, b, alpha, _, lce_ref, _, shape, lopt = (float(x) for x in dynprm[:10])
     _, ecc, vcap, _, _, tau_y, family, fpmax, lmin, lmax = (float(x) for x in gainprm[:10])
     return (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-            *curve_constants(P0, a, b, lopt, lmin, lmax, ecc, family, fpmax))
+            *curve_constants(P0, a, b, lopt, lmin, lmax, tau_y if family == FAMILY_THELEN else ecc, family, fpmax, ecc))
 
 
 def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float,
-                    family: float = FAMILY_MUJOCO, fpmax: float = 0.0) -> tuple:
+                    family: float = FAMILY_MUJOCO, fpmax: float = 0.0, plateau: float = 0.0) -> tuple:
     """What the velocity law needs besides the slots, computed once: vmax = b P0 / a, 1/Lopt, 1/P0,
     the force-length curve's joints (lmin + 1)/2 and (1 + lmax)/2 with 2/(1 - lmin) and
     2/(lmax - 1) (the reciprocal half-widths of its pieces), and y = fvmax - 1 with 1/y (0 if y = 0:
@@ -192,7 +192,15 @@ def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lma
 
     For the degroote2016 family (fpmax = e0, lmin = width scale w, lmax = damping beta) the four
     joint slots hold kPE/e0, the passive curve's offset exp(kPE (0.2 - 1)/e0), 1/(exp(kPE) - offset)
-    and 1/w, and y, 1/y hold beta/|d2| and 0."""
+    and 1/w, and y, 1/y hold beta/|d2| and 0.
+
+    For the thelen2003 family (a = Af P0, fvmax = fv_linear_extrap_threshold t, fpmax = e0,
+    lmin = KshapePassive, lmax = minimum_activation) they hold KshapePassive/e0, 1/(exp(KshapePassive) - 1),
+    1/Af = P0/a, k = (2 + 2/Af)/(Flen - 1) with Flen the plateau slot, t Flen and 0."""
+    if family == FAMILY_THELEN:
+        inv_af = P0 / a
+        return (b * P0 / a, 1.0 / lopt, 1.0 / P0, lmin / fpmax, 1.0 / math.expm1(lmin), inv_af,
+                (2.0 + 2.0 * inv_af) / (plateau - 1.0), fvmax * plateau, 0.0)
     if family == FAMILY_DEGROOTE:
         offset = math.exp(DEGROOTE_KPE * (DEGROOTE_MIN_FIBER_LENGTH - 1.0) / fpmax)
         return (b * P0 / a, 1.0 / lopt, 1.0 / P0, DEGROOTE_KPE / fpmax, offset,
@@ -222,6 +230,13 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         q = A * _degroote_force_length(xl, i3)
         f = P * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
         v = -_degroote_velocity(f, q, y) * vmax
+    elif family == FAMILY_THELEN:  # ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen
+        xl = (lce_ref - x) * inv_lopt
+        Am = A if A > lmax else lmax  # OpenSim's activation floor
+        xx = xl - 1.0
+        q = Am * math.exp(-xx * xx / shape)
+        f = P * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
+        v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
@@ -464,6 +479,8 @@ def _degroote_force_length(x: float, inv_width: float) -> float:
 
 #: hill_mj.curves.degroote_velocity with c2 = fiber_damping / |d2| given: one scalar for every caller.
 _degroote_velocity = degroote_velocity_scaled
+#: hill_mj.curves.thelen_velocity with the law's constants given (OpenSim's calcdlceN).
+_thelen_velocity = thelen_velocity_scaled
 
 
 def update(m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -518,6 +535,12 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
         length = (lce_ref - x) * inv_lopt
         fl = _degroote_force_length(length, i3)
         P = P - P0 * ((math.exp(fa * (length - 1.0)) - fc) * i1)
+    elif family == FAMILY_THELEN:
+        length = (lce_ref - x) * inv_lopt
+        xx = length - 1.0
+        fl = math.exp(-xx * xx / shape)
+        if length > 1.0:
+            P = P - P0 * ((math.exp(fa * xx) - 1.0) * fc)
     else:
         length = (lce_ref - x) / lopt
         fl = 1.0

@@ -60,6 +60,32 @@ lengthening velocity (units of ``max_contraction_velocity`` Lopt/s, V = -v_ce / 
     through FT's point (1 + e_T, 1): :func:`degroote_tendon_force` is the published curve, for
     comparison, not used by the engines.
 
+``thelen2003`` (code 3): the curves of Thelen (2003) as OpenSim 4.6's ``Thelen2003Muscle`` computes
+them (opensim-core, OpenSim/Actuators/Thelen2003Muscle.cpp: ``calcfal``, ``calcfpe``, ``calcdlceN``,
+``calcfse``). With l = Lce/Lopt, a = max(A, minimum_activation) (OpenSim clamps the activation it
+reads to [minimum_activation, 1]), q = a FL(l), c = 0.25 + 0.75 a (the activation-dependent
+vmax, Thelen's eq. 6) and V the normalised lengthening velocity (units of
+``max_contraction_velocity`` Lopt/s):
+
+    P = P0 [Fm + FP(l)],   Fm = q FV(V)                            (force balance, no pennation, no damping)
+    FL(l) = exp(-(l - 1)² / KshapeActive)
+    FP(l) = (exp(KshapePassive (l - 1)/FmaxMuscleStrain) - 1) / (exp(KshapePassive) - 1) for l > 1, else 0
+    V(Fm) = c (Fm - q) / B,   B = q + Fm/Af                          (0 < Fm <= q: shortening)
+                              B = (2 + 2/Af)(q Flen - Fm)/(Flen - 1)  (q < Fm < t q Flen: lengthening)
+    and beyond those, V on its tangent at Fm = 0 or at Fm = t q Flen (t = fv_linear_extrap_threshold):
+    V = -c + c (1 + 1/Af) Fm / q for Fm <= 0; V = V_t + V'_t (Fm - t q Flen) beyond.
+
+    The velocity law is this V(Fm) itself (OpenSim's ``calcdlceN``, explicit in the force), so
+    :func:`thelen_velocity` is closed form; the force–velocity curve is its inverse,
+    :func:`thelen_force_velocity`: Fm = Af q (c + V)/(c Af - V) for -c <= V <= 0 (Hill's hyperbola
+    with a/F0 = Af and b = Af c vmax, so hill_mj stores a = Af P0 and b = Af vmax and reads
+    vmax = b P0 / a), Fm = q (c + k Flen V)/(c + k V) with k = (2 + 2/Af)/(Flen - 1) for
+    0 <= V <= V_t, lines beyond. OpenSim's Thelen2003Muscle has no fibre damping; with the
+    activation floor a >= minimum_activation > 0 and FL > 0 the velocity is defined everywhere. Its
+    published tendon curve (an exponential toe to strain 0.609 e_T carrying 0.33 F0, then linear
+    through (e_T, F0)) is :func:`thelen_tendon_force`, for comparison: hill_mj's SE is linear
+    through (FmaxTendonStrain, F0).
+
 Every family keeps a parallel elastic (passive) element: MuJoCo's FP with its ``fpmax`` and
 ``lmax`` (``fpmax = 0`` switches it off, the default for the ``hill`` family's slider rig).
 
@@ -73,6 +99,7 @@ References:
     Hill AV (1938) Proc R Soc Lond B 126:136–195.
     Katz B (1939) J Physiol 96:45–64.
     Thelen DG (2003) J Biomech Eng 125:70–77.
+    OpenSim Thelen2003Muscle (opensim-core, OpenSim/Actuators/Thelen2003Muscle.cpp).
     Millard M, Uchida T, Seth A, Delp SL (2013) J Biomech Eng 135:021005.
     MuJoCo documentation, Modeling → Muscles (mujoco.readthedocs.io).
 """
@@ -107,10 +134,17 @@ __all__ = [
     "mujoco_passive",
     "mujoco_velocity",
     "passive_rest_stress",
+    "ThelenCurves",
+    "thelen_force_length",
+    "thelen_force_velocity",
+    "thelen_passive",
+    "thelen_tendon_force",
+    "thelen_velocity",
+    "THELEN_SPEED_LIMIT",
 ]
 
 #: Curve families by name, with the code stored in a Hill actuator's gainprm[6].
-FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0, "degroote2016": 2.0}
+FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0, "degroote2016": 2.0, "thelen2003": 3.0}
 FAMILIES = tuple(FAMILY_CODES)
 #: Fibre damping of the ``mujoco`` family, normalised force per normalised lengthening velocity
 #: (F0 per vmax Lopt/s): it makes a relaxed fibre's velocity well defined (Millard et al. 2013 use 0.1
@@ -228,7 +262,7 @@ def mujoco_velocity(f: float, q: float, fvmax: float, beta: float = MUJOCO_FIBER
 
 
 def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: float, alpha: float,
-                        curves: "MuJoCoCurves | DeGrooteCurves") -> float:
+                        curves: "MuJoCoCurves | DeGrooteCurves | ThelenCurves") -> float:
     """The stress P a relaxed fibre's passive element pulls against its SE at rest, in P0's units:
     the root of P = P0 fpmax FP(x), x = (Lce - P / alpha) / Lopt + length_offset, where Lce
     (``fibre_length_L0``) is the fibre length with the SE carrying nothing and alpha the SE's
@@ -237,6 +271,9 @@ def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: fl
     (for MuJoCo's curves; De Groote's passive curve pulls from 0.2 Lopt on)."""
 
     def excess(P: float) -> float:
+        if isinstance(curves, ThelenCurves):
+            x = (fibre_length_L0 - P / alpha) / optimal_length_L0
+            return P - P0 * float(thelen_passive(x, curves.KshapePassive, curves.FmaxMuscleStrain))
         if isinstance(curves, DeGrooteCurves):  # FP < 0 below 0.2 Lopt: no pull there
             x = (fibre_length_L0 - P / alpha) / optimal_length_L0
             return P - P0 * float(degroote_passive(x, curves.passive_fiber_strain_at_one_norm_force))
@@ -394,3 +431,145 @@ DEGROOTE_NEWTON_STEPS = 60
 #: The largest |w| = |asinh(d2 V + d3)| :func:`degroote_velocity` returns: |V| = 5.9e7 vmax, beyond
 #: DEGROOTE_SPEED_LIMIT (sinh(20) = 2.4e8: no overflow, in float32 either).
 DEGROOTE_W_MAX = 20.0
+
+
+
+# --- Thelen 2003 (OpenSim's Thelen2003Muscle) ----------------------------------------------------------
+
+#: The fastest a thelen2003 fibre shortens or lengthens, in max_contraction_velocity (as
+#: DEGROOTE_SPEED_LIMIT: a fibre pulled beyond its extrapolated force–velocity line follows any
+#: path jump; the engines cap the velocity there, and the health check's bound is the force at it).
+THELEN_SPEED_LIMIT = 1000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ThelenCurves:
+    """The curve parameters of a ``thelen2003`` muscle, OpenSim's names and defaults (Thelen2003Muscle's
+    properties in OpenSim 4.6).
+
+    Attributes:
+        max_contraction_velocity: vmax at full activation, optimal fibre lengths per second (default 10);
+            at activation a the fibre's is (0.25 + 0.75 a) vmax.
+        FmaxMuscleStrain: e0, the passive fibre strain at which the passive force is F0 (default 0.6).
+        KshapeActive: the active force–length Gaussian's shape (dimensionless, default 0.45).
+        KshapePassive: the passive curve's exponential shape kPE (dimensionless, default 5).
+        Af: the force–velocity shape factor (Hill's a/F0 of the shortening branch, default 0.25).
+        Flen: the lengthening force plateau, F0 per unit active force (above 1, default 1.4).
+        fv_linear_extrap_threshold: t, the fraction of Flen beyond which the lengthening curve is
+            extrapolated linearly (above 1/Flen, default 0.95).
+        minimum_activation: the activation OpenSim never goes below in the curves (default 0.01;
+            OpenSim 4.6 accepts at least 0.01, hill_mj any value in (0, 1)).
+        FmaxTendonStrain: e_T, the tendon strain at F0 (default 0.04). hill_mj's tendon is linear:
+            :func:`hill_mj.attach_muscle` makes it pass through (e_T, F0) unless given a tendon_strain;
+            :func:`thelen_tendon_force` is the published curve.
+    """
+
+    max_contraction_velocity: float = 10.0
+    FmaxMuscleStrain: float = 0.6
+    KshapeActive: float = 0.45
+    KshapePassive: float = 5.0
+    Af: float = 0.25
+    Flen: float = 1.4
+    fv_linear_extrap_threshold: float = 0.95
+    minimum_activation: float = 0.01
+    FmaxTendonStrain: float = 0.04
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(f"ThelenCurves.{field.name} = {value!r} is not a finite number")
+            object.__setattr__(self, field.name, float(value))
+        for name, ok, allowed in (
+            ("max_contraction_velocity", self.max_contraction_velocity > 0, "positive (optimal fibre lengths/s)"),
+            ("FmaxMuscleStrain", self.FmaxMuscleStrain > 0, "positive"),
+            ("KshapeActive", self.KshapeActive > 0, "positive"),
+            ("KshapePassive", self.KshapePassive > 0, "positive"),
+            ("Af", self.Af > 0, "positive"),
+            ("Flen", self.Flen > 1, "above 1"),
+            ("fv_linear_extrap_threshold", 1.0 / self.Flen < self.fv_linear_extrap_threshold < 1.0,
+             f"above 1/Flen = {1.0 / self.Flen!r} (OpenSim's rule) and below 1 (where the curve has its asymptote)"),
+            ("minimum_activation", 0 < self.minimum_activation < 1, "in (0, 1)"),
+            ("FmaxTendonStrain", self.FmaxTendonStrain > 0, "positive"),
+        ):
+            if not ok:
+                raise ParameterError(f"ThelenCurves.{name} = {getattr(self, name)!r} is not allowed: it must be "
+                                     f"{allowed}")
+
+
+def thelen_force_length(l: ArrayLike, KshapeActive: float = 0.45) -> np.ndarray:
+    """Thelen's active force–length multiplier FL = exp(-(l - 1)² / KshapeActive) at normalised fibre
+    length l (Lopt)."""
+    x = np.asarray(l, dtype=float) - 1.0
+    return np.exp(-x * x / KshapeActive)
+
+
+def thelen_passive(l: ArrayLike, KshapePassive: float = 5.0, FmaxMuscleStrain: float = 0.6) -> np.ndarray:
+    """Thelen's passive force–length multiplier FP at normalised fibre length l: 0 up to l = 1, then
+    (exp(kPE (l - 1)/e0) - 1)/(exp(kPE) - 1), 1 at l = 1 + e0 (OpenSim's, no linear extension)."""
+    l = np.asarray(l, dtype=float)
+    fp = (np.exp(KshapePassive * (l - 1.0) / FmaxMuscleStrain) - 1.0) / math.expm1(KshapePassive)
+    return np.where(l > 1.0, fp, 0.0)
+
+
+def thelen_velocity(active_force: float, activation: float, fl: float, curves: ThelenCurves = ThelenCurves()) -> float:
+    """OpenSim's ``calcdlceN``: the normalised lengthening velocity V (max_contraction_velocity Lopt/s)
+    of a Thelen fibre carrying the active force Fm = ``active_force`` (F0: the fibre force less the
+    passive) at activation ``activation`` (clamped to [minimum_activation, 1] as OpenSim does) and
+    active force–length factor ``fl`` (module docstring). The scalar form the engines reproduce is
+    :func:`thelen_velocity_scaled`."""
+    a = min(max(float(activation), curves.minimum_activation), 1.0)
+    k = (2.0 + 2.0 / curves.Af) / (curves.Flen - 1.0)
+    return thelen_velocity_scaled(float(active_force), a * float(fl), 0.25 + 0.75 * a, 1.0 / curves.Af, k,
+                                  curves.Flen, curves.fv_linear_extrap_threshold * curves.Flen)
+
+
+def thelen_velocity_scaled(f: float, q: float, c: float, inv_af: float, k: float, flen: float, top: float) -> float:
+    """:func:`thelen_velocity` with the engines' constants: active force f (F0), q = a FL, c = 0.25 + 0.75 a,
+    1/Af, k = (2 + 2/Af)/(Flen - 1), Flen and top = t Flen. q = 0 (FL underflowed, |l - 1| beyond 18
+    for KshapeActive 0.45) has no defined velocity: +/- inf (capped by the engines), 0 for f = 0."""
+    if q <= 0.0:
+        return math.inf if f > 0.0 else (-math.inf if f < 0.0 else 0.0)
+    edge = top * q
+    if 0.0 < f < edge:
+        if f <= q:  # shortening: Thelen's eq. 6 with eq. 7's concentric denominator
+            return c * (f - q) / (q + f * inv_af)
+        return c * (f - q) / (k * (q * flen - f))  # lengthening
+    if f <= 0.0:  # the tangent at Fm = 0: V = -c there, slope c (1 + 1/Af)/q
+        return c * (1.0 + inv_af) / q * f - c
+    b0 = k * (q * flen - edge)  # the tangent at Fm = t q Flen
+    return c * (edge - q) / b0 + (c / b0 + c * (edge - q) * k / (b0 * b0)) * (f - edge)
+
+
+def thelen_force_velocity(V: ArrayLike, activation: float = 1.0, curves: ThelenCurves = ThelenCurves()) -> np.ndarray:
+    """Thelen's force–velocity multiplier FV = Fm/(a FL) at normalised lengthening velocity V, the
+    inverse of :func:`thelen_velocity` (it does not depend on FL): Hill's hyperbola
+    Af (c + V)/(c Af - V) for -c <= V <= 0, (c + k Flen V)/(c + k V) for 0 <= V <= V_t, lines beyond
+    (module docstring). 0 at V = -c, 1 at V = 0, t Flen at V_t."""
+    V = np.asarray(V, dtype=float)
+    a = min(max(float(activation), curves.minimum_activation), 1.0)
+    c, Af, Flen, t = 0.25 + 0.75 * a, curves.Af, curves.Flen, curves.fv_linear_extrap_threshold
+    k = (2.0 + 2.0 / Af) / (Flen - 1.0)
+    V_t = c * (t * Flen - 1.0) / (k * (Flen - t * Flen))  # the velocity at Fm = t Flen (q = 1)
+    b0 = k * (Flen - t * Flen)
+    slope_t = c / b0 + c * (t * Flen - 1.0) * k / (b0 * b0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shortening = Af * (c + V) / (c * Af - V)
+        lengthening = (c + k * Flen * V) / (c + k * V)
+    return np.where(V < -c, (V + c) / (c * (1.0 + 1.0 / Af)),
+                    np.where(V <= 0.0, shortening,
+                             np.where(V <= V_t, lengthening, t * Flen + (V - V_t) / slope_t)))
+
+
+def thelen_tendon_force(normalized_tendon_length: ArrayLike, FmaxTendonStrain: float = 0.04) -> np.ndarray:
+    """Thelen's (2003) tendon force–length multiplier at tendon length / slack length lT, OpenSim's
+    ``calcfse``: an exponential toe, F = 0.33 (exp(3 e/e_toe) - 1)/(exp(3) - 1) up to the strain
+    e_toe = 99 e_T e³/(166 e³ - 67) (the paper's 0.609 e_T, exactly), then the line of slope
+    k_lin = 0.67/(e_T - e_toe) through (e_toe, 0.33) and (e_T, 1); 0 for a slack tendon. For
+    comparison: hill_mj's own SE is linear and tension-only."""
+    e = np.asarray(normalized_tendon_length, dtype=float) - 1.0
+    e3 = math.exp(3.0)
+    e_toe = 99.0 * FmaxTendonStrain * e3 / (166.0 * e3 - 67.0)
+    k_lin = 0.67 / (FmaxTendonStrain - e_toe)
+    toe = 0.33 / (e3 - 1.0) * np.expm1(3.0 * e / e_toe)
+    return np.where(e > e_toe, k_lin * (e - e_toe) + 0.33, np.where(e > 0.0, toe, 0.0))

@@ -46,7 +46,11 @@ muscle of any model by itself, with no lookup and no cache:
               bound); tau_yield: the mujoco family's activation smoothing width; family,
               fpmax, lmin, lmax: :mod:`hill_mj.curves`; for the degroote2016 family (code 2) the
               last three hold its passive_fiber_strain_at_one_norm_force, active_force_width_scale
-              and fiber_damping, and dynprm[8] is 0)
+              and fiber_damping, and dynprm[8] is 0; for the thelen2003 family (code 3): dynprm[2:4]
+              a = Af P0 and b = Af vmax (so b P0 / a is vmax and a/P0 Thelen's Af), dynprm[8] KshapeActive,
+              plateau Flen, tau_yield fv_linear_extrap_threshold, and fpmax, lmin, lmax its
+              FmaxMuscleStrain, KshapePassive and minimum_activation; the health check computes its
+              bound from these, :func:`hill_mj.curves.thelen_velocity` at THELEN_SPEED_LIMIT)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
               0: MuJoCo's own Euler step of it; actdim 2 with code 0 or 1: A = 1; 2 (actdim 2): A = u;
@@ -77,8 +81,8 @@ import numpy as np
 
 from hill_mj.defaults import INTEGRATOR_NAMES, TAG
 from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
-                            MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves, degroote_force_velocity,
-                            passive_rest_stress)
+                            MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, DeGrooteCurves, MuJoCoCurves, ThelenCurves,
+                            degroote_force_velocity, passive_rest_stress)
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 
@@ -116,7 +120,9 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
     "force_scale_N", "length_scale_m", "mass_kg",  # mass 0: not given
     "curve_family", "fpmax", "lmin", "lmax", "fvmax",  # hill_mj.curves; fpmax 0: no passive element
-    # (degroote2016: fpmax, lmin, lmax hold e0, the width scale and the fibre damping; fvmax 0)
+    # (degroote2016: fpmax, lmin, lmax hold e0, the width scale and the fibre damping; fvmax 0;
+    # thelen2003: force_length_shape KshapeActive, eccentric_force_ratio Flen, fpmax, lmin, lmax
+    # FmaxMuscleStrain, KshapePassive, minimum_activation, fvmax fv_linear_extrap_threshold)
     "implicit",  # 1: backward-Euler update (actearly), 0: explicit
     "activation_update",  # ACTIVATION_UPDATES code, or ACTIVATION_EXCITATION (A = u, no dynamics)
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
@@ -124,6 +130,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 )
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
+FAMILY_THELEN = FAMILY_CODES["thelen2003"]
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
 #: exact solution of the same ODE over the step (excitation held), accurate at any time step.
 ACTIVATION_EULER, ACTIVATION_EXACT = 0.0, 1.0
@@ -188,9 +195,12 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     if family == FAMILY_DEGROOTE:  # lmax: the fibre damping
         plateau = float(degroote_force_velocity(DEGROOTE_SPEED_LIMIT)) + lmax * DEGROOTE_SPEED_LIMIT
     capped = eccentric > 0 or fpmax > 0 or implicit or family != FAMILY_HILL
-    limit = {FAMILY_MUJOCO: MUJOCO_SPEED_LIMIT, FAMILY_DEGROOTE: DEGROOTE_SPEED_LIMIT}.get(family, ECCENTRIC_SPEED_LIMIT)
+    limit = {FAMILY_MUJOCO: MUJOCO_SPEED_LIMIT, FAMILY_DEGROOTE: DEGROOTE_SPEED_LIMIT,
+             FAMILY_THELEN: THELEN_SPEED_LIMIT}.get(family, ECCENTRIC_SPEED_LIMIT)
     vcap = limit * p.Vmax_L0_s if capped else 0.0
     tau_y = YIELD_TIME_S if family == FAMILY_HILL and (eccentric > 0 or fpmax > 0) else 0.0
+    if family == FAMILY_THELEN:  # gainprm[5]: fv_linear_extrap_threshold (plateau: Flen, the eccentric ratio)
+        tau_y = fvmax
     if family == FAMILY_MUJOCO:  # gainprm[5]: the activation's smoothing width (no yield floor there)
         tau_y = activation.smoothing_width if activation is not None else 0.0
     gainprm = [-alpha * F, plateau, vcap, *taus, tau_y, family, fpmax, lmin, lmax]
@@ -232,6 +242,7 @@ def add_muscle(
     curves: str = "hill",
     mujoco_curves: MuJoCoCurves | None = None,
     degroote_curves: DeGrooteCurves | None = None,
+    thelen_curves: ThelenCurves | None = None,
     implicit: bool = False,
     activation_update: str = "euler",
     replace: bool = False,
@@ -272,14 +283,19 @@ def add_muscle(
             force-length and lengthening options above do not apply) or
             "degroote2016" (De Groote et al. 2016's curves as OpenSim has them, with
             ``degroote_curves``; its vmax is ``params``' Vmax, which must equal
-            ``degroote_curves.max_contraction_velocity`` × Lopt if ``degroote_curves`` is given).
+            ``degroote_curves.max_contraction_velocity`` × Lopt if ``degroote_curves`` is given) or
+            "thelen2003" (Thelen 2003's curves as OpenSim's Thelen2003Muscle has them, with
+            ``thelen_curves``; its vmax is ``params``' Vmax and its Af is ``params``' a/P0, which must
+            equal ``thelen_curves``' max_contraction_velocity × Lopt and Af if it is given).
         mujoco_curves: the "mujoco" family's curves (default: MuJoCo's defaults); for the "hill"
             family, its ``fpmax`` and ``lmax`` give the passive element (None: no passive element).
         degroote_curves: the "degroote2016" family's curves (:class:`hill_mj.curves.DeGrooteCurves`;
             default OpenSim's defaults, with params' vmax).
+        thelen_curves: the "thelen2003" family's curves (:class:`hill_mj.curves.ThelenCurves`;
+            default OpenSim's defaults, with params' vmax and a/P0 as Af).
         implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
             ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
-            required for the "mujoco" and "degroote2016" families).
+            required for the "mujoco", "degroote2016" and "thelen2003" families).
         activation_update: "euler", MuJoCo's own Euler step of the activation (as for its
             muscles), or "exact", the exact solution of the same ODE over the step with the
             excitation held (:func:`hill_mj.actuator.activation_after`; needs ``implicit``).
@@ -334,6 +350,11 @@ def add_muscle(
                         f"got {type(degroote_curves).__name__}")
     if degroote_curves is not None and curves != "degroote2016":
         raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
+    if thelen_curves is not None and not isinstance(thelen_curves, ThelenCurves):
+        raise TypeError(f"{owner}: thelen_curves must be a hill_mj.curves.ThelenCurves or None, "
+                        f"got {type(thelen_curves).__name__}")
+    if thelen_curves is not None and curves != "thelen2003":
+        raise ParameterError(f"{owner}: thelen_curves belongs to curves='thelen2003', not curves={curves!r}")
     if mujoco_curves is not None and not isinstance(mujoco_curves, MuJoCoCurves):
         raise TypeError(f"{owner}: mujoco_curves must be a hill_mj.curves.MuJoCoCurves or None, "
                         f"got {type(mujoco_curves).__name__}")
@@ -367,6 +388,13 @@ def add_muscle(
         if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
             raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
                                  f"to curves='degroote2016'; it takes its curves from degroote_curves")
+    if family == FAMILY_THELEN:
+        if not implicit:
+            raise ParameterError(f"{owner}: curves = 'thelen2003' needs implicit=True (a fibre at the minimum "
+                                 f"activation yields on a steep line, too stiff for an explicit update)")
+        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
+            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
+                                 f"to curves='thelen2003'; it takes its curves from thelen_curves")
     offset = mujoco_curves.length_offset if family == FAMILY_MUJOCO else 0.0
     if family == FAMILY_HILL and mujoco_curves is not None and mujoco_curves.length_offset:
         raise ParameterError(f"{owner}: mujoco_curves.length_offset belongs to the 'mujoco' curves")
@@ -390,6 +418,21 @@ def add_muscle(
                 f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
         c = degroote_curves or DeGrooteCurves(max_contraction_velocity=vmax_lopt)
         curve = (family, c.passive_fiber_strain_at_one_norm_force, c.active_force_width_scale, c.fiber_damping, 0.0)
+    elif family == FAMILY_THELEN:
+        vmax_lopt, af = params.Vmax_L0_s / lopt, params.a_mN_mm2 / params.P0_mN_mm2
+        if thelen_curves is not None:
+            for what, given, own, rule in (
+                    ("max_contraction_velocity", thelen_curves.max_contraction_velocity, vmax_lopt,
+                     f"params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s in Lopt/s"),
+                    ("Af", thelen_curves.Af, af, "params' a/P0")):
+                if not math.isclose(given, own, rel_tol=1e-9):
+                    raise ParameterError(
+                        f"{owner}: thelen_curves.{what} = {given!r} differs from {rule} = {own!r}; set a_mN_mm2 = "
+                        f"Af × P0 and b_L0_s = Af × max_contraction_velocity × Lopt (attach_muscle does)")
+        c = thelen_curves or ThelenCurves(max_contraction_velocity=vmax_lopt, Af=af)
+        thelen_curves = c
+        force_length_shape, eccentric_force_ratio = c.KshapeActive, c.Flen  # dynprm[8], gainprm[1]
+        curve = (family, c.FmaxMuscleStrain, c.KshapePassive, c.minimum_activation, c.fv_linear_extrap_threshold)
     elif mujoco_curves is None:
         curve = (family, 0.0, 0.0, 0.0, 0.0)
     else:
@@ -469,6 +512,7 @@ class Muscle:
     heat_adr: int  # index in d.act of H
     activation_adr: int  # index in d.act of the activation A, else -1
     degroote_curves: DeGrooteCurves | None = None  # the degroote2016 family's curves
+    thelen_curves: ThelenCurves | None = None  # the thelen2003 family's curves
 
     @property
     def max_force_N(self) -> float:
@@ -593,8 +637,18 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")
         curves = names[family]
         offset = values["length_offset"]
-        degroote_curves = None
-        if family == FAMILY_DEGROOTE:
+        degroote_curves = thelen_curves = None
+        if family == FAMILY_THELEN:
+            try:
+                thelen_curves = ThelenCurves(
+                    max_contraction_velocity=params.Vmax_L0_s / lopt, FmaxMuscleStrain=fpmax, KshapeActive=shape,
+                    KshapePassive=lmin, Af=params.a_mN_mm2 / params.P0_mN_mm2, Flen=ecc,
+                    fv_linear_extrap_threshold=fvmax, minimum_activation=lmax,
+                    FmaxTendonStrain=params.P0_mN_mm2 / (params.alpha_mN_mm2_per_L0 * params.Lse0_L0))
+            except ParameterError as exc:
+                raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
+            mujoco_curves = None
+        elif family == FAMILY_DEGROOTE:
             try:
                 degroote_curves = DeGrooteCurves(params.Vmax_L0_s / lopt, fpmax, lmin, lmax,
                                                  params.P0_mN_mm2 / (params.alpha_mN_mm2_per_L0 * params.Lse0_L0))
@@ -656,6 +710,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 heat_adr=first + actdim - 2,
                 activation_adr=first if activation else -1,
                 degroote_curves=degroote_curves,
+                thelen_curves=thelen_curves,
             )
         )
     return tuple(found)
@@ -714,6 +769,16 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     Lce = Lce_ref - s (:mod:`hill_mj.curves`). The left side rises with s and the right falls, so
     the root is unique; without a passive element it is s = L_ref - L (the SE just taut)."""
     taut = mu.length_ref_L0 - length_L0
+    if mu.thelen_curves is not None:  # Thelen's fibre is never fully relaxed (minimum_activation): its balance at A = 0
+        from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
+        from hill_mj.equilibrium import balance_shortening
+
+        law = velocity_law(*kernel_constants(
+            mu.params, mu.heat_model, mu.length_ref_L0, mu.activation, mu.force_length_shape, mu.optimal_length_L0,
+            mu.eccentric_force_ratio, mu.force_scale_N, mu.length_scale_m, FAMILY_THELEN,
+            mu.thelen_curves.FmaxMuscleStrain, mu.thelen_curves.KshapePassive, mu.thelen_curves.minimum_activation,
+            mu.thelen_curves.fv_linear_extrap_threshold, mu.implicit)[:2])
+        return balance_shortening(law, length_L0 - mu.length_ref_L0, 0.0, 0.0, owner=f"rest of Hill muscle {mu.name!r}")
     c = mu.degroote_curves or mu.mujoco_curves
     if c is None or (isinstance(c, MuJoCoCurves) and c.fpmax == 0.0):
         return taut
@@ -733,7 +798,8 @@ def loop_rate_per_s(mu: Muscle) -> float:
     """The rate, 1/s, at which a muscle's SE force settles onto its isometric force: with
     dP/dt = alpha (dL/dt + v_ce(P)), alpha |dv_ce/dP| at P = P0, which on Hill's hyperbola is
     alpha b / (a + P0) (with the lengthening branch's floor, at least 1 / YIELD_TIME_S), and on
-    MuJoCo's curves alpha vmax / (P0 (2 + beta)) at full activation (FV'(0) = 2; faster at lower
+    MuJoCo's curves alpha vmax / (P0 (2 + beta)) at full activation (Thelen's: Hill's, its shortening
+    branch being Hill's hyperbola) (FV'(0) = 2; faster at lower
     activation, 2 q in place of 2). An explicit step longer than 1/rate overshoots the isometric
     force, beyond 2/rate it diverges; the backward-Euler update (``implicit``) has no such limit.
     (Near P = 0 the loop is faster still, but there the tension-only SE bounds any overshoot.)"""
@@ -744,6 +810,8 @@ def loop_rate_per_s(mu: Muscle) -> float:
     if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)
+    if mu.curves == "thelen2003":  # Thelen's shortening branch is Hill's hyperbola (a = Af P0, b = Af vmax)
+        return rate
     return max(rate, 1.0 / YIELD_TIME_S) if mu.eccentric_force_ratio > 0 else rate
 
 

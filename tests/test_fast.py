@@ -7,7 +7,7 @@ from mujoco import rollout
 
 import hill_mj
 from hill_mj import actuator, energetics, fast
-from hill_mj.curves import DeGrooteCurves, MuJoCoCurves
+from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, ThelenCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
 from hill_mj.params import ACTIVATION_PRESETS, HillParams
 from conftest import slider_spec
@@ -135,6 +135,15 @@ FEATURES = {
                                  "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
                                                                    passive_fiber_strain_at_one_norm_force=0.4,
                                                                    active_force_width_scale=1.5, fiber_damping=0.01)},
+    "thelen2003": {"curves": "thelen2003", "implicit": True},  # OpenSim's defaults, edl's a/P0 as Af
+    "thelen2003-custom-stretched": {
+        "curves": "thelen2003", "implicit": True, "activation_update": "exact",
+        "optimal_length_L0": 0.62,  # the fibre near 1.06 Lopt: on the passive curve
+        "heat_model": energetics.Umberger2003(0.4),  # reads Thelen's FL and passive force
+        "thelen_curves": ThelenCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
+                                      Af=HillParams.edl().a_mN_mm2 / HillParams.edl().P0_mN_mm2,
+                                      FmaxMuscleStrain=0.4, KshapeActive=0.3, KshapePassive=4.0, Flen=1.8,
+                                      fv_linear_extrap_threshold=0.9, minimum_activation=0.05)},
 }
 
 
@@ -193,7 +202,7 @@ def test_every_feature_is_bit_for_bit_over_a_whole_run(feature, integrator):
 
 @pytest.mark.parametrize("integrator", ["Euler", "RK4"])
 @pytest.mark.parametrize("feature", ["mujoco-fvmax1.4", "mujoco-offset-fvmax1.0", "hill-passive", "hill-implicit",
-                                     "hill-exact-activation"])
+                                     "hill-exact-activation", "thelen2003"])
 def test_a_relaxed_muscle_whose_tendon_goes_slack_and_taut_again_is_bit_for_bit(feature, integrator):
     # No excitation; the MTU shortens by 0.15 L0 (the SE goes slack: a relaxed fibre does not follow)
     # and is stretched back beyond its rest length, twice.
