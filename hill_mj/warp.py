@@ -61,6 +61,7 @@ from hill_mj.model import (
     ACTIVATION_EXACT,
     ACTIVATION_EXCITATION,
     FAMILY_DEGROOTE,
+    FAMILY_THELEN,
     FAMILY_MUJOCO,
     HEAT_LINEAR,
     HEAT_VELOCITY_DEPENDENT,
@@ -269,6 +270,26 @@ def _degroote_velocity(f: float, q: float, c2: float) -> float:
 
 
 @wp.func
+def _thelen_velocity(f: float, q: float, c: float, inv_af: float, kk: float, flen: float, top: float) -> float:
+    """hill_mj.curves.thelen_velocity_scaled: OpenSim's calcdlceN. With q = 0, +/- 1e30 (capped by the caller)."""
+    if q <= 0.0:
+        if f > 0.0:
+            return 1.0e30
+        if f < 0.0:
+            return -1.0e30
+        return 0.0
+    edge = top * q
+    if f > 0.0 and f < edge:
+        if f <= q:
+            return c * (f - q) / (q + f * inv_af)
+        return c * (f - q) / (kk * (q * flen - f))
+    if f <= 0.0:
+        return c * (1.0 + inv_af) / q * f - c
+    b0 = kk * (q * flen - edge)
+    return c * (edge - q) / b0 + (c / b0 + c * (edge - q) * kk / (b0 * b0)) * (f - edge)
+
+
+@wp.func
 def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> float:
     """hill_mj.actuator.ce_velocity: the CE shortening velocity, L0/s, at CE shortening x."""
     P = wp.max(k.alpha * (e + x), 0.0)
@@ -283,6 +304,15 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
         qd = A * _degroote_force_length(xd, k.i3)
         fd = P * k.inv_P0 - (wp.exp(k.fa * (xd - 1.0)) - k.fc) * k.i1
         v = -_degroote_velocity(fd, qd, k.y) * k.vmax
+    elif k.family == wp.static(FAMILY_THELEN):  # ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen
+        xt = (k.lce_ref - x) * k.inv_lopt
+        Am = wp.max(A, k.lmax)  # OpenSim's activation floor
+        xx = xt - 1.0
+        qt = Am * wp.exp(-xx * xx / k.shape)
+        ft = P * k.inv_P0
+        if xt > 1.0:
+            ft = ft - (wp.exp(k.fa * xx) - 1.0) * k.fc
+        v = -_thelen_velocity(ft, qt, 0.25 + 0.75 * Am, k.i1, k.i3, k.ecc, k.y) * k.vmax
     else:
         q = A
         if k.shape > 0.0:
@@ -443,6 +473,12 @@ def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
         length = (k.lce_ref - x) * k.inv_lopt
         fl = _degroote_force_length(length, k.i3)
         P = P - k.P0 * ((wp.exp(k.fa * (length - 1.0)) - k.fc) * k.i1)
+    elif k.family == wp.static(FAMILY_THELEN):
+        length = (k.lce_ref - x) * k.inv_lopt
+        xx = length - 1.0
+        fl = wp.exp(-xx * xx / k.shape)
+        if length > 1.0:
+            P = P - k.P0 * ((wp.exp(k.fa * xx) - 1.0) * k.fc)
     else:
         length = (k.lce_ref - x) / k.lopt
         if k.shape > 0.0:
@@ -575,6 +611,14 @@ def _hill_kernel(
     law.inv_y = 0.0
     if law.y > 0.0:
         law.inv_y = 1.0 / law.y
+    if law.family == wp.static(FAMILY_THELEN):  # hill_mj.actuator.curve_constants, the thelen2003 family
+        inv_af = law.P0 / law.a
+        law.fa = law.lmin / law.fpmax
+        law.fc = 1.0 / (wp.exp(law.lmin) - 1.0)
+        law.i1 = inv_af
+        law.i3 = (2.0 + 2.0 * inv_af) / (law.ecc - 1.0)
+        law.y = law.tau_y * law.ecc
+        law.inv_y = 0.0
     if law.family == wp.static(FAMILY_DEGROOTE):  # hill_mj.actuator.curve_constants, the degroote2016 family
         offset = wp.exp(wp.static(DEGROOTE_KPE * (DEGROOTE_MIN_FIBER_LENGTH - 1.0)) / law.fpmax)
         law.fa = wp.static(DEGROOTE_KPE) / law.fpmax

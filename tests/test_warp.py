@@ -91,6 +91,16 @@ FEATURES = {
              degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
                                                     passive_fiber_strain_at_one_norm_force=0.4,
                                                     active_force_width_scale=1.5, fiber_damping=0.01)), "soleus"),
+    # Thelen's curves (OpenSim's defaults, the preset's a/P0 as Af), and custom ones on the passive curve with
+    # Umberger's heat (it reads Thelen's FL and passive force).
+    "thelen2003": (dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation()), "edl"),
+    "thelen2003_custom_umberger": (
+        dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation(), activation_update="exact",
+             optimal_length_L0=0.62, heat_model=energetics.umberger2003("soleus"),
+             thelen_curves=hill_mj.ThelenCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
+                                                Af=hill_mj.preset("soleus").a_mN_mm2 / hill_mj.preset("soleus").P0_mN_mm2,
+                                                FmaxMuscleStrain=0.4, KshapeActive=0.3, Flen=1.8,
+                                                fv_linear_extrap_threshold=0.9, minimum_activation=0.05)), "soleus"),
     # Umberger's options other than OpenSim's defaults (the bits of biasprm[3]), on a stretched-fibre
     # force-length curve: every branch of the heat function is reached by some option set here or above.
     "umberger_options_off": (
