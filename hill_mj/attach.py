@@ -26,7 +26,7 @@ import math
 import mujoco
 
 from hill_mj import units
-from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, passive_rest_stress
+from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, ThelenCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
@@ -101,6 +101,7 @@ def attach_muscle(
     curves: str = "hill",
     mujoco_curves: MuJoCoCurves | None = None,
     degroote_curves: DeGrooteCurves | None = None,
+    thelen_curves: ThelenCurves | None = None,
     implicit: bool = True,
     activation_update: str | None = None,
     replace: bool = False,
@@ -132,7 +133,10 @@ def attach_muscle(
             options above) or "mujoco" (MuJoCo's own curves from ``mujoco_curves``, including its
             vmax; ``b_per_s``, ``force_length`` and ``eccentric_force_ratio`` then do not apply), or
             "degroote2016" (De Groote et al. 2016's curves as OpenSim has them, from ``degroote_curves``,
-            including its max_contraction_velocity; the same options do not apply, nor ``mujoco_curves``).
+            including its max_contraction_velocity; the same options do not apply, nor ``mujoco_curves``), or
+            "thelen2003" (Thelen 2003's curves as OpenSim's Thelen2003Muscle has them, from
+            ``thelen_curves``, including its max_contraction_velocity and Af, which set a/P0 and b; nor
+            do ``a_rel`` and ``b_per_s`` apply).
         mujoco_curves: a MuJoCo muscle's curves (:class:`hill_mj.curves.MuJoCoCurves`; default
             MuJoCo's defaults for the "mujoco" family); for the "hill" family its ``fpmax`` and
             ``lmax`` give the passive element (None: none).
@@ -140,6 +144,10 @@ def attach_muscle(
             default OpenSim's defaults). Its ``tendon_strain_at_one_norm_force`` is the linear tendon's
             strain at F0 unless ``tendon_strain`` or ``se_stiffness_N_m`` is given (hill_mj's tendon is
             linear; De Groote's exponential tendon curve is not applied).
+        thelen_curves: the "thelen2003" family's curves (:class:`hill_mj.curves.ThelenCurves`, default
+            OpenSim's defaults). Its ``FmaxTendonStrain`` is the linear tendon's strain at F0 unless
+            ``tendon_strain`` or ``se_stiffness_N_m`` is given (Thelen's toe-and-line tendon curve,
+            :func:`hill_mj.curves.thelen_tendon_force`, is not applied).
         implicit: the backward-Euler update of the fibre–tendon loop, stable at any time step
             (default); False for the explicit one.
         activation_update: "exact" (the default with ``implicit``: the activation ODE solved over
@@ -154,7 +162,8 @@ def attach_muscle(
             ctrl) to this activation after a reset, or the muscle starts from A = 0.
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
-    the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`).
+    the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`);
+    a "thelen2003" muscle's, never below its minimum_activation, is its equilibrium at activation 0.
     """
     owner = f"attach_muscle({name!r})"
     shape = preset(fiber)
@@ -169,6 +178,24 @@ def attach_muscle(
     else:
         F0 = float(units.stress_to_force_N(P0, _value(owner, "pcsa_mm2", pcsa_mm2, "mm²")))
     area_mm2 = float(units.force_N_to_stress(F0, 1.0)) / P0  # F0 / P0 in mm²
+    if thelen_curves is not None and not isinstance(thelen_curves, ThelenCurves):
+        raise TypeError(f"{owner}: thelen_curves must be a hill_mj.ThelenCurves or None, "
+                        f"got {type(thelen_curves).__name__}")
+    if thelen_curves is not None and curves != "thelen2003":
+        raise ParameterError(f"{owner}: thelen_curves belongs to curves='thelen2003', not curves={curves!r}")
+    if curves == "thelen2003":
+        thelen_curves = ThelenCurves() if thelen_curves is None else thelen_curves
+        for option, value, off in (("a_rel", a_rel, None), ("b_per_s", b_per_s, None),
+                                   ("mujoco_curves", mujoco_curves, None), ("degroote_curves", degroote_curves, None),
+                                   ("force_length", force_length, False)):
+            if value is not off:
+                raise ParameterError(f"{owner}: {option} = {value!r} does not apply to curves='thelen2003' (its "
+                                     f"curves, Af = a/P0 and speed come from thelen_curves)")
+        a_rel = thelen_curves.Af
+        b_per_s = thelen_curves.max_contraction_velocity * a_rel  # so that Vmax = b / a_rel = vmax
+        eccentric_force_ratio = 0.0
+        if tendon_strain is None and se_stiffness_N_m is None:
+            tendon_strain = thelen_curves.FmaxTendonStrain
     a_rel = shape.a_rel if a_rel is None else _value(owner, "a_rel", a_rel, "(a/P0)")
     if curves == "mujoco":
         mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
@@ -245,13 +272,17 @@ def attach_muscle(
     except ParameterError as exc:
         raise ParameterError(f"{owner}: {exc}") from None
     passive = degroote_curves if curves == "degroote2016" else mujoco_curves
-    pull = 0.0 if passive is None else passive_rest_stress(params.Lce0_L0, L_opt / X, P0, alpha, passive)
+    pull = 0.0 if passive is None or curves == "thelen2003" else passive_rest_stress(params.Lce0_L0, L_opt / X, P0,
+                                                                                     alpha, passive)
+    if curves == "thelen2003" and initial_activation is None:  # its rest: the balance at activation 0
+        initial_activation = 0.0
     start = {} if initial_activation is None else {"initial_activation": initial_activation, "initial_length_L0": 1.0}
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
                length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves,
-               degroote_curves=degroote_curves if curves == "degroote2016" else None, implicit=implicit,
+               degroote_curves=degroote_curves if curves == "degroote2016" else None,
+               thelen_curves=thelen_curves if curves == "thelen2003" else None, implicit=implicit,
                activation_update=activation_update or ("exact" if implicit and activation != EXCITATION else "euler"),
                replace=replace, **start)
     return AttachedMuscle(name, params, F, X, mass, F0)

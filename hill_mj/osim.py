@@ -24,19 +24,23 @@ passive fibre strain at F0         DeGroote ``passive_fiber_strain_at_one_norm_f
                                    ``strain_at_one_norm_force``
 active force width scale           DeGroote ``active_force_width_scale``
 fibre damping                      DeGroote ``fiber_damping``
+Thelen's curve shapes              Thelen ``KshapeActive``, ``KshapePassive``, ``Af``, ``Flen``,
+                                   ``fv_linear_extrap_threshold``, ``minimum_activation``
 =================================  ==================================================================
 
 :func:`from_osim` puts each on the MuJoCo tendon of the same name (else ``name + "_tendon"``) as a
-``degroote2016`` Hill muscle (:func:`hill_mj.attach_muscle`), replacing the one actuator on that
-tendon if there is one (a MuJoCo muscle converted by MyoConverter, say; it takes the OpenSim name).
-Every muscle gets De Groote et al.'s (2016) curves, the closest analytic family hill_mj has: for a
-Thelen or Millard muscle they are *not* its own curves (its active force–length, force–velocity and
-passive curve shapes differ; only the strains above carry over), which its notes say. hill_mj's
-tendon is linear, through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What
-hill_mj does not model is reported per muscle, never dropped silently: pennation, a rigid tendon
+Hill muscle (:func:`hill_mj.attach_muscle`), replacing the one actuator on that tendon if there is
+one (a MuJoCo muscle converted by MyoConverter, say; it takes the OpenSim name). A
+DeGrooteFregly2016Muscle gets the ``degroote2016`` family, a Thelen2003Muscle the ``thelen2003``
+family with its own curve parameters (:class:`hill_mj.curves.ThelenCurves`, Af as a/P0). A
+Millard2012EquilibriumMuscle gets De Groote et al.'s (2016) curves, the closest analytic family
+hill_mj has: they are *not* its own (its active force–length, force–velocity and passive curve
+shapes differ; only the strains above carry over), which its notes say. hill_mj's tendon is linear,
+through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What hill_mj does not
+model is reported per muscle, never dropped silently: pennation, a rigid tendon
 (``ignore_tendon_compliance``), Millard's fibre damping and minimum activation, De Groote's
-activation smoothing, Thelen's curve shapes. MuJoCo actuators with no OpenSim muscle are left as
-they are (:attr:`OsimImport.untouched`).
+activation smoothing, Millard's curve shapes, and that Thelen's minimum activation acts in its
+curves only. MuJoCo actuators with no OpenSim muscle are left as they are (:attr:`OsimImport.untouched`).
 """
 
 from __future__ import annotations
@@ -73,7 +77,8 @@ OSIM_DEFAULTS = {
                                  "fiber_damping": 0.0, "activation_dynamics_smoothing": 0.1},
     "Thelen2003Muscle": {**_COMMON, "activation_time_constant": 0.015, "deactivation_time_constant": 0.05,
                          "FmaxTendonStrain": 0.04, "FmaxMuscleStrain": 0.6, "KshapeActive": 0.45,
-                         "KshapePassive": 5.0, "Af": 0.25, "Flen": 1.4, "minimum_activation": 0.01},
+                         "KshapePassive": 5.0, "Af": 0.25, "Flen": 1.4, "fv_linear_extrap_threshold": 0.95,
+                         "minimum_activation": 0.01},
     "Millard2012EquilibriumMuscle": {**_COMMON, "activation_time_constant": 0.01, "deactivation_time_constant": 0.04,
                                      "TendonForceLengthCurve/strain_at_one_norm_force": 0.049,
                                      "FiberForceLengthCurve/strain_at_one_norm_force": 0.7,
@@ -221,10 +226,9 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
 def _notes(m: OsimMuscle) -> list[str]:
     """What of ``m`` hill_mj does not model, one phrase each."""
     p, notes = m.properties, []
-    if m.osim_class != "DeGrooteFregly2016Muscle":
-        own = "Thelen's" if m.osim_class == "Thelen2003Muscle" else "Millard's"
-        notes.append(f"curves are De Groote's (degroote2016), not {own}: only vmax and the tendon and passive "
-                     f"strains at F0 carry over")
+    if m.osim_class == "Millard2012EquilibriumMuscle":
+        notes.append("curves are De Groote's (degroote2016), not Millard's: only vmax and the tendon and passive "
+                     "strains at F0 carry over")
     if m.pennation_rad != 0.0:
         notes.append(f"pennation {m.pennation_rad:.6g} rad ignored: hill_mj has no pennation yet")
     notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
@@ -232,7 +236,10 @@ def _notes(m: OsimMuscle) -> list[str]:
         notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
     if m.osim_class == "Millard2012EquilibriumMuscle" and p["fiber_damping"] != 0.0:
         notes.append(f"Millard's fiber_damping {p['fiber_damping']:.6g} not carried over (damping 0)")
-    if p.get("minimum_activation", 0.0) > 0.0 and not p["ignore_activation_dynamics"]:
+    if m.osim_class == "Thelen2003Muscle" and not p["ignore_activation_dynamics"]:
+        notes.append(f"minimum_activation {p['minimum_activation']:.6g} acts in the curves (as OpenSim's); hill_mj's "
+                     f"activation state itself decays towards the excitation, also below it")
+    elif p.get("minimum_activation", 0.0) > 0.0 and not p["ignore_activation_dynamics"]:
         notes.append(f"minimum_activation {p['minimum_activation']:.6g} not modelled (hill_mj's activation goes to 0)")
     if m.osim_class == "DeGrooteFregly2016Muscle" and not p["ignore_activation_dynamics"]:
         notes.append(f"activation_dynamics_smoothing {p['activation_dynamics_smoothing']:.6g} not modelled: the "
@@ -256,9 +263,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
     """Put every muscle of the OpenSim model ``osim_path`` on the MuJoCo ``spec`` (in place) as a Hill muscle.
 
     Each OpenSim muscle (:func:`read_osim`) goes on the tendon of its name, else of ``name +
-    "_tendon"``, as a ``degroote2016`` muscle (:func:`hill_mj.attach_muscle`) named as in OpenSim,
-    with its F0, optimal fibre length, tendon slack length, vmax, time constants and curve strains
-    (see the module docstring). One actuator on that tendon is replaced (renamed to the OpenSim
+    "_tendon"``, as a Hill muscle (:func:`hill_mj.attach_muscle`) named as in OpenSim, with its F0,
+    optimal fibre length, tendon slack length, vmax, time constants and curve parameters: a Thelen2003Muscle
+    a ``thelen2003`` one, the others ``degroote2016`` ones (see the module docstring). One actuator on that tendon is replaced (renamed to the OpenSim
     name; keyframes keep its ctrl, their act is rebuilt in equilibrium as :func:`hill_mj.convert_muscles`
     does); with none, the muscle is added (keyframe ctrl 0).
 
@@ -272,13 +279,13 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
             muscles were put on (it names its muscle).
         initial_activation: as :func:`hill_mj.attach_muscle`'s (None: each muscle starts at rest).
         fiber: the fibre preset of the heat rate and a/P0 (:func:`hill_mj.attach_muscle`; the curves
-            and vmax are De Groote's and the file's).
+            and vmax are the file's; a Thelen muscle's a/P0 is its Af).
 
     The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
     """
     from hill_mj.attach import attach_muscle
     from hill_mj.convert import _rebuild_keyframes
-    from hill_mj.curves import DeGrooteCurves
+    from hill_mj.curves import DeGrooteCurves, ThelenCurves
     from hill_mj.model import EXCITATION
     from hill_mj.params import Activation
 
@@ -324,19 +331,25 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
     for m, tendon, old in plan:
         p = m.properties
         try:
-            curves = DeGrooteCurves(
-                max_contraction_velocity=m.vmax_Lopt_s, tendon_strain_at_one_norm_force=m.tendon_strain,
-                passive_fiber_strain_at_one_norm_force=m.passive_strain,
-                active_force_width_scale=p.get("active_force_width_scale", 1.0),
-                fiber_damping=p["fiber_damping"] if m.osim_class == "DeGrooteFregly2016Muscle" else 0.0)
+            if m.osim_class == "Thelen2003Muscle":
+                family = {"curves": "thelen2003", "thelen_curves": ThelenCurves(
+                    max_contraction_velocity=m.vmax_Lopt_s, FmaxMuscleStrain=p["FmaxMuscleStrain"],
+                    KshapeActive=p["KshapeActive"], KshapePassive=p["KshapePassive"], Af=p["Af"], Flen=p["Flen"],
+                    fv_linear_extrap_threshold=p["fv_linear_extrap_threshold"],
+                    minimum_activation=p["minimum_activation"], FmaxTendonStrain=p["FmaxTendonStrain"])}
+            else:
+                family = {"curves": "degroote2016", "degroote_curves": DeGrooteCurves(
+                    max_contraction_velocity=m.vmax_Lopt_s, tendon_strain_at_one_norm_force=m.tendon_strain,
+                    passive_fiber_strain_at_one_norm_force=m.passive_strain,
+                    active_force_width_scale=p.get("active_force_width_scale", 1.0),
+                    fiber_damping=p["fiber_damping"] if m.osim_class == "DeGrooteFregly2016Muscle" else 0.0)}
             activation = (EXCITATION if p["ignore_activation_dynamics"] else
                           Activation(p["activation_time_constant"], p["deactivation_time_constant"]))
             if old is not None and old != m.name:
                 spec.actuator(old).name = m.name
             attached = attach_muscle(
                 spec, name=m.name, tendon=tendon, max_force_N=m.max_force_N, optimal_length_m=m.optimal_length_m,
-                tendon_slack_length_m=m.tendon_slack_length_m, curves="degroote2016", degroote_curves=curves,
-                activation=activation, fiber=fiber, tendon_length_m=lengths[tendon], replace=old is not None,
+                tendon_slack_length_m=m.tendon_slack_length_m, **family, activation=activation, fiber=fiber, tendon_length_m=lengths[tendon], replace=old is not None,
                 initial_activation=initial_activation)
         except (ParameterError, ModelError) as exc:
             if old is not None and old != m.name:

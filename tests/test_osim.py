@@ -114,11 +114,13 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
     found, _ = read_osim(hand)
     for m in found:
         mu = table[m.name]
-        assert mu.curves == "degroote2016"
+        assert mu.curves == ("thelen2003" if m.osim_class == "Thelen2003Muscle" else "degroote2016")
+        c = mu.thelen_curves or mu.degroote_curves
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
-               mu.degroote_curves.max_contraction_velocity, mu.degroote_curves.tendon_strain_at_one_norm_force,
-               mu.degroote_curves.passive_fiber_strain_at_one_norm_force, mu.activation.tau_act_s,
-               mu.activation.tau_deact_s)
+               c.max_contraction_velocity, *((c.FmaxTendonStrain, c.FmaxMuscleStrain) if mu.thelen_curves else
+                                             (c.tendon_strain_at_one_norm_force,
+                                              c.passive_fiber_strain_at_one_norm_force)),
+               mu.activation.tau_act_s, mu.activation.tau_deact_s)
         want = (m.max_force_N, m.optimal_length_m, m.tendon_slack_length_m, m.vmax_Lopt_s, m.tendon_strain,
                 m.passive_strain, m.properties["activation_time_constant"], m.properties["deactivation_time_constant"])
         np.testing.assert_allclose(got, want, rtol=1e-12, err_msg=m.name)
@@ -127,7 +129,8 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
         assert alpha_N_m == pytest.approx(m.max_force_N / (m.tendon_strain * m.tendon_slack_length_m), rel=1e-12)
     notes = {m.name: " | ".join(m.notes) for m in result.mapped}
     assert "pennation 0.1 rad ignored: hill_mj has no pennation yet" in notes["th"]
-    assert "not Thelen's" in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
+    assert "De Groote's" not in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
+    assert "minimum_activation 0.01 acts in the curves" in notes["th"]
     assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
 
 
@@ -268,8 +271,10 @@ def _three(osim):
     th = osim.Thelen2003Muscle("th", 600.0, 0.09, 0.2, 0.1)
     for setter, value in [("max_contraction_velocity", 9.0), ("activation_time_constant", 0.012),
                           ("deactivation_time_constant", 0.045), ("FmaxTendonStrain", 0.035),
-                          ("FmaxMuscleStrain", 0.55)]:
+                          ("FmaxMuscleStrain", 0.55), ("KshapeActive", 0.5), ("KshapePassive", 4.5), ("Af", 0.3),
+                          ("Flen", 1.6), ("fv_linear_extrap_threshold", 0.9), ("minimum_activation", 0.02)]:
         getattr(th, f"set_{setter}")(value)
+    th.setMinControl(0.02)  # OpenSim: min_control at least minimum_activation
     mi = osim.Millard2012EquilibriumMuscle("mi", 1200.0, 0.11, 0.18, 0.0)
     for setter, value in [("max_contraction_velocity", 11.0), ("activation_time_constant", 0.011),
                           ("deactivation_time_constant", 0.042)]:
@@ -307,10 +312,11 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
     strains = {"dg": (0.04, 0.5), "th": (0.035, 0.55), "mi": (0.045, 0.65)}
     for m, _ in muscles:
         mu = table[m.getName()]
+        c = mu.thelen_curves or mu.degroote_curves
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
-               mu.degroote_curves.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
-               mu.degroote_curves.tendon_strain_at_one_norm_force,
-               mu.degroote_curves.passive_fiber_strain_at_one_norm_force)
+               c.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
+               *((c.FmaxTendonStrain, c.FmaxMuscleStrain) if mu.thelen_curves else
+                 (c.tendon_strain_at_one_norm_force, c.passive_fiber_strain_at_one_norm_force)))
         want = (m.getMaxIsometricForce(), m.getOptimalFiberLength(), m.getTendonSlackLength(),
                 m.getMaxContractionVelocity(), m.get_activation_time_constant(), m.get_deactivation_time_constant(),
                 *strains[m.getName()])
@@ -318,6 +324,11 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
     dg = table["dg"].degroote_curves
     assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
     assert table["mi"].degroote_curves.fiber_damping == 0.0  # Millard's 0.1 is not De Groote's damping: reported
+    th, osim_th = table["th"].thelen_curves, muscles[1][0]
+    assert (th.KshapeActive, th.KshapePassive, th.Af, th.Flen, th.fv_linear_extrap_threshold, th.minimum_activation) == (
+        osim_th.get_KshapeActive(), osim_th.get_KshapePassive(), osim_th.get_Af(), osim_th.get_Flen(),
+        osim_th.get_fv_linear_extrap_threshold(), osim_th.get_minimum_activation())
+    assert table["th"].params.a_mN_mm2 / table["th"].params.P0_mN_mm2 == pytest.approx(th.Af, rel=1e-12)
     notes = {m.name: m.notes for m in result.mapped}
     assert any(n.startswith("pennation 0.1 rad ignored") for n in notes["th"])
 
@@ -365,21 +376,20 @@ def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp
     assert np.all(np.abs(fibres) < 0.02), fibres
 
 
-#: How far a Thelen and a Millard muscle, given De Groote's curves, are from OpenSim's own isometric
-#: equilibrium force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0),
-#: F0: measured -8.0 to +2.2 % (Thelen: its Gaussian force-length curve is narrower than De
-#: Groote's) and -2.7 to +2.0 % (Millard). The README states these; this keeps them true.
-CURVE_FAMILY_GAP = {"th": 0.085, "mi": 0.03}
+#: How far a Millard muscle, given De Groote's curves, is from OpenSim's own isometric equilibrium
+#: force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0), F0: measured
+#: -2.7 to +2.0 %. The README states it; this keeps it true. (Thelen muscles have their own family:
+#: tests/test_thelen_opensim.py.)
+CURVE_FAMILY_GAP = {"mi": 0.03}
 
 
 @pytest.mark.opensim
-@pytest.mark.parametrize("index, name", [(1, "th"), (2, "mi")])
-def test_thelen_and_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
+@pytest.mark.parametrize("index, name", [(2, "mi")])
+def test_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
     osim = _opensim(pytest.importorskip("opensim"))
     muscle, _ = _three(osim)[index]
     muscle.set_pennation_angle_at_optimal(0.0)  # not modelled: leave it out of the comparison
-    if name == "mi":
-        muscle.set_fiber_damping(0.0)
+    muscle.set_fiber_damping(0.0)
     F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
     gaps = []
     for activation in (1.0, 0.5):
