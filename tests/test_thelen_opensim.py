@@ -1,0 +1,233 @@
+"""The thelen2003 family against OpenSim 4.6's own Thelen2003Muscle (marked `opensim`; skipped without it).
+
+One Thelen2003Muscle (F0 600 N, L_opt 0.09 m, tendon slack 0.2 m, pennation 0 as hill_mj has none,
+and every curve parameter off its default: vmax 9 L_opt/s, FmaxTendonStrain 0.035,
+FmaxMuscleStrain 0.55, KshapeActive 0.5, KshapePassive 4.5, Af 0.3, Flen 1.6,
+fv_linear_extrap_threshold 0.9; minimum_activation 0.01) is built with the opensim API on a slider
+and saved as .osim; hill_mj reads it with ``from_osim``.
+
+* Curves: at fibre lengths 0.5-1.6 L_opt, tendon strains 0.005-0.05 and activations 1, 0.5, 0.2 and
+  0.005 (below the minimum), OpenSim's active and passive force-length multipliers, tendon force,
+  normalised fibre velocity (from its inverted force-velocity curve at that force state) and
+  force-velocity multiplier equal hill_mj.curves' to 1e-12 (measured: 3e-16, 3e-15, 1e-14, 4e-15 and
+  2e-13).
+* Equilibrium (``equilibrateMuscles`` against ``hill_mj.equilibrate``) at fibres near 0.8-1.2 L_opt
+  (MTU 1.03 slack + f L_opt) and activations 1, 0.5, 0.2: tendon force within 2 % F0 (measured
+  -0.02 to +1.07 % F0; +0.19 % at most at full activation), fibre length within 0.03 L_opt (measured
+  0.0025 L_opt at full activation, 0.016 at 0.5, 0.024 at 0.2).
+* Forward (OpenSim's Manager, RungeKuttaMerson at accuracy 1e-8; hill_mj backward Euler at 1 ms,
+  the MTU length prescribed, both started in equilibrium at the excitation, held constant, so
+  the activation dynamics stay still on both sides: OpenSim's activation varied by 0 over each run):
+  isometric at 0.8, 1.0 and 1.2 L_opt and a shortening ramp at 0.5 L_opt/s from 1.1 L_opt, 0.2 s, at
+  excitations 1, 0.5 and 0 (OpenSim's and hill_mj's minimum activation 0.01): tendon force within
+  1.5 % F0 (measured at most 0.69 % F0 at 1 ms, 0.14 % at 0.1 ms in the ramp; 1.38 % in the relaxed
+  1.2 L_opt case, the passive force on the tendon's toe), fibre length within 0.025 L_opt (measured
+  0.021 at most, the ramp at 0.5).
+
+What limits the agreement is the tendon: hill_mj's is linear, through OpenSim's (FmaxTendonStrain,
+F0); Thelen's has an exponential toe up to 0.609 FmaxTendonStrain (hill_mj.curves.thelen_tendon_force)
+and is stiffer beyond it. At F0 both stretch alike; below it the toe stretches more (at 0.5 F0 a
+strain of 0.0253 against the line's 0.0175: 1.6 mm, the 0.016 L_opt longer fibre of hill_mj at
+activation 0.5), so hill_mj's fibre is longer, and where FL or the passive curve slopes the force
+differs by that slope times the length (at 1.2 L_opt and activation 0.2: 1.07 % F0). With the
+curves equal to 1e-12 above, no other difference remains at a static pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+import hill_mj
+from hill_mj.curves import (ThelenCurves, thelen_force_length, thelen_force_velocity, thelen_passive,
+                            thelen_tendon_force, thelen_velocity)
+from hill_mj.osim import from_osim
+from test_osim import _slider_model, mjcf
+
+pytestmark = pytest.mark.opensim
+
+F0_N, L_OPT_M, SLACK_M = 600.0, 0.09, 0.2
+#: The muscle's curve parameters, all off OpenSim's defaults (but minimum_activation, 0.01).
+SETTINGS = {"max_contraction_velocity": 9.0, "FmaxTendonStrain": 0.035, "FmaxMuscleStrain": 0.55,
+            "KshapeActive": 0.5, "KshapePassive": 4.5, "Af": 0.3, "Flen": 1.6, "fv_linear_extrap_threshold": 0.9}
+CURVES = ThelenCurves(**SETTINGS)
+
+
+@pytest.fixture(scope="module")
+def osim():
+    osim = pytest.importorskip("opensim")
+    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
+    osim.Logger.setLevelString("warn")
+    return osim
+
+
+def thelen(osim, name: str = "th"):
+    muscle = osim.Thelen2003Muscle(name, F0_N, L_OPT_M, SLACK_M, 0.0)
+    for prop, value in SETTINGS.items():
+        getattr(muscle, f"set_{prop}")(value)
+    return muscle
+
+
+def test_thelens_curves_are_opensims_to_rounding(osim):
+    model = _slider_model(osim, [(thelen(osim), 0.3)])
+    state = model.initSystem()
+    m = osim.Thelen2003Muscle.safeDownCast(model.getMuscles().get(0))
+    worst = dict.fromkeys(("FL", "FP", "tendon", "V", "FV"), 0.0)
+    states = 0
+    for a in (1.0, 0.5, 0.2, 0.005):  # 0.005: below the minimum activation, which both clamp to 0.01
+        for l in np.linspace(0.5, 1.6, 12):
+            for strain in (0.005, 0.02, 0.035, 0.05):  # the tendon's toe, its line, beyond F0
+                model.getCoordinateSet().get(0).setValue(state, SLACK_M * (1.0 + strain) + l * L_OPT_M)
+                m.setActivation(state, a)
+                m.setFiberLength(state, l * L_OPT_M)
+                model.realizeDynamics(state)
+                fl, fp = m.getActiveForceLengthMultiplier(state), m.getPassiveForceMultiplier(state)
+                ft = m.getTendonForce(state) / F0_N
+                V = m.getNormalizedFiberVelocity(state)  # OpenSim's fibre velocity at this force state
+                worst["FL"] = max(worst["FL"], abs(fl - float(thelen_force_length(l, CURVES.KshapeActive))))
+                worst["FP"] = max(worst["FP"], abs(fp - float(thelen_passive(l, CURVES.KshapePassive,
+                                                                             CURVES.FmaxMuscleStrain))))
+                worst["tendon"] = max(worst["tendon"], abs(ft - float(thelen_tendon_force(1.0 + strain,
+                                                                                          CURVES.FmaxTendonStrain))))
+                worst["V"] = max(worst["V"], abs(V - thelen_velocity(ft - fp, a, fl, CURVES)) / max(1.0, abs(V)))
+                worst["FV"] = max(worst["FV"], abs(m.getForceVelocityMultiplier(state)
+                                                   - float(thelen_force_velocity(V, a, CURVES))))
+                states += 1
+    assert states == 192
+    assert max(worst.values()) < 1e-12, worst
+
+
+#: MTU lengths of the static and isometric comparisons: fibres near 0.8-1.2 L_opt.
+FIBRES = (0.8, 0.9, 1.0, 1.1, 1.2)
+
+
+def _hill_muscle(path, length_m: float):
+    spec = mujoco.MjSpec.from_string(mjcf({"th": length_m}))
+    result = from_osim(path, spec)
+    assert [m.name for m in result.mapped] == ["th"] and result.mapped[0].attached is not None
+    mj = spec.compile()
+    mu = hill_mj.muscle(mj, "th")
+    assert mu.curves == "thelen2003"
+    got, want = dataclasses.asdict(mu.thelen_curves), dataclasses.asdict(ThelenCurves(**SETTINGS))
+    assert got == pytest.approx(want, rel=1e-12)  # (vmax and the tendon strain come back from b P0 / a and alpha)
+    return mj, mu
+
+
+@pytest.mark.parametrize("activation", [1.0, 0.5, 0.2])
+def test_the_equilibrium_tendon_force_is_opensims_within_2_percent_of_F0(osim, tmp_path, activation):
+    forces, fibres = [], []
+    for fibre in FIBRES:
+        L = 1.03 * SLACK_M + fibre * L_OPT_M
+        path = tmp_path / "th.osim"
+        model = _slider_model(osim, [(thelen(osim), L)])
+        model.printToXML(str(path))
+        state = model.initSystem()
+        m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
+        m.setActivation(state, activation)
+        model.equilibrateMuscles(state)
+        model.realizeDynamics(state)
+        mj, mu = _hill_muscle(path, L)
+        d = mujoco.MjData(mj)
+        d.ctrl[:] = activation
+        hill_mj.equilibrate(mj, d, activation=activation)
+        mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
+        forces.append((mu.force_N(d) - m.getTendonForce(state)) / F0_N)
+        fibres.append(mu.ce_length_m(d) / L_OPT_M - m.getNormalizedFiberLength(state))
+    assert np.max(np.abs(forces)) < 0.02, forces
+    assert np.max(np.abs(fibres)) < 0.03, fibres
+    if activation == 1.0:  # near F0 the two tendons stretch alike: closer still
+        assert np.max(np.abs(forces)) < 0.003 and np.max(np.abs(fibres)) < 0.004, (forces, fibres)
+
+
+FORWARD_MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
+  <worldbody><body name="b"><joint name="q" type="slide" axis="1 0 0" ref="{ref}" armature="1e9"/>
+  <geom size="0.01" mass="0.001"/></body></worldbody>
+  <tendon><fixed name="m"><joint joint="q" coef="1"/></fixed></tendon></mujoco>"""
+RECORD_S, DURATION_S = 0.002, 0.2
+
+
+def _forward(osim, path, L0: float, v: float, u: float, dt: float):
+    """OpenSim's and hill_mj's runs of the MTU at L0 + v t (m) at constant excitation u, both from
+    equilibrium: (OpenSim's tendon forces N, fibre lengths m, activations; hill_mj's forces, fibre
+    lengths) on the RECORD_S grid."""
+    model = osim.Model()
+    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+    model.addBody(body)
+    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    coordinate = joint.updCoordinate()
+    coordinate.set_default_value(L0)
+    coordinate.setPrescribedFunction(osim.LinearFunction(v, L0) if v else osim.Constant(L0))
+    coordinate.set_prescribed(True)
+    model.addJoint(joint)
+    muscle = thelen(osim, "m")
+    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
+    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+    model.addForce(muscle)
+    controller = osim.PrescribedController()
+    controller.setName("u")
+    controller.addActuator(muscle)
+    controller.prescribeControlForActuator("m", osim.Constant(u))
+    model.addController(controller)
+    model.finalizeConnections()
+    model.printToXML(str(path))
+    state = model.initSystem()
+    m = osim.Thelen2003Muscle.safeDownCast(model.getMuscles().get(0))
+    m.setActivation(state, max(u, 0.01))  # OpenSim's excitation and activation never go below 0.01
+    model.equilibrateMuscles(state)
+    manager = osim.Manager(model)
+    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
+    manager.setIntegratorAccuracy(1e-8)
+    manager.initialize(state)
+    times = np.arange(0.0, DURATION_S + 1e-9, RECORD_S)
+    theirs = []
+    for t in times:
+        if t > 0.0:
+            state = manager.integrate(float(t))
+        model.realizeDynamics(state)
+        theirs.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state)))
+
+    spec = mujoco.MjSpec.from_string(FORWARD_MJCF.format(dt=dt, ref=L0))
+    from_osim(path, spec)
+    mj = spec.compile()
+    d = mujoco.MjData(mj)
+    mu = hill_mj.muscle(mj, "m")
+
+    def clamp(t):
+        d.qpos[0], d.qvel[0] = L0 + v * t, v
+        d.ctrl[mu.actuator] = u
+
+    clamp(0.0)
+    hill_mj.equilibrate(mj, d, activation=u, moving=True)
+    every, n = round(RECORD_S / dt), round(DURATION_S / dt)
+    ours = []
+    with hill_mj.installed():
+        for k in range(n + 1):
+            if k % every == 0:  # the step's end: act after mj_step with the MTU where L(t) puts it
+                mujoco.mj_fwdPosition(mj, d)
+                stretch_m = mu.se_length(d) * mu.length_scale_m - SLACK_M
+                ours.append((F0_N * max(stretch_m, 0.0) / (CURVES.FmaxTendonStrain * SLACK_M), mu.ce_length_m(d)))
+            if k == n:
+                break
+            clamp(k * dt)
+            mujoco.mj_step(mj, d)
+            d.qpos[0] = L0 + v * (k + 1) * dt
+    theirs, ours = np.array(theirs), np.array(ours)
+    return theirs[:, 0], theirs[:, 1], theirs[:, 2], ours[:, 0], ours[:, 1]
+
+
+@pytest.mark.parametrize("u", [1.0, 0.5, 0.0])
+@pytest.mark.parametrize("case", ["iso-0.8", "iso-1.0", "iso-1.2", "shorten"])
+def test_a_forward_simulation_follows_opensims(osim, tmp_path, case, u):
+    if case == "shorten":  # 0.5 L_opt/s from 1.1 L_opt: 0.1 L_opt shorter after 0.2 s
+        L0, v = 1.03 * SLACK_M + 1.1 * L_OPT_M, -0.5 * L_OPT_M
+    else:
+        L0, v = 1.03 * SLACK_M + float(case.split("-")[1]) * L_OPT_M, 0.0
+    f_os, l_os, a_os, f_mj, l_mj = _forward(osim, tmp_path / "m.osim", L0, v, u, 1e-3)
+    assert np.ptp(a_os) < 1e-9 and a_os[0] == pytest.approx(max(u, 0.01))  # the activation held still
+    assert np.max(np.abs(f_mj - f_os)) / F0_N < 0.015
+    assert np.max(np.abs(l_mj - l_os)) / L_OPT_M < 0.025
+    if case == "shorten":  # the fibre did move, and the force fell with its speed on both sides
+        assert l_os[0] - l_os[-1] > 0.05 * L_OPT_M and l_mj[0] - l_mj[-1] > 0.05 * L_OPT_M
