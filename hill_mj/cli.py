@@ -247,10 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("from-osim", help="put an OpenSim model's muscles on a MuJoCo model of the same body",
                        description="Read the Millard2012Equilibrium, Thelen2003 and DeGrooteFregly2016 muscles of an "
-                                   "OpenSim model (.osim) and put each, with its parameters, as a degroote2016 Hill "
-                                   "muscle on the MuJoCo tendon of its name (or NAME_tendon), replacing the actuator "
-                                   "there; print one line per muscle with what did not carry over (pennation, "
-                                   "Thelen's or Millard's own curves), and write a self-describing MJCF.")
+                                   "OpenSim model (.osim) and put each, with its parameters, as a Hill muscle "
+                                   "(thelen2003 for a Thelen2003 muscle, degroote2016 for the others) on the MuJoCo "
+                                   "tendon of its name (or NAME_tendon), replacing the actuator there; print one line "
+                                   "per muscle with what did not carry over (pennation, Millard's own curves), and "
+                                   "write a self-describing MJCF.")
     p.add_argument("osim", metavar="MODEL.osim")
     p.add_argument("source", metavar="MUJOCO.xml")
     p.add_argument("target", metavar="OUT.xml", help="the model with the Hill muscles (MJCF, .xml); not an input")

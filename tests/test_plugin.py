@@ -219,6 +219,30 @@ def test_a_degroote_force_beyond_what_the_fibres_can_carry():
     assert f"its force {-d.actuator_force[0]:g} N is beyond the {bound:g} N its fibres can carry" in message
 
 
+def test_a_thelen_force_beyond_what_the_fibres_can_carry():
+    # Thelen's lengthening curve goes on as a line beyond t Flen, so the bound is the force at the speed
+    # limit at full activation (the largest at any activation: it scales with a / (0.25 + 0.75 a)):
+    # F0 (FV(1000) + FP(l)), FV the forward curve, FP = 0 for a fibre shorter than Lopt. The SE stretched
+    # by 1e4 L0 cannot relax within a step; by 0.5 L0 (5 F0) the fibre yields within the bound, unreported.
+    from hill_mj.curves import THELEN_SPEED_LIMIT, ThelenCurves, thelen_force_velocity
+
+    p = hill_mj.HillParams.edl()
+    lopt = 1.0 - p.Lse0_L0
+    curves = ThelenCurves(max_contraction_velocity=p.Vmax_L0_s / lopt, Af=p.a_mN_mm2 / p.P0_mN_mm2, Flen=1.6)
+    m = rig(1, curves="thelen2003", implicit=True, thelen_curves=curves).compile()
+    d = mujoco.MjData(m)
+    d.act[-1] = 0.5
+    with hill_mj.installed():
+        assert caught_steps(m, d, 1) == []
+    mujoco.mj_resetData(m, d)
+    d.act[-1] = 1e4
+    with hill_mj.installed():
+        (message,) = caught_steps(m, d, 1)
+    assert d.act[-1] > 0.9e4  # the fibre still far shorter than Lopt: no passive force
+    bound = p.P0_mN_mm2 * (float(thelen_force_velocity(THELEN_SPEED_LIMIT, 1.0, curves)) * 1.05 + 0.01)
+    assert f"its force {-d.actuator_force[0]:g} N is beyond the {bound:g} N its fibres can carry" in message
+
+
 def test_every_public_name_loads_first_in_a_fresh_interpreter():
     # hill_mj's import hook registers the plugin while MuJoCo is being imported; a name whose module
     # imports MuJoCo (hill_mj.ModelError, first thing in a session) once hit a circular import there.
