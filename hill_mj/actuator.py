@@ -280,7 +280,7 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     at s changes the force balance by at most FROZEN_FORCE_TOL F0 (slow or relaxed fibres: most
     muscle-steps); else secant steps on h(x) = G(x) - x, stopping where G's contraction bounds the
     SE stress error to FROZEN_FORCE_TOL / 10 P0 or the secant root is within X_TOL_L0 of the root;
-    the bracketed search below where G does not contract. For Hill's curves (and where the tries
+    the bracketed search below where G does not contract. For Hill's, De Groote's and Thelen's curves (and where the tries
     do not settle it) the root is bracketed: where v falls with x (a stiffer SE pull slows the shortening), r rises, and the root
     lies between s (r = -dt v(s)) and the explicit Euler prediction s + dt v(s); otherwise between
     s -/+ dt v_cap, where v is bounded. The Illinois variant of regula falsi keeps the root

@@ -447,14 +447,14 @@ def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
         save(spec, staged(target), source_dir=None if target.resolve().parent == source_dir else source_dir)
     if args.quiet:
         return
-    out.write(f"put {len(result.mapped)} OpenSim muscle(s) on the model as degroote2016 Hill muscles, skipped "
+    out.write(f"put {len(result.mapped)} OpenSim muscle(s) on the model as Hill muscles, skipped "
               f"{len(result.skipped)}:\n")
     for m in result.mapped:
         o, how = m.osim, f"replaced {m.replaced!r}" if m.replaced else "added"
         taus = ("no activation dynamics" if o.properties["ignore_activation_dynamics"] else
                 f"tau {o.properties['activation_time_constant'] * 1e3:.4g}/"
                 f"{o.properties['deactivation_time_constant'] * 1e3:.4g} ms")
-        out.write(f"  {m.name:<16} {m.osim_class} -> tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
+        out.write(f"  {m.name:<16} {m.osim_class} -> {m.curves} on tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
                   f"{o.optimal_length_m:.6g} m, slack {o.tendon_slack_length_m:.6g} m, vmax {o.vmax_Lopt_s:.4g} "
                   f"L_opt/s, {taus}; {'; '.join(m.notes)}\n")
     for name, why in result.skipped.items():

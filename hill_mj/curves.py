@@ -86,6 +86,15 @@ vmax, Thelen's eq. 6) and V the normalised lengthening velocity (units of
     through (e_T, F0)) is :func:`thelen_tendon_force`, for comparison: hill_mj's SE is linear
     through (FmaxTendonStrain, F0).
 
+    Backward Euler: with FL and FP held over the step and the linear SE (P = P_s - k P0 V over a step,
+    k = alpha dt vmax / P0), each branch's V(Fm) = V(f_s - k V) is a quadratic in V (the line
+    branches linear), but FL and FP change with the fibre length over the step; as for
+    ``degroote2016``, the engines solve the step's own equation x - s - dt v(x) = 0 instead, by the
+    bracketed Illinois search of :func:`hill_mj.actuator.solve_backward_euler` (v falls with x:
+    the SE pulls harder and the passive element less as the fibre shortens), measured 5.1
+    evaluations of the law per step on the engine-agreement run of tests/test_fast.py (De Groote's:
+    5.3).
+
 Every family keeps a parallel elastic (passive) element: MuJoCo's FP with its ``fpmax`` and
 ``lmax`` (``fpmax = 0`` switches it off, the default for the ``hill`` family's slider rig).
 
@@ -262,7 +271,7 @@ def mujoco_velocity(f: float, q: float, fvmax: float, beta: float = MUJOCO_FIBER
 
 
 def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: float, alpha: float,
-                        curves: "MuJoCoCurves | DeGrooteCurves | ThelenCurves") -> float:
+                        curves: "MuJoCoCurves | DeGrooteCurves") -> float:
     """The stress P a relaxed fibre's passive element pulls against its SE at rest, in P0's units:
     the root of P = P0 fpmax FP(x), x = (Lce - P / alpha) / Lopt + length_offset, where Lce
     (``fibre_length_L0``) is the fibre length with the SE carrying nothing and alpha the SE's
@@ -271,9 +280,6 @@ def passive_rest_stress(fibre_length_L0: float, optimal_length_L0: float, P0: fl
     (for MuJoCo's curves; De Groote's passive curve pulls from 0.2 Lopt on)."""
 
     def excess(P: float) -> float:
-        if isinstance(curves, ThelenCurves):
-            x = (fibre_length_L0 - P / alpha) / optimal_length_L0
-            return P - P0 * float(thelen_passive(x, curves.KshapePassive, curves.FmaxMuscleStrain))
         if isinstance(curves, DeGrooteCurves):  # FP < 0 below 0.2 Lopt: no pull there
             x = (fibre_length_L0 - P / alpha) / optimal_length_L0
             return P - P0 * float(degroote_passive(x, curves.passive_fiber_strain_at_one_norm_force))

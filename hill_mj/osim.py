@@ -148,6 +148,7 @@ class MappedMuscle:
     attached: object  # hill_mj.AttachedMuscle
     notes: tuple[str, ...]
     osim: OsimMuscle | None = None  # what was read
+    curves: str = "degroote2016"  # the hill_mj curve family it got (hill_mj.curves)
 
 
 @dataclasses.dataclass
@@ -359,7 +360,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                                  f"(skip_unmatched=True / --skip-unmatched skips it)") from None
             skipped[m.name] = str(exc)
             continue
-        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached, tuple(_notes(m)), m))
+        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached, tuple(_notes(m)), m, family["curves"]))
     done = {mm.replaced for mm in mapped}
     untouched = [a for a in actuators if a not in done]
     if old_keys:

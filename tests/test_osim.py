@@ -106,8 +106,8 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
         from_osim(hand, spec)
     result = from_osim(hand, spec, skip_unmatched=True)
     assert list(result.skipped) == ["rt"] and result.untouched == ["m"]
-    assert [(m.name, m.tendon, m.replaced) for m in result.mapped] == [
-        ("dg", "dg", None), ("th", "th_tendon", None), ("mi", "mi", "mi_native")]
+    assert [(m.name, m.tendon, m.replaced, m.curves) for m in result.mapped] == [
+        ("dg", "dg", None, "degroote2016"), ("th", "th_tendon", None, "thelen2003"), ("mi", "mi", "mi_native", "degroote2016")]
     model = spec.compile()
     assert [model.actuator(i).name for i in range(model.nu)] == ["mi", "m", "dg", "th"]  # replaced in place
     table = {mu.name: mu for mu in hill_mj.muscles(model)}
@@ -223,6 +223,8 @@ def test_cli_from_osim(tmp_path, hand):
     assert "pennation 0.1 rad ignored" in out and "skipped" in out
     dg = next(line for line in lines if line.lstrip().startswith("dg "))
     assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
+    th = next(line for line in lines if line.lstrip().startswith("th "))
+    assert "Thelen2003Muscle -> thelen2003 on tendon 'th'" in th and "-> degroote2016 on tendon 'dg'" in dg
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
     assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
