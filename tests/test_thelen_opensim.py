@@ -15,6 +15,11 @@ and saved as .osim; hill_mj reads it with ``from_osim``.
   (MTU 1.03 slack + f L_opt) and activations 1, 0.5, 0.2: tendon force within 2 % F0 (measured
   -0.02 to +1.07 % F0; +0.19 % at most at full activation), fibre length within 0.03 L_opt (measured
   0.0025 L_opt at full activation, 0.016 at 0.5, 0.024 at 0.2).
+* A one-joint arm (a PinJoint elbow, a flexor and an extensor Thelen2003Muscle at OpenSim's default
+  curves, straight paths between the same points as a MuJoCo hinge arm's spatial tendons): at elbow
+  angles -0.6 to 0.6 rad (fibres 0.72-1.27 L_opt) and activations 1, 0.5, 0.2, every muscle's
+  equilibrium tendon force within 2 % F0 of OpenSim's (measured 0.70 % F0 at most), its MTU length
+  equal to 1e-12 m.
 * Forward (OpenSim's Manager, RungeKuttaMerson at accuracy 1e-8; hill_mj backward Euler at 1 ms,
   the MTU length prescribed, both started in equilibrium at the excitation, held constant, so
   the activation dynamics stay still on both sides: OpenSim's activation varied by 0 over each run):
@@ -140,6 +145,65 @@ def test_the_equilibrium_tendon_force_is_opensims_within_2_percent_of_F0(osim, t
     assert np.max(np.abs(fibres)) < 0.03, fibres
     if activation == 1.0:  # near F0 the two tendons stretch alike: closer still
         assert np.max(np.abs(forces)) < 0.003 and np.max(np.abs(fibres)) < 0.004, (forces, fibres)
+
+
+#: The arm: the muscles' path points (m; origins on the ground, insertions on the forearm, which turns
+#: about z at the origin) and (F0 N, L_opt m, tendon slack m).
+ORIGINS = {"flexor": (0.02, 0.30, 0.0), "extensor": (-0.03, 0.28, 0.0)}
+INSERTIONS = {"flexor": (0.05, 0.02, 0.0), "extensor": (-0.025, 0.0, 0.0)}
+ARM_MUSCLES = {"flexor": (700.0, 0.11, 0.17), "extensor": (500.0, 0.10, 0.17)}
+ARM_MJCF = """<mujoco><option timestep="0.001" gravity="0 0 0"/>
+  <worldbody>{origins}<body name="forearm"><joint name="elbow" type="hinge" axis="0 0 1" armature="1e3"/>
+  <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1"/>{insertions}</body></worldbody>
+  <tendon>{tendons}</tendon></mujoco>"""
+
+
+def _arm_mjcf() -> str:
+    def sites(points, suffix):
+        return "".join(f'<site name="{n}_{suffix}" pos="{" ".join(map(str, p))}"/>' for n, p in points.items())
+
+    tendons = "".join(f'<spatial name="{n}"><site site="{n}_o"/><site site="{n}_i"/></spatial>' for n in ORIGINS)
+    return ARM_MJCF.format(origins=sites(ORIGINS, "o"), insertions=sites(INSERTIONS, "i"), tendons=tendons)
+
+
+def test_every_muscle_of_an_arm_is_within_2_percent_of_F0_of_opensims_at_several_poses(osim, tmp_path):
+    model = osim.Model()
+    body = osim.Body("forearm", 1.0, osim.Vec3(0.15, 0, 0), osim.Inertia(1e-2))
+    model.addBody(body)
+    model.addJoint(osim.PinJoint("elbow", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0),
+                                 osim.Vec3(0)))
+    for name, (F0, lopt, slack) in ARM_MUSCLES.items():
+        muscle = osim.Thelen2003Muscle(name, F0, lopt, slack, 0.0)  # OpenSim's default curves
+        muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(*ORIGINS[name]))
+        muscle.addNewPathPoint("insertion", body, osim.Vec3(*INSERTIONS[name]))
+        model.addForce(muscle)
+    model.finalizeConnections()
+    path = tmp_path / "arm.osim"
+    model.printToXML(str(path))
+    state = model.initSystem()
+    spec = mujoco.MjSpec.from_string(_arm_mjcf())
+    assert [m.curves for m in from_osim(path, spec).mapped] == ["thelen2003", "thelen2003"]
+    mj = spec.compile()
+    d = mujoco.MjData(mj)
+    gaps, fibres = [], []
+    for activation in (1.0, 0.5, 0.2):
+        for angle in (-0.6, -0.3, 0.0, 0.3, 0.6):
+            model.getCoordinateSet().get(0).setValue(state, angle)
+            for i in range(2):
+                osim.Muscle.safeDownCast(model.getMuscles().get(i)).setActivation(state, activation)
+            model.equilibrateMuscles(state)
+            model.realizeDynamics(state)
+            d.qpos[0] = angle
+            d.ctrl[:] = activation
+            hill_mj.equilibrate(mj, d, activation=activation)
+            mujoco.mj_forward(mj, d)
+            for i, name in enumerate(ARM_MUSCLES):
+                m, mu = osim.Muscle.safeDownCast(model.getMuscles().get(i)), hill_mj.muscle(mj, name)
+                assert mu.length_m(d) == pytest.approx(m.getLength(state), abs=1e-12)  # the same geometry
+                gaps.append((mu.force_N(d) - m.getTendonForce(state)) / ARM_MUSCLES[name][0])
+                fibres.append(m.getNormalizedFiberLength(state))
+    assert min(fibres) < 0.75 and max(fibres) > 1.25  # both sides of the plateau, and the passive curve
+    assert np.max(np.abs(gaps)) < 0.02, gaps
 
 
 FORWARD_MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
