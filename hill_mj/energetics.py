@@ -288,7 +288,8 @@ class Umberger2003:
     (1 - Lse0) L0); Vmax, taken as the fast-twitch maximal velocity as OpenSim does, is the Hill
     curve's b P0 / a per optimal CE length; l is Lce / Lopt (for MuJoCo's curves, the fibre length
     they read, with its ``length_offset``); F_iso is the force–length factor of the muscle's CE
-    (Gaussian for the hill family, MuJoCo's FL for the mujoco family, 1 without one); W is the CE's
+    (Gaussian for the hill family, MuJoCo's FL for the mujoco family, De Groote's and Thelen's FL for
+    theirs, 1 without one); W is the CE's
     stress, the SE stress less the passive element's (at least 0, as in OpenSim), times v_ce, per kg
     through the muscle's density; u is the excitation (ctrl) and a the activation (both 1 for a
     muscle without activation dynamics). At full activation (u = a = 1), l <= 1 and W >= 0 the
