@@ -94,6 +94,8 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
         {"activation": "excitation", "curves": "mujoco", "implicit": True},
         {"activation": ACTIVATION_PRESETS["edl"], "curves": "degroote2016", "implicit": True, "activation_update": "exact",
          "heat_model": energetics.Umberger2003(0.5)},
+        {"activation": ACTIVATION_PRESETS["edl"], "curves": "thelen2003", "implicit": True, "activation_update": "exact",
+         "heat_model": energetics.Umberger2003(0.5)},
     ]
     for i, options in enumerate(kinds):
         body = spec.worldbody.add_body(pos=[1, i, 0])
