@@ -247,10 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("from-osim", help="put an OpenSim model's muscles on a MuJoCo model of the same body",
                        description="Read the Millard2012Equilibrium, Thelen2003 and DeGrooteFregly2016 muscles of an "
-                                   "OpenSim model (.osim) and put each, with its parameters, as a degroote2016 Hill "
-                                   "muscle on the MuJoCo tendon of its name (or NAME_tendon), replacing the actuator "
-                                   "there; print one line per muscle with what did not carry over (pennation, "
-                                   "Thelen's or Millard's own curves), and write a self-describing MJCF.")
+                                   "OpenSim model (.osim) and put each, with its parameters, as a Hill muscle "
+                                   "(thelen2003 for a Thelen2003 muscle, degroote2016 for the others) on the MuJoCo "
+                                   "tendon of its name (or NAME_tendon), replacing the actuator there; print one line "
+                                   "per muscle with what did not carry over (pennation, Millard's own curves), and "
+                                   "write a self-describing MJCF.")
     p.add_argument("osim", metavar="MODEL.osim")
     p.add_argument("source", metavar="MUJOCO.xml")
     p.add_argument("target", metavar="OUT.xml", help="the model with the Hill muscles (MJCF, .xml); not an input")
@@ -446,14 +447,14 @@ def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
         save(spec, staged(target), source_dir=None if target.resolve().parent == source_dir else source_dir)
     if args.quiet:
         return
-    out.write(f"put {len(result.mapped)} OpenSim muscle(s) on the model as degroote2016 Hill muscles, skipped "
+    out.write(f"put {len(result.mapped)} OpenSim muscle(s) on the model as Hill muscles, skipped "
               f"{len(result.skipped)}:\n")
     for m in result.mapped:
         o, how = m.osim, f"replaced {m.replaced!r}" if m.replaced else "added"
         taus = ("no activation dynamics" if o.properties["ignore_activation_dynamics"] else
                 f"tau {o.properties['activation_time_constant'] * 1e3:.4g}/"
                 f"{o.properties['deactivation_time_constant'] * 1e3:.4g} ms")
-        out.write(f"  {m.name:<16} {m.osim_class} -> tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
+        out.write(f"  {m.name:<16} {m.osim_class} -> {m.curves} on tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
                   f"{o.optimal_length_m:.6g} m, slack {o.tendon_slack_length_m:.6g} m, vmax {o.vmax_Lopt_s:.4g} "
                   f"L_opt/s, {taus}, pennation {o.pennation_rad:.4g} rad; {'; '.join(m.notes)}\n")
     for name, why in result.skipped.items():

@@ -106,19 +106,21 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
         from_osim(hand, spec)
     result = from_osim(hand, spec, skip_unmatched=True)
     assert list(result.skipped) == ["rt"] and result.untouched == ["m"]
-    assert [(m.name, m.tendon, m.replaced) for m in result.mapped] == [
-        ("dg", "dg", None), ("th", "th_tendon", None), ("mi", "mi", "mi_native")]
+    assert [(m.name, m.tendon, m.replaced, m.curves) for m in result.mapped] == [
+        ("dg", "dg", None, "degroote2016"), ("th", "th_tendon", None, "thelen2003"), ("mi", "mi", "mi_native", "degroote2016")]
     model = spec.compile()
     assert [model.actuator(i).name for i in range(model.nu)] == ["mi", "m", "dg", "th"]  # replaced in place
     table = {mu.name: mu for mu in hill_mj.muscles(model)}
     found, _ = read_osim(hand)
     for m in found:
         mu = table[m.name]
-        assert mu.curves == "degroote2016"
+        assert mu.curves == ("thelen2003" if m.osim_class == "Thelen2003Muscle" else "degroote2016")
+        c = mu.thelen_curves or mu.degroote_curves
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
-               mu.degroote_curves.max_contraction_velocity, mu.degroote_curves.tendon_strain_at_one_norm_force,
-               mu.degroote_curves.passive_fiber_strain_at_one_norm_force, mu.activation.tau_act_s,
-               mu.activation.tau_deact_s)
+               c.max_contraction_velocity, *((c.FmaxTendonStrain, c.FmaxMuscleStrain) if mu.thelen_curves else
+                                             (c.tendon_strain_at_one_norm_force,
+                                              c.passive_fiber_strain_at_one_norm_force)),
+               mu.activation.tau_act_s, mu.activation.tau_deact_s)
         want = (m.max_force_N, m.optimal_length_m, m.tendon_slack_length_m, m.vmax_Lopt_s, m.tendon_strain,
                 m.passive_strain, m.properties["activation_time_constant"], m.properties["deactivation_time_constant"])
         np.testing.assert_allclose(got, want, rtol=1e-12, err_msg=m.name)
@@ -126,9 +128,10 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
         alpha_N_m = mu.params.alpha_mN_mm2_per_L0 * mu.force_scale_N / mu.length_scale_m
         assert alpha_N_m == pytest.approx(m.max_force_N / (m.tendon_strain * m.tendon_slack_length_m), rel=1e-12)
     notes = {m.name: " | ".join(m.notes) for m in result.mapped}
-    assert table["th"].pennation_angle_rad == 0.1 and table["dg"].pennation_angle_rad == 0.0  # applied, not reported
-    assert "pennation" not in notes["th"]  # Thelen's own bound is hill_mj's, acos(0.1)
-    assert "not Thelen's" in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
+    assert table["th"].pennation_angle_rad == 0.0 and table["dg"].pennation_angle_rad == 0.0
+    assert "pennation 0.1 rad ignored: the thelen2003 family has no pennation yet" in notes["th"]
+    assert "De Groote's" not in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
+    assert "minimum_activation 0.01 acts in the curves" in notes["th"]
     assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
 
 
@@ -218,9 +221,13 @@ def test_cli_from_osim(tmp_path, hand):
     assert code == 0, err
     lines = out.splitlines()
     assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
-    assert "pennation 0.1 rad" in out and "ignored" not in out and "skipped" in out
+    assert "skipped" in out
     dg = next(line for line in lines if line.lstrip().startswith("dg "))
     assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
+    th = next(line for line in lines if line.lstrip().startswith("th "))
+    assert "Thelen2003Muscle -> thelen2003 on tendon 'th'" in th and "-> degroote2016 on tendon 'dg'" in dg
+    assert "pennation 0.1 rad ignored" in th  # the thelen2003 family has no pennation yet; said, not dropped
+    assert "ignored" not in out.replace(th, "")  # every other muscle keeps its pennation
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
     assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
@@ -269,8 +276,10 @@ def _three(osim):
     th = osim.Thelen2003Muscle("th", 600.0, 0.09, 0.2, 0.1)
     for setter, value in [("max_contraction_velocity", 9.0), ("activation_time_constant", 0.012),
                           ("deactivation_time_constant", 0.045), ("FmaxTendonStrain", 0.035),
-                          ("FmaxMuscleStrain", 0.55)]:
+                          ("FmaxMuscleStrain", 0.55), ("KshapeActive", 0.5), ("KshapePassive", 4.5), ("Af", 0.3),
+                          ("Flen", 1.6), ("fv_linear_extrap_threshold", 0.9), ("minimum_activation", 0.02)]:
         getattr(th, f"set_{setter}")(value)
+    th.setMinControl(0.02)  # OpenSim: min_control at least minimum_activation
     mi = osim.Millard2012EquilibriumMuscle("mi", 1200.0, 0.11, 0.18, 0.0)
     for setter, value in [("max_contraction_velocity", 11.0), ("activation_time_constant", 0.011),
                           ("deactivation_time_constant", 0.042)]:
@@ -308,20 +317,28 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
     strains = {"dg": (0.04, 0.5), "th": (0.035, 0.55), "mi": (0.045, 0.65)}
     for m, _ in muscles:
         mu = table[m.getName()]
+        c = mu.thelen_curves or mu.degroote_curves
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
-               mu.degroote_curves.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
-               mu.degroote_curves.tendon_strain_at_one_norm_force,
-               mu.degroote_curves.passive_fiber_strain_at_one_norm_force, mu.pennation_angle_rad)
+               c.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
+               *((c.FmaxTendonStrain, c.FmaxMuscleStrain) if mu.thelen_curves else
+                 (c.tendon_strain_at_one_norm_force, c.passive_fiber_strain_at_one_norm_force)),
+               mu.pennation_angle_rad)
         want = (m.getMaxIsometricForce(), m.getOptimalFiberLength(), m.getTendonSlackLength(),
                 m.getMaxContractionVelocity(), m.get_activation_time_constant(), m.get_deactivation_time_constant(),
-                *strains[m.getName()], m.getPennationAngleAtOptimalFiberLength())
+                *strains[m.getName()],
+                0.0 if m.getName() == "th" else m.getPennationAngleAtOptimalFiberLength())  # thelen2003: none yet
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
     dg = table["dg"].degroote_curves
     assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
     assert table["mi"].degroote_curves.fiber_damping == 0.0  # Millard's 0.1 is not De Groote's damping: reported
+    th, osim_th = table["th"].thelen_curves, muscles[1][0]
+    assert (th.KshapeActive, th.KshapePassive, th.Af, th.Flen, th.fv_linear_extrap_threshold, th.minimum_activation) == (
+        osim_th.get_KshapeActive(), osim_th.get_KshapePassive(), osim_th.get_Af(), osim_th.get_Flen(),
+        osim_th.get_fv_linear_extrap_threshold(), osim_th.get_minimum_activation())
+    assert table["th"].params.a_mN_mm2 / table["th"].params.P0_mN_mm2 == pytest.approx(th.Af, rel=1e-12)
     notes = {m.name: m.notes for m in result.mapped}
-    assert table["th"].pennation_angle_rad == 0.1  # Thelen2003Muscle("th", 600, 0.09, 0.2, 0.1)
-    assert not any("pennation" in n for n in notes["th"])  # applied, with Thelen's own bound acos(0.1)
+    assert table["th"].pennation_angle_rad == 0.0  # its 0.1 rad ignored, and said: the thelen2003 family has none yet
+    assert any("pennation 0.1 rad ignored" in n for n in notes["th"])
 
 
 #: MTU lengths of the isometric comparison, m, for the DeGroote muscle (L_opt 0.12 m, slack 0.15 m):
@@ -367,21 +384,20 @@ def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp
     assert np.all(np.abs(fibres) < 0.02), fibres
 
 
-#: How far a Thelen and a Millard muscle, given De Groote's curves, are from OpenSim's own isometric
-#: equilibrium force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0),
-#: F0: measured -8.0 to +2.2 % (Thelen: its Gaussian force-length curve is narrower than De
-#: Groote's) and -2.7 to +2.0 % (Millard). The README states these; this keeps them true.
-CURVE_FAMILY_GAP = {"th": 0.085, "mi": 0.03}
+#: How far a Millard muscle, given De Groote's curves, is from OpenSim's own isometric equilibrium
+#: force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0), F0: measured
+#: -2.7 to +2.0 %. The README states it; this keeps it true. (Thelen muscles have their own family:
+#: tests/test_thelen_opensim.py.)
+CURVE_FAMILY_GAP = {"mi": 0.03}
 
 
 @pytest.mark.opensim
-@pytest.mark.parametrize("index, name", [(1, "th"), (2, "mi")])
-def test_thelen_and_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
+@pytest.mark.parametrize("index, name", [(2, "mi")])
+def test_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
     osim = _opensim(pytest.importorskip("opensim"))
     muscle, _ = _three(osim)[index]
-    muscle.set_pennation_angle_at_optimal(0.0)  # the gap measured is the curves' alone
-    if name == "mi":
-        muscle.set_fiber_damping(0.0)
+    muscle.set_pennation_angle_at_optimal(0.0)  # not modelled: leave it out of the comparison
+    muscle.set_fiber_damping(0.0)
     F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
     gaps = []
     for activation in (1.0, 0.5):
