@@ -93,3 +93,61 @@ def _readme_commands():
 @pytest.mark.parametrize("command", list(_readme_commands()))
 def test_every_command_in_the_readme_parses(command):
     build_parser().parse_args(shlex.split(command)[1:])  # argparse exits with 2 on an unknown option
+
+
+ARM_ORIGINS = {"flexor": (0.02, 0.30, 0.0), "extensor": (-0.03, 0.28, 0.0)}
+ARM_INSERTIONS = {"flexor": (0.05, 0.02, 0.0), "extensor": (-0.025, 0.0, 0.0)}
+ARM_SIZES = {"flexor": (700.0, 0.11, 0.17), "extensor": (500.0, 0.10, 0.17)}  # F0 N, L_opt m, slack m
+
+
+@pytest.mark.opensim
+def test_the_opensim_example_runs_and_its_forces_are_opensims(tmp_path, monkeypatch, capsys):
+    # The "From OpenSim" example on a two-muscle arm written with the opensim API (a DeGroote flexor, a
+    # Thelen extensor, pennated) and its MuJoCo twin (the same path points; a heavy forearm, so that 0.5 s
+    # of muscle pull leaves the pose as it was): its printed forces are OpenSim's equilibrium forces at
+    # that pose and activation, within 2 % F0 (the linear tendon's share: README).
+    osim = pytest.importorskip("opensim")
+    osim.Logger.setLevelString("warn")
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    code = next(b for b in blocks if "from_osim" in b)
+    model = osim.Model()
+    body = osim.Body("forearm", 1.0, osim.Vec3(0.15, 0, 0), osim.Inertia(1e-2))
+    model.addBody(body)
+    model.addJoint(osim.PinJoint("elbow", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0),
+                                 osim.Vec3(0)))
+    for name, (F0, lopt, slack) in ARM_SIZES.items():
+        if name == "flexor":
+            muscle = osim.DeGrooteFregly2016Muscle()
+            muscle.setName(name)
+            muscle.set_max_isometric_force(F0)
+            muscle.set_optimal_fiber_length(lopt)
+            muscle.set_tendon_slack_length(slack)
+            muscle.set_pennation_angle_at_optimal(0.2)
+        else:
+            muscle = osim.Thelen2003Muscle(name, F0, lopt, slack, 0.0)
+        muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(*ARM_ORIGINS[name]))
+        muscle.addNewPathPoint("insertion", body, osim.Vec3(*ARM_INSERTIONS[name]))
+        model.addForce(muscle)
+    model.finalizeConnections()
+    model.printToXML(str(tmp_path / "arm.osim"))
+    sites = lambda points, s: "".join(f'<site name="{n}_{s}" pos="{" ".join(map(str, p))}"/>' for n, p in points.items())
+    tendons = "".join(f'<spatial name="{n}"><site site="{n}_o"/><site site="{n}_i"/></spatial>' for n in ARM_SIZES)
+    (tmp_path / "arm.xml").write_text(
+        f'<mujoco><option timestep="0.001" gravity="0 0 0"/><worldbody>{sites(ARM_ORIGINS, "o")}'
+        f'<body name="forearm"><joint name="elbow" type="hinge" axis="0 0 1" armature="1e7"/>'
+        f'<geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1"/>{sites(ARM_INSERTIONS, "i")}</body>'
+        f'</worldbody><tendon>{tendons}</tendon></mujoco>')
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith("flexor DeGrooteFregly2016Muscle -> degroote2016")
+    assert printed[1].startswith("extensor Thelen2003Muscle -> thelen2003")
+    forces = eval(printed[-1])  # {name: N}
+    state = model.initSystem()
+    for i in range(2):
+        osim.Muscle.safeDownCast(model.getMuscles().get(i)).setActivation(state, 0.2)
+    model.equilibrateMuscles(state)
+    model.realizeDynamics(state)
+    for i, name in enumerate(ARM_SIZES):
+        opensim_N = osim.Muscle.safeDownCast(model.getMuscles().get(i)).getTendonForce(state)
+        assert abs(forces[name] - opensim_N) < 0.02 * ARM_SIZES[name][0], (name, forces[name], opensim_N)
