@@ -1,4 +1,4 @@
-"""Heat and energy rates of a Hill muscle: three heat models, per unit volume and per unit mass.
+"""Heat and energy rates of a Hill muscle: four heat models, per unit volume and per unit mass.
 
 Hill's heat model (the default, :class:`Hill1938`): a maintenance (isometric) heat rate k plus a
 heat of shortening proportional to the CE shortening velocity, with the same constant a as the
@@ -11,7 +11,9 @@ with velocity, and its own maintenance rate; :func:`barclay1993_shortening_heat`
 energy rates Barclay et al. (1993) measured. :class:`Umberger2003` is the activation-maintenance +
 shortening heat model OpenSim users know (Umberger, Gerritsen & Martin 2003) with the options of
 OpenSim's Umberger2010MuscleMetabolicsProbe (force–length dependence, Bhargava's recruitment,
-non-negative total power), on by default as in OpenSim.
+non-negative total power), on by default as in OpenSim. :class:`Bhargava2004` is Bhargava, Pandy &
+Anderson's (2004) activation + maintenance + shortening heat model as OpenSim's
+Bhargava2004MuscleMetabolicsProbe computes it, with that probe's options and defaults.
 
 The CE's mechanical power is P v_ce, so by Hill's relation (P + a) v_ce = b (P0 - P) the total
 energy rate of the CE (heat + CE work) is
@@ -30,7 +32,8 @@ References:
     Umberger BR, Gerritsen KGM, Martin PE (2003) Comput Methods Biomech Biomed Eng 6:99–111.
     Bhargava LJ, Pandy MG, Anderson FC (2004) J Biomech 37:81–88 (the recruitment model).
     Uchida TK, Hicks JL, Dembia CL, Delp SL (2016) PLoS ONE 11:e0150378 (the OpenSim probes).
-    opensim-core, OpenSim/Simulation/Model/Umberger2010MuscleMetabolicsProbe.{h,cpp} (OpenSim 4.x).
+    opensim-core, OpenSim/Simulation/Model/Umberger2010MuscleMetabolicsProbe.{h,cpp} and
+    Bhargava2004MuscleMetabolicsProbe.{h,cpp} (OpenSim 4.x).
 """
 
 from __future__ import annotations
@@ -61,6 +64,13 @@ __all__ = [
     "barclay1993_shortening_heat",
     "shortening_heat_note",
     "umberger2003",
+    "Bhargava2004",
+    "BHARGAVA_OPTIONS",
+    "BHARGAVA_DEFAULT_OPTIONS",
+    "BHARGAVA_CONSTANTS_W_KG",
+    "bhargava_heat_rate_W_kg",
+    "bhargava_maintenance_length_dependence",
+    "bhargava2004",
     "ENERGETICS",
     "energetics_for",
     "steady_heat_rate",
@@ -388,8 +398,229 @@ class Umberger2003:
         return (self.slow_twitch_fraction, self.aerobic_factor, float(self.options))
 
 
-HeatModel = Union[Hill1938, ShorteningHeat, Umberger2003]
-_BY_CODE = {0: Hill1938, 1: ShorteningHeat, 2: Umberger2003}
+#: Options of :class:`Bhargava2004`, as bits of one number (the muscle's numeric ``heat_p3`` and its
+#: actuator's ``biasprm[3]``, :mod:`hill_mj.model`), named as the properties of OpenSim's
+#: Bhargava2004MuscleMetabolicsProbe; :data:`BHARGAVA_DEFAULT_OPTIONS` is that probe's defaults.
+BHARGAVA_OPTIONS = {
+    "activation_rate_on": 1,
+    "maintenance_rate_on": 2,
+    "shortening_rate_on": 4,
+    "use_force_dependent_shortening_prop_constant": 8,
+    "include_negative_mechanical_work": 16,
+    "forbid_negative_total_power": 32,
+    "enforce_minimum_heat_rate_per_muscle": 64,
+}
+BHARGAVA_ALL_OPTIONS = sum(BHARGAVA_OPTIONS.values())
+#: OpenSim's defaults: every option on but the force-dependent shortening constant.
+BHARGAVA_DEFAULT_OPTIONS = BHARGAVA_ALL_OPTIONS - BHARGAVA_OPTIONS["use_force_dependent_shortening_prop_constant"]
+#: The activation and maintenance constants of slow- and fast-twitch fibres, W/kg (Bhargava et al.
+#: 2004; OpenSim's defaults for every muscle; hill_mj uses these, not per-muscle values).
+BHARGAVA_CONSTANTS_W_KG = {"activation_slow": 40.0, "activation_fast": 133.0,
+                           "maintenance_slow": 74.0, "maintenance_fast": 111.0}
+
+
+def bhargava_maintenance_length_dependence(fiber_length_Lopt: ArrayLike) -> np.ndarray:
+    """g(l), dimensionless: OpenSim's default normalized_fiber_length_dependence_on_maintenance_rate,
+    the piecewise-linear curve through (0, 0.5), (0.5, 0.5), (1, 1), (1.5, 0), (2, 0), flat beyond
+    its ends (its end segments are flat), evaluated as y_i + slope_i (l - x_i) as OpenSim does."""
+    l = np.asarray(fiber_length_Lopt, dtype=float)
+    return np.where(l < 0.5, 0.5, np.where(l < 1.0, 0.5 + (l - 0.5),
+                                           np.where(l < 1.5, 1.0 + -2.0 * (l - 1.0), 0.0)))
+
+
+def bhargava_heat_rate_W_kg(
+    velocity_Lopt_s: ArrayLike,
+    excitation: ArrayLike = 1.0,
+    activation: ArrayLike = 1.0,
+    fiber_length_Lopt: ArrayLike = 1.0,
+    force_length: ArrayLike = 1.0,
+    active_force_J_kg: ArrayLike = 0.0,
+    passive_force_J_kg: ArrayLike = 0.0,
+    *,
+    slow_twitch_fraction: float,
+    max_isometric_force_J_kg: float,
+    options: int = BHARGAVA_DEFAULT_OPTIONS,
+) -> np.ndarray:
+    """The heat rate of Bhargava et al.'s (2004) model as OpenSim 4's Bhargava2004MuscleMetabolicsProbe
+    computes it, W/kg (= mW/g): activation + maintenance + shortening heat, without the mechanical
+    work rate (hill_mj adds the CE's work itself) and without the basal rate (a whole-body rate,
+    OpenSim's basal_coefficient × body mass^basal_exponent, not a muscle's).
+
+    Args (shortening positive, as everywhere in hill_mj; OpenSim's sign is the opposite):
+        velocity_Lopt_s: the CE shortening velocity v, optimal CE lengths per second.
+        excitation: u in [0, 1] (the activation and maintenance heat read only u).
+        activation: a in [0, 1] (only the isometric force F_iso = a F_L F0 reads it).
+        fiber_length_Lopt: l = Lce / Lopt; force_length: the active force–length factor F_L(l).
+        active_force_J_kg, passive_force_J_kg, max_isometric_force_J_kg: the CE's active force
+            F_CE (>= 0), the passive element's F_PE and F0, each as F Lopt / m (J/kg), so that
+            F v / m is force_J_kg × v_Lopt_s (for a muscle given by stresses: stress × Lopt / density).
+        slow_twitch_fraction: r; options: the bits of :data:`BHARGAVA_OPTIONS` that are on.
+
+    The equations (rates W/kg, forces J/kg as above):
+
+        slow = r sin(pi u / 2),   fast = (1 - r)(1 - cos(pi u / 2))
+        Adot = 40 slow + 133 fast
+        Mdot = g(l) (74 slow + 111 fast),   g: :func:`bhargava_maintenance_length_dependence`
+        Sdot = alpha v, with F = F_CE + F_PE and F_iso = a F_L F0:
+               v >= 0: alpha = 0.16 F_iso + 0.18 F (use_force_dependent_shortening_prop_constant), else 0.25 F
+               v <  0: alpha = 0.157 F (use_force_dependent_shortening_prop_constant), else 0
+        W = F_CE v, or 0 for v < 0 without include_negative_mechanical_work
+        forbid_negative_total_power: if Adot + Mdot + Sdot + W < 0, Sdot -> Sdot - (Adot + Mdot + Sdot + W)
+        heat = Adot + Mdot + Sdot with all three rates on, at least 1 W/kg with
+               enforce_minimum_heat_rate_per_muscle; otherwise the sum of the rates that are on
+               (the clamp of forbid_negative_total_power having acted on Sdot), with no floor.
+
+    Sources: Bhargava, Pandy & Anderson (2004) for the constants and the recruitment of slow fibres
+    first; OpenSim's Bhargava2004MuscleMetabolicsProbe (opensim-core, its doxygen and .cpp) for
+    the fibre-length curve, the shortening constants, the options and their defaults.
+    """
+    opts = int(options)
+    on = {name: bool(opts & bit) for name, bit in BHARGAVA_OPTIONS.items()}
+    r = float(slow_twitch_fraction)
+    u = np.asarray(excitation, dtype=float)
+    v = np.asarray(velocity_Lopt_s, dtype=float)
+    slow = r * np.sin(0.5 * math.pi * u)
+    fast = (1.0 - r) * (1.0 - np.cos(0.5 * math.pi * u))
+    c = BHARGAVA_CONSTANTS_W_KG
+    adot = c["activation_slow"] * slow + c["activation_fast"] * fast
+    mdot = bhargava_maintenance_length_dependence(fiber_length_Lopt) * (c["maintenance_slow"] * slow
+                                                                      + c["maintenance_fast"] * fast)
+    active = np.asarray(active_force_J_kg, dtype=float)
+    total = active + np.asarray(passive_force_J_kg, dtype=float)
+    if on["use_force_dependent_shortening_prop_constant"]:
+        f_iso = np.asarray(activation, dtype=float) * np.asarray(force_length, dtype=float) * max_isometric_force_J_kg
+        alpha = np.where(v >= 0.0, 0.16 * f_iso + 0.18 * total, 0.157 * total)
+    else:
+        alpha = np.where(v >= 0.0, 0.25 * total, 0.0)
+    sdot = alpha * v
+    if on["forbid_negative_total_power"]:
+        w = active * v
+        if not on["include_negative_mechanical_work"]:
+            w = np.where(v >= 0.0, w, 0.0)
+        energy = adot + mdot + sdot + w
+        sdot = np.where(energy < 0.0, sdot - energy, sdot)
+    if on["activation_rate_on"] and on["maintenance_rate_on"] and on["shortening_rate_on"]:
+        heat = adot + mdot + sdot
+        if on["enforce_minimum_heat_rate_per_muscle"]:
+            heat = np.maximum(heat, 1.0)
+        return heat
+    heat = np.zeros(np.broadcast(adot, mdot, sdot).shape)
+    for name, rate in (("activation_rate_on", adot), ("maintenance_rate_on", mdot), ("shortening_rate_on", sdot)):
+        if on[name]:
+            heat = heat + rate
+    return heat
+
+
+@dataclasses.dataclass(frozen=True)
+class Bhargava2004:
+    """Bhargava, Pandy & Anderson's (2004) activation + maintenance + shortening heat model, as OpenSim
+    4's Bhargava2004MuscleMetabolicsProbe computes it, with that probe's options (OpenSim's property
+    names and defaults); the equations are in :func:`bhargava_heat_rate_W_kg`.
+
+    In a Hill muscle, v is the CE velocity per optimal CE length (``optimal_length_L0``; for the
+    slider rig and :meth:`heat_rate`, the CE length at t = 0, (1 - Lse0) L0), l = Lce / Lopt as the
+    fibre's curves read it, F_L the CE's active force–length factor (1 without one), u the
+    excitation (ctrl) and a the activation (both 1 for a muscle without activation dynamics), F_CE
+    the CE's stress (the SE stress less the passive element's, at least 0), F_PE the passive
+    element's stress, F0 = P0; forces per unit mass through the muscle's density, as for
+    :class:`Umberger2003` (the muscle's mass is its density times its volume). The activation and
+    maintenance constants are Bhargava's (40, 133, 74, 111 W/kg, OpenSim's defaults) and the
+    fibre-length curve of the maintenance heat OpenSim's default: neither is a per-muscle
+    parameter here. Not modelled: OpenSim's basal rate (a whole-body rate, not a muscle's),
+    mechanical_work_rate_on (the heat rate here never holds the work; the total energy rate is
+    heat + CE work, as for every heat model), muscle_effort_scaling_factor (1, OpenSim's default).
+    The callback's own clamp dH/dt >= 0 ("no heat is absorbed") acts only where OpenSim's heat is
+    negative: with forbid_negative_total_power off and a force-dependent constant, a lengthening CE.
+
+    Attributes:
+        slow_twitch_fraction: r, the fraction of slow-twitch fibres, in [0, 1].
+        activation_rate_on, maintenance_rate_on, shortening_rate_on: which heat rates count (True).
+        use_force_dependent_shortening_prop_constant: alpha = 0.16 F_iso + 0.18 F shortening and
+            0.157 F lengthening, instead of 0.25 F and 0 (OpenSim's default: False).
+        include_negative_mechanical_work: W < 0 counts in the non-negative total power (True).
+        forbid_negative_total_power: raise Sdot so that heat + CE work >= 0 (True).
+        enforce_minimum_heat_rate_per_muscle: heat >= 1 W/kg when all three rates are on (True).
+    """
+
+    slow_twitch_fraction: float
+    activation_rate_on: bool = True
+    maintenance_rate_on: bool = True
+    shortening_rate_on: bool = True
+    use_force_dependent_shortening_prop_constant: bool = False
+    include_negative_mechanical_work: bool = True
+    forbid_negative_total_power: bool = True
+    enforce_minimum_heat_rate_per_muscle: bool = True
+
+    name = "bhargava2004"
+    code = 3
+
+    def __post_init__(self) -> None:
+        r = self.slow_twitch_fraction
+        if isinstance(r, bool) or not (isinstance(r, (int, float)) and 0 <= r <= 1):
+            raise ParameterError(f"Bhargava2004.slow_twitch_fraction = {r!r}: must be in [0, 1]")
+        for option in BHARGAVA_OPTIONS:
+            value = getattr(self, option)
+            if not isinstance(value, bool):
+                raise ParameterError(f"Bhargava2004.{option} = {value!r}: must be True or False")
+
+    @property
+    def options(self) -> int:
+        """The options that are on, as the bits of :data:`BHARGAVA_OPTIONS`."""
+        return sum(bit for option, bit in BHARGAVA_OPTIONS.items() if getattr(self, option))
+
+    @classmethod
+    def from_options(cls, slow_twitch_fraction: float, options: int) -> "Bhargava2004":
+        """The model with the options given as bits (see :data:`BHARGAVA_OPTIONS`)."""
+        if not (float(options).is_integer() and 0 <= options <= BHARGAVA_ALL_OPTIONS):
+            raise ParameterError(f"Bhargava2004 options = {options!r}: must be an integer in [0, {BHARGAVA_ALL_OPTIONS}] "
+                                 f"(the sum of {BHARGAVA_OPTIONS})")
+        bits = int(options)
+        return cls(float(slow_twitch_fraction), **{option: bool(bits & bit) for option, bit in BHARGAVA_OPTIONS.items()})
+
+    def heat_rate_W_kg(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, *,
+                       excitation: ArrayLike | None = None, fiber_length_Lopt: ArrayLike = 1.0,
+                       force_length: ArrayLike = 1.0, active_stress_mN_mm2: ArrayLike | None = None,
+                       passive_stress_mN_mm2: ArrayLike = 0.0, optimal_length_L0: float | None = None) -> np.ndarray:
+        """The heat rate in W/kg (= mW/g) at CE velocity v_ce (L0/s); excitation None takes u = a.
+
+        ``optimal_length_L0`` (default (1 - Lse0), the slider rig's) converts v_ce to l_opt/s;
+        ``active_stress_mN_mm2`` is the CE's stress (default: on Hill's hyperbola at v_ce for the
+        force capacity activation × force_length, as for :meth:`Umberger2003.heat_rate_W_kg`)."""
+        lopt = p.Lce0_L0 if optimal_length_L0 is None else float(optimal_length_L0)
+        v = np.asarray(ce_velocity_L0_s, dtype=float)
+        a = np.asarray(activation, dtype=float)
+        if active_stress_mN_mm2 is None:
+            q = a * np.asarray(force_length, dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hyperbola = (p.b_L0_s * q * p.P0_mN_mm2 - p.a_mN_mm2 * v) / (p.b_L0_s + v)
+            stress = np.where(v > -p.b_L0_s, np.maximum(hyperbola, 0.0), math.inf)
+        else:
+            stress = np.maximum(np.asarray(active_stress_mN_mm2, dtype=float), 0.0)
+        per_kg = lopt / (p.density_kg_m3 / 1000.0)  # stress (mN/mm²) -> F Lopt / m (J/kg)
+        return bhargava_heat_rate_W_kg(
+            v / lopt, a if excitation is None else excitation, a, fiber_length_Lopt, force_length,
+            stress * per_kg, np.asarray(passive_stress_mN_mm2, dtype=float) * per_kg,
+            slow_twitch_fraction=self.slow_twitch_fraction, max_isometric_force_J_kg=p.P0_mN_mm2 * per_kg,
+            options=self.options)
+
+    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, **state) -> np.ndarray:
+        """:meth:`heat_rate_W_kg` in the model's unit, mN/mm²·L0/s (the same keyword arguments)."""
+        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation, **state),
+                                               p.density_kg_m3)
+
+    def linear(self, p: HillParams) -> tuple[float, float] | None:
+        return None
+
+    def scalar(self, p: HillParams) -> Callable[..., float]:
+        """:meth:`heat_rate` for one float (same arguments), as a plain float."""
+        return lambda v, activation=1.0, **state: float(self.heat_rate(p, v, activation, **state))
+
+    def numeric(self) -> tuple[float, float, float]:
+        return (self.slow_twitch_fraction, 0.0, float(self.options))
+
+
+HeatModel = Union[Hill1938, ShorteningHeat, Umberger2003, Bhargava2004]
+_BY_CODE = {0: Hill1938, 1: ShorteningHeat, 2: Umberger2003, 3: Bhargava2004}
 
 
 def from_numeric(code: float, values) -> HeatModel:
@@ -402,6 +633,9 @@ def from_numeric(code: float, values) -> HeatModel:
     if kind is ShorteningHeat:
         c0, c1, m = values
         return ShorteningHeat(float(c0), float(c1), None if m < 0 else float(m))
+    if kind is Bhargava2004:
+        r, _, options = values
+        return Bhargava2004.from_options(r, options)
     return Umberger2003.from_options(*values)
 
 
@@ -471,11 +705,21 @@ def umberger2003(fiber: str) -> Umberger2003:
         raise ParameterError(f"no slow-twitch fraction for {fiber!r}; known: {', '.join(SLOW_TWITCH_FRACTION)}") from None
 
 
+def bhargava2004(fiber: str) -> Bhargava2004:
+    """Bhargava's model with the fibre's slow-twitch fraction (:data:`SLOW_TWITCH_FRACTION`) and
+    OpenSim's default options."""
+    try:
+        return Bhargava2004(SLOW_TWITCH_FRACTION[fiber])
+    except KeyError:
+        raise ParameterError(f"no slow-twitch fraction for {fiber!r}; known: {', '.join(SLOW_TWITCH_FRACTION)}") from None
+
+
 #: Energetics option name → (fibre, its parameters or None for the preset's) → heat model.
 ENERGETICS: dict[str, Callable[[str, HillParams | None], HeatModel]] = {
     "hill1938": lambda fiber, params=None: Hill1938(),
     "shortening_heat": barclay1993_shortening_heat,
     "umberger2003": lambda fiber, params=None: umberger2003(fiber),
+    "bhargava2004": lambda fiber, params=None: bhargava2004(fiber),
 }
 
 
