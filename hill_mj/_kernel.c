@@ -31,6 +31,7 @@
 #define HEAT_LINEAR 0.0
 #define HEAT_VELOCITY_DEPENDENT 1.0
 #define HEAT_UMBERGER 2.0
+#define HEAT_BHARGAVA 3.0
 #define FAMILY_HILL 0.0
 #define FAMILY_MUJOCO 1.0
 #define FAMILY_DEGROOTE 2.0 /* hill_mj.curves.FAMILY_CODES["degroote2016"] */
@@ -230,6 +231,62 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjt
   }
   mjtNum rate = am + sh;
   if ((options & UMBERGER_MINIMUM) && rate < 1.0) rate = 1.0;
+  return rate * to_model;
+}
+
+/* ---- Bhargava 2004 as OpenSim's probe: hill_mj.actuator.passive_stress and bhargava_heat ---- */
+#define BHARGAVA_ACTIVATION 1      /* hill_mj.energetics.BHARGAVA_OPTIONS, the bits of biasprm[3] */
+#define BHARGAVA_MAINTENANCE 2
+#define BHARGAVA_SHORTENING 4
+#define BHARGAVA_FORCE_DEPENDENT 8
+#define BHARGAVA_NEGATIVE_WORK 16
+#define BHARGAVA_FORBID_NEGATIVE 32
+#define BHARGAVA_MINIMUM 64
+#define BHARGAVA_RATES (BHARGAVA_ACTIVATION | BHARGAVA_MAINTENANCE | BHARGAVA_SHORTENING)
+
+/* The passive element's stress at CE shortening x: the term fibre_state subtracts (0 without one). */
+static mjtNum passive_stress(const Law* k, mjtNum x) {
+  if (k->family == FAMILY_MUJOCO) return k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt + k->shape, k);
+  if (k->family == FAMILY_DEGROOTE) return k->P0 * ((exp(k->fa * ((k->lce_ref - x) * k->inv_lopt - 1.0)) - k->fc) * k->i1);
+  if (k->fpmax > 0.0) return k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt, k);
+  return 0.0;
+}
+
+/* dH/dt of Bhargava et al. 2004 as OpenSim's probe (hill_mj.energetics.bhargava_heat_rate_W_kg):
+ * hp = biasprm + 3 = (options, r, code, 0, 0, density/1000), v the CE shortening velocity (L0/s),
+ * a the activation, u the excitation, f = fibre_state, passive = passive_stress, P0. */
+static mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjtNum f[3], mjtNum passive, mjtNum P0) {
+  const int options = (int)hp[0];
+  const mjtNum r = hp[1], to_model = hp[5], length = f[0];
+  const mjtNum slow = r * sin(0.5 * M_PI * u);
+  const mjtNum fast = (1.0 - r) * (1.0 - cos(0.5 * M_PI * u));
+  const mjtNum adot = 40.0 * slow + 133.0 * fast;
+  mjtNum g; /* OpenSim's default fibre-length dependence of the maintenance heat */
+  if (length < 0.5) g = 0.5;
+  else if (length < 1.0) g = 0.5 + (length - 0.5);
+  else if (length < 1.5) g = 1.0 + -2.0 * (length - 1.0);
+  else g = 0.0;
+  const mjtNum mdot = g * (74.0 * slow + 111.0 * fast);
+  const mjtNum total = f[2] + passive;
+  mjtNum alpha;
+  if (v >= 0.0) alpha = (options & BHARGAVA_FORCE_DEPENDENT) ? 0.16 * (a * f[1] * P0) + 0.18 * total : 0.25 * total;
+  else alpha = (options & BHARGAVA_FORCE_DEPENDENT) ? 0.157 * total : 0.0;
+  mjtNum sdot = alpha * v / to_model;
+  if (options & BHARGAVA_FORBID_NEGATIVE) { /* heat + CE work >= 0 */
+    const mjtNum w = (v >= 0.0 || (options & BHARGAVA_NEGATIVE_WORK)) ? f[2] * v / to_model : 0.0;
+    const mjtNum energy = adot + mdot + sdot + w;
+    if (energy < 0.0) sdot = sdot - energy;
+  }
+  mjtNum rate;
+  if ((options & BHARGAVA_RATES) == BHARGAVA_RATES) {
+    rate = adot + mdot + sdot;
+    if ((options & BHARGAVA_MINIMUM) && rate < 1.0) rate = 1.0;
+  } else {
+    rate = 0.0;
+    if (options & BHARGAVA_ACTIVATION) rate = rate + adot;
+    if (options & BHARGAVA_MAINTENANCE) rate = rate + mdot;
+    if (options & BHARGAVA_SHORTENING) rate = rate + sdot;
+  }
   return rate * to_model;
 }
 
@@ -476,6 +533,10 @@ static void hill(const mjModel* m, mjData* d, int i) {
     heat = A * (h + c * v);
   } else if (code == HEAT_VELOCITY_DEPENDENT) {
     heat = A * (h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v);
+  } else if (code == HEAT_BHARGAVA) {
+    mjtNum f[3];
+    fibre_state(&law, e, x, f); /* at the state v belongs to, as for Umberger's */
+    heat = bhargava(hp, v, A, u, f, passive_stress(&law, x), k[1]);
   } else {
     mjtNum f[3];
     fibre_state(&law, e, x, f); /* at the state v belongs to: the step's end if implicit */

@@ -42,9 +42,9 @@ import mujoco
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
                             MUJOCO_FIBER_DAMPING, degroote_velocity_scaled)
 from hill_mj import plugin
-from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
+from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
-__all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
+__all__ = ["act_dyn", "update", "umberger_heat", "bhargava_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
@@ -86,6 +86,8 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         h, c, code, x1, x2, x3 = (float(x) for x in m.actuator_biasprm[i, 3:9])
         if code == HEAT_UMBERGER:
             heat = umberger_constants(h, x1, x2, x3, lopt, b * P0 / a)
+        elif code == HEAT_BHARGAVA:
+            heat = bhargava_constants(h, c, x3, lopt, P0)
         else:
             heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         implicit = bool(m.actuator_actearly[i])
@@ -168,6 +170,8 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         rate = A * (h + c * v)
     elif type(heat) is tuple:  # Umberger 2003 at the state the velocity belongs to (x: the step's end if implicit)
         rate = umberger_heat(heat, v, A, u, *fibre_state(law, e, x))
+    elif type(heat) is BhargavaConstants:  # Bhargava 2004, at that state too
+        rate = bhargava_heat(heat, v, A, u, *fibre_state(law, e, x), passive_stress(law, x))
     else:
         rate = heat(v, A)
     dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
@@ -572,6 +576,84 @@ def umberger_heat(k: tuple, v: float, a: float, u: float, length: float, fl: flo
     rate = am + sh
     if options & UMBERGER_MINIMUM and rate < 1.0:
         rate = 1.0
+    return rate * to_model
+
+
+# --- Bhargava 2004 as OpenSim's probe: the one place of its arithmetic (the C kernel's `bhargava`) ---
+
+#: Option bits of the Bhargava heat model in biasprm[3] (hill_mj.energetics.BHARGAVA_OPTIONS).
+(BHARGAVA_ACTIVATION, BHARGAVA_MAINTENANCE, BHARGAVA_SHORTENING, BHARGAVA_FORCE_DEPENDENT, BHARGAVA_NEGATIVE_WORK,
+ BHARGAVA_FORBID_NEGATIVE, BHARGAVA_MINIMUM) = (1, 2, 4, 8, 16, 32, 64)
+_BHARGAVA_RATES = BHARGAVA_ACTIVATION | BHARGAVA_MAINTENANCE | BHARGAVA_SHORTENING
+
+
+class BhargavaConstants(tuple):
+    """(option bits, r, W/kg -> model unit, Lopt (L0), P0 (mN/mm²)): what :func:`bhargava_heat` needs."""
+
+
+def bhargava_constants(options: float, r: float, to_model: float, lopt: float, P0: float) -> BhargavaConstants:
+    """The constants of :func:`bhargava_heat`, from the slots (biasprm[3], [4], [8]), Lopt (dynprm[9])
+    and P0 (dynprm[1])."""
+    return BhargavaConstants((int(options), r, to_model, lopt, P0))
+
+
+def passive_stress(law: tuple, x: float) -> float:
+    """The passive element's stress, mN/mm², at CE shortening x (L0): the term :func:`fibre_state`
+    subtracts from the SE stress (0 without a passive element)."""
+    (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y) = law
+    if family == FAMILY_MUJOCO:
+        return P0 * fpmax * _mujoco_passive((lce_ref - x) * inv_lopt + shape, fc, i3)
+    if family == FAMILY_DEGROOTE:
+        return P0 * ((math.exp(fa * ((lce_ref - x) * inv_lopt - 1.0)) - fc) * i1)
+    if fpmax > 0.0:
+        return P0 * fpmax * _mujoco_passive((lce_ref - x) * inv_lopt, fc, i3)
+    return 0.0
+
+
+def bhargava_heat(k: tuple, v: float, a: float, u: float, length: float, fl: float, stress: float,
+                  passive: float) -> float:
+    """dH/dt, mN/mm²·L0/s, of Bhargava et al.'s (2004) model as OpenSim's probe computes it
+    (hill_mj.energetics.bhargava_heat_rate_W_kg has the equations and sources), for constants ``k``
+    (:func:`bhargava_constants`), CE shortening velocity v (L0/s), activation a, excitation u, the
+    :func:`fibre_state` (l, F_L, CE stress) and the :func:`passive_stress`. Plain arithmetic on
+    floats, in the order the C kernel's ``bhargava`` uses."""
+    options, r, to_model, lopt, P0 = k
+    slow = r * math.sin(0.5 * math.pi * u)
+    fast = (1.0 - r) * (1.0 - math.cos(0.5 * math.pi * u))
+    adot = 40.0 * slow + 133.0 * fast
+    if length < 0.5:  # OpenSim's default fibre-length dependence of the maintenance heat
+        g = 0.5
+    elif length < 1.0:
+        g = 0.5 + (length - 0.5)
+    elif length < 1.5:
+        g = 1.0 + -2.0 * (length - 1.0)
+    else:
+        g = 0.0
+    mdot = g * (74.0 * slow + 111.0 * fast)
+    total = stress + passive
+    if v >= 0.0:  # shortening or isometric
+        alpha = 0.16 * (a * fl * P0) + 0.18 * total if options & BHARGAVA_FORCE_DEPENDENT else 0.25 * total
+    else:
+        alpha = 0.157 * total if options & BHARGAVA_FORCE_DEPENDENT else 0.0
+    sdot = alpha * v / to_model
+    if options & BHARGAVA_FORBID_NEGATIVE:  # heat + CE work >= 0: the work done on the CE becomes heat
+        w = stress * v / to_model if (v >= 0.0 or options & BHARGAVA_NEGATIVE_WORK) else 0.0
+        energy = adot + mdot + sdot + w
+        if energy < 0.0:
+            sdot = sdot - energy
+    if options & _BHARGAVA_RATES == _BHARGAVA_RATES:
+        rate = adot + mdot + sdot
+        if options & BHARGAVA_MINIMUM and rate < 1.0:
+            rate = 1.0
+    else:
+        rate = 0.0
+        if options & BHARGAVA_ACTIVATION:
+            rate = rate + adot
+        if options & BHARGAVA_MAINTENANCE:
+            rate = rate + mdot
+        if options & BHARGAVA_SHORTENING:
+            rate = rate + sdot
     return rate * to_model
 
 

@@ -94,6 +94,8 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
         {"activation": "excitation", "curves": "mujoco", "implicit": True},
         {"activation": ACTIVATION_PRESETS["edl"], "curves": "degroote2016", "implicit": True, "activation_update": "exact",
          "heat_model": energetics.Umberger2003(0.5)},
+        {"activation": ACTIVATION_PRESETS["soleus"], "curves": "mujoco", "implicit": True,
+         "heat_model": energetics.Bhargava2004(0.5, use_force_dependent_shortening_prop_constant=True)},
     ]
     for i, options in enumerate(kinds):
         body = spec.worldbody.add_body(pos=[1, i, 0])

@@ -53,7 +53,9 @@ muscle of any model by itself, with no lookup and no cache:
               the heat model, :data:`HEAT_LINEAR` etc.:
               code 0: h, c; code 1: h, c0, x1 = c1/Vmax; code 2, Umberger 2003: h = its option
               bits (:data:`hill_mj.energetics.UMBERGER_OPTIONS`, 31 = all, OpenSim's defaults),
-              c = 0, x1 = r, x2 = S, x3 = density/1000 (W/kg to the model's unit))
+              c = 0, x1 = r, x2 = S, x3 = density/1000 (W/kg to the model's unit); code 3, Bhargava
+              2004: h = its option bits (:data:`hill_mj.energetics.BHARGAVA_OPTIONS`, 119: OpenSim's
+              defaults), c = r, x1 = x2 = 0, x3 = density/1000)
 
 The actuator's ``actearly`` flag says how the fibre–tendon loop is integrated: off, explicitly
 (act_dot = v_ce at the current state, as the slider rig of the paper's reproduction does); on, by
@@ -79,7 +81,7 @@ from hill_mj.defaults import INTEGRATOR_NAMES, TAG
 from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
                             MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves, degroote_force_velocity,
                             passive_rest_stress)
-from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
+from hill_mj.energetics import Bhargava2004, HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 
 __all__ = [
@@ -110,7 +112,7 @@ NUMERIC_VERSION = 6.0
 _LOADABLE_VERSIONS = (5.0, NUMERIC_VERSION)
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
-    "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits
+    "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits; Bhargava: r, 0, option bits
     "tau_act_s", "tau_deact_s",  # 0, 0: no activation dynamics (maximal activation)
     "force_length_shape", "optimal_length_L0",  # shape 0: no force-length relation
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
@@ -136,8 +138,8 @@ ACTIVATION_EXCITATION = 2.0
 #: Every code biasprm[9] (and the numeric's activation_update) may hold, by name.
 _ACTIVATION_CODES = {**ACTIVATION_UPDATES, EXCITATION: ACTIVATION_EXCITATION}
 #: Heat-model codes in biasprm[5]: dH/dt = max(A (h + c v), 0) (0), Hill's with a velocity-dependent
-#: coefficient (1), Umberger 2003 (2).
-HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER = 0.0, 1.0, 2.0
+#: coefficient (1), Umberger 2003 (2), Bhargava 2004 (3).
+HEAT_LINEAR, HEAT_VELOCITY_DEPENDENT, HEAT_UMBERGER, HEAT_BHARGAVA = 0.0, 1.0, 2.0, 3.0
 #: Shape factor of the optional Gaussian force–length relation, f_L = exp(-(Lce/Lopt - 1)² / shape)
 #: (Thelen 2003, J Biomech Eng 125:70, gamma = 0.45).
 FORCE_LENGTH_SHAPE = 0.45
@@ -200,6 +202,9 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     elif isinstance(heat_model, ShorteningHeat):
         heat = [heat_model._maintenance(p), heat_model.coefficient_mN_mm2, HEAT_VELOCITY_DEPENDENT,
                 heat_model.velocity_coefficient / p.Vmax_L0_s]
+    elif isinstance(heat_model, Bhargava2004):
+        heat = [float(heat_model.options), heat_model.slow_twitch_fraction, HEAT_BHARGAVA, 0.0, 0.0,
+                p.density_kg_m3 / 1000.0]
     else:
         heat = [float(heat_model.options), 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction,
                 heat_model.aerobic_factor, p.density_kg_m3 / 1000.0]
@@ -300,7 +305,7 @@ def add_muscle(
     heat_model = Hill1938() if heat_model is None else heat_model
     if not isinstance(params, HillParams):
         raise TypeError(f"{owner}: params must be a HillParams, got {type(params).__name__}")
-    if not isinstance(heat_model, (Hill1938, ShorteningHeat, Umberger2003)):
+    if not isinstance(heat_model, (Hill1938, ShorteningHeat, Umberger2003, Bhargava2004)):
         raise TypeError(f"{owner}: heat_model must be a heat model of hill_mj.energetics, got {type(heat_model).__name__}")
     follows = isinstance(activation, str) and activation == EXCITATION
     if follows:

@@ -97,15 +97,18 @@ class Trace:
     @property
     def heat_rate_mW_g(self) -> np.ndarray:
         """Heat rate of the run's heat model at the sampled CE velocity (Hill 1938: k + a v_ce), mW/g,
-        with the sampled activation and (for Umberger's model, whose activation term reads it) the
-        excitation and the CE stress (the slider rig has no passive element: the SE's). The heat
+        with the sampled activation and (for Umberger's and Bhargava's models, whose activation terms
+        read it) the excitation and the CE stress (the slider rig has no passive element: the SE's),
+        and for Bhargava's the CE length over its length at t = 0 (the rig's Lopt). The heat
         MuJoCo integrated is :attr:`heat_mJ_g`."""
         A = 1.0 if self.activation is None else self.activation
         state = {}
-        if isinstance(self.heat_model, energetics.Umberger2003):  # the rig's CE carries the SE's stress
-            state["active_stress_mN_mm2"] = self.force_mN_mm2
+        if isinstance(self.heat_model, (energetics.Umberger2003, energetics.Bhargava2004)):
+            state["active_stress_mN_mm2"] = self.force_mN_mm2  # the rig's CE carries the SE's stress
             if self.excitation is not None:
                 state["excitation"] = self.excitation
+        if isinstance(self.heat_model, energetics.Bhargava2004):  # its maintenance heat reads l = Lce / Lopt
+            state["fiber_length_Lopt"] = self.ce_length_L0 / self.params.Lce0_L0
         return energetics.to_mW_per_g(self.params, self.heat_model.heat_rate(self.params, self.ce_velocity_L0_s, A,
                                                                              **state))
 

@@ -204,3 +204,196 @@ def test_each_option_changes_opensims_heat_at_these_states():
     for name, bit in BHARGAVA_OPTIONS.items():
         flipped = _opensim_and_hill_mj(osim, 0.3, BHARGAVA_DEFAULT_OPTIONS ^ bit)[:, 0]
         assert np.max(np.abs(flipped - base) / np.maximum(np.abs(base), 1.0)) > 0.01, name
+
+
+# --- the callback's arithmetic and both engines, at muscle states where each option matters -------
+
+import mujoco  # noqa: E402
+
+from hill_mj import actuator, curves  # noqa: E402
+from hill_mj.curves import DeGrooteCurves, MuJoCoCurves  # noqa: E402
+from hill_mj.model import FORCE_LENGTH_SHAPE  # noqa: E402
+from hill_mj.params import ACTIVATION_PRESETS  # noqa: E402
+
+
+def test_the_callbacks_bhargava_arithmetic_equals_the_equations_for_every_option_set():
+    """hill_mj.actuator.bhargava_heat (what the C kernel mirrors bit for bit) against
+    bhargava_heat_rate_W_kg at random states, for all 128 option sets."""
+    rng = np.random.default_rng(11)
+    p = hill_mj.HillParams.soleus()
+    lopt, to_model = 0.65, p.density_kg_m3 / 1000
+    per_kg = lopt / to_model
+    for options in range(BHARGAVA_ALL_OPTIONS + 1):
+        for r in (0.0, 0.4, 1.0):
+            k = actuator.bhargava_constants(options, r, to_model, lopt, p.P0_mN_mm2)
+            for _ in range(12):
+                v, a, u = rng.uniform(-3, 3), rng.uniform(0, 1), rng.choice([0.0, rng.uniform(0, 1), 1.0])
+                l, fl = rng.uniform(0.3, 1.8), rng.uniform(0, 1)
+                stress, passive = rng.uniform(0, 2 * p.P0_mN_mm2), rng.choice([0.0, rng.uniform(0, p.P0_mN_mm2)])
+                expected = bhargava_heat_rate_W_kg(
+                    v / lopt, u, a, l, fl, stress * per_kg, passive * per_kg, slow_twitch_fraction=r,
+                    max_isometric_force_J_kg=p.P0_mN_mm2 * per_kg, options=options) * to_model
+                got = actuator.bhargava_heat(k, v, a, u, l, fl, stress, passive)
+                assert got == pytest.approx(float(expected), rel=1e-13, abs=1e-11)
+
+
+#: name -> (add_muscle options, MTU length L0, CE shortening s L0, activation, excitation): fibres
+#: short, stretched (falling maintenance curve, passive force) and past 1.5 Lopt, partial and rising
+#: activation, a fast stretch at high force (the total-power clamp), every curve family.
+STATES = {
+    "short_fibre_force_dependent": (dict(heat_model=Bhargava2004(0.5, use_force_dependent_shortening_prop_constant=True),
+                                         force_length_shape=FORCE_LENGTH_SHAPE, optimal_length_L0=0.9), 1.0, 0.03, None, None),
+    "stretched_fibre": (dict(heat_model=Bhargava2004(0.5), force_length_shape=0.45, optimal_length_L0=0.5), 1.0, 0.02,
+                        None, None),
+    "partial_activation": (dict(heat_model=Bhargava2004(0.3), activation=ACTIVATION_PRESETS["edl"]), 1.0, 0.03, 0.6, 0.3),
+    "activating": (dict(heat_model=Bhargava2004(0.3, use_force_dependent_shortening_prop_constant=True),
+                        activation=ACTIVATION_PRESETS["soleus"]), 1.0, 0.03, 0.2, 0.9),
+    "lengthening_at_high_force": (dict(heat_model=Bhargava2004(0.0), eccentric_force_ratio=1.8), 1.25, 0.0, None, None),
+    "mujoco_curves_passive": (dict(heat_model=Bhargava2004(0.3, use_force_dependent_shortening_prop_constant=True),
+                                   curves="mujoco", implicit=True, optimal_length_L0=0.55,
+                                   activation=ACTIVATION_PRESETS["soleus"]), 1.05, 0.01, 0.5, 0.9),
+    "hill_passive_past_1_5": (dict(heat_model=Bhargava2004(0.8), mujoco_curves=MuJoCoCurves(fpmax=1.3, lmax=1.8),
+                                   implicit=True, force_length_shape=FORCE_LENGTH_SHAPE, optimal_length_L0=0.44),
+                              1.02, 0.0, None, None),
+    "degroote_passive": (dict(heat_model=Bhargava2004(0.5, forbid_negative_total_power=False), curves="degroote2016",
+                              implicit=True, optimal_length_L0=0.62, activation=ACTIVATION_PRESETS["edl"],
+                              degroote_curves=DeGrooteCurves(max_contraction_velocity=hill_mj.HillParams.edl().Vmax_L0_s / 0.62,
+                                                             passive_fiber_strain_at_one_norm_force=0.4)),
+                         1.0, 0.0, 0.7, 0.7),
+}
+
+
+def _state_model():
+    from conftest import slider_spec
+
+    spec = slider_spec(len(STATES))
+    p = hill_mj.HillParams.edl()
+    for i, (name, (options, *_)) in enumerate(STATES.items()):
+        hill_mj.add_muscle(spec, p, name=name, tendon=f"mtu{i}", **options)
+    return spec.compile(), p
+
+
+def _heat_rates(engine):
+    m, p = _state_model()
+    d = mujoco.MjData(m)
+    for i, (name, (_, length, s, a, u)) in enumerate(STATES.items()):
+        mu = hill_mj.muscle(m, name)
+        d.qpos[i] = length
+        d.act[mu.ce_adr] = s
+        if a is not None:
+            d.act[mu.activation_adr], d.ctrl[mu.actuator] = a, u
+    with hill_mj.installed(engine):
+        mujoco.mj_forward(m, d)
+    return m, p, d
+
+
+def _fibre(mu, p, length, x):
+    """(l, F_L, CE stress, passive stress) of the muscle at CE shortening x, from hill_mj.curves."""
+    stress = p.alpha_mN_mm2_per_L0 * (length - mu.length_ref_L0 + x)
+    l = (mu.ce_length_ref_L0 - x) / mu.optimal_length_L0
+    if mu.curves == "mujoco":
+        c = mu.mujoco_curves
+        l = l + c.length_offset
+        fl, passive = float(curves.mujoco_force_length(l, c.lmin, c.lmax)), p.P0_mN_mm2 * c.fpmax * float(curves.mujoco_passive(l, c.lmax))
+    elif mu.curves == "degroote2016":
+        c = mu.degroote_curves
+        fl = float(curves.degroote_force_length(l, c.active_force_width_scale))
+        passive = p.P0_mN_mm2 * float(curves.degroote_passive(l, c.passive_fiber_strain_at_one_norm_force))
+    else:
+        fl = math.exp(-(l - 1) ** 2 / mu.force_length_shape) if mu.force_length_shape else 1.0
+        c = mu.mujoco_curves
+        passive = p.P0_mN_mm2 * c.fpmax * float(curves.mujoco_passive(l, c.lmax)) if c is not None else 0.0
+    return l, fl, max(stress - passive, 0.0), passive
+
+
+@pytest.mark.parametrize("name", list(STATES))
+def test_bhargava_in_the_callback_against_its_equations(name):
+    """The heat rate both engines write (bit for bit the same) equals the equations
+    (hill_mj.energetics) at the fibre's own state: l = Lce/Lopt, its force-length factor, its CE and
+    passive stresses and velocity, the activation and excitation."""
+    m, p, d = _heat_rates("python")
+    _, _, d_c = _heat_rates("compiled")
+    np.testing.assert_array_equal(d.act_dot, d_c.act_dot)
+    mu = hill_mj.muscle(m, name)
+    options, length, s, a, u = STATES[name]
+    v = float(d.act_dot[mu.ce_adr])
+    x = s + m.opt.timestep * v if mu.implicit else s  # the state the velocity belongs to
+    l, fl, stress, passive = _fibre(mu, p, length, x)
+    model = options["heat_model"]
+    A = 1.0 if a is None else a
+    expected = float(model.heat_rate(p, v, A, excitation=1.0 if u is None else u, fiber_length_Lopt=l,
+                                     force_length=fl, active_stress_mN_mm2=stress, passive_stress_mN_mm2=passive,
+                                     optimal_length_L0=mu.optimal_length_L0))
+    assert d.act_dot[mu.heat_adr] == pytest.approx(expected, rel=1e-12)
+    if name == "lengthening_at_high_force":  # the CE is stretched so hard that heat = -(work rate)
+        assert v < 0 and stress > 1.8 * p.P0_mN_mm2
+        assert d.act_dot[mu.heat_adr] == pytest.approx(-stress * v, rel=1e-13)
+    if name in ("mujoco_curves_passive", "degroote_passive", "hill_passive_past_1_5"):
+        assert passive > 0.02 * p.P0_mN_mm2  # the passive force counts in the shortening heat
+    if name == "hill_passive_past_1_5":
+        assert l > 1.5  # no maintenance heat
+    if name == "short_fibre_force_dependent":
+        assert 0.5 < l < 1.0 and v > 0
+
+
+def test_bhargava_compiled_equals_python_bit_for_bit_over_a_run():
+    """300 steps of every state's muscle under a varying excitation and a moving MTU: act, act_dot
+    and forces equal in the two engines."""
+    m, _ = _state_model()
+    runs = {}
+    for engine in ("python", "compiled"):
+        d = mujoco.MjData(m)
+        excited = [a for a in range(m.nu) if m.actuator_actnum[a] == 3]
+        with hill_mj.installed(engine):
+            for k in range(300):
+                d.ctrl[excited] = 0.5 + 0.5 * np.sin(0.05 * k)
+                d.qpos[:] = 1.0 - 0.3 * d.time + 0.05 * np.sin(20 * d.time)
+                d.qvel[:] = -0.3 + np.cos(20 * d.time)
+                mujoco.mj_step(m, d)
+        runs[engine] = d
+    np.testing.assert_array_equal(runs["python"].act, runs["compiled"].act)
+    np.testing.assert_array_equal(runs["python"].act_dot, runs["compiled"].act_dot)
+    assert np.all(runs["python"].act != 0)
+
+
+def test_energy_balance_under_euler():
+    """Under Euler the heat in act is the sum of dt × the model's heat rate at each sample (the
+    trace's heat-rate column, which reads the rig's CE length for the maintenance curve)."""
+    p = hill_mj.HillParams.edl()
+    model = Bhargava2004(0.4)
+    tr = hill_mj.isovelocity(p, 0.4 * p.Vmax_L0_s, hold_s=0.2, duration_s=0.1, integrator="euler", heat_model=model)
+    dt = np.diff(tr.time_s)
+    rate = energetics_to_model(p, tr.heat_rate_mW_g[:-1])
+    assert tr.heat_density[-1] == pytest.approx(np.sum(rate * dt), rel=1e-12)
+    assert np.ptp(tr.ce_length_L0) > 0.05 * p.Lce0_L0  # the fibre shortened: g(l) varied
+
+
+def energetics_to_model(p, mW_g):
+    from hill_mj import units
+
+    return units.mW_per_g_to_power_density(mW_g, p.density_kg_m3)
+
+
+def test_the_heat_rate_column_integrates_to_the_heat_mujoco_integrated_in_a_work_loop():
+    """A stimulated work loop (excitation switching, CE shortening and lengthening): the trace's
+    heat-rate column integrates to the heat in act (first order in dt)."""
+    p = hill_mj.preset("edl")
+    r = hill_mj.work_loop(p, frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4, activation=hill_mj.Activation(),
+                          phase=0.1, duty=0.4, heat_model=hill_mj.energetics.bhargava2004("edl"), dt_s=1e-4)
+    tr = r.trace
+    integral = np.sum(0.5 * (tr.heat_rate_mW_g[1:] + tr.heat_rate_mW_g[:-1]) * np.diff(tr.time_s))
+    assert integral == pytest.approx(tr.heat_mJ_g[-1], rel=1e-3)
+
+
+def test_a_bhargava_muscle_round_trips_through_its_numeric_and_xml():
+    """The heat model (r and every option) is read back from a compiled model and from its saved XML."""
+    from conftest import slider_spec
+
+    spec = slider_spec(1)
+    model = Bhargava2004(0.35, use_force_dependent_shortening_prop_constant=True, include_negative_mechanical_work=False,
+                         enforce_minimum_heat_rate_per_muscle=False)
+    hill_mj.add_muscle(spec, hill_mj.HillParams.soleus(), name="m", tendon="mtu0", heat_model=model)
+    m = spec.compile()
+    assert hill_mj.muscle(m, "m").heat_model == model
+    again = mujoco.MjModel.from_xml_string(spec.to_xml())
+    assert hill_mj.muscle(again, "m").heat_model == model
