@@ -56,12 +56,13 @@ except ImportError as exc:  # pragma: no cover - the optional extra
 from hill_mj import actuator as _reference
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
                             DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING)
-from hill_mj.energetics import UMBERGER_OPTIONS
+from hill_mj.energetics import BHARGAVA_CONSTANTS_W_KG, BHARGAVA_OPTIONS, UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
     ACTIVATION_EXCITATION,
     FAMILY_DEGROOTE,
     FAMILY_MUJOCO,
+    HEAT_BHARGAVA,
     HEAT_LINEAR,
     HEAT_VELOCITY_DEPENDENT,
     ModelError,
@@ -115,6 +116,17 @@ _UMBERGER_RECRUITMENT = UMBERGER_OPTIONS["use_bhargava_recruitment_model"]
 _UMBERGER_FORBID_NEGATIVE = UMBERGER_OPTIONS["forbid_negative_total_power"]
 _UMBERGER_MINIMUM = UMBERGER_OPTIONS["enforce_minimum_heat_rate_per_muscle"]
 _UMBERGER_NEGATIVE_WORK = UMBERGER_OPTIONS["include_negative_mechanical_work"]
+# Bhargava's option bits and constants (W/kg), from hill_mj.energetics likewise.
+_BHARGAVA_ACTIVATION = BHARGAVA_OPTIONS["activation_rate_on"]
+_BHARGAVA_MAINTENANCE = BHARGAVA_OPTIONS["maintenance_rate_on"]
+_BHARGAVA_SHORTENING = BHARGAVA_OPTIONS["shortening_rate_on"]
+_BHARGAVA_RATES = _BHARGAVA_ACTIVATION | _BHARGAVA_MAINTENANCE | _BHARGAVA_SHORTENING
+_BHARGAVA_FORCE_DEPENDENT = BHARGAVA_OPTIONS["use_force_dependent_shortening_prop_constant"]
+_BHARGAVA_NEGATIVE_WORK = BHARGAVA_OPTIONS["include_negative_mechanical_work"]
+_BHARGAVA_FORBID_NEGATIVE = BHARGAVA_OPTIONS["forbid_negative_total_power"]
+_BHARGAVA_MINIMUM = BHARGAVA_OPTIONS["enforce_minimum_heat_rate_per_muscle"]
+_BHARGAVA_A_SLOW, _BHARGAVA_A_FAST = BHARGAVA_CONSTANTS_W_KG["activation_slow"], BHARGAVA_CONSTANTS_W_KG["activation_fast"]
+_BHARGAVA_M_SLOW, _BHARGAVA_M_FAST = BHARGAVA_CONSTANTS_W_KG["maintenance_slow"], BHARGAVA_CONSTANTS_W_KG["maintenance_fast"]
 
 @wp.struct
 class Law:
@@ -505,9 +517,72 @@ def _umberger(options: int, r_in: float, S: float, to_model: float, v: float, a:
 
 
 @wp.func
+def _passive_stress(k: Law, x: float) -> float:
+    """hill_mj.actuator.passive_stress: the passive element's stress (mN/mm²) at CE shortening x."""
+    if k.family == wp.static(FAMILY_MUJOCO):
+        return k.P0 * k.fpmax * _passive((k.lce_ref - x) * k.inv_lopt + k.shape, k)
+    if k.family == wp.static(FAMILY_DEGROOTE):
+        return k.P0 * ((wp.exp(k.fa * ((k.lce_ref - x) * k.inv_lopt - 1.0)) - k.fc) * k.i1)
+    if k.fpmax > 0.0:
+        return k.P0 * k.fpmax * _passive((k.lce_ref - x) * k.inv_lopt, k)
+    return 0.0
+
+
+@wp.func
+def _bhargava(options: int, r: float, to_model: float, v: float, a: float, u: float, f: wp.vec3, passive: float,
+              P0: float) -> float:
+    """Bhargava et al. 2004 as OpenSim's probe (bits of biasprm[3], hill_mj.energetics.BHARGAVA_OPTIONS),
+    in _kernel.c bhargava's order of operations."""
+    slow = r * wp.sin(0.5 * wp.pi * u)
+    fast = (1.0 - r) * (1.0 - wp.cos(0.5 * wp.pi * u))
+    adot = wp.static(_BHARGAVA_A_SLOW) * slow + wp.static(_BHARGAVA_A_FAST) * fast
+    length = f[0]
+    g = float(0.0)  # OpenSim's default fibre-length dependence of the maintenance heat
+    if length < 0.5:
+        g = 0.5
+    elif length < 1.0:
+        g = 0.5 + (length - 0.5)
+    elif length < 1.5:
+        g = 1.0 + -2.0 * (length - 1.0)
+    mdot = g * (wp.static(_BHARGAVA_M_SLOW) * slow + wp.static(_BHARGAVA_M_FAST) * fast)
+    total = f[2] + passive
+    force_dependent = (options & wp.static(_BHARGAVA_FORCE_DEPENDENT)) != 0
+    alpha = float(0.0)
+    if v >= 0.0:  # shortening or isometric
+        if force_dependent:
+            alpha = 0.16 * (a * f[1] * P0) + 0.18 * total
+        else:
+            alpha = 0.25 * total
+    elif force_dependent:
+        alpha = 0.157 * total
+    sdot = alpha * v / to_model
+    if (options & wp.static(_BHARGAVA_FORBID_NEGATIVE)) != 0:  # heat + CE work >= 0
+        w = float(0.0)
+        if v >= 0.0 or (options & wp.static(_BHARGAVA_NEGATIVE_WORK)) != 0:
+            w = f[2] * v / to_model
+        energy = adot + mdot + sdot + w
+        if energy < 0.0:
+            sdot = sdot - energy
+    rate = float(0.0)
+    if (options & wp.static(_BHARGAVA_RATES)) == wp.static(_BHARGAVA_RATES):
+        rate = adot + mdot + sdot
+        if (options & wp.static(_BHARGAVA_MINIMUM)) != 0 and rate < 1.0:
+            rate = 1.0
+    else:
+        if (options & wp.static(_BHARGAVA_ACTIVATION)) != 0:
+            rate = rate + adot
+        if (options & wp.static(_BHARGAVA_MAINTENANCE)) != 0:
+            rate = rate + mdot
+        if (options & wp.static(_BHARGAVA_SHORTENING)) != 0:
+            rate = rate + sdot
+    return rate * to_model
+
+
+@wp.func
 def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: float) -> float:
     """dH/dt >= 0, mN/mm²·L0/s, of the heat model in biasprm ``bp`` (code bp[5]; h, c in bp[3:5];
-    Umberger's options, r, S, density/1000 in bp[3], bp[6:9]; see hill_mj.model.kernel_constants) at
+    Umberger's options, r, S, density/1000 in bp[3], bp[6:9]; Bhargava's options, r, density/1000 in
+    bp[3], bp[4], bp[8]; see hill_mj.model.kernel_constants) at
     CE shortening x (the step's end for the implicit update), its velocity v (L0/s), activation A
     and excitation u: in _kernel.c's order of operations. The one place the Warp engine computes heat."""
     code = bp[5]
@@ -516,6 +591,8 @@ def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: floa
         rate = A * (bp[3] + bp[4] * v)
     elif code == wp.static(HEAT_VELOCITY_DEPENDENT):
         rate = A * (bp[3] + bp[4] * (1.0 + bp[6] * wp.max(v, 0.0)) * v)
+    elif code == wp.static(HEAT_BHARGAVA):  # options, r, density/1000 in bp[3], bp[4], bp[8]
+        rate = _bhargava(int(bp[3]), bp[4], bp[8], v, A, u, _fibre_state(k, e, x), _passive_stress(k, x), k.P0)
     else:
         rate = _umberger(int(bp[3]), bp[6], bp[7], bp[8], v, A, u, _fibre_state(k, e, x), k.lopt, k.vmax)
     return wp.max(rate, 0.0)  # no heat is absorbed
