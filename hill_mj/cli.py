@@ -138,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "--fiber preset's (--fiber still names the fibre type)")
     group.add_argument("--energetics", choices=list(ENERGETICS), default="hill1938",
                        help="heat model: Hill 1938 (k + a v), a shortening-heat coefficient fitted to Barclay "
-                            "1993, or Umberger 2003 (default: %(default)s)")
+                            "1993, Umberger 2003 or Bhargava 2004, the last two as OpenSim's probes (default: %(default)s)")
     symbols = ", ".join(f"{s} [{HillParams.UNITS[f]}]" for s, f in HillParams.SYMBOLS.items())
     group.add_argument("--set", dest="overrides", metavar="NAME=VALUE", type=_assignment, action="append",
                        default=[], help=f"override a preset parameter; NAME is one of {symbols}")

@@ -523,7 +523,9 @@ class Bhargava2004:
     excitation (ctrl) and a the activation (both 1 for a muscle without activation dynamics), F_CE
     the CE's stress (the SE stress less the passive element's, at least 0), F_PE the passive
     element's stress, F0 = P0; forces per unit mass through the muscle's density, as for
-    :class:`Umberger2003` (the muscle's mass is its density times its volume). The activation and
+    :class:`Umberger2003`: per kilogram of the muscle's volume PCSA × L0, hill_mj's convention for
+    every heat model (OpenSim's muscle mass is PCSA × Lopt × density, so in watts the activation and
+    maintenance heats of a hill_mj muscle are L0 / Lopt times OpenSim's for the same muscle). The activation and
     maintenance constants are Bhargava's (40, 133, 74, 111 W/kg, OpenSim's defaults) and the
     fibre-length curve of the maintenance heat OpenSim's default: neither is a per-muscle
     parameter here. Not modelled: OpenSim's basal rate (a whole-body rate, not a muscle's),

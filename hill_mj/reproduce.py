@@ -48,8 +48,9 @@ __all__ = [
 ]
 
 PAPER_FIBERS = ("soleus", "edl")
-#: Heat models compared; the first (Hill 1938) is the model of every other result.
-ENERGETICS_OPTIONS = tuple(energetics.ENERGETICS)
+#: Heat models compared; the first (Hill 1938) is the model of every other result. (bhargava2004, an
+#: --energetics choice too, is not part of the paper's comparison: its figures and tables are unchanged.)
+ENERGETICS_OPTIONS = ("hill1938", "shortening_heat", "umberger2003")
 #: Velocities of the force–velocity clamps: ``points`` of them over this range of Vmax.
 FV_RANGE_OF_VMAX = (0.02, 0.95)
 DEFAULT_POINTS = 15

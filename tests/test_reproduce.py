@@ -203,8 +203,8 @@ def test_energetics_in_the_report(default_run):
     rows = rows_of(out)
     for fiber in ("soleus", "edl"):
         p = hill_mj.preset(fiber)
-        assert set(result.fibers[fiber].energetics) == set(energetics.ENERGETICS)
-        for option in energetics.ENERGETICS:
+        assert set(result.fibers[fiber].energetics) == set(reproduce.ENERGETICS_OPTIONS)
+        for option in reproduce.ENERGETICS_OPTIONS:
             model = energetics.energetics_for(option, fiber)
             v = np.linspace(0, p.Vmax_L0_s, 200001)[1:-1]
             eff = energetics.mechanical_efficiency(model, p, v)
@@ -219,7 +219,7 @@ def test_energetics_in_the_report(default_run):
     assert rows[("(heat rate + power) / isometric heat rate at 0.95 Vmax", "edl")]["verdict"] == "differs"
     with open(out / "energetics.csv", newline="") as f:
         table = list(csv.DictReader(f))
-    assert len(table) == 2 * 3 * POINTS and {r["energetics"] for r in table} == set(energetics.ENERGETICS)
+    assert len(table) == 2 * 3 * POINTS and {r["energetics"] for r in table} == set(reproduce.ENERGETICS_OPTIONS)
 
 
 # --- all or nothing: the output folder is swapped in whole (failure injection) ---------------------
