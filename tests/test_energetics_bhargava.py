@@ -397,3 +397,21 @@ def test_a_bhargava_muscle_round_trips_through_its_numeric_and_xml():
     assert hill_mj.muscle(m, "m").heat_model == model
     again = mujoco.MjModel.from_xml_string(spec.to_xml())
     assert hill_mj.muscle(again, "m").heat_model == model
+
+
+def test_the_cli_runs_bhargava2004_with_the_fibres_slow_twitch_fraction(tmp_path):
+    """--energetics bhargava2004: EDL as pure fast fibre (r = 0), so its isometric rate at u = 1 and
+    l = 1 is 133 + 111 = 244 mW/g; the CSV's heat rises throughout."""
+    import csv
+    import io
+
+    from hill_mj.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["isovelocity", "--fiber", "edl", "--energetics", "bhargava2004", "--velocity", "2",
+                 "--csv", str(tmp_path / "run.csv")], output=out, errors=err)
+    assert code == 0, err.getvalue()
+    assert "bhargava2004 heat model, isometric rate 244 mW/g" in out.getvalue()
+    with open(tmp_path / "run.csv", newline="") as f:
+        heat = np.array([float(row["heat_mJ_g"]) for row in csv.DictReader(f)])
+    assert heat[-1] > 0 and np.all(np.diff(heat) > 0)
