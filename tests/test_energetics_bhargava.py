@@ -415,3 +415,62 @@ def test_the_cli_runs_bhargava2004_with_the_fibres_slow_twitch_fraction(tmp_path
     with open(tmp_path / "run.csv", newline="") as f:
         heat = np.array([float(row["heat_mJ_g"]) for row in csv.DictReader(f)])
     assert heat[-1] > 0 and np.all(np.diff(heat) > 0)
+
+
+def _opensim_smoothed(osim, r, options):
+    """OpenSim 4.6's Bhargava2004SmoothedMuscleMetabolics (use_smoothing off, its default) on the same
+    one-muscle model and states: the muscle's heat rate, W/kg, from its total less the basal and
+    mechanical-work rates it reports (the class has no switches for the three heat rates)."""
+    model = osim.Model()
+    body = osim.Body("block", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+    model.addBody(body)
+    joint = osim.SliderJoint("slide", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    model.addJoint(joint)
+    muscle = osim.Millard2012EquilibriumMuscle("m", OPENSIM_F0_N, OPENSIM_LOPT_M, 0.2, 0.0)
+    muscle.set_ignore_tendon_compliance(True)
+    muscle.set_max_contraction_velocity(OPENSIM_VMAX)
+    muscle.set_minimum_activation(0.0)
+    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
+    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+    model.addForce(muscle)
+    metabolics = osim.Bhargava2004SmoothedMuscleMetabolics()
+    metabolics.setName("metabolics")
+    assert not metabolics.get_use_smoothing()
+    for name in ("use_force_dependent_shortening_prop_constant", "include_negative_mechanical_work",
+                 "forbid_negative_total_power", "enforce_minimum_heat_rate_per_muscle"):
+        getattr(metabolics, f"set_{name}")(bool(options & BHARGAVA_OPTIONS[name]))
+    metabolics.addMuscle("m", muscle)
+    parameters = metabolics.upd_muscle_parameters(0)
+    parameters.set_ratio_slow_twitch_fibers(r)
+    parameters.set_use_provided_muscle_mass(True)
+    parameters.set_provided_muscle_mass(OPENSIM_MASS_KG)
+    model.addComponent(metabolics)
+    s = model.initSystem()
+    coordinate, basal_W = joint.getCoordinate(), metabolics.get_basal_coefficient() * 1.0  # body mass 1 kg
+    heat = []
+    for length, speed, a, u in OPENSIM_STATES:
+        coordinate.setValue(s, length)
+        coordinate.setSpeedValue(s, speed)
+        muscle.setActivation(s, a)
+        model.realizeVelocity(s)
+        controls = model.updControls(s)
+        controls.set(0, u)
+        model.setControls(s, controls)
+        model.realizeDynamics(s)
+        total = metabolics.getTotalMetabolicRate(s) - basal_W - metabolics.getTotalMechanicalWorkRate(s)
+        heat.append(total / OPENSIM_MASS_KG)
+    return np.array(heat)
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("r", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("options", [o for o in OPTION_SETS.values() if o & 7 == 7],
+                         ids=[k for k, o in OPTION_SETS.items() if o & 7 == 7])
+def test_bhargava_equals_opensims_smoothed_metabolics_without_smoothing(r, options):
+    """OpenSim's other implementation, Bhargava2004SmoothedMuscleMetabolics with its smoothing off,
+    gives the same heat rate at the same states (to 1e-12 of the largest rate: its heat is read from
+    a total that includes the work and basal rates)."""
+    osim = _osim()
+    theirs = _opensim_smoothed(osim, r, options)
+    ours = _opensim_and_hill_mj(osim, r, options)[:, 1]
+    np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12 * np.abs(theirs).max())
