@@ -253,11 +253,13 @@ static mjtNum passive_stress(const Law* k, mjtNum x) {
 }
 
 /* dH/dt of Bhargava et al. 2004 as OpenSim's probe (hill_mj.energetics.bhargava_heat_rate_W_kg):
- * hp = biasprm + 3 = (options, r, code, 0, 0, density/1000), v the CE shortening velocity (L0/s),
- * a the activation, u the excitation, f = fibre_state, passive = passive_stress, P0. */
-static mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjtNum f[3], mjtNum passive, mjtNum P0) {
+ * hp = biasprm + 3 = (options, r, code, effort factor, 0, density/1000), v the CE shortening velocity
+ * (L0/s), a_in the activation, u_in the excitation, f = fibre_state, passive = passive_stress, P0. */
+static mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a_in, mjtNum u_in, const mjtNum f[3], mjtNum passive,
+                       mjtNum P0) {
   const int options = (int)hp[0];
-  const mjtNum r = hp[1], to_model = hp[5], length = f[0];
+  const mjtNum r = hp[1], effort = hp[3], to_model = hp[5], length = f[0];
+  const mjtNum u = effort * u_in, a = effort * a_in, stress = effort * f[2]; /* muscle_effort_scaling_factor */
   const mjtNum slow = r * sin(0.5 * M_PI * u);
   const mjtNum fast = (1.0 - r) * (1.0 - cos(0.5 * M_PI * u));
   const mjtNum adot = 40.0 * slow + 133.0 * fast;
@@ -267,13 +269,13 @@ static mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjt
   else if (length < 1.5) g = 1.0 + -2.0 * (length - 1.0);
   else g = 0.0;
   const mjtNum mdot = g * (74.0 * slow + 111.0 * fast);
-  const mjtNum total = f[2] + passive;
+  const mjtNum total = stress + passive;
   mjtNum alpha;
   if (v >= 0.0) alpha = (options & BHARGAVA_FORCE_DEPENDENT) ? 0.16 * (a * f[1] * P0) + 0.18 * total : 0.25 * total;
   else alpha = (options & BHARGAVA_FORCE_DEPENDENT) ? 0.157 * total : 0.0;
   mjtNum sdot = alpha * v / to_model;
   if (options & BHARGAVA_FORBID_NEGATIVE) { /* heat + CE work >= 0 */
-    const mjtNum w = (v >= 0.0 || (options & BHARGAVA_NEGATIVE_WORK)) ? f[2] * v / to_model : 0.0;
+    const mjtNum w = (v >= 0.0 || (options & BHARGAVA_NEGATIVE_WORK)) ? stress * v / to_model : 0.0;
     const mjtNum energy = adot + mdot + sdot + w;
     if (energy < 0.0) sdot = sdot - energy;
   }

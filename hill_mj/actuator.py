@@ -87,7 +87,7 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         if code == HEAT_UMBERGER:
             heat = umberger_constants(h, x1, x2, x3, lopt, b * P0 / a)
         elif code == HEAT_BHARGAVA:
-            heat = bhargava_constants(h, c, x3, lopt, P0)
+            heat = bhargava_constants(h, c, x1, x3, lopt, P0)
         else:
             heat = None if code == HEAT_LINEAR else _nonlinear_heat(code, h, c, x1, x2, x3, lopt, b * P0 / a)
         implicit = bool(m.actuator_actearly[i])
@@ -588,13 +588,14 @@ _BHARGAVA_RATES = BHARGAVA_ACTIVATION | BHARGAVA_MAINTENANCE | BHARGAVA_SHORTENI
 
 
 class BhargavaConstants(tuple):
-    """(option bits, r, W/kg -> model unit, Lopt (L0), P0 (mN/mm²)): what :func:`bhargava_heat` needs."""
+    """(option bits, r, effort factor f, W/kg -> model unit, Lopt (L0), P0 (mN/mm²)): what
+    :func:`bhargava_heat` needs."""
 
 
-def bhargava_constants(options: float, r: float, to_model: float, lopt: float, P0: float) -> BhargavaConstants:
-    """The constants of :func:`bhargava_heat`, from the slots (biasprm[3], [4], [8]), Lopt (dynprm[9])
-    and P0 (dynprm[1])."""
-    return BhargavaConstants((int(options), r, to_model, lopt, P0))
+def bhargava_constants(options: float, r: float, f: float, to_model: float, lopt: float, P0: float) -> BhargavaConstants:
+    """The constants of :func:`bhargava_heat`, from the slots (biasprm[3], [4], [6], [8]), Lopt
+    (dynprm[9]) and P0 (dynprm[1])."""
+    return BhargavaConstants((int(options), r, f, to_model, lopt, P0))
 
 
 def passive_stress(law: tuple, x: float) -> float:
@@ -618,7 +619,8 @@ def bhargava_heat(k: tuple, v: float, a: float, u: float, length: float, fl: flo
     (:func:`bhargava_constants`), CE shortening velocity v (L0/s), activation a, excitation u, the
     :func:`fibre_state` (l, F_L, CE stress) and the :func:`passive_stress`. Plain arithmetic on
     floats, in the order the C kernel's ``bhargava`` uses."""
-    options, r, to_model, lopt, P0 = k
+    options, r, f, to_model, lopt, P0 = k
+    u, a, stress = f * u, f * a, f * stress  # OpenSim's muscle_effort_scaling_factor
     slow = r * math.sin(0.5 * math.pi * u)
     fast = (1.0 - r) * (1.0 - math.cos(0.5 * math.pi * u))
     adot = 40.0 * slow + 133.0 * fast

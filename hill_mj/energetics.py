@@ -440,6 +440,7 @@ def bhargava_heat_rate_W_kg(
     slow_twitch_fraction: float,
     max_isometric_force_J_kg: float,
     options: int = BHARGAVA_DEFAULT_OPTIONS,
+    muscle_effort_scaling_factor: float = 1.0,
 ) -> np.ndarray:
     """The heat rate of Bhargava et al.'s (2004) model as OpenSim 4's Bhargava2004MuscleMetabolicsProbe
     computes it, W/kg (= mW/g): activation + maintenance + shortening heat, without the mechanical
@@ -455,8 +456,10 @@ def bhargava_heat_rate_W_kg(
             F_CE (>= 0), the passive element's F_PE and F0, each as F Lopt / m (J/kg), so that
             F v / m is force_J_kg × v_Lopt_s (for a muscle given by stresses: stress × Lopt / density).
         slow_twitch_fraction: r; options: the bits of :data:`BHARGAVA_OPTIONS` that are on.
+        muscle_effort_scaling_factor: f, OpenSim's property of that name (default 1): u, a and F_CE
+            are taken f times (to discount excessive co-activation), F_PE is not.
 
-    The equations (rates W/kg, forces J/kg as above):
+    The equations (rates W/kg, forces J/kg as above; u, a, F_CE already scaled by f):
 
         slow = r sin(pi u / 2),   fast = (1 - r)(1 - cos(pi u / 2))
         Adot = 40 slow + 133 fast
@@ -476,8 +479,8 @@ def bhargava_heat_rate_W_kg(
     """
     opts = int(options)
     on = {name: bool(opts & bit) for name, bit in BHARGAVA_OPTIONS.items()}
-    r = float(slow_twitch_fraction)
-    u = np.asarray(excitation, dtype=float)
+    r, f = float(slow_twitch_fraction), float(muscle_effort_scaling_factor)
+    u = f * np.asarray(excitation, dtype=float)
     v = np.asarray(velocity_Lopt_s, dtype=float)
     slow = r * np.sin(0.5 * math.pi * u)
     fast = (1.0 - r) * (1.0 - np.cos(0.5 * math.pi * u))
@@ -485,10 +488,10 @@ def bhargava_heat_rate_W_kg(
     adot = c["activation_slow"] * slow + c["activation_fast"] * fast
     mdot = bhargava_maintenance_length_dependence(fiber_length_Lopt) * (c["maintenance_slow"] * slow
                                                                       + c["maintenance_fast"] * fast)
-    active = np.asarray(active_force_J_kg, dtype=float)
+    active = f * np.asarray(active_force_J_kg, dtype=float)
     total = active + np.asarray(passive_force_J_kg, dtype=float)
     if on["use_force_dependent_shortening_prop_constant"]:
-        f_iso = np.asarray(activation, dtype=float) * np.asarray(force_length, dtype=float) * max_isometric_force_J_kg
+        f_iso = f * np.asarray(activation, dtype=float) * np.asarray(force_length, dtype=float) * max_isometric_force_J_kg
         alpha = np.where(v >= 0.0, 0.16 * f_iso + 0.18 * total, 0.157 * total)
     else:
         alpha = np.where(v >= 0.0, 0.25 * total, 0.0)
@@ -530,7 +533,7 @@ class Bhargava2004:
     fibre-length curve of the maintenance heat OpenSim's default: neither is a per-muscle
     parameter here. Not modelled: OpenSim's basal rate (a whole-body rate, not a muscle's),
     mechanical_work_rate_on (the heat rate here never holds the work; the total energy rate is
-    heat + CE work, as for every heat model), muscle_effort_scaling_factor (1, OpenSim's default).
+    heat + CE work, as for every heat model).
     The callback's own clamp dH/dt >= 0 ("no heat is absorbed") acts only where OpenSim's heat is
     negative: with forbid_negative_total_power off and a force-dependent constant, a lengthening CE.
 
@@ -542,6 +545,9 @@ class Bhargava2004:
         include_negative_mechanical_work: W < 0 counts in the non-negative total power (True).
         forbid_negative_total_power: raise Sdot so that heat + CE work >= 0 (True).
         enforce_minimum_heat_rate_per_muscle: heat >= 1 W/kg when all three rates are on (True).
+        muscle_effort_scaling_factor: f >= 0, the excitation, activation and CE force the model reads
+            are f times the muscle's (OpenSim's default 1). It scales only the heat model's inputs:
+            the CE work hill_mj adds to the heat stays the muscle's own.
     """
 
     slow_twitch_fraction: float
@@ -552,6 +558,7 @@ class Bhargava2004:
     include_negative_mechanical_work: bool = True
     forbid_negative_total_power: bool = True
     enforce_minimum_heat_rate_per_muscle: bool = True
+    muscle_effort_scaling_factor: float = 1.0
 
     name = "bhargava2004"
     code = 3
@@ -560,6 +567,9 @@ class Bhargava2004:
         r = self.slow_twitch_fraction
         if isinstance(r, bool) or not (isinstance(r, (int, float)) and 0 <= r <= 1):
             raise ParameterError(f"Bhargava2004.slow_twitch_fraction = {r!r}: must be in [0, 1]")
+        f = self.muscle_effort_scaling_factor
+        if isinstance(f, bool) or not (isinstance(f, (int, float)) and math.isfinite(f) and f >= 0):
+            raise ParameterError(f"Bhargava2004.muscle_effort_scaling_factor = {f!r}: must be finite and >= 0")
         for option in BHARGAVA_OPTIONS:
             value = getattr(self, option)
             if not isinstance(value, bool):
@@ -571,13 +581,15 @@ class Bhargava2004:
         return sum(bit for option, bit in BHARGAVA_OPTIONS.items() if getattr(self, option))
 
     @classmethod
-    def from_options(cls, slow_twitch_fraction: float, options: int) -> "Bhargava2004":
+    def from_options(cls, slow_twitch_fraction: float, options: int,
+                     muscle_effort_scaling_factor: float = 1.0) -> "Bhargava2004":
         """The model with the options given as bits (see :data:`BHARGAVA_OPTIONS`)."""
         if not (float(options).is_integer() and 0 <= options <= BHARGAVA_ALL_OPTIONS):
             raise ParameterError(f"Bhargava2004 options = {options!r}: must be an integer in [0, {BHARGAVA_ALL_OPTIONS}] "
                                  f"(the sum of {BHARGAVA_OPTIONS})")
         bits = int(options)
-        return cls(float(slow_twitch_fraction), **{option: bool(bits & bit) for option, bit in BHARGAVA_OPTIONS.items()})
+        return cls(float(slow_twitch_fraction), **{option: bool(bits & bit) for option, bit in BHARGAVA_OPTIONS.items()},
+                   muscle_effort_scaling_factor=float(muscle_effort_scaling_factor))
 
     def heat_rate_W_kg(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, *,
                        excitation: ArrayLike | None = None, fiber_length_Lopt: ArrayLike = 1.0,
@@ -603,7 +615,7 @@ class Bhargava2004:
             v / lopt, a if excitation is None else excitation, a, fiber_length_Lopt, force_length,
             stress * per_kg, np.asarray(passive_stress_mN_mm2, dtype=float) * per_kg,
             slow_twitch_fraction=self.slow_twitch_fraction, max_isometric_force_J_kg=p.P0_mN_mm2 * per_kg,
-            options=self.options)
+            options=self.options, muscle_effort_scaling_factor=self.muscle_effort_scaling_factor)
 
     def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, **state) -> np.ndarray:
         """:meth:`heat_rate_W_kg` in the model's unit, mN/mm²·L0/s (the same keyword arguments)."""
@@ -618,7 +630,7 @@ class Bhargava2004:
         return lambda v, activation=1.0, **state: float(self.heat_rate(p, v, activation, **state))
 
     def numeric(self) -> tuple[float, float, float]:
-        return (self.slow_twitch_fraction, 0.0, float(self.options))
+        return (self.slow_twitch_fraction, self.muscle_effort_scaling_factor, float(self.options))
 
 
 HeatModel = Union[Hill1938, ShorteningHeat, Umberger2003, Bhargava2004]
@@ -636,8 +648,8 @@ def from_numeric(code: float, values) -> HeatModel:
         c0, c1, m = values
         return ShorteningHeat(float(c0), float(c1), None if m < 0 else float(m))
     if kind is Bhargava2004:
-        r, _, options = values
-        return Bhargava2004.from_options(r, options)
+        r, f, options = values
+        return Bhargava2004.from_options(r, options, f)
     return Umberger2003.from_options(*values)
 
 

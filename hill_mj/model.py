@@ -55,7 +55,7 @@ muscle of any model by itself, with no lookup and no cache:
               bits (:data:`hill_mj.energetics.UMBERGER_OPTIONS`, 31 = all, OpenSim's defaults),
               c = 0, x1 = r, x2 = S, x3 = density/1000 (W/kg to the model's unit); code 3, Bhargava
               2004: h = its option bits (:data:`hill_mj.energetics.BHARGAVA_OPTIONS`, 119: OpenSim's
-              defaults), c = r, x1 = x2 = 0, x3 = density/1000)
+              defaults), c = r, x1 = its muscle_effort_scaling_factor f, x2 = 0, x3 = density/1000)
 
 The actuator's ``actearly`` flag says how the fibre–tendon loop is integrated: off, explicitly
 (act_dot = v_ce at the current state, as the slider rig of the paper's reproduction does); on, by
@@ -112,7 +112,7 @@ NUMERIC_VERSION = 6.0
 _LOADABLE_VERSIONS = (5.0, NUMERIC_VERSION)
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
-    "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits; Bhargava: r, 0, option bits
+    "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits; Bhargava: r, f, option bits
     "tau_act_s", "tau_deact_s",  # 0, 0: no activation dynamics (maximal activation)
     "force_length_shape", "optimal_length_L0",  # shape 0: no force-length relation
     "eccentric_force_ratio",  # 0: Hill's hyperbola for lengthening too
@@ -203,8 +203,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
         heat = [heat_model._maintenance(p), heat_model.coefficient_mN_mm2, HEAT_VELOCITY_DEPENDENT,
                 heat_model.velocity_coefficient / p.Vmax_L0_s]
     elif isinstance(heat_model, Bhargava2004):
-        heat = [float(heat_model.options), heat_model.slow_twitch_fraction, HEAT_BHARGAVA, 0.0, 0.0,
-                p.density_kg_m3 / 1000.0]
+        heat = [float(heat_model.options), heat_model.slow_twitch_fraction, HEAT_BHARGAVA,
+                heat_model.muscle_effort_scaling_factor, 0.0, p.density_kg_m3 / 1000.0]
     else:
         heat = [float(heat_model.options), 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction,
                 heat_model.aerobic_factor, p.density_kg_m3 / 1000.0]

@@ -529,10 +529,13 @@ def _passive_stress(k: Law, x: float) -> float:
 
 
 @wp.func
-def _bhargava(options: int, r: float, to_model: float, v: float, a: float, u: float, f: wp.vec3, passive: float,
-              P0: float) -> float:
+def _bhargava(options: int, r: float, effort: float, to_model: float, v: float, a_in: float, u_in: float, f: wp.vec3,
+              passive: float, P0: float) -> float:
     """Bhargava et al. 2004 as OpenSim's probe (bits of biasprm[3], hill_mj.energetics.BHARGAVA_OPTIONS),
     in _kernel.c bhargava's order of operations."""
+    u = effort * u_in  # OpenSim's muscle_effort_scaling_factor
+    a = effort * a_in
+    stress = effort * f[2]
     slow = r * wp.sin(0.5 * wp.pi * u)
     fast = (1.0 - r) * (1.0 - wp.cos(0.5 * wp.pi * u))
     adot = wp.static(_BHARGAVA_A_SLOW) * slow + wp.static(_BHARGAVA_A_FAST) * fast
@@ -545,7 +548,7 @@ def _bhargava(options: int, r: float, to_model: float, v: float, a: float, u: fl
     elif length < 1.5:
         g = 1.0 + -2.0 * (length - 1.0)
     mdot = g * (wp.static(_BHARGAVA_M_SLOW) * slow + wp.static(_BHARGAVA_M_FAST) * fast)
-    total = f[2] + passive
+    total = stress + passive
     force_dependent = (options & wp.static(_BHARGAVA_FORCE_DEPENDENT)) != 0
     alpha = float(0.0)
     if v >= 0.0:  # shortening or isometric
@@ -559,7 +562,7 @@ def _bhargava(options: int, r: float, to_model: float, v: float, a: float, u: fl
     if (options & wp.static(_BHARGAVA_FORBID_NEGATIVE)) != 0:  # heat + CE work >= 0
         w = float(0.0)
         if v >= 0.0 or (options & wp.static(_BHARGAVA_NEGATIVE_WORK)) != 0:
-            w = f[2] * v / to_model
+            w = stress * v / to_model
         energy = adot + mdot + sdot + w
         if energy < 0.0:
             sdot = sdot - energy
@@ -581,8 +584,8 @@ def _bhargava(options: int, r: float, to_model: float, v: float, a: float, u: fl
 @wp.func
 def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: float) -> float:
     """dH/dt >= 0, mN/mm²·L0/s, of the heat model in biasprm ``bp`` (code bp[5]; h, c in bp[3:5];
-    Umberger's options, r, S, density/1000 in bp[3], bp[6:9]; Bhargava's options, r, density/1000 in
-    bp[3], bp[4], bp[8]; see hill_mj.model.kernel_constants) at
+    Umberger's options, r, S, density/1000 in bp[3], bp[6:9]; Bhargava's options, r, effort factor,
+    density/1000 in bp[3], bp[4], bp[6], bp[8]; see hill_mj.model.kernel_constants) at
     CE shortening x (the step's end for the implicit update), its velocity v (L0/s), activation A
     and excitation u: in _kernel.c's order of operations. The one place the Warp engine computes heat."""
     code = bp[5]
@@ -591,8 +594,8 @@ def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: floa
         rate = A * (bp[3] + bp[4] * v)
     elif code == wp.static(HEAT_VELOCITY_DEPENDENT):
         rate = A * (bp[3] + bp[4] * (1.0 + bp[6] * wp.max(v, 0.0)) * v)
-    elif code == wp.static(HEAT_BHARGAVA):  # options, r, density/1000 in bp[3], bp[4], bp[8]
-        rate = _bhargava(int(bp[3]), bp[4], bp[8], v, A, u, _fibre_state(k, e, x), _passive_stress(k, x), k.P0)
+    elif code == wp.static(HEAT_BHARGAVA):  # options, r, effort factor, density/1000 in bp[3], bp[4], bp[6], bp[8]
+        rate = _bhargava(int(bp[3]), bp[4], bp[6], bp[8], v, A, u, _fibre_state(k, e, x), _passive_stress(k, x), k.P0)
     else:
         rate = _umberger(int(bp[3]), bp[6], bp[7], bp[8], v, A, u, _fibre_state(k, e, x), k.lopt, k.vmax)
     return wp.max(rate, 0.0)  # no heat is absorbed

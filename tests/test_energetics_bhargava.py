@@ -91,8 +91,9 @@ def test_minimum_heat_rate_only_with_all_three_rates():
 
 
 def test_options_round_trip_and_bad_options():
-    m = Bhargava2004(0.2, use_force_dependent_shortening_prop_constant=True, forbid_negative_total_power=False)
-    assert Bhargava2004.from_options(0.2, m.options) == m
+    m = Bhargava2004(0.2, use_force_dependent_shortening_prop_constant=True, forbid_negative_total_power=False,
+                     muscle_effort_scaling_factor=0.8)
+    assert Bhargava2004.from_options(0.2, m.options, 0.8) == m
     assert Bhargava2004(0.2).options == BHARGAVA_DEFAULT_OPTIONS == 119  # OpenSim's defaults
     assert hill_mj.energetics.from_numeric(3, m.numeric()) == m
     with pytest.raises(hill_mj.ParameterError, match=r"Bhargava2004 options = 128.0: must be an integer in \[0, 127\]"):
@@ -101,6 +102,8 @@ def test_options_round_trip_and_bad_options():
         Bhargava2004(1.5)
     with pytest.raises(hill_mj.ParameterError, match=r"Bhargava2004.shortening_rate_on = 1: must be True or False"):
         Bhargava2004(0.2, shortening_rate_on=1)
+    with pytest.raises(hill_mj.ParameterError, match=r"Bhargava2004.muscle_effort_scaling_factor = -0.5: must be finite and >= 0"):
+        Bhargava2004(0.2, muscle_effort_scaling_factor=-0.5)
 
 
 # --- against OpenSim's own Bhargava2004MuscleMetabolicsProbe (when opensim is installed) ------------
@@ -118,7 +121,7 @@ OPENSIM_MASS_KG, OPENSIM_VMAX, OPENSIM_F0_N, OPENSIM_LOPT_M = 0.7, 10.0, 1000.0,
 RATES = ("activation_rate_on", "maintenance_rate_on", "shortening_rate_on")
 
 
-def _opensim_probe(osim, r, options):
+def _opensim_probe(osim, r, options, effort=1.0):
     """A one-muscle OpenSim model (Millard 2012 fibre, rigid tendon) with a Bhargava2004 probe whose
     basal and mechanical-work rates are off: its output is the muscle's heat rate in W."""
     model = osim.Model()
@@ -139,15 +142,16 @@ def _opensim_probe(osim, r, options):
     for name in ("use_force_dependent_shortening_prop_constant", "include_negative_mechanical_work",
                  "forbid_negative_total_power", "enforce_minimum_heat_rate_per_muscle"):
         getattr(probe, f"set_{name}")(on[name])
+    probe.set_muscle_effort_scaling_factor(effort)
     model.addProbe(probe)
     probe.addMuscle("m", r, 40.0, 133.0, 74.0, 111.0, OPENSIM_MASS_KG)
     state = model.initSystem()
     return model, muscle, joint.getCoordinate(), probe, state
 
 
-def _opensim_and_hill_mj(osim, r, options):
+def _opensim_and_hill_mj(osim, r, options, effort=1.0):
     """Rows (OpenSim's heat W/kg, hill_mj's, l, passive force N, v) at OPENSIM_STATES."""
-    model, muscle, coordinate, probe, s = _opensim_probe(osim, r, options)
+    model, muscle, coordinate, probe, s = _opensim_probe(osim, r, options, effort)
     per_kg = OPENSIM_LOPT_M / OPENSIM_MASS_KG  # F -> F Lopt / m
     rows = []
     for length, speed, a, u in OPENSIM_STATES:
@@ -165,7 +169,8 @@ def _opensim_and_hill_mj(osim, r, options):
             v, muscle.getControl(s), muscle.getActivation(s), muscle.getNormalizedFiberLength(s),
             muscle.getActiveForceLengthMultiplier(s), muscle.getActiveFiberForce(s) * per_kg,
             muscle.getPassiveFiberForce(s) * per_kg, slow_twitch_fraction=r,
-            max_isometric_force_J_kg=muscle.getMaxIsometricForce() * per_kg, options=options)
+            max_isometric_force_J_kg=muscle.getMaxIsometricForce() * per_kg, options=options,
+            muscle_effort_scaling_factor=effort)
         rows.append((probe.getProbeOutputs(s).get(0) / OPENSIM_MASS_KG, float(ours),
                      muscle.getNormalizedFiberLength(s), muscle.getPassiveFiberForce(s), v))
     return np.array(rows)
@@ -193,6 +198,19 @@ def test_bhargava_equals_opensims_probe(r, options):
     rows = _opensim_and_hill_mj(_osim(), r, options)
     np.testing.assert_allclose(rows[:, 1], rows[:, 0], rtol=1e-12, atol=1e-12)
     assert np.any(rows[:, 3] > 1.0) and np.any(rows[:, 2] > 1.5) and np.any(rows[:, 2] < 0.9)
+
+
+@pytest.mark.opensim
+@pytest.mark.parametrize("effort", [0.0, 0.6, 1.3])
+@pytest.mark.parametrize("options", [BHARGAVA_DEFAULT_OPTIONS, BHARGAVA_ALL_OPTIONS], ids=["defaults", "force_dependent"])
+def test_bhargava_with_a_muscle_effort_scaling_factor_equals_opensims_probe(effort, options):
+    """OpenSim's muscle_effort_scaling_factor f (excitation, activation and active force taken f
+    times): the same heat rate as the probe's, and a different one from f = 1."""
+    osim = _osim()
+    rows = _opensim_and_hill_mj(osim, 0.3, options, effort)
+    np.testing.assert_allclose(rows[:, 1], rows[:, 0], rtol=1e-12, atol=1e-12)
+    unscaled = _opensim_and_hill_mj(osim, 0.3, options)[:, 0]
+    assert np.max(np.abs(rows[:, 0] / unscaled - 1)) > 0.05
 
 
 @pytest.mark.opensim
@@ -225,14 +243,15 @@ def test_the_callbacks_bhargava_arithmetic_equals_the_equations_for_every_option
     per_kg = lopt / to_model
     for options in range(BHARGAVA_ALL_OPTIONS + 1):
         for r in (0.0, 0.4, 1.0):
-            k = actuator.bhargava_constants(options, r, to_model, lopt, p.P0_mN_mm2)
+            f = rng.choice([1.0, rng.uniform(0.0, 1.5)])
+            k = actuator.bhargava_constants(options, r, f, to_model, lopt, p.P0_mN_mm2)
             for _ in range(12):
                 v, a, u = rng.uniform(-3, 3), rng.uniform(0, 1), rng.choice([0.0, rng.uniform(0, 1), 1.0])
                 l, fl = rng.uniform(0.3, 1.8), rng.uniform(0, 1)
                 stress, passive = rng.uniform(0, 2 * p.P0_mN_mm2), rng.choice([0.0, rng.uniform(0, p.P0_mN_mm2)])
                 expected = bhargava_heat_rate_W_kg(
                     v / lopt, u, a, l, fl, stress * per_kg, passive * per_kg, slow_twitch_fraction=r,
-                    max_isometric_force_J_kg=p.P0_mN_mm2 * per_kg, options=options) * to_model
+                    max_isometric_force_J_kg=p.P0_mN_mm2 * per_kg, options=options, muscle_effort_scaling_factor=f) * to_model
                 got = actuator.bhargava_heat(k, v, a, u, l, fl, stress, passive)
                 assert got == pytest.approx(float(expected), rel=1e-13, abs=1e-11)
 
@@ -255,7 +274,8 @@ STATES = {
     "hill_passive_past_1_5": (dict(heat_model=Bhargava2004(0.8), mujoco_curves=MuJoCoCurves(fpmax=1.3, lmax=1.8),
                                    implicit=True, force_length_shape=FORCE_LENGTH_SHAPE, optimal_length_L0=0.44),
                               1.02, 0.0, None, None),
-    "degroote_passive": (dict(heat_model=Bhargava2004(0.5, forbid_negative_total_power=False), curves="degroote2016",
+    "degroote_passive": (dict(heat_model=Bhargava2004(0.5, forbid_negative_total_power=False, muscle_effort_scaling_factor=0.7),
+                              curves="degroote2016",
                               implicit=True, optimal_length_L0=0.62, activation=ACTIVATION_PRESETS["edl"],
                               degroote_curves=DeGrooteCurves(max_contraction_velocity=hill_mj.HillParams.edl().Vmax_L0_s / 0.62,
                                                              passive_fiber_strain_at_one_norm_force=0.4)),
@@ -391,7 +411,7 @@ def test_a_bhargava_muscle_round_trips_through_its_numeric_and_xml():
 
     spec = slider_spec(1)
     model = Bhargava2004(0.35, use_force_dependent_shortening_prop_constant=True, include_negative_mechanical_work=False,
-                         enforce_minimum_heat_rate_per_muscle=False)
+                         enforce_minimum_heat_rate_per_muscle=False, muscle_effort_scaling_factor=0.6)
     hill_mj.add_muscle(spec, hill_mj.HillParams.soleus(), name="m", tendon="mtu0", heat_model=model)
     m = spec.compile()
     assert hill_mj.muscle(m, "m").heat_model == model

@@ -103,15 +103,16 @@ FEATURES = {
     "mujoco_activation_is_excitation": (dict(curves="mujoco", implicit=True, activation=hill_mj.EXCITATION,
                                              heat_model=energetics.umberger2003("edl")), "edl"),
     # Bhargava 2004: OpenSim's defaults on stretched MuJoCo fibres (passive force, falling maintenance
-    # curve); the force-dependent constant without negative work or floor on De Groote's curves; two
-    # rates of three, no total-power clamp, on the hill family's passive element.
+    # curve); the force-dependent constant without negative work or floor, and an effort factor, on De
+    # Groote's curves; two rates of three, no total-power clamp, on the hill family's passive element.
     "bhargava_mujoco_stretched": (dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(),
                                        optimal_length_L0=0.55, heat_model=energetics.Bhargava2004(0.5)), "soleus"),
     "bhargava_force_dependent_degroote": (
         dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(), optimal_length_L0=0.62,
              heat_model=energetics.Bhargava2004(0.3, use_force_dependent_shortening_prop_constant=True,
                                                 include_negative_mechanical_work=False,
-                                                enforce_minimum_heat_rate_per_muscle=False)), "edl"),
+                                                enforce_minimum_heat_rate_per_muscle=False,
+                                                muscle_effort_scaling_factor=0.7)), "edl"),
     "bhargava_two_rates_hill_passive": (
         dict(force_length_shape=0.45, activation=hill_mj.Activation(), implicit=True, optimal_length_L0=0.5,
              mujoco_curves=hill_mj.MuJoCoCurves(fpmax=1.3, lmax=1.6),
