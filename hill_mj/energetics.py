@@ -66,6 +66,7 @@ __all__ = [
     "umberger2003",
     "Bhargava2004",
     "BHARGAVA_OPTIONS",
+    "BHARGAVA_ALL_OPTIONS",
     "BHARGAVA_DEFAULT_OPTIONS",
     "BHARGAVA_CONSTANTS_W_KG",
     "bhargava_heat_rate_W_kg",

@@ -35,6 +35,8 @@ KINDS = [
     {"heat_model": energetics.Umberger2003(0.4, fiber_length_dependence=False, use_bhargava_recruitment_model=False,
                                            include_negative_mechanical_work=False),
      "activation": ACTIVATION_PRESETS["soleus"], "force_length_shape": FORCE_LENGTH_SHAPE, "optimal_length_L0": 0.6},
+    {"heat_model": energetics.Bhargava2004(0.4, use_force_dependent_shortening_prop_constant=True), "curves": "mujoco",
+     "implicit": True, "activation": ACTIVATION_PRESETS["soleus"], "optimal_length_L0": 0.6},
 ]
 
 
