@@ -244,11 +244,12 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjt
 #define BHARGAVA_MINIMUM 64
 #define BHARGAVA_RATES (BHARGAVA_ACTIVATION | BHARGAVA_MAINTENANCE | BHARGAVA_SHORTENING)
 
-/* The passive element's stress at CE shortening x: the term fibre_state subtracts (0 without one). */
-static mjtNum passive_stress(const Law* k, mjtNum x) {
-  if (k->family == FAMILY_MUJOCO) return k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt + k->shape, k);
-  if (k->family == FAMILY_DEGROOTE) return k->P0 * ((exp(k->fa * ((k->lce_ref - x) * k->inv_lopt - 1.0)) - k->fc) * k->i1);
-  if (k->fpmax > 0.0) return k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt, k);
+/* The passive element's stress at CE shortening x and fibre_state's l there: the term fibre_state
+ * subtracts (0 without one), hill_mj.actuator.passive_stress. */
+static mjtNum passive_stress(const Law* k, mjtNum x, mjtNum length) {
+  if (k->family == FAMILY_MUJOCO) return k->P0 * k->fpmax * mujoco_passive(length, k);
+  if (k->family == FAMILY_DEGROOTE) return k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
+  if (k->family == FAMILY_HILL && k->fpmax > 0.0) return k->P0 * k->fpmax * mujoco_passive((k->lce_ref - x) * k->inv_lopt, k);
   return 0.0;
 }
 
@@ -538,7 +539,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
   } else if (code == HEAT_BHARGAVA) {
     mjtNum f[3];
     fibre_state(&law, e, x, f); /* at the state v belongs to, as for Umberger's */
-    heat = bhargava(hp, v, A, u, f, passive_stress(&law, x), k[1]);
+    heat = bhargava(hp, v, A, u, f, passive_stress(&law, x, f[0]), k[1]);
   } else {
     mjtNum f[3];
     fibre_state(&law, e, x, f); /* at the state v belongs to: the step's end if implicit */

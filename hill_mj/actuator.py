@@ -171,7 +171,8 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     elif type(heat) is tuple:  # Umberger 2003 at the state the velocity belongs to (x: the step's end if implicit)
         rate = umberger_heat(heat, v, A, u, *fibre_state(law, e, x))
     elif type(heat) is BhargavaConstants:  # Bhargava 2004, at that state too
-        rate = bhargava_heat(heat, v, A, u, *fibre_state(law, e, x), passive_stress(law, x))
+        length, fl, stress = fibre_state(law, e, x)
+        rate = bhargava_heat(heat, v, A, u, length, fl, stress, passive_stress(law, x, length))
     else:
         rate = heat(v, A)
     dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
@@ -598,16 +599,17 @@ def bhargava_constants(options: float, r: float, f: float, to_model: float, lopt
     return BhargavaConstants((int(options), r, f, to_model, lopt, P0))
 
 
-def passive_stress(law: tuple, x: float) -> float:
-    """The passive element's stress, mN/mm², at CE shortening x (L0): the term :func:`fibre_state`
-    subtracts from the SE stress (0 without a passive element)."""
-    (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y) = law
-    if family == FAMILY_MUJOCO:
-        return P0 * fpmax * _mujoco_passive((lce_ref - x) * inv_lopt + shape, fc, i3)
+def passive_stress(law: tuple, x: float, length: float) -> float:
+    """The passive element's stress, mN/mm², at CE shortening x (L0) and the fibre length l = Lce/Lopt
+    that :func:`fibre_state` returns there: the term it subtracts from the SE stress (0 without a
+    passive element). The law is read by position (its first 21 constants)."""
+    family, P0, lce_ref, fpmax, inv_lopt, fa, fc, i1, i3 = (law[0], law[1], law[5], law[11], law[15], law[17], law[18],
+                                                           law[19], law[20])
+    if family == FAMILY_MUJOCO:  # (l holds the curves' length_offset)
+        return P0 * fpmax * _mujoco_passive(length, fc, i3)
     if family == FAMILY_DEGROOTE:
-        return P0 * ((math.exp(fa * ((lce_ref - x) * inv_lopt - 1.0)) - fc) * i1)
-    if fpmax > 0.0:
+        return P0 * ((math.exp(fa * (length - 1.0)) - fc) * i1)
+    if family == FAMILY_HILL and fpmax > 0.0:  # (fibre_state's l is (lce_ref - x) / lopt; the passive reads x)
         return P0 * fpmax * _mujoco_passive((lce_ref - x) * inv_lopt, fc, i3)
     return 0.0
 

@@ -127,6 +127,7 @@ _BHARGAVA_FORBID_NEGATIVE = BHARGAVA_OPTIONS["forbid_negative_total_power"]
 _BHARGAVA_MINIMUM = BHARGAVA_OPTIONS["enforce_minimum_heat_rate_per_muscle"]
 _BHARGAVA_A_SLOW, _BHARGAVA_A_FAST = BHARGAVA_CONSTANTS_W_KG["activation_slow"], BHARGAVA_CONSTANTS_W_KG["activation_fast"]
 _BHARGAVA_M_SLOW, _BHARGAVA_M_FAST = BHARGAVA_CONSTANTS_W_KG["maintenance_slow"], BHARGAVA_CONSTANTS_W_KG["maintenance_fast"]
+_FAMILY_HILL = _reference.FAMILY_HILL  # (hill_mj.model.FAMILY_HILL, for _passive_stress)
 
 @wp.struct
 class Law:
@@ -517,13 +518,14 @@ def _umberger(options: int, r_in: float, S: float, to_model: float, v: float, a:
 
 
 @wp.func
-def _passive_stress(k: Law, x: float) -> float:
-    """hill_mj.actuator.passive_stress: the passive element's stress (mN/mm²) at CE shortening x."""
+def _passive_stress(k: Law, x: float, length: float) -> float:
+    """hill_mj.actuator.passive_stress: the passive element's stress (mN/mm²) at CE shortening x and
+    _fibre_state's l there."""
     if k.family == wp.static(FAMILY_MUJOCO):
-        return k.P0 * k.fpmax * _passive((k.lce_ref - x) * k.inv_lopt + k.shape, k)
+        return k.P0 * k.fpmax * _passive(length, k)
     if k.family == wp.static(FAMILY_DEGROOTE):
-        return k.P0 * ((wp.exp(k.fa * ((k.lce_ref - x) * k.inv_lopt - 1.0)) - k.fc) * k.i1)
-    if k.fpmax > 0.0:
+        return k.P0 * ((wp.exp(k.fa * (length - 1.0)) - k.fc) * k.i1)
+    if k.family == wp.static(_FAMILY_HILL) and k.fpmax > 0.0:
         return k.P0 * k.fpmax * _passive((k.lce_ref - x) * k.inv_lopt, k)
     return 0.0
 
@@ -595,7 +597,8 @@ def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: floa
     elif code == wp.static(HEAT_VELOCITY_DEPENDENT):
         rate = A * (bp[3] + bp[4] * (1.0 + bp[6] * wp.max(v, 0.0)) * v)
     elif code == wp.static(HEAT_BHARGAVA):  # options, r, effort factor, density/1000 in bp[3], bp[4], bp[6], bp[8]
-        rate = _bhargava(int(bp[3]), bp[4], bp[6], bp[8], v, A, u, _fibre_state(k, e, x), _passive_stress(k, x), k.P0)
+        f = _fibre_state(k, e, x)
+        rate = _bhargava(int(bp[3]), bp[4], bp[6], bp[8], v, A, u, f, _passive_stress(k, x, f[0]), k.P0)
     else:
         rate = _umberger(int(bp[3]), bp[6], bp[7], bp[8], v, A, u, _fibre_state(k, e, x), k.lopt, k.vmax)
     return wp.max(rate, 0.0)  # no heat is absorbed
