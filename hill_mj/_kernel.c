@@ -35,6 +35,7 @@
 #define FAMILY_MUJOCO 1.0
 #define FAMILY_DEGROOTE 2.0 /* hill_mj.curves.FAMILY_CODES["degroote2016"] */
 #define FAMILY_THELEN 3.0   /* hill_mj.curves.FAMILY_CODES["thelen2003"] */
+#define THELEN_SPEED_LIMIT 1000.0 /* hill_mj.curves.THELEN_SPEED_LIMIT, in vmax: the thelen2003 family's v_cap */
 /* hill_mj.curves.DEGROOTE_*: De Groote et al. 2016 as OpenSim's DeGrooteFregly2016Muscle has them */
 #define DG_B11 0.8150671134243542
 #define DG_B21 1.055033428970575
@@ -213,7 +214,13 @@ static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
     fl = degroote_force_length(length, k->i3);
     P = P - k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
   } else if (k->family == FAMILY_THELEN) {
-    length = (k->lce_ref - x) * k->inv_lopt;
+    if (k->width > 0.0) { /* pennated: the fibre's length and stress (hill_mj.pennation) */
+      mjtNum cosa;
+      length = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
+      P = P / cosa;
+    } else {
+      length = (k->lce_ref - x) * k->inv_lopt;
+    }
     const mjtNum xx = length - 1.0;
     fl = exp(-xx * xx / k->shape);
     if (length > 1.0) P = P - k->P0 * ((exp(k->fa * xx) - 1.0) * k->fc);
@@ -295,12 +302,21 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
       v = -degroote_velocity(f, q, k->y) * k->vmax;
     }
   } else if (k->family == FAMILY_THELEN) { /* ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen */
-    const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
     const mjtNum Am = A > k->lmax ? A : k->lmax; /* OpenSim's activation floor */
-    const mjtNum xx = xl - 1.0;
-    const mjtNum q = Am * exp(-xx * xx / k->shape);
-    const mjtNum f = P * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
-    v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax;
+    if (k->width > 0.0) { /* pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos */
+      mjtNum cosa;
+      const mjtNum xl = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
+      const mjtNum xx = xl - 1.0;
+      const mjtNum q = Am * exp(-xx * xx / k->shape);
+      const mjtNum f = P / cosa * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
+      v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax / cosa;
+    } else {
+      const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
+      const mjtNum xx = xl - 1.0;
+      const mjtNum q = Am * exp(-xx * xx / k->shape);
+      const mjtNum f = P * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
+      v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax;
+    }
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
@@ -478,6 +494,9 @@ static void hill(const mjModel* m, mjData* d, int i) {
     law.i3 = (2.0 + 2.0 * inv_af) / (law.ecc - 1.0);
     law.y = law.tau_y * law.ecc;
     law.inv_y = 0.0;
+    /* hill_mj.actuator.velocity_law and law_width: gainprm[2] holds the angle, the cap is THELEN_SPEED_LIMIT vmax */
+    law.width = g[2] != 0.0 ? law.lopt * sin(g[2]) : 0.0;
+    law.vcap = THELEN_SPEED_LIMIT * law.vmax;
   } else if (law.family == FAMILY_DEGROOTE) { /* hill_mj.actuator.curve_constants, the degroote2016 family */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;

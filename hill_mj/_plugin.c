@@ -65,12 +65,19 @@ static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
   if (g[6] == 3.0) { /* Thelen's curves (hill_mj.curves.thelen_velocity, thelen_passive): the active force at
                       * THELEN_SPEED_LIMIT at full activation and FL = 1, the largest at any activation
                       * (it scales with a / (0.25 + 0.75 a)); Af = a/P0 (dynprm[2:4]), Flen in
-                      * gainprm[1], t in [5], FmaxMuscleStrain, KshapePassive in [7], [8] */
+                      * gainprm[1], t in [5], FmaxMuscleStrain, KshapePassive in [7], [8]; the fibre's
+                      * speed is at most THELEN_SPEED_LIMIT vmax with or without pennation (v_M = v_p cos) */
     const mjtNum af = k[2] / k[1], flen = g[1], edge = g[5] * g[1];
     const mjtNum kk = (2.0 + 2.0 / af) / (flen - 1.0), b0 = kk * (flen - edge);
     const mjtNum v_edge = (edge - 1.0) / b0, slope = 1.0 / b0 + (edge - 1.0) * kk / (b0 * b0);
     const mjtNum active = edge + (THELEN_SPEED_LIMIT - v_edge) / slope;
-    const mjtNum x = lce / k[9];
+    mjtNum x = lce / k[9];
+    if (g[2] != 0.0) { /* pennated (hill_mj.pennation, the angle in gainprm[2]): as De Groote's below, the passive
+                        * element reads the fibre length sqrt(lce^2 + h^2), the angle bounded at acos(0.1) */
+      const mjtNum h = k[9] * sin(g[2]), shortest = h * 0.10050378152592121 /* hill_mj.pennation.PENNATION_COT_MAX */;
+      const mjtNum lp = lce > shortest ? lce : shortest;
+      x = sqrt(lp * lp + h * h) / k[9];
+    }
     const mjtNum passive = x > 1.0 ? expm1(g[8] * (x - 1.0) / g[7]) / expm1(g[8]) : 0.0;
     return F0 * (active + passive) * BOUND_MARGIN + BOUND_SLACK * F0;
   }

@@ -42,7 +42,8 @@ from typing import Callable, Iterator
 import mujoco
 
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
-                            MUJOCO_FIBER_DAMPING, degroote_velocity_scaled, thelen_velocity_scaled)
+                            MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, degroote_velocity_scaled,
+                            thelen_velocity_scaled)
 from hill_mj import plugin
 from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
@@ -185,16 +186,24 @@ def velocity_law(dynprm, gainprm) -> tuple:
     :func:`solve_backward_euler` read), from its dynprm and gainprm (:mod:`hill_mj.model`)."""
     _, P0, a, b, alpha, _, lce_ref, _, shape, lopt = (float(x) for x in dynprm[:10])
     _, ecc, vcap, _, _, tau_y, family, fpmax, lmin, lmax = (float(x) for x in gainprm[:10])
+    width = law_width(family, shape, vcap, lopt)
+    if family == FAMILY_THELEN:  # gainprm[2] holds the pennation angle; the cap is THELEN_SPEED_LIMIT vmax
+        vcap = THELEN_SPEED_LIMIT * (b * P0 / a)
     return (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
             *curve_constants(P0, a, b, lopt, lmin, lmax, tau_y if family == FAMILY_THELEN else ecc, family, fpmax, ecc),
-            law_width(family, shape, lopt))
+            width)
 
 
-def law_width(family: float, slot: float, lopt: float) -> float:
+def law_width(family: float, dynprm8: float, gainprm2: float, lopt: float) -> float:
     """The fibre thickness h = Lopt sin(alpha_opt), L0, that a velocity law carries last
-    (:mod:`hill_mj.pennation`): from the pennation angle in dynprm[8] for the families that keep it there
-    (the degroote2016 family), else 0 (no pennation)."""
-    return fibre_width(lopt, slot) if family == FAMILY_DEGROOTE else 0.0
+    (:mod:`hill_mj.pennation`): from the pennation angle in dynprm[8] for the degroote2016 family, in
+    gainprm[2] for the thelen2003 family (whose velocity cap is THELEN_SPEED_LIMIT vmax, rebuilt by
+    :func:`velocity_law`), else 0 (no pennation)."""
+    if family == FAMILY_DEGROOTE:
+        return fibre_width(lopt, dynprm8)
+    if family == FAMILY_THELEN:
+        return fibre_width(lopt, gainprm2)
+    return 0.0
 
 
 def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lmax: float, fvmax: float,
@@ -254,12 +263,20 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
             f = P * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
             v = -_degroote_velocity(f, q, y) * vmax
     elif family == FAMILY_THELEN:  # ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen
-        xl = (lce_ref - x) * inv_lopt
         Am = A if A > lmax else lmax  # OpenSim's activation floor
-        xx = xl - 1.0
-        q = Am * math.exp(-xx * xx / shape)
-        f = P * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
-        v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax
+        if width > 0.0:  # pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+            lm, cos = _fibre_geometry(lce_ref - x, width)
+            xl = lm * inv_lopt
+            xx = xl - 1.0
+            q = Am * math.exp(-xx * xx / shape)
+            f = P / cos * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
+            v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax / cos
+        else:
+            xl = (lce_ref - x) * inv_lopt
+            xx = xl - 1.0
+            q = Am * math.exp(-xx * xx / shape)
+            f = P * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
+            v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
@@ -574,7 +591,12 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
         fl = _degroote_force_length(length, i3)
         P = P - P0 * ((math.exp(fa * (length - 1.0)) - fc) * i1)
     elif family == FAMILY_THELEN:
-        length = (lce_ref - x) * inv_lopt
+        if width > 0.0:  # pennated: the fibre's length and stress (F_M = P / cos), hill_mj.pennation
+            lm, cos = _fibre_geometry(lce_ref - x, width)
+            length = lm * inv_lopt
+            P = P / cos
+        else:
+            length = (lce_ref - x) * inv_lopt
         xx = length - 1.0
         fl = math.exp(-xx * xx / shape)
         if length > 1.0:

@@ -30,7 +30,7 @@ from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, ThelenCurves, passive_r
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
-from hill_mj.pennation import check_pennation_angle, fibre_width
+from hill_mj.pennation import PENNATION_FAMILIES, check_pennation_angle, fibre_width
 
 __all__ = ["attach_muscle", "AttachedMuscle", "DEFAULT_TENDON_STRAIN", "tendon_lengths_at_reset"]
 
@@ -164,7 +164,7 @@ def attach_muscle(
             ctrl) to this activation after a reset, or the muscle starts from A = 0.
         pennation_angle_rad: the fibres' pennation angle at their optimal length, rad, in [0, pi/2)
             (OpenSim's ``pennation_angle_at_optimal``; default 0, none): the constant-thickness model of
-            :mod:`hill_mj.pennation`, for ``curves="degroote2016"`` only. The fibres' length along the
+            :mod:`hill_mj.pennation`, for ``curves="degroote2016"`` and ``"thelen2003"``. The fibres' length along the
             tendon at the initial pose is then the tendon length less the slack length (the fibres
             themselves are sqrt(that² + (L_opt sin(pennation))²) long).
 
@@ -174,9 +174,10 @@ def attach_muscle(
     """
     owner = f"attach_muscle({name!r})"
     pennation = check_pennation_angle(pennation_angle_rad, owner)
-    if pennation != 0.0 and curves != "degroote2016":
-        raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves='degroote2016' "
-                             f"(the {curves!r} family has no parameter slot for a pennation angle); use 0")
+    if pennation != 0.0 and curves not in PENNATION_FAMILIES:
+        raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves="
+                             f"{' or '.join(repr(f) for f in PENNATION_FAMILIES)} (the {curves!r} family has no "
+                             f"parameter slot for a pennation angle); use 0")
     shape = preset(fiber)
     L_opt = _value(owner, "optimal_length_m", optimal_length_m, "m")
     L_slack = _value(owner, "tendon_slack_length_m", tendon_slack_length_m, "m")

@@ -250,7 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "OpenSim model (.osim) and put each, with its parameters, as a Hill muscle "
                                    "(thelen2003 for a Thelen2003 muscle, degroote2016 for the others) on the MuJoCo "
                                    "tendon of its name (or NAME_tendon), replacing the actuator there; print one line "
-                                   "per muscle with what did not carry over (pennation, Millard's own curves), and "
+                                   "per muscle with what did not carry over (Millard's own curves, the tendon curve), and "
                                    "write a self-describing MJCF.")
     p.add_argument("osim", metavar="MODEL.osim")
     p.add_argument("source", metavar="MUJOCO.xml")

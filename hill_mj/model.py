@@ -50,7 +50,10 @@ muscle of any model by itself, with no lookup and no cache:
               and fiber_damping, and dynprm[8] its pennation angle at optimal fibre length, rad,
               :mod:`hill_mj.pennation`: 0 for none; for the thelen2003 family (code 3): dynprm[2:4]
               a = Af P0 and b = Af vmax (so b P0 / a is vmax and a/P0 Thelen's Af), dynprm[8] KshapeActive,
-              plateau Flen, tau_yield fv_linear_extrap_threshold, and fpmax, lmin, lmax its
+              plateau Flen, v_cap its pennation angle at optimal fibre length, rad (0 for none: the cap
+              of this family is always THELEN_SPEED_LIMIT × vmax, which every engine rebuilds from
+              dynprm[1:4], so its slot holds the angle; :func:`hill_mj.actuator.velocity_law`),
+              tau_yield fv_linear_extrap_threshold, and fpmax, lmin, lmax its
               FmaxMuscleStrain, KshapePassive and minimum_activation; the health check computes its
               bound from these, :func:`hill_mj.curves.thelen_velocity` at THELEN_SPEED_LIMIT)
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
@@ -87,7 +90,7 @@ from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEE
                             degroote_force_velocity, passive_rest_stress)
 from hill_mj.energetics import HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
-from hill_mj.pennation import check_pennation_angle, fibre_geometry, fibre_width
+from hill_mj.pennation import PENNATION_FAMILIES, check_pennation_angle, fibre_geometry, fibre_width
 
 __all__ = [
     "Muscle",
@@ -131,7 +134,8 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "activation_update",  # ACTIVATION_UPDATES code, or ACTIVATION_EXCITATION (A = u, no dynamics)
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
-    "pennation_angle_rad",  # pennation angle at optimal fibre length, rad (hill_mj.pennation; degroote2016's dynprm[8])
+    "pennation_angle_rad",  # pennation angle at optimal fibre length, rad (hill_mj.pennation; degroote2016's
+    # dynprm[8], thelen2003's gainprm[2])
 )
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
@@ -203,6 +207,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     limit = {FAMILY_MUJOCO: MUJOCO_SPEED_LIMIT, FAMILY_DEGROOTE: DEGROOTE_SPEED_LIMIT,
              FAMILY_THELEN: THELEN_SPEED_LIMIT}.get(family, ECCENTRIC_SPEED_LIMIT)
     vcap = limit * p.Vmax_L0_s if capped else 0.0
+    if family == FAMILY_THELEN:  # gainprm[2]: the pennation angle (the engines rebuild vcap = THELEN_SPEED_LIMIT vmax)
+        vcap = pennation
     tau_y = YIELD_TIME_S if family == FAMILY_HILL and (eccentric > 0 or fpmax > 0) else 0.0
     if family == FAMILY_THELEN:  # gainprm[5]: fv_linear_extrap_threshold (plateau: Flen, the eccentric ratio)
         tau_y = fvmax
@@ -320,7 +326,8 @@ def add_muscle(
         pennation_angle_rad: the fibre's pennation angle at its optimal length, rad, in [0, pi/2)
             (OpenSim's ``pennation_angle_at_optimal``; 0, the default: none), with the constant-thickness
             model of :mod:`hill_mj.pennation`: the CE state is then the fibre's length along the tendon,
-            ``length_ref_L0 - Lse0`` at reset. Only the "degroote2016" family has a slot for it.
+            ``length_ref_L0 - Lse0`` at reset. The "degroote2016" and "thelen2003" families have a slot
+            for it (:data:`hill_mj.pennation.PENNATION_FAMILIES`).
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model
@@ -384,9 +391,10 @@ def add_muscle(
     update_code = ACTIVATION_EXCITATION if follows else ACTIVATION_UPDATES[activation_update]
     family = FAMILY_CODES[curves]
     pennation = check_pennation_angle(pennation_angle_rad, owner)
-    if pennation != 0.0 and family != FAMILY_DEGROOTE:
-        raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves='degroote2016' "
-                             f"(the {curves!r} family has no parameter slot for a pennation angle); use 0")
+    if pennation != 0.0 and curves not in PENNATION_FAMILIES:
+        raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves="
+                             f"{' or '.join(repr(f) for f in PENNATION_FAMILIES)} (the {curves!r} family has no "
+                             f"parameter slot for a pennation angle); use 0")
     if family == FAMILY_MUJOCO:
         if not implicit:
             raise ParameterError(f"{owner}: curves = 'mujoco' needs implicit=True (MuJoCo's curves are flat where "
@@ -670,8 +678,9 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         ecc, F, X = values["eccentric_force_ratio"], values["force_scale_N"], values["length_scale_m"]
         family, fpmax, lmin, lmax, fvmax = (values[f] for f in ("curve_family", "fpmax", "lmin", "lmax", "fvmax"))
         pennation = values["pennation_angle_rad"]
-        _check(0.0 <= pennation < 0.5 * math.pi and (pennation == 0.0 or family == FAMILY_DEGROOTE), numeric_name,
-               f"pennation_angle_rad = {pennation!r} must be in [0, pi/2), and 0 unless the family is degroote2016")
+        _check(0.0 <= pennation < 0.5 * math.pi and (pennation == 0.0 or family in (FAMILY_DEGROOTE, FAMILY_THELEN)),
+               numeric_name, f"pennation_angle_rad = {pennation!r} must be in [0, pi/2), and 0 unless the family is "
+               f"one of {PENNATION_FAMILIES}")
         implicit = values["implicit"] == 1.0
         updates = {code: name for name, code in _ACTIVATION_CODES.items()}
         _check(values["activation_update"] in updates, numeric_name,
@@ -825,7 +834,7 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
             mu.params, mu.heat_model, mu.length_ref_L0, mu.activation, mu.force_length_shape, mu.optimal_length_L0,
             mu.eccentric_force_ratio, mu.force_scale_N, mu.length_scale_m, FAMILY_THELEN,
             mu.thelen_curves.FmaxMuscleStrain, mu.thelen_curves.KshapePassive, mu.thelen_curves.minimum_activation,
-            mu.thelen_curves.fv_linear_extrap_threshold, mu.implicit)[:2])
+            mu.thelen_curves.fv_linear_extrap_threshold, mu.implicit, pennation=mu.pennation_angle_rad)[:2])
         return balance_shortening(law, length_L0 - mu.length_ref_L0, 0.0, 0.0, owner=f"rest of Hill muscle {mu.name!r}")
     c = mu.degroote_curves or mu.mujoco_curves
     if c is None or (isinstance(c, MuJoCoCurves) and c.fpmax == 0.0):
@@ -860,8 +869,8 @@ def loop_rate_per_s(mu: Muscle) -> float:
     if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)
-    if mu.curves == "thelen2003":  # Thelen's shortening branch is Hill's hyperbola (a = Af P0, b = Af vmax)
-        return rate
+    if mu.curves == "thelen2003":  # Thelen's shortening branch is Hill's hyperbola (a = Af P0, b = Af vmax);
+        return rate / math.cos(mu.pennation_angle_rad) ** 2  # pennation: dv_p/dP = dv_M/dF_M / cos²
     return max(rate, 1.0 / YIELD_TIME_S) if mu.eccentric_force_ratio > 0 else rate
 
 

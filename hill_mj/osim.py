@@ -38,8 +38,8 @@ Millard2012EquilibriumMuscle gets De Groote et al.'s (2016) curves, the closest 
 hill_mj has: they are *not* its own (its active force–length, force–velocity and passive curve
 shapes differ; only the strains above carry over), which its notes say. hill_mj's tendon is linear,
 through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What hill_mj does not
-model is reported per muscle, never dropped silently: a Thelen muscle's pennation (the
-thelen2003 family has none yet; the degroote2016 family carries it), a rigid tendon
+model is reported per muscle, never dropped silently (pennation is carried over for all three classes,
+its angle bounded at acos(0.1), Thelen's and Millard's ``maximum_pennation_angle`` default): a rigid tendon
 (``ignore_tendon_compliance``), Millard's fibre damping and minimum activation, De Groote's
 activation smoothing, Millard's curve shapes, and that Thelen's minimum activation acts in its
 curves only. MuJoCo actuators with no OpenSim muscle are left as they are (:attr:`OsimImport.untouched`).
@@ -234,9 +234,7 @@ def _notes(m: OsimMuscle) -> list[str]:
     if m.osim_class == "Millard2012EquilibriumMuscle":
         notes.append("curves are De Groote's (degroote2016), not Millard's: only vmax and the tendon and passive "
                      "strains at F0 carry over")
-    if m.pennation_rad != 0.0 and m.osim_class == "Thelen2003Muscle":
-        notes.append(f"pennation {m.pennation_rad:.6g} rad ignored: the thelen2003 family has no pennation yet")
-    elif m.pennation_rad != 0.0 and m.osim_class == "DeGrooteFregly2016Muscle":
+    if m.pennation_rad != 0.0 and m.osim_class == "DeGrooteFregly2016Muscle":
         notes.append(f"pennation {m.pennation_rad:.6g} rad: its angle is bounded at acos(0.1) "
                      f"(hill_mj.pennation), OpenSim's DeGroote muscle has no bound")
     elif m.pennation_rad != 0.0 and p.get("maximum_pennation_angle", MAX_PENNATION_ANGLE_RAD) != MAX_PENNATION_ANGLE_RAD:
@@ -362,7 +360,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                 spec, name=m.name, tendon=tendon, max_force_N=m.max_force_N, optimal_length_m=m.optimal_length_m,
                 tendon_slack_length_m=m.tendon_slack_length_m, **family, activation=activation, fiber=fiber,
                 tendon_length_m=lengths[tendon], replace=old is not None, initial_activation=initial_activation,
-                pennation_angle_rad=0.0 if m.osim_class == "Thelen2003Muscle" else m.pennation_rad)
+                pennation_angle_rad=m.pennation_rad)
         except (ParameterError, ModelError) as exc:
             if old is not None and old != m.name:
                 spec.actuator(m.name).name = old

@@ -37,8 +37,9 @@ domain (0.2 Lopt). Beyond it the fibre's length and angle stay at the bound's wh
 on (v_p = v_M / 0.1), and hill_mj and OpenSim's DeGroote muscle part; no comparison here comes near it
 (fibres 0.8-1.2 Lopt).
 
-Where the angle lives: ``dynprm[8]`` of a ``degroote2016`` actuator (:mod:`hill_mj.model`), and the numeric's
-``pennation_angle_rad``; :data:`PENNATION_FAMILIES` lists the families with that slot (the others refuse a
+Where the angle lives: ``dynprm[8]`` of a ``degroote2016`` actuator, ``gainprm[2]`` of a ``thelen2003`` one
+(whose velocity cap, always THELEN_SPEED_LIMIT × vmax, the engines rebuild; :mod:`hill_mj.model`), and the
+numeric's ``pennation_angle_rad``; :data:`PENNATION_FAMILIES` lists the families with that slot (the others refuse a
 pennation angle). The engines carry h = Lopt sin(alpha_opt) (:func:`fibre_width`) as the last constant of
 their velocity law (:func:`hill_mj.actuator.law_width`; ``Law.width`` in ``_kernel.c`` and
 :mod:`hill_mj.warp`), so that a family's law only calls :func:`fibre_geometry` on its projected length and
@@ -68,7 +69,7 @@ MAX_PENNATION_ANGLE_RAD = math.acos(MIN_PENNATION_COS)
 #: compiled kernel and the Warp kernel hold the same double (hill_mj/_kernel.c PENNATION_COT_MAX).
 PENNATION_COT_MAX = MIN_PENNATION_COS / math.sqrt(1.0 - MIN_PENNATION_COS * MIN_PENNATION_COS)
 #: The curve families with a slot for the pennation angle (others refuse pennation != 0).
-PENNATION_FAMILIES = ("degroote2016",)
+PENNATION_FAMILIES = ("degroote2016", "thelen2003")
 
 
 def check_pennation_angle(value: object, owner: str) -> float:

@@ -55,7 +55,8 @@ except ImportError as exc:  # pragma: no cover - the optional extra
 
 from hill_mj import actuator as _reference
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
-                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING)
+                            DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING,
+                            THELEN_SPEED_LIMIT)
 from hill_mj.pennation import PENNATION_COT_MAX
 from hill_mj.energetics import UMBERGER_OPTIONS
 from hill_mj.model import (
@@ -322,13 +323,18 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
         v = -_degroote_velocity(fd, qd, k.y) * k.vmax / cosa
     elif k.family == wp.static(FAMILY_THELEN):  # ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen
         xt = (k.lce_ref - x) * k.inv_lopt
+        cost = float(1.0)
+        if k.width > 0.0:  # pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+            geot = _fibre_geometry(k.lce_ref - x, k.width)
+            xt = geot[0] * k.inv_lopt
+            cost = geot[1]
         Am = wp.max(A, k.lmax)  # OpenSim's activation floor
         xx = xt - 1.0
         qt = Am * wp.exp(-xx * xx / k.shape)
-        ft = P * k.inv_P0
+        ft = P / cost * k.inv_P0
         if xt > 1.0:
             ft = ft - (wp.exp(k.fa * xx) - 1.0) * k.fc
-        v = -_thelen_velocity(ft, qt, 0.25 + 0.75 * Am, k.i1, k.i3, k.ecc, k.y) * k.vmax
+        v = -_thelen_velocity(ft, qt, 0.25 + 0.75 * Am, k.i1, k.i3, k.ecc, k.y) * k.vmax / cost
     else:
         q = A
         if k.shape > 0.0:
@@ -499,6 +505,10 @@ def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
         P = P - k.P0 * ((wp.exp(k.fa * (length - 1.0)) - k.fc) * k.i1)
     elif k.family == wp.static(FAMILY_THELEN):
         length = (k.lce_ref - x) * k.inv_lopt
+        if k.width > 0.0:  # pennated: the fibre's length and stress (hill_mj.pennation)
+            geo = _fibre_geometry(k.lce_ref - x, k.width)
+            length = geo[0] * k.inv_lopt
+            P = P / geo[1]
         xx = length - 1.0
         fl = wp.exp(-xx * xx / k.shape)
         if length > 1.0:
@@ -654,6 +664,10 @@ def _hill_kernel(
     law.width = 0.0
     if law.family == wp.static(FAMILY_DEGROOTE) and k[8] != 0.0:  # hill_mj.actuator.law_width: dynprm[8] the angle
         law.width = law.lopt * wp.sin(k[8])
+    if law.family == wp.static(FAMILY_THELEN):  # hill_mj.actuator.velocity_law: gainprm[2] the angle, the cap rebuilt
+        if g[2] != 0.0:
+            law.width = law.lopt * wp.sin(g[2])
+        law.vcap = wp.static(THELEN_SPEED_LIMIT) * law.vmax
 
     s = act[world, first + n - 1]
     A = float(1.0)

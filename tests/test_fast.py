@@ -152,6 +152,15 @@ FEATURES = {
                                       Af=HillParams.edl().a_mN_mm2 / HillParams.edl().P0_mN_mm2,
                                       FmaxMuscleStrain=0.4, KshapeActive=0.3, KshapePassive=4.0, Flen=1.8,
                                       fv_linear_extrap_threshold=0.9, minimum_activation=0.05)},
+    # pennated thelen2003 (the angle in gainprm[2], the cap rebuilt as THELEN_SPEED_LIMIT vmax): at 0.44 rad (a gait
+    # model's largest), and at 0.3 rad on the passive curve with Umberger's heat (the fibre's length, stress, velocity)
+    "thelen2003-pennated": {"curves": "thelen2003", "implicit": True, "pennation_angle_rad": 0.44},
+    "thelen2003-pennated-stretched-umberger": {
+        "curves": "thelen2003", "implicit": True, "activation_update": "exact", "pennation_angle_rad": 0.3,
+        "optimal_length_L0": 0.6, "heat_model": energetics.Umberger2003(0.4),
+        "thelen_curves": ThelenCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.6,
+                                      Af=HillParams.edl().a_mN_mm2 / HillParams.edl().P0_mN_mm2,
+                                      FmaxMuscleStrain=0.4, Flen=1.8)},
 }
 
 
@@ -210,7 +219,7 @@ def test_every_feature_is_bit_for_bit_over_a_whole_run(feature, integrator):
 
 @pytest.mark.parametrize("integrator", ["Euler", "RK4"])
 @pytest.mark.parametrize("feature", ["mujoco-fvmax1.4", "mujoco-offset-fvmax1.0", "hill-passive", "hill-implicit",
-                                     "hill-exact-activation", "thelen2003"])
+                                     "hill-exact-activation", "thelen2003", "thelen2003-pennated"])
 def test_a_relaxed_muscle_whose_tendon_goes_slack_and_taut_again_is_bit_for_bit(feature, integrator):
     # No excitation; the MTU shortens by 0.15 L0 (the SE goes slack: a relaxed fibre does not follow)
     # and is stretched back beyond its rest length, twice.

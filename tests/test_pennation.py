@@ -1,6 +1,7 @@
-"""Pennation (hill_mj.pennation): the constant-thickness geometry, and pennated De Groote fibres in the
-engines, against closed forms, an energy balance and an independent solver on the fibre length."""
+"""Pennation (hill_mj.pennation): the constant-thickness geometry, and pennated De Groote and Thelen fibres
+in the engines, against closed forms, an energy balance and an independent solver on the fibre length."""
 
+import dataclasses
 import math
 
 import mujoco
@@ -11,8 +12,9 @@ from scipy.integrate import solve_ivp
 import hill_mj
 from hill_mj import actuator
 from hill_mj.actuator import ce_velocity, velocity_law
-from hill_mj.curves import (DeGrooteCurves, degroote_force_length, degroote_force_velocity,
-                            degroote_force_velocity_inverse, degroote_passive)
+from hill_mj.curves import (THELEN_SPEED_LIMIT, DeGrooteCurves, ThelenCurves, degroote_force_length,
+                            degroote_force_velocity, degroote_force_velocity_inverse, degroote_passive,
+                            thelen_force_length, thelen_force_velocity, thelen_passive, thelen_velocity)
 from hill_mj.model import NUMERIC_FIELDS, NUMERIC_PREFIX, ModelError
 from hill_mj.params import ParameterError
 from hill_mj.pennation import (MAX_PENNATION_ANGLE_RAD, MIN_PENNATION_COS, fibre_geometry, fibre_length,
@@ -223,8 +225,8 @@ def test_a_bad_pennation_angle_is_refused_naming_it(value, match):
 @pytest.mark.parametrize("curves", ["hill", "mujoco"])
 def test_families_without_a_slot_refuse_pennation_naming_the_parameter(curves):
     spec = slider_spec(1)
-    with pytest.raises(ParameterError, match=rf"pennation_angle_rad = 0.3 rad needs curves='degroote2016' \(the "
-                                             rf"'{curves}' family has no parameter slot"):
+    with pytest.raises(ParameterError, match=rf"pennation_angle_rad = 0.3 rad needs curves='degroote2016' or "
+                                             rf"'thelen2003' \(the '{curves}' family has no parameter slot"):
         hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves=curves, implicit=True, pennation_angle_rad=0.3)
     assert not spec.actuators  # nothing was added
 
@@ -337,3 +339,273 @@ def test_umbergers_heat_reads_the_fibres_length_and_stress():
                 max(P * l_M / l_p - EDL.P0_mN_mm2 * float(degroote_passive(l_M / LOPT)), 0.0))
         np.testing.assert_allclose(actuator.fibre_state(law, e, x), want, rtol=1e-13)
         assert want[2] > 0.0
+
+
+# --- pennated Thelen fibres (the thelen2003 family: the angle in gainprm[2]) ---------------------------
+
+def thelen_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001, **options):
+    spec = slider_spec(1, integrator)
+    spec.option.timestep = timestep
+    options.setdefault("activation", hill_mj.Activation())
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="thelen2003", implicit=True,
+                       pennation_angle_rad=alpha_opt, **options)
+    return spec.compile()
+
+
+def thelen_fibre_force(l_M: float, V: float, A: float, curves: ThelenCurves) -> float:
+    """The fibre force F_M / P0 of Thelen's curves (OpenSim's Thelen2003Muscle) at normalised fibre length
+    l_M and lengthening velocity V (vmax): a FL(l) FV(V, a) + FP(l), a = max(A, minimum_activation), FV the
+    forward force-velocity curve (not the inverse the engines evaluate)."""
+    a = max(A, curves.minimum_activation)
+    return (a * float(thelen_force_length(l_M, curves.KshapeActive)) * float(thelen_force_velocity(V, a, curves))
+            + float(thelen_passive(l_M, curves.KshapePassive, curves.FmaxMuscleStrain)))
+
+
+def test_the_thelen_angle_lives_in_the_velocity_cap_slot_and_the_cap_is_rebuilt():
+    """gainprm[2] holds the angle; every engine's law has the cap THELEN_SPEED_LIMIT vmax, the same double
+    an unpennated muscle's law has, and the two laws differ in the thickness h alone."""
+    pennated, plain = thelen_model(0.44), thelen_model(0.0)
+    mu = hill_mj.muscle(pennated, "m")
+    assert pennated.actuator_gainprm[mu.actuator, 2] == 0.44 and plain.actuator_gainprm[0, 2] == 0.0
+    assert pennated.actuator_dynprm[mu.actuator, 8] == mu.thelen_curves.KshapeActive  # its slot unchanged
+    law = velocity_law(pennated.actuator_dynprm[mu.actuator], pennated.actuator_gainprm[mu.actuator])
+    law0 = velocity_law(plain.actuator_dynprm[0], plain.actuator_gainprm[0])
+    assert law[9] == law0[9] == THELEN_SPEED_LIMIT * EDL.Vmax_L0_s
+    assert law[23] == LOPT * math.sin(0.44) and law0[23] == 0.0
+    assert law[:23] == law0[:23]
+    assert mu.pennation_angle_rad == 0.44 and mu.fibre_width_L0 == LOPT * math.sin(0.44)
+    # a numeric that says pennated while its actuator is not is refused
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="thelen2003", implicit=True)
+    spec.numeric(NUMERIC_PREFIX + "m").data = [*list(spec.numeric(NUMERIC_PREFIX + "m").data)[:-1], 0.3]
+    with pytest.raises(ModelError, match="do not match its numeric"):
+        hill_mj.muscles(spec.compile())
+
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+@pytest.mark.parametrize("activation", [1.0, 0.5])
+def test_a_pennated_thelen_fibre_balances_its_tendon_at_the_fibre_force_times_cos_alpha(engine, alpha_opt, activation):
+    m = thelen_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    curves, h = mu.thelen_curves, LOPT * math.sin(alpha_opt)
+    lengths = []
+    for L in (0.9, 1.02, 1.18):  # fibres from about 0.8 to 1.3 Lopt
+        d = mujoco.MjData(m)
+        d.qpos[0] = L
+        hill_mj.equilibrate(m, d, activation=activation)
+        with hill_mj.installed(engine):
+            mujoco.mj_forward(m, d)
+        l_p = mu.ce_length_ref_L0 - d.act[mu.ce_adr]
+        l_M = math.sqrt(l_p**2 + h**2)
+        cos = l_p / l_M
+        assert mu.force(d) == pytest.approx(EDL.P0_mN_mm2 * thelen_fibre_force(l_M / LOPT, 0.0, activation, curves) * cos,
+                                            abs=1e-9 * EDL.P0_mN_mm2)
+        assert abs(d.act_dot[mu.ce_adr]) < 1e-6  # at rest
+        assert mu.fibre_length(d) == pytest.approx(l_M, rel=1e-15)
+        assert mu.pennation_rad(d) == pytest.approx(math.asin(h / l_M), rel=1e-12)
+        lengths.append(l_M / LOPT)
+    assert min(lengths) < 0.95 and max(lengths) > 1.13  # both sides of the optimum, and the passive curve
+
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+def test_thelens_velocity_law_gives_the_projection_the_fibre_velocity_over_cos_alpha(alpha_opt):
+    """From a fibre velocity V drawn on every branch of Thelen's curve (the linear extension beyond
+    the shortening asymptote, Hill's hyperbola, the lengthening branch, its linear extrapolation), the
+    fibre stress of the forward curve FV(V), carried along the tendon as P = F_M cos(alpha): the engines'
+    law gives back v_p = v_M / cos(alpha)."""
+    m = thelen_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    curves = mu.thelen_curves
+    law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
+    h, vmax = LOPT * math.sin(alpha_opt), EDL.Vmax_L0_s
+    rng = np.random.default_rng(4)
+    for V in np.concatenate([rng.uniform(-1.2, -0.05, 20), rng.uniform(0.01, 0.6, 20)]):
+        x, A = rng.uniform(-0.25, 0.2), rng.uniform(0.3, 1.0)  # fibres 0.75-1.3 Lopt along the tendon
+        c = 0.25 + 0.75 * A
+        V = max(V * c, -1.2 * c)  # the curve's speeds scale with c = 0.25 + 0.75 a
+        l_p = mu.ce_length_ref_L0 - x
+        l_M, cos = math.hypot(l_p, h), l_p / math.hypot(l_p, h)
+        F_M = EDL.P0_mN_mm2 * thelen_fibre_force(l_M / LOPT, V, A, curves)
+        e = F_M * cos / EDL.alpha_mN_mm2_per_L0 - x  # the MTU length giving that tendon stress P = F_M cos
+        if e + x <= 0.0:  # beyond the shortening asymptote with no passive pull: the tendon would be slack
+            continue
+        assert ce_velocity(law, e, 0.0, x, A) == pytest.approx(-V * vmax / cos, rel=1e-9, abs=1e-12 * vmax)
+
+
+def test_the_power_through_a_thelen_tendon_is_the_fibres_over_a_whole_run():
+    """Energy, as for De Groote's fibres: sum P dl_p along the tendon equals sum F_M dl_M along the fibre,
+    F_M from Thelen's forward curve at the fibre's own length and velocity (measured: 1.1e-5 of
+    sum |P dl_p|, the steps' first-order error; the tendon carrying F_M, not F_M cos, would miss by 1.9e-2)."""
+    dt = 1e-4
+    m = thelen_model(0.44, timestep=dt, activation=hill_mj.EXCITATION)
+    mu = hill_mj.muscle(m, "m")
+    curves = mu.thelen_curves
+    d = mujoco.MjData(m)
+    d.ctrl[0] = 0.8
+    hill_mj.equilibrate(m, d, activation=0.8)
+    w = 2 * np.pi / 0.2
+
+    def length(t):
+        return 1.0 + 0.05 * np.sin(w * t), 0.05 * w * np.cos(w * t)
+
+    rows = []
+    with hill_mj.installed("compiled"):
+        for _ in range(2000):  # two cycles
+            d.qpos[0], d.qvel[0] = length(d.time + dt)
+            lp0, lm0 = mu.ce_length(d), mu.fibre_length(d)
+            mujoco.mj_step(m, d)
+            rows.append((mu.force(d), mu.ce_length(d) - lp0, mu.fibre_length(d) - lm0, mu.fibre_length(d),
+                         mu.fibre_velocity(d)))
+    P, dlp, dlm, lm, vm = (np.array(c) for c in zip(*rows))
+    F_M = np.array([EDL.P0_mN_mm2 * thelen_fibre_force(l / LOPT, -v / EDL.Vmax_L0_s, 0.8, curves)
+                    for l, v in zip(lm, vm)])
+    on_projection, along_fibre, scale = np.sum(P * dlp), np.sum(F_M * dlm), np.sum(np.abs(P * dlp))
+    assert abs(on_projection - along_fibre) < 1e-4 * scale, (on_projection, along_fibre, scale)
+    # the tendon carrying F_M instead (no cos) would break the balance by far more than that
+    assert abs(np.sum(F_M * dlp) - along_fibre) > 1e-2 * scale
+    assert np.ptp(lm) > 0.02 and P.max() > 0.5 * EDL.P0_mN_mm2  # the fibre moved under load
+
+
+def test_a_moving_pennated_thelen_muscle_follows_an_independent_solver_on_the_fibre_length():
+    """solve_ivp with the fibre length l_M as the state: l_p = sqrt(l_M² - h²), P = alpha_SE (L - l_p - Lse0),
+    Fm = P / cos(alpha) / P0 - FP(l_M) into OpenSim's calcdlceN (hill_mj.curves.thelen_velocity), dl_M/dt =
+    V vmax. MuJoCo's backward-Euler run at 0.1 ms follows it within 0.1 % P0 (measured 0.024 % P0)."""
+    dt, alpha_opt, A = 1e-4, 0.44, 0.7
+    m = thelen_model(alpha_opt, timestep=dt, activation=hill_mj.EXCITATION)
+    mu = hill_mj.muscle(m, "m")
+    curves, h = mu.thelen_curves, LOPT * math.sin(alpha_opt)
+    w = 2 * np.pi / 0.25
+
+    def length(t):
+        return 1.0 - 0.04 * np.sin(w * t), -0.04 * w * np.cos(w * t)
+
+    d = mujoco.MjData(m)
+    d.ctrl[0] = A
+    d.qpos[0] = 1.0
+    hill_mj.equilibrate(m, d, activation=A)
+    lm0 = mu.fibre_length(d)
+    steps = 2500
+    force = np.empty(steps)
+    with hill_mj.installed("compiled"):
+        for k in range(steps):
+            d.qpos[0], d.qvel[0] = length((k + 1) * dt)
+            mujoco.mj_step(m, d)
+            force[k] = mu.force(d)
+    lref = mu.length_ref_L0
+
+    def rhs(t, y):
+        l_p = math.sqrt(y[0] ** 2 - h**2)
+        P = max(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
+        l = y[0] / LOPT
+        Fm = P * y[0] / l_p / EDL.P0_mN_mm2 - float(thelen_passive(l, curves.KshapePassive, curves.FmaxMuscleStrain))
+        return [thelen_velocity(Fm, A, float(thelen_force_length(l, curves.KshapeActive)), curves) * EDL.Vmax_L0_s]
+
+    t = (np.arange(steps) + 1) * dt
+    sol = solve_ivp(rhs, (0.0, t[-1]), [lm0], t_eval=t, method="LSODA", rtol=1e-10, atol=1e-12)
+    assert sol.success
+    l_p = np.sqrt(sol.y[0] ** 2 - h**2)
+    P_ref = np.maximum(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
+    gap = np.abs(force - P_ref).max() / EDL.P0_mN_mm2
+    assert gap < 1e-3, gap
+    assert np.ptp(P_ref) > 0.3 * EDL.P0_mN_mm2  # the force swung
+
+
+def test_thelen_heat_reads_the_fibres_velocity_length_and_stress():
+    """Hill 1938 heat reads v_M = v_p cos(alpha); Umberger's (actuator.fibre_state) the fibre's l_M / Lopt,
+    Thelen's FL there and the active stress P / cos(alpha) - P0 FP(l_M)."""
+    m = thelen_model(0.5)
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    d.qpos[0], d.qvel[0] = 0.97, -0.3
+    hill_mj.equilibrate(m, d, activation=1.0)
+    d.act[mu.ce_adr] -= 0.004  # off equilibrium, the tendon less stretched: the fibre shortens
+    with hill_mj.installed("python"):
+        mujoco.mj_forward(m, d)
+    v_p, A = d.act_dot[mu.ce_adr], d.act[mu.activation_adr]
+    x = d.act[mu.ce_adr] + m.opt.timestep * v_p
+    l_p = mu.ce_length_ref_L0 - x
+    cos = l_p / math.hypot(l_p, LOPT * math.sin(0.5))
+    h, c = m.actuator_biasprm[mu.actuator, 3:5]
+    assert v_p > 0.05
+    assert d.act_dot[mu.heat_adr] == pytest.approx(A * (h + c * v_p * cos), rel=1e-12)
+    assert d.act_dot[mu.heat_adr] != pytest.approx(A * (h + c * v_p), rel=1e-3)
+    curves = mu.thelen_curves
+    law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
+    for x, e in ((-0.1, 0.15), (0.0, 0.06), (0.12, -0.05)):
+        l_p = mu.ce_length_ref_L0 - x
+        l_M = math.hypot(l_p, LOPT * math.sin(0.5))
+        P = EDL.alpha_mN_mm2_per_L0 * (e + x)
+        l = l_M / LOPT
+        want = (l, float(thelen_force_length(l, curves.KshapeActive)),
+                max(P * l_M / l_p - EDL.P0_mN_mm2 * float(thelen_passive(l, curves.KshapePassive,
+                                                                          curves.FmaxMuscleStrain)), 0.0))
+        np.testing.assert_allclose(actuator.fibre_state(law, e, x), want, rtol=1e-13)
+        assert want[2] > 0.0
+
+
+@pytest.mark.parametrize("alpha_opt", ANGLES)
+def test_a_relaxed_pennated_thelen_muscle_rests_at_its_minimum_activation_balance(alpha_opt):
+    """Thelen's fibre is never fully relaxed (minimum_activation 0.01): relax (rest_shortening) puts it where
+    P = P0 (0.01 FL(l_M) + FP(l_M)) cos(alpha); attach_muscle builds a pennated Thelen muscle at that rest."""
+    m = thelen_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    for L in (0.95, 1.05, 1.15):
+        s_rest = hill_mj.model.rest_shortening(mu, L)
+        l_p = mu.ce_length_ref_L0 - s_rest
+        l_M = math.hypot(l_p, mu.fibre_width_L0)
+        P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
+        assert P == pytest.approx(EDL.P0_mN_mm2 * thelen_fibre_force(l_M / LOPT, 0.0, 0.0, mu.thelen_curves)
+                                  * l_p / l_M, rel=1e-9)
+    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
+                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
+                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
+    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
+                          tendon_slack_length_m=0.15, curves="thelen2003", pennation_angle_rad=alpha_opt)
+    m = spec.compile()
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    with hill_mj.installed("compiled"):
+        mujoco.mj_forward(m, d)
+    assert mu.pennation_angle_rad == alpha_opt
+    assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest at activation 0 (A = 0 at reset)
+    l_M = mu.fibre_length_m(d) / 0.12
+    want = 500.0 * thelen_fibre_force(l_M, 0.0, 0.0, mu.thelen_curves) * mu.ce_length_m(d) / mu.fibre_length_m(d)
+    assert mu.force_N(d) == pytest.approx(want, rel=1e-9)
+    assert mu.force_N(d) > 0.0 and 1.2 < l_M < 1.35  # the fibre, 0.15 m along the tendon, is stretched
+
+
+def test_the_health_check_bounds_a_pennated_thelen_fibre_by_its_own_length_not_its_projection():
+    """The Thelen bound (hill_mj/_plugin.c) is the active force at THELEN_SPEED_LIMIT (243 F0 for these
+    curves) plus the passive force, at the fibre length l_M. A relaxed fibre with a steep passive
+    curve (FmaxMuscleStrain 0.1) held at 1.22 Lopt on a stiff tendon (4000 P0 per L0), 0.5 rad pennate, pulls
+    374 P0 along the tendon and is healthy; the passive force at l_p (1.12 Lopt) would bound it at 257 P0, a
+    false fault."""
+    alpha_opt, l_M = 0.5, 1.22
+    params = dataclasses.replace(EDL, alpha_mN_mm2_per_L0=4000.0 * EDL.P0_mN_mm2)
+    curves = ThelenCurves(max_contraction_velocity=EDL.Vmax_L0_s / LOPT, Af=EDL.a_mN_mm2 / EDL.P0_mN_mm2,
+                          FmaxMuscleStrain=0.1)
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, params, name="m", tendon="mtu0", curves="thelen2003", implicit=True,
+                       thelen_curves=curves, pennation_angle_rad=alpha_opt, activation=hill_mj.Activation())
+    m = spec.compile()
+    mu = hill_mj.muscle(m, "m")
+    h = LOPT * math.sin(alpha_opt)
+    l_p = math.sqrt((l_M * LOPT) ** 2 - h**2)
+    P_rest = params.P0_mN_mm2 * thelen_fibre_force(l_M, 0.0, 0.0, curves) * l_p / (l_M * LOPT)
+    L = mu.length_ref_L0 - mu.ce_length_ref_L0 + l_p + P_rest / params.alpha_mN_mm2_per_L0  # MTU length, L0
+    d = mujoco.MjData(m)
+    d.qpos[0] = L
+    hill_mj.relax(m, d)
+    with hill_mj.installed("compiled", on_fault="raise"):
+        for _ in range(20):
+            d.qpos[0], d.qvel[0] = L, 0.0
+            mujoco.mj_step(m, d)  # raises if the health check finds the force beyond its bound
+    P0, flen, edge = params.P0_mN_mm2, curves.Flen, curves.fv_linear_extrap_threshold * curves.Flen
+    kk = (2.0 + 2.0 / curves.Af) / (flen - 1.0)
+    b0 = kk * (flen - edge)
+    active = edge + (THELEN_SPEED_LIMIT - (edge - 1.0) / b0) / (1.0 / b0 + (edge - 1.0) * kk / (b0 * b0))
+    passive = float(thelen_passive(mu.ce_length(d) / LOPT, curves.KshapePassive, curves.FmaxMuscleStrain))
+    projected_bound = P0 * ((active + passive) * 1.05 + 0.01)
+    assert mu.force(d) > projected_bound  # the bound on l_p (BOUND_MARGIN 1.05, BOUND_SLACK 0.01) would fail
+    assert mu.force(d) == pytest.approx(P_rest, rel=1e-6)  # at rest where the closed form puts it
+    assert mu.fibre_length(d) / LOPT == pytest.approx(l_M, rel=1e-9)

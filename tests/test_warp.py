@@ -109,6 +109,16 @@ FEATURES = {
                                                 Af=hill_mj.preset("soleus").a_mN_mm2 / hill_mj.preset("soleus").P0_mN_mm2,
                                                 FmaxMuscleStrain=0.4, KshapeActive=0.3, Flen=1.8,
                                                 fv_linear_extrap_threshold=0.9, minimum_activation=0.05)), "soleus"),
+    # pennated thelen2003 (the angle in gainprm[2], the cap rebuilt): 0.44 rad; and 0.3 rad on the passive curve
+    # with Umberger's heat on the fibre's length, stress and velocity
+    "thelen2003_pennated": (dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation(),
+                                 pennation_angle_rad=0.44), "edl"),
+    "thelen2003_pennated_umberger": (
+        dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation(), pennation_angle_rad=0.3,
+             optimal_length_L0=0.6, heat_model=energetics.umberger2003("soleus"),
+             thelen_curves=hill_mj.ThelenCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.6,
+                                                Af=hill_mj.preset("soleus").a_mN_mm2 / hill_mj.preset("soleus").P0_mN_mm2,
+                                                FmaxMuscleStrain=0.4, Flen=1.8)), "soleus"),
     # Umberger's options other than OpenSim's defaults (the bits of biasprm[3]), on a stretched-fibre
     # force-length curve: every branch of the heat function is reached by some option set here or above.
     "umberger_options_off": (
