@@ -128,11 +128,32 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
         alpha_N_m = mu.params.alpha_mN_mm2_per_L0 * mu.force_scale_N / mu.length_scale_m
         assert alpha_N_m == pytest.approx(m.max_force_N / (m.tendon_strain * m.tendon_slack_length_m), rel=1e-12)
     notes = {m.name: " | ".join(m.notes) for m in result.mapped}
-    assert table["th"].pennation_angle_rad == 0.0 and table["dg"].pennation_angle_rad == 0.0
-    assert "pennation 0.1 rad ignored: the thelen2003 family has no pennation yet" in notes["th"]
+    assert table["th"].pennation_angle_rad == 0.1 and table["dg"].pennation_angle_rad == 0.0  # Thelen's applied
+    assert "pennation" not in notes["th"] and "ignored" not in " ".join(notes.values())  # and not reported as lost
     assert "De Groote's" not in notes["th"] and "not Millard's" in notes["mi"] and "not " not in notes["dg"].split("|")[0]
     assert "minimum_activation 0.01 acts in the curves" in notes["th"]
     assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
+
+
+def test_a_thelen_muscles_pennation_is_applied_and_a_tighter_angle_bound_is_reported(tmp_path):
+    """Thelen's pennation_angle_at_optimal lands in the muscle (thelen2003: gainprm[2]); its
+    maximum_pennation_angle, OpenSim's default acos(0.1) being hill_mj's bound, is reported only where it
+    differs."""
+    path = tmp_path / "th.osim"
+    path.write_text(osim_xml('<Thelen2003Muscle name="th"><pennation_angle_at_optimal>0.44</pennation_angle_at_optimal>'
+                             '</Thelen2003Muscle><Thelen2003Muscle name="tb"><pennation_angle_at_optimal>0.3'
+                             '</pennation_angle_at_optimal><maximum_pennation_angle>1.2</maximum_pennation_angle>'
+                             '</Thelen2003Muscle>'))
+    spec = mujoco.MjSpec.from_string(mjcf({"th": 0.32, "tb": 0.32}))
+    result = from_osim(path, spec)
+    model = spec.compile()
+    notes = {m.name: " | ".join(m.notes) for m in result.mapped}
+    for name, angle in (("th", 0.44), ("tb", 0.3)):
+        mu = hill_mj.muscle(model, name)
+        assert mu.curves == "thelen2003" and mu.pennation_angle_rad == angle
+        assert model.actuator_gainprm[mu.actuator, 2] == angle
+    assert "pennation" not in notes["th"]
+    assert "maximum_pennation_angle 1.2 rad not carried over: hill_mj bounds the angle at acos(0.1)" in notes["tb"]
 
 
 def test_from_osim_refuses_before_changing_the_spec(hand):
@@ -226,8 +247,7 @@ def test_cli_from_osim(tmp_path, hand):
     assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
     th = next(line for line in lines if line.lstrip().startswith("th "))
     assert "Thelen2003Muscle -> thelen2003 on tendon 'th'" in th and "-> degroote2016 on tendon 'dg'" in dg
-    assert "pennation 0.1 rad ignored" in th  # the thelen2003 family has no pennation yet; said, not dropped
-    assert "ignored" not in out.replace(th, "")  # every other muscle keeps its pennation
+    assert "pennation 0.1 rad;" in th and "ignored" not in out  # every muscle keeps its pennation, Thelen's too
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
     assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
@@ -326,7 +346,7 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
         want = (m.getMaxIsometricForce(), m.getOptimalFiberLength(), m.getTendonSlackLength(),
                 m.getMaxContractionVelocity(), m.get_activation_time_constant(), m.get_deactivation_time_constant(),
                 *strains[m.getName()],
-                0.0 if m.getName() == "th" else m.getPennationAngleAtOptimalFiberLength())  # thelen2003: none yet
+                m.getPennationAngleAtOptimalFiberLength())
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
     dg = table["dg"].degroote_curves
     assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
@@ -337,8 +357,8 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
         osim_th.get_fv_linear_extrap_threshold(), osim_th.get_minimum_activation())
     assert table["th"].params.a_mN_mm2 / table["th"].params.P0_mN_mm2 == pytest.approx(th.Af, rel=1e-12)
     notes = {m.name: m.notes for m in result.mapped}
-    assert table["th"].pennation_angle_rad == 0.0  # its 0.1 rad ignored, and said: the thelen2003 family has none yet
-    assert any("pennation 0.1 rad ignored" in n for n in notes["th"])
+    assert table["th"].pennation_angle_rad == 0.1  # applied (thelen2003: the angle in gainprm[2]), so not a note
+    assert not any("pennation" in n for n in notes["th"])
 
 
 #: MTU lengths of the isometric comparison, m, for the DeGroote muscle (L_opt 0.12 m, slack 0.15 m):

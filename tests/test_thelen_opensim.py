@@ -1,6 +1,6 @@
 """The thelen2003 family against OpenSim 4.6's own Thelen2003Muscle (marked `opensim`; skipped without it).
 
-One Thelen2003Muscle (F0 600 N, L_opt 0.09 m, tendon slack 0.2 m, pennation 0 as hill_mj has none,
+One Thelen2003Muscle (F0 600 N, L_opt 0.09 m, tendon slack 0.2 m, pennation 0 unless said,
 and every curve parameter off its default: vmax 9 L_opt/s, FmaxTendonStrain 0.035,
 FmaxMuscleStrain 0.55, KshapeActive 0.5, KshapePassive 4.5, Af 0.3, Flen 1.6,
 fv_linear_extrap_threshold 0.9; minimum_activation 0.01) is built with the opensim API on a slider
@@ -28,6 +28,16 @@ and saved as .osim; hill_mj reads it with ``from_osim``.
   1.5 % F0 (measured at most 0.69 % F0 at 1 ms, 0.14 % at 0.1 ms in the ramp; 1.38 % in the relaxed
   1.2 L_opt case, the passive force on the tendon's toe), fibre length within 0.025 L_opt (measured
   0.021 at most, the ramp at 0.5).
+* Pennation (``pennation_angle_at_optimal`` 0.2, 0.35 and 0.5 rad; hill_mj's thelen2003 family keeps the
+  angle in gainprm[2]): equilibrium at fibres near 0.8, 1.0 and 1.2 L_opt and activations 1 and 0.5:
+  tendon force within 1.5 % F0 (measured -0.04 to +0.81 % F0, the largest at 0.5 rad), fibre length
+  within 0.03 L_opt (measured +0.0006 to +0.0167 L_opt, the largest at activation 0.5 as without
+  pennation) and pennation angle within 0.02 rad (measured 0.0139 rad at most, hill_mj's smaller: its
+  fibre is the longer). The same static balance with Thelen's tendon curve in place of hill_mj's line,
+  solved here with brentq on hill_mj.curves' Thelen curves and the constant-thickness geometry, gives
+  OpenSim's fibre length to 7.5e-11 L_opt and tendon force to 1.9e-9 F0: the tendon is all of the gap.
+  Forward, the shortening ramp at 0.44 rad: within 0.58 % F0 (0.12 % at 0.1 ms), 0.008 L_opt and
+  0.0037 rad.
 
 What limits the agreement is the tendon: hill_mj's is linear, through OpenSim's (FmaxTendonStrain,
 F0); Thelen's has an exponential toe up to 0.609 FmaxTendonStrain (hill_mj.curves.thelen_tendon_force)
@@ -50,6 +60,7 @@ import hill_mj
 from hill_mj.curves import (ThelenCurves, thelen_force_length, thelen_force_velocity, thelen_passive,
                             thelen_tendon_force, thelen_velocity)
 from hill_mj.osim import from_osim
+from scipy.optimize import brentq
 from test_osim import _slider_model, mjcf
 
 pytestmark = pytest.mark.opensim
@@ -213,10 +224,10 @@ FORWARD_MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
 RECORD_S, DURATION_S = 0.002, 0.2
 
 
-def _forward(osim, path, L0: float, v: float, u: float, dt: float):
+def _forward(osim, path, L0: float, v: float, u: float, dt: float, pennation: float = 0.0):
     """OpenSim's and hill_mj's runs of the MTU at L0 + v t (m) at constant excitation u, both from
-    equilibrium: (OpenSim's tendon forces N, fibre lengths m, activations; hill_mj's forces, fibre
-    lengths) on the RECORD_S grid."""
+    equilibrium: (OpenSim's tendon forces N, fibre lengths m, activations, pennation angles rad; hill_mj's
+    forces, fibre lengths, pennation angles) on the RECORD_S grid."""
     model = osim.Model()
     body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
     model.addBody(body)
@@ -227,6 +238,7 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float):
     coordinate.set_prescribed(True)
     model.addJoint(joint)
     muscle = thelen(osim, "m")
+    muscle.set_pennation_angle_at_optimal(pennation)
     muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
     muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
     model.addForce(muscle)
@@ -251,7 +263,8 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float):
         if t > 0.0:
             state = manager.integrate(float(t))
         model.realizeDynamics(state)
-        theirs.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state)))
+        theirs.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state),
+                       m.getPennationAngle(state)))
 
     spec = mujoco.MjSpec.from_string(FORWARD_MJCF.format(dt=dt, ref=L0))
     from_osim(path, spec)
@@ -272,14 +285,15 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float):
             if k % every == 0:  # the step's end: act after mj_step with the MTU where L(t) puts it
                 mujoco.mj_fwdPosition(mj, d)
                 stretch_m = mu.se_length(d) * mu.length_scale_m - SLACK_M
-                ours.append((F0_N * max(stretch_m, 0.0) / (CURVES.FmaxTendonStrain * SLACK_M), mu.ce_length_m(d)))
+                ours.append((F0_N * max(stretch_m, 0.0) / (CURVES.FmaxTendonStrain * SLACK_M), mu.fibre_length_m(d),
+                             mu.pennation_rad(d)))
             if k == n:
                 break
             clamp(k * dt)
             mujoco.mj_step(mj, d)
             d.qpos[0] = L0 + v * (k + 1) * dt
     theirs, ours = np.array(theirs), np.array(ours)
-    return theirs[:, 0], theirs[:, 1], theirs[:, 2], ours[:, 0], ours[:, 1]
+    return theirs[:, 0], theirs[:, 1], theirs[:, 2], theirs[:, 3], ours[:, 0], ours[:, 1], ours[:, 2]
 
 
 @pytest.mark.parametrize("u", [1.0, 0.5, 0.0])
@@ -289,9 +303,102 @@ def test_a_forward_simulation_follows_opensims(osim, tmp_path, case, u):
         L0, v = 1.03 * SLACK_M + 1.1 * L_OPT_M, -0.5 * L_OPT_M
     else:
         L0, v = 1.03 * SLACK_M + float(case.split("-")[1]) * L_OPT_M, 0.0
-    f_os, l_os, a_os, f_mj, l_mj = _forward(osim, tmp_path / "m.osim", L0, v, u, 1e-3)
+    f_os, l_os, a_os, _, f_mj, l_mj, _ = _forward(osim, tmp_path / "m.osim", L0, v, u, 1e-3)
     assert np.ptp(a_os) < 1e-9 and a_os[0] == pytest.approx(max(u, 0.01))  # the activation held still
     assert np.max(np.abs(f_mj - f_os)) / F0_N < 0.015
     assert np.max(np.abs(l_mj - l_os)) / L_OPT_M < 0.025
     if case == "shorten":  # the fibre did move, and the force fell with its speed on both sides
         assert l_os[0] - l_os[-1] > 0.05 * L_OPT_M and l_mj[0] - l_mj[-1] > 0.05 * L_OPT_M
+
+
+# --- pennation (the thelen2003 family: the angle in gainprm[2]) -----------------------------------------
+
+#: Pennated Thelen muscles against OpenSim's equilibrium: tendon force within PENNATED_FORCE_TOL F0, fibre
+#: length within PENNATED_FIBRE_TOL L_opt and pennation angle within PENNATED_ANGLE_TOL rad of OpenSim's,
+#: at pennation_angle_at_optimal 0.2, 0.35 and 0.5 rad, fibres near 0.8, 1.0 and 1.2 L_opt and activations
+#: 1 and 0.5 (module docstring: measured values and what limits them).
+PENNATED_FORCE_TOL, PENNATED_FIBRE_TOL, PENNATED_ANGLE_TOL = 0.015, 0.03, 0.02
+PENNATIONS = (0.2, 0.35, 0.5)
+
+
+def _pennated_l(fibre: float, pennation: float) -> float:
+    """The MTU length, m, that puts a fibre near ``fibre`` L_opt at a tendon strain of 0.03."""
+    h = L_OPT_M * np.sin(pennation)
+    return 1.03 * SLACK_M + float(np.sqrt((fibre * L_OPT_M) ** 2 - h**2))
+
+
+def _balance_with_thelens_tendon(L: float, activation: float, pennation: float) -> float:
+    """The fibre length l_M, m, of a static pennated Thelen muscle at MTU length L with OpenSim's own tendon
+    curve: F0 fse((L - l_M cos)/slack) = F0 (a FL(l) + FP(l)) cos, cos = sqrt(l_M² - h²)/l_M (FV(0) = 1)."""
+    h = L_OPT_M * np.sin(pennation)
+    a = max(activation, CURVES.minimum_activation)
+
+    def excess(l_M):
+        l_p = np.sqrt(l_M**2 - h**2)
+        l = l_M / L_OPT_M
+        fibre = a * float(thelen_force_length(l, CURVES.KshapeActive)) + float(
+            thelen_passive(l, CURVES.KshapePassive, CURVES.FmaxMuscleStrain))
+        return float(thelen_tendon_force((L - l_p) / SLACK_M, CURVES.FmaxTendonStrain)) - fibre * l_p / l_M
+
+    # the tendon stretched far beyond F0 at the shortest fibre, slack at the longest
+    longest = np.sqrt((L - SLACK_M) ** 2 + h**2)
+    return float(brentq(excess, 1.001 * h, longest, xtol=1e-14, rtol=1e-15))
+
+
+@pytest.mark.parametrize("pennation", PENNATIONS)
+def test_a_pennated_muscles_equilibrium_is_opensims(osim, tmp_path, pennation):
+    h = L_OPT_M * np.sin(pennation)
+    gaps = []
+    for fibre in (0.8, 1.0, 1.2):
+        L = _pennated_l(fibre, pennation)
+        path = tmp_path / "th.osim"
+        muscle = thelen(osim)
+        muscle.set_pennation_angle_at_optimal(pennation)
+        model = _slider_model(osim, [(muscle, L)])
+        model.printToXML(str(path))
+        mj, mu = _hill_muscle(path, L)
+        assert mu.pennation_angle_rad == pennation
+        for activation in (1.0, 0.5):
+            state = model.initSystem()
+            m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
+            m.setActivation(state, activation)
+            model.equilibrateMuscles(state)
+            model.realizeDynamics(state)
+            d = mujoco.MjData(mj)
+            d.ctrl[:] = activation
+            hill_mj.equilibrate(mj, d, activation=activation)
+            mujoco.mj_forward(mj, d)
+            gaps.append(((mu.force_N(d) - m.getTendonForce(state)) / F0_N,
+                         mu.fibre_length_m(d) / L_OPT_M - m.getNormalizedFiberLength(state),
+                         mu.pennation_rad(d) - m.getPennationAngle(state)))
+            # each side's own geometry: h = l_M sin(alpha) on both
+            assert m.getFiberLength(state) * np.sin(m.getPennationAngle(state)) == pytest.approx(h, rel=1e-9)
+            assert mu.fibre_length_m(d) * np.sin(mu.pennation_rad(d)) == pytest.approx(h, rel=1e-9)
+            # the gap is the tendon's: the same balance, fibre force times cos(alpha) against Thelen's tendon
+            # curve instead of hill_mj's line, solved here with brentq, is OpenSim's equilibrium
+            l_M = _balance_with_thelens_tendon(L, activation, pennation)
+            assert l_M == pytest.approx(m.getFiberLength(state), abs=1e-7 * L_OPT_M)
+            tendon = F0_N * float(thelen_tendon_force((L - np.sqrt(l_M**2 - h**2)) / SLACK_M, CURVES.FmaxTendonStrain))
+            assert tendon == pytest.approx(m.getTendonForce(state), abs=1e-6 * F0_N)
+    force, fibre, angle = np.array(gaps).T
+    assert np.all(np.abs(force) < PENNATED_FORCE_TOL), force
+    assert np.all(np.abs(fibre) < PENNATED_FIBRE_TOL), fibre
+    assert np.all(np.abs(angle) < PENNATED_ANGLE_TOL), angle
+
+
+def test_a_pennated_forward_simulation_follows_opensims(osim, tmp_path):
+    """The shortening ramp of the forward comparison above (0.5 L_opt/s from a fibre near 1.1 L_opt, 0.2 s,
+    full excitation) with pennation_angle_at_optimal 0.44 rad (a gait model's largest): the fibre shortens
+    and its angle grows by 0.038 rad. Tendon force within 1.5 % F0, fibre length within 0.025 L_opt and
+    pennation angle within 0.01 rad of OpenSim's throughout (measured: 0.58 % F0, 0.008 L_opt, 0.0037 rad
+    at 1 ms; 0.12 % F0 at 0.1 ms, against the unpennated ramp's 0.69 and 0.14 %)."""
+    pennation = 0.44
+    L0 = _pennated_l(1.1, pennation)
+    f_os, l_os, a_os, p_os, f_mj, l_mj, p_mj = _forward(osim, tmp_path / "m.osim", L0, -0.5 * L_OPT_M, 1.0, 1e-3,
+                                                        pennation)
+    assert np.ptp(a_os) < 1e-9  # the activation held still
+    assert np.max(np.abs(f_mj - f_os)) / F0_N < 0.015
+    assert np.max(np.abs(l_mj - l_os)) / L_OPT_M < 0.025
+    assert np.max(np.abs(p_mj - p_os)) < 0.01
+    assert p_os[-1] - p_os[0] > 0.02 and p_mj[-1] - p_mj[0] > 0.02  # the angle grew as the fibre shortened
+    assert l_os[0] - l_os[-1] > 0.05 * L_OPT_M and l_mj[0] - l_mj[-1] > 0.05 * L_OPT_M
