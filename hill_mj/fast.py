@@ -96,6 +96,8 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
          "heat_model": energetics.Umberger2003(0.5)},
         {"activation": ACTIVATION_PRESETS["edl"], "curves": "thelen2003", "implicit": True, "activation_update": "exact",
          "heat_model": energetics.Umberger2003(0.5)},
+        {"activation": ACTIVATION_PRESETS["edl"], "curves": "thelen2003", "implicit": True,  # its angle in gainprm[2]
+         "pennation_angle_rad": 0.4},
     ]
     for i, options in enumerate(kinds):
         body = spec.worldbody.add_body(pos=[1, i, 0])
