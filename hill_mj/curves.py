@@ -68,7 +68,9 @@ reads to [minimum_activation, 1]), q = a FL(l), c = 0.25 + 0.75 a (the activatio
 vmax, Thelen's eq. 6) and V the normalised lengthening velocity (units of
 ``max_contraction_velocity`` Lopt/s):
 
-    P = P0 [Fm + FP(l)],   Fm = q FV(V)                            (force balance, no pennation, no damping)
+    P = P0 [Fm + FP(l)],   Fm = q FV(V)                            (force balance, no pennation, no damping;
+            with pennation P / cos(alpha) on the left, l the fibre's l_M / Lopt, OpenSim's
+            ``fse/cosphi - fpe``: :mod:`hill_mj.pennation`)
     FL(l) = exp(-(l - 1)² / KshapeActive)
     FP(l) = (exp(KshapePassive (l - 1)/FmaxMuscleStrain) - 1) / (exp(KshapePassive) - 1) for l > 1, else 0
     V(Fm) = c (Fm - q) / B,   B = q + Fm/Af                          (0 < Fm <= q: shortening)
