@@ -609,3 +609,18 @@ def test_the_health_check_bounds_a_pennated_thelen_fibre_by_its_own_length_not_i
     assert mu.force(d) > projected_bound  # the bound on l_p (BOUND_MARGIN 1.05, BOUND_SLACK 0.01) would fail
     assert mu.force(d) == pytest.approx(P_rest, rel=1e-6)  # at rest where the closed form puts it
     assert mu.fibre_length(d) / LOPT == pytest.approx(l_M, rel=1e-9)
+
+
+@pytest.mark.parametrize("alpha_opt", [0.0, 0.44])
+def test_the_thelen_loop_rate_is_the_laws_slope_along_the_tendon(alpha_opt):
+    """loop_rate_per_s: alpha_SE |dv_p/dP| at the isometric optimum, b/(a + P0) on Thelen's shortening
+    branch (Hill's hyperbola) over cos²(alpha_opt), from the law itself by a one-sided difference in P."""
+    m = thelen_model(alpha_opt)
+    mu = hill_mj.muscle(m, "m")
+    law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
+    x = mu.ce_length_ref_L0 - LOPT * math.cos(alpha_opt)  # the fibre at Lopt, its angle alpha_opt
+    e = EDL.P0_mN_mm2 * math.cos(alpha_opt) / EDL.alpha_mN_mm2_per_L0 - x  # P = P0 cos: isometric at A = 1
+    assert ce_velocity(law, e, 0.0, x, 1.0) == pytest.approx(0.0, abs=1e-12)
+    de = -1e-7 * EDL.P0_mN_mm2 / EDL.alpha_mN_mm2_per_L0  # the shortening side of the kink at Fm = q
+    slope = ce_velocity(law, e + de, 0.0, x, 1.0) / de  # dv_p/de = alpha dv_p/dP
+    assert hill_mj.model.loop_rate_per_s(mu) == pytest.approx(-slope, rel=1e-5)
