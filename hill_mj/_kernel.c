@@ -5,7 +5,7 @@
  * state and needs no cache: it may run from any thread, as mujoco.rollout does. For a Hill muscle
  * with act = [(A,) H, s] it reads the MTU length L, s, A and the excitation u, and writes
  *
- *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics (if A is there)
+ *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics, or De Groote's (if A is there)
  *   act_dot[H] = dH/dt >= 0             the muscle's heat model
  *   act_dot[s] = v_ce  the velocity law of the muscle's curve family (hill_mj/curves.py) at the
  *                current state (explicit), or (x - s)/dt with x the backward-Euler solution of the
@@ -391,6 +391,25 @@ static mjtNum activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_d
   return a0;
 }
 
+/* hill_mj.actuator.degroote_activation_rate: R in De Groote's dA/dt = R (u - A), A clipped in c. */
+static mjtNum degroote_activation_rate(mjtNum u, mjtNum a, mjtNum tau_act, mjtNum tau_deact, mjtNum b) {
+  const mjtNum c = 0.5 + 1.5 * clip01(a);
+  const mjtNum f = 0.5 * tanh(b * (u - a));
+  return (f + 0.5) / (tau_act * c) + c * (0.5 - f) / tau_deact;
+}
+
+/* hill_mj.actuator.degroote_activation_after: De Groote's activation ODE over dt, u held, by RK4 on
+ * w = ln((u - a0)/(u - A)). */
+static mjtNum degroote_activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_deact, mjtNum b, mjtNum dt) {
+  const mjtNum w0 = u - a0;
+  if (w0 == 0.0) return a0;
+  const mjtNum k1 = degroote_activation_rate(u, a0, tau_act, tau_deact, b);
+  const mjtNum k2 = degroote_activation_rate(u, u - w0 * exp(-0.5 * dt * k1), tau_act, tau_deact, b);
+  const mjtNum k3 = degroote_activation_rate(u, u - w0 * exp(-0.5 * dt * k2), tau_act, tau_deact, b);
+  const mjtNum k4 = degroote_activation_rate(u, u - w0 * exp(-dt * k3), tau_act, tau_deact, b);
+  return u - w0 * exp(-(dt * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0));
+}
+
 static int is_hill(const mjModel* m, int i) {
   const int n = m->actuator_actnum[i];
   return m->actuator_dynprm[i * mjNDYN] == TAG && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
@@ -446,20 +465,24 @@ static void hill(const mjModel* m, mjData* d, int i) {
   if (n == 3) {
     u = clip01(d->ctrl[i]);
     const mjtNum Ac = clip01(act[0]), du = u - act[0];
-    mjtNum tau;
-    if (g[6] == FAMILY_MUJOCO && g[5] > 0.0) { /* MuJoCo's smooth switch (mju_muscleDynamicsTimescale) */
-      const mjtNum tau_d = g[4] / (0.5 + 1.5 * Ac);
-      mjtNum z = du / g[5] + 0.5;
-      z = z <= 0.0 ? 0.0 : (z >= 1.0 ? 1.0 : z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0));
-      tau = tau_d + (g[3] * (0.5 + 1.5 * Ac) - tau_d) * z;
+    if (hp[6] < 0.0) { /* De Groote's law (biasprm[9] = -b), its log-RK4 step */
+      dot[0] = (degroote_activation_after(u, act[0], g[3], g[4], -hp[6], dt) - act[0]) / dt;
     } else {
-      tau = du > 0.0 ? g[3] * (0.5 + 1.5 * Ac) : g[4] / (0.5 + 1.5 * Ac);
+      mjtNum tau;
+      if (g[6] == FAMILY_MUJOCO && g[5] > 0.0) { /* MuJoCo's smooth switch (mju_muscleDynamicsTimescale) */
+        const mjtNum tau_d = g[4] / (0.5 + 1.5 * Ac);
+        mjtNum z = du / g[5] + 0.5;
+        z = z <= 0.0 ? 0.0 : (z >= 1.0 ? 1.0 : z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0));
+        tau = tau_d + (g[3] * (0.5 + 1.5 * Ac) - tau_d) * z;
+      } else {
+        tau = du > 0.0 ? g[3] * (0.5 + 1.5 * Ac) : g[4] / (0.5 + 1.5 * Ac);
+      }
+      mjtNum da = du / (tau > MIN_TAU ? tau : MIN_TAU);
+      if (hp[6] == ACTIVATION_EXACT && act[0] >= 0.0 && act[0] <= 1.0) { /* the ODE's own solution over the step */
+        da = (activation_after(u, act[0], g[3], g[4], dt) - act[0]) / dt;
+      }
+      dot[0] = da;
     }
-    mjtNum da = du / (tau > MIN_TAU ? tau : MIN_TAU);
-    if (hp[6] == ACTIVATION_EXACT && act[0] >= 0.0 && act[0] <= 1.0) { /* the ODE's own solution over the step */
-      da = (activation_after(u, act[0], g[3], g[4], dt) - act[0]) / dt;
-    }
-    dot[0] = da;
     A = Ac;
   } else if (hp[6] == ACTIVATION_EXCITATION) { /* no activation dynamics: A = u */
     u = clip01(d->ctrl[i]);

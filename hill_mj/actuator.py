@@ -6,7 +6,7 @@ step, four times per RK4 step, and from ``mj_forward``). :func:`act_dyn` reads t
 length L (``d.actuator_length``, metres, times 1/X), its state ``act = [(A,) H, s]`` and its
 excitation u (``d.ctrl``), and writes
 
-    dA/dt = (u - A) / tau(u, A)                  MuJoCo's muscle activation dynamics (if any)
+    dA/dt = (u - A) / tau(u, A)                  MuJoCo's muscle activation dynamics, or De Groote's (if any)
     dH/dt = max(A (h + c v_ce), 0)               (Hill 1938: h = k, c = a; or the muscle's heat model)
     ds/dt = v_ce = b (q P0 - P) / (a + P),       P = max(alpha (L - L_ref + s), 0)
 
@@ -44,7 +44,7 @@ from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGRO
 from hill_mj import plugin
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
-__all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
+__all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "degroote_activation_after", "degroote_activation_rate", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).
@@ -141,17 +141,20 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         a_raw = act[j_act]
         A = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
         du = u - a_raw
-        if smoothing > 0.0:  # MuJoCo's smooth switch: tau_d + (tau_a - tau_d) sigmoid(du / w + 1/2)
-            tau_d = tau_deact / (0.5 + 1.5 * A)
-            z = du / smoothing + 0.5
-            z = 0.0 if z <= 0.0 else (1.0 if z >= 1.0 else z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0))
-            tau = tau_d + (tau_act * (0.5 + 1.5 * A) - tau_d) * z
+        if exact_activation < 0.0:  # De Groote's law (biasprm[9] = -b), its log-RK4 step
+            dot[j_act] = (degroote_activation_after(u, a_raw, tau_act, tau_deact, -exact_activation, dt) - a_raw) / dt
         else:
-            tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
-        da = du / (tau if tau > 1e-15 else 1e-15)
-        if exact_activation == ACTIVATION_EXACT and 0.0 <= a_raw <= 1.0:  # the ODE's own solution over the step
-            da = (activation_after(u, a_raw, tau_act, tau_deact, dt) - a_raw) / dt
-        dot[j_act] = da
+            if smoothing > 0.0:  # MuJoCo's smooth switch: tau_d + (tau_a - tau_d) sigmoid(du / w + 1/2)
+                tau_d = tau_deact / (0.5 + 1.5 * A)
+                z = du / smoothing + 0.5
+                z = 0.0 if z <= 0.0 else (1.0 if z >= 1.0 else z * z * z * (3.0 * z * (2.0 * z - 5.0) + 10.0))
+                tau = tau_d + (tau_act * (0.5 + 1.5 * A) - tau_d) * z
+            else:
+                tau = tau_act * (0.5 + 1.5 * A) if du > 0.0 else tau_deact / (0.5 + 1.5 * A)
+            da = du / (tau if tau > 1e-15 else 1e-15)
+            if exact_activation == ACTIVATION_EXACT and 0.0 <= a_raw <= 1.0:  # the ODE's own solution over the step
+                da = (activation_after(u, a_raw, tau_act, tau_deact, dt) - a_raw) / dt
+            dot[j_act] = da
     elif exact_activation == ACTIVATION_EXCITATION:  # no activation dynamics: A = u
         u = ctrl[i]
         A = u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
@@ -403,6 +406,41 @@ def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: 
         R = math.exp((0.5 + 1.5 * u) * dt / tau_deact) * (0.5 + 1.5 * a0) / (a0 - u)
         return (0.5 + R * u) / (R - 1.5)
     return a0
+
+
+def degroote_activation_rate(u: float, a: float, tau_act: float, tau_deact: float, smoothing: float) -> float:
+    """R in De Groote et al.'s (2016) activation dynamics dA/dt = R(u, A) (u - A), 1/s
+    (:class:`hill_mj.params.Activation`, law "degroote2016"):
+    R = (f + 1/2) / (tau_act c) + c (1/2 - f) / tau_deact, f = 1/2 tanh(b (u - A)), c = 1/2 + 3/2 A
+    with A clipped to [0, 1] in c (so R > 0 for any A), b = ``smoothing``."""
+    c = 0.5 + 1.5 * (0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
+    f = 0.5 * math.tanh(smoothing * (u - a))
+    return (f + 0.5) / (tau_act * c) + c * (0.5 - f) / tau_deact
+
+
+def degroote_activation_after(u: float, a0: float, tau_act: float, tau_deact: float, smoothing: float,
+                              dt: float) -> float:
+    """The activation after ``dt`` of De Groote et al.'s (2016) activation dynamics from a0 at a constant
+    excitation u (:func:`degroote_activation_rate`), by the classical fourth-order Runge-Kutta step on
+    w = ln((u - a0) / (u - A)), the log of how much nearer u the activation has come:
+
+        dw/dt = R(u, A(w)),   A(w) = u - (u - a0) e^-w,   A(dt) = u - (u - a0) e^-W,
+        W = dt (k1 + 2 k2 + 2 k3 + k4) / 6,  k1 = R(A(0)), k2 = R(A(dt k1 / 2)), k3 = R(A(dt k2 / 2)), k4 = R(A(dt k3)).
+
+    In w the ODE is not stiff (R, within (0, 1/(tau_act/2) + 2/tau_deact], changes slowly with w),
+    so the step is accurate at a few ms (against scipy on the ODE, for OpenSim's default time constants
+    and b from 0.1 to 1e4, over whole step and ramp runs: within 4e-5 at 2 ms for b = 0.1 and 3e-4 for
+    b >= 10, 2.4e-5 at 1 ms; tests/test_activation_degroote.py), exact for a constant R, and stable at
+    any dt: every k is positive, so W > 0 and A moves from a0 towards u without ever passing it (for
+    a0 in [0, 1] it stays in [0, 1])."""
+    w0 = u - a0
+    if w0 == 0.0:
+        return a0
+    k1 = degroote_activation_rate(u, a0, tau_act, tau_deact, smoothing)
+    k2 = degroote_activation_rate(u, u - w0 * math.exp(-0.5 * dt * k1), tau_act, tau_deact, smoothing)
+    k3 = degroote_activation_rate(u, u - w0 * math.exp(-0.5 * dt * k2), tau_act, tau_deact, smoothing)
+    k4 = degroote_activation_rate(u, u - w0 * math.exp(-dt * k3), tau_act, tau_deact, smoothing)
+    return u - w0 * math.exp(-(dt * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0))
 
 
 def _mujoco_force_length(x: float, lmin: float, lmax: float, fa: float, fc: float, i1: float, i3: float) -> float:

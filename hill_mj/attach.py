@@ -144,7 +144,8 @@ def attach_muscle(
             (default); False for the explicit one.
         activation_update: "exact" (the default with ``implicit``: the activation ODE solved over
             the step, accurate at any time step) or "euler" (MuJoCo's own Euler step of it, as its
-            muscles have; the default without ``implicit``, and what conversions use).
+            muscles have; the default without ``implicit``, and what conversions use); for De Groote's
+            law (``Activation.degroote2016()``) "log-rk4", its one update and default.
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (as
             :func:`hill_mj.convert_muscles` does).
         initial_activation: None (default): the reset state is the muscle's rest, below. A value in
@@ -202,6 +203,8 @@ def attach_muscle(
             raise ParameterError(f"{owner}: activation = {activation!r}: use 'fiber', an Activation, "
                                  f"{EXCITATION!r} or None")
         activation = ACTIVATION_PRESETS[fiber]
+    if activation_update is None and isinstance(activation, Activation) and activation.law == "degroote2016":
+        activation_update = "log-rk4"  # De Groote's law has this one update
 
     if tendon_length_m is None:
         lengths = tendon_lengths_at_reset(spec)

@@ -50,6 +50,8 @@ muscle of any model by itself, with no lookup and no cache:
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
               0: MuJoCo's own Euler step of it; actdim 2 with code 0 or 1: A = 1; 2 (actdim 2): A = u;
+              -b < 0: De Groote's activation law with smoothing b, its log-RK4 step
+              (:data:`ACTIVATION_LOG_RK4`; the numeric keeps code 3 and b in activation_smoothing);
               the heat model, :data:`HEAT_LINEAR` etc.:
               code 0: h, c; code 1: h, c0, x1 = c1/Vmax; code 2, Umberger 2003: h = its option
               bits (:data:`hill_mj.energetics.UMBERGER_OPTIONS`, 31 = all, OpenSim's defaults),
@@ -125,9 +127,12 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
-#: exact solution of the same ODE over the step (excitation held), accurate at any time step.
+#: exact solution of the same ODE over the step (excitation held), accurate at any time step; for De
+#: Groote's law (Activation(law="degroote2016")) its own update, "log-rk4"
+#: (:func:`hill_mj.actuator.degroote_activation_after`), code 3 in the numeric and -b in biasprm[9].
 ACTIVATION_EULER, ACTIVATION_EXACT = 0.0, 1.0
-ACTIVATION_UPDATES = {"euler": ACTIVATION_EULER, "exact": ACTIVATION_EXACT}
+ACTIVATION_LOG_RK4 = 3.0
+ACTIVATION_UPDATES = {"euler": ACTIVATION_EULER, "exact": ACTIVATION_EXACT, "log-rk4": ACTIVATION_LOG_RK4}
 #: ``activation=EXCITATION``: a muscle without activation dynamics whose activation is its excitation,
 #: A = clip(u, 0, 1) at every evaluation (code ACTIVATION_EXCITATION in biasprm[9], actdim 2), as
 #: distinct from ``activation=None``, maximal activation throughout (code 0, actdim 2).
@@ -204,6 +209,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
         heat = [float(heat_model.options), 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction,
                 heat_model.aerobic_factor, p.density_kg_m3 / 1000.0]
     biasprm = [alpha * F * length_ref, -alpha * F / X, 0.0, *heat]
+    if activation_update == ACTIVATION_LOG_RK4:  # De Groote's law: biasprm[9] = -b
+        activation_update = -activation.smoothing
     biasprm = biasprm + [0.0] * (9 - len(biasprm)) + [activation_update]
     return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm
 
@@ -233,7 +240,7 @@ def add_muscle(
     mujoco_curves: MuJoCoCurves | None = None,
     degroote_curves: DeGrooteCurves | None = None,
     implicit: bool = False,
-    activation_update: str = "euler",
+    activation_update: str | None = None,
     replace: bool = False,
     initial_activation: float | None = None,
     initial_length_L0: float | None = None,
@@ -245,7 +252,8 @@ def add_muscle(
         length_ref_L0: L_ref, the MTU length in L0 at which the SE is just taut with the CE at its
             reference length (the CE's optimal length when a force–length relation is on).
         heat_model: one of :mod:`hill_mj.energetics`'s (default: Hill 1938).
-        activation: first-order activation dynamics; None means maximal activation throughout
+        activation: first-order activation dynamics (MuJoCo's law or De Groote's,
+            :class:`~hill_mj.params.Activation`); None means maximal activation throughout
             (the muscle then has no excitation input); :data:`EXCITATION` ("excitation") means no
             activation dynamics with the activation equal to the excitation, A = ctrl (clipped to
             [0, 1]) at once.
@@ -280,9 +288,12 @@ def add_muscle(
         implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
             ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
             required for the "mujoco" and "degroote2016" families).
-        activation_update: "euler", MuJoCo's own Euler step of the activation (as for its
-            muscles), or "exact", the exact solution of the same ODE over the step with the
-            excitation held (:func:`hill_mj.actuator.activation_after`; needs ``implicit``).
+        activation_update: for MuJoCo's law "euler" (the default), MuJoCo's own Euler step of the
+            activation (as for its muscles), or "exact", the exact solution of the same ODE over the
+            step with the excitation held (:func:`hill_mj.actuator.activation_after`; needs
+            ``implicit``); for De Groote's law (``Activation(law="degroote2016")``) "log-rk4", its
+            only update and its default (:func:`hill_mj.actuator.degroote_activation_after`: RK4 on
+            the log of the distance to u, stable at any dt; needs ``implicit``).
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (keeping its
             position among the actuators, hence its ctrl index, and its ctrlrange if it has one);
             otherwise ``name`` must be new.
@@ -339,14 +350,21 @@ def add_muscle(
                         f"got {type(mujoco_curves).__name__}")
     if not isinstance(implicit, bool):
         raise TypeError(f"{owner}: implicit must be True or False, got {implicit!r}")
+    degroote_law = activation is not None and activation.law == "degroote2016"
+    if activation_update is None:
+        activation_update = "log-rk4" if degroote_law else "euler"
     if activation_update not in ACTIVATION_UPDATES:
         raise ParameterError(f"{owner}: activation_update = {activation_update!r}: choose one of "
                              f"{', '.join(ACTIVATION_UPDATES)}")
+    if degroote_law != (activation_update == "log-rk4"):
+        raise ParameterError(f"{owner}: activation_update = {activation_update!r} does not fit activation = "
+                             f"{activation!r}: De Groote's law (law='degroote2016') has one update, 'log-rk4', and "
+                             f"'log-rk4' is only De Groote's; leave activation_update out for the law's default")
     if activation is not None and activation.smoothing_width and (curves != "mujoco" or activation_update == "exact"):
         raise ParameterError(f"{owner}: activation.smoothing_width = {activation.smoothing_width!r} needs "
                              f"curves='mujoco' and activation_update='euler'")
-    if activation_update == "exact" and not implicit:
-        raise ParameterError(f"{owner}: activation_update = 'exact' needs implicit=True")
+    if activation_update in ("exact", "log-rk4") and not implicit:
+        raise ParameterError(f"{owner}: activation_update = {activation_update!r} needs implicit=True")
     if follows and activation_update != "euler":
         raise ParameterError(f"{owner}: activation_update = {activation_update!r} does not apply to "
                              f"activation = {EXCITATION!r} (no activation dynamics to update)")
@@ -434,6 +452,8 @@ def add_muscle(
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
         update_code, offset, activation.smoothing_width if activation else 0.0,
     ]
+    if degroote_law:  # the numeric's activation_smoothing holds De Groote's b for its law
+        record[NUMERIC_FIELDS.index("activation_smoothing")] = activation.smoothing
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
 
@@ -463,7 +483,7 @@ class Muscle:
     curves: str  # the curve family (hill_mj.curves)
     mujoco_curves: MuJoCoCurves | None  # the mujoco family's curves, or the hill family's passive element
     implicit: bool  # backward-Euler update (actearly) rather than explicit
-    activation_update: str  # "euler" (MuJoCo's) or "exact"; "excitation": no dynamics, A = u
+    activation_update: str  # "euler" (MuJoCo's) or "exact"; "log-rk4" (De Groote's law); "excitation": no dynamics, A = u
     actuator: int  # the muscle's actuator: its ctrl is the excitation, its force the SE force
     ce_adr: int  # index in d.act (and d.act_dot) of the CE shortening s = Lce_ref - Lce
     heat_adr: int  # index in d.act of H
@@ -575,8 +595,13 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         try:
             params = HillParams(**record)
             heat_model = from_numeric(values["heat_model"], (values["heat_p1"], values["heat_p2"], values["heat_p3"]))
-            activation = (Activation(values["tau_act_s"], values["tau_deact_s"], values["activation_smoothing"])
-                          if values["tau_act_s"] > 0 or values["tau_deact_s"] > 0 else None)
+            taus, smoothing = (values["tau_act_s"], values["tau_deact_s"]), values["activation_smoothing"]
+            if not (taus[0] > 0 or taus[1] > 0):
+                activation = None
+            elif values["activation_update"] == ACTIVATION_LOG_RK4:  # De Groote's law: its b
+                activation = Activation(*taus, law="degroote2016", smoothing=smoothing)
+            else:  # MuJoCo's: its smoothing width
+                activation = Activation(*taus, smoothing)
         except ParameterError as exc:
             raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
         length_ref, shape, lopt = values["length_ref_L0"], values["force_length_shape"], values["optimal_length_L0"]
@@ -588,6 +613,8 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"activation_update code {values['activation_update']!r} is not one of {_ACTIVATION_CODES}")
         _check(not (activation and values["activation_update"] == ACTIVATION_EXCITATION), numeric_name,
                "activation_update 'excitation' (A = u) excludes activation time constants")
+        _check(activation is not None or values["activation_update"] != ACTIVATION_LOG_RK4, numeric_name,
+               "activation_update 'log-rk4' (De Groote's law) needs activation time constants")
         activation_update = updates[values["activation_update"]]
         names = {code: name for name, code in FAMILY_CODES.items()}
         _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")

@@ -16,6 +16,7 @@ tendon slack length, m             ``tendon_slack_length``
 vmax, L_opt/s                      ``max_contraction_velocity``
 activation, deactivation tau, s    ``activation_time_constant``, ``deactivation_time_constant``
 no activation dynamics (A = u)     ``ignore_activation_dynamics`` true
+De Groote's activation law, its b  DeGroote ``activation_dynamics_smoothing`` (Activation.degroote2016)
 tendon strain at F0                DeGroote ``tendon_strain_at_one_norm_force``; Thelen
                                    ``FmaxTendonStrain``; Millard ``TendonForceLengthCurve`` /
                                    ``strain_at_one_norm_force``
@@ -35,7 +36,7 @@ passive curve shapes differ; only the strains above carry over), which its notes
 tendon is linear, through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What
 hill_mj does not model is reported per muscle, never dropped silently: pennation, a rigid tendon
 (``ignore_tendon_compliance``), Millard's fibre damping and minimum activation, De Groote's
-activation smoothing, Thelen's curve shapes. MuJoCo actuators with no OpenSim muscle are left as
+tendon curve (linear here), Thelen's curve shapes. MuJoCo actuators with no OpenSim muscle are left as
 they are (:attr:`OsimImport.untouched`).
 """
 
@@ -234,9 +235,6 @@ def _notes(m: OsimMuscle) -> list[str]:
         notes.append(f"Millard's fiber_damping {p['fiber_damping']:.6g} not carried over (damping 0)")
     if p.get("minimum_activation", 0.0) > 0.0 and not p["ignore_activation_dynamics"]:
         notes.append(f"minimum_activation {p['minimum_activation']:.6g} not modelled (hill_mj's activation goes to 0)")
-    if m.osim_class == "DeGrooteFregly2016Muscle" and not p["ignore_activation_dynamics"]:
-        notes.append(f"activation_dynamics_smoothing {p['activation_dynamics_smoothing']:.6g} not modelled: the "
-                     f"activation time constant switches at u = A")
     return notes
 
 
@@ -331,6 +329,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                 fiber_damping=p["fiber_damping"] if m.osim_class == "DeGrooteFregly2016Muscle" else 0.0)
             activation = (EXCITATION if p["ignore_activation_dynamics"] else
                           Activation(p["activation_time_constant"], p["deactivation_time_constant"]))
+            if m.osim_class == "DeGrooteFregly2016Muscle" and not p["ignore_activation_dynamics"]:  # its own law
+                activation = Activation.degroote2016(p["activation_time_constant"], p["deactivation_time_constant"],
+                                                     p["activation_dynamics_smoothing"])
             if old is not None and old != m.name:
                 spec.actuator(old).name = m.name
             attached = attach_muscle(

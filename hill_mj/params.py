@@ -288,26 +288,51 @@ def load_params(path) -> HillParams:
 # --- activation dynamics -------------------------------------------------------------------------
 
 
+#: The activation laws an :class:`Activation` can follow (``Activation.law``).
+ACTIVATION_LAWS = ("mujoco", "degroote2016")
+#: De Groote et al.'s (2016) smoothing b of the switch between activation and deactivation, 1 per
+#: unit of excitation: OpenSim's default ``activation_dynamics_smoothing`` (as published; OpenSim's
+#: documentation recommends 10 for speeds closer to the time constants').
+DEGROOTE_ACTIVATION_SMOOTHING = 0.1
+
+
 @dataclasses.dataclass(frozen=True)
 class Activation:
     """First-order activation dynamics from an excitation u in [0, 1] to an activation A in [0, 1].
 
-    MuJoCo integrates it natively (an actuator with dyntype ``muscle``):
-    dA/dt = (u - A) / tau, with tau = tau_act (0.5 + 1.5 A) while u > A and tau_deact / (0.5 + 1.5 A)
-    otherwise (Millard et al. 2013, J Biomech Eng 135:021005, as MuJoCo implements it). With a
-    smoothing width w > 0 (MuJoCo's ``tausmooth``) tau passes smoothly between the two,
-    tau = tau_d + (tau_a - tau_d) S(du/w + 1/2), S MuJoCo's quintic sigmoid.
+    ``law="mujoco"`` (the default), MuJoCo's own muscle dynamics (an actuator with dyntype
+    ``muscle``): dA/dt = (u - A) / tau, with tau = tau_act (0.5 + 1.5 A) while u > A and
+    tau_deact / (0.5 + 1.5 A) otherwise (Millard et al. 2013, J Biomech Eng 135:021005, as MuJoCo
+    implements it). With a smoothing width w > 0 (MuJoCo's ``tausmooth``) tau passes smoothly
+    between the two, tau = tau_d + (tau_a - tau_d) S(du/w + 1/2), S MuJoCo's quintic sigmoid.
+
+    ``law="degroote2016"``, De Groote et al.'s (2016) smoothed switch, as OpenSim's
+    DeGrooteFregly2016Muscle has it::
+
+        dA/dt = [ (f + 1/2) / (tau_act (1/2 + 3/2 A)) + (1/2 + 3/2 A) (1/2 - f) / tau_deact ] (u - A)
+        f = 1/2 tanh(b (u - A)),   b = ``smoothing`` (OpenSim's activation_dynamics_smoothing)
+
+    As b grows it becomes MuJoCo's law without smoothing (f = +-1/2); at OpenSim's default b = 0.1
+    f stays within +-0.05, so activation and deactivation both run at nearly the mean of the two
+    rates. hill_mj clips u to [0, 1] (OpenSim does not clip its control). Its update over a step is
+    :func:`hill_mj.actuator.degroote_activation_after` (``activation_update="log-rk4"``).
 
     Attributes:
         tau_act_s: activation time constant, s. Positive, finite.
         tau_deact_s: deactivation time constant, s. Positive, finite.
         smoothing_width: MuJoCo's ``tausmooth``, in excitation units; 0 (the default) switches
-            at u = A. Zero or positive (MuJoCo's curves only, see hill_mj.model.add_muscle).
+            at u = A. Zero or positive (MuJoCo's law and curves only, see hill_mj.model.add_muscle).
+        law: "mujoco" or "degroote2016" (:data:`ACTIVATION_LAWS`).
+        smoothing: De Groote's b, per unit of excitation, positive and finite; None (the default)
+            takes :data:`DEGROOTE_ACTIVATION_SMOOTHING` (0.1, OpenSim's default) for the
+            "degroote2016" law. Only for that law.
     """
 
     tau_act_s: float = 0.01
     tau_deact_s: float = 0.04
     smoothing_width: float = 0.0
+    law: str = "mujoco"
+    smoothing: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("tau_act_s", "tau_deact_s"):
@@ -318,6 +343,32 @@ class Activation:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (0 <= w < math.inf):
             raise ParameterError(f"Activation.smoothing_width = {w!r} is not allowed: it must be zero or positive and "
                                  f"finite")
+        if self.law not in ACTIVATION_LAWS:
+            raise ParameterError(f"Activation.law = {self.law!r} is not allowed: choose one of "
+                                 f"{', '.join(ACTIVATION_LAWS)}")
+        b = self.smoothing
+        if self.law == "mujoco":
+            if b is not None:
+                raise ParameterError(f"Activation.smoothing = {b!r} belongs to law='degroote2016' (De Groote's b); "
+                                     f"MuJoCo's law is smoothed by smoothing_width")
+            return
+        if w:
+            raise ParameterError(f"Activation.smoothing_width = {w!r} belongs to law='mujoco' (MuJoCo's tausmooth); "
+                                 f"De Groote's law is smoothed by smoothing (its b)")
+        if b is None:
+            b = DEGROOTE_ACTIVATION_SMOOTHING
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not (0 < b < math.inf):
+            raise ParameterError(f"Activation.smoothing = {b!r} (De Groote's b, per unit of excitation) is not "
+                                 f"allowed: it must be positive and finite")
+        object.__setattr__(self, "smoothing", float(b))
+
+    @classmethod
+    def degroote2016(cls, tau_act_s: float = 0.015, tau_deact_s: float = 0.06,
+                     smoothing: float = DEGROOTE_ACTIVATION_SMOOTHING) -> "Activation":
+        """De Groote, Kinney, Rao & Fregly (2016) Ann Biomed Eng 44:2922: their activation dynamics with
+        the published constants, OpenSim's DeGrooteFregly2016Muscle defaults: tau_act 15 ms, tau_deact
+        60 ms, b = 0.1."""
+        return cls(tau_act_s, tau_deact_s, law="degroote2016", smoothing=smoothing)
 
 
 #: Fibre-type activation time constants. EDL (fast): MuJoCo's default muscle time constants,

@@ -433,6 +433,28 @@ def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: 
 
 
 @wp.func
+def degroote_activation_rate(u: float, a: float, tau_act: float, tau_deact: float, b: float) -> float:
+    """hill_mj.actuator.degroote_activation_rate: R in De Groote's dA/dt = R (u - A), A clipped in c."""
+    c = 0.5 + 1.5 * _clip01(a)
+    f = 0.5 * wp.tanh(b * (u - a))
+    return (f + 0.5) / (tau_act * c) + c * (0.5 - f) / tau_deact
+
+
+@wp.func
+def degroote_activation_after(u: float, a0: float, tau_act: float, tau_deact: float, b: float, dt: float) -> float:
+    """hill_mj.actuator.degroote_activation_after: De Groote's activation ODE over dt, u held, by RK4
+    on w = ln((u - a0)/(u - A))."""
+    w0 = u - a0
+    if w0 == 0.0:
+        return a0
+    k1 = degroote_activation_rate(u, a0, tau_act, tau_deact, b)
+    k2 = degroote_activation_rate(u, u - w0 * wp.exp(-0.5 * dt * k1), tau_act, tau_deact, b)
+    k3 = degroote_activation_rate(u, u - w0 * wp.exp(-0.5 * dt * k2), tau_act, tau_deact, b)
+    k4 = degroote_activation_rate(u, u - w0 * wp.exp(-dt * k3), tau_act, tau_deact, b)
+    return u - w0 * wp.exp(-(dt * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0))
+
+
+@wp.func
 def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
     """hill_mj.actuator.fibre_state: (l = Lce/Lopt, the force-length factor F_iso(l), the CE stress
     >= 0, mN/mm²) at CE shortening x, for Umberger's heat (_kernel.c fibre_state)."""
@@ -591,7 +613,7 @@ def _hill_kernel(
     s = act[world, first + n - 1]
     A = float(1.0)
     u = float(1.0)  # the excitation (1 without activation dynamics, as the C kernel's)
-    if n == 3:  # MuJoCo's muscle activation dynamics
+    if n == 3:  # activation dynamics: MuJoCo's law, or De Groote's (biasprm[9] < 0)
         a_raw = act[world, first]
         u = _clip01(ctrl[world, actuator_ctrladr[i]])
         Ac = _clip01(a_raw)
@@ -614,6 +636,8 @@ def _hill_kernel(
         da = du / wp.max(tau, wp.static(_MIN_TAU))
         if bp[9] == wp.static(ACTIVATION_EXACT) and a_raw >= 0.0 and a_raw <= 1.0:
             da = (activation_after(u, a_raw, g[3], g[4], dt) - a_raw) / dt
+        elif bp[9] < 0.0:  # De Groote's law, its log-RK4 step
+            da = (degroote_activation_after(u, a_raw, g[3], g[4], -bp[9], dt) - a_raw) / dt
         act_dot[world, first] = da
         A = Ac
     elif bp[9] == wp.static(ACTIVATION_EXCITATION):  # no activation dynamics: A = u

@@ -9,7 +9,7 @@ import hill_mj
 from hill_mj import actuator, energetics, fast
 from hill_mj.curves import DeGrooteCurves, MuJoCoCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
-from hill_mj.params import ACTIVATION_PRESETS, HillParams
+from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
 from conftest import slider_spec
 
 
@@ -130,6 +130,12 @@ FEATURES = {
     "mujoco-exact-activation": {"curves": "mujoco", "implicit": True, "activation_update": "exact",
                                 "mujoco_curves": MuJoCoCurves(fvmax=1.4)},
     "degroote2016": {"curves": "degroote2016", "implicit": True},  # OpenSim's defaults: no fibre damping
+    # De Groote's activation law (its log-RK4 step) at OpenSim's default b, at b = 10, and at a sharp switch
+    "degroote2016-degroote-activation": {"curves": "degroote2016", "implicit": True,
+                                         "activation": Activation.degroote2016()},
+    "mujoco-degroote-activation-b10": {"curves": "mujoco", "implicit": True,
+                                       "activation": Activation.degroote2016(smoothing=10.0)},
+    "hill-degroote-activation-b1000": {"implicit": True, "activation": Activation.degroote2016(0.01, 0.04, 1000.0)},
     "degroote2016-damped-wide": {"curves": "degroote2016", "implicit": True, "activation_update": "exact",
                                  "optimal_length_L0": 0.62,  # the fibre near 1.06 Lopt: on the passive curve
                                  "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
@@ -140,7 +146,7 @@ FEATURES = {
 
 def _feature_model(options, integrator):
     spec = slider_spec(1, integrator)
-    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", activation=EDL, **options)
+    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", **{"activation": EDL, **options})
     return spec.compile()
 
 

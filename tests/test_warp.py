@@ -77,6 +77,14 @@ FEATURES = {
         dict(mujoco_curves=hill_mj.MuJoCoCurves(fpmax=0.5, lmax=1.6), implicit=True, activation=hill_mj.Activation(),
              activation_update="exact", heat_model=energetics.umberger2003("soleus")), "soleus"),
     "hill_implicit_eccentric": (dict(implicit=True, eccentric_force_ratio=1.8), "edl"),
+    # De Groote's activation law (its log-RK4 step) on De Groote's curves at OpenSim's default b = 0.1, on
+    # MuJoCo's curves at b = 10, on Hill's at a sharp switch
+    "degroote2016_degroote_activation": (
+        dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation.degroote2016()), "edl"),
+    "mujoco_degroote_activation_b10": (
+        dict(curves="mujoco", implicit=True, activation=hill_mj.Activation.degroote2016(smoothing=10.0)), "edl"),
+    "hill_degroote_activation_b1000": (
+        dict(implicit=True, activation=hill_mj.Activation.degroote2016(0.01, 0.04, smoothing=1000.0)), "soleus"),
     "mujoco_smoothing": (
         dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(0.01, 0.04, 0.1)), "edl"),
     "mujoco_exact_umberger": (
