@@ -44,7 +44,7 @@ from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGRO
 from hill_mj import plugin
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
-__all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "degroote_activation_after", "degroote_activation_rate", "install", "uninstall", "installed", "is_installed", "engine", "forget",
+__all__ = ["act_dyn", "update", "umberger_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
            "ENGINES", "DEFAULT_ENGINE"]
 
 # Cache: id(MjData) -> one row per actuator: None, or a Hill muscle's views and constants (see _build).

@@ -450,10 +450,8 @@ def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
               f"{len(result.skipped)}:\n")
     for m in result.mapped:
         o, how = m.osim, f"replaced {m.replaced!r}" if m.replaced else "added"
-        law = (f"De Groote's activation law, b {o.properties['activation_dynamics_smoothing']:.4g}, "
-               if o.osim_class == "DeGrooteFregly2016Muscle" else "")
         taus = ("no activation dynamics" if o.properties["ignore_activation_dynamics"] else
-                f"{law}tau {o.properties['activation_time_constant'] * 1e3:.4g}/"
+                f"tau {o.properties['activation_time_constant'] * 1e3:.4g}/"
                 f"{o.properties['deactivation_time_constant'] * 1e3:.4g} ms")
         out.write(f"  {m.name:<16} {m.osim_class} -> tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
                   f"{o.optimal_length_m:.6g} m, slack {o.tendon_slack_length_m:.6g} m, vmax {o.vmax_Lopt_s:.4g} "

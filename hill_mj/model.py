@@ -288,12 +288,12 @@ def add_muscle(
         implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
             ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
             required for the "mujoco" and "degroote2016" families).
-        activation_update: for MuJoCo's law "euler" (the default), MuJoCo's own Euler step of the
-            activation (as for its muscles), or "exact", the exact solution of the same ODE over the
-            step with the excitation held (:func:`hill_mj.actuator.activation_after`; needs
-            ``implicit``); for De Groote's law (``Activation(law="degroote2016")``) "log-rk4", its
-            only update and its default (:func:`hill_mj.actuator.degroote_activation_after`: RK4 on
-            the log of the distance to u, stable at any dt; needs ``implicit``).
+        activation_update: "euler", MuJoCo's own Euler step of the activation (as for its
+            muscles), or "exact", the exact solution of the same ODE over the step with the
+            excitation held (:func:`hill_mj.actuator.activation_after`; needs ``implicit``): these two
+            for MuJoCo's law, "euler" its default; for De Groote's law (``Activation(law="degroote2016")``)
+            "log-rk4", its only update and its default (:func:`hill_mj.actuator.degroote_activation_after`:
+            RK4 on the log of the distance to u, stable at any dt; needs ``implicit``).
         replace: turn the existing actuator ``name`` into the Hill muscle, in place (keeping its
             position among the actuators, hence its ctrl index, and its ctrlrange if it has one);
             otherwise ``name`` must be new.

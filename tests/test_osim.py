@@ -219,8 +219,7 @@ def test_cli_from_osim(tmp_path, hand):
     assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
     assert "pennation 0.1 rad ignored" in out and "skipped" in out
     dg = next(line for line in lines if line.lstrip().startswith("dg "))
-    assert ("F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, De Groote's activation law, b 0.1, tau 15/60 ms"
-            in dg)  # the file's and the defaults
+    assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
     assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
     assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
