@@ -52,6 +52,13 @@ fibre-length target holds at full excitation only (0.5-0.9 %; 1.9-2.3 % at 0.3 a
 single linear tendon does better: hill_mj's e_T chosen to match De Groote's stiffness at F0
 (0.0228) makes the step case 12 % F0 and the static full-activation case 2.1 % F0 apart, at 0.65 F0
 (0.0322) 4.9 % and 1.6 %, with fibres 0.03-0.05 L_opt off (measured, not used).
+
+With activation dynamics on (the ``act-`` cases, ACT_CASES, at the end: De Groote's law with OpenSim's
+defaults on both sides, an excitation step 0.1 -> 1 -> 0.1 and a 4 Hz sinusoidal excitation, isometric at
+1.0 L_opt and on the MTU sinusoid) hill_mj's activation is within 3.4e-4 of OpenSim's at 1 ms and 3.4e-6
+at 0.1 ms (ACT_MEASURED); the force is 3.2-6.9 % F0 apart, the tendon curve again: scipy with De Groote's
+tendon and the activation ODE reproduces OpenSim within 2.6e-8 F0, with the linear one hill_mj within
+0.17 % F0.
 """
 
 from __future__ import annotations
@@ -364,6 +371,234 @@ def test_the_gap_is_the_tendon_curve(tmp_path, name):
         OSIM_ACCURACY = saved
     assert np.max(np.abs(f_tight - f_os)) < 1e-6 * F0_N
 
+
+
+# --- activation dynamics on: De Groote's law in OpenSim and in hill_mj -------------------------------
+#
+# The same muscle with its activation dynamics (OpenSim's defaults: tau_act 15 ms, tau_deact 60 ms,
+# activation_dynamics_smoothing b = 0.1, hill_mj's Activation.degroote2016() as from_osim reads them),
+# the excitation a Function of time in OpenSim (PrescribedController) and, in hill_mj, the same function
+# sampled at the middle of each step (ctrl, held over the step: the hold that keeps a smooth u(t)
+# second-order accurate). Both start in equilibrium at A = u(0) (OpenSim's default_activation,
+# equilibrateMuscles; hill_mj's act A, equilibrate). OpenSim 4.6 applies the first b it computes with
+# to every DeGrooteFregly2016Muscle of the process (tests/test_activation_degroote.py), so every case
+# here keeps OpenSim's default b.
+
+#: Excitation of the activation cases, (time s, excitation) corners of a piecewise-linear u(t): up from
+#: 0.1 to 1 in 2 ms at 50 ms and back down at 150 ms.
+ACT_STEP_POINTS = ((0.0, 0.1), (0.05, 0.1), (0.052, 1.0), (0.15, 1.0), (0.152, 0.1), (1.0, 0.1))
+#: ... or a sinusoid between 0.1 and 0.9 at ACT_SINE_HZ.
+ACT_SINE_HZ = 4.0
+#: Case -> (excitation kind, whether the MTU length follows the sinusoid of the "sine" cases), 0.3 s each.
+ACT_CASES = {"act-iso-step": ("step", False), "act-iso-sine": ("sine", False), "act-sine-sine": ("sine", True)}
+ACT_DURATION_S = 0.3
+
+
+def _act_excitation(kind: str):
+    """(u(t) in Python, a builder of the same OpenSim Function) of excitation ``kind``."""
+    if kind == "step":
+        times, values = zip(*ACT_STEP_POINTS)
+
+        def build(osim):
+            f = osim.PiecewiseLinearFunction()
+            for t, u in ACT_STEP_POINTS:
+                f.addPoint(t, u)
+            return f
+
+        return (lambda t: float(np.interp(t, times, values))), build
+    w = 2.0 * math.pi * ACT_SINE_HZ
+    return (lambda t: 0.5 + 0.4 * math.sin(w * t)), (lambda osim: osim.Sine(0.4, w, 0.0, 0.5))
+
+
+def _act_length(moving: bool):
+    """(t -> (MTU length m, its rate m/s), a builder of the same OpenSim Function)."""
+    if not moving:
+        L = mtu_length_m(1.0)
+        return (lambda t: (L, 0.0)), (lambda osim: osim.Constant(L))
+    w = 2.0 * math.pi * SINE_HZ
+    return ((lambda t: (L1 + SINE_AMP_M * math.sin(w * t), SINE_AMP_M * w * math.cos(w * t))),
+            (lambda osim: osim.Sine(SINE_AMP_M, w, 0.0, L1)))
+
+
+def opensim_run_activated(osim, name: str, path):
+    """OpenSim's forward simulation of activation case ``name`` (ACT_CASES), the model saved to ``path``:
+    (times s, tendon forces N, fibre lengths m, activations, excitations) on the RECORD_S grid."""
+    kind, moving = ACT_CASES[name]
+    u, excitation = _act_excitation(kind)
+    _, length = _act_length(moving)
+    model = osim.Model()
+    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+    model.addBody(body)
+    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    coordinate = joint.updCoordinate()
+    coordinate.set_default_value(length(osim).calcValue(osim.Vector(1, 0.0)))
+    coordinate.setPrescribedFunction(length(osim))
+    coordinate.set_prescribed(True)
+    model.addJoint(joint)
+    muscle = osim.DeGrooteFregly2016Muscle()
+    muscle.setName("m")
+    muscle.set_max_isometric_force(F0_N)
+    muscle.set_optimal_fiber_length(L_OPT_M)
+    muscle.set_tendon_slack_length(SLACK_M)
+    muscle.set_tendon_strain_at_one_norm_force(E_T)
+    muscle.set_ignore_activation_dynamics(False)  # its own activation dynamics, OpenSim's default constants
+    muscle.set_default_activation(u(0.0))  # at rest in activation at t = 0
+    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
+    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+    model.addForce(muscle)
+    controller = osim.PrescribedController()
+    controller.setName("u")
+    controller.addActuator(muscle)
+    controller.prescribeControlForActuator("m", excitation(osim))
+    model.addController(controller)
+    model.finalizeConnections()
+    model.printToXML(str(path))
+    state = model.initSystem()
+    model.equilibrateMuscles(state)
+    m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
+    manager = osim.Manager(model)
+    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
+    manager.setIntegratorAccuracy(OSIM_ACCURACY)
+    manager.initialize(state)
+    rows = []
+    for t in np.arange(0.0, ACT_DURATION_S + 1e-9, RECORD_S):
+        if t > 0.0:
+            state = manager.integrate(float(t))
+        model.realizeDynamics(state)
+        rows.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state), m.getExcitation(state)))
+    rows = np.array(rows)
+    return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+
+
+def hill_run_activated(name: str, path, dt: float):
+    """hill_mj's run of activation case ``name``: the muscle read from ``path`` with from_osim onto the
+    slider of MJCF, its excitation u at the middle of each step, started at A = u(0) in equilibrium:
+    (times s, tendon forces N, fibre lengths m, activations) on the RECORD_S grid, each the step's end."""
+    kind, moving = ACT_CASES[name]
+    u, _ = _act_excitation(kind)
+    length, _ = _act_length(moving)
+    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
+    from_osim(path, spec)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "m")
+    assert mu.activation == hill_mj.Activation.degroote2016() and mu.activation_update == "log-rk4"
+    d.qpos[0], d.qvel[0] = length(0.0)
+    d.act[mu.activation_adr] = d.ctrl[mu.actuator] = u(0.0)
+    hill_mj.equilibrate(m, d, moving=True)
+    every, n = round(RECORD_S / dt), round(ACT_DURATION_S / dt)
+    rows = []
+    with hill_mj.installed():
+        for k in range(n + 1):
+            if k % every == 0:
+                mujoco.mj_fwdPosition(m, d)
+                lse_m = mu.se_length(d) * mu.length_scale_m
+                rows.append((F0_N * max(lse_m - SLACK_M, 0.0) / (E_T * SLACK_M), mu.ce_length_m(d),
+                             d.act[mu.activation_adr]))
+            if k == n:
+                break
+            d.qpos[0], d.qvel[0] = length(k * dt)
+            d.ctrl[mu.actuator] = u((k + 0.5) * dt)
+            mujoco.mj_step(m, d)
+            d.qpos[0] = length((k + 1) * dt)[0]
+    rows = np.array(rows)
+    return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2]
+
+
+def activated_reference(name: str, fibre0_m: float, tendon: str):
+    """The muscle's ODE with its activation, solved by scipy (Radau, rtol 1e-10): (l, A) with
+    dl/dt = vmax L_opt FV^-1((F_T/F0 - FP(l)) / (A FL(l))) as in :func:`reference` and De Groote's
+    dA/dt = [(f + 1/2)/(tau_a c) + c (1/2 - f)/tau_d] (u(t) - A), f = 1/2 tanh(b (u - A)), c = 1/2 + 3/2 A,
+    written out here, with ``tendon`` "degroote" or "linear": (times s, tendon forces N, fibre
+    lengths m, activations) on the RECORD_S grid."""
+    from scipy.integrate import solve_ivp
+
+    from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
+                                degroote_tendon_force)
+
+    kind, moving = ACT_CASES[name]
+    u, _ = _act_excitation(kind)
+    length, _ = _act_length(moving)
+    tau_a, tau_d, b = 0.015, 0.06, 0.1
+
+    def tendon_force(t, l):
+        strain = (length(t)[0] - l) / SLACK_M - 1.0
+        return float(degroote_tendon_force(1.0 + strain, E_T)) if tendon == "degroote" else max(strain, 0.0) / E_T
+
+    def rhs(t, y):
+        l, a = y[0] / L_OPT_M, y[1]
+        fv = (tendon_force(t, y[0]) - float(degroote_passive(l))) / (a * float(degroote_force_length(l)))
+        f, c = 0.5 * math.tanh(b * (u(t) - a)), 0.5 + 1.5 * a
+        return [10.0 * L_OPT_M * float(degroote_force_velocity_inverse(fv)),
+                ((f + 0.5) / (tau_a * c) + c * (0.5 - f) / tau_d) * (u(t) - a)]
+
+    times = np.arange(0.0, ACT_DURATION_S + 1e-9, RECORD_S)
+    corners = [t for t, _ in ACT_STEP_POINTS if 0.0 < t < ACT_DURATION_S] if kind == "step" else []
+    edges = [0.0, *corners, ACT_DURATION_S]
+    t_all, y_all, y0 = [], [], [fibre0_m, u(0.0)]
+    for start, stop in zip(edges[:-1], edges[1:]):  # each piece of u(t) smooth
+        grid = times[(times >= start - 1e-12) & (times < stop - 1e-12)]
+        sol = solve_ivp(rhs, (start, stop), y0, method="Radau", t_eval=np.append(grid, stop), rtol=1e-10,
+                        atol=1e-13, max_step=1e-3)
+        assert sol.success, sol.message
+        t_all.append(sol.t[:-1])
+        y_all.append(sol.y[:, :-1])
+        y0 = sol.y[:, -1]
+    t_all.append([ACT_DURATION_S])
+    y_all.append(y0[:, None])
+    t, y = np.concatenate(t_all), np.concatenate(y_all, axis=1)
+    return t, F0_N * np.array([tendon_force(x, l) for x, l in zip(t, y[0])]), y[0], y[1]
+
+
+
+#: Measured max |hill_mj - OpenSim| over each activation case, (activation, tendon force F0, fibre length
+#: L_opt), at dt 1 ms and 0.1 ms. The activation is within ACT_TARGET everywhere: its error is the hold of
+#: u over the step (second order: the step's corners at 1 ms, 3.4e-4, fall to 3.4e-6 at 0.1 ms) plus the
+#: log-RK4 step's own (under 3e-6 at 1 ms, b = 0.1). The force and fibre gaps are the tendon, as without
+#: activation dynamics, larger here because the activation keeps the force near 0.5 F0, where the two
+#: tendons differ most (test_with_activation_dynamics_the_gap_is_still_the_tendon_curve).
+ACT_MEASURED = {  # name: ((dA, dF, dl) at 1 ms, the same at 0.1 ms)
+    "act-iso-step": ((3.44e-4, 0.0694, 0.0208), (3.44e-6, 0.0557, 0.0204)),
+    "act-iso-sine": ((3.15e-5, 0.0377, 0.0211), (3.15e-7, 0.0315, 0.0206)),
+    "act-sine-sine": ((3.15e-5, 0.0416, 0.0216), (3.15e-7, 0.0355, 0.0207)),
+}
+ACT_TARGET = 1e-3
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1e-4], ids=["1ms", "0.1ms"])
+@pytest.mark.parametrize("name", list(ACT_CASES))
+def test_with_activation_dynamics_the_activation_follows_opensims(tmp_path, name, dt):
+    osim = _opensim()
+    t, f_os, l_os, a_os, u_os = opensim_run_activated(osim, name, tmp_path / "m.osim")
+    u, _ = _act_excitation(ACT_CASES[name][0])
+    np.testing.assert_allclose(u_os, [u(x) for x in t], rtol=0, atol=1e-12)  # the same excitation
+    _, f_mj, l_mj, a_mj = hill_run_activated(name, tmp_path / "m.osim", dt)
+    assert a_os[0] == a_mj[0] == u(0.0) and np.ptp(a_os) > 0.5  # from rest, through most of the range
+    da, df, dl = (np.max(np.abs(a_mj - a_os)), np.max(np.abs(f_mj - f_os)) / F0_N,
+                  np.max(np.abs(l_mj - l_os)) / L_OPT_M)
+    want_a, want_f, want_l = ACT_MEASURED[name][0 if dt == 1e-3 else 1]
+    assert da < ACT_TARGET and da < 1.3 * want_a, (da, want_a)
+    assert df < bound(want_f, TARGET_F0), (df, want_f)
+    assert dl < bound(want_l, TARGET_LOPT), (dl, want_l)
+
+
+@pytest.mark.parametrize("name", list(ACT_CASES))
+def test_with_activation_dynamics_the_gap_is_still_the_tendon_curve(tmp_path, name):
+    """scipy on the muscle's ODE with its activation (written out in activated_reference) and De Groote's
+    tendon reproduces OpenSim's run within 1e-7 F0, 1e-8 L_opt and 1e-8 in activation (measured 2.6e-8 F0,
+    2e-9 L_opt, 3.6e-9); with hill_mj's linear tendon it reproduces hill_mj at 0.1 ms within 0.25 % F0,
+    3e-4 L_opt and 1e-5 (measured 0.17 % F0, 1.7e-4 L_opt, 3.4e-6). The tendon curve alone then accounts
+    for 5.4 % F0 (step), 3.1 % (sinusoidal excitation) and 3.5 % (and a moving MTU) of the gap."""
+    osim = _opensim()
+    _, f_os, l_os, a_os, _ = opensim_run_activated(osim, name, tmp_path / "m.osim")
+    _, f_mj, l_mj, a_mj = hill_run_activated(name, tmp_path / "m.osim", 1e-4)
+    _, f_dg, l_dg, a_dg = activated_reference(name, l_os[0], "degroote")
+    _, f_lin, l_lin, a_lin = activated_reference(name, l_mj[0], "linear")
+    assert np.max(np.abs(f_dg - f_os)) < 1e-7 * F0_N and np.max(np.abs(l_dg - l_os)) < 1e-8 * L_OPT_M
+    assert np.max(np.abs(a_dg - a_os)) < 1e-8
+    assert np.max(np.abs(f_lin - f_mj)) < 2.5e-3 * F0_N and np.max(np.abs(l_lin - l_mj)) < 3e-4 * L_OPT_M
+    assert np.max(np.abs(a_lin - a_mj)) < 1e-5
+    assert np.max(np.abs(f_lin - f_dg)) > 0.02 * F0_N  # the two tendons' runs do differ
 
 if __name__ == "__main__":
     import tempfile
