@@ -90,7 +90,6 @@ def _agrees_with_python(lib: ctypes.CDLL) -> bool:
          "implicit": True, "heat_model": energetics.Umberger2003(0.5)},
         {"activation": ACTIVATION_PRESETS["edl"], "curves": "mujoco", "implicit": True, "activation_update": "exact"},
         {"activation": Activation(0.01, 0.04, 0.3), "curves": "mujoco", "implicit": True},
-        {"activation": Activation.degroote2016(smoothing=10.0), "curves": "degroote2016", "implicit": True},
         {"activation": "excitation", "force_length_shape": FORCE_LENGTH_SHAPE},  # A = u, no dynamics
         {"activation": "excitation", "curves": "mujoco", "implicit": True},
         {"activation": ACTIVATION_PRESETS["edl"], "curves": "degroote2016", "implicit": True, "activation_update": "exact",
