@@ -184,8 +184,8 @@ static mjtNum thelen_velocity(mjtNum f, mjtNum q, mjtNum c, mjtNum inv_af, mjtNu
     return c * (f - q) / (k * (q * flen - f));
   }
   if (f <= 0.0) return c * (1.0 + inv_af) / q * f - c;
-  const mjtNum b0 = k * (q * flen - edge);
-  return c * (edge - q) / b0 + (c / b0 + c * (edge - q) * k / (b0 * b0)) * (f - edge);
+  const mjtNum w = k * (flen - top); /* the tangent at t q Flen, q divided out last (hill_mj.curves) */
+  return c * (top - 1.0) / w + c * (1.0 + (top - 1.0) / (flen - top)) / w * (f - edge) / q;
 }
 
 /* ---- Umberger 2003 with OpenSim's options: hill_mj.actuator.fibre_state and umberger_heat ---- */

@@ -556,8 +556,11 @@ def thelen_velocity_scaled(f: float, q: float, c: float, inv_af: float, k: float
         return c * (f - q) / (k * (q * flen - f))  # lengthening
     if f <= 0.0:  # the tangent at Fm = 0: V = -c there, slope c (1 + 1/Af)/q
         return c * (1.0 + inv_af) / q * f - c
-    b0 = k * (q * flen - edge)  # the tangent at Fm = t q Flen
-    return c * (edge - q) / b0 + (c / b0 + c * (edge - q) * k / (b0 * b0)) * (f - edge)
+    # the tangent at Fm = t q Flen, with b0 = k (q Flen - t q Flen) = w q: its value c (t Flen - 1)/w and
+    # slope c (1 + (t Flen - 1)/(Flen - t Flen))/(w q), q divided out last (no b0², which underflows for a
+    # fibre whose FL has nearly vanished)
+    w = k * (flen - top)
+    return c * (top - 1.0) / w + c * (1.0 + (top - 1.0) / (flen - top)) / w * (f - edge) / q
 
 
 def thelen_force_velocity(V: ArrayLike, activation: float = 1.0, curves: ThelenCurves = ThelenCurves()) -> np.ndarray:

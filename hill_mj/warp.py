@@ -310,8 +310,8 @@ def _thelen_velocity(f: float, q: float, c: float, inv_af: float, kk: float, fle
         return c * (f - q) / (kk * (q * flen - f))
     if f <= 0.0:
         return c * (1.0 + inv_af) / q * f - c
-    b0 = kk * (q * flen - edge)
-    return c * (edge - q) / b0 + (c / b0 + c * (edge - q) * kk / (b0 * b0)) * (f - edge)
+    w = kk * (flen - top)  # the tangent at t q Flen, q divided out last (hill_mj.curves)
+    return c * (top - 1.0) / w + c * (1.0 + (top - 1.0) / (flen - top)) / w * (f - edge) / q
 
 
 @wp.func

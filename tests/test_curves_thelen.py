@@ -288,3 +288,22 @@ def test_an_isometric_rise_follows_an_independent_solution_of_the_same_ode():
     error, error_fine = np.max(np.abs(ours - theirs)), np.max(np.abs(finer - theirs))
     assert error < 0.003 * F0
     assert 5.0 < error / error_fine < 20.0  # first-order convergence onto scipy's solution
+
+
+def test_the_velocity_beyond_the_extrapolation_edge_is_the_tangent_and_survives_a_vanished_force_length():
+    # Beyond t q Flen the velocity is the tangent there: value c (t Flen - 1)/(k (Flen - t Flen)) (q cancels)
+    # and slope the lengthening branch's derivative there, c q (Flen - 1) / (k (q Flen - f)²). A fibre whose force-length
+    # factor has underflowed to 2.5e-270 (far off its optimum) carrying 115 F0 gets a huge velocity, not a
+    # division by zero (the engines cap it).
+    from hill_mj.curves import thelen_velocity_scaled
+    Af, Flen, t = 0.25, 1.4, 0.95
+    k = (2.0 + 2.0 / Af) / (Flen - 1.0)
+    for q, c in ((1.0, 1.0), (0.37, 0.5), (2e-3, 0.3)):
+        edge = t * Flen * q
+        lengthening = lambda f: c * (f - q) / (k * (q * Flen - f))
+        slope = c * q * (Flen - 1.0) / (k * (q * Flen - edge) ** 2)  # d/df of the lengthening branch at the edge
+        for f in (edge * 1.01, edge * 1.5, edge * 3.0):
+            V = thelen_velocity_scaled(f, q, c, 1.0 / Af, k, Flen, t * Flen)
+            assert V == pytest.approx(lengthening(edge) + slope * (f - edge), rel=1e-12)
+    V = thelen_velocity_scaled(115.0, 2.5e-270, 0.25, 1.0 / Af, k, Flen, t * Flen)
+    assert V > 1e200  # finite or inf, and lengthening
