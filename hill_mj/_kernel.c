@@ -3,13 +3,15 @@
  * MuJoCo calls mjcb_act_dyn(m, d, i) for each actuator i with dyntype "user". hill_mj_act_dyn
  * recognises a Hill actuator by the tag in its dynprm (see hill_mj/model.py), so it keeps no
  * state and needs no cache: it may run from any thread, as mujoco.rollout does. For a Hill muscle
- * with act = [(A,) H, s] it reads the MTU length L, s, A and the excitation u, and writes
+ * with act = [(A,) H, s] (a nonlinear tendon: [(A,) H, s, z], no bias) it reads the MTU length L, s, A and
+ * the excitation u, and writes
  *
  *   act_dot[A] = (u - A) / tau(u, A)    MuJoCo's own muscle activation dynamics (if A is there)
  *   act_dot[H] = dH/dt >= 0             the muscle's heat model
  *   act_dot[s] = v_ce  the velocity law of the muscle's curve family (hill_mj/curves.py) at the
  *                current state (explicit), or (x - s)/dt with x the backward-Euler solution of the
  *                fibre-tendon loop over the step when the actuator has actearly (hill_mj/actuator.py).
+ *   act_dot[z] = (P_T(e + x) - z)/dt    a nonlinear tendon's force slot (hill_mj.model.TENDON_CURVES)
  *
  * Any other user-dyntype actuator goes to the callback that was installed before hill_mj's.
  *
@@ -55,6 +57,10 @@
 #define DG_D3 -0.374
 #define DG_D4 0.8825327733249912
 #define DG_KPE 4.0
+#define DG_C1 0.2 /* hill_mj.curves.DEGROOTE_C1, C2, C3: the tendon curve */
+#define DG_C2 1.0
+#define DG_C3 0.2
+#define TENDON_EXPONENT_MAX 700.0 /* hill_mj.actuator.TENDON_EXPONENT_MAX */
 #define DG_MIN_FIBER_LENGTH 0.2
 #define DG_NEWTON_STEPS 60 /* hill_mj.curves.DEGROOTE_NEWTON_STEPS */
 #define DG_W_MAX 20.0      /* hill_mj.curves.DEGROOTE_W_MAX */
@@ -80,7 +86,17 @@ typedef struct {
   mjtNum family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax;
   mjtNum vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y;
   mjtNum width; /* the pennated fibre's thickness h = Lopt sin(alpha_opt), L0; 0: no pennation */
+  mjtNum tendon, lse, kT; /* a nonlinear tendon (biasprm[0:3], hill_mj.model.tendon_slots): code, Lse0, kT; 0: linear */
 } Law;
+
+/* hill_mj.actuator.tendon_stress: the SE stress at SE stretch e + x, before the tension-only clip. */
+static mjtNum tendon_stress(const Law* k, mjtNum stretch) {
+  if (k->tendon != 0.0) {
+    const mjtNum z = k->kT * ((1.0 + stretch / k->lse) - DG_C2);
+    return z < TENDON_EXPONENT_MAX ? k->P0 * (DG_C1 * exp(z) - DG_C3) : INFINITY;
+  }
+  return k->alpha * stretch;
+}
 
 /* hill_mj.pennation.fibre_geometry: the fibre length l_M of a fibre of thickness width > 0 whose length
  * along the tendon is projected, and cos(alpha) in *cos_out, the angle bounded at acos(0.1). */
@@ -197,7 +213,7 @@ static mjtNum thelen_velocity(mjtNum f, mjtNum q, mjtNum c, mjtNum inv_af, mjtNu
 
 /* The fibre at CE shortening x: out[0] = l = Lce/Lopt, out[1] = F_iso(l), out[2] = the CE stress >= 0. */
 static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
-  mjtNum P = k->alpha * (e + x);
+  mjtNum P = tendon_stress(k, e + x);
   if (P < 0.0) P = 0.0;
   mjtNum length, fl = 1.0;
   if (k->family == FAMILY_MUJOCO) {
@@ -341,7 +357,7 @@ static mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a_in, mjtNum u_in, con
 
 /* hill_mj.actuator.ce_velocity: the CE shortening velocity at CE shortening x. */
 static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, mjtNum A) {
-  mjtNum P = k->alpha * (e + x);
+  mjtNum P = tendon_stress(k, e + x);
   if (P < 0.0) P = 0.0;
   mjtNum v;
   if (k->family == FAMILY_MUJOCO) {
@@ -521,8 +537,11 @@ static mjtNum activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_d
   return a0;
 }
 
+/* A nonlinear tendon (hill_mj.model.TENDON_CURVES) has no bias and a force slot z last: act = [(A,) H, s, z]. */
+static int nonlinear_tendon(const mjModel* m, int i) { return m->actuator_biastype[i] == mjBIAS_NONE; }
+
 static int is_hill(const mjModel* m, int i) {
-  const int n = m->actuator_actnum[i];
+  const int n = m->actuator_actnum[i] - nonlinear_tendon(m, i);
   return m->actuator_dynprm[i * mjNDYN] == TAG && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
 }
 
@@ -530,7 +549,8 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum* k = m->actuator_dynprm + i * mjNDYN;  /* TAG P0 a b alpha l_ref lce_ref 1/X shape lopt */
   const mjtNum* g = m->actuator_gainprm + i * mjNGAIN; /* -alpha F, plateau, vcap, tau_act, tau_deact, tau_y, family, fpmax, lmin, lmax */
   const mjtNum* hp = m->actuator_biasprm + i * mjNBIAS + 3; /* h c code x1 x2 x3 */
-  const int first = m->actuator_actadr[i], n = m->actuator_actnum[i];
+  const int first = m->actuator_actadr[i], nonlinear = nonlinear_tendon(m, i);
+  const int n = m->actuator_actnum[i] - nonlinear; /* [(A,) H, s], then z if nonlinear */
   if (n == 2 && !m->actuator_actearly[i] && g[6] == FAMILY_HILL && g[7] == 0.0 && k[8] == 0.0 && g[1] == 0.0 &&
       hp[2] == HEAT_LINEAR && hp[6] != ACTIVATION_EXCITATION) { /* the slider rig's plain muscle (hill_mj.actuator.act_dyn's `plain`) */
     const mjtNum* act = d->act + first;
@@ -581,6 +601,12 @@ static void hill(const mjModel* m, mjData* d, int i) {
     law.y = law.ecc - 1.0;
     law.inv_y = law.y > 0.0 ? 1.0 / law.y : 0.0;
   }
+  if (nonlinear) { /* hill_mj.model.tendon_slots: biasprm[0:3] */
+    const mjtNum* tp = m->actuator_biasprm + i * mjNBIAS;
+    law.tendon = tp[0];
+    law.lse = tp[1];
+    law.kT = tp[2];
+  }
   const mjtNum l_ref = k[5], inv_x = k[7];
   const int implicit = m->actuator_actearly[i];
   const mjtNum dt = m->opt.timestep;
@@ -615,6 +641,10 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum x = implicit ? solve_backward_euler(&law, e, lengthening, s, A, dt) : s;
   mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
   dot[n - 1] = v;
+  if (nonlinear) { /* the force slot: MuJoCo's force (act + dt act_dot, actearly) is P_T at the step's end */
+    const mjtNum P = tendon_stress(&law, e + x);
+    dot[n] = ((P > 0.0 ? P : 0.0) - act[n]) / dt;
+  }
   if (law.width > 0.0) { /* heat models read the fibre's velocity v_M = v cos(alpha) */
     mjtNum cosa;
     fibre_geometry(law.lce_ref - x, law.width, &cosa);

@@ -35,8 +35,11 @@ static char howto[512];
 static char name[512];
 static mjpPlugin plugin;
 
+/* A nonlinear tendon (hill_mj.model.TENDON_CURVES): no bias, act = [(A,) H, s, z], z the SE stress, gain -F. */
+static int nonlinear_tendon(const mjModel* m, int i) { return m->actuator_biastype[i] == mjBIAS_NONE; }
+
 static int is_hill(const mjModel* m, int i) {
-  const int n = m->actuator_actnum[i];
+  const int n = m->actuator_actnum[i] - nonlinear_tendon(m, i);
   return m->actuator_dynprm[i * mjNDYN] == tag && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
 }
 
@@ -58,7 +61,7 @@ static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
   const mjtNum* g = m->actuator_gainprm + i * mjNGAIN;
   if (g[1] == 0.0) return INFINITY;
   const mjtNum plateau = g[1] > 1.0 ? g[1] : 1.0;
-  const mjtNum lce = k[6] - act[m->actuator_actnum[i] - 1];
+  const mjtNum lce = k[6] - act[m->actuator_actnum[i] - 1 - nonlinear_tendon(m, i)]; /* s, before any z */
   /* MuJoCo's curves (family 1 in gainprm[6]) read the fibre length plus the offset in dynprm[8], and
    * their fibre damping (1e-4 F0 per vmax, at up to 1000 vmax) adds at most 0.1 F0. */
   const int mujoco_curves = g[6] == 1.0;
@@ -131,7 +134,9 @@ static void advance(const mjModel* m, mjData* d, int instance) {
     const int n = m->actuator_actnum[i];
     /* Cheap tests first, no division: the state's sum is finite unless some entry is not; force and
      * changes are compared with F0 = P0 (alpha F) / alpha multiplied out. */
-    if (!isfinite(n == 3 ? act[0] + act[1] + act[2] : act[0] + act[1])) {
+    mjtNum sum = 0.0;
+    for (int j = 0; j < n; j++) sum += act[j];
+    if (!isfinite(sum)) {
       for (int j = 0; j < n; j++) {
         if (!isfinite(act[j])) {
           snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its state is not finite "
@@ -143,7 +148,8 @@ static void advance(const mjModel* m, mjData* d, int instance) {
       }
     }
     const mjtNum* k = m->actuator_dynprm + i * mjNDYN;
-    const mjtNum P0_gain = k[1] * -m->actuator_gainprm[i * mjNGAIN], alpha = k[4]; /* F0 = P0_gain / alpha */
+    /* F0 = P0_gain / alpha; a nonlinear tendon's gain is -F (its force -F z), so alpha is taken as 1 there */
+    const mjtNum P0_gain = k[1] * -m->actuator_gainprm[i * mjNGAIN], alpha = nonlinear_tendon(m, i) ? 1.0 : k[4];
     const mjtNum force = -d->actuator_force[i];
     const mjtNum plateau = m->actuator_gainprm[i * mjNGAIN + 1];
     const mjtNum quick = (plateau > 1.0 ? plateau : 1.0) * BOUND_MARGIN + BOUND_SLACK; /* the bound without passive */

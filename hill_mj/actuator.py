@@ -41,11 +41,12 @@ from typing import Callable, Iterator
 
 import mujoco
 
-from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
+from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
                             MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, degroote_velocity_scaled,
                             thelen_velocity_scaled)
 from hill_mj import plugin
 from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
+from hill_mj.model import tendon_slots
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "bhargava_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
@@ -99,10 +100,10 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         smoothing = tau_y if family == FAMILY_MUJOCO else 0.0  # gainprm[5]: the activation's smoothing width
         plain = (mu.activation is None and not mu.follows_excitation and shape == 0.0 and ecc == 0.0 and heat is None and family == FAMILY_HILL
                  and fpmax == 0.0 and not implicit)
-        law = velocity_law(m.actuator_dynprm[i], m.actuator_gainprm[i])
+        law = velocity_law(m.actuator_dynprm[i], m.actuator_gainprm[i], tendon_slots(m, i))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
-                    law))
+                    law, mu.force_adr))
     _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
@@ -138,7 +139,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         rate = h + c * v
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return 1.0
-    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, law = row[1]
+    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, law, j_force = row[1]
     A = u = 1.0
     dt = m.opt.timestep
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
@@ -170,6 +171,8 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         x = s
         v = ce_velocity(law, e, lengthening, s, A)
     dot[j_ce] = v
+    if j_force >= 0:  # the force slot: MuJoCo's force (from act + dt act_dot, actearly) is P_T at the step's end
+        dot[j_force] = (tendon_stress(law, e + x) - act[j_force]) / dt
     width = law[23]
     if width > 0.0:  # heat models read the fibre's velocity v_M = v cos(alpha), not its projection's
         v = v * _fibre_geometry(law[5] - x, width)[1]
@@ -186,9 +189,10 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     return 1.0
 
 
-def velocity_law(dynprm, gainprm) -> tuple:
+def velocity_law(dynprm, gainprm, tendon: tuple = (0.0, 0.0, 0.0)) -> tuple:
     """The constants of a Hill actuator's velocity law (what :func:`ce_velocity` and
-    :func:`solve_backward_euler` read), from its dynprm and gainprm (:mod:`hill_mj.model`)."""
+    :func:`solve_backward_euler` read), from its dynprm and gainprm (:mod:`hill_mj.model`), and last
+    its tendon's (code, Lse0, kT) (:func:`hill_mj.model.tendon_slots`; (0, 0, 0): linear, alpha)."""
     _, P0, a, b, alpha, _, lce_ref, _, shape, lopt = (float(x) for x in dynprm[:10])
     _, ecc, vcap, _, _, tau_y, family, fpmax, lmin, lmax = (float(x) for x in gainprm[:10])
     width = law_width(family, shape, vcap, lopt)
@@ -196,7 +200,24 @@ def velocity_law(dynprm, gainprm) -> tuple:
         vcap = THELEN_SPEED_LIMIT * (b * P0 / a)
     return (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
             *curve_constants(P0, a, b, lopt, lmin, lmax, tau_y if family == FAMILY_THELEN else ecc, family, fpmax, ecc),
-            width)
+            width, float(tendon[0]), float(tendon[1]), float(tendon[2]))
+
+
+#: Largest exponent of De Groote's tendon curve that is evaluated; beyond it the stress is taken as
+#: infinite (as the C kernel's exp overflows to), where Python's math.exp would raise.
+TENDON_EXPONENT_MAX = 700.0
+
+
+def tendon_stress(law: tuple, stretch: float) -> float:
+    """The SE stress, mN/mm², at SE stretch ``stretch`` = Lse - Lse0 (L0), tension only: alpha stretch
+    for the linear tendon, P0 (c1 exp(kT (lT - c2)) - c3), lT = 1 + stretch / Lse0, for De Groote's
+    (hill_mj.curves.degroote_tendon_force). The arithmetic of :func:`ce_velocity`'s first lines."""
+    if law[24] != 0.0:
+        z = law[26] * ((1.0 + stretch / law[25]) - DEGROOTE_C2)
+        P = law[1] * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
+    else:
+        P = law[4] * stretch
+    return P if P > 0.0 else 0.0
 
 
 def law_width(family: float, dynprm8: float, gainprm2: float, lopt: float) -> float:
@@ -246,8 +267,12 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
     law's last constant, the fibre thickness h > 0) x is the shortening of the fibre's projection on
     the tendon and the velocity that projection's, v_M / cos(alpha) (:mod:`hill_mj.pennation`)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law
-    P = alpha * (e + x)
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
+    if tendon != 0.0:  # De Groote's tendon (tendon_stress)
+        z = kT * ((1.0 + (e + x) / lse) - DEGROOTE_C2)
+        P = P0 * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
+    else:
+        P = alpha * (e + x)
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
@@ -335,7 +360,7 @@ def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: 
     if law[0] == FAMILY_MUJOCO:  # the secant method on h(x) = G(x) - x, G the closed-form root
         alpha, vmax, inv_P0 = law[4], law[14], law[16]
         frozen = (alpha * (e + s) * inv_P0, alpha * dt * vmax * inv_P0)
-        _, _, _, _, _, lce_ref, _, offset, fvmax, vcap, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3, _, _, _ = law
+        _, _, _, _, _, lce_ref, _, offset, fvmax, vcap, _, fpmax, lmin, lmax, _, inv_lopt, _, fa, fc, i1, i3 = law[:21]
         # The first guess: the fibre moving with the MTU over the step (a rigid tendon's), capped as
         # the law is; the root's own fibre length when the tendon carries a steady force.
         shortening = -lengthening
@@ -417,7 +442,7 @@ def _mujoco_frozen_root(law: tuple, frozen: tuple, s: float, x_lengths: float, A
     If that leaves the SE slack, q FV(V) + (beta + S) V = -rest with P = 0. The velocity is capped
     at +/- v_cap as the law is."""
     (_, _, _, _, _, lce_ref, _, offset, fvmax, vcap, _, fpmax, lmin, lmax, vmax, inv_lopt, _, fa, fc, i1, i3, y,
-     inv_y, _) = law
+     inv_y) = law[:23]
     ps, k = frozen
     xl = (lce_ref - x_lengths) * inv_lopt + offset
     q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
@@ -578,8 +603,12 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
     pennation (:mod:`hill_mj.pennation`) l is the fibre's l_M / Lopt and the stress the fibre's,
     P / cos(alpha) less the passive element's."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law
-    P = alpha * (e + x)
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
+    if tendon != 0.0:  # De Groote's tendon (tendon_stress)
+        z = kT * ((1.0 + (e + x) / lse) - DEGROOTE_C2)
+        P = P0 * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
+    else:
+        P = alpha * (e + x)
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)

@@ -131,6 +131,7 @@ __all__ = [
     "FAMILIES",
     "FAMILY_CODES",
     "DeGrooteCurves",
+    "degroote_tendon_stiffness",
     "degroote_force_length",
     "degroote_force_velocity",
     "degroote_force_velocity_inverse",
@@ -395,10 +396,16 @@ def degroote_force_velocity_inverse(fv: ArrayLike) -> np.ndarray:
 
 def degroote_tendon_force(normalized_tendon_length: ArrayLike, tendon_strain_at_one_norm_force: float = 0.049) -> np.ndarray:
     """De Groote's tendon force–length multiplier FT at tendon length / slack length lT (OpenSim's c1,
-    c2, c3): 0 at lT = 1, 1 at lT = 1 + e_T, -c3 = -0.2 as lT falls (not clipped; hill_mj's own SE is
-    linear and tension-only)."""
-    kT = math.log((1.0 + DEGROOTE_C3) / DEGROOTE_C1) / (1.0 + tendon_strain_at_one_norm_force - DEGROOTE_C2)
+    c2, c3): 0 at lT = 1, 1 at lT = 1 + e_T, -c3 = -0.2 as lT falls (not clipped here; the engines'
+    ``tendon_curve="degroote2016"`` SE is this curve, tension-only: max(FT, 0))."""
+    kT = degroote_tendon_stiffness(tendon_strain_at_one_norm_force)
     return DEGROOTE_C1 * np.exp(kT * (np.asarray(normalized_tendon_length, dtype=float) - DEGROOTE_C2)) - DEGROOTE_C3
+
+
+def degroote_tendon_stiffness(tendon_strain_at_one_norm_force: float) -> float:
+    """De Groote's kT = ln((1 + c3) / c1) / (1 + e_T - c2), so that FT(1 + e_T) = 1 (OpenSim's
+    DeGrooteFregly2016Muscle)."""
+    return math.log((1.0 + DEGROOTE_C3) / DEGROOTE_C1) / (1.0 + tendon_strain_at_one_norm_force - DEGROOTE_C2)
 
 
 def degroote_velocity(f: float, q: float, fiber_damping: float) -> float:

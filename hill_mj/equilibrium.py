@@ -3,7 +3,8 @@
 A Hill muscle is in equilibrium when its CE moves with its MTU, so that its SE length, and with it
 the force, does not change: v_ce(x) = v_mtu, with v_ce the velocity law of the muscle's curve family
 (:func:`hill_mj.actuator.ce_velocity`, shortening positive) at CE shortening x, and v_mtu the MTU's
-shortening velocity (0 for a static pose). The SE stress alpha (L - L_ref + x) rises with x and the
+shortening velocity (0 for a static pose). The SE stress alpha (L - L_ref + x) (or a nonlinear tendon's
+P_T(L - L_ref + x), whose force slot is set to it too) rises with x and the
 fibre shortens, so v_ce falls with x and the root is bracketed between
 
 * x = L_ref - L, the SE just taut (stress 0): where v_ce there is at most v_mtu the fibre cannot
@@ -31,7 +32,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from hill_mj.actuator import ce_velocity, velocity_law
-from hill_mj.model import ModelError, Muscle, selected_muscles
+from hill_mj.model import ModelError, Muscle, selected_muscles, tendon_slots
 
 __all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "EQUILIBRIUM_XTOL_L0"]
 
@@ -59,7 +60,8 @@ def equilibrium_shortening(model: mujoco.MjModel, mu: Muscle, length_L0: float, 
     for name, value in (("length_L0", length_L0), ("velocity_L0_s", velocity_L0_s)):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ModelError(f"{owner}: {name} = {value!r} is not allowed: it must be a finite number")
-    law = velocity_law(model.actuator_dynprm[mu.actuator], model.actuator_gainprm[mu.actuator])
+    law = velocity_law(model.actuator_dynprm[mu.actuator], model.actuator_gainprm[mu.actuator],
+                       tendon_slots(model, mu.actuator))
     return balance_shortening(law, float(length_L0) - mu.length_ref_L0, float(velocity_L0_s), float(activation),
                               owner=owner)
 
@@ -152,5 +154,7 @@ def equilibrate(model: mujoco.MjModel, data: mujoco.MjData, muscles: list[str] |
         states.append((mu, A, equilibrium_shortening(model, mu, mu.length(data), A, lengthening)))
     for mu, A, s in states:
         data.act[mu.ce_adr] = s
+        if mu.force_adr >= 0:  # the force slot of a nonlinear tendon: its stress at that state
+            data.act[mu.force_adr] = mu.tendon_stress(mu.length(data) - mu.length_ref_L0 + s)
         if mu.activation_adr >= 0:
             data.act[mu.activation_adr] = A

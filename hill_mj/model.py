@@ -89,7 +89,8 @@ import numpy as np
 from hill_mj.defaults import INTEGRATOR_NAMES, TAG
 from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
                             MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, DeGrooteCurves, MuJoCoCurves, ThelenCurves,
-                            degroote_force_velocity, passive_rest_stress)
+                            degroote_force_velocity, degroote_tendon_force, degroote_tendon_stiffness,
+                            passive_rest_stress)
 from hill_mj.energetics import Bhargava2004, HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 from hill_mj.pennation import PENNATION_FAMILIES, check_pennation_angle, fibre_geometry, fibre_width
@@ -119,8 +120,9 @@ NUMERIC_PREFIX = "hill_mj/"
 #: and no options; such numerics are refused, every other version-5 numeric has the same layout and
 #: meaning and loads). Version 7 appends ``pennation_angle_rad``; versions 5 and 6, one value
 #: shorter, load as pennation 0.
-NUMERIC_VERSION = 7.0
-_LOADABLE_VERSIONS = (5.0, 6.0, NUMERIC_VERSION)
+#: Version 8 appends ``tendon_curve`` (:data:`TENDON_CURVES`); versions 5-7 load as the linear tendon.
+NUMERIC_VERSION = 8.0
+_LOADABLE_VERSIONS = (5.0, 6.0, 7.0, NUMERIC_VERSION)
 NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "length_ref_L0",
     "heat_model", "heat_p1", "heat_p2", "heat_p3",  # HeatModel.code and .numeric(); Umberger: r, S, option bits; Bhargava: r, f, option bits
@@ -138,7 +140,14 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
     "pennation_angle_rad",  # pennation angle at optimal fibre length, rad (hill_mj.pennation; degroote2016's
     # dynprm[8], thelen2003's gainprm[2])
+    "tendon_curve",  # TENDON_CURVES code: 0 linear (MuJoCo's affine bias), 1 De Groote 2016 (the force slot)
 )
+#: The SE's force–strain curve, by name, and its code (biasprm[0] of a muscle with a nonlinear tendon):
+#: "linear", the line through (Lse0, 0) and (Lse0 (1 + P0 / (alpha Lse0)), P0) that MuJoCo's affine bias
+#: applies; "degroote2016", De Groote et al. 2016's exponential (hill_mj.curves.degroote_tendon_force) with
+#: its tendon_strain_at_one_norm_force e_T = P0 / (alpha Lse0), through the same two points.
+TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0}
+TENDON_LINEAR, TENDON_DEGROOTE = TENDON_CURVES["linear"], TENDON_CURVES["degroote2016"]
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 FAMILY_THELEN = FAMILY_CODES["thelen2003"]
@@ -195,8 +204,10 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
                      force_length_shape: float, optimal_length: float, eccentric: float, force_scale: float,
                      length_scale: float, family: float = 0.0, fpmax: float = 0.0, lmin: float = 0.0,
                      lmax: float = 0.0, fvmax: float = 0.0, implicit: bool = False,
-                     activation_update: float = 0.0, pennation: float = 0.0) -> tuple[list[float], list[float], list[float]]:
-    """The dynprm, gainprm and biasprm of a Hill actuator (see the module docstring)."""
+                     activation_update: float = 0.0, pennation: float = 0.0,
+                     tendon: float = TENDON_LINEAR) -> tuple[list[float], list[float], list[float]]:
+    """The dynprm, gainprm and biasprm of a Hill actuator (see the module docstring; ``tendon``: a
+    :data:`TENDON_CURVES` code, for a nonlinear one gainprm[0] = -F and biasprm[0:3] = (code, Lse0, kT))."""
     p, F, X = params, force_scale, length_scale
     alpha = p.alpha_mN_mm2_per_L0
     dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
@@ -230,6 +241,9 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
         heat = [float(heat_model.options), 0.0, HEAT_UMBERGER, heat_model.slow_twitch_fraction,
                 heat_model.aerobic_factor, p.density_kg_m3 / 1000.0]
     biasprm = [alpha * F * length_ref, -alpha * F / X, 0.0, *heat]
+    if tendon != TENDON_LINEAR:  # the force slot: MuJoCo's force is -F z, biastype none
+        gainprm[0] = -F
+        biasprm[:3] = [tendon, p.Lse0_L0, degroote_tendon_stiffness(p.P0_mN_mm2 / (alpha * p.Lse0_L0))]
     biasprm = biasprm + [0.0] * (9 - len(biasprm)) + [activation_update]
     return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm
 
@@ -265,6 +279,7 @@ def add_muscle(
     initial_activation: float | None = None,
     initial_length_L0: float | None = None,
     pennation_angle_rad: float = 0.0,
+    tendon_curve: str = "linear",
 ) -> None:
     """Add a Hill muscle–tendon unit called ``name`` acting on the tendon ``tendon`` of ``spec``.
 
@@ -333,6 +348,12 @@ def add_muscle(
             model of :mod:`hill_mj.pennation`: the CE state is then the fibre's length along the tendon,
             ``length_ref_L0 - Lse0`` at reset. The "degroote2016" and "thelen2003" families have a slot
             for it (:data:`hill_mj.pennation.PENNATION_FAMILIES`).
+        tendon_curve: the SE's force–strain curve (:data:`TENDON_CURVES`): "linear" (the default), the
+            line through slack and (e_T = P0 / (alpha Lse0), P0) that MuJoCo's affine bias applies from
+            act = [(A,) H, s]; or "degroote2016" (only with curves="degroote2016"), De Groote et al.'s
+            exponential through the same two points, tension only: the actuator then has a force slot,
+            act = [(A,) H, s, z], z the SE stress, MuJoCo's force -F z (gain -F, no bias), which the
+            backward-Euler update sets to P_T at the step's end (act_dot[z] = (P_T - z)/dt, actearly).
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model
@@ -395,6 +416,13 @@ def add_muscle(
                              f"activation = {EXCITATION!r} (no activation dynamics to update)")
     update_code = ACTIVATION_EXCITATION if follows else ACTIVATION_UPDATES[activation_update]
     family = FAMILY_CODES[curves]
+    if not isinstance(tendon_curve, str) or tendon_curve not in TENDON_CURVES:
+        raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r}: choose one of {', '.join(TENDON_CURVES)}")
+    tendon_code = TENDON_CURVES[tendon_curve]
+    if tendon_code != TENDON_LINEAR and curves != "degroote2016":
+        raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r} needs curves='degroote2016', not "
+                             f"curves={curves!r} (the other families keep the linear tendon: the mujoco family's "
+                             f"closed-form backward-Euler root assumes it); use tendon_curve='linear'")
     pennation = check_pennation_angle(pennation_angle_rad, owner)
     if pennation != 0.0 and curves not in PENNATION_FAMILIES:
         raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves="
@@ -471,7 +499,8 @@ def add_muscle(
     mass = 0.0 if mass_kg is None else _positive("mass_kg", mass_kg, "kg", owner)
     def constants(length_ref: float) -> tuple[list[float], list[float], list[float]]:
         return kernel_constants(params, heat_model, length_ref, activation, float(force_length_shape) or offset, lopt,
-                                float(eccentric_force_ratio), F, X, *curve, implicit, update_code, pennation)
+                                float(eccentric_force_ratio), F, X, *curve, implicit, update_code, pennation,
+                                tendon_code)
 
     length_ref_L0 = float(length_ref_L0)
     dynprm, gainprm, biasprm = constants(length_ref_L0)
@@ -479,7 +508,8 @@ def add_muscle(
         from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
         from hill_mj.equilibrium import balance_shortening
 
-        x = balance_shortening(velocity_law(dynprm, gainprm), start_length - length_ref_L0, 0.0,
+        x = balance_shortening(velocity_law(dynprm, gainprm, _tendon_slots(tendon_code, biasprm)),
+                               start_length - length_ref_L0, 0.0,
                                float(initial_activation), owner=owner)
         length_ref_L0 -= x
         dynprm, gainprm, biasprm = constants(length_ref_L0)
@@ -488,7 +518,9 @@ def add_muscle(
     act.trntype, act.target = mujoco.mjtTrn.mjTRN_TENDON, tendon
     act.gear = [1.0, 0, 0, 0, 0, 0]
     act.dyntype, act.gaintype, act.biastype = mujoco.mjtDyn.mjDYN_USER, mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_AFFINE
-    act.actdim = 3 if activation is not None else 2
+    if tendon_code != TENDON_LINEAR:  # the force slot: force = gainprm[0] act[last], biasprm[0:3] the tendon's
+        act.biastype = mujoco.mjtBias.mjBIAS_NONE
+    act.actdim = (3 if activation is not None else 2) + (tendon_code != TENDON_LINEAR)
     act.dynprm, act.gainprm, act.biasprm = dynprm, gainprm, biasprm
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-FORCE_LIMIT, 0.0]
@@ -502,7 +534,7 @@ def add_muscle(
         length_ref_L0, heat_model.code, *heat_model.numeric(),
         *((activation.tau_act_s, activation.tau_deact_s) if activation else (0.0, 0.0)),
         float(force_length_shape), lopt, float(eccentric_force_ratio), F, X, mass, *curve, float(implicit),
-        update_code, offset, activation.smoothing_width if activation else 0.0, pennation,
+        update_code, offset, activation.smoothing_width if activation else 0.0, pennation, tendon_code,
     ]
     spec.add_numeric(name=NUMERIC_PREFIX + name, data=[NUMERIC_VERSION, *record])
     from hill_mj.plugin import add_marker  # here: hill_mj.plugin imports this module
@@ -541,6 +573,19 @@ class Muscle:
     degroote_curves: DeGrooteCurves | None = None  # the degroote2016 family's curves
     pennation_angle_rad: float = 0.0  # pennation angle at optimal fibre length, rad (hill_mj.pennation)
     thelen_curves: ThelenCurves | None = None  # the thelen2003 family's curves
+    tendon_curve: str = "linear"  # the SE's force-strain curve (TENDON_CURVES)
+    force_adr: int = -1  # index in d.act of the SE stress z (the force slot) of a nonlinear tendon, else -1
+
+    def tendon_stress(self, stretch_L0: float) -> float:
+        """The SE stress, mN/mm², at SE stretch ``stretch_L0`` = Lse - Lse0 (L0), tension only: alpha
+        times it (linear) or P0 FT(1 + stretch / Lse0) (De Groote's, hill_mj.curves.degroote_tendon_force)."""
+        p = self.params
+        if self.tendon_curve == "linear":
+            P = p.alpha_mN_mm2_per_L0 * stretch_L0
+        else:
+            P = p.P0_mN_mm2 * float(degroote_tendon_force(1.0 + stretch_L0 / p.Lse0_L0,
+                                                          p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0)))
+        return P if P > 0.0 else 0.0
 
     @property
     def max_force_N(self) -> float:
@@ -656,14 +701,17 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         name = numeric_name[len(NUMERIC_PREFIX):]
         adr, size = model.numeric_adr[i], model.numeric_size[i]
         data = model.numeric_data[adr:adr + size]
-        fields = NUMERIC_FIELDS if size and data[0] == NUMERIC_VERSION else NUMERIC_FIELDS[:-1]  # 5, 6: no pennation
+        # 7: no tendon_curve; 5, 6: nor pennation
+        fields = {NUMERIC_VERSION: NUMERIC_FIELDS, 7.0: NUMERIC_FIELDS[:-1]}.get(data[0] if size else None,
+                                                                               NUMERIC_FIELDS[:-2])
         if size != 1 + len(fields) or data[0] not in _LOADABLE_VERSIONS:
             raise ModelError(
                 f"numeric {numeric_name!r} has {size} values (version {data[0] if size else '?'}); "
                 f"hill_mj expects {1 + len(NUMERIC_FIELDS)}: version {NUMERIC_VERSION:g}, "
                 f"{', '.join(NUMERIC_FIELDS)}; rebuild the muscle with this hill_mj"
             )
-        values = {"pennation_angle_rad": 0.0, **dict(zip(fields, (float(x) for x in data[1:])))}
+        values = {"pennation_angle_rad": 0.0, "tendon_curve": TENDON_LINEAR,
+                  **dict(zip(fields, (float(x) for x in data[1:])))}
         if data[0] == 5.0 and values["heat_model"] == HEAT_UMBERGER:
             raise ModelError(
                 f"numeric {numeric_name!r} was written by an older hill_mj (numeric version 5), whose "
@@ -687,6 +735,13 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                numeric_name, f"pennation_angle_rad = {pennation!r} must be in [0, pi/2), and 0 unless the family is "
                f"one of {PENNATION_FAMILIES}")
         implicit = values["implicit"] == 1.0
+        tendons = {code: name for name, code in TENDON_CURVES.items()}
+        _check(values["tendon_curve"] in tendons and (values["tendon_curve"] == TENDON_LINEAR
+                                                      or (family == FAMILY_DEGROOTE and implicit)), numeric_name,
+               f"tendon_curve code {values['tendon_curve']!r} is not one of {TENDON_CURVES}, or is nonlinear for a "
+               f"muscle that is not degroote2016 with the backward-Euler update")
+        tendon_code = values["tendon_curve"]
+        nonlinear = tendon_code != TENDON_LINEAR
         updates = {code: name for name, code in _ACTIVATION_CODES.items()}
         _check(values["activation_update"] in updates, numeric_name,
                f"activation_update code {values['activation_update']!r} is not one of {_ACTIVATION_CODES}")
@@ -726,25 +781,27 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
         if k < 0:
             raise ModelError(f"numeric {numeric_name!r} describes a Hill muscle, but actuator {name!r} is missing")
-        actdim = 3 if activation else 2
+        actdim = (3 if activation else 2) + nonlinear
+        bias = mujoco.mjtBias.mjBIAS_NONE if nonlinear else mujoco.mjtBias.mjBIAS_AFFINE
         _check(model.actuator_dyntype[k] == mujoco.mjtDyn.mjDYN_USER and model.actuator_actnum[k] == actdim
                and model.actuator_gaintype[k] == mujoco.mjtGain.mjGAIN_FIXED
-               and model.actuator_biastype[k] == mujoco.mjtBias.mjBIAS_AFFINE
+               and model.actuator_biastype[k] == bias
                and model.actuator_trntype[k] == mujoco.mjtTrn.mjTRN_TENDON, numeric_name,
                f"actuator {name!r} must act on a tendon with dyntype user, actdim {actdim}, a fixed gain "
-               f"and an affine bias")
+               f"and {'no bias (its tendon is nonlinear)' if nonlinear else 'an affine bias'}")
         # MuJoCo's own SE force, and the constants the callback reads, must both match the record.
         expected = kernel_constants(params, heat_model, length_ref, activation, shape or offset, lopt, ecc, F, X,
                                     family, fpmax, lmin, lmax, fvmax, implicit, _ACTIVATION_CODES[activation_update],
-                                    pennation)
+                                    pennation, tendon_code)
         _check(bool(model.actuator_actearly[k]) == implicit, numeric_name,
                f"actuator {name!r} has actearly = {bool(model.actuator_actearly[k])}, but its numeric says "
                f"implicit = {implicit} (actearly is on exactly for the backward-Euler update)")
         gain, bias = float(model.actuator_gainprm[k, 0]), model.actuator_biasprm[k, :3]
         _check(_close([gain, *bias], [expected[1][0], *expected[2][:3]]), numeric_name,
                f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = "
-               f"{params.alpha_mN_mm2_per_L0!r}, L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected -alpha F "
-               f"and [alpha F L_ref, -alpha F / X, 0])")
+               f"{params.alpha_mN_mm2_per_L0!r}, L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected "
+               + ("-F and [tendon code, Lse0, kT]" if nonlinear else "-alpha F and [alpha F L_ref, -alpha F / X, 0]")
+               + ")")
         _check(all(_close(getattr(model, f"actuator_{kind}prm")[k], prm)
                    for kind, prm in zip(("dyn", "gain", "bias"), expected)), numeric_name,
                "the constants in its actuator's dynprm, gainprm and biasprm do not match its numeric")
@@ -767,15 +824,30 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 implicit=implicit,
                 activation_update=activation_update,
                 actuator=k,
-                ce_adr=first + actdim - 1,
-                heat_adr=first + actdim - 2,
+                ce_adr=first + actdim - 1 - nonlinear,
+                heat_adr=first + actdim - 2 - nonlinear,
                 activation_adr=first if activation else -1,
                 degroote_curves=degroote_curves,
                 pennation_angle_rad=pennation,
                 thelen_curves=thelen_curves,
+                tendon_curve=tendons[tendon_code],
+                force_adr=first + actdim - 1 if nonlinear else -1,
             )
         )
     return tuple(found)
+
+
+def _tendon_slots(code: float, biasprm) -> tuple[float, float, float]:
+    """The tendon constants a velocity law carries (:func:`hill_mj.actuator.velocity_law`): biasprm[0:3]
+    = (code, Lse0, kT) for a nonlinear tendon, (0, 0, 0) for the linear one (whose biasprm[0:3] are
+    MuJoCo's affine bias)."""
+    return (float(biasprm[0]), float(biasprm[1]), float(biasprm[2])) if code != TENDON_LINEAR else (0.0, 0.0, 0.0)
+
+
+def tendon_slots(model: mujoco.MjModel, i: int) -> tuple[float, float, float]:
+    """:func:`_tendon_slots` of actuator ``i`` of a compiled model (nonlinear: biastype none)."""
+    nonlinear = model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_NONE
+    return _tendon_slots(model.actuator_biasprm[i, 0] if nonlinear else TENDON_LINEAR, model.actuator_biasprm[i])
 
 
 def muscle(model: mujoco.MjModel, name: str) -> Muscle:
@@ -820,7 +892,10 @@ def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | str | N
     table = selected_muscles(model, names, "relax")
     mujoco.mj_fwdPosition(model, data)
     for mu in table:
-        data.act[mu.ce_adr] = rest_shortening(mu, mu.length(data))
+        length = mu.length(data)
+        data.act[mu.ce_adr] = s = rest_shortening(mu, length)
+        if mu.force_adr >= 0:  # the force slot: the SE stress at that state
+            data.act[mu.force_adr] = mu.tendon_stress(length - mu.length_ref_L0 + s)
         if mu.activation_adr >= 0:
             data.act[mu.activation_adr] = 0.0
 
@@ -829,8 +904,21 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     """The CE shortening s, L0, of a relaxed muscle at rest at MTU length ``length_L0``: its SE
     stress alpha (L - L_ref + s), tension only, equals its passive element's P0 fpmax FP(Lce/Lopt),
     Lce = Lce_ref - s (:mod:`hill_mj.curves`). The left side rises with s and the right falls, so
-    the root is unique; without a passive element it is s = L_ref - L (the SE just taut)."""
+    the root is unique; without a passive element it is s = L_ref - L (the SE just taut). A nonlinear
+    tendon (``tendon_curve``) has its own stress, P_T(L - L_ref + s), on the left."""
     taut = mu.length_ref_L0 - length_L0
+    if mu.tendon_curve != "linear":  # the balance of the muscle's own law (with its tendon) at A = 0
+        from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
+        from hill_mj.equilibrium import balance_shortening
+
+        c = mu.degroote_curves
+        dynprm, gainprm, biasprm = kernel_constants(
+            mu.params, mu.heat_model, mu.length_ref_L0, mu.activation, 0.0, mu.optimal_length_L0, 0.0,
+            mu.force_scale_N, mu.length_scale_m, FAMILY_DEGROOTE, c.passive_fiber_strain_at_one_norm_force,
+            c.active_force_width_scale, c.fiber_damping, 0.0, mu.implicit, pennation=mu.pennation_angle_rad,
+            tendon=TENDON_CURVES[mu.tendon_curve])
+        law = velocity_law(dynprm, gainprm, _tendon_slots(TENDON_CURVES[mu.tendon_curve], biasprm))
+        return balance_shortening(law, length_L0 - mu.length_ref_L0, 0.0, 0.0, owner=f"rest of Hill muscle {mu.name!r}")
     if mu.thelen_curves is not None:  # Thelen's fibre is never fully relaxed (minimum_activation): its balance at A = 0
         from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
         from hill_mj.equilibrium import balance_shortening

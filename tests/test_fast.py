@@ -145,6 +145,14 @@ FEATURES = {
         "optimal_length_L0": 0.62, "heat_model": energetics.Umberger2003(0.4),
         "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
                                           passive_fiber_strain_at_one_norm_force=0.4, fiber_damping=0.01)},
+    # De Groote's nonlinear tendon (the force slot z, act = [A, H, s, z]): OpenSim's defaults, and pennated,
+    # damped, on the passive curve with Bhargava's heat (it reads the tendon's stress)
+    "degroote2016-tendon": {"curves": "degroote2016", "implicit": True, "tendon_curve": "degroote2016"},
+    "degroote2016-tendon-pennated-damped-bhargava": {
+        "curves": "degroote2016", "implicit": True, "tendon_curve": "degroote2016", "activation_update": "exact",
+        "pennation_angle_rad": 0.3, "optimal_length_L0": 0.62, "heat_model": energetics.Bhargava2004(0.5),
+        "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
+                                          passive_fiber_strain_at_one_norm_force=0.4, fiber_damping=0.01)},
     "thelen2003": {"curves": "thelen2003", "implicit": True},  # OpenSim's defaults, edl's a/P0 as Af
     "thelen2003-custom-stretched": {
         "curves": "thelen2003", "implicit": True, "activation_update": "exact",
