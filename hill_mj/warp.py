@@ -54,7 +54,7 @@ except ImportError as exc:  # pragma: no cover - the optional extra
     ) from exc
 
 from hill_mj import actuator as _reference
-from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
+from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3, DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE,
                             DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING,
                             THELEN_SPEED_LIMIT)
 from hill_mj.pennation import PENNATION_COT_MAX
@@ -160,6 +160,18 @@ class Law:
     y: float
     inv_y: float
     width: float  # the pennated fibre's thickness h = Lopt sin(alpha_opt), L0; 0: no pennation
+    tendon: float  # a nonlinear tendon's code, Lse0 and kT (biasprm[0:3], hill_mj.model.tendon_slots); 0: linear
+    lse: float
+    kT: float
+
+
+@wp.func
+def _tendon_stress(k: Law, stretch: float) -> float:
+    """hill_mj.actuator.tendon_stress before its tension-only clip: alpha stretch, or De Groote's P0 FT."""
+    if k.tendon != 0.0:
+        return k.P0 * (wp.static(DEGROOTE_C1) * wp.exp(k.kT * ((1.0 + stretch / k.lse) - wp.static(DEGROOTE_C2)))
+                       - wp.static(DEGROOTE_C3))
+    return k.alpha * stretch
 
 
 @wp.func
@@ -317,7 +329,7 @@ def _thelen_velocity(f: float, q: float, c: float, inv_af: float, kk: float, fle
 @wp.func
 def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> float:
     """hill_mj.actuator.ce_velocity: the CE shortening velocity, L0/s, at CE shortening x."""
-    P = wp.max(k.alpha * (e + x), 0.0)
+    P = wp.max(_tendon_stress(k, e + x), 0.0)
     v = float(0.0)
     if k.family == wp.static(FAMILY_MUJOCO):
         xl = (k.lce_ref - x) * k.inv_lopt + k.shape  # shape: the curves' length_offset
@@ -501,7 +513,7 @@ def activation_after(u: float, a0: float, tau_act: float, tau_deact: float, dt: 
 def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
     """hill_mj.actuator.fibre_state: (l = Lce/Lopt, the force-length factor F_iso(l), the CE stress
     >= 0, mN/mm²) at CE shortening x, for Umberger's heat (_kernel.c fibre_state)."""
-    P = wp.max(k.alpha * (e + x), 0.0)
+    P = wp.max(_tendon_stress(k, e + x), 0.0)
     length = float(0.0)
     fl = float(1.0)
     if k.family == wp.static(FAMILY_MUJOCO):
@@ -677,6 +689,7 @@ def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: floa
 @wp.kernel
 def _hill_kernel(
     hill: wp.array(dtype=int),
+    tendon_flag: wp.array(dtype=int),
     timestep: wp.array(dtype=float),
     actuator_ctrladr: wp.array(dtype=int),
     actuator_actadr: wp.array(dtype=int),
@@ -700,7 +713,8 @@ def _hill_kernel(
     bp = actuator_biasprm[world % actuator_biasprm.shape[0], i]  # alpha F L_ref, -alpha F / X, 0, h c code x1 x2 x3
     dt = timestep[world % timestep.shape[0]]
     first = actuator_actadr[i]
-    n = actuator_actnum[i]
+    nonlinear = tendon_flag[j]  # 1: a nonlinear tendon, act = [(A,) H, s, z], no bias (hill_mj.model.TENDON_CURVES)
+    n = actuator_actnum[i] - nonlinear
 
     law = Law()
     law.family = g[6]
@@ -755,6 +769,13 @@ def _hill_kernel(
         if g[2] != 0.0:
             law.width = law.lopt * wp.sin(g[2])
         law.vcap = wp.static(THELEN_SPEED_LIMIT) * law.vmax
+    law.tendon = 0.0
+    law.lse = 0.0
+    law.kT = 0.0
+    if nonlinear == 1:
+        law.tendon = bp[0]
+        law.lse = bp[1]
+        law.kT = bp[2]
 
     s = act[world, first + n - 1]
     A = float(1.0)
@@ -807,7 +828,17 @@ def _hill_kernel(
     s_force = s
     if early:
         s_force = s + dt * v
-    frc = g[0] * s_force + (bp[0] + bp[1] * L + bp[2] * actuator_velocity[world, i])
+    frc = float(0.0)
+    if nonlinear == 1:  # the force slot z: gain -F on z + dt act_dot[z] = P_T at the step's end, no bias
+        z = act[world, first + n]
+        z_dot = (wp.max(_tendon_stress(law, e + x), 0.0) - z) / dt
+        act_dot[world, first + n] = z_dot
+        z_force = z
+        if early:
+            z_force = z + dt * z_dot
+        frc = g[0] * z_force
+    else:
+        frc = g[0] * s_force + (bp[0] + bp[1] * L + bp[2] * actuator_velocity[world, i])
     fr = actuator_forcerange[world % actuator_forcerange.shape[0], i]
     actuator_force[world, i] = wp.clamp(frc, fr[0], fr[1])
 
@@ -827,6 +858,7 @@ class _Callback:
 
     hill: wp.array
     previous: Callable | None
+    tendon: wp.array  # per entry of hill: 1 for a nonlinear tendon (its force slot), else 0
 
     def __call__(self, m, d) -> None:
         if self.previous is not None:
@@ -834,7 +866,7 @@ class _Callback:
         wp.launch(
             _hill_kernel,
             dim=(d.nworld, self.hill.shape[0]),
-            inputs=[self.hill, m.opt.timestep, m.actuator_ctrladr, m.actuator_actadr, m.actuator_actnum,
+            inputs=[self.hill, self.tendon, m.opt.timestep, m.actuator_ctrladr, m.actuator_actadr, m.actuator_actnum,
                     m.actuator_actearly, m.actuator_dynprm, m.actuator_gainprm, m.actuator_biasprm,
                     m.actuator_forcerange, d.act, d.ctrl, d.actuator_length, d.actuator_velocity],
             outputs=[d.act_dot, d.actuator_force],
@@ -869,7 +901,10 @@ def install(m_warp, model: mujoco.MjModel, *, workaround: bool | None = None) ->
     if workaround:
         dyntypes[ids] = int(mujoco.mjtDyn.mjDYN_INTEGRATOR)
         m_warp.actuator_dyntype.assign(dyntypes)
-    callback = _Callback(wp.array(ids, dtype=int, device=m_warp.actuator_dyntype.device), m_warp.callback.act_dyn)
+    device = m_warp.actuator_dyntype.device
+    nonlinear = np.array([mu.force_adr >= 0 for mu in muscles(model)], dtype=np.int32)
+    callback = _Callback(wp.array(ids, dtype=int, device=device), m_warp.callback.act_dyn,
+                         wp.array(nonlinear, dtype=int, device=device))
     m_warp.callback.act_dyn = callback
     _installed[id(m_warp)] = (callback, original)
     weakref.finalize(m_warp, _installed.pop, id(m_warp), None)

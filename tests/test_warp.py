@@ -99,6 +99,15 @@ FEATURES = {
              optimal_length_L0=0.62, heat_model=energetics.umberger2003("soleus"),
              degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
                                                     fiber_damping=0.01)), "soleus"),
+    # De Groote's nonlinear tendon (the force slot z last in act): OpenSim's defaults, and pennated and damped
+    # on the passive curve with Bhargava's heat (it reads the tendon's stress)
+    "degroote2016_tendon": (dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(),
+                                 tendon_curve="degroote2016"), "edl"),
+    "degroote2016_tendon_pennated_bhargava": (
+        dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(), pennation_angle_rad=0.3,
+             tendon_curve="degroote2016", optimal_length_L0=0.62, heat_model=energetics.Bhargava2004(0.5),
+             degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
+                                                    fiber_damping=0.01)), "soleus"),
     # Thelen's curves (OpenSim's defaults, the preset's a/P0 as Af), and custom ones on the passive curve with
     # Umberger's heat (it reads Thelen's FL and passive force).
     "thelen2003": (dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation()), "edl"),
@@ -175,6 +184,8 @@ def _random_states(m: mujoco.MjModel, n: int, seed: int = 1) -> list[dict]:
             act[mu.heat_adr] = rng.uniform(0.0, 5.0)
             if mu.activation_adr >= 0:
                 act[mu.activation_adr] = rng.uniform(0.0, 1.0)
+            if mu.force_adr >= 0:  # the force slot: any stress (the update replaces it by P_T at the step's end)
+                act[mu.force_adr] = rng.uniform(0.0, 1.5) * mu.params.P0_mN_mm2
         states.append(dict(qpos=qpos, qvel=rng.uniform(-0.5, 0.5, m.nv), act=act, ctrl=rng.uniform(0.0, 1.0, m.nu)))
     return states
 
@@ -192,6 +203,11 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # <= 1 L0 (L, L_ref), each by at most eps/2: within 2 alpha eps; 4 alpha eps with a margin
         # (measured: 0.2 alpha eps).
         force_tol = 4.0 * EPS32 * p.alpha_mN_mm2_per_L0
+        if mu.force_adr >= 0:  # De Groote's tendon: the stretch's rounding times its largest stiffness here, kT/Lse0
+            # (P + c3 P0), plus exp's float32 rounding of P (2 eps P)
+            kT = hill_mj.curves.degroote_tendon_stiffness(p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0))
+            largest = np.abs(cpu_force[:, mu.actuator]).max()
+            force_tol = 4.0 * EPS32 * kT / p.Lse0_L0 * (largest + 0.2 * p.P0_mN_mm2) + 2.0 * EPS32 * largest
         np.testing.assert_allclose(-warp_force[:, mu.actuator], -cpu_force[:, mu.actuator], rtol=0, atol=force_tol,
                                    err_msg=f"{mu.name}: force")
         # v_ce: that force error times the law's slope |dv/dP|, at most b (P0 + a) / a² on Hill's hyperbola
@@ -199,7 +215,9 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # step damps it), plus the law's own float32 rounding (1e-5 relative); the backward-Euler v is
         # (x - s)/dt, so the roundings of x and s add 8 eps s / dt.
         v_cpu = cpu_dot[:, mu.ce_adr]
-        slope = (1.0 / (p.alpha_mN_mm2_per_L0 * m.opt.timestep) if mu.implicit
+        # the SE's least stiffness, stress per L0 (De Groote's tendon: kT/Lse0 (P + c3 P0) at P = 0)
+        stiffness = p.alpha_mN_mm2_per_L0 if mu.force_adr < 0 else 0.2 * p.P0_mN_mm2 * kT / p.Lse0_L0
+        slope = (1.0 / (stiffness * m.opt.timestep) if mu.implicit
                  else p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / p.a_mN_mm2**2)
         s_max = np.abs([st["act"][mu.ce_adr] for st in states]).max()
         v_tol = slope * force_tol + 1e-5 * np.abs(v_cpu) + (8.0 * EPS32 * s_max / m.opt.timestep if mu.implicit else 0.0)
@@ -208,6 +226,10 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # shortening coefficients) plus float32 rounding: within 1e-4 of the largest rate (measured 1.2e-5).
         np.testing.assert_allclose(warp_dot[:, mu.heat_adr], cpu_dot[:, mu.heat_adr], rtol=1e-4,
                                    atol=1e-4 * np.abs(cpu_dot[:, mu.heat_adr]).max(), err_msg=f"{mu.name}: heat rate")
+        if mu.force_adr >= 0:  # (P_T - z)/dt: the force's error and z's rounding over dt
+            z_max = np.abs([st["act"][mu.force_adr] for st in states]).max()
+            np.testing.assert_allclose(warp_dot[:, mu.force_adr], cpu_dot[:, mu.force_adr], rtol=0,
+                                       atol=(force_tol + 4 * EPS32 * z_max) / m.opt.timestep, err_msg=f"{mu.name}: dz/dt")
         if mu.activation_adr >= 0:  # (the exact update divides A's float32 rounding by dt: 8 eps / dt)
             np.testing.assert_allclose(warp_dot[:, mu.activation_adr], cpu_dot[:, mu.activation_adr], rtol=1e-5,
                                        atol=8 * EPS32 / m.opt.timestep, err_msg=f"{mu.name}: dA/dt")
