@@ -108,6 +108,7 @@ def attach_muscle(
     replace: bool = False,
     initial_activation: float | None = None,
     pennation_angle_rad: float = 0.0,
+    tendon_curve: str = "linear",
 ) -> AttachedMuscle:
     """Add a Hill MTU called ``name`` on the tendon ``tendon`` (fixed or spatial) of ``spec``.
 
@@ -167,10 +168,13 @@ def attach_muscle(
             :mod:`hill_mj.pennation`, for ``curves="degroote2016"`` and ``"thelen2003"``. The fibres' length along the
             tendon at the initial pose is then the tendon length less the slack length (the fibres
             themselves are sqrt(that² + (L_opt sin(pennation))²) long).
+        tendon_curve: the SE's force-strain curve, "linear" (default) or, for ``curves="degroote2016"``,
+            "degroote2016": De Groote's exponential through the same strain at F0 (:func:`hill_mj.add_muscle`).
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
     the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`);
-    a "thelen2003" muscle's, never below its minimum_activation, is its equilibrium at activation 0.
+    a "thelen2003" muscle's, never below its minimum_activation, and a nonlinear tendon's, is its
+    equilibrium at activation 0.
     """
     owner = f"attach_muscle({name!r})"
     pennation = check_pennation_angle(pennation_angle_rad, owner)
@@ -284,9 +288,10 @@ def attach_muscle(
     except ParameterError as exc:
         raise ParameterError(f"{owner}: {exc}") from None
     passive = degroote_curves if curves == "degroote2016" else mujoco_curves
-    pull = 0.0 if passive is None or curves == "thelen2003" else passive_rest_stress(
+    nonlinear = tendon_curve != "linear"
+    pull = 0.0 if passive is None or curves == "thelen2003" or nonlinear else passive_rest_stress(
         params.Lce0_L0, L_opt / X, P0, alpha, passive, fibre_width_L0=fibre_width(L_opt / X, pennation))
-    if curves == "thelen2003" and initial_activation is None:  # its rest: the balance at activation 0
+    if (curves == "thelen2003" or nonlinear) and initial_activation is None:  # its rest: the balance at activation 0
         initial_activation = 0.0
     start = {} if initial_activation is None else {"initial_activation": initial_activation, "initial_length_L0": 1.0}
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
@@ -296,5 +301,5 @@ def attach_muscle(
                degroote_curves=degroote_curves if curves == "degroote2016" else None,
                thelen_curves=thelen_curves if curves == "thelen2003" else None, implicit=implicit,
                activation_update=activation_update or ("exact" if implicit and activation != EXCITATION else "euler"),
-               replace=replace, pennation_angle_rad=pennation, **start)
+               replace=replace, pennation_angle_rad=pennation, tendon_curve=tendon_curve, **start)
     return AttachedMuscle(name, params, F, X, mass, F0)

@@ -250,7 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "OpenSim model (.osim) and put each, with its parameters, as a Hill muscle "
                                    "(thelen2003 for a Thelen2003 muscle, degroote2016 for the others) on the MuJoCo "
                                    "tendon of its name (or NAME_tendon), replacing the actuator there; print one line "
-                                   "per muscle with what did not carry over (Millard's own curves, the tendon curve), and "
+                                   "per muscle with what did not carry over (Millard's own curves, their tendon curve), and "
                                    "write a self-describing MJCF.")
     p.add_argument("osim", metavar="MODEL.osim")
     p.add_argument("source", metavar="MUJOCO.xml")
@@ -258,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip-unmatched", action="store_true",
                    help="skip every OpenSim muscle that cannot be put on the model (no tendon of its name, another "
                         "muscle class, sizes refused), one line each saying why, instead of exiting with an error")
+    p.add_argument("--linear-tendon", action="store_true",
+                   help="give DeGrooteFregly2016 muscles the linear tendon through their strain at F0 instead of "
+                        "De Groote's exponential tendon curve (OpenSim's own, the default)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     p = sub.add_parser("view", help="open a model with Hill muscles in MuJoCo's interactive viewer",
@@ -439,7 +442,7 @@ def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
         spec = mujoco.MjSpec.from_file(args.source)
     except ValueError as exc:
         raise ModelError(f"cannot read the model {args.source!r}: {exc}") from None
-    result = from_osim(args.osim, spec, skip_unmatched=args.skip_unmatched)
+    result = from_osim(args.osim, spec, skip_unmatched=args.skip_unmatched, linear_tendon=args.linear_tendon)
     if not result.mapped:
         raise ModelError(f"no OpenSim muscle of {args.osim!r} could be put on {args.source!r} (nothing written)")
     source_dir = Path(args.source).resolve().parent

@@ -228,8 +228,8 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
     return found, others
 
 
-def _notes(m: OsimMuscle) -> list[str]:
-    """What of ``m`` hill_mj does not model, one phrase each."""
+def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
+    """What of ``m`` hill_mj does not model, one phrase each (``tendon_curve``: the one it was given)."""
     p, notes = m.properties, []
     if m.osim_class == "Millard2012EquilibriumMuscle":
         notes.append("curves are De Groote's (degroote2016), not Millard's: only vmax and the tendon and passive "
@@ -240,7 +240,8 @@ def _notes(m: OsimMuscle) -> list[str]:
     elif m.pennation_rad != 0.0 and p.get("maximum_pennation_angle", MAX_PENNATION_ANGLE_RAD) != MAX_PENNATION_ANGLE_RAD:
         notes.append(f"maximum_pennation_angle {p['maximum_pennation_angle']:.6g} rad not carried over: hill_mj "
                      f"bounds the angle at acos(0.1) = {MAX_PENNATION_ANGLE_RAD:.6g} rad")
-    notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
+    if tendon_curve == "linear":
+        notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
     if p["ignore_tendon_compliance"]:
         notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
     if m.osim_class == "Millard2012EquilibriumMuscle" and p["fiber_damping"] != 0.0:
@@ -268,7 +269,7 @@ def _targets(model, name: str):
 
 
 def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activation: float | None = None,
-              fiber: str = "edl") -> OsimImport:
+              fiber: str = "edl", linear_tendon: bool = False) -> OsimImport:
     """Put every muscle of the OpenSim model ``osim_path`` on the MuJoCo ``spec`` (in place) as a Hill muscle.
 
     Each OpenSim muscle (:func:`read_osim`) goes on the tendon of its name, else of ``name +
@@ -289,6 +290,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         initial_activation: as :func:`hill_mj.attach_muscle`'s (None: each muscle starts at rest).
         fiber: the fibre preset of the heat rate and a/P0 (:func:`hill_mj.attach_muscle`; the curves
             and vmax are the file's; a Thelen muscle's a/P0 is its Af).
+        linear_tendon: False (default): a DeGrooteFregly2016Muscle gets De Groote's tendon curve
+            (``tendon_curve="degroote2016"``, OpenSim's own); True: the linear tendon through the same strain
+            at F0, as the other classes get (hill_mj.add_muscle's ``tendon_curve``).
 
     The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
     """
@@ -352,6 +356,8 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                     passive_fiber_strain_at_one_norm_force=m.passive_strain,
                     active_force_width_scale=p.get("active_force_width_scale", 1.0),
                     fiber_damping=p["fiber_damping"] if m.osim_class == "DeGrooteFregly2016Muscle" else 0.0)}
+                if m.osim_class == "DeGrooteFregly2016Muscle" and not linear_tendon:
+                    family["tendon_curve"] = "degroote2016"
             activation = (EXCITATION if p["ignore_activation_dynamics"] else
                           Activation(p["activation_time_constant"], p["deactivation_time_constant"]))
             if old is not None and old != m.name:
@@ -369,7 +375,8 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                                  f"(skip_unmatched=True / --skip-unmatched skips it)") from None
             skipped[m.name] = str(exc)
             continue
-        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached, tuple(_notes(m)), m, family["curves"]))
+        mapped.append(MappedMuscle(m.name, m.osim_class, tendon, old, attached,
+                                   tuple(_notes(m, family.get("tendon_curve", "linear"))), m, family["curves"]))
     done = {mm.replaced for mm in mapped}
     untouched = [a for a in actuators if a not in done]
     if old_keys:
