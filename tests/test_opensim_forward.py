@@ -214,19 +214,23 @@ MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
   <tendon><fixed name="m"><joint joint="q" coef="1"/></fixed></tendon></mujoco>"""
 
 
-def hill_run(name: str, path, dt: float):
+def hill_run(name: str, path, dt: float, tendon: str = "linear"):
     """hill_mj's run of case ``name``: the muscle read from ``path`` with from_osim onto a MuJoCo
     slider whose tendon ``m`` (length = qpos) follows L(t), started with hill_mj.equilibrate at
     the excitation (and, moving, at the MTU's velocity), MuJoCo steps of ``dt`` s: (times s, tendon
     forces N, fibre lengths m, MTU lengths m, pennation angles rad) on the RECORD_S grid. Each recorded state is the
-    step's end: act after mj_step (the backward-Euler CE state) with the tendon length then."""
+    step's end: act after mj_step (the backward-Euler CE state) with the tendon length then.
+    ``tendon``: "linear" (from_osim's linear_tendon=True: the line through (e_T, F0), its force computed
+    from the SE length) or "degroote2016" (from_osim's default for this class: De Groote's curve, the force
+    that of the muscle's force slot, F z, z = P_T at the step's end)."""
     length, excitation, duration = _case(name)
     spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
-    from_osim(path, spec)
+    from_osim(path, spec, linear_tendon=tendon == "linear")
     m = spec.compile()
     d = mujoco.MjData(m)
     mu = hill_mj.muscle(m, "m")
     assert mu.follows_excitation  # ignore_activation_dynamics read as A = u
+    assert mu.tendon_curve == tendon
 
     def clamp(t):
         d.qpos[0], d.qvel[0] = length(t)
@@ -242,8 +246,9 @@ def hill_run(name: str, path, dt: float):
             if k % every == 0:
                 mujoco.mj_fwdPosition(m, d)
                 lse_m = mu.se_length(d) * mu.length_scale_m
-                rows.append((F0_N * max(lse_m - SLACK_M, 0.0) / (E_T * SLACK_M), mu.fibre_length_m(d), mu.length_m(d),
-                             mu.pennation_rad(d)))
+                force = (F0_N * max(lse_m - SLACK_M, 0.0) / (E_T * SLACK_M) if tendon == "linear"
+                         else float(d.act[mu.force_adr]) * mu.force_scale_N)
+                rows.append((force, mu.fibre_length_m(d), mu.length_m(d), mu.pennation_rad(d)))
             if k == n:
                 break
             clamp(k * dt)
@@ -253,11 +258,11 @@ def hill_run(name: str, path, dt: float):
     return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
 
 
-def differences(name: str, dt: float, tmp_path):
+def differences(name: str, dt: float, tmp_path, tendon: str = "linear"):
     osim = _opensim()
     path = tmp_path / "m.osim"
     t, f_os, l_os, a_os, L_os, p_os = opensim_run(osim, name, path)
-    _, f_mj, l_mj, L_mj, p_mj = hill_run(name, path, dt)
+    _, f_mj, l_mj, L_mj, p_mj = hill_run(name, path, dt, tendon)
     _, excitation, _ = _case(name)
     np.testing.assert_allclose(a_os, [excitation(x) for x in t], atol=1e-9)  # OpenSim's activation is u
     np.testing.assert_allclose(L_mj, L_os, atol=1e-12)  # the same MTU lengths
@@ -327,6 +332,58 @@ def test_a_pennated_muscle_follows_opensims_forward_simulation(tmp_path, name, d
     assert df < bound(want_f, TARGET_F0), (df, want_f)
     assert dl < bound(want_l, TARGET_LOPT), (dl, want_l)
     assert dp < bound(want_p, TARGET_RAD), (dp, want_p)
+
+
+#: With De Groote's tendon curve (from_osim's default for a DeGrooteFregly2016Muscle: ``tendon_curve=
+#: "degroote2016"``, the force slot), measured max |hill_mj - OpenSim| over each run (force F0, fibre length
+#: L_opt, pennation angle rad) at dt 1 ms and 0.1 ms. What is left is hill_mj's backward-Euler step error,
+#: first order in dt (10x the step, 9.6-10.1x the gap), and none at all from an equilibrium at constant
+#: excitation (both sides solve the same balance: 2e-11-7e-11 F0, under 1e-11 L_opt).
+NONLINEAR_MEASURED = {  # name: ((dF, dl, dalpha) at 1 ms, the same at 0.1 ms)
+    "iso-0.8-1.0": ((6.49e-11, 3.52e-12, 0), (6.49e-11, 3.52e-12, 0)),
+    "iso-0.8-0.3": ((2.02e-11, 2.39e-12, 0), (2.02e-11, 2.39e-12, 0)),
+    "iso-0.8-step": ((0.0197, 0.00176, 0), (0.00201, 0.00018, 0)),
+    "iso-1.0-1.0": ((4.25e-12, 1.94e-13, 0), (4.25e-12, 1.94e-13, 0)),
+    "iso-1.0-0.3": ((2.08e-11, 2.19e-12, 0), (2.08e-11, 2.19e-12, 0)),
+    "iso-1.0-step": ((0.0228, 0.00178, 0), (0.00234, 0.000182, 0)),
+    "iso-1.2-1.0": ((5.5e-11, 2.71e-12, 0), (5.5e-11, 2.71e-12, 0)),
+    "iso-1.2-0.3": ((3.42e-11, 3.69e-12, 0), (3.42e-11, 3.69e-12, 0)),
+    "iso-1.2-step": ((0.0211, 0.00174, 0), (0.00216, 0.000178, 0)),
+    "shorten-1.0": ((0.00852, 0.000481, 0), (0.000845, 4.81e-05, 0)),
+    "shorten-0.3": ((0.00357, 0.000489, 0), (0.000352, 4.89e-05, 0)),
+    "lengthen-1.0": ((0.00954, 0.000507, 0), (0.000944, 5.07e-05, 0)),
+    "lengthen-0.3": ((0.00374, 0.000506, 0), (0.000365, 5.06e-05, 0)),
+    "sine-1.0": ((0.012, 0.000598, 0), (0.00119, 5.98e-05, 0)),
+    "sine-0.3": ((0.00467, 0.000612, 0), (0.000455, 6.12e-05, 0)),
+    "pen-iso-0.8-1.0": ((4.58e-11, 2.39e-12, 1.76e-12), (4.58e-11, 2.39e-12, 1.76e-12)),
+    "pen-iso-1.2-0.3": ((6.08e-11, 6.43e-12, 1.8e-12), (6.08e-11, 6.43e-12, 1.8e-12)),
+    "pen-shorten-1.0": ((0.0079, 0.000438, 0.000236), (0.000783, 4.38e-05, 2.36e-05)),
+    "pen-lengthen-0.3": ((0.00344, 0.00047, 0.000183), (0.000335, 4.7e-05, 1.83e-05)),
+    "pen-sine-1.0": ((0.0109, 0.000548, 0.000251), (0.00108, 5.49e-05, 2.51e-05)),
+}
+#: The equilibrium cases' bound: both sides solve the same static balance (to 1e-12 L_opt here, OpenSim's
+#: equilibrateMuscles to its own tolerance), and the state does not move.
+EQUILIBRIUM_F0, EQUILIBRIUM_LOPT = 1e-9, 1e-10
+
+
+@pytest.mark.parametrize("name", CASES + PENNATED_CASES)
+def test_with_de_groote_tendon_hill_mj_follows_opensim_to_its_first_order_step_error(tmp_path, name):
+    """With OpenSim's own tendon curve the whole gap is hill_mj's backward-Euler step error: none from
+    equilibrium at constant excitation (isometric: within 1e-9 F0), and elsewhere first order in dt (the gap
+    at 1 ms 8-12x the gap at 0.1 ms); the 1 % F0 and 1 % L_opt targets hold at 0.1 ms in every case (at most
+    0.23 % F0, after the excitation step), at 1 ms everywhere but in the 10 ms after the step (2.0-2.3 % F0)
+    and the sinusoid at full excitation (1.2 % F0; 1.1 % pennated), where the measured values are asserted
+    with a 15 % margin. The fibre lengths are within 0.18 % L_opt at 1 ms."""
+    (f1, l1, p1), (f01, l01, p01) = (differences(name, dt, tmp_path, "degroote2016") for dt in (1e-3, 1e-4))
+    (want_f1, want_l1, want_p1), (want_f01, want_l01, want_p01) = NONLINEAR_MEASURED[name]
+    if "iso" in name and not name.endswith("step"):  # from equilibrium, at rest: nothing to integrate
+        assert max(f1, f01) < EQUILIBRIUM_F0 and max(l1, l01) < EQUILIBRIUM_LOPT and max(p1, p01) < EQUILIBRIUM_LOPT
+        return
+    for got, want, target in ((f1, want_f1, TARGET_F0), (l1, want_l1, TARGET_LOPT), (p1, want_p1, TARGET_RAD),
+                              (f01, want_f01, TARGET_F0), (l01, want_l01, TARGET_LOPT), (p01, want_p01, TARGET_RAD)):
+        assert got < bound(want, target), (name, got, want)
+    assert f01 < TARGET_F0 and l01 < TARGET_LOPT  # the targets at 0.1 ms, every case
+    assert 8.0 < f1 / f01 < 12.0 and 8.0 < l1 / l01 < 12.0  # first order in dt
 
 
 @pytest.mark.parametrize("fibre", ["0.8", "1.0", "1.2"])
@@ -425,5 +482,6 @@ if __name__ == "__main__":
 
     with tempfile.TemporaryDirectory() as tmp:
         for name in CASES + PENNATED_CASES:
-            out = [differences(name, dt, Path(tmp)) for dt in (1e-3, 1e-4)]
-            print(f"{name:20s} " + "  ".join(f"{f:.4f} {l:.4f} {p:.4f}" for f, l, p in out))
+            for tendon in ("linear", "degroote2016"):
+                out = [differences(name, dt, Path(tmp), tendon) for dt in (1e-3, 1e-4)]
+                print(f"{name:20s} {tendon:13s} " + "  ".join(f"{f:.4f} {l:.4f} {p:.4f}" for f, l, p in out), flush=True)
