@@ -370,15 +370,23 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
 ISOMETRIC_LENGTHS_M = (0.252, 0.276, 0.300)
 
 
+#: With De Groote's tendon curve (from_osim's default for this class) hill_mj's equilibrium is OpenSim's:
+#: the same balance solved on both sides (measured: forces within 7.2e-11 F0 and fibre lengths within 4.1e-12
+#: L_opt at activations 1, 0.5, 0.2; pennated at 0.2-0.5 rad, forces within 6.5e-11 F0).
+SAME_TENDON_F0, SAME_TENDON_LOPT = 1e-8, 1e-9
+
+
 @pytest.mark.opensim
+@pytest.mark.parametrize("tendon", ["linear", "degroote2016"])
 @pytest.mark.parametrize("activation", [1.0, 0.5, 0.2])
-def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp_path, activation):
+def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp_path, activation, tendon):
     """The muscle's equilibrium tendon force (hill_mj.equilibrate) matches OpenSim's (equilibrateMuscles,
-    getTendonForce) within 1 % F0, and its fibre length OpenSim's within 0.02 L_opt. The tendons
-    differ (hill_mj's linear, through OpenSim's (e_T, F0); De Groote's exponential, with a toe): at
-    F0 they stretch alike, below it hill_mj's stretches less, so its fibre is longer. Measured:
-    force differences -0.11 to +0.26 % F0 at full activation, +0.06 to +0.61 % F0 at 0.5 and 0.2;
-    fibre lengths within 0.003 L_opt at full activation, 0.010 L_opt at 0.5 and 0.2."""
+    getTendonForce): with De Groote's tendon (``tendon_curve="degroote2016"``, from_osim's default) within
+    SAME_TENDON_F0 and its fibre length within SAME_TENDON_LOPT. With the linear tendon (linear_tendon=True),
+    within 1 % F0 and 0.02 L_opt: the tendons differ (hill_mj's linear, through OpenSim's (e_T, F0); De
+    Groote's exponential, with a toe): at F0 they stretch alike, below it hill_mj's stretches less, so its
+    fibre is longer. Measured: force differences -0.11 to +0.26 % F0 at full activation, +0.06 to +0.61 % F0
+    at 0.5 and 0.2; fibre lengths within 0.003 L_opt at full activation, 0.010 L_opt at 0.5 and 0.2."""
     osim = _opensim(pytest.importorskip("opensim"))
     muscle, _ = _three(osim)[0]
     F0, L_opt = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength()
@@ -395,17 +403,20 @@ def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp
         model.realizeDynamics(state)
 
         spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
-        from_osim(path, spec)
+        from_osim(path, spec, linear_tendon=tendon == "linear")
         mj = spec.compile()
         d = mujoco.MjData(mj)
         d.ctrl[:] = activation
         hill_mj.equilibrate(mj, d, activation=activation)
-        mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
+        with hill_mj.installed():
+            mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
         mu = hill_mj.muscle(mj, "dg")
+        assert mu.tendon_curve == tendon
         forces.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
         fibres.append(mu.ce_length(d) * mu.length_scale_m / L_opt - m.getNormalizedFiberLength(state))
-    assert np.all(np.abs(forces) < 0.01), forces
-    assert np.all(np.abs(fibres) < 0.02), fibres
+    bounds = (0.01, 0.02) if tendon == "linear" else (SAME_TENDON_F0, SAME_TENDON_LOPT)
+    assert np.all(np.abs(forces) < bounds[0]), forces
+    assert np.all(np.abs(fibres) < bounds[1]), fibres
 
 
 #: How far a Millard muscle, given De Groote's curves, is from OpenSim's own isometric equilibrium
@@ -460,8 +471,11 @@ PENNATED_FORCE_TOL, PENNATED_FIBRE_TOL, PENNATED_ANGLE_TOL = 0.01, 0.02, 0.01
 
 
 @pytest.mark.opensim
+@pytest.mark.parametrize("tendon", ["linear", "degroote2016"])
 @pytest.mark.parametrize("pennation", [0.2, 0.35, 0.5])
-def test_a_pennated_degroote_muscles_equilibrium_is_opensims(tmp_path, pennation):
+def test_a_pennated_degroote_muscles_equilibrium_is_opensims(tmp_path, pennation, tendon):
+    """(PENNATED_*_TOL with the linear tendon; with De Groote's, SAME_TENDON_F0 and SAME_TENDON_LOPT, the angle
+    within SAME_TENDON_LOPT rad.)"""
     osim = _opensim(pytest.importorskip("opensim"))
     muscle, _ = _three(osim)[0]
     muscle.set_fiber_damping(0.0)  # a static pose
@@ -475,9 +489,10 @@ def test_a_pennated_degroote_muscles_equilibrium_is_opensims(tmp_path, pennation
         model = _slider_model(osim, [(muscle.clone(), L)])
         model.printToXML(str(path))
         spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
-        result = from_osim(path, spec)
+        result = from_osim(path, spec, linear_tendon=tendon == "linear")
         mj = spec.compile()
         mu = hill_mj.muscle(mj, "dg")
+        assert mu.tendon_curve == tendon
         assert mu.pennation_angle_rad == pennation and "bounded at acos(0.1)" in " ".join(result.mapped[0].notes)
         for activation in (1.0, 0.5):
             state = model.initSystem()
@@ -496,6 +511,8 @@ def test_a_pennated_degroote_muscles_equilibrium_is_opensims(tmp_path, pennation
             assert m.getFiberLength(state) * math.sin(m.getPennationAngle(state)) == pytest.approx(h, rel=1e-9)
             assert mu.fibre_length_m(d) * math.sin(mu.pennation_rad(d)) == pytest.approx(h, rel=1e-9)
     force, fibre, angle = np.array(gaps).T
-    assert np.all(np.abs(force) < PENNATED_FORCE_TOL), force
-    assert np.all(np.abs(fibre) < PENNATED_FIBRE_TOL), fibre
-    assert np.all(np.abs(angle) < PENNATED_ANGLE_TOL), angle
+    tols = ((PENNATED_FORCE_TOL, PENNATED_FIBRE_TOL, PENNATED_ANGLE_TOL) if tendon == "linear"
+            else (SAME_TENDON_F0, SAME_TENDON_LOPT, SAME_TENDON_LOPT))
+    assert np.all(np.abs(force) < tols[0]), force
+    assert np.all(np.abs(fibre) < tols[1]), fibre
+    assert np.all(np.abs(angle) < tols[2]), angle
