@@ -103,7 +103,7 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         law = velocity_law(m.actuator_dynprm[i], m.actuator_gainprm[i], tendon_slots(m, i))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
-                    law, mu.force_adr))
+                    mu.force_adr, law))
     _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
@@ -139,7 +139,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         rate = h + c * v
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return 1.0
-    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, law, j_force = row[1]
+    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, j_force, law = row[1]
     A = u = 1.0
     dt = m.opt.timestep
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)

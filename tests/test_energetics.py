@@ -381,7 +381,7 @@ def test_version_5_numerics():
         spec = slider_spec(1)
         hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", heat_model=model)
         numeric = spec.numeric("hill_mj/m")
-        numeric.data = [5.0, *list(numeric.data)[1:-1]]  # version 5: no pennation_angle_rad (version 7)
+        numeric.data = [5.0, *list(numeric.data)[1:-2]]  # version 5: no pennation_angle_rad (7), tendon_curve (8)
         m = spec.compile()
         if loads:
             assert hill_mj.muscle(m, "m").heat_model == model

@@ -182,7 +182,8 @@ def test_the_backward_euler_step_of_hills_hyperbola_is_the_quadratics_root():
     p = hill_mj.preset("edl")
     law = (0.0, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.alpha_mN_mm2_per_L0, p.Lce0_L0, p.Lce0_L0, 0.0, 0.0,
            10 * p.Vmax_L0_s, 0.0, 0.0, 0.0, 0.0,
-           *actuator.curve_constants(p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.Lce0_L0, 0.0, 0.0, 0.0), 0.0)
+           *actuator.curve_constants(p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, p.Lce0_L0, 0.0, 0.0, 0.0), 0.0,
+           0.0, 0.0, 0.0)  # no pennation, the linear tendon
     for dt in (1e-4, 1e-3, 1e-2):
         for P_n in (0.0, 0.3 * p.P0_mN_mm2, 0.9 * p.P0_mN_mm2, 1.2 * p.P0_mN_mm2):
             for q in (1.0, 0.4):
@@ -266,7 +267,8 @@ def _mujoco_law(lce_ref: float, vmax_L0_s: float, alpha: float, fpmax: float = 1
     """A velocity law of MuJoCo's curves in normalised units (P0 = 1, Lopt = 1, lmin 0.5, lmax 1.6)."""
     a, b = 0.25, 0.25 * vmax_L0_s  # vmax = b P0 / a
     return (1.0, 1.0, a, b, alpha, lce_ref, 1.0, 0.0, fvmax, 10 * vmax_L0_s, 0.0, fpmax, 0.5, 1.6,
-            *actuator.curve_constants(1.0, a, b, 1.0, 0.5, 1.6, fvmax, 1.0, fpmax), 0.0)  # no pennation
+            *actuator.curve_constants(1.0, a, b, 1.0, 0.5, 1.6, fvmax, 1.0, fpmax), 0.0,
+            0.0, 0.0, 0.0)  # no pennation, the linear tendon
 
 
 def test_the_mujoco_curves_root_balances_the_force_within_its_tolerance_at_random_states():

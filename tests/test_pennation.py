@@ -234,7 +234,7 @@ def test_families_without_a_slot_refuse_pennation_naming_the_parameter(curves):
 def test_the_numeric_stores_the_angle_and_older_versions_load_as_pennation_0():
     m = pennated_model(0.3)
     mu = hill_mj.muscle(m, "m")
-    assert mu.pennation_angle_rad == 0.3 and NUMERIC_FIELDS[-1] == "pennation_angle_rad"
+    assert mu.pennation_angle_rad == 0.3 and NUMERIC_FIELDS[-2] == "pennation_angle_rad"
     assert m.actuator_dynprm[mu.actuator, 8] == 0.3
     assert mu.fibre_width_L0 == pytest.approx(LOPT * math.sin(0.3), rel=1e-15)
     # a version-6 numeric (no pennation field) of an unpennated muscle still loads, as pennation 0
@@ -242,14 +242,15 @@ def test_the_numeric_stores_the_angle_and_older_versions_load_as_pennation_0():
     hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True)
     numeric = spec.numeric(NUMERIC_PREFIX + "m")
     data = list(numeric.data)
-    assert data[0] == 7.0 and data[-1] == 0.0 and len(data) == 1 + len(NUMERIC_FIELDS)
-    numeric.data = [6.0, *data[1:-1]]
+    assert data[0] == 8.0 and data[-2] == 0.0 and len(data) == 1 + len(NUMERIC_FIELDS)
+    numeric.data = [6.0, *data[1:-2]]  # nor tendon_curve (version 8)
     old = hill_mj.muscle(spec.compile(), "m")
     assert old.pennation_angle_rad == 0.0 and old.fibre_width_L0 == 0.0
     # a numeric that says pennated while its actuator is not is refused
     spec = slider_spec(1)
     hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True)
-    spec.numeric(NUMERIC_PREFIX + "m").data = [*list(spec.numeric(NUMERIC_PREFIX + "m").data)[:-1], 0.3]
+    data = list(spec.numeric(NUMERIC_PREFIX + "m").data)
+    spec.numeric(NUMERIC_PREFIX + "m").data = [*data[:-2], 0.3, data[-1]]  # pennation_angle_rad, then tendon_curve
     with pytest.raises(ModelError, match="do not match its numeric"):
         hill_mj.muscles(spec.compile())
 
@@ -377,7 +378,8 @@ def test_the_thelen_angle_lives_in_the_velocity_cap_slot_and_the_cap_is_rebuilt(
     # a numeric that says pennated while its actuator is not is refused
     spec = slider_spec(1)
     hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="thelen2003", implicit=True)
-    spec.numeric(NUMERIC_PREFIX + "m").data = [*list(spec.numeric(NUMERIC_PREFIX + "m").data)[:-1], 0.3]
+    data = list(spec.numeric(NUMERIC_PREFIX + "m").data)
+    spec.numeric(NUMERIC_PREFIX + "m").data = [*data[:-2], 0.3, data[-1]]  # pennation_angle_rad, then tendon_curve
     with pytest.raises(ModelError, match="do not match its numeric"):
         hill_mj.muscles(spec.compile())
 
