@@ -23,7 +23,7 @@ Timed, in one run (OpenSim's runs and hill_mj's alternate per N):
 
 Accuracy: the largest |tendon force - reference| over the grid, in F0. hill_mj's is given twice: against
 its own model's converged run (dt 10 µs; the integration error alone) and against OpenSim's reference
-(that plus the model difference: hill_mj's linear tendon against De Groote's exponential one, see
+(that plus the model difference: none with De Groote's tendon, from_osim's default here, see
 "From OpenSim" in README). Wall times are one run on whatever else the machine is doing; the ratios
 are what to read.
 """
@@ -152,13 +152,14 @@ def hill_run(path: Path | None, n: int, dt: float, seconds: float, excitation: f
     steps = round(seconds / dt)
     every = round(RECORD_S / dt)
     lengths = np.array([mtu_lengths_m(k * dt, n) for k in range(steps + 1)])  # (steps + 1) x 2 x N
-    # The SE force of the state (the CE state s in act, the MTU length L): MuJoCo's fixed gain and
-    # affine bias evaluated at act itself (MuJoCo's own force reads act + dt act_dot, the step ahead).
-    s_index = np.array([m.actuator_actadr[i] + m.actuator_actnum[i] - 1 for i in ids], dtype=int)
-    gain, bias0, bias1 = (m.actuator_gainprm[ids, 0], m.actuator_biasprm[ids, 0], m.actuator_biasprm[ids, 1])
+    # The SE force of the state (the CE state s in act, the MTU length L): the muscle's own tendon
+    # (Muscle.tendon_stress: De Groote's curve, from_osim's default here, or the line) at the SE stretch
+    # L/X - L_ref + s (MuJoCo's own force reads act + dt act_dot, the step ahead).
+    s_index = np.array([mu.ce_adr for mu in muscles], dtype=int)
 
     def tendon_forces_N() -> np.ndarray:
-        return np.maximum(-(gain * d.act[s_index] + bias0 + bias1 * lengths_now), 0.0)
+        return np.array([mu.tendon_stress(L / mu.length_scale_m - mu.length_ref_L0 + d.act[j]) * mu.force_scale_N
+                         for mu, L, j in zip(muscles, lengths_now, s_index)])
 
     rows, wall = [], 0.0
     with hill_mj.installed():
@@ -233,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{per_step * 1e6:>17.3f} {err} {err_os}")
     print("max |dF|: against OpenSim's run at accuracy 1e-9 for OpenSim's rows, against hill_mj's own run at "
           "dt 10 µs for hill_mj's (its integration error); 'vs OpenSim ref': hill_mj against OpenSim's reference "
-          "(integration error plus the linear tendon).")
+          "(integration error, De Groote's tendon on both sides).")
     return 0
 
 

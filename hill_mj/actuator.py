@@ -13,7 +13,10 @@ excitation u (``d.ctrl``), and writes
 where q = A f_L(Lce) is the CE's force capacity (f_L = 1 without a force–length relation). A
 pennated fibre (:mod:`hill_mj.pennation`) has s the shortening of its projection on the tendon and
 ds/dt = v_M / cos(alpha); its heat reads the fibre velocity v_M.
-MuJoCo then integrates ``act`` and applies the SE force -P itself. Nothing about the muscle is
+MuJoCo then integrates ``act`` and applies the SE force -P itself. A muscle with a nonlinear tendon
+(``tendon_curve``, :data:`hill_mj.model.TENDON_CURVES`) has P = P_T(L - L_ref + s), De Groote's curve, in
+the velocity law, and a force slot z last in act, with dz/dt = (P_T(e + x) - z)/dt (x the backward-Euler
+CE state) so that MuJoCo's force -F z, taken at the step's end (actearly), is P_T there. Nothing about the muscle is
 kept in Python: the parameters come from the model and the state from ``d``, so the callback may
 be called any number of times per step, from any of MuJoCo's entry points.
 

@@ -24,6 +24,14 @@ numeric:
     -F alpha (L/X - L_ref + s) = -F P, a pull of P = alpha (L - Lce - Lse0) on the tendon, and
     ``forcerange = [-FORCE_LIMIT, 0]`` makes the SE tension-only. F and X are the force and
     length scales below (1 in the slider rig).
+
+    A nonlinear tendon (``tendon_curve="degroote2016"``, :data:`TENDON_CURVES`: De Groote's exponential,
+    degroote2016 family, backward-Euler update only) cannot be an affine bias, so it has a force slot:
+    act = ``[(A,) H, s, z]`` (actdim 3 or 4), z the SE stress, mN/mm², last; the gain is -F, the bias type
+    none (biasprm[0:3] = (tendon code, Lse0, kT) instead, :func:`tendon_slots`), so MuJoCo's force is -F z
+    taken from act + dt act_dot (actearly), and the update writes act_dot[z] = (P_T(e + x) - z)/dt with x
+    the backward-Euler CE state: the force is P_T at the step's end, whatever z was (a reset's 0 too), and
+    mj_forward stays idempotent. ``Muscle.force_adr`` is z's index (-1 for a linear tendon).
 ``hill_mj/name`` (custom numeric)
     The parameters in the order of :data:`NUMERIC_FIELDS`: the muscle's own record, from which
     :func:`muscles` rebuilds it.
