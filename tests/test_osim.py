@@ -178,6 +178,27 @@ def test_from_osim_keyframes_keep_ctrl_and_get_the_new_act(hand):
     assert model.key_act.shape == (1, model.na)
 
 
+def test_a_keyframe_of_a_de_groote_muscle_holds_its_tendon_stress_in_the_force_slot(hand):
+    """The rebuilt keyframe act of a muscle with De Groote's tendon (from_osim's default) is its rest in the
+    keyframe's pose (equilibrate at activation 0): the force slot z holds P_T at its CE state, and from the
+    keyframe MuJoCo applies that force with the fibre still."""
+    spec = _spec_for_hand()
+    spec.add_key(name="k", qpos=[0.31, 0.32, 0.32])
+    from_osim(hand, spec, skip_unmatched=True)
+    model = spec.compile()
+    mu = hill_mj.muscle(model, "dg")
+    assert mu.tendon_curve == "degroote2016" and mu.force_adr >= 0
+    d = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d, 0)
+    mujoco.mj_fwdPosition(model, d)
+    z = float(d.act[mu.force_adr])
+    assert z == pytest.approx(mu.tendon_stress(mu.length(d) - mu.length_ref_L0 + d.act[mu.ce_adr]), rel=1e-12)
+    assert z > 1e-3 * mu.params.P0_mN_mm2  # the passive fibre pulls
+    with hill_mj.installed():
+        mujoco.mj_forward(model, d)
+    assert abs(d.act_dot[mu.ce_adr]) < 1e-9 and mu.force(d) == pytest.approx(z, rel=1e-9)
+
+
 def test_no_activation_dynamics_and_a_rigid_tendon_are_mapped_or_reported(tmp_path):
     path = tmp_path / "flags.osim"
     path.write_text(osim_xml('<DeGrooteFregly2016Muscle name="dg"><ignore_activation_dynamics>true'
