@@ -61,6 +61,8 @@
 #define DG_C2 1.0
 #define DG_C3 0.2
 #define TENDON_EXPONENT_MAX 700.0 /* hill_mj.actuator.TENDON_EXPONENT_MAX */
+#define TENDON_THELEN 2.0 /* hill_mj.model.TENDON_THELEN: biasprm[0:3] = (2, Lse0, e_T) */
+#define THELEN_E3 20.085536923187668 /* hill_mj.actuator.THELEN_E3 = exp(3) */
 #define DG_MIN_FIBER_LENGTH 0.2
 #define DG_NEWTON_STEPS 60 /* hill_mj.curves.DEGROOTE_NEWTON_STEPS */
 #define DG_W_MAX 20.0      /* hill_mj.curves.DEGROOTE_W_MAX */
@@ -86,11 +88,19 @@ typedef struct {
   mjtNum family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax;
   mjtNum vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y;
   mjtNum width; /* the pennated fibre's thickness h = Lopt sin(alpha_opt), L0; 0: no pennation */
-  mjtNum tendon, lse, kT; /* a nonlinear tendon (biasprm[0:3], hill_mj.model.tendon_slots): code, Lse0, kT; 0: linear */
+  mjtNum tendon, lse, kT; /* a nonlinear tendon (biasprm[0:3], hill_mj.model.tendon_slots): code, Lse0, kT (Thelen's:
+                           * e_T); 0: linear */
 } Law;
 
 /* hill_mj.actuator.tendon_stress: the SE stress at SE stretch e + x, before the tension-only clip. */
 static mjtNum tendon_stress(const Law* k, mjtNum stretch) {
+  if (k->tendon == TENDON_THELEN) { /* Thelen's toe and line; kT holds e_T */
+    const mjtNum strain = stretch / k->lse, e_T = k->kT;
+    const mjtNum e_toe = 99.0 * e_T * THELEN_E3 / (166.0 * THELEN_E3 - 67.0);
+    if (strain > e_toe) return k->P0 * (0.67 / (e_T - e_toe) * (strain - e_toe) + 0.33);
+    if (strain > 0.0) return k->P0 * (0.33 / (THELEN_E3 - 1.0) * expm1(3.0 * strain / e_toe));
+    return 0.0;
+  }
   if (k->tendon != 0.0) {
     const mjtNum z = k->kT * ((1.0 + stretch / k->lse) - DG_C2);
     return z < TENDON_EXPONENT_MAX ? k->P0 * (DG_C1 * exp(z) - DG_C3) : INFINITY;

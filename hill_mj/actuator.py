@@ -49,7 +49,7 @@ from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROO
                             thelen_velocity_scaled)
 from hill_mj import plugin
 from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
-from hill_mj.model import tendon_slots
+from hill_mj.model import TENDON_THELEN, tendon_slots
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "bhargava_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
@@ -206,6 +206,8 @@ def velocity_law(dynprm, gainprm, tendon: tuple = (0.0, 0.0, 0.0)) -> tuple:
             width, float(tendon[0]), float(tendon[1]), float(tendon[2]))
 
 
+#: exp(3), Thelen's tendon toe constant, as a double (the C kernel has the same literal).
+THELEN_E3 = 20.085536923187668
 #: Largest exponent of De Groote's tendon curve that is evaluated; beyond it the stress is taken as
 #: infinite (as the C kernel's exp overflows to), where Python's math.exp would raise.
 TENDON_EXPONENT_MAX = 700.0
@@ -214,8 +216,19 @@ TENDON_EXPONENT_MAX = 700.0
 def tendon_stress(law: tuple, stretch: float) -> float:
     """The SE stress, mN/mm², at SE stretch ``stretch`` = Lse - Lse0 (L0), tension only: alpha stretch
     for the linear tendon, P0 (c1 exp(kT (lT - c2)) - c3), lT = 1 + stretch / Lse0, for De Groote's
-    (hill_mj.curves.degroote_tendon_force). The arithmetic of :func:`ce_velocity`'s first lines."""
-    if law[24] != 0.0:
+    (hill_mj.curves.degroote_tendon_force), Thelen's toe and line at the strain e = stretch / Lse0
+    (hill_mj.curves.thelen_tendon_force: e_toe = 99 e_T E3 / (166 E3 - 67), E3 = exp(3)). The arithmetic
+    of :func:`ce_velocity`'s first lines."""
+    if law[24] == TENDON_THELEN:
+        strain, e_T = stretch / law[25], law[26]
+        e_toe = 99.0 * e_T * THELEN_E3 / (166.0 * THELEN_E3 - 67.0)
+        if strain > e_toe:
+            P = law[1] * (0.67 / (e_T - e_toe) * (strain - e_toe) + 0.33)
+        elif strain > 0.0:
+            P = law[1] * (0.33 / (THELEN_E3 - 1.0) * math.expm1(3.0 * strain / e_toe))
+        else:
+            P = 0.0
+    elif law[24] != 0.0:
         z = law[26] * ((1.0 + stretch / law[25]) - DEGROOTE_C2)
         P = law[1] * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
     else:
@@ -271,7 +284,9 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
     the tendon and the velocity that projection's, v_M / cos(alpha) (:mod:`hill_mj.pennation`)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
-    if tendon != 0.0:  # De Groote's tendon (tendon_stress)
+    if tendon == TENDON_THELEN:  # Thelen's tendon (tendon_stress)
+        P = tendon_stress(law, e + x)
+    elif tendon != 0.0:  # De Groote's tendon (tendon_stress)
         z = kT * ((1.0 + (e + x) / lse) - DEGROOTE_C2)
         P = P0 * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
     else:
@@ -607,7 +622,9 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
     P / cos(alpha) less the passive element's."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
-    if tendon != 0.0:  # De Groote's tendon (tendon_stress)
+    if tendon == TENDON_THELEN:  # Thelen's tendon (tendon_stress)
+        P = tendon_stress(law, e + x)
+    elif tendon != 0.0:  # De Groote's tendon (tendon_stress)
         z = kT * ((1.0 + (e + x) / lse) - DEGROOTE_C2)
         P = P0 * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
     else:

@@ -169,7 +169,8 @@ def attach_muscle(
             tendon at the initial pose is then the tendon length less the slack length (the fibres
             themselves are sqrt(that² + (L_opt sin(pennation))²) long).
         tendon_curve: the SE's force-strain curve, "linear" (default) or, for ``curves="degroote2016"``,
-            "degroote2016": De Groote's exponential through the same strain at F0 (:func:`hill_mj.add_muscle`).
+            "degroote2016": De Groote's exponential, for ``curves="thelen2003"``, "thelen2003": Thelen's toe
+            and line, through the same strain at F0 (:func:`hill_mj.add_muscle`).
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
     the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`);

@@ -259,8 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip every OpenSim muscle that cannot be put on the model (no tendon of its name, another "
                         "muscle class, sizes refused), one line each saying why, instead of exiting with an error")
     p.add_argument("--linear-tendon", action="store_true",
-                   help="give DeGrooteFregly2016 muscles the linear tendon through their strain at F0 instead of "
-                        "De Groote's exponential tendon curve (OpenSim's own, the default)")
+                   help="give DeGrooteFregly2016 and Thelen2003 muscles the linear tendon through their strain at F0 "
+                        "instead of their own tendon curves (OpenSim's, the default)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     p = sub.add_parser("view", help="open a model with Hill muscles in MuJoCo's interactive viewer",

@@ -98,7 +98,7 @@ from hill_mj.defaults import INTEGRATOR_NAMES, TAG
 from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
                             MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, DeGrooteCurves, MuJoCoCurves, ThelenCurves,
                             degroote_force_velocity, degroote_tendon_force, degroote_tendon_stiffness,
-                            passive_rest_stress)
+                            passive_rest_stress, thelen_tendon_force)
 from hill_mj.energetics import Bhargava2004, HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
 from hill_mj.params import Activation, HillParams, ParameterError
 from hill_mj.pennation import PENNATION_FAMILIES, check_pennation_angle, fibre_geometry, fibre_width
@@ -154,8 +154,12 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: "linear", the line through (Lse0, 0) and (Lse0 (1 + P0 / (alpha Lse0)), P0) that MuJoCo's affine bias
 #: applies; "degroote2016", De Groote et al. 2016's exponential (hill_mj.curves.degroote_tendon_force) with
 #: its tendon_strain_at_one_norm_force e_T = P0 / (alpha Lse0), through the same two points.
-TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0}
-TENDON_LINEAR, TENDON_DEGROOTE = TENDON_CURVES["linear"], TENDON_CURVES["degroote2016"]
+#: "thelen2003", Thelen 2003's exponential toe and line (hill_mj.curves.thelen_tendon_force) with its
+#: FmaxTendonStrain e_T = P0 / (alpha Lse0).
+TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0}
+TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN = (TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003"))
+#: The curve family each nonlinear tendon belongs to (add_muscle's ``curves``).
+_TENDON_FAMILIES = {"degroote2016": "degroote2016", "thelen2003": "thelen2003"}
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 FAMILY_THELEN = FAMILY_CODES["thelen2003"]
@@ -215,7 +219,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
                      activation_update: float = 0.0, pennation: float = 0.0,
                      tendon: float = TENDON_LINEAR) -> tuple[list[float], list[float], list[float]]:
     """The dynprm, gainprm and biasprm of a Hill actuator (see the module docstring; ``tendon``: a
-    :data:`TENDON_CURVES` code, for a nonlinear one gainprm[0] = -F and biasprm[0:3] = (code, Lse0, kT))."""
+    :data:`TENDON_CURVES` code, for a nonlinear one gainprm[0] = -F and biasprm[0:3] = (code, Lse0, kT) for
+    De Groote's, (code, Lse0, e_T) for Thelen's)."""
     p, F, X = params, force_scale, length_scale
     alpha = p.alpha_mN_mm2_per_L0
     dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
@@ -251,7 +256,8 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     biasprm = [alpha * F * length_ref, -alpha * F / X, 0.0, *heat]
     if tendon != TENDON_LINEAR:  # the force slot: MuJoCo's force is -F z, biastype none
         gainprm[0] = -F
-        biasprm[:3] = [tendon, p.Lse0_L0, degroote_tendon_stiffness(p.P0_mN_mm2 / (alpha * p.Lse0_L0))]
+        strain = p.P0_mN_mm2 / (alpha * p.Lse0_L0)  # e_T, the tendon strain at F0
+        biasprm[:3] = [tendon, p.Lse0_L0, degroote_tendon_stiffness(strain) if tendon == TENDON_DEGROOTE else strain]
     biasprm = biasprm + [0.0] * (9 - len(biasprm)) + [activation_update]
     return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm
 
@@ -358,8 +364,9 @@ def add_muscle(
             for it (:data:`hill_mj.pennation.PENNATION_FAMILIES`).
         tendon_curve: the SE's force–strain curve (:data:`TENDON_CURVES`): "linear" (the default), the
             line through slack and (e_T = P0 / (alpha Lse0), P0) that MuJoCo's affine bias applies from
-            act = [(A,) H, s]; or "degroote2016" (only with curves="degroote2016"), De Groote et al.'s
-            exponential through the same two points, tension only: the actuator then has a force slot,
+            act = [(A,) H, s]; "degroote2016" (only with curves="degroote2016"), De Groote et al.'s
+            exponential through the same two points, or "thelen2003" (only with curves="thelen2003"),
+            Thelen's exponential toe and line through them, tension only: the actuator then has a force slot,
             act = [(A,) H, s, z], z the SE stress, MuJoCo's force -F z (gain -F, no bias), which the
             backward-Euler update sets to P_T at the step's end (act_dot[z] = (P_T - z)/dt, actearly).
     """
@@ -427,9 +434,10 @@ def add_muscle(
     if not isinstance(tendon_curve, str) or tendon_curve not in TENDON_CURVES:
         raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r}: choose one of {', '.join(TENDON_CURVES)}")
     tendon_code = TENDON_CURVES[tendon_curve]
-    if tendon_code != TENDON_LINEAR and curves != "degroote2016":
-        raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r} needs curves='degroote2016', not "
-                             f"curves={curves!r} (the other families keep the linear tendon: the mujoco family's "
+    if tendon_code != TENDON_LINEAR and curves != _TENDON_FAMILIES[tendon_curve]:
+        raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r} needs curves="
+                             f"{_TENDON_FAMILIES[tendon_curve]!r}, not curves={curves!r} (each nonlinear tendon belongs "
+                             f"to its family; the hill and mujoco families keep the linear tendon: the mujoco family's "
                              f"closed-form backward-Euler root assumes it); use tendon_curve='linear'")
     pennation = check_pennation_angle(pennation_angle_rad, owner)
     if pennation != 0.0 and curves not in PENNATION_FAMILIES:
@@ -590,6 +598,9 @@ class Muscle:
         p = self.params
         if self.tendon_curve == "linear":
             P = p.alpha_mN_mm2_per_L0 * stretch_L0
+        elif self.tendon_curve == "thelen2003":
+            P = p.P0_mN_mm2 * float(thelen_tendon_force(1.0 + stretch_L0 / p.Lse0_L0,
+                                                        p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0)))
         else:
             P = p.P0_mN_mm2 * float(degroote_tendon_force(1.0 + stretch_L0 / p.Lse0_L0,
                                                           p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0)))
@@ -744,10 +755,11 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                f"one of {PENNATION_FAMILIES}")
         implicit = values["implicit"] == 1.0
         tendons = {code: name for name, code in TENDON_CURVES.items()}
-        _check(values["tendon_curve"] in tendons and (values["tendon_curve"] == TENDON_LINEAR
-                                                      or (family == FAMILY_DEGROOTE and implicit)), numeric_name,
+        _check(values["tendon_curve"] in tendons and (
+            values["tendon_curve"] == TENDON_LINEAR or (implicit and FAMILY_CODES[_TENDON_FAMILIES[
+                tendons[values["tendon_curve"]]]] == family)), numeric_name,
                f"tendon_curve code {values['tendon_curve']!r} is not one of {TENDON_CURVES}, or is nonlinear for a "
-               f"muscle that is not degroote2016 with the backward-Euler update")
+               f"muscle not of its family ({_TENDON_FAMILIES}) with the backward-Euler update")
         tendon_code = values["tendon_curve"]
         nonlinear = tendon_code != TENDON_LINEAR
         updates = {code: name for name, code in _ACTIVATION_CODES.items()}
@@ -808,7 +820,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         _check(_close([gain, *bias], [expected[1][0], *expected[2][:3]]), numeric_name,
                f"gainprm[0] = {gain!r} and biasprm[:3] = {bias.tolist()} do not match alpha = "
                f"{params.alpha_mN_mm2_per_L0!r}, L_ref = {length_ref!r}, F = {F!r}, X = {X!r} (expected "
-               + ("-F and [tendon code, Lse0, kT]" if nonlinear else "-alpha F and [alpha F L_ref, -alpha F / X, 0]")
+               + ("-F and [tendon code, Lse0, kT or e_T]" if nonlinear else "-alpha F and [alpha F L_ref, -alpha F / X, 0]")
                + ")")
         _check(all(_close(getattr(model, f"actuator_{kind}prm")[k], prm)
                    for kind, prm in zip(("dyn", "gain", "bias"), expected)), numeric_name,
@@ -915,7 +927,7 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     the root is unique; without a passive element it is s = L_ref - L (the SE just taut). A nonlinear
     tendon (``tendon_curve``) has its own stress, P_T(L - L_ref + s), on the left."""
     taut = mu.length_ref_L0 - length_L0
-    if mu.tendon_curve != "linear":  # the balance of the muscle's own law (with its tendon) at A = 0
+    if mu.tendon_curve == "degroote2016":  # the balance of the muscle's own law (with its tendon) at A = 0
         from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
         from hill_mj.equilibrium import balance_shortening
 
@@ -931,11 +943,13 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
         from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
         from hill_mj.equilibrium import balance_shortening
 
-        law = velocity_law(*kernel_constants(
+        tendon = TENDON_CURVES[mu.tendon_curve]
+        dynprm, gainprm, biasprm = kernel_constants(
             mu.params, mu.heat_model, mu.length_ref_L0, mu.activation, mu.force_length_shape, mu.optimal_length_L0,
             mu.eccentric_force_ratio, mu.force_scale_N, mu.length_scale_m, FAMILY_THELEN,
             mu.thelen_curves.FmaxMuscleStrain, mu.thelen_curves.KshapePassive, mu.thelen_curves.minimum_activation,
-            mu.thelen_curves.fv_linear_extrap_threshold, mu.implicit, pennation=mu.pennation_angle_rad)[:2])
+            mu.thelen_curves.fv_linear_extrap_threshold, mu.implicit, pennation=mu.pennation_angle_rad, tendon=tendon)
+        law = velocity_law(dynprm, gainprm, _tendon_slots(tendon, biasprm))
         return balance_shortening(law, length_L0 - mu.length_ref_L0, 0.0, 0.0, owner=f"rest of Hill muscle {mu.name!r}")
     c = mu.degroote_curves or mu.mujoco_curves
     if c is None or (isinstance(c, MuJoCoCurves) and c.fpmax == 0.0):

@@ -291,8 +291,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         fiber: the fibre preset of the heat rate and a/P0 (:func:`hill_mj.attach_muscle`; the curves
             and vmax are the file's; a Thelen muscle's a/P0 is its Af).
         linear_tendon: False (default): a DeGrooteFregly2016Muscle gets De Groote's tendon curve
-            (``tendon_curve="degroote2016"``, OpenSim's own); True: the linear tendon through the same strain
-            at F0, as the other classes get (hill_mj.add_muscle's ``tendon_curve``).
+            (``tendon_curve="degroote2016"``, OpenSim's own), a Thelen2003Muscle Thelen's
+            (``"thelen2003"``); True: the linear tendon through the same strain at F0, as a Millard muscle
+            always gets (hill_mj.add_muscle's ``tendon_curve``).
 
     The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
     """
@@ -350,6 +351,8 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                     KshapeActive=p["KshapeActive"], KshapePassive=p["KshapePassive"], Af=p["Af"], Flen=p["Flen"],
                     fv_linear_extrap_threshold=p["fv_linear_extrap_threshold"],
                     minimum_activation=p["minimum_activation"], FmaxTendonStrain=p["FmaxTendonStrain"])}
+                if not linear_tendon:
+                    family["tendon_curve"] = "thelen2003"
             else:
                 family = {"curves": "degroote2016", "degroote_curves": DeGrooteCurves(
                     max_contraction_velocity=m.vmax_Lopt_s, tendon_strain_at_one_norm_force=m.tendon_strain,

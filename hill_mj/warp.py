@@ -131,6 +131,8 @@ _BHARGAVA_MINIMUM = BHARGAVA_OPTIONS["enforce_minimum_heat_rate_per_muscle"]
 _BHARGAVA_A_SLOW, _BHARGAVA_A_FAST = BHARGAVA_CONSTANTS_W_KG["activation_slow"], BHARGAVA_CONSTANTS_W_KG["activation_fast"]
 _BHARGAVA_M_SLOW, _BHARGAVA_M_FAST = BHARGAVA_CONSTANTS_W_KG["maintenance_slow"], BHARGAVA_CONSTANTS_W_KG["maintenance_fast"]
 _FAMILY_HILL = _reference.FAMILY_HILL  # (hill_mj.model.FAMILY_HILL, for _passive_stress)
+_TENDON_THELEN = _reference.TENDON_THELEN  # (hill_mj.model.TENDON_THELEN)
+THELEN_E3 = _reference.THELEN_E3
 
 @wp.struct
 class Law:
@@ -168,6 +170,14 @@ class Law:
 @wp.func
 def _tendon_stress(k: Law, stretch: float) -> float:
     """hill_mj.actuator.tendon_stress before its tension-only clip: alpha stretch, or De Groote's P0 FT."""
+    if k.tendon == wp.static(_TENDON_THELEN):  # Thelen's toe and line; kT holds e_T
+        strain = stretch / k.lse
+        e_toe = 99.0 * k.kT * wp.static(THELEN_E3) / wp.static(166.0 * THELEN_E3 - 67.0)
+        if strain > e_toe:
+            return k.P0 * (0.67 / (k.kT - e_toe) * (strain - e_toe) + 0.33)
+        if strain > 0.0:
+            return k.P0 * (wp.static(0.33 / (THELEN_E3 - 1.0)) * (wp.exp(3.0 * strain / e_toe) - 1.0))
+        return 0.0
     if k.tendon != 0.0:
         return k.P0 * (wp.static(DEGROOTE_C1) * wp.exp(k.kT * ((1.0 + stretch / k.lse) - wp.static(DEGROOTE_C2)))
                        - wp.static(DEGROOTE_C3))

@@ -153,6 +153,11 @@ FEATURES = {
         "pennation_angle_rad": 0.3, "optimal_length_L0": 0.62, "heat_model": energetics.Bhargava2004(0.5),
         "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
                                           passive_fiber_strain_at_one_norm_force=0.4, fiber_damping=0.01)},
+    # Thelen's nonlinear tendon (the force slot): OpenSim's defaults, and pennated with Umberger's heat
+    "thelen2003-tendon": {"curves": "thelen2003", "implicit": True, "tendon_curve": "thelen2003"},
+    "thelen2003-tendon-pennated-umberger": {
+        "curves": "thelen2003", "implicit": True, "tendon_curve": "thelen2003", "activation_update": "exact",
+        "pennation_angle_rad": 0.3, "heat_model": energetics.Umberger2003(0.4)},
     "thelen2003": {"curves": "thelen2003", "implicit": True},  # OpenSim's defaults, edl's a/P0 as Af
     "thelen2003-custom-stretched": {
         "curves": "thelen2003", "implicit": True, "activation_update": "exact",
@@ -229,7 +234,8 @@ def test_every_feature_is_bit_for_bit_over_a_whole_run(feature, integrator):
 
 @pytest.mark.parametrize("integrator", ["Euler", "RK4"])
 @pytest.mark.parametrize("feature", ["mujoco-fvmax1.4", "mujoco-offset-fvmax1.0", "hill-passive", "hill-implicit",
-                                     "hill-exact-activation", "thelen2003", "thelen2003-pennated"])
+                                     "hill-exact-activation", "thelen2003", "thelen2003-pennated",
+                                     "thelen2003-tendon"])
 def test_a_relaxed_muscle_whose_tendon_goes_slack_and_taut_again_is_bit_for_bit(feature, integrator):
     # No excitation; the MTU shortens by 0.15 L0 (the SE goes slack: a relaxed fibre does not follow)
     # and is stretched back beyond its rest length, twice.

@@ -131,10 +131,10 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
     assert table["th"].pennation_angle_rad == 0.1 and table["dg"].pennation_angle_rad == 0.0  # Thelen's applied
     assert "pennation" not in notes["th"] and "ignored" not in " ".join(notes.values())  # and not reported as lost
     assert "De Groote's" not in notes["th"] and "not Millard's" in notes["mi"]
-    # a DeGrooteFregly2016Muscle gets De Groote's tendon curve (OpenSim's own): nothing to report of its tendon;
-    # the Thelen and Millard muscles keep the linear one, reported
-    assert [table[n].tendon_curve for n in ("dg", "th", "mi")] == ["degroote2016", "linear", "linear"]
-    assert "tendon" not in notes["dg"] and "tendon linear" in notes["th"] and "tendon linear" in notes["mi"]
+    # DeGrooteFregly2016 and Thelen2003 muscles get their own tendon curves (OpenSim's): nothing to report of
+    # their tendons; the Millard muscle keeps the linear one, reported
+    assert [table[n].tendon_curve for n in ("dg", "th", "mi")] == ["degroote2016", "thelen2003", "linear"]
+    assert "tendon" not in notes["dg"] and "tendon" not in notes["th"] and "tendon linear" in notes["mi"]
     assert "minimum_activation 0.01 acts in the curves" in notes["th"]
     assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
 

@@ -1,4 +1,4 @@
-"""De Groote's nonlinear tendon (``tendon_curve="degroote2016"``): the force slot z in act = [(A,) H, s, z].
+"""Nonlinear tendons (``tendon_curve="degroote2016"``, ``"thelen2003"``): the force slot z in act = [(A,) H, s, z].
 
 MuJoCo's force is -F z (gain -F, no bias); the backward-Euler update writes act_dot[z] = (P_T(e + x) - z)/dt,
 so that with actearly the force is P_T at the step's end, whatever z was. Checked here against closed forms
@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 
 import hill_mj
 from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
-                            degroote_tendon_force)
+                            degroote_tendon_force, thelen_force_length, thelen_passive, thelen_tendon_force)
 from hill_mj.params import ParameterError
 
 from conftest import slider_spec
@@ -79,6 +79,42 @@ def test_equilibrium_balances_de_grootes_tendon_against_the_fibre_in_closed_form
         mujoco.mj_forward(m, d)
     assert mu.force(d) == pytest.approx(tendon, abs=1e-9 * PARAMS.P0_mN_mm2)
     assert tendon > 0.0
+
+
+#: The EDL preset with a tendon of Thelen's (OpenSim's) default FmaxTendonStrain 0.04 and Af = a/P0.
+THELEN_E_T = 0.04
+THELEN_PARAMS = dataclasses.replace(EDL, alpha_mN_mm2_per_L0=EDL.P0_mN_mm2 / (THELEN_E_T * EDL.Lse0_L0))
+
+
+@pytest.mark.parametrize("activation", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("length", [0.97, 1.0, 1.03])
+def test_thelens_tendon_balances_the_fibre_at_equilibrium_in_closed_form(activation, length):
+    """tendon_curve="thelen2003" (toe and line, hill_mj.curves.thelen_tendon_force): at equilibrium
+    P_T = P0 (a FL(l) + FP(l)) with a = max(A, minimum_activation) (OpenSim's defaults), within 1e-9 P0; the
+    force slot holds P_T, and the line meets (e_T, P0) as the linear tendon does."""
+    spec = slider_spec(1)
+    hill_mj.add_muscle(spec, THELEN_PARAMS, name="m", tendon="mtu0", curves="thelen2003", implicit=True,
+                       tendon_curve="thelen2003", activation=hill_mj.Activation(0.01, 0.04))
+    m = spec.compile()
+    mu = hill_mj.muscle(m, "m")
+    c = mu.thelen_curves
+    assert mu.tendon_curve == "thelen2003" and mu.force_adr == 3
+    assert mu.tendon_stress(THELEN_E_T * EDL.Lse0_L0) == pytest.approx(EDL.P0_mN_mm2, rel=1e-12)
+    d = mujoco.MjData(m)
+    d.qpos[0] = length
+    hill_mj.equilibrate(m, d, activation=activation)
+    s = float(d.act[mu.ce_adr])
+    l_fibre = (mu.ce_length_ref_L0 - s) / mu.optimal_length_L0
+    a = max(activation, c.minimum_activation)
+    fibre = EDL.P0_mN_mm2 * (a * float(thelen_force_length(l_fibre, c.KshapeActive))
+                             + float(thelen_passive(l_fibre, c.KshapePassive, c.FmaxMuscleStrain)))
+    tendon = EDL.P0_mN_mm2 * float(thelen_tendon_force(1.0 + (length - mu.length_ref_L0 + s) / EDL.Lse0_L0,
+                                                       THELEN_E_T))
+    assert tendon == pytest.approx(fibre, abs=1e-9 * EDL.P0_mN_mm2) and tendon > 0.0
+    assert d.act[mu.force_adr] == pytest.approx(tendon, abs=1e-12 * EDL.P0_mN_mm2)
+    with hill_mj.installed():
+        mujoco.mj_forward(m, d)
+    assert mu.force(d) == pytest.approx(tendon, abs=1e-9 * EDL.P0_mN_mm2)
 
 
 def test_relax_puts_the_force_slot_at_the_rest_stress():
@@ -219,11 +255,15 @@ def test_the_numeric_round_trips_and_older_versions_load_as_linear():
 
 
 def test_bad_tendon_curves_are_refused_with_the_parameter_named():
-    with pytest.raises(ParameterError, match=r"tendon_curve = 'exponential': choose one of linear, degroote2016"):
+    with pytest.raises(ParameterError, match=r"tendon_curve = 'exponential': choose one of linear, degroote2016, "
+                                             r"thelen2003"):
         _model(tendon_curve="exponential")
     for curves, extra in (("mujoco", {}), ("hill", {}), ("thelen2003", {})):
         with pytest.raises(ParameterError, match=rf"tendon_curve = 'degroote2016' needs curves='degroote2016', not "
                                                  rf"curves='{curves}'"):
             _model(curves=curves, **extra)
+    with pytest.raises(ParameterError, match=r"tendon_curve = 'thelen2003' needs curves='thelen2003', not "
+                                             r"curves='degroote2016'"):
+        _model(tendon_curve="thelen2003")
     with pytest.raises(ParameterError, match="needs implicit=True"):
         _model(implicit=False)

@@ -120,20 +120,28 @@ def test_thelens_curves_are_opensims_to_rounding(osim):
 FIBRES = (0.8, 0.9, 1.0, 1.1, 1.2)
 
 
-def _hill_muscle(path, length_m: float):
+def _hill_muscle(path, length_m: float, tendon: str = "linear"):
     spec = mujoco.MjSpec.from_string(mjcf({"th": length_m}))
-    result = from_osim(path, spec)
+    result = from_osim(path, spec, linear_tendon=tendon == "linear")
     assert [m.name for m in result.mapped] == ["th"] and result.mapped[0].attached is not None
     mj = spec.compile()
     mu = hill_mj.muscle(mj, "th")
-    assert mu.curves == "thelen2003"
+    assert mu.curves == "thelen2003" and mu.tendon_curve == tendon
     got, want = dataclasses.asdict(mu.thelen_curves), dataclasses.asdict(ThelenCurves(**SETTINGS))
     assert got == pytest.approx(want, rel=1e-12)  # (vmax and the tendon strain come back from b P0 / a and alpha)
     return mj, mu
 
 
+#: With Thelen's own tendon curve (tendon_curve="thelen2003", from_osim's default) the equilibrium is OpenSim's:
+#: the same balance on both sides (measured: see the test's assertion).
+SAME_TENDON_F0, SAME_TENDON_LOPT = 1e-8, 1e-9
+
+
+@pytest.mark.parametrize("tendon", ["linear", "thelen2003"])
 @pytest.mark.parametrize("activation", [1.0, 0.5, 0.2])
-def test_the_equilibrium_tendon_force_is_opensims_within_2_percent_of_F0(osim, tmp_path, activation):
+def test_the_equilibrium_tendon_force_is_opensims_within_2_percent_of_F0(osim, tmp_path, activation, tendon):
+    """With the linear tendon (linear_tendon=True) within 2 % F0 and 0.03 L_opt (0.3 % and 0.004 at full
+    activation); with Thelen's tendon within SAME_TENDON_F0 and SAME_TENDON_LOPT."""
     forces, fibres = [], []
     for fibre in FIBRES:
         L = 1.03 * SLACK_M + fibre * L_OPT_M
@@ -145,13 +153,17 @@ def test_the_equilibrium_tendon_force_is_opensims_within_2_percent_of_F0(osim, t
         m.setActivation(state, activation)
         model.equilibrateMuscles(state)
         model.realizeDynamics(state)
-        mj, mu = _hill_muscle(path, L)
+        mj, mu = _hill_muscle(path, L, tendon)
         d = mujoco.MjData(mj)
         d.ctrl[:] = activation
         hill_mj.equilibrate(mj, d, activation=activation)
-        mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
+        with hill_mj.installed():
+            mujoco.mj_forward(mj, d)  # the actuator force of the equilibrium state
         forces.append((mu.force_N(d) - m.getTendonForce(state)) / F0_N)
         fibres.append(mu.ce_length_m(d) / L_OPT_M - m.getNormalizedFiberLength(state))
+    if tendon == "thelen2003":
+        assert np.max(np.abs(forces)) < SAME_TENDON_F0 and np.max(np.abs(fibres)) < SAME_TENDON_LOPT, (forces, fibres)
+        return
     assert np.max(np.abs(forces)) < 0.02, forces
     assert np.max(np.abs(fibres)) < 0.03, fibres
     if activation == 1.0:  # near F0 the two tendons stretch alike: closer still
@@ -224,7 +236,7 @@ FORWARD_MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
 RECORD_S, DURATION_S = 0.002, 0.2
 
 
-def _forward(osim, path, L0: float, v: float, u: float, dt: float, pennation: float = 0.0):
+def _forward(osim, path, L0: float, v: float, u: float, dt: float, pennation: float = 0.0, tendon: str = "linear"):
     """OpenSim's and hill_mj's runs of the MTU at L0 + v t (m) at constant excitation u, both from
     equilibrium: (OpenSim's tendon forces N, fibre lengths m, activations, pennation angles rad; hill_mj's
     forces, fibre lengths, pennation angles) on the RECORD_S grid."""
@@ -267,7 +279,7 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float, pennation: fl
                        m.getPennationAngle(state)))
 
     spec = mujoco.MjSpec.from_string(FORWARD_MJCF.format(dt=dt, ref=L0))
-    from_osim(path, spec)
+    from_osim(path, spec, linear_tendon=tendon == "linear")  # (Thelen's tendon: the force slot's F z)
     mj = spec.compile()
     d = mujoco.MjData(mj)
     mu = hill_mj.muscle(mj, "m")
@@ -285,8 +297,9 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float, pennation: fl
             if k % every == 0:  # the step's end: act after mj_step with the MTU where L(t) puts it
                 mujoco.mj_fwdPosition(mj, d)
                 stretch_m = mu.se_length(d) * mu.length_scale_m - SLACK_M
-                ours.append((F0_N * max(stretch_m, 0.0) / (CURVES.FmaxTendonStrain * SLACK_M), mu.fibre_length_m(d),
-                             mu.pennation_rad(d)))
+                force = (F0_N * max(stretch_m, 0.0) / (CURVES.FmaxTendonStrain * SLACK_M) if tendon == "linear"
+                         else float(d.act[mu.force_adr]) * mu.force_scale_N)
+                ours.append((force, mu.fibre_length_m(d), mu.pennation_rad(d)))
             if k == n:
                 break
             clamp(k * dt)
@@ -309,6 +322,37 @@ def test_a_forward_simulation_follows_opensims(osim, tmp_path, case, u):
     assert np.max(np.abs(l_mj - l_os)) / L_OPT_M < 0.025
     if case == "shorten":  # the fibre did move, and the force fell with its speed on both sides
         assert l_os[0] - l_os[-1] > 0.05 * L_OPT_M and l_mj[0] - l_mj[-1] > 0.05 * L_OPT_M
+
+
+#: With Thelen's tendon, the shortening ramp's max |hill_mj - OpenSim| tendon force, F0, at 1 ms and 0.1 ms, per
+#: excitation (measured). Below 1 ms it shrinks with dt but levels off at 10 µs at 7.8e-4, 4.0e-4 and 2.6e-4 F0
+#: (fibre 3.6e-5, 1.8e-5, 8.4e-5 L_opt): a difference of the shortening fibre's law that is not the tendon (the
+#: isometric runs agree to 1e-8 F0), left open here.
+THELEN_TENDON_SHORTENING = {1.0: (0.0104, 0.00165), 0.5: (0.0088, 0.00057), 0.0: (0.00067, 0.00026)}
+
+
+@pytest.mark.parametrize("u", [1.0, 0.5, 0.0])
+@pytest.mark.parametrize("case", ["iso-0.8", "iso-1.0", "iso-1.2", "shorten"])
+def test_with_thelens_tendon_a_forward_simulation_follows_opensims(osim, tmp_path, case, u):
+    """With Thelen's own tendon curve (from_osim's default) the isometric runs from equilibrium stay at
+    OpenSim's (within 1e-8 F0 and 1e-9 L_opt, the same balance); the shortening ramp is within
+    THELEN_TENDON_SHORTENING (15 % margin): at 0.1 ms within 0.17 % F0, at 1 ms 1.04 % F0 at full excitation
+    (the 1 % target missed there by the step error), and its fibre-length gap shrinks 5-10x from 1 ms to 0.1 ms."""
+    if case == "shorten":
+        L0, v = 1.03 * SLACK_M + 1.1 * L_OPT_M, -0.5 * L_OPT_M
+    else:
+        L0, v = 1.03 * SLACK_M + float(case.split("-")[1]) * L_OPT_M, 0.0
+    gaps = []
+    for dt in (1e-3, 1e-4):
+        f_os, l_os, _, _, f_mj, l_mj, _ = _forward(osim, tmp_path / "m.osim", L0, v, u, dt, tendon="thelen2003")
+        gaps.append((np.max(np.abs(f_mj - f_os)) / F0_N, np.max(np.abs(l_mj - l_os)) / L_OPT_M))
+    (f1, l1), (f01, l01) = gaps
+    if case != "shorten":
+        assert max(f1, f01) < SAME_TENDON_F0 and max(l1, l01) < SAME_TENDON_LOPT, gaps
+        return
+    want1, want01 = THELEN_TENDON_SHORTENING[u]
+    assert f1 < 1.15 * want1 and f01 < 1.15 * want01 and f01 < 0.01, gaps
+    assert l01 < 0.2 * l1 and l1 < 0.001, gaps
 
 
 # --- pennation (the thelen2003 family: the angle in gainprm[2]) -----------------------------------------

@@ -12,6 +12,7 @@ use (about a minute per model on 2 CPU cores, cached in ~/.cache/warp afterwards
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import warnings
@@ -108,6 +109,10 @@ FEATURES = {
              tendon_curve="degroote2016", optimal_length_L0=0.62, heat_model=energetics.Bhargava2004(0.5),
              degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
                                                     fiber_damping=0.01)), "soleus"),
+    # Thelen's nonlinear tendon (toe and line, the force slot), pennated, with Bhargava's heat
+    "thelen2003_tendon_pennated_bhargava": (
+        dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation(), pennation_angle_rad=0.3,
+             tendon_curve="thelen2003", heat_model=energetics.Bhargava2004(0.5)), "edl"),
     # Thelen's curves (OpenSim's defaults, the preset's a/P0 as Af), and custom ones on the passive curve with
     # Umberger's heat (it reads Thelen's FL and passive force).
     "thelen2003": (dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation()), "edl"),
@@ -203,11 +208,19 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # <= 1 L0 (L, L_ref), each by at most eps/2: within 2 alpha eps; 4 alpha eps with a margin
         # (measured: 0.2 alpha eps).
         force_tol = 4.0 * EPS32 * p.alpha_mN_mm2_per_L0
-        if mu.force_adr >= 0:  # De Groote's tendon: the stretch's rounding times its largest stiffness here, kT/Lse0
-            # (P + c3 P0), plus exp's float32 rounding of P (2 eps P)
-            kT = hill_mj.curves.degroote_tendon_stiffness(p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0))
-            largest = np.abs(cpu_force[:, mu.actuator]).max()
+        e_T = p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0)
+        largest = np.abs(cpu_force[:, mu.actuator]).max()
+        if mu.tendon_curve == "degroote2016":  # the stretch's rounding times the largest stiffness here, kT/Lse0
+            # (P + c3 P0), plus exp's float32 rounding of P (2 eps P); the least stiffness, at P = 0
+            kT = hill_mj.curves.degroote_tendon_stiffness(e_T)
             force_tol = 4.0 * EPS32 * kT / p.Lse0_L0 * (largest + 0.2 * p.P0_mN_mm2) + 2.0 * EPS32 * largest
+            least = 0.2 * p.P0_mN_mm2 * kT / p.Lse0_L0
+        elif mu.tendon_curve == "thelen2003":  # the toe's stiffness rises to the line's, 0.67 P0 / ((e_T - e_toe) Lse0)
+            e_toe = 99.0 * e_T * math.exp(3.0) / (166.0 * math.exp(3.0) - 67.0)
+            force_tol = 4.0 * EPS32 * 0.67 * p.P0_mN_mm2 / ((e_T - e_toe) * p.Lse0_L0) + 2.0 * EPS32 * largest
+            least = 0.99 * p.P0_mN_mm2 / ((math.exp(3.0) - 1.0) * e_toe * p.Lse0_L0)  # the toe's at 0: 0.33 x 3 / ...
+        else:
+            least = p.alpha_mN_mm2_per_L0
         np.testing.assert_allclose(-warp_force[:, mu.actuator], -cpu_force[:, mu.actuator], rtol=0, atol=force_tol,
                                    err_msg=f"{mu.name}: force")
         # v_ce: that force error times the law's slope |dv/dP|, at most b (P0 + a) / a² on Hill's hyperbola
@@ -215,8 +228,7 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # step damps it), plus the law's own float32 rounding (1e-5 relative); the backward-Euler v is
         # (x - s)/dt, so the roundings of x and s add 8 eps s / dt.
         v_cpu = cpu_dot[:, mu.ce_adr]
-        # the SE's least stiffness, stress per L0 (De Groote's tendon: kT/Lse0 (P + c3 P0) at P = 0)
-        stiffness = p.alpha_mN_mm2_per_L0 if mu.force_adr < 0 else 0.2 * p.P0_mN_mm2 * kT / p.Lse0_L0
+        stiffness = least  # the SE's least stiffness, stress per L0
         slope = (1.0 / (stiffness * m.opt.timestep) if mu.implicit
                  else p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / p.a_mN_mm2**2)
         s_max = np.abs([st["act"][mu.ce_adr] for st in states]).max()
