@@ -133,7 +133,9 @@ def _hill_muscle(path, length_m: float, tendon: str = "linear"):
 
 
 #: With Thelen's own tendon curve (tendon_curve="thelen2003", from_osim's default) the equilibrium is OpenSim's:
-#: the same balance on both sides (measured: see the test's assertion).
+#: the same balance on both sides (measured: equilibrium forces within 8.4e-10 F0 and fibre lengths within 3.8e-11
+#: L_opt at fibres 0.8-1.2 L_opt and activations 1, 0.5, 0.2; the isometric forward runs within 8.4e-10 F0 and
+#: 2.2e-10 L_opt).
 SAME_TENDON_F0, SAME_TENDON_LOPT = 1e-8, 1e-9
 
 
@@ -189,7 +191,8 @@ def _arm_mjcf() -> str:
     return ARM_MJCF.format(origins=sites(ORIGINS, "o"), insertions=sites(INSERTIONS, "i"), tendons=tendons)
 
 
-def test_every_muscle_of_an_arm_is_within_2_percent_of_F0_of_opensims_at_several_poses(osim, tmp_path):
+@pytest.mark.parametrize("tendon", ["linear", "thelen2003"])
+def test_every_muscle_of_an_arm_is_within_2_percent_of_F0_of_opensims_at_several_poses(osim, tmp_path, tendon):
     model = osim.Model()
     body = osim.Body("forearm", 1.0, osim.Vec3(0.15, 0, 0), osim.Inertia(1e-2))
     model.addBody(body)
@@ -205,7 +208,7 @@ def test_every_muscle_of_an_arm_is_within_2_percent_of_F0_of_opensims_at_several
     model.printToXML(str(path))
     state = model.initSystem()
     spec = mujoco.MjSpec.from_string(_arm_mjcf())
-    assert [m.curves for m in from_osim(path, spec).mapped] == ["thelen2003", "thelen2003"]
+    assert [m.curves for m in from_osim(path, spec, linear_tendon=tendon == "linear").mapped] == ["thelen2003"] * 2
     mj = spec.compile()
     d = mujoco.MjData(mj)
     gaps, fibres = [], []
@@ -226,7 +229,8 @@ def test_every_muscle_of_an_arm_is_within_2_percent_of_F0_of_opensims_at_several
                 gaps.append((mu.force_N(d) - m.getTendonForce(state)) / ARM_MUSCLES[name][0])
                 fibres.append(m.getNormalizedFiberLength(state))
     assert min(fibres) < 0.75 and max(fibres) > 1.25  # both sides of the plateau, and the passive curve
-    assert np.max(np.abs(gaps)) < 0.02, gaps
+    # with Thelen's tendon the same balance as OpenSim's: measured 6.4e-9 F0 (the arm's geometry to 1e-12 m)
+    assert np.max(np.abs(gaps)) < (0.02 if tendon == "linear" else 2e-8), gaps
 
 
 FORWARD_MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
