@@ -15,7 +15,11 @@ isovelocity shortening and lengthening at 0.5 L_opt/s from 1.0 L_opt, 0.2 s; a s
 L_opt at 2 Hz, one cycle; and five of them pennated at 0.4 rad (``pen-``, PENNATED_MEASURED, with the pennation
 angle compared too). Compared every 2 ms: tendon force and fibre length.
 
-Measured, max over the run of |hill_mj - OpenSim| (force F0 / fibre length L_opt):
+With De Groote's tendon curve (``tendon_curve="degroote2016"``, from_osim's default for this class: the
+force slot) the gap is hill_mj's backward-Euler step error alone (NONLINEAR_MEASURED: none from equilibrium
+at constant excitation, 2e-11-7e-11 F0; elsewhere first order in dt, 0.03-0.23 % F0 at 0.1 ms, 0.34-2.3 % at
+1 ms). The table below is the linear tendon's (``from_osim(..., linear_tendon=True)``, hill_run's default
+here), measured, max over the run of |hill_mj - OpenSim| (force F0 / fibre length L_opt):
 
 ==============  ===============  ===============  =========================
 case            dt 1 ms          dt 0.1 ms        of it, the tendon (exact)

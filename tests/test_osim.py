@@ -273,7 +273,12 @@ def test_cli_from_osim(tmp_path, hand):
     th = next(line for line in lines if line.lstrip().startswith("th "))
     assert "Thelen2003Muscle -> thelen2003 on tendon 'th'" in th and "-> degroote2016 on tendon 'dg'" in dg
     assert "pennation 0.1 rad;" in th and "ignored" not in out  # every muscle keeps its pennation, Thelen's too
-    assert {mu.name for mu in hill_mj.muscles(hill_mj.load(target, install=False))} == {"dg", "th", "mi"}
+    tendons = {mu.name: mu.tendon_curve for mu in hill_mj.muscles(hill_mj.load(target, install=False))}
+    assert tendons == {"dg": "degroote2016", "th": "thelen2003", "mi": "linear"}  # each class its own tendon
+    code, out, err = _run(["from-osim", hand, xml, tmp_path / "linear.xml", "--skip-unmatched", "--linear-tendon"])
+    assert code == 0, err
+    assert {mu.tendon_curve for mu in hill_mj.muscles(hill_mj.load(tmp_path / "linear.xml", install=False))} == {"linear"}
+    assert "tendon linear" in next(line for line in out.splitlines() if line.lstrip().startswith("dg "))
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "quiet.xml", "--skip-unmatched", "--quiet"])
     assert code == 0 and out == "" and (tmp_path / "quiet.xml").exists()
     code, out, err = _run(["from-osim", hand, xml, xml])  # never over an input
