@@ -341,7 +341,7 @@ def test_a_pennated_muscle_follows_opensims_forward_simulation(tmp_path, name, d
 #: With De Groote's tendon curve (from_osim's default for a DeGrooteFregly2016Muscle: ``tendon_curve=
 #: "degroote2016"``, the force slot), measured max |hill_mj - OpenSim| over each run (force F0, fibre length
 #: L_opt, pennation angle rad) at dt 1 ms and 0.1 ms. What is left is hill_mj's backward-Euler step error,
-#: first order in dt (10x the step, 9.6-10.1x the gap), and none at all from an equilibrium at constant
+#: first order in dt (10x the step, 9.7-10.3x the gap), and none at all from an equilibrium at constant
 #: excitation (both sides solve the same balance: 2e-11-7e-11 F0, under 1e-11 L_opt).
 NONLINEAR_MEASURED = {  # name: ((dF, dl, dalpha) at 1 ms, the same at 0.1 ms)
     "iso-0.8-1.0": ((6.49e-11, 3.52e-12, 0), (6.49e-11, 3.52e-12, 0)),
@@ -375,7 +375,7 @@ def test_with_de_groote_tendon_hill_mj_follows_opensim_to_its_first_order_step_e
     """With OpenSim's own tendon curve the whole gap is hill_mj's backward-Euler step error: none from
     equilibrium at constant excitation (isometric: within 1e-9 F0), and elsewhere first order in dt (the gap
     at 1 ms 8-12x the gap at 0.1 ms); the 1 % F0 and 1 % L_opt targets hold at 0.1 ms in every case (at most
-    0.23 % F0, after the excitation step), at 1 ms everywhere but in the 10 ms after the step (2.0-2.3 % F0)
+    0.23 % F0, after the excitation step), at 1 ms everywhere but after the excitation step (2.0-2.3 % F0)
     and the sinusoid at full excitation (1.2 % F0; 1.1 % pennated), where the measured values are asserted
     with a 15 % margin. The fibre lengths are within 0.18 % L_opt at 1 ms."""
     (f1, l1, p1), (f01, l01, p01) = (differences(name, dt, tmp_path, "degroote2016") for dt in (1e-3, 1e-4))
