@@ -330,8 +330,10 @@ def test_a_forward_simulation_follows_opensims(osim, tmp_path, case, u):
 
 #: With Thelen's tendon, the shortening ramp's max |hill_mj - OpenSim| tendon force, F0, at 1 ms and 0.1 ms, per
 #: excitation (measured). Below 1 ms it shrinks with dt but levels off at 10 µs at 7.8e-4, 4.0e-4 and 2.6e-4 F0
-#: (fibre 3.6e-5, 1.8e-5, 8.4e-5 L_opt): a difference of the shortening fibre's law that is not the tendon (the
-#: isometric runs agree to 1e-8 F0), left open here.
+#: (fibre 3.6e-5, 1.8e-5, 8.4e-5 L_opt): the start, not the tendon nor the dynamics. At t = 0 the two sides'
+#: equilibria of the moving MTU differ by that much (hill_mj.equilibrate(moving=True) has the fibre move with
+#: the MTU, OpenSim's equilibrateMuscles splits the velocity otherwise), and the gap decays to 2e-7 F0 by 0.2 s
+#: (measured at 10 µs, full excitation); the isometric runs agree to 1e-8 F0.
 THELEN_TENDON_SHORTENING = {1.0: (0.0104, 0.00165), 0.5: (0.0088, 0.00057), 0.0: (0.00067, 0.00026)}
 
 
