@@ -159,7 +159,7 @@ def hill_arm(case: str | None, path, dt: float, integrator: str = "Euler"):
     step's end (the tendon force from the SE stretch of the backward-Euler state)."""
     spec = mujoco_spec(dt, integrator)
     if case is not None:
-        hill_mj.from_osim(path, spec)
+        hill_mj.from_osim(path, spec, linear_tendon=True)  # ARM_MEASURED: the linear tendon
     m = spec.compile()
     d = mujoco.MjData(m)
     table = [hill_mj.muscle(m, name) for name in MUSCLES] if case is not None else []
