@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 
 import hill_mj
+from hill_mj.curves import degroote_tendon_force
 
 pytestmark = pytest.mark.opensim
 
@@ -153,13 +154,14 @@ def mujoco_spec(dt: float, integrator: str = "Euler") -> mujoco.MjSpec:
         fi=v(MUSCLES["flexor"]["insertion"]), ei=v(MUSCLES["extensor"]["insertion"])))
 
 
-def hill_arm(case: str | None, path, dt: float, integrator: str = "Euler"):
+def hill_arm(case: str | None, path, dt: float, integrator: str = "Euler", linear_tendon: bool = True):
     """The MuJoCo twin's run of ``case`` with the muscles of ``path`` (from_osim; None: no muscles),
     steps of ``dt`` s, the excitation at each step's middle: rows as :func:`opensim_arm`'s, each the
-    step's end (the tendon force from the SE stretch of the backward-Euler state)."""
+    step's end (the tendon force from the SE stretch of the backward-Euler state, through the linear
+    tendon's line or, with ``linear_tendon=False``, De Groote's curve, from_osim's default)."""
     spec = mujoco_spec(dt, integrator)
     if case is not None:
-        hill_mj.from_osim(path, spec, linear_tendon=True)  # ARM_MEASURED: the linear tendon
+        hill_mj.from_osim(path, spec, linear_tendon=linear_tendon)
     m = spec.compile()
     d = mujoco.MjData(m)
     table = [hill_mj.muscle(m, name) for name in MUSCLES] if case is not None else []
@@ -177,8 +179,10 @@ def hill_arm(case: str | None, path, dt: float, integrator: str = "Euler"):
                 row = [float(d.qpos[0])]
                 for mu in table:
                     p = MUSCLES[mu.name]
-                    stretch = mu.se_length(d) * mu.length_scale_m - p["slack"]
-                    row += [p["F0"] * max(stretch, 0.0) / (E_T * p["slack"]), float(d.act[mu.activation_adr]),
+                    stretch = max(mu.se_length(d) * mu.length_scale_m - p["slack"], 0.0)
+                    force = (p["F0"] * stretch / (E_T * p["slack"]) if linear_tendon else
+                             p["F0"] * max(float(degroote_tendon_force(1.0 + stretch / p["slack"], E_T)), 0.0))
+                    row += [force, float(d.act[mu.activation_adr]),
                             mu.length_m(d), mu.ce_length_m(d)]
                 rows.append(row)
             if k == n:
@@ -347,3 +351,26 @@ def test_the_arms_gap_is_the_tendon_curve(tmp_path, case):
     tendon_gap = np.max(np.abs(linear[:, Q] - degroote[:, Q]))
     hill_gap = np.max(np.abs(mj_rows[:, Q] - os_rows[:, Q]))
     assert abs(hill_gap - tendon_gap) < 2e-3, (hill_gap, tendon_gap)  # the tendon accounts for the gap
+
+
+#: With De Groote's tendon (from_osim's default), measured max |hill_mj - OpenSim| over each run: (joint angle
+#: rad, flexor's tendon force F0, extensor's F0) at dt 1 ms and 0.5 ms; 0.1 ms gave 2.4e-4 / 2.2e-4 rad and
+#: 0.10-0.27 % F0: first order in dt, MuJoCo's Euler step and the backward-Euler update, with no model gap left.
+ARM_MEASURED_DEGROOTE_TENDON = {
+    "constant": ((2.444e-3, 0.01038, 0.004071), (1.222e-3, 0.005218, 0.002028)),
+    "step": ((2.199e-3, 0.02641, 0.0128), (1.104e-3, 0.01339, 0.006355)),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_with_de_grootes_tendon_the_arm_follows_opensim_to_the_step_error(tmp_path, case):
+    os_rows = opensim_arm(_opensim(), case, tmp_path / "arm.osim")
+    gaps = []
+    for k, dt in enumerate((1e-3, 5e-4)):
+        mj_rows = hill_arm(case, tmp_path / "arm.osim", dt, linear_tendon=False)
+        dq = np.max(np.abs(mj_rows[:, Q] - os_rows[:, Q]))
+        df = [np.max(np.abs(mj_rows[:, FORCE[n]] - os_rows[:, FORCE[n]])) / MUSCLES[n]["F0"] for n in MUSCLES]
+        want_q, want_flexor, want_extensor = ARM_MEASURED_DEGROOTE_TENDON[case][k]
+        assert dq < 1.15 * want_q and df[0] < 1.15 * want_flexor and df[1] < 1.15 * want_extensor, (dt, dq, df)
+        gaps.append(dq)
+    assert 1.8 < gaps[0] / gaps[1] < 2.2  # halving the step halves the gap: the step's error, not the model's
