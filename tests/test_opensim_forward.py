@@ -585,15 +585,16 @@ def opensim_run_activated(osim, name: str, path):
     return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
 
 
-def hill_run_activated(name: str, path, dt: float):
+def hill_run_activated(name: str, path, dt: float, linear_tendon: bool = True):
     """hill_mj's run of activation case ``name``: the muscle read from ``path`` with from_osim onto the
-    slider of MJCF, its excitation u at the middle of each step, started at A = u(0) in equilibrium:
+    slider of MJCF (with the linear tendon, or with ``linear_tendon=False`` De Groote's, from_osim's
+    default), its excitation u at the middle of each step, started at A = u(0) in equilibrium:
     (times s, tendon forces N, fibre lengths m, activations) on the RECORD_S grid, each the step's end."""
     kind, moving = ACT_CASES[name]
     u, _ = _act_excitation(kind)
     length, _ = _act_length(moving)
     spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
-    from_osim(path, spec, linear_tendon=True)  # ACT_MEASURED: the linear tendon
+    from_osim(path, spec, linear_tendon=linear_tendon)
     m = spec.compile()
     d = mujoco.MjData(m)
     mu = hill_mj.muscle(m, "m")
@@ -608,8 +609,10 @@ def hill_run_activated(name: str, path, dt: float):
             if k % every == 0:
                 mujoco.mj_fwdPosition(m, d)
                 lse_m = mu.se_length(d) * mu.length_scale_m
-                rows.append((F0_N * max(lse_m - SLACK_M, 0.0) / (E_T * SLACK_M), mu.ce_length_m(d),
-                             d.act[mu.activation_adr]))
+                stretch = max(lse_m - SLACK_M, 0.0)
+                force = (F0_N * stretch / (E_T * SLACK_M) if linear_tendon else
+                         F0_N * max(float(degroote_tendon_force(1.0 + stretch / SLACK_M, E_T)), 0.0))
+                rows.append((force, mu.ce_length_m(d), d.act[mu.activation_adr]))
             if k == n:
                 break
             d.qpos[0], d.qvel[0] = length(k * dt)
@@ -724,3 +727,29 @@ if __name__ == "__main__":
             for tendon in ("linear", "degroote2016"):
                 out = [differences(name, dt, Path(tmp), tendon) for dt in (1e-3, 1e-4)]
                 print(f"{name:20s} {tendon:13s} " + "  ".join(f"{f:.4f} {l:.4f} {p:.4f}" for f, l, p in out), flush=True)
+
+
+#: With De Groote's tendon (from_osim's default) and activation dynamics on, measured max |hill_mj - OpenSim|
+#: over each run: (activation, tendon force F0, fibre length L_opt) at dt 1 ms and 0.1 ms. Every gap falls 10x
+#: with the step: the backward-Euler step and the excitation's hold over it, no model difference left.
+ACT_MEASURED_DEGROOTE_TENDON = {
+    "act-iso-step": ((3.44e-4, 0.01683, 0.001754), (3.44e-6, 0.001698, 1.773e-4)),
+    "act-iso-sine": ((3.15e-5, 0.008486, 8.109e-4), (3.15e-7, 8.473e-4, 8.111e-5)),
+    "act-sine-sine": ((3.15e-5, 0.01339, 0.001183), (3.15e-7, 0.001345, 1.183e-4)),
+}
+
+
+@pytest.mark.parametrize("name", list(ACT_CASES))
+def test_with_de_grootes_tendon_and_activation_dynamics_the_gap_is_the_step_error(tmp_path, name):
+    osim = _opensim()
+    t, f_os, l_os, a_os, _ = opensim_run_activated(osim, name, tmp_path / "m.osim")
+    gaps = []
+    for k, dt in enumerate((1e-3, 1e-4)):
+        _, f_mj, l_mj, a_mj = hill_run_activated(name, tmp_path / "m.osim", dt, linear_tendon=False)
+        da, df, dl = (np.max(np.abs(a_mj - a_os)), np.max(np.abs(f_mj - f_os)) / F0_N,
+                      np.max(np.abs(l_mj - l_os)) / L_OPT_M)
+        want_a, want_f, want_l = ACT_MEASURED_DEGROOTE_TENDON[name][k]
+        assert da < 1.3 * want_a and df < 1.15 * want_f and dl < 1.15 * want_l, (dt, da, df, dl)
+        gaps.append(df)
+    assert gaps[1] < 0.01  # the issue's 1 % F0 at 0.1 ms
+    assert 8.0 < gaps[0] / gaps[1] < 12.0  # first order in dt: the step's error
