@@ -592,7 +592,14 @@ static void hill(const mjModel* m, mjData* d, int i) {
     dot[0] = rate > 0.0 ? rate : 0.0;
     return;
   }
-  Law law = {g[6], k[1], k[2], k[3], k[4], k[6], k[9], k[8], g[1], g[2], g[5], g[7], g[8], g[9]};
+  /* Member by member: an aggregate initialiser zero-fills the whole struct first (a rep stos, 8 % of this
+   * function's time in MyoTorso's steps); here the branches below overwrite what they set. */
+  Law law;
+  law.family = g[6], law.P0 = k[1], law.a = k[2], law.b = k[3], law.alpha = k[4], law.lce_ref = k[6];
+  law.lopt = k[9], law.shape = k[8], law.ecc = g[1], law.vcap = g[2], law.tau_y = g[5], law.fpmax = g[7];
+  law.lmin = g[8], law.lmax = g[9];
+  law.vmax = 0.0, law.inv_lopt = 0.0, law.inv_P0 = 0.0, law.fa = 0.0, law.fc = 0.0, law.i1 = 0.0, law.i3 = 0.0;
+  law.y = 0.0, law.inv_y = 0.0, law.width = 0.0, law.tendon = 0.0, law.lse = 0.0, law.kT = 0.0;
   if (law.family == FAMILY_THELEN) { /* hill_mj.actuator.curve_constants, the thelen2003 family */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;
