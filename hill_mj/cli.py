@@ -457,6 +457,8 @@ def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
         taus = ("no activation dynamics" if o.properties["ignore_activation_dynamics"] else
                 f"tau {o.properties['activation_time_constant'] * 1e3:.4g}/"
                 f"{o.properties['deactivation_time_constant'] * 1e3:.4g} ms")
+        if "activation_dynamics_smoothing" in o.properties and not o.properties["ignore_activation_dynamics"]:
+            taus += f" (De Groote's law, smoothing {o.properties['activation_dynamics_smoothing']:.4g})"
         out.write(f"  {m.name:<16} {m.osim_class} -> {m.curves} on tendon {m.tendon!r} ({how}): F0 {o.max_force_N:.6g} N, L_opt "
                   f"{o.optimal_length_m:.6g} m, slack {o.tendon_slack_length_m:.6g} m, vmax {o.vmax_Lopt_s:.4g} "
                   f"L_opt/s, {taus}, pennation {o.pennation_rad:.4g} rad; {'; '.join(m.notes)}\n")

@@ -269,7 +269,8 @@ def test_cli_from_osim(tmp_path, hand):
     assert sum(line.lstrip().startswith(("dg ", "th ", "mi ", "rt ")) for line in lines) == 4
     assert "skipped" in out
     dg = next(line for line in lines if line.lstrip().startswith("dg "))
-    assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms" in dg  # the file's and the defaults
+    assert "F0 800 N, L_opt 0.12 m, slack 0.15 m, vmax 10 L_opt/s, tau 15/60 ms (De Groote's law, smoothing 0.1)" in dg
+    # (the file's and the defaults)
     th = next(line for line in lines if line.lstrip().startswith("th "))
     assert "Thelen2003Muscle -> thelen2003 on tendon 'th'" in th and "-> degroote2016 on tendon 'dg'" in dg
     assert "pennation 0.1 rad;" in th and "ignored" not in out  # every muscle keeps its pennation, Thelen's too
