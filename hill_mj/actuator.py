@@ -220,23 +220,26 @@ def tendon_stress(law: tuple, stretch: float) -> float:
     """The SE stress, mN/mm², at SE stretch ``stretch`` = Lse - Lse0 (L0), tension only: alpha stretch
     for the linear tendon, P0 (c1 exp(kT (lT - c2)) - c3), lT = 1 + stretch / Lse0, for De Groote's
     (hill_mj.curves.degroote_tendon_force), Thelen's toe and line at the strain e = stretch / Lse0
-    (hill_mj.curves.thelen_tendon_force: e_toe = 99 e_T E3 / (166 E3 - 67), E3 = exp(3)). The arithmetic
-    of :func:`ce_velocity`'s first lines."""
+    (hill_mj.curves.thelen_tendon_force: e_toe = 99 e_T E3 / (166 E3 - 67), E3 = exp(3))."""
+    P = _tendon_stress(law, stretch)
+    return P if P > 0.0 else 0.0
+
+
+def _tendon_stress(law: tuple, stretch: float) -> float:
+    """:func:`tendon_stress` before its tension-only clip (``_kernel.c``'s tendon_stress), which
+    :func:`ce_velocity` and :func:`fibre_state` apply as ``if P < 0: P = 0``."""
     if law[24] == TENDON_THELEN:
         strain, e_T = stretch / law[25], law[26]
         e_toe = 99.0 * e_T * THELEN_E3 / (166.0 * THELEN_E3 - 67.0)
         if strain > e_toe:
-            P = law[1] * (0.67 / (e_T - e_toe) * (strain - e_toe) + 0.33)
-        elif strain > 0.0:
-            P = law[1] * (0.33 / (THELEN_E3 - 1.0) * math.expm1(3.0 * strain / e_toe))
-        else:
-            P = 0.0
-    elif law[24] != 0.0:
+            return law[1] * (0.67 / (e_T - e_toe) * (strain - e_toe) + 0.33)
+        if strain > 0.0:
+            return law[1] * (0.33 / (THELEN_E3 - 1.0) * math.expm1(3.0 * strain / e_toe))
+        return 0.0
+    if law[24] != 0.0:
         z = law[26] * ((1.0 + stretch / law[25]) - DEGROOTE_C2)
-        P = law[1] * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
-    else:
-        P = law[4] * stretch
-    return P if P > 0.0 else 0.0
+        return law[1] * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
+    return law[4] * stretch
 
 
 def law_width(family: float, dynprm8: float, gainprm2: float, lopt: float) -> float:
@@ -287,13 +290,7 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
     the tendon and the velocity that projection's, v_M / cos(alpha) (:mod:`hill_mj.pennation`)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
-    if tendon == TENDON_THELEN:  # Thelen's tendon (tendon_stress)
-        P = tendon_stress(law, e + x)
-    elif tendon != 0.0:  # De Groote's tendon (tendon_stress)
-        z = kT * ((1.0 + (e + x) / lse) - DEGROOTE_C2)
-        P = P0 * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
-    else:
-        P = alpha * (e + x)
+    P = _tendon_stress(law, e + x)
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
@@ -660,13 +657,7 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
     P / cos(alpha) less the passive element's."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
-    if tendon == TENDON_THELEN:  # Thelen's tendon (tendon_stress)
-        P = tendon_stress(law, e + x)
-    elif tendon != 0.0:  # De Groote's tendon (tendon_stress)
-        z = kT * ((1.0 + (e + x) / lse) - DEGROOTE_C2)
-        P = P0 * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
-    else:
-        P = alpha * (e + x)
+    P = _tendon_stress(law, e + x)
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
