@@ -288,8 +288,25 @@ def umberger_heat_rate_W_kg(
     return heat
 
 
+class _PerKilogramHeat:
+    """What the two OpenSim probe models share: rates computed per kilogram (``heat_rate_W_kg``, which
+    reads the fibre's state), given in the model's unit, and no linear form."""
+
+    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, **state) -> np.ndarray:
+        """:meth:`heat_rate_W_kg` in the model's unit, mN/mm²·L0/s (the same keyword arguments)."""
+        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation, **state),
+                                               p.density_kg_m3)
+
+    def linear(self, p: HillParams) -> tuple[float, float] | None:
+        return None
+
+    def scalar(self, p: HillParams) -> Callable[..., float]:
+        """:meth:`heat_rate` for one float (same arguments), as a plain float."""
+        return lambda v, activation=1.0, **state: float(self.heat_rate(p, v, activation, **state))
+
+
 @dataclasses.dataclass(frozen=True)
-class Umberger2003:
+class Umberger2003(_PerKilogramHeat):
     """Umberger et al.'s (2003) activation-maintenance + shortening heat model, with the options of
     OpenSim's Umberger2010MuscleMetabolicsProbe, all on by default as in OpenSim; the equations are
     in :func:`umberger_heat_rate_W_kg`.
@@ -383,18 +400,6 @@ class Umberger2003:
             v / lopt, activation, excitation, fiber_length_Lopt, force_length, work,
             slow_twitch_fraction=self.slow_twitch_fraction, vmax_Lopt_s=p.Vmax_L0_s / lopt,
             aerobic_factor=self.aerobic_factor, options=self.options)
-
-    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, **state) -> np.ndarray:
-        """:meth:`heat_rate_W_kg` in the model's unit, mN/mm²·L0/s (the same keyword arguments)."""
-        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation, **state),
-                                               p.density_kg_m3)
-
-    def linear(self, p: HillParams) -> tuple[float, float] | None:
-        return None
-
-    def scalar(self, p: HillParams) -> Callable[..., float]:
-        """:meth:`heat_rate` for one float (same arguments), as a plain float."""
-        return lambda v, activation=1.0, **state: float(self.heat_rate(p, v, activation, **state))
 
     def numeric(self) -> tuple[float, float, float]:
         return (self.slow_twitch_fraction, self.aerobic_factor, float(self.options))
@@ -517,7 +522,7 @@ def bhargava_heat_rate_W_kg(
 
 
 @dataclasses.dataclass(frozen=True)
-class Bhargava2004:
+class Bhargava2004(_PerKilogramHeat):
     """Bhargava, Pandy & Anderson's (2004) activation + maintenance + shortening heat model, as OpenSim
     4's Bhargava2004MuscleMetabolicsProbe computes it, with that probe's options (OpenSim's property
     names and defaults); the equations are in :func:`bhargava_heat_rate_W_kg`.
@@ -618,18 +623,6 @@ class Bhargava2004:
             stress * per_kg, np.asarray(passive_stress_mN_mm2, dtype=float) * per_kg,
             slow_twitch_fraction=self.slow_twitch_fraction, max_isometric_force_J_kg=p.P0_mN_mm2 * per_kg,
             options=self.options, muscle_effort_scaling_factor=self.muscle_effort_scaling_factor)
-
-    def heat_rate(self, p: HillParams, ce_velocity_L0_s: ArrayLike, activation: ArrayLike = 1.0, **state) -> np.ndarray:
-        """:meth:`heat_rate_W_kg` in the model's unit, mN/mm²·L0/s (the same keyword arguments)."""
-        return units.mW_per_g_to_power_density(self.heat_rate_W_kg(p, ce_velocity_L0_s, activation, **state),
-                                               p.density_kg_m3)
-
-    def linear(self, p: HillParams) -> tuple[float, float] | None:
-        return None
-
-    def scalar(self, p: HillParams) -> Callable[..., float]:
-        """:meth:`heat_rate` for one float (same arguments), as a plain float."""
-        return lambda v, activation=1.0, **state: float(self.heat_rate(p, v, activation, **state))
 
     def numeric(self) -> tuple[float, float, float]:
         return (self.slow_twitch_fraction, self.muscle_effort_scaling_factor, float(self.options))
