@@ -161,10 +161,27 @@ def test_a_moving_pennated_muscle_follows_an_independent_solver_on_the_fibre_len
     stress P / cos(alpha) into De Groote's inverse force-velocity curve, dl_M/dt = -v_M. MuJoCo's
     backward-Euler run at 0.1 ms follows it within 0.1 % P0 (its error is first order in dt; measured
     0.021 % P0 at 0.25 and 0.5 rad)."""
-    dt = 1e-4
-    m = pennated_model(alpha_opt, timestep=dt, activation=hill_mj.EXCITATION)
+    A = 0.7
+
+    def lengthening_rate(fibre_stress_P0, l):  # De Groote's inverse force-velocity curve, Lopt/s
+        f = fibre_stress_P0 - float(degroote_passive(l))
+        return float(degroote_force_velocity_inverse(f / (A * float(degroote_force_length(l)))))
+
+    gap, swing = _gap_to_the_fibre_length_solver(pennated_model(alpha_opt, timestep=1e-4, activation=hill_mj.EXCITATION),
+                                                 alpha_opt, A, lengthening_rate)
+    assert gap < 1e-3, gap
+    assert swing > 0.3 * EDL.P0_mN_mm2  # the force swung
+
+
+def _gap_to_the_fibre_length_solver(m, alpha_opt: float, A: float, lengthening_rate) -> tuple[float, float]:
+    """A pennated muscle of ``m`` at excitation A on a 4 Hz MTU sinusoid, 0.25 s from equilibrium: MuJoCo's
+    run (compiled engine) against scipy's solve_ivp with the fibre length l_M as the state (l_p = sqrt(l_M²
+    - h²), P = alpha_SE (L - l_p - Lse0), dl_M/dt = vmax ``lengthening_rate(P / cos(alpha) / P0, l_M/Lopt)``,
+    the family's inverse force-velocity curve): (largest force gap / P0, the reference force's swing,
+    mN/mm²)."""
+    dt = m.opt.timestep
     mu = hill_mj.muscle(m, "m")
-    h, A = LOPT * math.sin(alpha_opt), 0.7
+    h = LOPT * math.sin(alpha_opt)
     w = 2 * np.pi / 0.25
 
     def length(t):
@@ -187,19 +204,14 @@ def test_a_moving_pennated_muscle_follows_an_independent_solver_on_the_fibre_len
     def rhs(t, y):
         l_p = math.sqrt(y[0] ** 2 - h**2)
         P = max(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
-        l = y[0] / LOPT
-        f = P / (l_p / y[0]) / EDL.P0_mN_mm2 - float(degroote_passive(l))
-        V = float(degroote_force_velocity_inverse(f / (A * float(degroote_force_length(l)))))
-        return [V * EDL.Vmax_L0_s]  # lengthening positive: dl_M/dt = -v_M
+        return [lengthening_rate(P * y[0] / l_p / EDL.P0_mN_mm2, y[0] / LOPT) * EDL.Vmax_L0_s]
 
     t = (np.arange(steps) + 1) * dt
     sol = solve_ivp(rhs, (0.0, t[-1]), [lm0], t_eval=t, method="LSODA", rtol=1e-10, atol=1e-12)
     assert sol.success
     l_p = np.sqrt(sol.y[0] ** 2 - h**2)
     P_ref = np.maximum(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
-    gap = np.abs(force - P_ref).max() / EDL.P0_mN_mm2
-    assert gap < 1e-3, gap
-    assert np.ptp(P_ref) > 0.3 * EDL.P0_mN_mm2  # the force swung
+    return np.abs(force - P_ref).max() / EDL.P0_mN_mm2, np.ptp(P_ref)
 
 
 # --- parameters, numerics, families --------------------------------------------------------------------
@@ -472,44 +484,17 @@ def test_a_moving_pennated_thelen_muscle_follows_an_independent_solver_on_the_fi
     """solve_ivp with the fibre length l_M as the state: l_p = sqrt(l_M² - h²), P = alpha_SE (L - l_p - Lse0),
     Fm = P / cos(alpha) / P0 - FP(l_M) into OpenSim's calcdlceN (hill_mj.curves.thelen_velocity), dl_M/dt =
     V vmax. MuJoCo's backward-Euler run at 0.1 ms follows it within 0.1 % P0 (measured 0.024 % P0)."""
-    dt, alpha_opt, A = 1e-4, 0.44, 0.7
-    m = thelen_model(alpha_opt, timestep=dt, activation=hill_mj.EXCITATION)
-    mu = hill_mj.muscle(m, "m")
-    curves, h = mu.thelen_curves, LOPT * math.sin(alpha_opt)
-    w = 2 * np.pi / 0.25
+    alpha_opt, A = 0.44, 0.7
+    m = thelen_model(alpha_opt, timestep=1e-4, activation=hill_mj.EXCITATION)
+    curves = hill_mj.muscle(m, "m").thelen_curves
 
-    def length(t):
-        return 1.0 - 0.04 * np.sin(w * t), -0.04 * w * np.cos(w * t)
+    def lengthening_rate(fibre_stress_P0, l):  # OpenSim's calcdlceN, Lopt/s
+        Fm = fibre_stress_P0 - float(thelen_passive(l, curves.KshapePassive, curves.FmaxMuscleStrain))
+        return thelen_velocity(Fm, A, float(thelen_force_length(l, curves.KshapeActive)), curves)
 
-    d = mujoco.MjData(m)
-    d.ctrl[0] = A
-    d.qpos[0] = 1.0
-    hill_mj.equilibrate(m, d, activation=A)
-    lm0 = mu.fibre_length(d)
-    steps = 2500
-    force = np.empty(steps)
-    with hill_mj.installed("compiled"):
-        for k in range(steps):
-            d.qpos[0], d.qvel[0] = length((k + 1) * dt)
-            mujoco.mj_step(m, d)
-            force[k] = mu.force(d)
-    lref = mu.length_ref_L0
-
-    def rhs(t, y):
-        l_p = math.sqrt(y[0] ** 2 - h**2)
-        P = max(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
-        l = y[0] / LOPT
-        Fm = P * y[0] / l_p / EDL.P0_mN_mm2 - float(thelen_passive(l, curves.KshapePassive, curves.FmaxMuscleStrain))
-        return [thelen_velocity(Fm, A, float(thelen_force_length(l, curves.KshapeActive)), curves) * EDL.Vmax_L0_s]
-
-    t = (np.arange(steps) + 1) * dt
-    sol = solve_ivp(rhs, (0.0, t[-1]), [lm0], t_eval=t, method="LSODA", rtol=1e-10, atol=1e-12)
-    assert sol.success
-    l_p = np.sqrt(sol.y[0] ** 2 - h**2)
-    P_ref = np.maximum(EDL.alpha_mN_mm2_per_L0 * (length(t)[0] - lref + mu.ce_length_ref_L0 - l_p), 0.0)
-    gap = np.abs(force - P_ref).max() / EDL.P0_mN_mm2
+    gap, swing = _gap_to_the_fibre_length_solver(m, alpha_opt, A, lengthening_rate)
     assert gap < 1e-3, gap
-    assert np.ptp(P_ref) > 0.3 * EDL.P0_mN_mm2  # the force swung
+    assert swing > 0.3 * EDL.P0_mN_mm2  # the force swung
 
 
 def test_thelen_heat_reads_the_fibres_velocity_length_and_stress():
