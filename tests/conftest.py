@@ -38,6 +38,31 @@ def slider_spec(n: int = 1, integrator: str = "Euler") -> mujoco.MjSpec:
     return spec
 
 
+def state_model(states: dict) -> tuple[mujoco.MjModel, hill_mj.HillParams]:
+    """One EDL muscle per slider for each entry ``name: (add_muscle options, ...)`` of ``states``."""
+    spec = slider_spec(len(states))
+    p = hill_mj.HillParams.edl()
+    for i, (name, (options, *_)) in enumerate(states.items()):
+        hill_mj.add_muscle(spec, p, name=name, tendon=f"mtu{i}", **options)
+    return spec.compile(), p
+
+
+def at_states(states: dict, engine: str) -> tuple[mujoco.MjModel, hill_mj.HillParams, mujoco.MjData]:
+    """:func:`state_model` with each muscle put at its state ``(options, MTU length, CE shortening s,
+    activation or None, excitation)`` and one mj_forward under ``engine``: (model, params, data)."""
+    m, p = state_model(states)
+    d = mujoco.MjData(m)
+    for i, (name, (_, length, s, a, u)) in enumerate(states.items()):
+        mu = hill_mj.muscle(m, name)
+        d.qpos[i] = length
+        d.act[mu.ce_adr] = s
+        if a is not None:
+            d.act[mu.activation_adr], d.ctrl[mu.actuator] = a, u
+    with hill_mj.installed(engine):
+        mujoco.mj_forward(m, d)
+    return m, p, d
+
+
 def one_muscle_model(params: hill_mj.HillParams, integrator: str = "Euler") -> mujoco.MjModel:
     spec = slider_spec(1, integrator)
     hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")

@@ -37,6 +37,8 @@ import mujoco  # noqa: E402
 import hill_mj  # noqa: E402
 from hill_mj.energetics import Hill1938, ShorteningHeat, Umberger2003  # noqa: E402
 
+from conftest import at_states
+
 MODELS = {
     "hill1938": Hill1938(),
     "shortening_heat": ShorteningHeat(45.0),
@@ -310,28 +312,8 @@ STATES = {
 }
 
 
-def _state_model():
-    from conftest import slider_spec
-
-    spec = slider_spec(len(STATES))
-    p = hill_mj.HillParams.edl()
-    for i, (name, (options, *_)) in enumerate(STATES.items()):
-        hill_mj.add_muscle(spec, p, name=name, tendon=f"mtu{i}", **options)
-    return spec.compile(), p
-
-
 def _heat_rates(engine):
-    m, p = _state_model()
-    d = mujoco.MjData(m)
-    for i, (name, (_, length, s, a, u)) in enumerate(STATES.items()):
-        mu = hill_mj.muscle(m, name)
-        d.qpos[i] = length
-        d.act[mu.ce_adr] = s
-        if a is not None:
-            d.act[mu.activation_adr], d.ctrl[mu.actuator] = a, u
-    with hill_mj.installed(engine):
-        mujoco.mj_forward(m, d)
-    return m, p, d
+    return at_states(STATES, engine)
 
 
 @pytest.mark.parametrize("name", list(STATES))

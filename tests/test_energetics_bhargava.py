@@ -11,6 +11,8 @@ import hill_mj
 from hill_mj.energetics import (BHARGAVA_ALL_OPTIONS, BHARGAVA_DEFAULT_OPTIONS, BHARGAVA_OPTIONS, Bhargava2004,
                                 bhargava_heat_rate_W_kg, bhargava_maintenance_length_dependence)
 
+from conftest import at_states, state_model
+
 FORCE_DEPENDENT = BHARGAVA_OPTIONS["use_force_dependent_shortening_prop_constant"]
 
 
@@ -292,27 +294,11 @@ STATES = {
 
 
 def _state_model():
-    from conftest import slider_spec
-
-    spec = slider_spec(len(STATES))
-    p = hill_mj.HillParams.edl()
-    for i, (name, (options, *_)) in enumerate(STATES.items()):
-        hill_mj.add_muscle(spec, p, name=name, tendon=f"mtu{i}", **options)
-    return spec.compile(), p
+    return state_model(STATES)
 
 
 def _heat_rates(engine):
-    m, p = _state_model()
-    d = mujoco.MjData(m)
-    for i, (name, (_, length, s, a, u)) in enumerate(STATES.items()):
-        mu = hill_mj.muscle(m, name)
-        d.qpos[i] = length
-        d.act[mu.ce_adr] = s
-        if a is not None:
-            d.act[mu.activation_adr], d.ctrl[mu.actuator] = a, u
-    with hill_mj.installed(engine):
-        mujoco.mj_forward(m, d)
-    return m, p, d
+    return at_states(STATES, engine)
 
 
 def _fibre(mu, p, length, x):
