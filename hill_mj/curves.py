@@ -324,6 +324,23 @@ DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3 = 0.2, 1.0, 0.2
 DEGROOTE_SPEED_LIMIT = 1000.0
 
 
+def _as_finite_floats(curves) -> None:
+    """Every field of the frozen dataclass ``curves`` made a float, or a ParameterError naming it."""
+    for field in dataclasses.fields(curves):
+        value = getattr(curves, field.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"{type(curves).__name__}.{field.name} = {value!r} is not a finite number")
+        object.__setattr__(curves, field.name, float(value))
+
+
+def _check_rules(curves, rules) -> None:
+    """A ParameterError naming the first (field, ok, what is allowed) of ``rules`` that does not hold."""
+    for name, ok, allowed in rules:
+        if not ok:
+            raise ParameterError(f"{type(curves).__name__}.{name} = {getattr(curves, name)!r} is not allowed: it "
+                                 f"must be {allowed}")
+
+
 @dataclasses.dataclass(frozen=True)
 class DeGrooteCurves:
     """The curve parameters of a ``degroote2016`` muscle, OpenSim's names and defaults
@@ -350,21 +367,14 @@ class DeGrooteCurves:
     tendon_strain_at_one_norm_force: float = 0.049
 
     def __post_init__(self) -> None:
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f"DeGrooteCurves.{field.name} = {value!r} is not a finite number")
-            object.__setattr__(self, field.name, float(value))
-        for name, ok, allowed in (
+        _as_finite_floats(self)
+        _check_rules(self, (
             ("max_contraction_velocity", self.max_contraction_velocity > 0, "positive (optimal fibre lengths/s)"),
             ("passive_fiber_strain_at_one_norm_force", self.passive_fiber_strain_at_one_norm_force > 0, "positive"),
             ("active_force_width_scale", self.active_force_width_scale >= 1, "at least 1 (OpenSim's range)"),
             ("fiber_damping", self.fiber_damping >= 0, "zero or positive (F0 per vmax Lopt/s)"),
             ("tendon_strain_at_one_norm_force", self.tendon_strain_at_one_norm_force > 0, "positive"),
-        ):
-            if not ok:
-                raise ParameterError(f"DeGrooteCurves.{name} = {getattr(self, name)!r} is not allowed: it must be "
-                                     f"{allowed}")
+        ))
 
 
 def degroote_force_length(l: ArrayLike, active_force_width_scale: float = 1.0) -> np.ndarray:
@@ -501,12 +511,8 @@ class ThelenCurves:
     FmaxTendonStrain: float = 0.04
 
     def __post_init__(self) -> None:
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f"ThelenCurves.{field.name} = {value!r} is not a finite number")
-            object.__setattr__(self, field.name, float(value))
-        for name, ok, allowed in (
+        _as_finite_floats(self)
+        _check_rules(self, (
             ("max_contraction_velocity", self.max_contraction_velocity > 0, "positive (optimal fibre lengths/s)"),
             ("FmaxMuscleStrain", self.FmaxMuscleStrain > 0, "positive"),
             ("KshapeActive", self.KshapeActive > 0, "positive"),
@@ -517,10 +523,7 @@ class ThelenCurves:
              f"above 1/Flen = {1.0 / self.Flen!r} (OpenSim's rule) and below 1 (where the curve has its asymptote)"),
             ("minimum_activation", 0 < self.minimum_activation < 1, "in (0, 1)"),
             ("FmaxTendonStrain", self.FmaxTendonStrain > 0, "positive"),
-        ):
-            if not ok:
-                raise ParameterError(f"ThelenCurves.{name} = {getattr(self, name)!r} is not allowed: it must be "
-                                     f"{allowed}")
+        ))
 
 
 def thelen_force_length(l: ArrayLike, KshapeActive: float = 0.45) -> np.ndarray:
