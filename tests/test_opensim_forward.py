@@ -168,11 +168,12 @@ def _osim_functions(osim, name: str):
     return length, excitation
 
 
-def opensim_run(osim, name: str, path):
-    """OpenSim's forward simulation of case ``name``, the model saved to ``path`` (.osim): (times s,
-    tendon forces N, fibre lengths m, activations, MTU lengths m, pennation angles rad) on the RECORD_S grid."""
-    _, _, duration = _case(name)
-    length, excitation = _osim_functions(osim, name)
+def _osim_slider_run(osim, path, length, excitation, duration: float, configure, row) -> np.ndarray:
+    """OpenSim's forward run of the slider: a DeGrooteFregly2016Muscle (F0_N, L_OPT_M, SLACK_M, E_T; then
+    ``configure(muscle)``) between the ground and a body on a SliderJoint whose coordinate follows the
+    Function ``length``, excited by the Function ``excitation``, saved to ``path``, started with
+    equilibrateMuscles and run by the Manager (RungeKuttaMerson, OSIM_ACCURACY): ``row(muscle, state)`` at
+    every RECORD_S up to ``duration``, as an array."""
     model = osim.Model()
     body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
     model.addBody(body)
@@ -188,8 +189,7 @@ def opensim_run(osim, name: str, path):
     muscle.set_optimal_fiber_length(L_OPT_M)
     muscle.set_tendon_slack_length(SLACK_M)
     muscle.set_tendon_strain_at_one_norm_force(E_T)
-    muscle.set_pennation_angle_at_optimal(_split(name)[1])
-    muscle.set_ignore_activation_dynamics(True)  # activation = excitation on both sides
+    configure(muscle)
     muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
     muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
     model.addForce(muscle)
@@ -207,16 +207,29 @@ def opensim_run(osim, name: str, path):
     manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
     manager.setIntegratorAccuracy(OSIM_ACCURACY)
     manager.initialize(state)
-    times = np.arange(0.0, duration + 1e-9, RECORD_S)
     rows = []
-    for t in times:
+    for t in np.arange(0.0, duration + 1e-9, RECORD_S):
         if t > 0.0:
             state = manager.integrate(float(t))
         model.realizeDynamics(state)
-        rows.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state), m.getLength(state),
-                     m.getPennationAngle(state)))
-    rows = np.array(rows)
-    return times, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4]
+        rows.append(row(m, state))
+    return np.array(rows)
+
+
+def opensim_run(osim, name: str, path):
+    """OpenSim's forward simulation of case ``name``, the model saved to ``path`` (.osim): (times s,
+    tendon forces N, fibre lengths m, activations, MTU lengths m, pennation angles rad) on the RECORD_S grid."""
+    _, _, duration = _case(name)
+    length, excitation = _osim_functions(osim, name)
+
+    def configure(muscle):
+        muscle.set_pennation_angle_at_optimal(_split(name)[1])
+        muscle.set_ignore_activation_dynamics(True)  # activation = excitation on both sides
+
+    rows = _osim_slider_run(osim, path, length, excitation, duration, configure,
+                            lambda m, s: (m.getTendonForce(s), m.getFiberLength(s), m.getActivation(s), m.getLength(s),
+                                          m.getPennationAngle(s)))
+    return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4]
 
 
 MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
@@ -541,47 +554,14 @@ def opensim_run_activated(osim, name: str, path):
     kind, moving = ACT_CASES[name]
     u, excitation = _act_excitation(kind)
     _, length = _act_length(moving)
-    model = osim.Model()
-    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    coordinate = joint.updCoordinate()
-    coordinate.set_default_value(length(osim).calcValue(osim.Vector(1, 0.0)))
-    coordinate.setPrescribedFunction(length(osim))
-    coordinate.set_prescribed(True)
-    model.addJoint(joint)
-    muscle = osim.DeGrooteFregly2016Muscle()
-    muscle.setName("m")
-    muscle.set_max_isometric_force(F0_N)
-    muscle.set_optimal_fiber_length(L_OPT_M)
-    muscle.set_tendon_slack_length(SLACK_M)
-    muscle.set_tendon_strain_at_one_norm_force(E_T)
-    muscle.set_ignore_activation_dynamics(False)  # its own activation dynamics, OpenSim's default constants
-    muscle.set_default_activation(u(0.0))  # at rest in activation at t = 0
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
-    controller = osim.PrescribedController()
-    controller.setName("u")
-    controller.addActuator(muscle)
-    controller.prescribeControlForActuator("m", excitation(osim))
-    model.addController(controller)
-    model.finalizeConnections()
-    model.printToXML(str(path))
-    state = model.initSystem()
-    model.equilibrateMuscles(state)
-    m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(OSIM_ACCURACY)
-    manager.initialize(state)
-    rows = []
-    for t in np.arange(0.0, ACT_DURATION_S + 1e-9, RECORD_S):
-        if t > 0.0:
-            state = manager.integrate(float(t))
-        model.realizeDynamics(state)
-        rows.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state), m.getExcitation(state)))
-    rows = np.array(rows)
+
+    def configure(muscle):
+        muscle.set_ignore_activation_dynamics(False)  # its own activation dynamics, OpenSim's default constants
+        muscle.set_default_activation(u(0.0))  # at rest in activation at t = 0
+
+    rows = _osim_slider_run(osim, path, length(osim), excitation(osim), ACT_DURATION_S, configure,
+                            lambda m, s: (m.getTendonForce(s), m.getFiberLength(s), m.getActivation(s),
+                                          m.getExcitation(s)))
     return np.arange(len(rows)) * RECORD_S, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
 
 
