@@ -405,7 +405,15 @@ def test_upstream_puts_a_model_with_a_model_level_plugin():
     m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
     if m.nplugin == 0:
         pytest.skip("hill_mj's marker plugin is not built here, so the model has no plugin instance")
-    assert mjw.put_model(m).nu == 1
+    geom_plugins = int(np.count_nonzero(m.geom_plugin != -1))
+    assert m.nplugin > geom_plugins  # the case the bug is about: a plugin instance that is no geom's
+    try:
+        m_w = mjw.put_model(m)
+    except RuntimeError as exc:  # the known failure only (an array of nplugin filled from the geom plugins), not
+        # any RuntimeError: another one fails here with an AssertionError, which the xfail does not accept
+        assert re.search(rf"cannot reshape array of size {geom_plugins} into shape \({m.nplugin},\)", str(exc)), exc
+        raise
+    assert m_w.nu == 1
 
 
 def test_the_workaround_integrates_them_as_mujoco_does():
