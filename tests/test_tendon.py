@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import mujoco
 import numpy as np
@@ -19,8 +20,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hill_mj
-from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
-                            degroote_tendon_force, thelen_force_length, thelen_passive, thelen_tendon_force)
+from hill_mj.curves import (degroote_force_length, degroote_force_velocity, degroote_force_velocity_inverse,
+                            degroote_passive, degroote_tendon_force, thelen_force_length, thelen_passive, thelen_tendon_force)
 from hill_mj.params import ParameterError
 
 from conftest import slider_spec
@@ -44,6 +45,16 @@ def _model(dt: float = 1e-3, integrator: str = "Euler", **options) -> mujoco.MjM
 def _tendon_stress(stretch_L0: float) -> float:
     """De Groote's tendon stress, mN/mm², at SE stretch Lse - Lse0 (L0), tension only (hill_mj.curves)."""
     return max(PARAMS.P0_mN_mm2 * float(degroote_tendon_force(1.0 + stretch_L0 / PARAMS.Lse0_L0, E_T)), 0.0)
+
+
+def _fibre_stress(mu, x: float, shortening_rate_L0_s: float, activation: float) -> float:
+    """De Groote's fibre stress, mN/mm², P0 (A FL(l) FV(V) + FP(l)) at CE state x (l = (Lce_ref - x)/Lopt)
+    shortening at ``shortening_rate_L0_s`` (V = -rate / Vmax, lengthening positive; no fibre damping), from
+    hill_mj.curves: what the backward-Euler step's end must balance against P_T."""
+    l_fibre = (mu.ce_length_ref_L0 - x) / LOPT
+    V = -shortening_rate_L0_s / PARAMS.Vmax_L0_s
+    return PARAMS.P0_mN_mm2 * (activation * float(degroote_force_length(l_fibre)) * float(degroote_force_velocity(V))
+                               + float(degroote_passive(l_fibre)))
 
 
 def test_the_layout_is_a_force_slot_after_the_ce_state():
@@ -151,6 +162,9 @@ def test_mj_forward_is_idempotent_and_applies_the_tendon_stress_at_the_steps_end
     assert P > 0.2 * PARAMS.P0_mN_mm2
     assert mu.force(d) == pytest.approx(P, rel=1e-12)
     assert d.act_dot[mu.force_adr] == pytest.approx((P - 55.0) / m.opt.timestep, rel=1e-9)
+    # x is the backward-Euler step's end: there the fibre, at the step-start activation 0.6 and the step's
+    # velocity act_dot[s], carries P_T (the checks above hold for any act_dot[s]; this one does not)
+    assert P == pytest.approx(_fibre_stress(mu, x, d.act_dot[mu.ce_adr], 0.6), abs=1e-8 * PARAMS.P0_mN_mm2)
 
 
 def test_after_a_reset_the_force_is_the_tendons_not_the_zeroed_slot():
@@ -166,6 +180,8 @@ def test_after_a_reset_the_force_is_the_tendons_not_the_zeroed_slot():
     x = m.opt.timestep * d.act_dot[mu.ce_adr]
     assert mu.force(d) == pytest.approx(_tendon_stress(1.02 - mu.length_ref_L0 + x), rel=1e-12)
     assert mu.force(d) > 0.5 * PARAMS.P0_mN_mm2
+    # and the fully active fibre at the step's end balances it (closed form; the line above holds for any act_dot)
+    assert mu.force(d) == pytest.approx(_fibre_stress(mu, x, d.act_dot[mu.ce_adr], 1.0), abs=1e-8 * PARAMS.P0_mN_mm2)
 
 
 def _hill_sine(dt: float, duration: float):
@@ -265,5 +281,5 @@ def test_bad_tendon_curves_are_refused_with_the_parameter_named():
     with pytest.raises(ParameterError, match=r"tendon_curve = 'thelen2003' needs curves='thelen2003', not "
                                              r"curves='degroote2016'"):
         _model(tendon_curve="thelen2003")
-    with pytest.raises(ParameterError, match="needs implicit=True"):
+    with pytest.raises(ParameterError, match=re.escape("add_muscle('m'): curves = 'degroote2016' needs implicit=True")):
         _model(implicit=False)
