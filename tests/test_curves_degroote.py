@@ -53,11 +53,19 @@ def test_the_closed_forms_of_the_published_equations():
                                2.0 * (degroote_passive(l, e0) + offset), rtol=1e-12)
     # FL: the supplement's three Gaussian-like terms b1 exp(-(l - b2)² / (2 (b3 + b4 l)²)), its constants
     # (b11 as OpenSim adjusted it), written out here independently of hill_mj.curves.
-    table = [(0.8150671134243542, 1.055033428970575, 0.162384573599574, 0.063303448465465),
-             (0.433004984392647, 0.716775413397760, -0.029947116970696, 0.200356847296188),
-             (0.1, 1.0, 0.5 * math.sqrt(0.5), 0.0)]
-    expected = [sum(b1 * math.exp(-((x - b2) ** 2) / (2.0 * (b3 + b4 * x) ** 2)) for b1, b2, b3, b4 in table) for x in l]
-    np.testing.assert_allclose(degroote_force_length(l), expected, rtol=1e-14)
+    np.testing.assert_allclose(degroote_force_length(l), _published_force_length(l), rtol=1e-14)
+
+
+#: De Groote's FL constants (b1, b2, b3, b4) per term, b11 as OpenSim adjusted it: the supplement's table.
+FL_TABLE = [(0.8150671134243542, 1.055033428970575, 0.162384573599574, 0.063303448465465),
+            (0.433004984392647, 0.716775413397760, -0.029947116970696, 0.200356847296188),
+            (0.1, 1.0, 0.5 * math.sqrt(0.5), 0.0)]
+
+
+def _published_force_length(l) -> list[float]:
+    """FL(l) = sum b1 exp(-(l - b2)² / (2 (b3 + b4 l)²)) over FL_TABLE, written out independently of hill_mj.curves."""
+    return [sum(b1 * math.exp(-((x - b2) ** 2) / (2.0 * (b3 + b4 * x) ** 2)) for b1, b2, b3, b4 in FL_TABLE)
+            for x in np.atleast_1d(l)]
 
 
 @pytest.mark.parametrize("scale", [1.0, 1.5, 3.0])
@@ -65,6 +73,10 @@ def test_the_width_scale_stretches_the_active_curve_about_its_peak(scale):
     l = LENGTHS
     np.testing.assert_allclose(degroote_force_length(1.0 + scale * (l - 1.0), scale), degroote_force_length(l),
                                rtol=1e-14, atol=1e-300)
+    # and in closed form (OpenSim's FL(l; w) = FL(1 + (l - 1)/w)): the line above compares the function with
+    # itself, and at w = 1 on identical inputs
+    np.testing.assert_allclose(degroote_force_length(l, scale), _published_force_length(1.0 + (l - 1.0) / scale),
+                               rtol=1e-13, atol=1e-300)
 
 
 def test_the_force_velocity_inverse_inverts_it():
