@@ -344,6 +344,16 @@ def test_the_arms_gap_is_the_tendon_curve(tmp_path, case):
     degroote = reference(case, "degroote", [os_rows[0, FIBRE[n]] for n in MUSCLES])
     linear = reference(case, "linear", [mj_rows[0, FIBRE[n]] for n in MUSCLES])
     forces = list(FORCE.values())
+    # the linear reference starts from hill_mj's own fibres: check them independently, at rest (v = 0, FV = 1)
+    # on the line, F0 max(strain, 0)/e_T = F0 (A FL(l) + FP(l)) with A = u(0) (measured 5e-13 F0), so neither side's start is
+    # only the other's
+    from hill_mj.curves import degroote_force_length, degroote_passive
+    for name in MUSCLES:
+        p, l = MUSCLES[name], mj_rows[0, FIBRE[name]] / MUSCLES[name]["L_opt"]
+        strain = (_geometry(0.0, p)[0] - mj_rows[0, FIBRE[name]]) / p["slack"] - 1.0
+        fibre = p["F0"] * (CASES[case][name][0](0.0) * float(degroote_force_length(l)) + float(degroote_passive(l)))
+        assert p["F0"] * max(strain, 0.0) / E_T == pytest.approx(fibre, abs=1e-9 * p["F0"]), name
+        assert mj_rows[0, FORCE[name]] == pytest.approx(fibre, abs=1e-9 * p["F0"]), name
     assert np.max(np.abs(degroote[:, Q] - os_rows[:, Q])) < 1e-7
     assert np.max(np.abs(degroote[:, forces] - os_rows[:, forces])) < 1e-4
     assert np.max(np.abs(linear[:, Q] - mj_rows[:, Q])) < 2e-3
