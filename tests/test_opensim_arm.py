@@ -345,8 +345,8 @@ def test_the_arms_gap_is_the_tendon_curve(tmp_path, case):
     linear = reference(case, "linear", [mj_rows[0, FIBRE[n]] for n in MUSCLES])
     forces = list(FORCE.values())
     # the linear reference starts from hill_mj's own fibres: check them independently, at rest (v = 0, FV = 1)
-    # on the line, F0 max(strain, 0)/e_T = F0 (A FL(l) + FP(l)) with A = u(0) (measured 5e-13 F0), so neither side's start is
-    # only the other's
+    # on the line, F0 max(strain, 0)/e_T = F0 (A FL(l) + FP(l)) with A = u(0) (measured 5e-13 F0), so
+    # neither side's start is only the other's
     from hill_mj.curves import degroote_force_length, degroote_passive
     for name in MUSCLES:
         p, l = MUSCLES[name], mj_rows[0, FIBRE[name]] / MUSCLES[name]["L_opt"]
