@@ -51,6 +51,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import xml.etree.ElementTree as ET
 
 import mujoco
@@ -71,7 +72,7 @@ TENDON_SUFFIX = "_tendon"
 
 _COMMON = {"max_isometric_force": 1000.0, "optimal_fiber_length": 0.1, "tendon_slack_length": 0.2,
            "pennation_angle_at_optimal": 0.0, "max_contraction_velocity": 10.0,
-           "ignore_tendon_compliance": False, "ignore_activation_dynamics": False}
+           "ignore_tendon_compliance": False, "ignore_activation_dynamics": False, "appliesForce": True}
 
 #: OpenSim 4.6's class defaults of the properties read (what an absent property means).
 OSIM_DEFAULTS = {
@@ -187,9 +188,39 @@ def _flag(path, muscle: str, prop: str, text) -> bool:
     return word == "true"
 
 
+#: The element names of OpenSim's muscle classes (and their deprecated ones): ...Muscle, ...Muscle_Deprecated.
+_MUSCLE_TAG = re.compile(r"\w*Muscle(_Deprecated)?")
+
+
+def _muscle_elements(node):
+    """Every muscle element under ``node``, in file order, wherever it sits (``ForceSet/objects``, the
+    model's ``components``, a component's own), except the default objects (``<defaults>``)."""
+    for child in node:
+        if child.tag == "defaults":
+            continue
+        if child.tag in OSIM_CLASSES or _MUSCLE_TAG.fullmatch(child.tag):
+            yield child
+        else:
+            yield from _muscle_elements(child)
+
+
+def _property(element, prop: str):
+    """The element of property ``prop`` of the muscle ``element``, or None where it is absent or empty
+    (OpenSim ignores an empty property, with a warning: it keeps the default). A curve object's property
+    is "Curve/leaf" (<Curve name=...><leaf>; older files nest <Curve><Curve>)."""
+    if "/" in prop:
+        curve, leaf = prop.split("/")
+        nodes = (n for c in element.findall(curve) for n in c.iter(leaf))
+    else:
+        nodes = iter(element.findall(prop))
+    return next((n for n in nodes if (n.text or "").strip()), None)
+
+
 def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
     """The muscles of the OpenSim model file ``path``: (the muscles of :data:`OSIM_CLASSES`, in file
-    order; the other muscles of its ForceSet, name -> their class). Raises
+    order; its other muscles, name -> their class). A muscle is read wherever it sits in the model (its
+    ForceSet, its ``components``); a property absent or empty takes the value of the file's default object
+    of the class (``<defaults>``, as OpenSim does), else OpenSim's class default. Raises
     :class:`~hill_mj.model.ModelError` naming the file for a file that cannot be read or parsed, a
     document with no Model, a property that is not a number, or a muscle name given twice."""
     try:
@@ -201,31 +232,33 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
     model = root if root.tag == "Model" else root.find("Model")
     if model is None:
         raise _fail(path, f"has no <Model> (root element <{root.tag}>): not an OpenSim model")
+    defaults = {d.tag: d for d in model.findall("defaults/*")}  # OpenSim's default objects of this file
     found, others = [], {}
-    for forces in model.findall("ForceSet/objects"):
-        for element in forces:
-            name = element.get("name", "")
-            if element.tag not in OSIM_CLASSES:
-                if "Muscle" in element.tag:
-                    others[name] = element.tag
+    for element in _muscle_elements(model):
+        name = element.get("name", "")
+        if element.tag not in OSIM_CLASSES:
+            others[name] = element.tag
+            continue
+        if not name:
+            raise _fail(path, f"a <{element.tag}> has no name")
+        if any(m.name == name for m in found):
+            raise _fail(path, f"muscle name {name!r} appears twice")
+        props, given = dict(OSIM_DEFAULTS[element.tag]), set()
+        for prop, default in OSIM_DEFAULTS[element.tag].items():
+            node = _property(element, prop)
+            if node is None and element.tag in defaults:  # the file's default object of the class
+                node = _property(defaults[element.tag], prop)
+            if node is None and prop == "appliesForce":  # before OpenSim 4: isDisabled, its negation
+                off = _property(element, "isDisabled")
+                if off is not None and _flag(path, name, "isDisabled", off.text):
+                    props[prop] = False
+                    given.add(prop)
+            if node is None:
                 continue
-            if not name:
-                raise _fail(path, f"a <{element.tag}> has no name")
-            if any(m.name == name for m in found):
-                raise _fail(path, f"muscle name {name!r} appears twice")
-            props, given = dict(OSIM_DEFAULTS[element.tag]), set()
-            for prop, default in OSIM_DEFAULTS[element.tag].items():
-                if "/" in prop:  # a curve object's property: <Curve name=...><prop>; older files nest <Curve><Curve>
-                    curve, leaf = prop.split("/")
-                    node = next((n for c in element.findall(curve) for n in c.iter(leaf)), None)
-                else:
-                    node = element.find(prop)
-                if node is None:
-                    continue
-                given.add(prop)
-                parse = _flag if isinstance(default, bool) else _number
-                props[prop] = parse(path, name, prop, node.text)
-            found.append(OsimMuscle(name, element.tag, props, frozenset(given)))
+            given.add(prop)
+            parse = _flag if isinstance(default, bool) else _number
+            props[prop] = parse(path, name, prop, node.text)
+        found.append(OsimMuscle(name, element.tag, props, frozenset(given)))
     return found, others
 
 
@@ -243,6 +276,8 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
                      f"bounds the angle at acos(0.1) = {MAX_PENNATION_ANGLE_RAD:.6g} rad")
     if tendon_curve == "linear":
         notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
+    if not p.get("appliesForce", True):
+        notes.append("appliesForce false (isDisabled) in the .osim: OpenSim's muscle pulls nothing, hill_mj's does")
     if p["ignore_tendon_compliance"]:
         notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
     if m.osim_class == "Millard2012EquilibriumMuscle" and p["fiber_damping"] != 0.0:

@@ -133,11 +133,13 @@ class ModelCheck:
 
 
 def _muscle_list(osim, model):
-    """The model's muscles as their concrete classes (OpenSim's getMuscles, in order)."""
+    """The model's muscles, (name, class, the muscle as its concrete class), wherever they sit (its
+    ForceSet, its components: OpenSim's getMuscles lists only the former)."""
     out = []
-    muscles = model.getMuscles()
-    for i in range(muscles.getSize()):
-        m = muscles.get(i)
+    for component in model.getComponentsList():
+        m = osim.Muscle.safeDownCast(component)
+        if m is None:
+            continue
         cls = m.getConcreteClassName()
         concrete = getattr(osim, cls).safeDownCast(m) if hasattr(osim, cls) else m
         out.append((m.getName(), cls, concrete))
@@ -437,7 +439,8 @@ def forward_check(osim_path, *, moving: bool = True, excitation: float = 0.5, du
     bench.addController(controller)
     bench.finalizeConnections()
     run = bench.initSystem()
-    ran = _muscle_list(osim, bench)
+    ran = {n: m for n, _, m in _muscle_list(osim, bench)}
+    ran = [(n, None, ran[n]) for n in names]
     for _, _, m in ran:
         m.setActivation(run, float(excitation))
     bench.equilibrateMuscles(run)
