@@ -26,10 +26,14 @@ def main(argv=None, out=sys.stdout) -> int:
     parser.add_argument("--forward", action="store_true", help="also compare forward runs, isometric and moving")
     parser.add_argument("--duration", type=float, default=1.0, help="forward runs' duration, s (default 1)")
     parser.add_argument("--excitation", type=float, default=0.5, help="forward runs' excitation (default 0.5)")
+    parser.add_argument("--span", type=float, default=0.5,
+                        help="moving run: the middle fraction of each coordinate's range it covers (default 0.5)")
     parser.add_argument("--linear-tendon", action="store_true", help="hill_mj's linear tendon for every muscle")
     args = parser.parse_args(argv)
     if args.poses < 0:
         parser.exit(2, f"check_osim.py: error: --poses = {args.poses} is not allowed: it must be 0 or more\n")
+    if not 0.0 < args.span <= 1.0:
+        parser.exit(2, f"check_osim.py: error: --span = {args.span} is not allowed: it must be in (0, 1]\n")
     from hill_mj import osim_check
 
     try:
@@ -42,7 +46,8 @@ def main(argv=None, out=sys.stdout) -> int:
             if args.forward:
                 for moving in (False, True):
                     run = osim_check.forward_check(path, moving=moving, excitation=args.excitation,
-                                                   duration_s=args.duration, linear_tendon=args.linear_tendon)
+                                                   duration_s=args.duration, linear_tendon=args.linear_tendon,
+                                                   span=args.span)
                     out.write(osim_check.format_forward(run) + "\n")
     except (ModelError, ParameterError, OSError) as exc:
         sys.stderr.write(f"check_osim.py: {exc}\n")

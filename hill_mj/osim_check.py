@@ -105,6 +105,7 @@ class MuscleCheck:
     notes: tuple = ()
     slack: int = 0
     slack_force_N: float = 0.0
+    fibre_Lopt: float = math.nan  # OpenSim's fibre length at the largest gap, L_opt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,16 +198,17 @@ def _set_pose(model, state, pose: dict) -> None:
 
 
 def _opensim_equilibria(osim, model, state, muscles, activation: float):
-    """Every muscle's equilibrium tendon force, N, at ``activation`` (NaN and why where it failed)."""
+    """Every muscle's equilibrium tendon force, N, at ``activation`` (NaN and why where it failed), and its
+    normalised fibre length there (l_M / L_opt)."""
     for _, _, m in muscles:
         m.setActivation(state, activation)
     try:
         model.equilibrateMuscles(state)
         model.realizeDynamics(state)
     except Exception as exc:  # OpenSim raises its own exception types through SWIG
-        return [math.nan] * len(muscles), [f"OpenSim's equilibrateMuscles failed: {str(exc).strip()[:120]}"] * len(
-            muscles)
-    forces, why = [], []
+        return ([math.nan] * len(muscles), [f"OpenSim's equilibrateMuscles failed: {str(exc).strip()[:120]}"] * len(
+            muscles), [math.nan] * len(muscles))
+    forces, why, fibres = [], [], []
     for _, _, m in muscles:
         a = m.getActivation(state)
         if not math.isclose(a, activation, abs_tol=1e-9) and not (
@@ -216,7 +218,8 @@ def _opensim_equilibria(osim, model, state, muscles, activation: float):
         else:
             forces.append(float(m.getTendonForce(state)))
             why.append(None)
-    return forces, why
+        fibres.append(float(m.getNormalizedFiberLength(state)))
+    return forces, why, fibres
 
 
 def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIVATIONS,
@@ -251,9 +254,10 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
         for name in mapped:
             d.qpos[qadr[name]] = lengths[name]
         for a in activations:
-            f_os, why = _opensim_equilibria(osim, model, state, muscles, a)
+            f_os, why, fibres = _opensim_equilibria(osim, model, state, muscles, a)
             f_os = dict(zip([n for n, _, _ in muscles], f_os))
             why = dict(zip([n for n, _, _ in muscles], why))
+            fibres = dict(zip([n for n, _, _ in muscles], fibres))
             for name in mapped:
                 d.ctrl[table[name].actuator] = a
                 if lengths[name] <= by_name[name].tendon_slack_length_m:
@@ -273,7 +277,7 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
                     failures[name].append(f"pose {p}, activation {a:g}: {why[name]}")
                     continue
                 f_mj = table[name].force_N(d)
-                gaps[name].append((abs(f_mj - f_os[name]) / table[name].max_force_N, p, a, f_os[name], f_mj))
+                gaps[name].append((abs(f_mj - f_os[name]) / table[name].max_force_N, p, a, f_os[name], f_mj, fibres[name]))
     out = []
     for name, cls, m in muscles:
         if name in mapped:
@@ -284,7 +288,8 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
                                    (best[3], best[4]) if best else (), len(failures[name]),
                                    failures[name][0] if failures[name] else None,
                                    _misread(by_name[name], m), mapped[name].notes, len(slack[name]),
-                                   max((f for f in slack[name] if math.isfinite(f)), default=0.0)))
+                                   max((f for f in slack[name] if math.isfinite(f)), default=0.0),
+                                   best[5] if best else math.nan))
         else:
             if name in result.skipped:
                 why = result.skipped[name]
@@ -382,6 +387,8 @@ def forward_check(osim_path, *, moving: bool = True, excitation: float = 0.5, du
     osim = import_opensim()
     if isinstance(excitation, bool) or not isinstance(excitation, (int, float)) or not 0.0 <= excitation <= 1.0:
         raise ModelError(f"forward_check: excitation = {excitation!r} is not allowed: it must be in [0, 1]")
+    if isinstance(span, bool) or not isinstance(span, (int, float)) or not 0.0 < span <= 1.0:
+        raise ModelError(f"forward_check: span = {span!r} is not allowed: it must be in (0, 1]")
     if not (duration_s > 0.0 and math.isfinite(duration_s)):
         raise ModelError(f"forward_check: duration_s = {duration_s!r} is not allowed: it must be positive and finite")
     for dt in dts_s:
@@ -537,8 +544,8 @@ def format_check(check: ModelCheck) -> str:
         where = f"{m.worst[0]}, {m.worst[1]:g}" if m.worst else "-"
         forces = f"{m.forces_N[0]:>10.2f} {m.forces_N[1]:>10.2f}" if m.forces_N else f"{'-':>10} {'-':>10}"
         extra = []
-        if m.max_gap_F0 > TARGET_F0 and m.notes:
-            extra.append(m.notes[0])
+        if m.max_gap_F0 > TARGET_F0:
+            extra.append(f"OpenSim's fibre there {m.fibre_Lopt:.3g} L_opt" + (f"; {m.notes[0]}" if m.notes else ""))
         if m.misread:
             extra.append("read differently from OpenSim: " + ", ".join(
                 f"{k} {v[0]!r} (OpenSim {v[1]!r})" for k, v in m.misread.items()))
@@ -576,7 +583,9 @@ def format_forward(check: ForwardCheck) -> str:
         lines.append(f"  {n:<16} " + " ".join(f"{_g(g[dt]):>16}" for dt in dts) + f" {check.peak_force_N[n]:>15.1f}")
     for n, why in check.skipped.items():
         lines.append(f"  {n:<16} not compared: {why}")
-    if check.gaps:
+    if not check.gaps:
+        lines.append("summary: no muscle compared")
+    else:
         lines.append("summary: max |dF|/F0 " + ", ".join(
             f"{_g(max(g[dt] for g in check.gaps.values()))} at {dt * 1e3:g} ms" for dt in dts))
     return "\n".join(lines)
