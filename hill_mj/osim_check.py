@@ -52,14 +52,15 @@ RECORD_S = 0.002
 
 
 def import_opensim():
-    """OpenSim's Python module, quiet (no opensim.log, warnings only); a ModelError saying how to get it."""
+    """OpenSim's Python module, quiet (no opensim.log; errors only: a slack muscle's "minimum fiber length"
+    warnings would swamp the tables, which count those states themselves); a ModelError saying how to get it."""
     try:
         import opensim
     except ImportError:
         raise ModelError("checking a model against OpenSim needs OpenSim's Python package: pip install opensim "
                          "(or pip install -e \".[opensim]\")") from None
     opensim.Logger.removeFileSink()
-    opensim.Logger.setLevelString("warn")
+    opensim.Logger.setLevelString("error")
     return opensim
 
 
@@ -277,7 +278,8 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
                     failures[name].append(f"pose {p}, activation {a:g}: {why[name]}")
                     continue
                 f_mj = table[name].force_N(d)
-                gaps[name].append((abs(f_mj - f_os[name]) / table[name].max_force_N, p, a, f_os[name], f_mj, fibres[name]))
+                gap = abs(f_mj - f_os[name]) / table[name].max_force_N
+                gaps[name].append((gap, p, a, f_os[name], f_mj, fibres[name]))
     out = []
     for name, cls, m in muscles:
         if name in mapped:

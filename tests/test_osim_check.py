@@ -13,8 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-import hill_mj
-from hill_mj.osim import OsimMuscle, from_osim
+from hill_mj.osim import OsimMuscle
 from hill_mj.osim_check import ACTIVATIONS, bench_spec
 
 SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "check_osim.py"
@@ -49,9 +48,17 @@ def test_the_script_refuses_clearly_without_opensim(tmp_path):
                                    "pip install opensim (or pip install -e \".[opensim]\")")
 
 
+def test_the_script_documents_its_options():
+    done = subprocess.run([sys.executable, str(SCRIPT), "--help"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0
+    for option in ("--poses", "--seed", "--forward", "--duration", "--excitation", "--span", "--linear-tendon"):
+        assert option in done.stdout
+
+
 @pytest.mark.parametrize("args, message", [
     (["--poses", "-1", "m.osim"], "--poses = -1 is not allowed: it must be 0 or more"),
     (["missing.osim"], "'missing.osim': no such file"),
+    (["--span", "0", "m.osim"], "--span = 0.0 is not allowed: it must be in (0, 1]"),
 ])
 def test_the_script_refuses_bad_arguments_with_one_line(tmp_path, args, message):
     pytest.importorskip("opensim")
@@ -123,8 +130,8 @@ def two_joint_arm(osim, path: Path) -> Path:
 def arm(tmp_path_factory):
     from hill_mj.osim_check import import_opensim
 
-    osim = import_opensim() if pytest.importorskip("opensim") else None
-    return two_joint_arm(osim, tmp_path_factory.mktemp("arm") / "two_joint_arm.osim")
+    pytest.importorskip("opensim")
+    return two_joint_arm(import_opensim(), tmp_path_factory.mktemp("arm") / "two_joint_arm.osim")
 
 
 #: With each class's own curves and tendon (from_osim's defaults) the equilibria are OpenSim's: the same
