@@ -2,9 +2,11 @@
 
 :func:`read_osim` parses the ``.osim`` XML with :mod:`xml.etree` (no ``opensim`` needed): every
 ``<Millard2012EquilibriumMuscle>``, ``<Thelen2003Muscle>`` and ``<DeGrooteFregly2016Muscle>``
-under the model's ``<ForceSet>`` (``Model/ForceSet/objects``), and of each these properties (its
-child elements; OpenSim writes only those that differ from the class default, so an absent one
-takes OpenSim 4.6's class default, :data:`OSIM_DEFAULTS`, checked against ``opensim`` in the tests):
+wherever it sits in the model (its ``<ForceSet>``, ``Model/ForceSet/objects``, or a ``components`` list;
+not the default objects of ``<defaults>``), and of each these properties (its child elements; OpenSim
+writes only those that differ from the class default, so an absent or empty one takes the file's
+default object of the class if it has one, else OpenSim 4.6's class default, :data:`OSIM_DEFAULTS`,
+checked against ``opensim`` in the tests):
 
 =================================  ==================================================================
 hill_mj                            OpenSim property (all three classes unless named)

@@ -227,6 +227,13 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
                 linear_tendon: bool = False) -> ModelCheck:
     """Compare every muscle of ``osim_path`` with OpenSim (module docstring): the default pose and
     ``n_poses`` random ones (numpy's default_rng(``seed``)) at each of ``activations``."""
+    if isinstance(n_poses, bool) or not isinstance(n_poses, int) or n_poses < 0:
+        raise ModelError(f"check_model: n_poses = {n_poses!r} is not allowed: it must be a whole number, 0 or more")
+    activations = tuple(activations)
+    bad = [a for a in activations if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 <= a <= 1.0]
+    if bad or not activations:
+        raise ModelError(f"check_model: activations = {activations!r} is not allowed: each must be in [0, 1], "
+                         f"at least one")
     osim = import_opensim()
     read, others = read_osim(osim_path)
     try:
@@ -386,17 +393,19 @@ def forward_check(osim_path, *, moving: bool = True, excitation: float = 0.5, du
     activation, stepped at each of ``dts_s``; its force at a record time is that of the step's end state
     (the force slot of a nonlinear tendon, the linear SE's stress otherwise). A muscle whose MTU comes
     down to its tendon slack length is not compared (``skipped``: hill_mj has no fibre there)."""
-    osim = import_opensim()
     if isinstance(excitation, bool) or not isinstance(excitation, (int, float)) or not 0.0 <= excitation <= 1.0:
         raise ModelError(f"forward_check: excitation = {excitation!r} is not allowed: it must be in [0, 1]")
     if isinstance(span, bool) or not isinstance(span, (int, float)) or not 0.0 < span <= 1.0:
         raise ModelError(f"forward_check: span = {span!r} is not allowed: it must be in (0, 1]")
-    if not (duration_s > 0.0 and math.isfinite(duration_s)):
-        raise ModelError(f"forward_check: duration_s = {duration_s!r} is not allowed: it must be positive and finite")
+    if (isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not math.isfinite(duration_s)
+            or duration_s <= 0.0 or not math.isclose(duration_s / RECORD_S, round(duration_s / RECORD_S), rel_tol=1e-9)):
+        raise ModelError(f"forward_check: duration_s = {duration_s!r} is not allowed: it must be a positive multiple "
+                         f"of RECORD_S = {RECORD_S} s")
     for dt in dts_s:
         if not (dt > 0.0 and math.isclose(RECORD_S / dt, round(RECORD_S / dt), rel_tol=1e-9)):
             raise ModelError(f"forward_check: dts_s holds {dt!r}, not allowed: each step must divide RECORD_S = "
                              f"{RECORD_S} s")
+    osim = import_opensim()
     read, _ = read_osim(osim_path)
     source = osim.Model(os.fspath(osim_path))
     state = source.initSystem()

@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import hill_mj
 from hill_mj.osim import OsimMuscle
 from hill_mj.osim_check import ACTIVATIONS, bench_spec
 
@@ -66,6 +67,24 @@ def test_the_script_refuses_bad_arguments_with_one_line(tmp_path, args, message)
                           cwd=tmp_path)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda c: c.check_model("m.osim", n_poses=-1), "n_poses = -1 is not allowed"),
+    (lambda c: c.check_model("m.osim", n_poses=2.5), "n_poses = 2.5 is not allowed"),
+    (lambda c: c.check_model("m.osim", activations=(1.0, 1.5)), r"activations = \(1.0, 1.5\) is not allowed"),
+    (lambda c: c.check_model("m.osim", activations=()), r"activations = \(\) is not allowed"),
+    (lambda c: c.forward_check("m.osim", excitation=2.0), "excitation = 2.0 is not allowed"),
+    (lambda c: c.forward_check("m.osim", span=0.0), "span = 0.0 is not allowed"),
+    (lambda c: c.forward_check("m.osim", duration_s=0.003), "duration_s = 0.003 is not allowed: it must be a positive "
+                                                           "multiple of RECORD_S"),
+    (lambda c: c.forward_check("m.osim", dts_s=(3e-4,)), "dts_s holds 0.0003, not allowed"),
+])
+def test_bad_arguments_are_refused_naming_them_before_opensim_is_needed(call, message):
+    from hill_mj import osim_check
+
+    with pytest.raises(hill_mj.ModelError, match=message):
+        call(osim_check)
 
 
 # --- against OpenSim ---------------------------------------------------------------------------------------
