@@ -29,6 +29,12 @@
 #define M_PI 3.14159265358979323846
 #endif
 
+/* OUT_OF_LINE: the code of the other curve families' solve, of heat models and of activation laws, so that the update
+ * of the common muscle (MuJoCo's curves, the backward-Euler update) stays compact (a quarter of its former size); RARE:
+ * that update's own fallback, also in a cold section. Only the layout changes: the arithmetic, and so every bit of the
+ * results, is the same. */
+#define OUT_OF_LINE __attribute__((noinline))
+#define RARE __attribute__((noinline, cold))
 #define TAG 1938.05
 #define HEAT_LINEAR 0.0
 #define HEAT_VELOCITY_DEPENDENT 1.0
@@ -222,7 +228,7 @@ static mjtNum thelen_velocity(mjtNum f, mjtNum q, mjtNum c, mjtNum inv_af, mjtNu
 #define UMBERGER_NEGATIVE_WORK 16
 
 /* The fibre at CE shortening x: out[0] = l = Lce/Lopt, out[1] = F_iso(l), out[2] = the CE stress >= 0. */
-static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
+static OUT_OF_LINE void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
   mjtNum P = tendon_stress(k, e + x);
   if (P < 0.0) P = 0.0;
   mjtNum length, fl = 1.0;
@@ -267,7 +273,8 @@ static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
 /* dH/dt of Umberger et al. 2003 with OpenSim's options (hill_mj.energetics.umberger_heat_rate_W_kg):
  * hp = biasprm + 3 = (options, 0, code, r, S, density/1000), v the CE shortening velocity (L0/s),
  * a the activation, u the excitation, f = fibre_state, lopt and vmax (L0/s). */
-static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjtNum f[3], mjtNum lopt, mjtNum vmax) {
+static OUT_OF_LINE mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjtNum f[3], mjtNum lopt,
+                                   mjtNum vmax) {
   const int options = (int)hp[0];
   const mjtNum S = hp[4], to_model = hp[5];
   mjtNum r = hp[3];
@@ -317,7 +324,7 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjt
 
 /* The passive element's stress at CE shortening x and fibre_state's l there: the term fibre_state
  * subtracts (0 without one), hill_mj.actuator.passive_stress. */
-static mjtNum passive_stress(const Law* k, mjtNum x, mjtNum length) {
+static OUT_OF_LINE mjtNum passive_stress(const Law* k, mjtNum x, mjtNum length) {
   if (k->family == FAMILY_MUJOCO) return k->P0 * k->fpmax * mujoco_passive(length, k);
   if (k->family == FAMILY_DEGROOTE) return k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
   if (k->family == FAMILY_THELEN) return length > 1.0 ? k->P0 * ((exp(k->fa * (length - 1.0)) - 1.0) * k->fc) : 0.0;
@@ -328,8 +335,8 @@ static mjtNum passive_stress(const Law* k, mjtNum x, mjtNum length) {
 /* dH/dt of Bhargava et al. 2004 as OpenSim's probe (hill_mj.energetics.bhargava_heat_rate_W_kg):
  * hp = biasprm + 3 = (options, r, code, effort factor, 0, density/1000), v the CE shortening velocity
  * (L0/s), a_in the activation, u_in the excitation, f = fibre_state, passive = passive_stress, P0. */
-static mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a_in, mjtNum u_in, const mjtNum f[3], mjtNum passive,
-                       mjtNum P0) {
+static OUT_OF_LINE mjtNum bhargava(const mjtNum* hp, mjtNum v, mjtNum a_in, mjtNum u_in, const mjtNum f[3],
+                                   mjtNum passive, mjtNum P0) {
   const int options = (int)hp[0];
   const mjtNum r = hp[1], effort = hp[3], to_model = hp[5], length = f[0];
   const mjtNum u = effort * u_in, a = effort * a_in, stress = effort * f[2]; /* muscle_effort_scaling_factor */
@@ -478,38 +485,9 @@ static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjt
   return s + dt * v;
 }
 
-/* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x). */
-static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
-  if (k->family == FAMILY_MUJOCO) {
-    const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
-    mjtNum at[3];
-    mjtNum shortening = -lengthening; /* the first guess: the fibre moving with the MTU, capped */
-    if (k->vcap > 0.0) shortening = shortening < -k->vcap ? -k->vcap : (shortening > k->vcap ? k->vcap : shortening);
-    const mjtNum xg = s + dt * shortening;
-    const mjtNum x0 = mujoco_frozen_root(k, fz, s, xg, A, dt, at);
-    { /* hill_mj.actuator: the force error of holding FL, and FP on its tangent, at xg (FROZEN_FORCE_TOL) */
-      const mjtNum xs = (k->lce_ref - xg) * k->inv_lopt + k->shape, x_0 = (k->lce_ref - x0) * k->inv_lopt + k->shape;
-      const mjtNum dq = A * (mujoco_force_length(x_0, k) - at[0]);
-      const mjtNum dfp = k->fpmax * (mujoco_passive(x_0, k) - at[1] - at[2] * (x_0 - xs));
-      if ((dq > 0.0 ? dq : -dq) * k->ecc + (dfp > 0.0 ? dfp : -dfp) <= FROZEN_FORCE_TOL) return x0;
-    }
-    const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt, NULL);
-    const mjtNum stiffness_P0 = k->alpha / k->P0;
-    mjtNum xa = xg, ha = x0 - xg, xb = x0, hb = x1 - x0;
-    for (int it = 0; it < SECANT_STEPS; it++) {
-      const mjtNum a_a = ha > 0.0 ? ha : -ha, a_b = hb > 0.0 ? hb : -hb;
-      if (a_b <= X_TOL) return xb + hb;
-      if (!(2.0 * a_b < a_a)) break;
-      if (10.0 * stiffness_P0 * a_b * a_b <= FROZEN_FORCE_TOL * (a_a - a_b)) return xb + hb; /* G(xb): close enough */
-      const mjtNum xc = xb - hb * (xb - xa) / (hb - ha);
-      if (a_b < SECANT_TRUST * a_a && a_b <= SECANT_TRUST_L0) return xc;
-      const mjtNum hc = mujoco_frozen_root(k, fz, s, xc, A, dt, NULL) - xc;
-      xa = xb;
-      ha = hb;
-      xb = xc;
-      hb = hc;
-    }
-  }
+/* The bracketed search of hill_mj.actuator.solve_backward_euler (Illinois): other families, and MuJoCo's curves
+ * where G does not contract. */
+static OUT_OF_LINE mjtNum solve_bracketed(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
   const mjtNum v0 = ce_velocity(k, e, lengthening, s, A);
   if (v0 == 0.0) return s;
   mjtNum lo = s, f_lo = -dt * v0;
@@ -527,8 +505,55 @@ static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, m
   return illinois(k, e, lengthening, s, A, dt, lo, f_lo, hi, f_hi);
 }
 
+/* The secant steps of hill_mj.actuator.solve_backward_euler for MuJoCo's curves where G(xg) = x0 failed its check
+ * (6 % of MyoTorso's muscle-steps); *found = 0: G does not contract, the bracketed search decides. */
+static RARE mjtNum mujoco_secant(const Law* k, const mjtNum fz[2], mjtNum s, mjtNum A, mjtNum dt, mjtNum xg,
+                                  mjtNum x0, int* found) {
+  const mjtNum x1 = mujoco_frozen_root(k, fz, s, x0, A, dt, NULL);
+  const mjtNum stiffness_P0 = k->alpha / k->P0;
+  mjtNum xa = xg, ha = x0 - xg, xb = x0, hb = x1 - x0;
+  *found = 1;
+  for (int it = 0; it < SECANT_STEPS; it++) {
+    const mjtNum a_a = ha > 0.0 ? ha : -ha, a_b = hb > 0.0 ? hb : -hb;
+    if (a_b <= X_TOL) return xb + hb;
+    if (!(2.0 * a_b < a_a)) break;
+    if (10.0 * stiffness_P0 * a_b * a_b <= FROZEN_FORCE_TOL * (a_a - a_b)) return xb + hb; /* G(xb): close enough */
+    const mjtNum xc = xb - hb * (xb - xa) / (hb - ha);
+    if (a_b < SECANT_TRUST * a_a && a_b <= SECANT_TRUST_L0) return xc;
+    const mjtNum hc = mujoco_frozen_root(k, fz, s, xc, A, dt, NULL) - xc;
+    xa = xb;
+    ha = hb;
+    xb = xc;
+    hb = hc;
+  }
+  *found = 0;
+  return 0.0;
+}
+
+/* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x). */
+static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
+  if (k->family == FAMILY_MUJOCO) {
+    const mjtNum fz[2] = {k->alpha * (e + s) * k->inv_P0, k->alpha * dt * k->vmax * k->inv_P0};
+    mjtNum at[3];
+    mjtNum shortening = -lengthening; /* the first guess: the fibre moving with the MTU, capped */
+    if (k->vcap > 0.0) shortening = shortening < -k->vcap ? -k->vcap : (shortening > k->vcap ? k->vcap : shortening);
+    const mjtNum xg = s + dt * shortening;
+    const mjtNum x0 = mujoco_frozen_root(k, fz, s, xg, A, dt, at);
+    { /* hill_mj.actuator: the force error of holding FL, and FP on its tangent, at xg (FROZEN_FORCE_TOL) */
+      const mjtNum xs = (k->lce_ref - xg) * k->inv_lopt + k->shape, x_0 = (k->lce_ref - x0) * k->inv_lopt + k->shape;
+      const mjtNum dq = A * (mujoco_force_length(x_0, k) - at[0]);
+      const mjtNum dfp = k->fpmax * (mujoco_passive(x_0, k) - at[1] - at[2] * (x_0 - xs));
+      if ((dq > 0.0 ? dq : -dq) * k->ecc + (dfp > 0.0 ? dfp : -dfp) <= FROZEN_FORCE_TOL) return x0;
+    }
+    int found;
+    const mjtNum x = mujoco_secant(k, fz, s, A, dt, xg, x0, &found);
+    if (found) return x;
+  }
+  return solve_bracketed(k, e, lengthening, s, A, dt);
+}
+
 /* hill_mj.actuator.activation_after: MuJoCo's activation ODE solved exactly over dt, u held. */
-static mjtNum activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_deact, mjtNum dt) {
+static OUT_OF_LINE mjtNum activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_deact, mjtNum dt) {
   if (u > a0) {
     const mjtNum w = u - a0, c = 0.5 + 1.5 * u, T = dt / tau_act;
     mjtNum y = T / (0.5 + 1.5 * a0);
@@ -556,7 +581,8 @@ static mjtNum degroote_activation_rate(mjtNum u, mjtNum a, mjtNum tau_act, mjtNu
 
 /* hill_mj.actuator.degroote_activation_after: De Groote's activation ODE over dt, u held, by RK4 on
  * w = ln((u - a0)/(u - A)). */
-static mjtNum degroote_activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_deact, mjtNum b, mjtNum dt) {
+static OUT_OF_LINE mjtNum degroote_activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjtNum tau_deact, mjtNum b,
+                                                    mjtNum dt) {
   const mjtNum w0 = u - a0;
   if (w0 == 0.0) return a0;
   const mjtNum k1 = degroote_activation_rate(u, a0, tau_act, tau_deact, b);
@@ -572,6 +598,37 @@ static int nonlinear_tendon(const mjModel* m, int i) { return m->actuator_biasty
 static int is_hill(const mjModel* m, int i) {
   const int n = m->actuator_actnum[i] - nonlinear_tendon(m, i);
   return m->actuator_dynprm[i * mjNDYN] == TAG && m->actuator_dyntype[i] == mjDYN_USER && (n == 2 || n == 3);
+}
+
+/* hill_mj.actuator.curve_constants of the thelen2003 and degroote2016 families: law's fields from vmax on. */
+static OUT_OF_LINE void opensim_constants(Law* law, const mjtNum* k, const mjtNum* g) {
+  if (law->family == FAMILY_THELEN) { /* hill_mj.actuator.curve_constants, the thelen2003 family */
+    law->vmax = law->b * law->P0 / law->a;
+    law->inv_lopt = 1.0 / law->lopt;
+    law->inv_P0 = 1.0 / law->P0;
+    const mjtNum inv_af = law->P0 / law->a;
+    law->fa = law->lmin / law->fpmax;
+    law->fc = 1.0 / expm1(law->lmin);
+    law->i1 = inv_af;
+    law->i3 = (2.0 + 2.0 * inv_af) / (law->ecc - 1.0);
+    law->y = law->tau_y * law->ecc;
+    law->inv_y = 0.0;
+    /* hill_mj.actuator.velocity_law and law_width: gainprm[2] holds the angle, the cap is THELEN_SPEED_LIMIT vmax */
+    law->width = g[2] != 0.0 ? law->lopt * sin(g[2]) : 0.0;
+    law->vcap = THELEN_SPEED_LIMIT * law->vmax;
+  } else if (law->family == FAMILY_DEGROOTE) { /* hill_mj.actuator.curve_constants, the degroote2016 family */
+    law->vmax = law->b * law->P0 / law->a;
+    law->inv_lopt = 1.0 / law->lopt;
+    law->inv_P0 = 1.0 / law->P0;
+    const mjtNum offset = exp(DG_KPE * (DG_MIN_FIBER_LENGTH - 1.0) / law->fpmax);
+    law->fa = DG_KPE / law->fpmax;
+    law->fc = offset;
+    law->i1 = 1.0 / (exp(DG_KPE) - offset);
+    law->i3 = 1.0 / law->lmin;
+    law->y = law->lmax / -DG_D2;
+    law->inv_y = 0.0;
+    law->width = k[8] != 0.0 ? law->lopt * sin(k[8]) : 0.0; /* hill_mj.actuator.law_width: dynprm[8] the angle */
+  }
 }
 
 static void hill(const mjModel* m, mjData* d, int i) {
@@ -600,32 +657,8 @@ static void hill(const mjModel* m, mjData* d, int i) {
   law.lmin = g[8], law.lmax = g[9];
   law.vmax = 0.0, law.inv_lopt = 0.0, law.inv_P0 = 0.0, law.fa = 0.0, law.fc = 0.0, law.i1 = 0.0, law.i3 = 0.0;
   law.y = 0.0, law.inv_y = 0.0, law.width = 0.0, law.tendon = 0.0, law.lse = 0.0, law.kT = 0.0;
-  if (law.family == FAMILY_THELEN) { /* hill_mj.actuator.curve_constants, the thelen2003 family */
-    law.vmax = law.b * law.P0 / law.a;
-    law.inv_lopt = 1.0 / law.lopt;
-    law.inv_P0 = 1.0 / law.P0;
-    const mjtNum inv_af = law.P0 / law.a;
-    law.fa = law.lmin / law.fpmax;
-    law.fc = 1.0 / expm1(law.lmin);
-    law.i1 = inv_af;
-    law.i3 = (2.0 + 2.0 * inv_af) / (law.ecc - 1.0);
-    law.y = law.tau_y * law.ecc;
-    law.inv_y = 0.0;
-    /* hill_mj.actuator.velocity_law and law_width: gainprm[2] holds the angle, the cap is THELEN_SPEED_LIMIT vmax */
-    law.width = g[2] != 0.0 ? law.lopt * sin(g[2]) : 0.0;
-    law.vcap = THELEN_SPEED_LIMIT * law.vmax;
-  } else if (law.family == FAMILY_DEGROOTE) { /* hill_mj.actuator.curve_constants, the degroote2016 family */
-    law.vmax = law.b * law.P0 / law.a;
-    law.inv_lopt = 1.0 / law.lopt;
-    law.inv_P0 = 1.0 / law.P0;
-    const mjtNum offset = exp(DG_KPE * (DG_MIN_FIBER_LENGTH - 1.0) / law.fpmax);
-    law.fa = DG_KPE / law.fpmax;
-    law.fc = offset;
-    law.i1 = 1.0 / (exp(DG_KPE) - offset);
-    law.i3 = 1.0 / law.lmin;
-    law.y = law.lmax / -DG_D2;
-    law.inv_y = 0.0;
-    law.width = k[8] != 0.0 ? law.lopt * sin(k[8]) : 0.0; /* hill_mj.actuator.law_width: dynprm[8] the angle */
+  if (law.family == FAMILY_THELEN || law.family == FAMILY_DEGROOTE) {
+    opensim_constants(&law, k, g);
   } else if (law.family == FAMILY_MUJOCO || law.fpmax > 0.0) { /* hill_mj.actuator.curve_constants */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;
