@@ -112,10 +112,52 @@ static void fault(const mjModel* m, const mjData* d, mjtNum* warned, const char*
   }
 }
 
+/* The reports, out of line so that the per-step loop below stays small: each is called only when its test fails. */
+#define RARE __attribute__((noinline, cold))
+
+static RARE void dead(const mjModel* m, int i) {
+  error("hill_mj: this model has Hill muscles ('%s', ...), and hill_mj's update is not installed, so they "
+        "would be dead (no activation, no force): %s", m->names + m->name_actuatoradr[i], howto);
+}
+
+static RARE void not_finite(const mjModel* m, const mjData* d, int i, const mjtNum* act, int n, mjtNum* warned) {
+  char message[1024];
+  for (int j = 0; j < n; j++) {
+    if (!isfinite(act[j])) {
+      snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its state is not finite "
+               "(act[%d] = %g): the simulation diverged; use a shorter time step (see hill_mj.check_time_step)",
+               m->names + m->name_actuatoradr[i], d->time, j, act[j]);
+      fault(m, d, warned, message);
+      break;
+    }
+  }
+}
+
+/* The force passed the bound without the passive element: the full bound decides. */
+static RARE void beyond_quick_bound(const mjModel* m, const mjData* d, int i, const mjtNum* act, mjtNum force,
+                                    mjtNum F0, mjtNum* warned) {
+  const mjtNum bound = bound_N(m, act, i, F0);
+  if (force > bound) {
+    char message[1024];
+    snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force %g N is beyond the "
+             "%g N its fibres can carry: the integration is unstable; use a shorter time step (see "
+             "hill_mj.check_time_step)", m->names + m->name_actuatoradr[i], d->time, force, bound);
+    fault(m, d, warned, message);
+  }
+}
+
+static RARE void chatter(const mjModel* m, const mjData* d, int i, mjtNum change, mjtNum limit, mjtNum* warned) {
+  char message[1024];
+  snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force chatters, swinging "
+           "by %g N (more than %g N) in alternating directions for %d steps; use a shorter time step (see "
+           "hill_mj.check_time_step)", m->names + m->name_actuatoradr[i], d->time, fabs(change), limit,
+           CHATTER_STEPS);
+  fault(m, d, warned, message);
+}
+
 /* Once per time step, after MuJoCo integrated it (mj_step, rollout; not mj_forward). */
 static void advance(const mjModel* m, mjData* d, int instance) {
   mjtNum* state = d->plugin_state + m->plugin_stateadr[instance];
-  char message[1024];
   /* MuJoCo's compiler takes one test step with contacts disabled, before hill_mj can install its
    * update; this cannot tell it from a model's first step if the model disables contacts itself. */
   const int compiling = state[0] == 0.0 && (m->opt.disableflags & mjDSBL_CONTACT);
@@ -124,56 +166,30 @@ static void advance(const mjModel* m, mjData* d, int instance) {
   const int live = *slot != NULL && *slot == expected;
   for (int i = 0; i < m->nu; i++) {
     if (!is_hill(m, i)) continue;
-    if (!live) {
-      error("hill_mj: this model has Hill muscles ('%s', ...), and hill_mj's update is not installed, so they "
-            "would be dead (no activation, no force): %s", m->names + m->name_actuatoradr[i], howto);
-    }
+    if (!live) dead(m, i);
     if (mode == IGNORE) continue;
     mjtNum* s = state + 1 + STRIDE * i;
     const mjtNum* act = d->act + m->actuator_actadr[i];
     const int n = m->actuator_actnum[i];
     /* Cheap tests first, no division: the state's sum is finite unless some entry is not; force and
      * changes are compared with F0 = P0 (alpha F) / alpha multiplied out. */
-    mjtNum sum = 0.0;
-    for (int j = 0; j < n; j++) sum += act[j];
-    if (!isfinite(sum)) {
-      for (int j = 0; j < n; j++) {
-        if (!isfinite(act[j])) {
-          snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its state is not finite "
-                   "(act[%d] = %g): the simulation diverged; use a shorter time step (see hill_mj.check_time_step)",
-                   m->names + m->name_actuatoradr[i], d->time, j, act[j]);
-          fault(m, d, s + 3, message);
-          break;
-        }
-      }
-    }
+    mjtNum sum = act[0] + act[1]; /* n is 2, 3 or 4 (is_hill) */
+    if (n > 2) sum += act[2];
+    if (n > 3) sum += act[3];
+    if (!isfinite(sum)) not_finite(m, d, i, act, n, s + 3);
     const mjtNum* k = m->actuator_dynprm + i * mjNDYN;
+    const mjtNum* g = m->actuator_gainprm + i * mjNGAIN;
     /* F0 = P0_gain / alpha; a nonlinear tendon's gain is -F (its force -F z), so alpha is taken as 1 there */
-    const mjtNum P0_gain = k[1] * -m->actuator_gainprm[i * mjNGAIN], alpha = nonlinear_tendon(m, i) ? 1.0 : k[4];
+    const mjtNum P0_gain = k[1] * -g[0], alpha = nonlinear_tendon(m, i) ? 1.0 : k[4];
     const mjtNum force = -d->actuator_force[i];
-    const mjtNum plateau = m->actuator_gainprm[i * mjNGAIN + 1];
+    const mjtNum plateau = g[1];
     const mjtNum quick = (plateau > 1.0 ? plateau : 1.0) * BOUND_MARGIN + BOUND_SLACK; /* the bound without passive */
-    if (plateau != 0.0 && force * alpha > quick * P0_gain) {
-      const mjtNum F0 = P0_gain / alpha, bound = bound_N(m, act, i, F0);
-      if (force > bound) {
-        snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force %g N is beyond the "
-                 "%g N its fibres can carry: the integration is unstable; use a shorter time step (see "
-                 "hill_mj.check_time_step)", m->names + m->name_actuatoradr[i], d->time, force, bound);
-        fault(m, d, s + 3, message);
-      }
-    }
+    if (plateau != 0.0 && force * alpha > quick * P0_gain) beyond_quick_bound(m, d, i, act, force, P0_gain / alpha, s + 3);
     const mjtNum change = force - s[0];
     s[2] = (fabs(change) * alpha > CHATTER_FRACTION * P0_gain && change * s[1] < 0.0) ? s[2] + 1.0 : 0.0;
     s[0] = force;
     s[1] = change;
-    if (s[2] >= CHATTER_STEPS) {
-      const mjtNum limit = CHATTER_FRACTION * P0_gain / alpha;
-      snprintf(message, sizeof message, "hill_mj: Hill muscle '%s' at t = %g s: its force chatters, swinging "
-               "by %g N (more than %g N) in alternating directions for %d steps; use a shorter time step (see "
-               "hill_mj.check_time_step)", m->names + m->name_actuatoradr[i], d->time, fabs(change), limit,
-               CHATTER_STEPS);
-      fault(m, d, s + 3, message);
-    }
+    if (s[2] >= CHATTER_STEPS) chatter(m, d, i, change, CHATTER_FRACTION * P0_gain / alpha, s + 3);
   }
 }
 
