@@ -125,6 +125,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
+from hill_mj import bezier
+from hill_mj.bezier import ROOT_EPS
 from hill_mj.params import ParameterError
 
 __all__ = [
@@ -154,10 +156,17 @@ __all__ = [
     "thelen_tendon_force",
     "thelen_velocity",
     "THELEN_SPEED_LIMIT",
+    "MillardCurves",
+    "millard_force_length",
+    "millard_force_velocity",
+    "millard_force_velocity_inverse",
+    "millard_passive",
+    "millard_tendon_force",
+    "MILLARD_SPEED_LIMIT",
 ]
 
 #: Curve families by name, with the code stored in a Hill actuator's gainprm[6].
-FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0, "degroote2016": 2.0, "thelen2003": 3.0}
+FAMILY_CODES = {"hill": 0.0, "mujoco": 1.0, "degroote2016": 2.0, "thelen2003": 3.0, "millard2012": 4.0}
 FAMILIES = tuple(FAMILY_CODES)
 #: Fibre damping of the ``mujoco`` family, normalised force per normalised lengthening velocity
 #: (F0 per vmax Lopt/s): it makes a relaxed fibre's velocity well defined (Millard et al. 2013 use 0.1
@@ -605,3 +614,242 @@ def thelen_tendon_force(normalized_tendon_length: ArrayLike, FmaxTendonStrain: f
     k_lin = 0.67 / (FmaxTendonStrain - e_toe)
     toe = 0.33 / (e3 - 1.0) * np.expm1(3.0 * e / e_toe)
     return np.where(e > e_toe, k_lin * (e - e_toe) + 0.33, np.where(e > 0.0, toe, 0.0))
+
+
+# --- Millard et al. 2013 (OpenSim's Millard2012EquilibriumMuscle) ------------------------------------------
+
+#: OpenSim 4.6's defaults of the Millard curve properties hill_mj keeps fixed (not per muscle): the
+#: ActiveForceLengthCurve's min_norm_active_fiber_length, max_norm_active_fiber_length and
+#: shallow_ascending_slope (its curviness is 1 and its x2 = 1, as OpenSim passes them), the
+#: ForceVelocityCurve's slopes near vmax and at isometric and its curvinesses, the
+#: FiberForceLengthCurve's strain_at_zero_force and its fitted stiffness at low force and curviness
+#: (stiffness at F0: 2 / (e1 - e0)), the TendonForceLengthCurve's norm_force_at_toe_end and curviness
+#: (its stiffness at F0: 1.375 / e_T). Dimensionless (lengths in Lopt or tendon slack lengths,
+#: velocities in max_contraction_velocity, forces in F0). The C kernel holds the same doubles.
+MILLARD_FL_MIN_ACTIVE, MILLARD_FL_MAX_ACTIVE, MILLARD_FL_SHALLOW_SLOPE = 0.4441, 1.8123, 0.8616
+MILLARD_FL_CURVINESS = 1.0
+MILLARD_FV_NEAR_C, MILLARD_FV_ISO, MILLARD_FV_NEAR_E = 0.25, 5.0, 0.15
+MILLARD_FV_CURVINESS_C, MILLARD_FV_CURVINESS_E = 0.6, 0.9
+MILLARD_FP_STRAIN_AT_ZERO, MILLARD_FP_LOW_STIFFNESS, MILLARD_FP_CURVINESS = 0.0, 0.2, 0.75
+MILLARD_FT_TOE_FORCE, MILLARD_FT_CURVINESS, MILLARD_FT_STIFFNESS_STRAIN = 2.0 / 3.0, 0.5, 1.375
+#: OpenSim's MIN_NONZERO_DAMPING_COEFFICIENT: a fiber_damping below it is OpenSim's undamped ("classic
+#: Hill") model, with damping 0.
+MILLARD_MIN_DAMPING = 0.001
+#: The fastest a millard2012 fibre shortens or lengthens, in max_contraction_velocity (as
+#: DEGROOTE_SPEED_LIMIT: the damped fibre beyond vmax is held by its damping alone).
+MILLARD_SPEED_LIMIT = 1000.0
+
+
+def millard_curviness(curviness: float) -> float:
+    """OpenSim's scaleCurviness: the corner construction's c = 0.1 + 0.8 × curviness."""
+    return 0.1 + 0.8 * curviness
+
+
+@dataclasses.dataclass(frozen=True)
+class MillardCurves:
+    """The curve parameters of a ``millard2012`` muscle that real OpenSim models vary, OpenSim's names and
+    4.6 defaults (Millard2012EquilibriumMuscle and its curve objects); every other curve property is
+    OpenSim's default (the MILLARD_* constants above).
+
+    Attributes:
+        max_contraction_velocity: vmax, optimal fibre lengths per second (default 10).
+        fiber_damping: beta, F0 per (vmax Lopt/s) (default 0.1, the damped model). 0, or any value below
+            OpenSim's 0.001 (MILLARD_MIN_DAMPING), which OpenSim then sets to 0: the undamped ("classic
+            Hill") model, whose velocity is the ForceVelocityInverseCurve's.
+        minimum_activation: the floor OpenSim clamps the activation to in the curves (default 0.01; the
+            undamped model needs at least 0.01).
+        passive_fiber_strain_at_one_norm_force: the FiberForceLengthCurve's strain_at_one_norm_force, e_P
+            (default 0.7; below 5 so that its fixed stiffness at low force, 0.2, stays below 1/e_P).
+        tendon_strain_at_one_norm_force: the TendonForceLengthCurve's strain_at_one_norm_force, e_T
+            (default 0.049).
+        max_eccentric_velocity_force_multiplier: the ForceVelocityCurve's fmaxE (default 1.4; above
+            1 + its eccentric slope near vmax, 0.15).
+        transition_norm_fiber_length: the ActiveForceLengthCurve's end of the steep ascending limb, Lopt
+            (default 0.73; OpenSim's example models use 0.6259).
+    """
+
+    max_contraction_velocity: float = 10.0
+    fiber_damping: float = 0.1
+    minimum_activation: float = 0.01
+    passive_fiber_strain_at_one_norm_force: float = 0.7
+    tendon_strain_at_one_norm_force: float = 0.049
+    max_eccentric_velocity_force_multiplier: float = 1.4
+    transition_norm_fiber_length: float = 0.73
+
+    def __post_init__(self) -> None:
+        _as_finite_floats(self)
+        damped = self.fiber_damping >= MILLARD_MIN_DAMPING
+        if 0.0 <= self.fiber_damping < MILLARD_MIN_DAMPING:  # OpenSim's rule: the undamped model
+            object.__setattr__(self, "fiber_damping", 0.0)
+        low = MILLARD_FL_MIN_ACTIVE + ROOT_EPS
+        _check_rules(self, (
+            ("max_contraction_velocity", self.max_contraction_velocity > 0, "positive (optimal fibre lengths/s)"),
+            ("fiber_damping", self.fiber_damping >= 0, "zero or positive (F0 per vmax Lopt/s)"),
+            ("minimum_activation", (0 <= self.minimum_activation < 1) if damped else
+             (0.01 <= self.minimum_activation < 1),
+             "in [0, 1)" if damped else "in [0.01, 1) for the undamped model (fiber_damping 0: OpenSim's rule)"),
+            ("passive_fiber_strain_at_one_norm_force", 0 < self.passive_fiber_strain_at_one_norm_force
+             < 1.0 / MILLARD_FP_LOW_STIFFNESS, "in (0, 5) (the fixed stiffness at low force, 0.2, below 1/e_P)"),
+            ("tendon_strain_at_one_norm_force", self.tendon_strain_at_one_norm_force > 0, "positive"),
+            ("max_eccentric_velocity_force_multiplier", self.max_eccentric_velocity_force_multiplier
+             > 1.0 + MILLARD_FV_NEAR_E, f"above 1 + the eccentric slope near vmax = {1.0 + MILLARD_FV_NEAR_E!r}"),
+            ("transition_norm_fiber_length", low < self.transition_norm_fiber_length < 1.0 - ROOT_EPS,
+             f"between min_norm_active_fiber_length = {MILLARD_FL_MIN_ACTIVE!r} and 1 (OpenSim's rule)"),
+        ))
+
+    @property
+    def damped(self) -> bool:
+        """Whether this is OpenSim's damped model (fiber_damping >= 0.001) rather than the classic one."""
+        return self.fiber_damping > 0.0
+
+
+def millard_active_knots(transition: float, damped: bool = True) -> tuple:
+    """The ActiveForceLengthCurve's six knots ((x, y, dy/dx), ...) as OpenSim 4.6's
+    createFiberActiveForceLengthCurve places them, x0 = MILLARD_FL_MIN_ACTIVE, x1 = ``transition``,
+    x2 = 1, x3 = MILLARD_FL_MAX_ACTIVE, slope s = MILLARD_FL_SHALLOW_SLOPE: the shoulder half-width
+    d = 0.05 x2, y1 = 1 - s (x2 - d - x1); (x0, ylow, 0), (x0 + (x1 - x0)/2, y1/2, 1.25 y1 / (x1 - x0)),
+    (x1 + (x2 - d - x1)/2, y1 + (1 - y1)/2, s), (x2, 1, 0), ((x2 + d) + (x3 - (x2 + d))/2, 1/2,
+    -1 / ((x3 - d) - (x2 + d))), (x3, ylow, 0). ylow, the curve's minimum_value, is what OpenSim 4.6
+    forces: 0 in the damped model, 0.1 in the undamped one."""
+    x0, x1, x2, x3, s = MILLARD_FL_MIN_ACTIVE, transition, 1.0, MILLARD_FL_MAX_ACTIVE, MILLARD_FL_SHALLOW_SLOPE
+    ylow = 0.0 if damped else 0.1
+    d = 0.05 * x2
+    xs = x2 - d
+    y1 = 1.0 - s * (xs - x1)
+    x01, y01, k01 = x0 + 0.5 * (x1 - x0), 0.0 + 0.5 * (y1 - 0.0), 1.25 * (y1 - 0.0) / (x1 - x0)
+    x1s, y1s = x1 + 0.5 * (xs - x1), y1 + 0.5 * (1.0 - y1)
+    x23, y23 = (x2 + d) + 0.5 * (x3 - (x2 + d)), 1.0 + 0.5 * (0.0 - 1.0)
+    k23 = (0.0 - 1.0) / ((x3 - d) - (x2 + d))
+    return ((x0, ylow, 0.0), (x01, y01, k01), (x1s, y1s, s), (x2, 1.0, 0.0), (x23, y23, k23), (x3, ylow, 0.0))
+
+
+def millard_velocity_knots(fmax_e: float, slope_c: float = 0.0, slope_e: float = 0.0) -> tuple:
+    """The ForceVelocityCurve's five knots as createFiberForceVelocityCurve places them, V lengthening
+    positive in vmax: (-1, 0, kC), (-0.9, 0.05 (nearC + kC), nearC), (0, 1, iso),
+    (0.9, fmaxE - 0.05 (nearE + kE), nearE), (1, fmaxE, kE), kC and kE the slopes at vmax (0 in the
+    damped model; the ForceVelocityInverseCurve has 0.5 × the near slopes)."""
+    near_c, near_e = MILLARD_FV_NEAR_C, MILLARD_FV_NEAR_E
+    y_near_c = 0.0 + 0.5 * near_c * (-0.9 - -1.0) + 0.5 * slope_c * (-0.9 - -1.0)
+    y_near_e = fmax_e + 0.5 * near_e * (0.9 - 1.0) + 0.5 * slope_e * (0.9 - 1.0)
+    return ((-1.0, 0.0, slope_c), (-0.9, y_near_c, near_c), (0.0, 1.0, MILLARD_FV_ISO), (0.9, y_near_e, near_e),
+            (1.0, fmax_e, slope_e))
+
+
+def millard_passive_knots(strain: float) -> tuple:
+    """The FiberForceLengthCurve's three knots (createFiberForceLengthCurve with OpenSim's fitted
+    stiffnesses): e0 = MILLARD_FP_STRAIN_AT_ZERO, kIso = 2/(e1 - e0), kLow = 0.2,
+    d = min(0.1/kIso, 0.1 (e1 - e0)): (1 + e0, 0, 0), (1 + e0 + d, kLow d/2, kLow), (1 + e1, 1, kIso)."""
+    e0, e1 = MILLARD_FP_STRAIN_AT_ZERO, strain
+    k_iso, k_low = 2.0 / (e1 - e0), MILLARD_FP_LOW_STIFFNESS
+    x_zero, x_iso = 1.0 + e0, 1.0 + e1
+    d = min(0.1 * (1.0 / k_iso), 0.1 * (x_iso - x_zero))
+    x_low = x_zero + d
+    x_foot = x_zero + 0.5 * (x_low - x_zero)
+    return ((x_zero, 0.0, 0.0), (x_low, 0.0 + k_low * (x_low - x_foot), k_low), (x_iso, 1.0, k_iso))
+
+
+def millard_tendon_knots(strain: float) -> tuple:
+    """The TendonForceLengthCurve's three knots (createTendonForceLengthCurve with OpenSim's defaults
+    kIso = 1.375/e_T, fToe = 2/3): xToe = 1 + e_T + (fToe - 1)/kIso, the foot xFoot = 1 + (xToe - 1)/10,
+    the mid-toe point xToeMid = 1 + e_T + (fToe/2 - 1)/kIso with slope k = (fToe/2)/(xToeMid - xFoot), its
+    control point xToeCtrl = xFoot + (xToeMid - xFoot)/2: (1, 0, 0), (xToeCtrl, k (xToeCtrl - xFoot), k),
+    (xToe, fToe, kIso); beyond xToe the line of slope kIso."""
+    k_iso, y_toe = MILLARD_FT_STIFFNESS_STRAIN / strain, MILLARD_FT_TOE_FORCE
+    x_iso = 1.0 + strain
+    x_toe = (y_toe - 1.0) / k_iso + x_iso
+    x_foot = 1.0 + (x_toe - 1.0) / 10.0
+    y_mid = y_toe * 0.5
+    x_mid = (y_mid - 1.0) / k_iso + x_iso
+    k_mid = (y_mid - 0.0) / (x_mid - x_foot)
+    x_ctrl = x_foot + 0.5 * (x_mid - x_foot)
+    return ((1.0, 0.0, 0.0), (x_ctrl, 0.0 + k_mid * (x_ctrl - x_foot), k_mid), (x_toe, y_toe, k_iso))
+
+
+def millard_segment(knots: tuple, i: int, c: float) -> tuple:
+    """The control points of segment i (between knots i and i + 1) at scaled curviness c (bezier.corner)."""
+    (x0, y0, k0), (x1, y1, k1) = knots[i], knots[i + 1]
+    return bezier.corner(x0, y0, k0, x1, y1, k1, c)
+
+
+def millard_curve_value(knots: tuple, curviness: tuple, x: float, derivative: bool = False) -> float:
+    """A smooth segmented curve (OpenSim's SmoothSegmentedFunction) at x: the Bézier segment holding x,
+    its u with x(u) = x (bezier.root), y(u); beyond the first and last knots the end tangents.
+    ``curviness[i]`` is segment i's scaled curviness. ``derivative``: dy/dx instead."""
+    xs = tuple(k[0] for k in knots)
+    i = bezier.segment_index(xs, x)
+    if i < 0 or i == len(knots) - 1:
+        x_end, y_end, k_end = knots[0] if i < 0 else knots[-1]
+        return k_end if derivative else y_end + k_end * (x - x_end)
+    seg = millard_segment(knots, i, curviness[i])
+    u = bezier.root(seg, 1.0, 0.0, x)
+    if derivative:
+        return bezier.slope(*seg[4:], u) / bezier.slope(*seg[:4], u)
+    return bezier.value(*seg[4:], u)
+
+
+def _curvinesses(family: str) -> tuple:
+    if family == "active":
+        return (millard_curviness(MILLARD_FL_CURVINESS),) * 5
+    if family == "velocity":
+        c, e = millard_curviness(MILLARD_FV_CURVINESS_C), millard_curviness(MILLARD_FV_CURVINESS_E)
+        return (c, c, e, e)
+    return (millard_curviness(MILLARD_FP_CURVINESS if family == "passive" else MILLARD_FT_CURVINESS),) * 2
+
+
+def _vectorised(f, x: ArrayLike) -> np.ndarray:
+    return np.vectorize(f, otypes=[float])(np.asarray(x, dtype=float))
+
+
+def millard_force_length(l: ArrayLike, transition_norm_fiber_length: float = 0.73, damped: bool = True,
+                         derivative: bool = False) -> np.ndarray:
+    """Millard's active force–length multiplier (OpenSim's ActiveForceLengthCurve with minimum_value 0,
+    as the damped model forces, or 0.1, the undamped one's) at normalised fibre length l (Lopt)."""
+    knots, c = millard_active_knots(transition_norm_fiber_length, damped), _curvinesses("active")
+    return _vectorised(lambda x: millard_curve_value(knots, c, x, derivative), l)
+
+
+def millard_force_velocity(V: ArrayLike, max_eccentric_velocity_force_multiplier: float = 1.4,
+                           derivative: bool = False) -> np.ndarray:
+    """Millard's force–velocity multiplier (OpenSim's ForceVelocityCurve with the slopes at vmax 0, as
+    the damped model forces) at normalised lengthening velocity V (vmax Lopt/s): 0 at V <= -1, 1 at 0,
+    fmaxE at V >= 1."""
+    knots = millard_velocity_knots(max_eccentric_velocity_force_multiplier)
+    return _vectorised(lambda x: millard_curve_value(knots, _curvinesses("velocity"), x, derivative), V)
+
+
+def millard_force_velocity_inverse(fv: ArrayLike, max_eccentric_velocity_force_multiplier: float = 1.4) -> np.ndarray:
+    """OpenSim 4.6's ForceVelocityInverseCurve of a Millard muscle (the undamped model's velocity law):
+    the ForceVelocityCurve with its slopes at vmax 0.5 × those near vmax, x and y swapped, at force
+    multiplier fv; beyond 0 and fmaxE its end tangents, slopes 1/(0.5 nearC) and 1/(0.5 nearE)."""
+    knots = millard_velocity_knots(max_eccentric_velocity_force_multiplier, 0.5 * MILLARD_FV_NEAR_C,
+                                   0.5 * MILLARD_FV_NEAR_E)
+    inverse = tuple((y, x, 1.0 / k) for x, y, k in knots)
+    c = _curvinesses("velocity")
+
+    def one(f: float) -> float:
+        i = bezier.segment_index(tuple(k[0] for k in inverse), f)
+        if i < 0 or i == len(inverse) - 1:
+            x_end, y_end, k_end = inverse[0] if i < 0 else inverse[-1]
+            return y_end + k_end * (f - x_end)
+        seg = millard_segment(knots, i, c[i])  # the forward segment: solve FV = y(u) = f, V = x(u)
+        return bezier.value(*seg[:4], bezier.root(seg, 0.0, 1.0, f))
+
+    return _vectorised(one, fv)
+
+
+def millard_passive(l: ArrayLike, passive_fiber_strain_at_one_norm_force: float = 0.7,
+                    derivative: bool = False) -> np.ndarray:
+    """Millard's passive force–length multiplier (OpenSim's FiberForceLengthCurve with its fitted
+    stiffnesses) at normalised fibre length l: 0 up to 1, 1 at 1 + e_P, its tangent beyond."""
+    knots = millard_passive_knots(passive_fiber_strain_at_one_norm_force)
+    return _vectorised(lambda x: millard_curve_value(knots, _curvinesses("passive"), x, derivative), l)
+
+
+def millard_tendon_force(normalized_tendon_length: ArrayLike, tendon_strain_at_one_norm_force: float = 0.049,
+                         derivative: bool = False) -> np.ndarray:
+    """Millard's tendon force–length multiplier (OpenSim's TendonForceLengthCurve with its default toe)
+    at tendon length / slack length lT: 0 up to 1, a toe to 2/3 F0, then the line of slope
+    1.375/e_T through (1 + e_T, 1); the engines' ``tendon_curve="millard2012"``."""
+    knots = millard_tendon_knots(tendon_strain_at_one_norm_force)
+    return _vectorised(lambda x: millard_curve_value(knots, _curvinesses("tendon"), x, derivative),
+                       normalized_tendon_length)
