@@ -38,6 +38,27 @@
 #define FAMILY_MUJOCO 1.0
 #define FAMILY_DEGROOTE 2.0 /* hill_mj.curves.FAMILY_CODES["degroote2016"] */
 #define FAMILY_THELEN 3.0   /* hill_mj.curves.FAMILY_CODES["thelen2003"] */
+#define FAMILY_MILLARD 4.0  /* hill_mj.curves.FAMILY_CODES["millard2012"] */
+#define TENDON_MILLARD 3.0  /* hill_mj.model.TENDON_MILLARD: biasprm[0:3] = (3, Lse0, e_T) */
+/* hill_mj.curves.MILLARD_*: OpenSim 4.6's fixed Millard curve properties, and hill_mj.bezier's constants */
+#define MI_FL_MIN_ACTIVE 0.4441
+#define MI_FL_MAX_ACTIVE 1.8123
+#define MI_FL_SHALLOW_SLOPE 0.8616
+#define MI_FV_NEAR_C 0.25
+#define MI_FV_ISO 5.0
+#define MI_FV_NEAR_E 0.15
+#define MI_FP_STRAIN_AT_ZERO 0.0
+#define MI_FP_LOW_STIFFNESS 0.2
+#define MI_FT_TOE_FORCE (2.0 / 3.0)
+#define MI_FT_STIFFNESS_STRAIN 1.375
+#define MI_C_FL (0.1 + 0.8 * 1.0)  /* hill_mj.curves.millard_curviness of each curve's curviness */
+#define MI_C_FV_C (0.1 + 0.8 * 0.6)
+#define MI_C_FV_E (0.1 + 0.8 * 0.9)
+#define MI_C_FP (0.1 + 0.8 * 0.75)
+#define MI_C_FT (0.1 + 0.8 * 0.5)
+#define BZ_ROOT_EPS 1.4901161193847656e-08 /* hill_mj.bezier.ROOT_EPS */
+#define BZ_U_TOL 1e-15                     /* hill_mj.bezier.U_TOL */
+#define BZ_MAX_STEPS 60                    /* hill_mj.bezier.MAX_STEPS */
 #define THELEN_SPEED_LIMIT 1000.0 /* hill_mj.curves.THELEN_SPEED_LIMIT, in vmax: the thelen2003 family's v_cap */
 /* hill_mj.curves.DEGROOTE_*: De Groote et al. 2016 as OpenSim's DeGrooteFregly2016Muscle has them */
 #define DG_B11 0.8150671134243542
@@ -90,10 +111,112 @@ typedef struct {
   mjtNum width; /* the pennated fibre's thickness h = Lopt sin(alpha_opt), L0; 0: no pennation */
   mjtNum tendon, lse, kT; /* a nonlinear tendon (biasprm[0:3], hill_mj.model.tendon_slots): code, Lse0, kT (Thelen's:
                            * e_T); 0: linear */
+  /* the millard2012 family and Millard's tendon (hill_mj.actuator.millard_constants): the damped model or not, the
+   * knots (x, y, dy/dx) of the active force-length, force-velocity (or its inverse's), passive and tendon curves, and
+   * the shortest fibre OpenSim lets shorten, Lopt; filled only for such a muscle */
+  int damped;
+  mjtNum fl[6][3], fv[5][3], fp[3][3], ft[3][3], shortest;
 } Law;
+
+/* ---- hill_mj.bezier: quintic Bezier corner segments ---- */
+static void bz_corner(const mjtNum* a, const mjtNum* b, mjtNum c, mjtNum seg[8]) {
+  const mjtNum x0 = a[0], y0 = a[1], k0 = a[2], x1 = b[0], y1 = b[1], k1 = b[2];
+  mjtNum xc;
+  if ((k0 - k1 > 0.0 ? k0 - k1 : -(k0 - k1)) > BZ_ROOT_EPS) xc = (y1 - y0 - x1 * k1 + x0 * k0) / (k0 - k1);
+  else xc = (x1 + x0) / 2.0;
+  const mjtNum yc = (xc - x1) * k1 + y1;
+  seg[0] = x0; seg[1] = x0 + c * (xc - x0); seg[2] = x1 + c * (xc - x1); seg[3] = x1;
+  seg[4] = y0; seg[5] = y0 + c * (yc - y0); seg[6] = y1 + c * (yc - y1); seg[7] = y1;
+}
+
+static mjtNum bz_value(const mjtNum* p, mjtNum u) {
+  const mjtNum w = 1.0 - u, u2 = u * u, w2 = w * w;
+  return (p[0] * (w2 * w2 * w) + p[1] * (5.0 * w2 * w2 * u + 10.0 * w2 * w * u2) +
+          p[2] * (10.0 * w2 * u2 * u + 5.0 * w * u2 * u2) + p[3] * (u2 * u2 * u));
+}
+
+static mjtNum bz_slope(const mjtNum* p, mjtNum u) {
+  const mjtNum w = 1.0 - u, u2 = u * u, w2 = w * w;
+  return 5.0 * (p[1] - p[0]) * (w2 * w2) + 30.0 * (p[2] - p[1]) * (w2 * u2) + 5.0 * (p[3] - p[2]) * (u2 * u2);
+}
+
+/* hill_mj.bezier.root: the u in [0, 1] with a x(u) + b y(u) = c on seg. */
+static mjtNum bz_root(const mjtNum seg[8], mjtNum a, mjtNum b, mjtNum c) {
+  const mjtNum h0 = a * seg[0] + b * seg[4] - c;
+  const mjtNum h1 = a * seg[3] + b * seg[7] - c;
+  if (h0 >= 0.0) return 0.0;
+  if (h1 <= 0.0) return 1.0;
+  mjtNum lo = 0.0, hi = 1.0, u = h0 / (h0 - h1);
+  for (int it = 0; it < BZ_MAX_STEPS; it++) {
+    const mjtNum h = a * bz_value(seg, u) + b * bz_value(seg + 4, u) - c;
+    if (h == 0.0) return u;
+    if (h < 0.0) lo = u;
+    else hi = u;
+    const mjtNum dh = a * bz_slope(seg, u) + b * bz_slope(seg + 4, u);
+    const mjtNum step = dh > 0.0 ? h / dh : 2.0;
+    mjtNum nu = u - step;
+    if (!(lo < nu && nu < hi)) nu = 0.5 * (lo + hi);
+    const mjtNum du = nu - u;
+    u = nu;
+    if ((du > 0.0 ? du : -du) <= BZ_U_TOL) break;
+  }
+  return u;
+}
+
+/* hill_mj.actuator._millard_value: a Millard curve of n + 1 knots, every segment at curviness c, at x. */
+static mjtNum millard_value(const mjtNum (*kn)[3], int n, mjtNum c, mjtNum x) {
+  if (x < kn[0][0]) return kn[0][1] + kn[0][2] * (x - kn[0][0]);
+  int i = 0;
+  while (i < n && !(x < kn[i + 1][0])) i++;
+  if (i == n && !(x == kn[n][0])) return kn[n][1] + kn[n][2] * (x - kn[n][0]);
+  if (i == n) i = n - 1;
+  mjtNum seg[8];
+  bz_corner(kn[i], kn[i + 1], c, seg);
+  return bz_value(seg + 4, bz_root(seg, 1.0, 0.0, x));
+}
+
+/* hill_mj.actuator._millard_velocity: the damped model's V with q FV(V) + beta V = f. */
+static mjtNum millard_velocity(mjtNum f, mjtNum q, mjtNum beta, const mjtNum (*fv)[3]) {
+  if (q * fv[0][1] + beta * fv[0][0] - f >= 0.0) return (f - q * fv[0][1]) / beta;
+  if (q * fv[4][1] + beta * fv[4][0] - f <= 0.0) return (f - q * fv[4][1]) / beta;
+  int i = 0;
+  while (i < 3 && q * fv[i + 1][1] + beta * fv[i + 1][0] - f < 0.0) i++;
+  mjtNum seg[8];
+  bz_corner(fv[i], fv[i + 1], i < 2 ? MI_C_FV_C : MI_C_FV_E, seg);
+  return bz_value(seg, bz_root(seg, beta, q, f));
+}
+
+/* hill_mj.actuator._millard_inverse_velocity: the undamped model's V = ForceVelocityInverseCurve(fv). */
+static mjtNum millard_inverse_velocity(mjtNum value, const mjtNum (*fv)[3]) {
+  if (value < fv[0][1]) return fv[0][0] + (value - fv[0][1]) / fv[0][2];
+  if (!(value < fv[4][1])) return fv[4][0] + (value - fv[4][1]) / fv[4][2];
+  int i = 0;
+  while (i < 3 && !(value < fv[i + 1][1])) i++;
+  mjtNum seg[8];
+  bz_corner(fv[i], fv[i + 1], i < 2 ? MI_C_FV_C : MI_C_FV_E, seg);
+  return bz_value(seg, bz_root(seg, 0.0, 1.0, value));
+}
+
+static void set3(mjtNum* k, mjtNum x, mjtNum y, mjtNum d) { k[0] = x; k[1] = y; k[2] = d; }
+
+/* hill_mj.curves.millard_tendon_knots */
+static void millard_tendon_knots(mjtNum strain, mjtNum (*kn)[3]) {
+  const mjtNum k_iso = MI_FT_STIFFNESS_STRAIN / strain, y_toe = MI_FT_TOE_FORCE;
+  const mjtNum x_iso = 1.0 + strain;
+  const mjtNum x_toe = (y_toe - 1.0) / k_iso + x_iso;
+  const mjtNum x_foot = 1.0 + (x_toe - 1.0) / 10.0;
+  const mjtNum y_mid = y_toe * 0.5;
+  const mjtNum x_mid = (y_mid - 1.0) / k_iso + x_iso;
+  const mjtNum k_mid = (y_mid - 0.0) / (x_mid - x_foot);
+  const mjtNum x_ctrl = x_foot + 0.5 * (x_mid - x_foot);
+  set3(kn[0], 1.0, 0.0, 0.0);
+  set3(kn[1], x_ctrl, 0.0 + k_mid * (x_ctrl - x_foot), k_mid);
+  set3(kn[2], x_toe, y_toe, k_iso);
+}
 
 /* hill_mj.actuator.tendon_stress: the SE stress at SE stretch e + x, before the tension-only clip. */
 static mjtNum tendon_stress(const Law* k, mjtNum stretch) {
+  if (k->tendon == TENDON_MILLARD) return k->P0 * millard_value(k->ft, 2, MI_C_FT, 1.0 + stretch / k->lse);
   if (k->tendon == TENDON_THELEN) { /* Thelen's toe and line; kT holds e_T */
     const mjtNum strain = stretch / k->lse, e_T = k->kT;
     const mjtNum e_toe = 99.0 * e_T * THELEN_E3 / (166.0 * THELEN_E3 - 67.0);
@@ -226,7 +349,17 @@ static void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
   mjtNum P = tendon_stress(k, e + x);
   if (P < 0.0) P = 0.0;
   mjtNum length, fl = 1.0;
-  if (k->family == FAMILY_MUJOCO) {
+  if (k->family == FAMILY_MILLARD) {
+    if (k->width > 0.0) { /* pennated: the fibre's length and stress (hill_mj.pennation) */
+      mjtNum cosa;
+      length = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
+      P = P / cosa;
+    } else {
+      length = (k->lce_ref - x) * k->inv_lopt;
+    }
+    fl = millard_value(k->fl, 5, MI_C_FL, length);
+    P = P - k->P0 * millard_value(k->fp, 2, MI_C_FP, length);
+  } else if (k->family == FAMILY_MUJOCO) {
     length = (k->lce_ref - x) * k->inv_lopt + k->shape; /* shape: the curves' length_offset */
     fl = mujoco_force_length(length, k);
     P = P - k->P0 * k->fpmax * mujoco_passive(length, k);
@@ -318,6 +451,7 @@ static mjtNum umberger(const mjtNum* hp, mjtNum v, mjtNum a, mjtNum u, const mjt
 /* The passive element's stress at CE shortening x and fibre_state's l there: the term fibre_state
  * subtracts (0 without one), hill_mj.actuator.passive_stress. */
 static mjtNum passive_stress(const Law* k, mjtNum x, mjtNum length) {
+  if (k->family == FAMILY_MILLARD) return k->P0 * millard_value(k->fp, 2, MI_C_FP, length);
   if (k->family == FAMILY_MUJOCO) return k->P0 * k->fpmax * mujoco_passive(length, k);
   if (k->family == FAMILY_DEGROOTE) return k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
   if (k->family == FAMILY_THELEN) return length > 1.0 ? k->P0 * ((exp(k->fa * (length - 1.0)) - 1.0) * k->fc) : 0.0;
@@ -370,7 +504,17 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
   mjtNum P = tendon_stress(k, e + x);
   if (P < 0.0) P = 0.0;
   mjtNum v;
-  if (k->family == FAMILY_MUJOCO) {
+  if (k->family == FAMILY_MILLARD) { /* tau_y, lmin: minimum activation, beta (hill_mj.actuator.ce_velocity) */
+    mjtNum xl, cosa = 1.0;
+    if (k->width > 0.0) xl = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
+    else xl = (k->lce_ref - x) * k->inv_lopt;
+    const mjtNum Am = A > k->tau_y ? A : k->tau_y; /* OpenSim's clampActivation */
+    const mjtNum q = Am * millard_value(k->fl, 5, MI_C_FL, xl);
+    const mjtNum f = P / cosa * k->inv_P0 - millard_value(k->fp, 2, MI_C_FP, xl);
+    mjtNum V = k->damped ? millard_velocity(f, q, k->lmin, k->fv) : millard_inverse_velocity(f / q, k->fv);
+    if (xl <= k->shortest && V <= 0.0) V = 0.0; /* OpenSim's isFiberStateClamped */
+    v = -V * k->vmax / cosa;
+  } else if (k->family == FAMILY_MUJOCO) {
     const mjtNum xl = (k->lce_ref - x) * k->inv_lopt + k->shape; /* shape: the curves' length_offset */
     const mjtNum q = A * mujoco_force_length(xl, k);
     const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
@@ -566,6 +710,54 @@ static mjtNum degroote_activation_after(mjtNum u, mjtNum a0, mjtNum tau_act, mjt
   return u - w0 * exp(-(dt * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0));
 }
 
+/* hill_mj.actuator.millard_constants and hill_mj.curves.millard_*_knots: the knots of a millard2012 muscle's curves
+ * (gainprm[7:10] e_P, beta, transition in fpmax, lmin, lmax; gainprm[1] fmaxE in ecc) and of Millard's tendon. */
+static void millard_build(Law* k) {
+  if (k->tendon == TENDON_MILLARD) millard_tendon_knots(k->kT, k->ft);
+  if (k->family != FAMILY_MILLARD) return;
+  k->damped = k->lmin > 0.0;
+  { /* the active force-length curve, minimum_value 0 (damped) or 0.1 */
+    const mjtNum x0 = MI_FL_MIN_ACTIVE, x1 = k->lmax, x2 = 1.0, x3 = MI_FL_MAX_ACTIVE, sl = MI_FL_SHALLOW_SLOPE;
+    const mjtNum ylow = k->damped ? 0.0 : 0.1;
+    const mjtNum d = 0.05 * x2;
+    const mjtNum xs = x2 - d;
+    const mjtNum y1 = 1.0 - sl * (xs - x1);
+    set3(k->fl[0], x0, ylow, 0.0);
+    set3(k->fl[1], x0 + 0.5 * (x1 - x0), 0.0 + 0.5 * (y1 - 0.0), 1.25 * (y1 - 0.0) / (x1 - x0));
+    set3(k->fl[2], x1 + 0.5 * (xs - x1), y1 + 0.5 * (1.0 - y1), sl);
+    set3(k->fl[3], x2, 1.0, 0.0);
+    set3(k->fl[4], (x2 + d) + 0.5 * (x3 - (x2 + d)), 1.0 + 0.5 * (0.0 - 1.0), (0.0 - 1.0) / ((x3 - d) - (x2 + d)));
+    set3(k->fl[5], x3, ylow, 0.0);
+  }
+  { /* the force-velocity curve: slopes 0 at vmax (damped), or the inverse curve's 0.5 x the near slopes */
+    const mjtNum near_c = MI_FV_NEAR_C, near_e = MI_FV_NEAR_E, fmax_e = k->ecc;
+    const mjtNum slope_c = k->damped ? 0.0 : 0.5 * MI_FV_NEAR_C, slope_e = k->damped ? 0.0 : 0.5 * MI_FV_NEAR_E;
+    set3(k->fv[0], -1.0, 0.0, slope_c);
+    set3(k->fv[1], -0.9, 0.0 + 0.5 * near_c * (-0.9 - -1.0) + 0.5 * slope_c * (-0.9 - -1.0), near_c);
+    set3(k->fv[2], 0.0, 1.0, MI_FV_ISO);
+    set3(k->fv[3], 0.9, fmax_e + 0.5 * near_e * (0.9 - 1.0) + 0.5 * slope_e * (0.9 - 1.0), near_e);
+    set3(k->fv[4], 1.0, fmax_e, slope_e);
+  }
+  { /* the passive force-length curve */
+    const mjtNum e0 = MI_FP_STRAIN_AT_ZERO, e1 = k->fpmax;
+    const mjtNum k_iso = 2.0 / (e1 - e0), k_low = MI_FP_LOW_STIFFNESS;
+    const mjtNum x_zero = 1.0 + e0, x_iso = 1.0 + e1;
+    const mjtNum da = 0.1 * (1.0 / k_iso), db = 0.1 * (x_iso - x_zero);
+    const mjtNum d = db < da ? db : da; /* Python's min(da, db) */
+    const mjtNum x_low = x_zero + d;
+    const mjtNum x_foot = x_zero + 0.5 * (x_low - x_zero);
+    set3(k->fp[0], x_zero, 0.0, 0.0);
+    set3(k->fp[1], x_low, 0.0 + k_low * (x_low - x_foot), k_low);
+    set3(k->fp[2], x_iso, 1.0, k_iso);
+  }
+  k->shortest = MI_FL_MIN_ACTIVE;
+  if (k->width > 0.0) { /* the fibre at the pennation angle's bound */
+    mjtNum cosa;
+    const mjtNum pennated = fibre_geometry(0.0, k->width, &cosa) / k->lopt;
+    k->shortest = pennated > k->shortest ? pennated : k->shortest;
+  }
+}
+
 /* A nonlinear tendon (hill_mj.model.TENDON_CURVES) has no bias and a force slot z last: act = [(A,) H, s, z]. */
 static int nonlinear_tendon(const mjModel* m, int i) { return m->actuator_biastype[i] == mjBIAS_NONE; }
 
@@ -600,7 +792,12 @@ static void hill(const mjModel* m, mjData* d, int i) {
   law.lmin = g[8], law.lmax = g[9];
   law.vmax = 0.0, law.inv_lopt = 0.0, law.inv_P0 = 0.0, law.fa = 0.0, law.fc = 0.0, law.i1 = 0.0, law.i3 = 0.0;
   law.y = 0.0, law.inv_y = 0.0, law.width = 0.0, law.tendon = 0.0, law.lse = 0.0, law.kT = 0.0;
-  if (law.family == FAMILY_THELEN) { /* hill_mj.actuator.curve_constants, the thelen2003 family */
+  if (law.family == FAMILY_MILLARD) { /* hill_mj.actuator.curve_constants; the knots below (millard_build) */
+    law.vmax = law.b * law.P0 / law.a;
+    law.inv_lopt = 1.0 / law.lopt;
+    law.inv_P0 = 1.0 / law.P0;
+    law.width = k[8] != 0.0 ? law.lopt * sin(k[8]) : 0.0; /* hill_mj.actuator.law_width: dynprm[8] the angle */
+  } else if (law.family == FAMILY_THELEN) { /* hill_mj.actuator.curve_constants, the thelen2003 family */
     law.vmax = law.b * law.P0 / law.a;
     law.inv_lopt = 1.0 / law.lopt;
     law.inv_P0 = 1.0 / law.P0;
@@ -643,6 +840,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
     law.lse = tp[1];
     law.kT = tp[2];
   }
+  if (law.family == FAMILY_MILLARD || law.tendon == TENDON_MILLARD) millard_build(&law);
   const mjtNum l_ref = k[5], inv_x = k[7];
   const int implicit = m->actuator_actearly[i];
   const mjtNum dt = m->opt.timestep;

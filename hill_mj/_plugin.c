@@ -84,6 +84,22 @@ static mjtNum bound_N(const mjModel* m, const mjtNum* act, int i, mjtNum F0) {
     const mjtNum passive = x > 1.0 ? expm1(g[8] * (x - 1.0) / g[7]) / expm1(g[8]) : 0.0;
     return F0 * (active + passive) * BOUND_MARGIN + BOUND_SLACK * F0;
   }
+  if (g[6] == 4.0) { /* Millard's curves (hill_mj.curves: FAMILY_CODES["millard2012"]): the active force at the speed
+                      * limit, MILLARD_SPEED_LIMIT (1000) vmax: fmaxE (gainprm[1]) plus the damping beta (gainprm[8])
+                      * times the limit, or, undamped, the inverse force-velocity curve's line beyond vmax (slope
+                      * 1/(0.5 x 0.15)) there; the passive curve (e_P in gainprm[7]) is at most 1 up to 1 + e_P and its
+                      * line of slope 2/e_P beyond (it is convex); pennation as De Groote's (the angle in dynprm[8]) */
+    mjtNum x = lce / k[9];
+    if (k[8] != 0.0) {
+      const mjtNum h = k[9] * sin(k[8]), shortest = h * 0.10050378152592121 /* hill_mj.pennation.PENNATION_COT_MAX */;
+      const mjtNum lp = lce > shortest ? lce : shortest;
+      x = sqrt(lp * lp + h * h) / k[9];
+    }
+    const mjtNum active = g[1] + (g[8] > 0.0 ? g[8] * 1000.0 : 0.5 * 0.15 * (1000.0 - 1.0));
+    const mjtNum beyond = x - (1.0 + g[7]);
+    const mjtNum passive = 1.0 + (beyond > 0.0 ? 2.0 / g[7] * beyond : 0.0);
+    return F0 * (active + passive) * BOUND_MARGIN + BOUND_SLACK * F0;
+  }
   if (g[6] == 2.0) { /* De Groote's curves (hill_mj.curves.degroote_passive, e0 in gainprm[7]); their
                       * plateau already holds FV and the damping at the speed limit */
     mjtNum x = lce / k[9];

@@ -47,9 +47,14 @@ import mujoco
 from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
                             MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, degroote_velocity_scaled,
                             thelen_velocity_scaled)
-from hill_mj import plugin
+from hill_mj import bezier, plugin
+from hill_mj.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MILLARD_FV_NEAR_E, MILLARD_SPEED_LIMIT,
+                            millard_active_knots, millard_curviness, millard_passive_knots, millard_segment,
+                            millard_tendon_knots, millard_velocity_knots, MILLARD_FL_CURVINESS, MILLARD_FP_CURVINESS,
+                            MILLARD_FT_CURVINESS, MILLARD_FV_CURVINESS_C, MILLARD_FV_CURVINESS_E)
 from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
-from hill_mj.model import TENDON_THELEN, tendon_slots
+from hill_mj.model import TENDON_MILLARD, TENDON_THELEN, tendon_slots
+from hill_mj.model import FAMILY_MILLARD
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
 __all__ = ["act_dyn", "update", "umberger_heat", "bhargava_heat", "fibre_state", "install", "uninstall", "installed", "is_installed", "engine", "forget",
@@ -204,9 +209,91 @@ def velocity_law(dynprm, gainprm, tendon: tuple = (0.0, 0.0, 0.0)) -> tuple:
     width = law_width(family, shape, vcap, lopt)
     if family == FAMILY_THELEN:  # gainprm[2] holds the pennation angle; the cap is THELEN_SPEED_LIMIT vmax
         vcap = THELEN_SPEED_LIMIT * (b * P0 / a)
-    return (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-            *curve_constants(P0, a, b, lopt, lmin, lmax, tau_y if family == FAMILY_THELEN else ecc, family, fpmax, ecc),
-            width, float(tendon[0]), float(tendon[1]), float(tendon[2]))
+    law = (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+           *curve_constants(P0, a, b, lopt, lmin, lmax, tau_y if family == FAMILY_THELEN else ecc, family, fpmax, ecc),
+           width, float(tendon[0]), float(tendon[1]), float(tendon[2]))
+    if family == FAMILY_MILLARD or float(tendon[0]) == TENDON_MILLARD:
+        return law + (millard_constants(law),)
+    return law
+
+
+def millard_constants(law: tuple) -> tuple:
+    """What the millard2012 family's law needs beyond the slots, built from them once (the C kernel builds
+    the same per call, ``millard_build``): (damped, the active force-length knots, the force-velocity knots
+    (damped: slopes 0 at vmax; undamped: the ForceVelocityInverseCurve's, 0.5 x those near vmax), the
+    passive knots, the tendon knots (None without Millard's tendon), the shortest fibre length OpenSim lets
+    shorten, Lopt: max(min_norm_active_fiber_length, the pennation bound h / sin(acos 0.1) / Lopt))."""
+    family, lopt, ecc, fpmax, lmin, lmax, width, tendon, kT = (law[0], law[6], law[8], law[11], law[12], law[13],
+                                                                law[23], law[24], law[26])
+    tendon_knots = millard_tendon_knots(kT) if tendon == TENDON_MILLARD else None
+    if family != FAMILY_MILLARD:
+        return (True, None, None, None, tendon_knots, 0.0)
+    damped = lmin > 0.0
+    fv = (millard_velocity_knots(ecc) if damped else
+          millard_velocity_knots(ecc, 0.5 * MILLARD_FV_NEAR_C, 0.5 * MILLARD_FV_NEAR_E))
+    shortest = MILLARD_FL_MIN_ACTIVE
+    if width > 0.0:
+        pennated = _fibre_geometry(0.0, width)[0] / lopt  # the fibre at the angle's bound
+        shortest = pennated if pennated > shortest else shortest
+    return (damped, millard_active_knots(lmax, damped), fv, millard_passive_knots(fpmax), tendon_knots, shortest)
+
+
+#: The scaled curvinesses (bezier.corner's c) of Millard's curves: OpenSim's 0.1 + 0.8 × curviness.
+_C_FL = millard_curviness(MILLARD_FL_CURVINESS)
+_C_FV_C, _C_FV_E = millard_curviness(MILLARD_FV_CURVINESS_C), millard_curviness(MILLARD_FV_CURVINESS_E)
+_C_FP, _C_FT = millard_curviness(MILLARD_FP_CURVINESS), millard_curviness(MILLARD_FT_CURVINESS)
+
+
+def _millard_value(knots: tuple, c: float, x: float) -> float:
+    """A Millard curve with every segment at curviness c (all but the force-velocity curve) at x: the
+    segment holding x (bezier.segment_index, as OpenSim's calcIndex), its u (bezier.root), y(u); its end
+    tangents beyond the knots. One scalar evaluation, the C kernel's millard_value."""
+    n = len(knots) - 1
+    if x < knots[0][0]:
+        x0, y0, k0 = knots[0]
+        return y0 + k0 * (x - x0)
+    i = 0
+    while i < n and not x < knots[i + 1][0]:
+        i += 1
+    if i == n and not x == knots[n][0]:
+        x1, y1, k1 = knots[n]
+        return y1 + k1 * (x - x1)
+    if i == n:
+        i = n - 1
+    seg = millard_segment(knots, i, c)
+    return bezier.value(seg[4], seg[5], seg[6], seg[7], bezier.root(seg, 1.0, 0.0, x))
+
+
+def _millard_velocity(f: float, q: float, beta: float, fv: tuple) -> float:
+    """The damped model's normalised lengthening velocity V with q FV(V) + beta V = f (q >= 0, beta > 0):
+    Millard et al. 2013's eq. 8, which OpenSim solves by Newton's method from the inverse curve's guess.
+    The left side rises with V; at the knots it is known exactly, so the segment holding the root is found
+    from their signs and the root solved along it in the Bézier parameter u (bezier.root with a = beta,
+    b = q: no nested solve for FV); beyond V = -1 FV = 0 (V = f/beta), beyond V = 1 FV = fmaxE."""
+    if q * fv[0][1] + beta * fv[0][0] - f >= 0.0:
+        return (f - q * fv[0][1]) / beta
+    if q * fv[4][1] + beta * fv[4][0] - f <= 0.0:
+        return (f - q * fv[4][1]) / beta
+    i = 0
+    while i < 3 and q * fv[i + 1][1] + beta * fv[i + 1][0] - f < 0.0:
+        i += 1
+    seg = millard_segment(fv, i, _C_FV_C if i < 2 else _C_FV_E)
+    return bezier.value(seg[0], seg[1], seg[2], seg[3], bezier.root(seg, beta, q, f))
+
+
+def _millard_inverse_velocity(fv_value: float, fv: tuple) -> float:
+    """The undamped model's V = ForceVelocityInverseCurve(fv) (Millard et al. 2013, eq. 6), ``fv`` the
+    inverse curve's knots in (V, FV, slope) form: the segment whose FV range holds the value, V = x(u) at
+    y(u) = fv; beyond FV = 0 and fmaxE the inverse's end tangents, slopes 1/(0.5 near slope)."""
+    if fv_value < fv[0][1]:
+        return fv[0][0] + (fv_value - fv[0][1]) / fv[0][2]
+    if not fv_value < fv[4][1]:
+        return fv[4][0] + (fv_value - fv[4][1]) / fv[4][2]
+    i = 0
+    while i < 3 and not fv_value < fv[i + 1][1]:
+        i += 1
+    seg = millard_segment(fv, i, _C_FV_C if i < 2 else _C_FV_E)
+    return bezier.value(seg[0], seg[1], seg[2], seg[3], bezier.root(seg, 0.0, 1.0, fv_value))
 
 
 #: exp(3), Thelen's tendon toe constant, as a double (the C kernel has the same literal).
@@ -228,6 +315,8 @@ def tendon_stress(law: tuple, stretch: float) -> float:
 def _tendon_stress(law: tuple, stretch: float) -> float:
     """:func:`tendon_stress` before its tension-only clip (``_kernel.c``'s tendon_stress), which
     :func:`ce_velocity` and :func:`fibre_state` apply as ``if P < 0: P = 0``."""
+    if law[24] == TENDON_MILLARD:  # Millard's toe and line (hill_mj.curves.millard_tendon_force)
+        return law[1] * _millard_value(law[27][4], _C_FT, 1.0 + stretch / law[25])
     if law[24] == TENDON_THELEN:
         strain, e_T = stretch / law[25], law[26]
         e_toe = 99.0 * e_T * THELEN_E3 / (166.0 * THELEN_E3 - 67.0)
@@ -247,7 +336,7 @@ def law_width(family: float, dynprm8: float, gainprm2: float, lopt: float) -> fl
     (:mod:`hill_mj.pennation`): from the pennation angle in dynprm[8] for the degroote2016 family, in
     gainprm[2] for the thelen2003 family (whose velocity cap is THELEN_SPEED_LIMIT vmax, rebuilt by
     :func:`velocity_law`), else 0 (no pennation)."""
-    if family == FAMILY_DEGROOTE:
+    if family in (FAMILY_DEGROOTE, FAMILY_MILLARD):
         return fibre_width(lopt, dynprm8)
     if family == FAMILY_THELEN:
         return fibre_width(lopt, gainprm2)
@@ -268,6 +357,8 @@ def curve_constants(P0: float, a: float, b: float, lopt: float, lmin: float, lma
     For the thelen2003 family (a = Af P0, fvmax = fv_linear_extrap_threshold t, fpmax = e0,
     lmin = KshapePassive, lmax = minimum_activation) they hold KshapePassive/e0, 1/(exp(KshapePassive) - 1),
     1/Af = P0/a, k = (2 + 2/Af)/(Flen - 1) with Flen the plateau slot, t Flen and 0."""
+    if family == FAMILY_MILLARD:  # its curves' knots come from millard_constants
+        return (b * P0 / a, 1.0 / lopt, 1.0 / P0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if family == FAMILY_THELEN:
         inv_af = P0 / a
         return (b * P0 / a, 1.0 / lopt, 1.0 / P0, lmin / fpmax, 1.0 / math.expm1(lmin), inv_af,
@@ -289,11 +380,25 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
     law's last constant, the fibre thickness h > 0) x is the shortening of the fibre's projection on
     the tendon and the velocity that projection's, v_M / cos(alpha) (:mod:`hill_mj.pennation`)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law[:27]
     P = _tendon_stress(law, e + x)
     if P < 0.0:
         P = 0.0
-    if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
+    if family == FAMILY_MILLARD:  # gainprm[5], [7:10]: minimum activation, e_P, beta, transition (hill_mj.model)
+        damped, fl_knots, fv_knots, fp_knots, _, shortest = law[27]
+        if width > 0.0:  # pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+            lm, cos = _fibre_geometry(lce_ref - x, width)
+            xl = lm * inv_lopt
+        else:
+            xl, cos = (lce_ref - x) * inv_lopt, 1.0
+        Am = A if A > tau_y else tau_y  # OpenSim's clampActivation: [minimum_activation, 1]
+        q = Am * _millard_value(fl_knots, _C_FL, xl)
+        f = P / cos * inv_P0 - _millard_value(fp_knots, _C_FP, xl)
+        V = _millard_velocity(f, q, lmin, fv_knots) if damped else _millard_inverse_velocity(f / q, fv_knots)
+        if xl <= shortest and V <= 0.0:  # OpenSim's isFiberStateClamped: the shortest fibre stops shortening
+            V = 0.0
+        v = -V * vmax / cos
+    elif family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
         xl = (lce_ref - x) * inv_lopt + shape
         q = A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3)
         f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
@@ -656,11 +761,20 @@ def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
     pennation (:mod:`hill_mj.pennation`) l is the fibre's l_M / Lopt and the stress the fibre's,
     P / cos(alpha) less the passive element's."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
-     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law[:27]
     P = _tendon_stress(law, e + x)
     if P < 0.0:
         P = 0.0
-    if family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
+    if family == FAMILY_MILLARD:
+        if width > 0.0:  # pennated: the fibre's length and stress (F_M = P / cos), hill_mj.pennation
+            lm, cos = _fibre_geometry(lce_ref - x, width)
+            length = lm * inv_lopt
+            P = P / cos
+        else:
+            length = (lce_ref - x) * inv_lopt
+        fl = _millard_value(law[27][1], _C_FL, length)
+        P = P - P0 * _millard_value(law[27][3], _C_FP, length)
+    elif family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
         length = (lce_ref - x) * inv_lopt + shape
         fl = _mujoco_force_length(length, lmin, lmax, fa, fc, i1, i3)
         P = P - P0 * fpmax * _mujoco_passive(length, fc, i3)
@@ -758,6 +872,8 @@ def passive_stress(law: tuple, x: float, length: float) -> float:
     passive element). The law is read by position (its first 21 constants)."""
     family, P0, lce_ref, fpmax, inv_lopt, fa, fc, i1, i3 = (law[0], law[1], law[5], law[11], law[15], law[17], law[18],
                                                            law[19], law[20])
+    if family == FAMILY_MILLARD:
+        return P0 * _millard_value(law[27][3], _C_FP, length)
     if family == FAMILY_MUJOCO:  # (l holds the curves' length_offset)
         return P0 * fpmax * _mujoco_passive(length, fc, i3)
     if family == FAMILY_DEGROOTE:

@@ -26,7 +26,7 @@ import math
 import mujoco
 
 from hill_mj import units
-from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, ThelenCurves, passive_rest_stress
+from hill_mj.curves import DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves, passive_rest_stress
 from hill_mj.energetics import HeatModel
 from hill_mj.model import ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
@@ -103,6 +103,7 @@ def attach_muscle(
     mujoco_curves: MuJoCoCurves | None = None,
     degroote_curves: DeGrooteCurves | None = None,
     thelen_curves: ThelenCurves | None = None,
+    millard_curves: MillardCurves | None = None,
     implicit: bool = True,
     activation_update: str | None = None,
     replace: bool = False,
@@ -151,6 +152,11 @@ def attach_muscle(
             OpenSim's defaults). Its ``FmaxTendonStrain`` is the linear tendon's strain at F0 unless
             ``tendon_strain`` or ``se_stiffness_N_m`` is given (Thelen's toe-and-line tendon curve,
             :func:`hill_mj.curves.thelen_tendon_force`, is not applied).
+        millard_curves: the "millard2012" family's curves (:class:`hill_mj.curves.MillardCurves`, default
+            OpenSim 4.6's defaults: the damped model): their max_contraction_velocity sets b (``b_per_s``
+            does not apply), their ``tendon_strain_at_one_norm_force`` the tendon's strain at F0 unless
+            ``tendon_strain`` or ``se_stiffness_N_m`` is given; ``tendon_curve="millard2012"`` applies
+            Millard's toe-and-line tendon curve.
         implicit: the backward-Euler update of the fibre–tendon loop, stable at any time step
             (default); False for the explicit one.
         activation_update: "exact" (the default with ``implicit``: the activation ODE solved over
@@ -166,16 +172,17 @@ def attach_muscle(
             ctrl) to this activation after a reset, or the muscle starts from A = 0.
         pennation_angle_rad: the fibres' pennation angle at their optimal length, rad, in [0, pi/2)
             (OpenSim's ``pennation_angle_at_optimal``; default 0, none): the constant-thickness model of
-            :mod:`hill_mj.pennation`, for ``curves="degroote2016"`` and ``"thelen2003"``. The fibres' length along the
+            :mod:`hill_mj.pennation`, for ``curves="degroote2016"``, ``"thelen2003"`` and ``"millard2012"``. The fibres' length along the
             tendon at the initial pose is then the tendon length less the slack length (the fibres
             themselves are sqrt(that² + (L_opt sin(pennation))²) long).
         tendon_curve: the SE's force-strain curve, "linear" (default) or, for ``curves="degroote2016"``,
             "degroote2016": De Groote's exponential, for ``curves="thelen2003"``, "thelen2003": Thelen's toe
-            and line, through the same strain at F0 (:func:`hill_mj.add_muscle`).
+            and line, for ``curves="millard2012"``, "millard2012": Millard's Bézier toe and line, through the same
+            strain at F0 (:func:`hill_mj.add_muscle`).
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
     the SE carries what the stretched passive element pulls (:func:`hill_mj.model.rest_shortening`);
-    a "thelen2003" muscle's, never below its minimum_activation, and a nonlinear tendon's, is its
+    a "thelen2003" or "millard2012" muscle's, never below its minimum_activation, and a nonlinear tendon's, is its
     equilibrium at activation 0.
     """
     owner = f"attach_muscle({name!r})"
@@ -227,6 +234,22 @@ def attach_muscle(
                         f"got {type(degroote_curves).__name__}")
     if degroote_curves is not None and curves != "degroote2016":
         raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
+    if millard_curves is not None and not isinstance(millard_curves, MillardCurves):
+        raise TypeError(f"{owner}: millard_curves must be a hill_mj.curves.MillardCurves or None, "
+                        f"got {type(millard_curves).__name__}")
+    if millard_curves is not None and curves != "millard2012":
+        raise ParameterError(f"{owner}: millard_curves belongs to curves='millard2012', not curves={curves!r}")
+    if curves == "millard2012":
+        millard_curves = MillardCurves() if millard_curves is None else millard_curves
+        for option, value, off in (("b_per_s", b_per_s, None), ("mujoco_curves", mujoco_curves, None),
+                                   ("degroote_curves", degroote_curves, None), ("force_length", force_length, False)):
+            if value is not off:
+                raise ParameterError(f"{owner}: {option} = {value!r} does not apply to curves='millard2012' (its "
+                                     f"curves and speed come from millard_curves)")
+        b_per_s = millard_curves.max_contraction_velocity * a_rel  # so that Vmax = b / a_rel = vmax
+        eccentric_force_ratio = 0.0
+        if tendon_strain is None and se_stiffness_N_m is None:
+            tendon_strain = millard_curves.tendon_strain_at_one_norm_force
     if curves == "degroote2016":
         degroote_curves = DeGrooteCurves() if degroote_curves is None else degroote_curves
         for option, value, off in (("b_per_s", b_per_s, None), ("mujoco_curves", mujoco_curves, None),
@@ -293,9 +316,9 @@ def attach_muscle(
         raise ParameterError(f"{owner}: {exc}") from None
     passive = degroote_curves if curves == "degroote2016" else mujoco_curves
     nonlinear = tendon_curve != "linear"
-    pull = 0.0 if passive is None or curves == "thelen2003" or nonlinear else passive_rest_stress(
+    pull = 0.0 if passive is None or curves in ("thelen2003", "millard2012") or nonlinear else passive_rest_stress(
         params.Lce0_L0, L_opt / X, P0, alpha, passive, fibre_width_L0=fibre_width(L_opt / X, pennation))
-    if (curves == "thelen2003" or nonlinear) and initial_activation is None:  # its rest: the balance at activation 0
+    if (curves in ("thelen2003", "millard2012") or nonlinear) and initial_activation is None:  # its rest: the balance at activation 0
         initial_activation = 0.0
     start = {} if initial_activation is None else {"initial_activation": initial_activation, "initial_length_L0": 1.0}
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
@@ -303,7 +326,9 @@ def attach_muscle(
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,
                length_scale_m=X, mass_kg=mass, curves=curves, mujoco_curves=mujoco_curves,
                degroote_curves=degroote_curves if curves == "degroote2016" else None,
-               thelen_curves=thelen_curves if curves == "thelen2003" else None, implicit=implicit,
+               thelen_curves=thelen_curves if curves == "thelen2003" else None,
+               millard_curves=dataclasses.replace(millard_curves, tendon_strain_at_one_norm_force=P0 / (alpha * Lse0))
+               if curves == "millard2012" else None, implicit=implicit,
                activation_update=activation_update or ("exact" if implicit and activation != EXCITATION else "euler"),
                replace=replace, pennation_angle_rad=pennation, tendon_curve=tendon_curve, **start)
     return AttachedMuscle(name, params, F, X, mass, F0)

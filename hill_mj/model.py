@@ -98,7 +98,8 @@ import numpy as np
 
 from hill_mj.defaults import INTEGRATOR_NAMES, TAG
 from hill_mj.curves import (DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, DEGROOTE_SPEED_LIMIT, FAMILY_CODES,
-                            MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, DeGrooteCurves, MuJoCoCurves, ThelenCurves,
+                            MILLARD_FV_ISO, MILLARD_SPEED_LIMIT, MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT,
+                            DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves, millard_tendon_force,
                             degroote_force_velocity, degroote_tendon_force, degroote_tendon_stiffness,
                             passive_rest_stress, thelen_tendon_force)
 from hill_mj.energetics import Bhargava2004, HeatModel, Hill1938, ShorteningHeat, Umberger2003, from_numeric
@@ -158,13 +159,16 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: its tendon_strain_at_one_norm_force e_T = P0 / (alpha Lse0), through the same two points.
 #: "thelen2003", Thelen 2003's exponential toe and line (hill_mj.curves.thelen_tendon_force) with its
 #: FmaxTendonStrain e_T = P0 / (alpha Lse0).
-TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0}
-TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN = (TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003"))
+#: "millard2012", Millard's TendonForceLengthCurve (hill_mj.curves.millard_tendon_force: OpenSim's quintic Bézier
+#: toe to 2/3 F0, then its line) with its strain_at_one_norm_force e_T = P0 / (alpha Lse0).
+TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0, "millard2012": 3.0}
+TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN, TENDON_MILLARD = (
+    TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003", "millard2012"))
 #: The curve family each nonlinear tendon belongs to (add_muscle's ``curves``).
-_TENDON_FAMILIES = {"degroote2016": "degroote2016", "thelen2003": "thelen2003"}
+_TENDON_FAMILIES = {"degroote2016": "degroote2016", "thelen2003": "thelen2003", "millard2012": "millard2012"}
 #: Curve-family codes in gainprm[6] (hill_mj.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
-FAMILY_THELEN = FAMILY_CODES["thelen2003"]
+FAMILY_THELEN, FAMILY_MILLARD = FAMILY_CODES["thelen2003"], FAMILY_CODES["millard2012"]
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
 #: exact solution of the same ODE over the step (excitation held), accurate at any time step; for De
 #: Groote's law (Activation(law="degroote2016")) its own update, "log-rk4"
@@ -229,20 +233,20 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
     p, F, X = params, force_scale, length_scale
     alpha = p.alpha_mN_mm2_per_L0
     dynprm = [TAG, p.P0_mN_mm2, p.a_mN_mm2, p.b_L0_s, alpha, length_ref, length_ref - p.Lse0_L0, 1.0 / X,
-              pennation if family == FAMILY_DEGROOTE else force_length_shape, optimal_length]
+              pennation if family in (FAMILY_DEGROOTE, FAMILY_MILLARD) else force_length_shape, optimal_length]
     taus = [activation.tau_act_s, activation.tau_deact_s] if activation is not None else [0.0, 0.0]
     plateau = fvmax if family == FAMILY_MUJOCO else eccentric
     if family == FAMILY_DEGROOTE:  # lmax: the fibre damping
         plateau = float(degroote_force_velocity(DEGROOTE_SPEED_LIMIT)) + lmax * DEGROOTE_SPEED_LIMIT
     capped = eccentric > 0 or fpmax > 0 or implicit or family != FAMILY_HILL
     limit = {FAMILY_MUJOCO: MUJOCO_SPEED_LIMIT, FAMILY_DEGROOTE: DEGROOTE_SPEED_LIMIT,
-             FAMILY_THELEN: THELEN_SPEED_LIMIT}.get(family, ECCENTRIC_SPEED_LIMIT)
+             FAMILY_THELEN: THELEN_SPEED_LIMIT, FAMILY_MILLARD: MILLARD_SPEED_LIMIT}.get(family, ECCENTRIC_SPEED_LIMIT)
     vcap = limit * p.Vmax_L0_s if capped else 0.0
     if family == FAMILY_THELEN:  # gainprm[2]: the pennation angle (the engines rebuild vcap = THELEN_SPEED_LIMIT vmax)
         vcap = pennation
     tau_y = YIELD_TIME_S if family == FAMILY_HILL and (eccentric > 0 or fpmax > 0) else 0.0
-    if family == FAMILY_THELEN:  # gainprm[5]: fv_linear_extrap_threshold (plateau: Flen, the eccentric ratio)
-        tau_y = fvmax
+    if family in (FAMILY_THELEN, FAMILY_MILLARD):  # gainprm[5]: fv_linear_extrap_threshold (plateau: Flen, the
+        tau_y = fvmax  # eccentric ratio); millard2012: minimum_activation (plateau: fmaxE)
     if family == FAMILY_MUJOCO:  # gainprm[5]: the activation's smoothing width (no yield floor there)
         tau_y = activation.smoothing_width if activation is not None else 0.0
     gainprm = [-alpha * F, plateau, vcap, *taus, tau_y, family, fpmax, lmin, lmax]
@@ -265,6 +269,7 @@ def kernel_constants(params: HillParams, heat_model: HeatModel, length_ref: floa
         gainprm[0] = -F
         strain = p.P0_mN_mm2 / (alpha * p.Lse0_L0)  # e_T, the tendon strain at F0
         biasprm[:3] = [tendon, p.Lse0_L0, degroote_tendon_stiffness(strain) if tendon == TENDON_DEGROOTE else strain]
+        # (Thelen's and Millard's: e_T itself)
     biasprm = biasprm + [0.0] * (9 - len(biasprm)) + [activation_update]
     return dynprm + [0.0] * (10 - len(dynprm)), gainprm + [0.0] * (10 - len(gainprm)), biasprm
 
@@ -294,6 +299,7 @@ def add_muscle(
     mujoco_curves: MuJoCoCurves | None = None,
     degroote_curves: DeGrooteCurves | None = None,
     thelen_curves: ThelenCurves | None = None,
+    millard_curves: MillardCurves | None = None,
     implicit: bool = False,
     activation_update: str | None = None,
     replace: bool = False,
@@ -347,6 +353,10 @@ def add_muscle(
             default OpenSim's defaults, with params' vmax).
         thelen_curves: the "thelen2003" family's curves (:class:`hill_mj.curves.ThelenCurves`;
             default OpenSim's defaults, with params' vmax and a/P0 as Af).
+        millard_curves: the "millard2012" family's curves (:class:`hill_mj.curves.MillardCurves`: Millard et
+            al. 2013 as OpenSim 4.6's Millard2012EquilibriumMuscle, its damped model unless fiber_damping is
+            0; default OpenSim's defaults with params' vmax, which its max_contraction_velocity × Lopt must
+            equal if given; its tendon strain is params' P0 / (alpha Lse0), attach_muscle sets it).
         implicit: integrate the fibre–tendon loop by backward Euler (stable at any time step; MuJoCo's
             ``actearly``) instead of explicitly (the default here, as in the paper's reproduction;
             required for the "mujoco", "degroote2016" and "thelen2003" families).
@@ -424,6 +434,11 @@ def add_muscle(
                         f"got {type(thelen_curves).__name__}")
     if thelen_curves is not None and curves != "thelen2003":
         raise ParameterError(f"{owner}: thelen_curves belongs to curves='thelen2003', not curves={curves!r}")
+    if millard_curves is not None and not isinstance(millard_curves, MillardCurves):
+        raise TypeError(f"{owner}: millard_curves must be a hill_mj.curves.MillardCurves or None, "
+                        f"got {type(millard_curves).__name__}")
+    if millard_curves is not None and curves != "millard2012":
+        raise ParameterError(f"{owner}: millard_curves belongs to curves='millard2012', not curves={curves!r}")
     if mujoco_curves is not None and not isinstance(mujoco_curves, MuJoCoCurves):
         raise TypeError(f"{owner}: mujoco_curves must be a hill_mj.curves.MuJoCoCurves or None, "
                         f"got {type(mujoco_curves).__name__}")
@@ -484,6 +499,13 @@ def add_muscle(
         if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
             raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
                                  f"to curves='thelen2003'; it takes its curves from thelen_curves")
+    if family == FAMILY_MILLARD:
+        if not implicit:
+            raise ParameterError(f"{owner}: curves = 'millard2012' needs implicit=True (a relaxed damped fibre's "
+                                 f"damping alone sets its speed, too stiff for an explicit update)")
+        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
+            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
+                                 f"to curves='millard2012'; it takes its curves from millard_curves")
     offset = mujoco_curves.length_offset if family == FAMILY_MUJOCO else 0.0
     if family == FAMILY_HILL and mujoco_curves is not None and mujoco_curves.length_offset:
         raise ParameterError(f"{owner}: mujoco_curves.length_offset belongs to the 'mujoco' curves")
@@ -522,6 +544,19 @@ def add_muscle(
         thelen_curves = c
         force_length_shape, eccentric_force_ratio = c.KshapeActive, c.Flen  # dynprm[8], gainprm[1]
         curve = (family, c.FmaxMuscleStrain, c.KshapePassive, c.minimum_activation, c.fv_linear_extrap_threshold)
+    elif family == FAMILY_MILLARD:
+        vmax_lopt = params.Vmax_L0_s / lopt
+        if millard_curves is not None and not math.isclose(millard_curves.max_contraction_velocity, vmax_lopt,
+                                                           rel_tol=1e-9):
+            raise ParameterError(
+                f"{owner}: millard_curves.max_contraction_velocity = {millard_curves.max_contraction_velocity!r} "
+                f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
+                f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+        c = millard_curves or MillardCurves(max_contraction_velocity=vmax_lopt)
+        eccentric_force_ratio = c.max_eccentric_velocity_force_multiplier  # gainprm[1]
+        # gainprm[7:10] = e_P, beta, transition; gainprm[5] = minimum_activation (kernel_constants' fvmax)
+        curve = (family, c.passive_fiber_strain_at_one_norm_force, c.fiber_damping, c.transition_norm_fiber_length,
+                 c.minimum_activation)
     elif mujoco_curves is None:
         curve = (family, 0.0, 0.0, 0.0, 0.0)
     else:
@@ -611,6 +646,7 @@ class Muscle:
     thelen_curves: ThelenCurves | None = None  # the thelen2003 family's curves
     tendon_curve: str = "linear"  # the SE's force-strain curve (TENDON_CURVES)
     force_adr: int = -1  # index in d.act of the SE stress z (the force slot) of a nonlinear tendon, else -1
+    millard_curves: MillardCurves | None = None  # the millard2012 family's curves
 
     def tendon_stress(self, stretch_L0: float) -> float:
         """The SE stress, mN/mm², at SE stretch ``stretch_L0`` = Lse - Lse0 (L0), tension only: alpha
@@ -618,6 +654,9 @@ class Muscle:
         p = self.params
         if self.tendon_curve == "linear":
             P = p.alpha_mN_mm2_per_L0 * stretch_L0
+        elif self.tendon_curve == "millard2012":
+            P = p.P0_mN_mm2 * float(millard_tendon_force(1.0 + stretch_L0 / p.Lse0_L0,
+                                                         p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0)))
         elif self.tendon_curve == "thelen2003":
             P = p.P0_mN_mm2 * float(thelen_tendon_force(1.0 + stretch_L0 / p.Lse0_L0,
                                                         p.P0_mN_mm2 / (p.alpha_mN_mm2_per_L0 * p.Lse0_L0)))
@@ -775,7 +814,8 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         ecc, F, X = values["eccentric_force_ratio"], values["force_scale_N"], values["length_scale_m"]
         family, fpmax, lmin, lmax, fvmax = (values[f] for f in ("curve_family", "fpmax", "lmin", "lmax", "fvmax"))
         pennation = values["pennation_angle_rad"]
-        _check(0.0 <= pennation < 0.5 * math.pi and (pennation == 0.0 or family in (FAMILY_DEGROOTE, FAMILY_THELEN)),
+        _check(0.0 <= pennation < 0.5 * math.pi and (pennation == 0.0 or family in (FAMILY_DEGROOTE, FAMILY_THELEN,
+                                                                                      FAMILY_MILLARD)),
                numeric_name, f"pennation_angle_rad = {pennation!r} must be in [0, pi/2), and 0 unless the family is "
                f"one of {PENNATION_FAMILIES}")
         implicit = values["implicit"] == 1.0
@@ -799,8 +839,18 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         _check(family in names, numeric_name, f"curve family code {family!r} is not one of {FAMILY_CODES}")
         curves = names[family]
         offset = values["length_offset"]
-        degroote_curves = thelen_curves = None
-        if family == FAMILY_THELEN:
+        degroote_curves = thelen_curves = millard_curves = None
+        if family == FAMILY_MILLARD:
+            try:
+                millard_curves = MillardCurves(
+                    max_contraction_velocity=params.Vmax_L0_s / lopt, fiber_damping=lmin, minimum_activation=fvmax,
+                    passive_fiber_strain_at_one_norm_force=fpmax,
+                    tendon_strain_at_one_norm_force=params.P0_mN_mm2 / (params.alpha_mN_mm2_per_L0 * params.Lse0_L0),
+                    max_eccentric_velocity_force_multiplier=ecc, transition_norm_fiber_length=lmax)
+            except ParameterError as exc:
+                raise ModelError(f"numeric {numeric_name!r}: {exc}") from None
+            mujoco_curves = None
+        elif family == FAMILY_THELEN:
             try:
                 thelen_curves = ThelenCurves(
                     max_contraction_velocity=params.Vmax_L0_s / lopt, FmaxMuscleStrain=fpmax, KshapeActive=shape,
@@ -879,6 +929,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 thelen_curves=thelen_curves,
                 tendon_curve=tendons[tendon_code],
                 force_adr=first + actdim - 1 if nonlinear else -1,
+                millard_curves=millard_curves,
             )
         )
     return tuple(found)
@@ -966,6 +1017,18 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
             tendon=TENDON_CURVES[mu.tendon_curve])
         law = velocity_law(dynprm, gainprm, _tendon_slots(TENDON_CURVES[mu.tendon_curve], biasprm))
         return balance_shortening(law, length_L0 - mu.length_ref_L0, 0.0, 0.0, owner=f"rest of Hill muscle {mu.name!r}")
+    if mu.millard_curves is not None:  # Millard's fibre has its minimum activation too: its balance at A = 0
+        from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
+        from hill_mj.equilibrium import balance_shortening
+
+        c, tendon = mu.millard_curves, TENDON_CURVES[mu.tendon_curve]
+        dynprm, gainprm, biasprm = kernel_constants(
+            mu.params, mu.heat_model, mu.length_ref_L0, mu.activation, 0.0, mu.optimal_length_L0,
+            c.max_eccentric_velocity_force_multiplier, mu.force_scale_N, mu.length_scale_m, FAMILY_MILLARD,
+            c.passive_fiber_strain_at_one_norm_force, c.fiber_damping, c.transition_norm_fiber_length,
+            c.minimum_activation, mu.implicit, pennation=mu.pennation_angle_rad, tendon=tendon)
+        law = velocity_law(dynprm, gainprm, _tendon_slots(tendon, biasprm))
+        return balance_shortening(law, length_L0 - mu.length_ref_L0, 0.0, 0.0, owner=f"rest of Hill muscle {mu.name!r}")
     if mu.thelen_curves is not None:  # Thelen's fibre is never fully relaxed (minimum_activation): its balance at A = 0
         from hill_mj.actuator import velocity_law  # here: hill_mj.actuator imports this module
         from hill_mj.equilibrium import balance_shortening
@@ -1008,6 +1071,10 @@ def loop_rate_per_s(mu: Muscle) -> float:
         slope = DEGROOTE_D1 * DEGROOTE_D2 / math.sqrt(1.0 + DEGROOTE_D3 * DEGROOTE_D3)
         cos2 = math.cos(mu.pennation_angle_rad) ** 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (slope + mu.degroote_curves.fiber_damping) * cos2)
+    if mu.curves == "millard2012":  # FV'(0) = the isometric slope, plus the damping; pennation as De Groote's
+        cos2 = math.cos(mu.pennation_angle_rad) ** 2
+        return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (MILLARD_FV_ISO + mu.millard_curves.fiber_damping)
+                                                      * cos2)
     if mu.curves == "mujoco":  # |dv/dP| at P0: vmax / (P0 (FV'(0) + beta)), FV'(0) = 2
         return p.alpha_mN_mm2_per_L0 * p.Vmax_L0_s / (p.P0_mN_mm2 * (2.0 + MUJOCO_FIBER_DAMPING))
     rate = p.alpha_mN_mm2_per_L0 * p.b_L0_s / (p.a_mN_mm2 + p.P0_mN_mm2)

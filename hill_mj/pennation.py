@@ -69,7 +69,7 @@ MAX_PENNATION_ANGLE_RAD = math.acos(MIN_PENNATION_COS)
 #: compiled kernel and the Warp kernel hold the same double (hill_mj/_kernel.c PENNATION_COT_MAX).
 PENNATION_COT_MAX = MIN_PENNATION_COS / math.sqrt(1.0 - MIN_PENNATION_COS * MIN_PENNATION_COS)
 #: The curve families with a slot for the pennation angle (others refuse pennation != 0).
-PENNATION_FAMILIES = ("degroote2016", "thelen2003")
+PENNATION_FAMILIES = ("degroote2016", "thelen2003", "millard2012")
 
 
 def check_pennation_angle(value: object, owner: str) -> float:

@@ -908,6 +908,8 @@ class _Callback:
 
 
 _installed: dict[int, tuple] = {}  # id(device model) -> (callback, original dyntypes)
+#: The curve families the Warp kernel does not compute (:func:`install` refuses their muscles by name).
+WARP_UNSUPPORTED_FAMILIES = ("millard2012",)
 
 
 def install(m_warp, model: mujoco.MjModel, *, workaround: bool | None = None) -> None:
@@ -926,6 +928,13 @@ def install(m_warp, model: mujoco.MjModel, *, workaround: bool | None = None) ->
     if ids.size == 0:
         raise WarpModelError("hill_mj.warp.install: the model has no Hill muscles (build them with hill_mj.add_muscle, "
                              "attach_muscle or convert_muscles)")
+    unsupported = [f"{mu.name!r} ({mu.curves})" for mu in muscles(model) if mu.curves in WARP_UNSUPPORTED_FAMILIES]
+    if unsupported:
+        raise WarpModelError(
+            f"hill_mj.warp.install: the Warp engine has no {' or '.join(WARP_UNSUPPORTED_FAMILIES)} curves yet, and "
+            f"Hill muscle {', '.join(unsupported[:3])}{f' and {len(unsupported) - 3} more' if len(unsupported) > 3 else ''} "
+            f"uses them; run the model with the C kernel or the Python reference (hill_mj.installed()), or give those "
+            f"muscles another curve family")
     if m_warp.nu != model.nu or m_warp.na != model.na:
         raise WarpModelError(f"hill_mj.warp.install: the MuJoCo Warp model (nu {m_warp.nu}, na {m_warp.na}) is not a "
                              f"copy of this model (nu {model.nu}, na {model.na})")

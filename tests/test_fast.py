@@ -7,7 +7,7 @@ from mujoco import rollout
 
 import hill_mj
 from hill_mj import actuator, energetics, fast
-from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, ThelenCurves
+from hill_mj.curves import DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
 from conftest import slider_spec
@@ -182,6 +182,20 @@ FEATURES = {
         "thelen_curves": ThelenCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.6,
                                       Af=HillParams.edl().a_mN_mm2 / HillParams.edl().P0_mN_mm2,
                                       FmaxMuscleStrain=0.4, Flen=1.8)},
+    # Millard's curves (Bézier segments built on the fly from the slots): OpenSim's defaults (the damped model),
+    # with Millard's tendon (the force slot), pennated on the passive curve with changed curves and Bhargava's heat,
+    # and the undamped model (the inverse force-velocity curve) with Umberger's heat
+    "millard2012": {"curves": "millard2012", "implicit": True},
+    "millard2012-tendon": {"curves": "millard2012", "implicit": True, "tendon_curve": "millard2012"},
+    "millard2012-tendon-pennated-custom-bhargava": {
+        "curves": "millard2012", "implicit": True, "tendon_curve": "millard2012", "activation_update": "exact",
+        "pennation_angle_rad": 0.3, "optimal_length_L0": 0.62, "heat_model": energetics.Bhargava2004(0.5),
+        "millard_curves": MillardCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62, fiber_damping=0.05,
+                                        minimum_activation=0.02, passive_fiber_strain_at_one_norm_force=0.5,
+                                        max_eccentric_velocity_force_multiplier=1.8, transition_norm_fiber_length=0.6259)},
+    "millard2012-undamped-tendon-umberger": {
+        "curves": "millard2012", "implicit": True, "tendon_curve": "millard2012", "heat_model": energetics.Umberger2003(0.4),
+        "millard_curves": MillardCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.7, fiber_damping=0.0)},
 }
 
 
@@ -241,7 +255,7 @@ def test_every_feature_is_bit_for_bit_over_a_whole_run(feature, integrator):
 @pytest.mark.parametrize("integrator", ["Euler", "RK4"])
 @pytest.mark.parametrize("feature", ["mujoco-fvmax1.4", "mujoco-offset-fvmax1.0", "hill-passive", "hill-implicit",
                                      "hill-exact-activation", "thelen2003", "thelen2003-pennated",
-                                     "thelen2003-tendon"])
+                                     "thelen2003-tendon", "millard2012-tendon"])
 def test_a_relaxed_muscle_whose_tendon_goes_slack_and_taut_again_is_bit_for_bit(feature, integrator):
     # No excitation; the MTU shortens by 0.15 L0 (the SE goes slack: a relaxed fibre does not follow)
     # and is stretched back beyond its rest length, twice.

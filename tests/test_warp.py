@@ -452,6 +452,17 @@ def test_install_refuses_a_model_without_hill_muscles():
         hw.install(hw.put_model(m), m)
 
 
+def test_install_refuses_a_millard_muscle_by_name_and_family():
+    spec = slider_spec(2, "Euler")
+    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="hill", tendon="mtu0")
+    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="soleus_millard", tendon="mtu1", curves="millard2012",
+                       implicit=True)
+    m = spec.compile()
+    with pytest.raises(hw.WarpModelError, match=r"no millard2012 curves yet, and Hill muscle 'soleus_millard' "
+                                                r"\(millard2012\) uses them"):
+        hw.install(hw.put_model(m), m)
+
+
 def test_the_readme_example_runs(capsys):
     """README's "Thousands of worlds" example as written, with 4 worlds and 10 steps instead of 1024 and 500."""
     from pathlib import Path
