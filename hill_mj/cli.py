@@ -248,10 +248,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("from-osim", help="put an OpenSim model's muscles on a MuJoCo model of the same body",
                        description="Read the Millard2012Equilibrium, Thelen2003 and DeGrooteFregly2016 muscles of an "
                                    "OpenSim model (.osim) and put each, with its parameters, as a Hill muscle "
-                                   "(thelen2003 for a Thelen2003 muscle, degroote2016 for the others) on the MuJoCo "
+                                   "(its own curve family: thelen2003, millard2012 or degroote2016) on the MuJoCo "
                                    "tendon of its name (or NAME_tendon), replacing the actuator there; print one line "
-                                   "per muscle with what did not carry over (Millard's own curves, their tendon curve), and "
-                                   "write a self-describing MJCF.")
+                                   "per muscle with its family and what did not carry over (curve properties hill_mj "
+                                   "keeps at OpenSim's defaults, a rigid tendon), and write a self-describing MJCF.")
     p.add_argument("osim", metavar="MODEL.osim")
     p.add_argument("source", metavar="MUJOCO.xml")
     p.add_argument("target", metavar="OUT.xml", help="the model with the Hill muscles (MJCF, .xml); not an input")
@@ -259,8 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip every OpenSim muscle that cannot be put on the model (no tendon of its name, another "
                         "muscle class, sizes refused), one line each saying why, instead of exiting with an error")
     p.add_argument("--linear-tendon", action="store_true",
-                   help="give DeGrooteFregly2016 and Thelen2003 muscles the linear tendon through their strain at F0 "
-                        "instead of their own tendon curves (OpenSim's, the default)")
+                   help="give the muscles the linear tendon through their strain at F0 instead of their own tendon "
+                        "curves (OpenSim's, the default)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     p = sub.add_parser("view", help="open a model with Hill muscles in MuJoCo's interactive viewer",

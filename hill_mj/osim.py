@@ -28,22 +28,24 @@ active force width scale           DeGroote ``active_force_width_scale``
 fibre damping                      DeGroote ``fiber_damping``
 Thelen's curve shapes              Thelen ``KshapeActive``, ``KshapePassive``, ``Af``, ``Flen``,
                                    ``fv_linear_extrap_threshold``, ``minimum_activation``
+Millard's curves                   Millard ``fiber_damping``, ``minimum_activation``,
+                                   ``ForceVelocityCurve`` / ``max_eccentric_velocity_force_multiplier``,
+                                   ``ActiveForceLengthCurve`` / ``transition_norm_fiber_length``
 =================================  ==================================================================
 
 :func:`from_osim` puts each on the MuJoCo tendon of the same name (else ``name + "_tendon"``) as a
 Hill muscle (:func:`hill_mj.attach_muscle`), replacing the one actuator on that tendon if there is
 one (a MuJoCo muscle converted by MyoConverter, say; it takes the OpenSim name). A
 DeGrooteFregly2016Muscle gets the ``degroote2016`` family, a Thelen2003Muscle the ``thelen2003``
-family with its own curve parameters (:class:`hill_mj.curves.ThelenCurves`, Af as a/P0). A
-Millard2012EquilibriumMuscle gets De Groote et al.'s (2016) curves, the closest analytic family
-hill_mj has: they are *not* its own (its active force–length, force–velocity and passive curve
-shapes differ; only the strains above carry over), which its notes say. hill_mj's tendon is linear,
-through the muscle's (strain at F0, F0); OpenSim's tendon curves are not. What hill_mj does not
+family with its own curve parameters (:class:`hill_mj.curves.ThelenCurves`, Af as a/P0), a
+Millard2012EquilibriumMuscle the ``millard2012`` family (:class:`hill_mj.curves.MillardCurves`: its damped
+or undamped model, OpenSim's Bézier curves with the parameters above; every other curve property at OpenSim's
+default, :data:`MILLARD_FIXED`, reported where a file sets it otherwise). Each gets its own tendon curve
+(``linear_tendon``: the line through the muscle's (strain at F0, F0)). What hill_mj does not
 model is reported per muscle, never dropped silently (pennation is carried over for all three classes,
 its angle bounded at acos(0.1), Thelen's and Millard's ``maximum_pennation_angle`` default): a rigid tendon
-(``ignore_tendon_compliance``), Millard's fibre damping and minimum activation, De Groote's
-tendon curve (linear here), Millard's curve shapes, and that Thelen's minimum activation acts in its
-curves only. MuJoCo actuators with no OpenSim muscle are left as they are (:attr:`OsimImport.untouched`).
+(``ignore_tendon_compliance``), the linear tendon if asked for, Millard's curve properties beyond those
+above, and that Thelen's and Millard's minimum activation acts in the curves only. MuJoCo actuators with no OpenSim muscle are left as they are (:attr:`OsimImport.untouched`).
 """
 
 from __future__ import annotations
@@ -87,8 +89,40 @@ OSIM_DEFAULTS = {
                                      "TendonForceLengthCurve/strain_at_one_norm_force": 0.049,
                                      "FiberForceLengthCurve/strain_at_one_norm_force": 0.7,
                                      "fiber_damping": 0.1, "minimum_activation": 0.01,
-                                     "maximum_pennation_angle": MAX_PENNATION_ANGLE_RAD},
+                                     "maximum_pennation_angle": MAX_PENNATION_ANGLE_RAD,
+                                     "ForceVelocityCurve/max_eccentric_velocity_force_multiplier": 1.4,
+                                     "ActiveForceLengthCurve/transition_norm_fiber_length": 0.73,
+                                     **{f"{curve}/{prop}": value for curve, props in (
+                                         ("ActiveForceLengthCurve", (("min_norm_active_fiber_length", 0.4441),
+                                                                     ("max_norm_active_fiber_length", 1.8123),
+                                                                     ("shallow_ascending_slope", 0.8616),
+                                                                     ("minimum_value", 0.1))),
+                                         ("ForceVelocityCurve", (("concentric_slope_at_vmax", 0.0),
+                                                                 ("concentric_slope_near_vmax", 0.25),
+                                                                 ("isometric_slope", 5.0),
+                                                                 ("eccentric_slope_at_vmax", 0.0),
+                                                                 ("eccentric_slope_near_vmax", 0.15),
+                                                                 ("concentric_curviness", 0.6),
+                                                                 ("eccentric_curviness", 0.9))),
+                                         ("FiberForceLengthCurve", (("strain_at_zero_force", 0.0),
+                                                                    ("stiffness_at_low_force", None),
+                                                                    ("stiffness_at_one_norm_force", None),
+                                                                    ("curviness", None))),
+                                         ("TendonForceLengthCurve", (("stiffness_at_one_norm_force", None),
+                                                                     ("norm_force_at_toe_end", None),
+                                                                     ("curviness", None))))
+                                        for prop, value in props}},
 }
+#: The Millard curve properties hill_mj keeps at OpenSim's defaults (hill_mj.curves.MILLARD_*): one that a
+#: file sets to another value is reported, not carried over. (None: an optional property OpenSim fits itself
+#: when it is empty, as it is by default.) The damped model's forced values (the active curve's minimum_value 0,
+#: the force-velocity slopes at vmax 0) and the undamped one's (0.1 and the inverse curve's 0.5 x the near
+#: slopes) are OpenSim's own rules, which hill_mj applies too, so those two properties count as defaults.
+MILLARD_FIXED = tuple(p for p in OSIM_DEFAULTS["Millard2012EquilibriumMuscle"] if "/" in p and p not in (
+    "TendonForceLengthCurve/strain_at_one_norm_force", "FiberForceLengthCurve/strain_at_one_norm_force",
+    "ForceVelocityCurve/max_eccentric_velocity_force_multiplier", "ActiveForceLengthCurve/transition_norm_fiber_length",
+    "ForceVelocityCurve/concentric_slope_at_vmax", "ForceVelocityCurve/eccentric_slope_at_vmax",
+    "ActiveForceLengthCurve/minimum_value"))
 
 #: Each class's names of the two strains (tendon at F0, passive fibre at F0).
 _STRAINS = {
@@ -220,8 +254,8 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
                     node = next((n for c in element.findall(curve) for n in c.iter(leaf)), None)
                 else:
                     node = element.find(prop)
-                if node is None:
-                    continue
+                if node is None or (default is None and not (node.text or "").strip()):
+                    continue  # absent, or an optional curve property left empty (OpenSim's default)
                 given.add(prop)
                 parse = _flag if isinstance(default, bool) else _number
                 props[prop] = parse(path, name, prop, node.text)
@@ -233,8 +267,14 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
     """What of ``m`` hill_mj does not model, one phrase each (``tendon_curve``: the one it was given)."""
     p, notes = m.properties, []
     if m.osim_class == "Millard2012EquilibriumMuscle":
-        notes.append("curves are De Groote's (degroote2016), not Millard's: only vmax and the tendon and passive "
-                     "strains at F0 carry over")
+        defaults = OSIM_DEFAULTS[m.osim_class]
+        for prop in MILLARD_FIXED:
+            if p[prop] != defaults[prop]:
+                kept = "OpenSim's fitted value" if defaults[prop] is None else f"OpenSim's default {defaults[prop]:.6g}"
+                notes.append(f"{prop} = {p[prop]:.6g} not carried over (hill_mj's millard2012 curves keep {kept})")
+        if p["fiber_damping"] < 0.001 and p["ActiveForceLengthCurve/minimum_value"] > 0.1:
+            notes.append(f"ActiveForceLengthCurve/minimum_value = {p['ActiveForceLengthCurve/minimum_value']:.6g} not "
+                         f"carried over (the undamped model's is 0.1 in hill_mj)")
     if m.pennation_rad != 0.0 and m.osim_class == "DeGrooteFregly2016Muscle":
         notes.append(f"pennation {m.pennation_rad:.6g} rad: its angle is bounded at acos(0.1) "
                      f"(hill_mj.pennation), OpenSim's DeGroote muscle has no bound")
@@ -245,9 +285,7 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
         notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
     if p["ignore_tendon_compliance"]:
         notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
-    if m.osim_class == "Millard2012EquilibriumMuscle" and p["fiber_damping"] != 0.0:
-        notes.append(f"Millard's fiber_damping {p['fiber_damping']:.6g} not carried over (damping 0)")
-    if m.osim_class == "Thelen2003Muscle" and not p["ignore_activation_dynamics"]:
+    if m.osim_class in ("Thelen2003Muscle", "Millard2012EquilibriumMuscle") and not p["ignore_activation_dynamics"]:
         notes.append(f"minimum_activation {p['minimum_activation']:.6g} acts in the curves (as OpenSim's); hill_mj's "
                      f"activation state itself decays towards the excitation, also below it")
     elif p.get("minimum_activation", 0.0) > 0.0 and not p["ignore_activation_dynamics"]:
@@ -273,7 +311,8 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
     Each OpenSim muscle (:func:`read_osim`) goes on the tendon of its name, else of ``name +
     "_tendon"``, as a Hill muscle (:func:`hill_mj.attach_muscle`) named as in OpenSim, with its F0,
     optimal fibre length, tendon slack length, vmax, time constants and curve parameters: a Thelen2003Muscle
-    a ``thelen2003`` one, the others ``degroote2016`` ones (see the module docstring). One actuator on that tendon is replaced (renamed to the OpenSim
+    a ``thelen2003`` one, a Millard2012EquilibriumMuscle a ``millard2012`` one, a DeGrooteFregly2016Muscle a
+    ``degroote2016`` one (see the module docstring). One actuator on that tendon is replaced (renamed to the OpenSim
     name; keyframes keep its ctrl, their act is rebuilt in equilibrium as :func:`hill_mj.convert_muscles`
     does); with none, the muscle is added (keyframe ctrl 0).
 
@@ -290,14 +329,14 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
             and vmax are the file's; a Thelen muscle's a/P0 is its Af).
         linear_tendon: False (default): a DeGrooteFregly2016Muscle gets De Groote's tendon curve
             (``tendon_curve="degroote2016"``, OpenSim's own), a Thelen2003Muscle Thelen's
-            (``"thelen2003"``); True: the linear tendon through the same strain at F0, as a Millard muscle
-            always gets (hill_mj.add_muscle's ``tendon_curve``).
+            (``"thelen2003"``), a Millard2012EquilibriumMuscle Millard's (``"millard2012"``); True: the linear
+            tendon through the same strain at F0 (hill_mj.add_muscle's ``tendon_curve``).
 
     The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
     """
     from hill_mj.attach import attach_muscle
     from hill_mj.convert import _rebuild_keyframes
-    from hill_mj.curves import DeGrooteCurves, ThelenCurves
+    from hill_mj.curves import DeGrooteCurves, MillardCurves, ThelenCurves
     from hill_mj.model import EXCITATION
     from hill_mj.params import Activation
 
@@ -351,13 +390,22 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                     minimum_activation=p["minimum_activation"], FmaxTendonStrain=p["FmaxTendonStrain"])}
                 if not linear_tendon:
                     family["tendon_curve"] = "thelen2003"
+            elif m.osim_class == "Millard2012EquilibriumMuscle":
+                family = {"curves": "millard2012", "millard_curves": MillardCurves(
+                    max_contraction_velocity=m.vmax_Lopt_s, fiber_damping=p["fiber_damping"],
+                    minimum_activation=p["minimum_activation"], passive_fiber_strain_at_one_norm_force=m.passive_strain,
+                    tendon_strain_at_one_norm_force=m.tendon_strain,
+                    max_eccentric_velocity_force_multiplier=p["ForceVelocityCurve/max_eccentric_velocity_force_multiplier"],
+                    transition_norm_fiber_length=p["ActiveForceLengthCurve/transition_norm_fiber_length"])}
+                if not linear_tendon:
+                    family["tendon_curve"] = "millard2012"
             else:
                 family = {"curves": "degroote2016", "degroote_curves": DeGrooteCurves(
                     max_contraction_velocity=m.vmax_Lopt_s, tendon_strain_at_one_norm_force=m.tendon_strain,
                     passive_fiber_strain_at_one_norm_force=m.passive_strain,
-                    active_force_width_scale=p.get("active_force_width_scale", 1.0),
-                    fiber_damping=p["fiber_damping"] if m.osim_class == "DeGrooteFregly2016Muscle" else 0.0)}
-                if m.osim_class == "DeGrooteFregly2016Muscle" and not linear_tendon:
+                    active_force_width_scale=p["active_force_width_scale"],
+                    fiber_damping=p["fiber_damping"])}
+                if not linear_tendon:
                     family["tendon_curve"] = "degroote2016"
             activation = (EXCITATION if p["ignore_activation_dynamics"] else
                           Activation(p["activation_time_constant"], p["deactivation_time_constant"]))

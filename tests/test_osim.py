@@ -48,7 +48,10 @@ HAND = osim_xml("""
   <tendon_strain_at_one_norm_force>0.04</tendon_strain_at_one_norm_force></DeGrooteFregly2016Muscle>
 <Thelen2003Muscle name="th"><pennation_angle_at_optimal>0.1</pennation_angle_at_optimal></Thelen2003Muscle>
 <Millard2012EquilibriumMuscle name="mi"><TendonForceLengthCurve name="mi_t">
-  <strain_at_one_norm_force>0.045</strain_at_one_norm_force></TendonForceLengthCurve></Millard2012EquilibriumMuscle>
+  <strain_at_one_norm_force>0.045</strain_at_one_norm_force><curviness>0.6</curviness>
+  <stiffness_at_one_norm_force></stiffness_at_one_norm_force></TendonForceLengthCurve>
+  <ActiveForceLengthCurve name="mi_a"><transition_norm_fiber_length>0.6259</transition_norm_fiber_length>
+  <shallow_ascending_slope>0.9</shallow_ascending_slope></ActiveForceLengthCurve></Millard2012EquilibriumMuscle>
 <RigidTendonMuscle name="rt"/>
 <CoordinateActuator name="motor"/>""")
 
@@ -107,15 +110,16 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
     result = from_osim(hand, spec, skip_unmatched=True)
     assert list(result.skipped) == ["rt"] and result.untouched == ["m"]
     assert [(m.name, m.tendon, m.replaced, m.curves) for m in result.mapped] == [
-        ("dg", "dg", None, "degroote2016"), ("th", "th_tendon", None, "thelen2003"), ("mi", "mi", "mi_native", "degroote2016")]
+        ("dg", "dg", None, "degroote2016"), ("th", "th_tendon", None, "thelen2003"), ("mi", "mi", "mi_native", "millard2012")]
     model = spec.compile()
     assert [model.actuator(i).name for i in range(model.nu)] == ["mi", "m", "dg", "th"]  # replaced in place
     table = {mu.name: mu for mu in hill_mj.muscles(model)}
     found, _ = read_osim(hand)
     for m in found:
         mu = table[m.name]
-        assert mu.curves == ("thelen2003" if m.osim_class == "Thelen2003Muscle" else "degroote2016")
-        c = mu.thelen_curves or mu.degroote_curves
+        assert mu.curves == {"Thelen2003Muscle": "thelen2003", "Millard2012EquilibriumMuscle": "millard2012",
+                             "DeGrooteFregly2016Muscle": "degroote2016"}[m.osim_class]
+        c = mu.thelen_curves or mu.degroote_curves or mu.millard_curves
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
                c.max_contraction_velocity, *((c.FmaxTendonStrain, c.FmaxMuscleStrain) if mu.thelen_curves else
                                              (c.tendon_strain_at_one_norm_force,
@@ -130,13 +134,20 @@ def test_from_osim_maps_every_parameter_and_reports_what_it_cannot(hand):
     notes = {m.name: " | ".join(m.notes) for m in result.mapped}
     assert table["th"].pennation_angle_rad == 0.1 and table["dg"].pennation_angle_rad == 0.0  # Thelen's applied
     assert "pennation" not in notes["th"] and "ignored" not in " ".join(notes.values())  # and not reported as lost
-    assert "De Groote's" not in notes["th"] and "not Millard's" in notes["mi"]
-    # DeGrooteFregly2016 and Thelen2003 muscles get their own tendon curves (OpenSim's): nothing to report of
-    # their tendons; the Millard muscle keeps the linear one, reported
-    assert [table[n].tendon_curve for n in ("dg", "th", "mi")] == ["degroote2016", "thelen2003", "linear"]
-    assert "tendon" not in notes["dg"] and "tendon" not in notes["th"] and "tendon linear" in notes["mi"]
-    assert "minimum_activation 0.01 acts in the curves" in notes["th"]
-    assert "fiber_damping 0.1" in notes["mi"] and "pennation" not in notes["dg"]
+    assert "De Groote's" not in notes["th"] and "De Groote's" not in notes["mi"]
+    # every class gets its own tendon curve (OpenSim's): nothing to report of the tendons
+    assert [table[n].tendon_curve for n in ("dg", "th", "mi")] == ["degroote2016", "thelen2003", "millard2012"]
+    assert "tendon linear" not in " ".join(notes.values())
+    assert "minimum_activation 0.01 acts in the curves" in notes["th"] and "minimum_activation 0.01 acts" in notes["mi"]
+    assert "pennation" not in notes["dg"]
+    # Millard's curve parameters: mapped (the transition length, damping, minimum activation) or reported (a
+    # property hill_mj keeps at OpenSim's default; an empty optional property is OpenSim's default, not reported)
+    mi = table["mi"].millard_curves
+    assert (mi.transition_norm_fiber_length, mi.fiber_damping, mi.minimum_activation) == (0.6259, 0.1, 0.01)
+    assert "ActiveForceLengthCurve/shallow_ascending_slope = 0.9 not carried over" in notes["mi"]
+    assert "TendonForceLengthCurve/curviness = 0.6 not carried over (hill_mj's millard2012 curves keep OpenSim's fitted" \
+        in notes["mi"]
+    assert "stiffness_at_one_norm_force" not in notes["mi"] and "transition" not in notes["mi"]
 
 
 def test_a_thelen_muscles_pennation_is_applied_and_a_tighter_angle_bound_is_reported(tmp_path):
@@ -275,7 +286,10 @@ def test_cli_from_osim(tmp_path, hand):
     assert "Thelen2003Muscle -> thelen2003 on tendon 'th'" in th and "-> degroote2016 on tendon 'dg'" in dg
     assert "pennation 0.1 rad;" in th and "ignored" not in out  # every muscle keeps its pennation, Thelen's too
     tendons = {mu.name: mu.tendon_curve for mu in hill_mj.muscles(hill_mj.load(target, install=False))}
-    assert tendons == {"dg": "degroote2016", "th": "thelen2003", "mi": "linear"}  # each class its own tendon
+    assert tendons == {"dg": "degroote2016", "th": "thelen2003", "mi": "millard2012"}  # each class its own tendon
+    mi = next(line for line in lines if line.lstrip().startswith("mi "))
+    assert "Millard2012EquilibriumMuscle -> millard2012 on tendon 'mi'" in mi
+    assert "ActiveForceLengthCurve/shallow_ascending_slope = 0.9 not carried over" in mi
     code, out, err = _run(["from-osim", hand, xml, tmp_path / "linear.xml", "--skip-unmatched", "--linear-tendon"])
     assert code == 0, err
     assert {mu.tendon_curve for mu in hill_mj.muscles(hill_mj.load(tmp_path / "linear.xml", install=False))} == {"linear"}
@@ -348,7 +362,11 @@ def test_the_defaults_are_opensims():
         for prop, default in OSIM_DEFAULTS[cls].items():
             if "/" in prop:
                 curve, leaf = prop.split("/")
-                value = getattr(getattr(m, f"get_{curve}")(), f"get_{leaf}")()
+                owner = getattr(m, f"get_{curve}")()
+                if default is None:  # an optional property OpenSim fits itself: empty by default
+                    assert owner.getPropertyByName(leaf).size() == 0, (cls, prop)
+                    continue
+                value = getattr(owner, f"get_{leaf}")()
             else:
                 value = getattr(m, f"get_{prop}")()
             assert value == default, (cls, prop)
@@ -368,7 +386,7 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
     strains = {"dg": (0.04, 0.5), "th": (0.035, 0.55), "mi": (0.045, 0.65)}
     for m, _ in muscles:
         mu = table[m.getName()]
-        c = mu.thelen_curves or mu.degroote_curves
+        c = mu.thelen_curves or mu.degroote_curves or mu.millard_curves
         got = (mu.max_force_N, mu.optimal_length_L0 * mu.length_scale_m, mu.params.Lse0_L0 * mu.length_scale_m,
                c.max_contraction_velocity, mu.activation.tau_act_s, mu.activation.tau_deact_s,
                *((c.FmaxTendonStrain, c.FmaxMuscleStrain) if mu.thelen_curves else
@@ -381,7 +399,7 @@ def test_every_parameter_of_an_opensim_written_model_lands_in_the_hill_muscle(tm
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=m.getName())
     dg = table["dg"].degroote_curves
     assert (dg.active_force_width_scale, dg.fiber_damping) == (1.2, 0.01)
-    assert table["mi"].degroote_curves.fiber_damping == 0.0  # Millard's 0.1 is not De Groote's damping: reported
+    assert table["mi"].millard_curves.fiber_damping == 0.1  # Millard's own damping
     th, osim_th = table["th"].thelen_curves, muscles[1][0]
     assert (th.KshapeActive, th.KshapePassive, th.Af, th.Flen, th.fv_linear_extrap_threshold, th.minimum_activation) == (
         osim_th.get_KshapeActive(), osim_th.get_KshapePassive(), osim_th.get_Af(), osim_th.get_Flen(),
@@ -446,44 +464,52 @@ def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp
     assert np.all(np.abs(fibres) < bounds[1]), fibres
 
 
-#: How far a Millard muscle, given De Groote's curves, is from OpenSim's own isometric equilibrium
-#: force at fibres near 0.8, 1.0 and 1.2 L_opt, activations 1 and 0.5 (pennation 0), F0: measured
-#: -2.7 to +2.0 %. The README states it; this keeps it true. (Thelen muscles have their own family:
-#: tests/test_thelen_opensim.py.)
-CURVE_FAMILY_GAP = {"mi": 0.03}
+#: A Millard muscle (the millard2012 family, Millard's tendon: from_osim's defaults) against OpenSim's own
+#: isometric equilibrium (equilibrateMuscles, getTendonForce) at fibres near 0.8, 1.0 and 1.2 L_opt,
+#: activations 1, 0.5 and 0.2, pennation 0 and 0.3 rad, in OpenSim's damped (its default, fiber_damping 0.1)
+#: and undamped models: the same curves and balance on both sides. Measured: within 5.1e-9 F0 (OpenSim's
+#: equilibrium solve stops at its own tolerance; with De Groote's curves in their place, before the
+#: millard2012 family, this gap was -2.7 to +2.0 % F0), the fibre lengths within 4.7e-10 L_opt.
+MILLARD_EQUILIBRIUM_F0, MILLARD_EQUILIBRIUM_LOPT = 1e-6, 1e-6
 
 
 @pytest.mark.opensim
-@pytest.mark.parametrize("index, name", [(2, "mi")])
-def test_millard_muscles_differ_from_opensim_by_their_curves_only_as_much_as_stated(tmp_path, index, name):
+@pytest.mark.parametrize("damping", [0.1, 0.0], ids=["damped", "undamped"])
+@pytest.mark.parametrize("pennation", [0.0, 0.3])
+def test_a_millard_muscles_equilibrium_is_opensims(tmp_path, pennation, damping):
     osim = _opensim(pytest.importorskip("opensim"))
-    muscle, _ = _three(osim)[index]
-    muscle.set_pennation_angle_at_optimal(0.0)  # not modelled: leave it out of the comparison
-    muscle.set_fiber_damping(0.0)
+    muscle, _ = _three(osim)[2]
+    muscle.set_pennation_angle_at_optimal(pennation)
+    muscle.set_fiber_damping(damping)
     F0, L_opt, slack = muscle.getMaxIsometricForce(), muscle.getOptimalFiberLength(), muscle.getTendonSlackLength()
-    gaps = []
-    for activation in (1.0, 0.5):
+    h = L_opt * math.sin(pennation)
+    forces, fibres = [], []
+    for activation in (1.0, 0.5, 0.2):
         for fibre in (0.8, 1.0, 1.2):
-            L = 1.03 * slack + fibre * L_opt
-            path = tmp_path / f"{name}.osim"
+            L = 1.03 * slack + math.sqrt((fibre * L_opt) ** 2 - h**2)
+            path = tmp_path / "mi.osim"
             model = _slider_model(osim, [(muscle.clone(), L)])
             model.printToXML(str(path))
             state = model.initSystem()
-            m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
+            m = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(0))
             m.setActivation(state, activation)
             model.equilibrateMuscles(state)
             model.realizeDynamics(state)
-            spec = mujoco.MjSpec.from_string(mjcf({name: L}))
-            from_osim(path, spec)
+            spec = mujoco.MjSpec.from_string(mjcf({"mi": L}))
+            result = from_osim(path, spec)
             mj = spec.compile()
             d = mujoco.MjData(mj)
             d.ctrl[:] = activation
             hill_mj.equilibrate(mj, d, activation=activation)
-            mujoco.mj_forward(mj, d)
-            mu = hill_mj.muscle(mj, name)
-            gaps.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
-    assert max(abs(g) for g in gaps) < CURVE_FAMILY_GAP[name], gaps
-    assert max(abs(g) for g in gaps) > 0.005, gaps  # the curves are not the same: a gap exists (else the README is wrong)
+            with hill_mj.installed():
+                mujoco.mj_forward(mj, d)
+            mu = hill_mj.muscle(mj, "mi")
+            assert (mu.curves, mu.tendon_curve, mu.pennation_angle_rad) == ("millard2012", "millard2012", pennation)
+            assert mu.millard_curves.fiber_damping == damping and not result.mapped[0].notes[1:]  # nothing lost
+            forces.append((mu.force(d) * mu.force_scale_N - m.getTendonForce(state)) / F0)
+            fibres.append(mu.fibre_length(d) * mu.length_scale_m / L_opt - m.getNormalizedFiberLength(state))
+    assert np.all(np.abs(forces) < MILLARD_EQUILIBRIUM_F0), forces
+    assert np.all(np.abs(fibres) < MILLARD_EQUILIBRIUM_LOPT), fibres
 
 
 #: Pennated DeGroote muscles against OpenSim's equilibrium: the hill_mj muscle's tendon force within
