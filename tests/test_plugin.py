@@ -243,6 +243,30 @@ def test_a_thelen_force_beyond_what_the_fibres_can_carry():
     assert f"its force {-d.actuator_force[0]:g} N is beyond the {bound:g} N its fibres can carry" in message
 
 
+def test_a_millard_force_beyond_what_the_fibres_can_carry():
+    # Millard's damped fibre carries at most F0 (fmaxE + beta 1000) at the speed limit, plus its passive force,
+    # which is at most 1 up to 1 + e_P and on its line of slope 2/e_P beyond (so 1 for a fibre shorter than that).
+    # The SE stretched by 100 L0 cannot relax within a step. (Without the family's own bound the check read
+    # Millard's slots as the hill family's: fmaxE plus MuJoCo's passive curve, 1.75 P0 here, below what the damped
+    # fibre carries when stretched fast.)
+    from hill_mj.curves import MillardCurves
+
+    p = hill_mj.HillParams.edl()
+    lopt = 1.0 - p.Lse0_L0
+    curves = MillardCurves(max_contraction_velocity=p.Vmax_L0_s / lopt)
+    m = rig(1, curves="millard2012", implicit=True, millard_curves=curves).compile()
+    d = mujoco.MjData(m)
+    d.act[-1] = 0.01
+    with hill_mj.installed():
+        assert caught_steps(m, d, 3) == []  # a working muscle: unreported
+    mujoco.mj_resetData(m, d)
+    d.act[-1] = 100.0
+    with hill_mj.installed():
+        (message,) = caught_steps(m, d, 1)
+    bound = p.P0_mN_mm2 * ((1.4 + 0.1 * 1000.0 + 1.0) * 1.05 + 0.01)
+    assert f"its force {-d.actuator_force[0]:g} N is beyond the {bound:g} N its fibres can carry" in message
+
+
 def test_every_public_name_loads_first_in_a_fresh_interpreter():
     # hill_mj's import hook registers the plugin while MuJoCo is being imported; a name whose module
     # imports MuJoCo (hill_mj.ModelError, first thing in a session) once hit a circular import there.
