@@ -189,7 +189,7 @@ def attach_muscle(
     pennation = check_pennation_angle(pennation_angle_rad, owner)
     if pennation != 0.0 and curves not in PENNATION_FAMILIES:
         raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves="
-                             f"{' or '.join(repr(f) for f in PENNATION_FAMILIES)} (the {curves!r} family has no "
+                             f"{', '.join(repr(f) for f in PENNATION_FAMILIES[:-1])} or {PENNATION_FAMILIES[-1]!r} (the {curves!r} family has no "
                              f"parameter slot for a pennation angle); use 0")
     shape = preset(fiber)
     L_opt = _value(owner, "optimal_length_m", optimal_length_m, "m")

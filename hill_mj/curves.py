@@ -98,6 +98,31 @@ vmax, Thelen's eq. 6) and V the normalised lengthening velocity (units of
     evaluations of the law per step on the engine-agreement run of tests/test_fast.py (De Groote's:
     5.3).
 
+``millard2012`` (code 4): the curves of Millard, Uchida, Seth & Delp (2013) as OpenSim 4.6's
+``Millard2012EquilibriumMuscle`` computes them (opensim-core, OpenSim/Actuators/Millard2012EquilibriumMuscle.cpp;
+the curves ActiveForceLengthCurve, ForceVelocityCurve, ForceVelocityInverseCurve, FiberForceLengthCurve and
+TendonForceLengthCurve, each a C2 chain of quintic Bézier corners that OpenSim's SmoothSegmentedFunctionFactory
+builds from a few knots: :mod:`hill_mj.bezier`, :func:`millard_active_knots` etc.). With l = l_M/Lopt,
+a = max(A, minimum_activation) (OpenSim's clampActivation), q = a FL(l), V the normalised lengthening velocity
+(max_contraction_velocity Lopt/s) and beta = fiber_damping:
+
+    P / cos(alpha) = P0 [q FV(V) + FP(l) + beta V]       (the damped model, Millard et al. 2013 eq. 8; OpenSim's
+                                                          default, beta = 0.1: FL's minimum 0 and FV's slopes at
+                                                          vmax 0, as OpenSim 4.6 forces them)
+    V = FVinv((P / (P0 cos(alpha)) - FP(l)) / q)         (the undamped model, beta < 0.001, eq. 6: FL's minimum
+                                                          0.1, FVinv the ForceVelocityInverseCurve with slopes at
+                                                          vmax 0.5 x those near vmax, minimum_activation >= 0.01)
+    FT(lT): the TendonForceLengthCurve (tendon_curve="millard2012"): a Bézier toe to 2/3 F0, then the line of
+            slope 1.375/e_T through (1 + e_T, 1)
+
+    The damped balance rises with V; the engines find the force-velocity segment holding the root from its
+    knots' exact values and solve a x(u) + b y(u) = c in that segment's parameter u (a = beta, b = q:
+    :func:`hill_mj.bezier.root`), with no nested solve for FV; beyond V = -1 and 1 FV is 0 and fmaxE. OpenSim
+    also stops a fibre at its shortest (min_norm_active_fiber_length Lopt, or the pennation bound) from
+    shortening further (isFiberStateClamped); the engines do the same. Backward Euler and pennation as the
+    other families. Per muscle: :class:`MillardCurves` (what OpenSim's example models vary); every other curve
+    property is OpenSim's default, the MILLARD_* constants below.
+
 Every family keeps a parallel elastic (passive) element: MuJoCo's FP with its ``fpmax`` and
 ``lmax`` (``fpmax = 0`` switches it off, the default for the ``hill`` family's slider rig).
 
@@ -113,6 +138,8 @@ References:
     Thelen DG (2003) J Biomech Eng 125:70–77.
     OpenSim Thelen2003Muscle (opensim-core, OpenSim/Actuators/Thelen2003Muscle.cpp).
     Millard M, Uchida T, Seth A, Delp SL (2013) J Biomech Eng 135:021005.
+    OpenSim Millard2012EquilibriumMuscle and its curves (opensim-core, OpenSim/Actuators/; OpenSim/Common/
+    SmoothSegmentedFunctionFactory.cpp, SegmentedQuinticBezierToolkit.cpp).
     MuJoCo documentation, Modeling → Muscles (mujoco.readthedocs.io).
 """
 

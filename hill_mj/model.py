@@ -26,7 +26,8 @@ numeric:
     length scales below (1 in the slider rig).
 
     A nonlinear tendon (``tendon_curve="degroote2016"``, :data:`TENDON_CURVES`: De Groote's exponential,
-    degroote2016 family, backward-Euler update only) cannot be an affine bias, so it has a force slot:
+    degroote2016 family, Thelen's and Millard's for theirs, backward-Euler update only) cannot be an affine
+    bias, so it has a force slot:
     act = ``[(A,) H, s, z]`` (actdim 3 or 4), z the SE stress, mN/mm², last; the gain is -F, the bias type
     none (biasprm[0:3] = (tendon code, Lse0, kT) instead, :func:`tendon_slots`), so MuJoCo's force is -F z
     taken from act + dt act_dot (actearly), and the update writes act_dot[z] = (P_T(e + x) - z)/dt with x
@@ -63,7 +64,16 @@ muscle of any model by itself, with no lookup and no cache:
               dynprm[1:4], so its slot holds the angle; :func:`hill_mj.actuator.velocity_law`),
               tau_yield fv_linear_extrap_threshold, and fpmax, lmin, lmax its
               FmaxMuscleStrain, KshapePassive and minimum_activation; the health check computes its
-              bound from these, :func:`hill_mj.curves.thelen_velocity` at THELEN_SPEED_LIMIT)
+              bound from these, :func:`hill_mj.curves.thelen_velocity` at THELEN_SPEED_LIMIT; for the
+              millard2012 family (code 4, :class:`hill_mj.curves.MillardCurves`): dynprm[8] its pennation
+              angle at optimal fibre length, rad, plateau its max_eccentric_velocity_force_multiplier,
+              v_cap MILLARD_SPEED_LIMIT × vmax, tau_yield its minimum_activation, fpmax, lmin, lmax its
+              passive_fiber_strain_at_one_norm_force, fiber_damping (0: the undamped model) and
+              transition_norm_fiber_length; every other Millard curve property is OpenSim's default, a
+              constant (hill_mj.curves.MILLARD_*), and the engines build the knots of each curve from these
+              slots and then, per evaluation, the control points of the one Bézier segment they need;
+              the health check's bound is F0 (fmaxE + beta MILLARD_SPEED_LIMIT + the passive curve's
+              upper line))
     biasprm = [alpha F L_ref, -alpha F / X, 0, h, c, heat_code, x1, x2, x3, act_update]
               (affine reads [0:3]; act_update 1: the activation's exact solution over the step,
               0: MuJoCo's own Euler step of it; actdim 2 with code 0 or 1: A = 1; 2 (actdim 2): A = u;
@@ -144,14 +154,16 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "curve_family", "fpmax", "lmin", "lmax", "fvmax",  # hill_mj.curves; fpmax 0: no passive element
     # (degroote2016: fpmax, lmin, lmax hold e0, the width scale and the fibre damping; fvmax 0;
     # thelen2003: force_length_shape KshapeActive, eccentric_force_ratio Flen, fpmax, lmin, lmax
-    # FmaxMuscleStrain, KshapePassive, minimum_activation, fvmax fv_linear_extrap_threshold)
+    # FmaxMuscleStrain, KshapePassive, minimum_activation, fvmax fv_linear_extrap_threshold;
+    # millard2012: eccentric_force_ratio fmaxE, fpmax, lmin, lmax e_P, fiber_damping, transition_norm_fiber_length,
+    # fvmax minimum_activation; its tendon strain is P0 / (alpha Lse0) as for every family)
     "implicit",  # 1: backward-Euler update (actearly), 0: explicit
     "activation_update",  # ACTIVATION_UPDATES code, or ACTIVATION_EXCITATION (A = u, no dynamics)
     "length_offset",  # the mujoco family's MuJoCoCurves.length_offset (kept in dynprm[8])
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
     "pennation_angle_rad",  # pennation angle at optimal fibre length, rad (hill_mj.pennation; degroote2016's
-    # dynprm[8], thelen2003's gainprm[2])
-    "tendon_curve",  # TENDON_CURVES code: 0 linear (MuJoCo's affine bias), 1 De Groote 2016 (the force slot)
+    # and millard2012's dynprm[8], thelen2003's gainprm[2])
+    "tendon_curve",  # TENDON_CURVES code: 0 linear (MuJoCo's affine bias), 1-3 De Groote's, Thelen's, Millard's (the force slot)
 )
 #: The SE's force–strain curve, by name, and its code (biasprm[0] of a muscle with a nonlinear tendon):
 #: "linear", the line through (Lse0, 0) and (Lse0 (1 + P0 / (alpha Lse0)), P0) that MuJoCo's affine bias
@@ -475,7 +487,7 @@ def add_muscle(
     pennation = check_pennation_angle(pennation_angle_rad, owner)
     if pennation != 0.0 and curves not in PENNATION_FAMILIES:
         raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves="
-                             f"{' or '.join(repr(f) for f in PENNATION_FAMILIES)} (the {curves!r} family has no "
+                             f"{', '.join(repr(f) for f in PENNATION_FAMILIES[:-1])} or {PENNATION_FAMILIES[-1]!r} (the {curves!r} family has no "
                              f"parameter slot for a pennation angle); use 0")
     if family == FAMILY_MUJOCO:
         if not implicit:

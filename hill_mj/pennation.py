@@ -37,7 +37,7 @@ domain (0.2 Lopt). Beyond it the fibre's length and angle stay at the bound's wh
 on (v_p = v_M / 0.1), and hill_mj and OpenSim's DeGroote muscle part; no comparison here comes near it
 (fibres 0.8-1.2 Lopt).
 
-Where the angle lives: ``dynprm[8]`` of a ``degroote2016`` actuator, ``gainprm[2]`` of a ``thelen2003`` one
+Where the angle lives: ``dynprm[8]`` of a ``degroote2016`` or ``millard2012`` actuator, ``gainprm[2]`` of a ``thelen2003`` one
 (whose velocity cap, always THELEN_SPEED_LIMIT × vmax, the engines rebuild; :mod:`hill_mj.model`), and the
 numeric's ``pennation_angle_rad``; :data:`PENNATION_FAMILIES` lists the families with that slot (the others refuse a
 pennation angle). The engines carry h = Lopt sin(alpha_opt) (:func:`fibre_width`) as the last constant of

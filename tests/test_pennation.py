@@ -237,8 +237,8 @@ def test_a_bad_pennation_angle_is_refused_naming_it(value, match):
 @pytest.mark.parametrize("curves", ["hill", "mujoco"])
 def test_families_without_a_slot_refuse_pennation_naming_the_parameter(curves):
     spec = slider_spec(1)
-    with pytest.raises(ParameterError, match=rf"pennation_angle_rad = 0.3 rad needs curves='degroote2016' or "
-                                             rf"'thelen2003' \(the '{curves}' family has no parameter slot"):
+    with pytest.raises(ParameterError, match=rf"pennation_angle_rad = 0.3 rad needs curves='degroote2016', "
+                                             rf"'thelen2003' or 'millard2012' \(the '{curves}' family has no parameter slot"):
         hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves=curves, implicit=True, pennation_angle_rad=0.3)
     assert not spec.actuators  # nothing was added
 
