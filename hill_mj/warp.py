@@ -58,11 +58,16 @@ from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROO
                             DEGROOTE_MIN_FIBER_LENGTH, DEGROOTE_NEWTON_STEPS, DEGROOTE_W_MAX, MUJOCO_FIBER_DAMPING,
                             THELEN_SPEED_LIMIT)
 from hill_mj.pennation import PENNATION_COT_MAX
+from hill_mj import bezier as _bezier
+from hill_mj.curves import (MILLARD_FL_MAX_ACTIVE, MILLARD_FL_MIN_ACTIVE, MILLARD_FL_SHALLOW_SLOPE, MILLARD_FP_LOW_STIFFNESS,
+                            MILLARD_FP_STRAIN_AT_ZERO, MILLARD_FT_STIFFNESS_STRAIN, MILLARD_FT_TOE_FORCE, MILLARD_FV_ISO,
+                            MILLARD_FV_NEAR_C, MILLARD_FV_NEAR_E)
 from hill_mj.energetics import BHARGAVA_CONSTANTS_W_KG, BHARGAVA_OPTIONS, UMBERGER_OPTIONS
 from hill_mj.model import (
     ACTIVATION_EXACT,
     ACTIVATION_EXCITATION,
     FAMILY_DEGROOTE,
+    FAMILY_MILLARD,
     FAMILY_THELEN,
     FAMILY_MUJOCO,
     HEAT_BHARGAVA,
@@ -98,6 +103,16 @@ _MAX_ITERATIONS = _reference.MAX_ITERATIONS
 _MIN_TAU = 1e-15  # mjMINVAL, as in MuJoCo's muscle dynamics
 
 vec10 = wp.types.vector(length=10, dtype=wp.float32)
+vec8 = wp.types.vector(length=8, dtype=wp.float32)
+#: Millard's knots (x, y, dy/dx) in one matrix: rows 0-5 the active force-length curve, 6-10 the force-velocity
+#: curve (or the inverse curve's), 11-13 the passive curve, 14-16 the tendon curve (hill_mj.actuator.millard_constants).
+mat173 = wp.types.matrix(shape=(17, 3), dtype=wp.float32)
+_MI_FL, _MI_FV, _MI_FP, _MI_FT = 0, 6, 11, 14
+_MI_C_FL, _MI_C_FV_C, _MI_C_FV_E = _reference._C_FL, _reference._C_FV_C, _reference._C_FV_E
+_MI_C_FP, _MI_C_FT = _reference._C_FP, _reference._C_FT
+#: The Bézier root's stopping rule in float32: a Newton step of at most 2 float32 epsilons in u (hill_mj.bezier.U_TOL
+#: is 1e-15 in double); at most hill_mj.bezier.MAX_STEPS steps.
+_BZ_U_TOL_32 = 2.0 * float(np.finfo(np.float32).eps)
 
 
 def _version_tuple(text: str) -> tuple[int, ...]:
@@ -165,11 +180,208 @@ class Law:
     tendon: float  # a nonlinear tendon's code, Lse0 and kT (biasprm[0:3], hill_mj.model.tendon_slots); 0: linear
     lse: float
     kT: float
+    damped: float  # millard2012: 1 for the damped model; its knots (mat173) and shortest fibre, Lopt
+    knots: mat173
+    shortest: float
+
+
+@wp.func
+def _bz_value(p0: float, m0: float, m1: float, p1: float, u: float) -> float:
+    """hill_mj.bezier.value."""
+    w = 1.0 - u
+    u2 = u * u
+    w2 = w * w
+    return (p0 * (w2 * w2 * w) + m0 * (5.0 * w2 * w2 * u + 10.0 * w2 * w * u2)
+            + m1 * (10.0 * w2 * u2 * u + 5.0 * w * u2 * u2) + p1 * (u2 * u2 * u))
+
+
+@wp.func
+def _bz_slope(p0: float, m0: float, m1: float, p1: float, u: float) -> float:
+    """hill_mj.bezier.slope."""
+    w = 1.0 - u
+    u2 = u * u
+    w2 = w * w
+    return 5.0 * (m0 - p0) * (w2 * w2) + 30.0 * (m1 - m0) * (w2 * u2) + 5.0 * (p1 - m1) * (u2 * u2)
+
+
+@wp.func
+def _bz_corner(K: mat173, i: int, c: float) -> vec8:
+    """hill_mj.bezier.corner of knots i and i + 1 (rows of K)."""
+    x0 = K[i, 0]
+    y0 = K[i, 1]
+    k0 = K[i, 2]
+    x1 = K[i + 1, 0]
+    y1 = K[i + 1, 1]
+    k1 = K[i + 1, 2]
+    xc = (x1 + x0) / 2.0
+    if wp.abs(k0 - k1) > wp.static(_bezier.ROOT_EPS):
+        xc = (y1 - y0 - x1 * k1 + x0 * k0) / (k0 - k1)
+    yc = (xc - x1) * k1 + y1
+    return vec8(x0, x0 + c * (xc - x0), x1 + c * (xc - x1), x1, y0, y0 + c * (yc - y0), y1 + c * (yc - y1), y1)
+
+
+@wp.func
+def _bz_root(g: vec8, a: float, b: float, c: float) -> float:
+    """hill_mj.bezier.root: the u in [0, 1] with a x(u) + b y(u) = c (float32 stopping rule, _BZ_U_TOL_32)."""
+    h0 = a * g[0] + b * g[4] - c
+    h1 = a * g[3] + b * g[7] - c
+    if h0 >= 0.0:
+        return 0.0
+    if h1 <= 0.0:
+        return 1.0
+    lo = float(0.0)
+    hi = float(1.0)
+    u = h0 / (h0 - h1)
+    for _it in range(wp.static(_bezier.MAX_STEPS)):
+        h = a * _bz_value(g[0], g[1], g[2], g[3], u) + b * _bz_value(g[4], g[5], g[6], g[7], u) - c
+        if h == 0.0:
+            return u
+        if h < 0.0:
+            lo = u
+        else:
+            hi = u
+        dh = a * _bz_slope(g[0], g[1], g[2], g[3], u) + b * _bz_slope(g[4], g[5], g[6], g[7], u)
+        step = float(2.0)
+        if dh > 0.0:
+            step = h / dh
+        nu = u - step
+        if not (lo < nu and nu < hi):
+            nu = 0.5 * (lo + hi)
+        du = nu - u
+        u = nu
+        if wp.abs(du) <= wp.static(_BZ_U_TOL_32):
+            break
+    return u
+
+
+@wp.func
+def _millard_value(K: mat173, start: int, n: int, c: float, x: float) -> float:
+    """hill_mj.actuator._millard_value: the curve of knots start .. start + n at x."""
+    if x < K[start, 0]:
+        return K[start, 1] + K[start, 2] * (x - K[start, 0])
+    last = start + n
+    if x >= K[last, 0]:
+        if x > K[last, 0]:
+            return K[last, 1] + K[last, 2] * (x - K[last, 0])
+        return K[last, 1]
+    i = start
+    while i < last - 1 and not (x < K[i + 1, 0]):
+        i = i + 1
+    g = _bz_corner(K, i, c)
+    return _bz_value(g[4], g[5], g[6], g[7], _bz_root(g, 1.0, 0.0, x))
+
+
+@wp.func
+def _millard_velocity(f: float, q: float, beta: float, K: mat173) -> float:
+    """hill_mj.actuator._millard_velocity: the damped model's V with q FV(V) + beta V = f."""
+    o = wp.static(_MI_FV)
+    if q * K[o, 1] + beta * K[o, 0] - f >= 0.0:
+        return (f - q * K[o, 1]) / beta
+    if q * K[o + 4, 1] + beta * K[o + 4, 0] - f <= 0.0:
+        return (f - q * K[o + 4, 1]) / beta
+    i = int(0)
+    while i < 3 and q * K[o + i + 1, 1] + beta * K[o + i + 1, 0] - f < 0.0:
+        i = i + 1
+    c = wp.static(_MI_C_FV_C)
+    if i >= 2:
+        c = wp.static(_MI_C_FV_E)
+    g = _bz_corner(K, o + i, c)
+    return _bz_value(g[0], g[1], g[2], g[3], _bz_root(g, beta, q, f))
+
+
+@wp.func
+def _millard_inverse_velocity(value: float, K: mat173) -> float:
+    """hill_mj.actuator._millard_inverse_velocity: the undamped model's V = ForceVelocityInverseCurve(value)."""
+    o = wp.static(_MI_FV)
+    if value < K[o, 1]:
+        return K[o, 0] + (value - K[o, 1]) / K[o, 2]
+    if not (value < K[o + 4, 1]):
+        return K[o + 4, 0] + (value - K[o + 4, 1]) / K[o + 4, 2]
+    i = int(0)
+    while i < 3 and not (value < K[o + i + 1, 1]):
+        i = i + 1
+    c = wp.static(_MI_C_FV_C)
+    if i >= 2:
+        c = wp.static(_MI_C_FV_E)
+    g = _bz_corner(K, o + i, c)
+    return _bz_value(g[0], g[1], g[2], g[3], _bz_root(g, 0.0, 1.0, value))
+
+
+@wp.func
+def _set_row(K: mat173, r: int, x: float, y: float, d: float) -> mat173:
+    out = K
+    out[r, 0] = x
+    out[r, 1] = y
+    out[r, 2] = d
+    return out
+
+
+@wp.func
+def _millard_knots(family: float, tendon: float, fmax_e: float, e_p: float, beta: float, transition: float,
+                   e_t: float) -> mat173:
+    """hill_mj.actuator.millard_constants' knots (hill_mj.curves.millard_*_knots), in float32."""
+    K = mat173()
+    if tendon == wp.static(_reference.TENDON_MILLARD):
+        k_iso = wp.static(MILLARD_FT_STIFFNESS_STRAIN) / e_t
+        y_toe = wp.static(MILLARD_FT_TOE_FORCE)
+        x_iso = 1.0 + e_t
+        x_toe = (y_toe - 1.0) / k_iso + x_iso
+        x_foot = 1.0 + (x_toe - 1.0) / 10.0
+        y_mid = y_toe * 0.5
+        x_mid = (y_mid - 1.0) / k_iso + x_iso
+        k_mid = y_mid / (x_mid - x_foot)
+        x_ctrl = x_foot + 0.5 * (x_mid - x_foot)
+        K = _set_row(K, wp.static(_MI_FT), 1.0, 0.0, 0.0)
+        K = _set_row(K, wp.static(_MI_FT + 1), x_ctrl, k_mid * (x_ctrl - x_foot), k_mid)
+        K = _set_row(K, wp.static(_MI_FT + 2), x_toe, y_toe, k_iso)
+    if family == wp.static(FAMILY_MILLARD):
+        x0 = wp.static(MILLARD_FL_MIN_ACTIVE)
+        x3 = wp.static(MILLARD_FL_MAX_ACTIVE)
+        sl = wp.static(MILLARD_FL_SHALLOW_SLOPE)
+        ylow = float(0.1)
+        slope_c = wp.static(0.5 * MILLARD_FV_NEAR_C)
+        slope_e = wp.static(0.5 * MILLARD_FV_NEAR_E)
+        if beta > 0.0:
+            ylow = 0.0
+            slope_c = 0.0
+            slope_e = 0.0
+        d = 0.05
+        xs = 1.0 - d
+        y1 = 1.0 - sl * (xs - transition)
+        K = _set_row(K, 0, x0, ylow, 0.0)
+        K = _set_row(K, 1, x0 + 0.5 * (transition - x0), 0.5 * y1, 1.25 * y1 / (transition - x0))
+        K = _set_row(K, 2, transition + 0.5 * (xs - transition), y1 + 0.5 * (1.0 - y1), sl)
+        K = _set_row(K, 3, 1.0, 1.0, 0.0)
+        K = _set_row(K, 4, (1.0 + d) + 0.5 * (x3 - (1.0 + d)), 0.5, -1.0 / ((x3 - d) - (1.0 + d)))
+        K = _set_row(K, 5, x3, ylow, 0.0)
+        near_c = wp.static(MILLARD_FV_NEAR_C)
+        near_e = wp.static(MILLARD_FV_NEAR_E)
+        o = wp.static(_MI_FV)
+        K = _set_row(K, o, -1.0, 0.0, slope_c)
+        K = _set_row(K, o + 1, -0.9, 0.5 * near_c * 0.1 + 0.5 * slope_c * 0.1, near_c)
+        K = _set_row(K, o + 2, 0.0, 1.0, wp.static(MILLARD_FV_ISO))
+        K = _set_row(K, o + 3, 0.9, fmax_e - 0.5 * near_e * 0.1 - 0.5 * slope_e * 0.1, near_e)
+        K = _set_row(K, o + 4, 1.0, fmax_e, slope_e)
+        e0 = wp.static(MILLARD_FP_STRAIN_AT_ZERO)
+        k_iso_p = 2.0 / (e_p - e0)
+        x_zero = 1.0 + e0
+        x_iso_p = 1.0 + e_p
+        dd = wp.min(0.1 / k_iso_p, 0.1 * (x_iso_p - x_zero))
+        x_low = x_zero + dd
+        x_foot_p = x_zero + 0.5 * (x_low - x_zero)
+        p = wp.static(_MI_FP)
+        K = _set_row(K, p, x_zero, 0.0, 0.0)
+        K = _set_row(K, p + 1, x_low, wp.static(MILLARD_FP_LOW_STIFFNESS) * (x_low - x_foot_p),
+                     wp.static(MILLARD_FP_LOW_STIFFNESS))
+        K = _set_row(K, p + 2, x_iso_p, 1.0, k_iso_p)
+    return K
 
 
 @wp.func
 def _tendon_stress(k: Law, stretch: float) -> float:
     """hill_mj.actuator.tendon_stress before its tension-only clip: alpha stretch, or De Groote's P0 FT."""
+    if k.tendon == wp.static(_reference.TENDON_MILLARD):  # Millard's toe and line (the knots' rows 14-16)
+        return k.P0 * _millard_value(k.knots, wp.static(_MI_FT), 2, wp.static(_MI_C_FT), 1.0 + stretch / k.lse)
     if k.tendon == wp.static(_TENDON_THELEN):  # Thelen's toe and line; kT holds e_T
         strain = stretch / k.lse
         e_toe = 99.0 * k.kT * wp.static(THELEN_E3) / wp.static(166.0 * THELEN_E3 - 67.0)
@@ -341,7 +553,24 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
     """hill_mj.actuator.ce_velocity: the CE shortening velocity, L0/s, at CE shortening x."""
     P = wp.max(_tendon_stress(k, e + x), 0.0)
     v = float(0.0)
-    if k.family == wp.static(FAMILY_MUJOCO):
+    if k.family == wp.static(FAMILY_MILLARD):  # tau_y, lmin: minimum activation, beta (hill_mj.actuator.ce_velocity)
+        xm = (k.lce_ref - x) * k.inv_lopt
+        cosm = float(1.0)
+        if k.width > 0.0:
+            geom = _fibre_geometry(k.lce_ref - x, k.width)
+            xm = geom[0] * k.inv_lopt
+            cosm = geom[1]
+        qm = wp.max(A, k.tau_y) * _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), xm)
+        fm = P / cosm * k.inv_P0 - _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), xm)
+        V = float(0.0)
+        if k.damped > 0.0:
+            V = _millard_velocity(fm, qm, k.lmin, k.knots)
+        else:
+            V = _millard_inverse_velocity(fm / qm, k.knots)
+        if xm <= k.shortest and V <= 0.0:  # OpenSim's isFiberStateClamped
+            V = 0.0
+        v = -V * k.vmax / cosm
+    elif k.family == wp.static(FAMILY_MUJOCO):
         xl = (k.lce_ref - x) * k.inv_lopt + k.shape  # shape: the curves' length_offset
         q = A * _force_length(xl, k)
         f = P * k.inv_P0 - k.fpmax * _passive(xl, k)
@@ -548,7 +777,15 @@ def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
     P = wp.max(_tendon_stress(k, e + x), 0.0)
     length = float(0.0)
     fl = float(1.0)
-    if k.family == wp.static(FAMILY_MUJOCO):
+    if k.family == wp.static(FAMILY_MILLARD):
+        length = (k.lce_ref - x) * k.inv_lopt
+        if k.width > 0.0:  # pennated: the fibre's length and stress (hill_mj.pennation)
+            geo = _fibre_geometry(k.lce_ref - x, k.width)
+            length = geo[0] * k.inv_lopt
+            P = P / geo[1]
+        fl = _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), length)
+        P = P - k.P0 * _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), length)
+    elif k.family == wp.static(FAMILY_MUJOCO):
         length = (k.lce_ref - x) * k.inv_lopt + k.shape  # shape: the curves' length_offset
         fl = _force_length(length, k)
         P = P - k.P0 * k.fpmax * _passive(length, k)
@@ -631,6 +868,8 @@ def _umberger(options: int, r_in: float, S: float, to_model: float, v: float, a:
 def _passive_stress(k: Law, x: float, length: float) -> float:
     """hill_mj.actuator.passive_stress: the passive element's stress (mN/mm²) at CE shortening x and
     _fibre_state's l there."""
+    if k.family == wp.static(FAMILY_MILLARD):
+        return k.P0 * _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), length)
     if k.family == wp.static(FAMILY_MUJOCO):
         return k.P0 * k.fpmax * _passive(length, k)
     if k.family == wp.static(FAMILY_DEGROOTE):
@@ -808,6 +1047,18 @@ def _hill_kernel(
         law.tendon = bp[0]
         law.lse = bp[1]
         law.kT = bp[2]
+    law.damped = 0.0
+    law.shortest = 0.0
+    if law.family == wp.static(FAMILY_MILLARD) or law.tendon == wp.static(_reference.TENDON_MILLARD):
+        law.knots = _millard_knots(law.family, law.tendon, law.ecc, law.fpmax, law.lmin, law.lmax, law.kT)
+        if law.lmin > 0.0:
+            law.damped = 1.0
+        if law.family == wp.static(FAMILY_MILLARD):  # dynprm[8] the angle (hill_mj.actuator.law_width)
+            if k[8] != 0.0:
+                law.width = law.lopt * wp.sin(k[8])
+            law.shortest = wp.static(MILLARD_FL_MIN_ACTIVE)
+            if law.width > 0.0:
+                law.shortest = wp.max(law.shortest, _fibre_geometry(0.0, law.width)[0] / law.lopt)
 
     s = act[world, first + n - 1]
     A = float(1.0)
@@ -908,8 +1159,6 @@ class _Callback:
 
 
 _installed: dict[int, tuple] = {}  # id(device model) -> (callback, original dyntypes)
-#: The curve families the Warp kernel does not compute (:func:`install` refuses their muscles by name).
-WARP_UNSUPPORTED_FAMILIES = ("millard2012",)
 
 
 def install(m_warp, model: mujoco.MjModel, *, workaround: bool | None = None) -> None:
@@ -928,13 +1177,6 @@ def install(m_warp, model: mujoco.MjModel, *, workaround: bool | None = None) ->
     if ids.size == 0:
         raise WarpModelError("hill_mj.warp.install: the model has no Hill muscles (build them with hill_mj.add_muscle, "
                              "attach_muscle or convert_muscles)")
-    unsupported = [f"{mu.name!r} ({mu.curves})" for mu in muscles(model) if mu.curves in WARP_UNSUPPORTED_FAMILIES]
-    if unsupported:
-        raise WarpModelError(
-            f"hill_mj.warp.install: the Warp engine has no {' or '.join(WARP_UNSUPPORTED_FAMILIES)} curves yet, and "
-            f"Hill muscle {', '.join(unsupported[:3])}{f' and {len(unsupported) - 3} more' if len(unsupported) > 3 else ''} "
-            f"uses them; run the model with the C kernel or the Python reference (hill_mj.installed()), or give those "
-            f"muscles another curve family")
     if m_warp.nu != model.nu or m_warp.na != model.na:
         raise WarpModelError(f"hill_mj.warp.install: the MuJoCo Warp model (nu {m_warp.nu}, na {m_warp.na}) is not a "
                              f"copy of this model (nu {model.nu}, na {model.na})")

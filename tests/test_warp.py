@@ -170,6 +170,18 @@ FEATURES = {
                                                 use_force_dependent_shortening_prop_constant=True)), "edl"),
     "bhargava_thelen_stretched": (dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation(),
                                        optimal_length_L0=0.55, heat_model=energetics.Bhargava2004(0.4)), "edl"),
+    # Millard's curves (the damped model, OpenSim's defaults) with Millard's tendon; and changed curves, pennated,
+    # on the passive curve, with Bhargava's heat (it reads Millard's FL, passive force and tendon stress)
+    "millard2012_tendon": (dict(curves="millard2012", implicit=True, activation=hill_mj.Activation(),
+                                tendon_curve="millard2012"), "edl"),
+    "millard2012_tendon_pennated_bhargava": (
+        dict(curves="millard2012", implicit=True, activation=hill_mj.Activation(), pennation_angle_rad=0.3,
+             tendon_curve="millard2012", optimal_length_L0=0.62, heat_model=energetics.Bhargava2004(0.5),
+             millard_curves=hill_mj.MillardCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
+                                                  fiber_damping=0.05, minimum_activation=0.02,
+                                                  passive_fiber_strain_at_one_norm_force=0.5,
+                                                  max_eccentric_velocity_force_multiplier=1.8,
+                                                  transition_norm_fiber_length=0.6259)), "soleus"),
 }
 
 
@@ -227,6 +239,10 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
             e_toe = 99.0 * e_T * math.exp(3.0) / (166.0 * math.exp(3.0) - 67.0)
             force_tol = 4.0 * EPS32 * 0.67 * p.P0_mN_mm2 / ((e_T - e_toe) * p.Lse0_L0) + 2.0 * EPS32 * largest
             least = 0.99 * p.P0_mN_mm2 / ((math.exp(3.0) - 1.0) * e_toe * p.Lse0_L0)  # the toe's at 0: 0.33 x 3 / ...
+        elif mu.tendon_curve == "millard2012":  # the toe's stiffness rises to the line's, 1.375 P0 / (e_T Lse0), and
+            # the Bézier root in float32 (u within 2 eps) adds its rounding of the strain: 4 eps of it more
+            force_tol = 8.0 * EPS32 * 1.375 * p.P0_mN_mm2 / (e_T * p.Lse0_L0) + 2.0 * EPS32 * largest
+            least = 0.0  # the toe starts at slope 0: the damped law bounds dv/dP instead (below)
         else:
             least = p.alpha_mN_mm2_per_L0
         np.testing.assert_allclose(-warp_force[:, mu.actuator], -cpu_force[:, mu.actuator], rtol=0, atol=force_tol,
@@ -237,8 +253,10 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # (x - s)/dt, so the roundings of x and s add 8 eps s / dt.
         v_cpu = cpu_dot[:, mu.ce_adr]
         stiffness = least  # the SE's least stiffness, stress per L0
-        slope = (1.0 / (stiffness * m.opt.timestep) if mu.implicit
+        slope = (1.0 / (stiffness * m.opt.timestep) if mu.implicit and stiffness > 0
                  else p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / p.a_mN_mm2**2)
+        if mu.curves == "millard2012":  # |dv/dP| <= vmax / (P0 beta cos²): the damping alone (FV' >= 0)
+            slope = p.Vmax_L0_s / (p.P0_mN_mm2 * mu.millard_curves.fiber_damping * math.cos(mu.pennation_angle_rad) ** 2)
         s_max = np.abs([st["act"][mu.ce_adr] for st in states]).max()
         v_tol = slope * force_tol + 1e-5 * np.abs(v_cpu) + (8.0 * EPS32 * s_max / m.opt.timestep if mu.implicit else 0.0)
         np.testing.assert_array_less(np.abs(warp_dot[:, mu.ce_adr] - v_cpu), v_tol + 1e-12, err_msg=f"{mu.name}: v_ce")
@@ -449,17 +467,6 @@ def test_put_refuses_a_bad_world_count(nworld, match):
 def test_install_refuses_a_model_without_hill_muscles():
     m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><joint/><geom size='.1'/></body></worldbody></mujoco>")
     with pytest.raises(hw.WarpModelError, match="no Hill muscles"):
-        hw.install(hw.put_model(m), m)
-
-
-def test_install_refuses_a_millard_muscle_by_name_and_family():
-    spec = slider_spec(2, "Euler")
-    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="hill", tendon="mtu0")
-    hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="soleus_millard", tendon="mtu1", curves="millard2012",
-                       implicit=True)
-    m = spec.compile()
-    with pytest.raises(hw.WarpModelError, match=r"no millard2012 curves yet, and Hill muscle 'soleus_millard' "
-                                                r"\(millard2012\) uses them"):
         hw.install(hw.put_model(m), m)
 
 
