@@ -8,9 +8,10 @@ reads it with ``from_osim`` (the millard2012 family and Millard's tendon, its de
 
 * The fibre state: at fibre lengths 0.5-1.6 L_opt, tendon strains 0.005-0.05 and activations 1, 0.5, 0.2 and
   0.01 (below the minimum), OpenSim's active and passive force-length multipliers, tendon force and normalised
-  fibre velocity (its Newton solve of the damped balance, Millard et al. 2013 eq. 8) equal hill_mj's
-  (hill_mj.actuator.ce_velocity on the same state) at 192 states: the curves within 3e-14, the velocity within
-  8.1e-10 (OpenSim's Newton stops at a force error of 1e-10 F0).
+  fibre velocity (its Newton solve of the damped balance, Millard et al. 2013 eq. 8; with fiber_damping 0, the
+  undamped model, its ForceVelocityInverseCurve, eq. 6) equal hill_mj's (hill_mj.actuator.ce_velocity on the same
+  state) at 192 states: the curves within 3e-14, the velocity within 8.1e-10 damped (OpenSim's Newton stops at a
+  force error of 1e-10 F0) and 2.1e-12 undamped (16 of its states beyond hill_mj's 1000 vmax cap, which holds).
 * Forward (OpenSim's Manager, RungeKuttaMerson at accuracy 1e-8; hill_mj's backward Euler at 1 ms and 0.1 ms, the MTU
   length prescribed, both from equilibrium at the excitation, held, so the activation stays still on both sides):
   isometric at 0.8, 1.0 and 1.2 L_opt and a shortening ramp at 0.5 L_opt/s from 1.1 L_opt for 0.2 s, at
@@ -22,13 +23,15 @@ reads it with ``from_osim`` (the millard2012 family and Millard's tendon, its de
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
 
 import hill_mj
 from hill_mj import actuator
-from hill_mj.curves import MillardCurves
+from hill_mj.curves import MILLARD_SPEED_LIMIT, MillardCurves
 from hill_mj.osim import from_osim
 from test_osim import _slider_model
 
@@ -48,10 +51,10 @@ def osim():
     return osim
 
 
-def millard(osim, name: str = "mi"):
+def millard(osim, name: str = "mi", damping: float = CURVES.fiber_damping):
     muscle = osim.Millard2012EquilibriumMuscle(name, F0_N, L_OPT_M, SLACK_M, 0.0)
     muscle.set_max_contraction_velocity(VMAX)
-    muscle.set_fiber_damping(CURVES.fiber_damping)
+    muscle.set_fiber_damping(damping)
     muscle.set_minimum_activation(CURVES.minimum_activation)
     muscle.setMinControl(CURVES.minimum_activation)  # OpenSim: min_control at least minimum_activation
     muscle.upd_TendonForceLengthCurve().set_strain_at_one_norm_force(CURVES.tendon_strain_at_one_norm_force)
@@ -62,7 +65,7 @@ def millard(osim, name: str = "mi"):
     return muscle
 
 
-def _hill(path, length_m: float, dt: float = 1e-3):
+def _hill(path, length_m: float, dt: float = 1e-3, damping: float = CURVES.fiber_damping):
     spec = mujoco.MjSpec.from_string(FORWARD_MJCF.format(dt=dt, ref=length_m))
     result = from_osim(path, spec)
     mj = spec.compile()
@@ -71,7 +74,8 @@ def _hill(path, length_m: float, dt: float = 1e-3):
     for field in ("fiber_damping", "minimum_activation", "passive_fiber_strain_at_one_norm_force",
                   "tendon_strain_at_one_norm_force", "max_eccentric_velocity_force_multiplier",
                   "transition_norm_fiber_length", "max_contraction_velocity"):
-        assert getattr(mu.millard_curves, field) == pytest.approx(getattr(CURVES, field), rel=1e-12), field
+        want = damping if field == "fiber_damping" else getattr(CURVES, field)
+        assert getattr(mu.millard_curves, field) == pytest.approx(want, rel=1e-12), field
     assert len(result.mapped[0].notes) == 1  # only the minimum activation's note: nothing lost
     return mj, mu
 
@@ -83,21 +87,27 @@ FORWARD_MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
 
 
 #: OpenSim's fibre-state curves and hill_mj's agree to CURVE_TOL (measured 8e-15 FL, 9e-15 FP, 3e-14 tendon); the
-#: fibre velocity to VELOCITY_TOL (measured 8.1e-10): OpenSim's is its Newton iterate, stopped at a force error of
-#: 1e-10 F0, i.e. up to 1e-10 / (beta + q FV') <= 2e-9 in V for beta = 0.05, against hill_mj's root in u.
+#: fibre velocity to VELOCITY_TOL (measured 8.1e-10 damped, 2.1e-12 undamped): OpenSim's damped velocity is its
+#: Newton iterate, stopped at a force error of 1e-10 F0, i.e. up to 1e-10 / (beta + q FV') <= 2e-9 in V for
+#: beta = 0.05, against hill_mj's root in u. (Undamped, a few states at the activation floor ask for more than
+#: hill_mj's cap, MILLARD_SPEED_LIMIT vmax, where hill_mj's fibre stops at the cap.)
 CURVE_TOL, VELOCITY_TOL = 1e-12, 5e-9
 
 
-def test_the_fibre_state_is_opensims(osim, tmp_path):
+@pytest.mark.parametrize("damping", [CURVES.fiber_damping, 0.0], ids=["damped", "undamped"])
+def test_the_fibre_state_is_opensims(osim, tmp_path, damping):
+    """Damped: OpenSim's Newton solution of eq. 8; undamped: its ForceVelocityInverseCurve at
+    (F_T/cos - FP)/(a FL), eq. 6, which hill_mj evaluates in closed form on the same Bézier segment."""
     path = tmp_path / "mi.osim"
-    model = _slider_model(osim, [(millard(osim), 0.3)])
+    model = _slider_model(osim, [(millard(osim, damping=damping), 0.3)])
     model.printToXML(str(path))
     state = model.initSystem()
     m = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(0))
-    mj, mu = _hill(path, 0.3)
+    assert m.getUseFiberDamping() == (damping > 0.0)
+    mj, mu = _hill(path, 0.3, damping=damping)
     law = actuator.velocity_law(mj.actuator_dynprm[0], mj.actuator_gainprm[0], hill_mj.model.tendon_slots(mj, 0))
     vmax_L0 = mu.params.Vmax_L0_s
-    worst, states = dict.fromkeys(("FL", "FP", "tendon", "V"), 0.0), 0
+    worst, states, capped = dict.fromkeys(("FL", "FP", "tendon", "V"), 0.0), 0, 0
     for a in (1.0, 0.5, 0.2, 0.01):
         for l in np.linspace(0.5, 1.6, 12):
             for strain in (0.005, 0.02, 0.035, 0.05):
@@ -116,9 +126,15 @@ def test_the_fibre_state_is_opensims(osim, tmp_path):
                 worst["FL"] = max(worst["FL"], abs(fl - m.getActiveForceLengthMultiplier(state)))
                 worst["FP"] = max(worst["FP"], abs(passive - m.getPassiveForceMultiplier(state)))
                 worst["tendon"] = max(worst["tendon"], abs(ft - m.getTendonForce(state) / F0_N))
-                worst["V"] = max(worst["V"], abs(V - m.getNormalizedFiberVelocity(state)) / max(1.0, abs(V)))
+                theirs = m.getNormalizedFiberVelocity(state)
+                if abs(theirs) > MILLARD_SPEED_LIMIT:  # beyond hill_mj's cap (undamped, at the activation floor)
+                    assert V == pytest.approx(math.copysign(MILLARD_SPEED_LIMIT, theirs), rel=1e-12)
+                    capped += 1
+                else:
+                    worst["V"] = max(worst["V"], abs(V - theirs) / max(1.0, abs(V)))
                 states += 1
     assert states == 192 and max(worst["FL"], worst["FP"], worst["tendon"]) < CURVE_TOL and worst["V"] < VELOCITY_TOL, worst
+    assert capped < 20, capped
 
 
 RECORD_S, DURATION_S = 0.002, 0.2
