@@ -58,6 +58,7 @@
 #define MI_C_FT (0.1 + 0.8 * 0.5)
 #define BZ_ROOT_EPS 1.4901161193847656e-08 /* hill_mj.bezier.ROOT_EPS */
 #define BZ_U_TOL 1e-15                     /* hill_mj.bezier.U_TOL */
+#define BZ_NEWTON_U_TOL 1e-9               /* hill_mj.bezier.NEWTON_U_TOL */
 #define BZ_MAX_STEPS 60                    /* hill_mj.bezier.MAX_STEPS */
 #define THELEN_SPEED_LIMIT 1000.0 /* hill_mj.curves.THELEN_SPEED_LIMIT, in vmax: the thelen2003 family's v_cap */
 /* hill_mj.curves.DEGROOTE_*: De Groote et al. 2016 as OpenSim's DeGrooteFregly2016Muscle has them */
@@ -147,18 +148,20 @@ static mjtNum bz_root(const mjtNum seg[8], mjtNum a, mjtNum b, mjtNum c) {
   if (h0 >= 0.0) return 0.0;
   if (h1 <= 0.0) return 1.0;
   mjtNum lo = 0.0, hi = 1.0, u = h0 / (h0 - h1);
-  for (int it = 0; it < BZ_MAX_STEPS; it++) {
-    const mjtNum h = a * bz_value(seg, u) + b * bz_value(seg + 4, u) - c;
+  for (int it = 0; it < BZ_MAX_STEPS; it++) { /* (a coordinate with a zero weight is not evaluated) */
+    const mjtNum h = (a != 0.0 ? a * bz_value(seg, u) : 0.0) + (b != 0.0 ? b * bz_value(seg + 4, u) : 0.0) - c;
     if (h == 0.0) return u;
     if (h < 0.0) lo = u;
     else hi = u;
-    const mjtNum dh = a * bz_slope(seg, u) + b * bz_slope(seg + 4, u);
+    const mjtNum dh = (a != 0.0 ? a * bz_slope(seg, u) : 0.0) + (b != 0.0 ? b * bz_slope(seg + 4, u) : 0.0);
     const mjtNum step = dh > 0.0 ? h / dh : 2.0;
     mjtNum nu = u - step;
-    if (!(lo < nu && nu < hi)) nu = 0.5 * (lo + hi);
-    const mjtNum du = nu - u;
+    const int newton = lo < nu && nu < hi;
+    if (!newton) nu = 0.5 * (lo + hi);
+    mjtNum du = nu - u;
     u = nu;
-    if ((du > 0.0 ? du : -du) <= BZ_U_TOL) break;
+    du = du > 0.0 ? du : -du;
+    if (du <= BZ_U_TOL || (newton && du <= BZ_NEWTON_U_TOL)) break;
   }
   return u;
 }
