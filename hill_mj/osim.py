@@ -124,6 +124,10 @@ MILLARD_FIXED = tuple(p for p in OSIM_DEFAULTS["Millard2012EquilibriumMuscle"] i
     "ForceVelocityCurve/concentric_slope_at_vmax", "ForceVelocityCurve/eccentric_slope_at_vmax",
     "ActiveForceLengthCurve/minimum_value"))
 
+#: Properties that OpenSim 3.x files (e.g. opensim-models' gait2392_millard2012muscle.osim) give inside a Millard
+#: muscle's ``<MuscleFirstOrderActivationDynamicModel>``, and OpenSim 4 on the muscle itself.
+_ACTIVATION_MODEL_PROPERTIES = ("minimum_activation", "activation_time_constant", "deactivation_time_constant")
+
 #: Each class's names of the two strains (tendon at F0, passive fibre at F0).
 _STRAINS = {
     "DeGrooteFregly2016Muscle": ("tendon_strain_at_one_norm_force", "passive_fiber_strain_at_one_norm_force"),
@@ -254,6 +258,8 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
                     node = next((n for c in element.findall(curve) for n in c.iter(leaf)), None)
                 else:
                     node = element.find(prop)
+                    if node is None and prop in _ACTIVATION_MODEL_PROPERTIES:  # OpenSim 3.x files nest them
+                        node = element.find(f"MuscleFirstOrderActivationDynamicModel/{prop}")
                 if node is None or (default is None and not (node.text or "").strip()):
                     continue  # absent, or an optional curve property left empty (OpenSim's default)
                 given.add(prop)

@@ -80,6 +80,21 @@ def test_read_takes_given_properties_and_opensims_defaults_for_the_rest(hand):
     assert mi.properties["deactivation_time_constant"] == 0.04
 
 
+def test_an_opensim_3_millard_muscle_nests_its_activation_properties(tmp_path):
+    # OpenSim 3.x files (opensim-models' gait2392_millard2012muscle.osim) keep minimum_activation and the time
+    # constants in a <MuscleFirstOrderActivationDynamicModel>; OpenSim 4 on the muscle itself (read first).
+    path = tmp_path / "old.osim"
+    path.write_text(osim_xml('<Millard2012EquilibriumMuscle name="gl"><MuscleFirstOrderActivationDynamicModel>'
+                             '<minimum_activation>0</minimum_activation><deactivation_time_constant>0.05'
+                             '</deactivation_time_constant></MuscleFirstOrderActivationDynamicModel>'
+                             '<ActiveForceLengthCurve><minimum_value>0</minimum_value></ActiveForceLengthCurve>'
+                             '</Millard2012EquilibriumMuscle>'))
+    (gl,), _ = read_osim(path)
+    assert (gl.properties["minimum_activation"], gl.properties["deactivation_time_constant"],
+            gl.properties["activation_time_constant"]) == (0.0, 0.05, 0.01)
+    assert gl.given == {"minimum_activation", "deactivation_time_constant", "ActiveForceLengthCurve/minimum_value"}
+
+
 @pytest.mark.parametrize("text, message", [
     ("<Model>", "not well-formed XML"),
     ("<mujoco/>", "has no <Model>"),
