@@ -291,7 +291,8 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
         notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
     if p["ignore_tendon_compliance"]:
         notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
-    if m.osim_class in ("Thelen2003Muscle", "Millard2012EquilibriumMuscle") and not p["ignore_activation_dynamics"]:
+    if (m.osim_class == "Thelen2003Muscle" or (m.osim_class == "Millard2012EquilibriumMuscle"
+                                               and p["minimum_activation"] > 0.0)) and not p["ignore_activation_dynamics"]:
         notes.append(f"minimum_activation {p['minimum_activation']:.6g} acts in the curves (as OpenSim's); hill_mj's "
                      f"activation state itself decays towards the excitation, also below it")
     elif p.get("minimum_activation", 0.0) > 0.0 and not p["ignore_activation_dynamics"]:
