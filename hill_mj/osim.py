@@ -62,7 +62,7 @@ from hill_mj.model import ModelError
 from hill_mj.params import ParameterError
 from hill_mj.pennation import MAX_PENNATION_ANGLE_RAD
 
-__all__ = ["OSIM_CLASSES", "OSIM_DEFAULTS", "OsimMuscle", "MappedMuscle", "OsimImport", "read_osim", "from_osim",
+__all__ = ["OSIM_CLASSES", "OSIM_DEFAULTS", "OSIM_OPTIONAL", "OsimMuscle", "MappedMuscle", "OsimImport", "read_osim", "from_osim",
            "TENDON_SUFFIX"]
 
 #: The OpenSim muscle classes read.
@@ -104,25 +104,25 @@ OSIM_DEFAULTS = {
                                                                  ("eccentric_slope_near_vmax", 0.15),
                                                                  ("concentric_curviness", 0.6),
                                                                  ("eccentric_curviness", 0.9))),
-                                         ("FiberForceLengthCurve", (("strain_at_zero_force", 0.0),
-                                                                    ("stiffness_at_low_force", None),
-                                                                    ("stiffness_at_one_norm_force", None),
-                                                                    ("curviness", None))),
-                                         ("TendonForceLengthCurve", (("stiffness_at_one_norm_force", None),
-                                                                     ("norm_force_at_toe_end", None),
-                                                                     ("curviness", None))))
+                                         ("FiberForceLengthCurve", (("strain_at_zero_force", 0.0),)))
                                         for prop, value in props}},
 }
+#: Optional properties OpenSim leaves empty by default and then fits itself (the curve's stiffnesses and
+#: curviness): read where a file gives them (their value None otherwise), by class.
+OSIM_OPTIONAL = {"Millard2012EquilibriumMuscle": (
+    "FiberForceLengthCurve/stiffness_at_low_force", "FiberForceLengthCurve/stiffness_at_one_norm_force",
+    "FiberForceLengthCurve/curviness", "TendonForceLengthCurve/stiffness_at_one_norm_force",
+    "TendonForceLengthCurve/norm_force_at_toe_end", "TendonForceLengthCurve/curviness")}
 #: The Millard curve properties hill_mj keeps at OpenSim's defaults (hill_mj.curves.MILLARD_*): one that a
-#: file sets to another value is reported, not carried over. (None: an optional property OpenSim fits itself
-#: when it is empty, as it is by default.) The damped model's forced values (the active curve's minimum_value 0,
+#: file sets to another value is reported, not carried over, and so is any optional one (OSIM_OPTIONAL) a file
+#: gives. The damped model's forced values (the active curve's minimum_value 0,
 #: the force-velocity slopes at vmax 0) and the undamped one's (0.1 and the inverse curve's 0.5 x the near
 #: slopes) are OpenSim's own rules, which hill_mj applies too, so those two properties count as defaults.
 MILLARD_FIXED = tuple(p for p in OSIM_DEFAULTS["Millard2012EquilibriumMuscle"] if "/" in p and p not in (
     "TendonForceLengthCurve/strain_at_one_norm_force", "FiberForceLengthCurve/strain_at_one_norm_force",
     "ForceVelocityCurve/max_eccentric_velocity_force_multiplier", "ActiveForceLengthCurve/transition_norm_fiber_length",
     "ForceVelocityCurve/concentric_slope_at_vmax", "ForceVelocityCurve/eccentric_slope_at_vmax",
-    "ActiveForceLengthCurve/minimum_value"))
+    "ActiveForceLengthCurve/minimum_value")) + OSIM_OPTIONAL["Millard2012EquilibriumMuscle"]
 
 #: Properties that OpenSim 3.x files (e.g. opensim-models' gait2392_millard2012muscle.osim) give inside a Millard
 #: muscle's ``<MuscleFirstOrderActivationDynamicModel>``, and OpenSim 4 on the muscle itself.
@@ -251,8 +251,9 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
                 raise _fail(path, f"a <{element.tag}> has no name")
             if any(m.name == name for m in found):
                 raise _fail(path, f"muscle name {name!r} appears twice")
-            props, given = dict(OSIM_DEFAULTS[element.tag]), set()
-            for prop, default in OSIM_DEFAULTS[element.tag].items():
+            props = {**OSIM_DEFAULTS[element.tag], **dict.fromkeys(OSIM_OPTIONAL.get(element.tag, ()))}
+            given = set()
+            for prop, default in dict(props).items():
                 if "/" in prop:  # a curve object's property: <Curve name=...><prop>; older files nest <Curve><Curve>
                     curve, leaf = prop.split("/")
                     node = next((n for c in element.findall(curve) for n in c.iter(leaf)), None)
@@ -275,8 +276,8 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
     if m.osim_class == "Millard2012EquilibriumMuscle":
         defaults = OSIM_DEFAULTS[m.osim_class]
         for prop in MILLARD_FIXED:
-            if p[prop] != defaults[prop]:
-                kept = "OpenSim's fitted value" if defaults[prop] is None else f"OpenSim's default {defaults[prop]:.6g}"
+            if p[prop] != defaults.get(prop):
+                kept = "OpenSim's fitted value" if prop not in defaults else f"OpenSim's default {defaults[prop]:.6g}"
                 notes.append(f"{prop} = {p[prop]:.6g} not carried over (hill_mj's millard2012 curves keep {kept})")
         if p["fiber_damping"] < 0.001 and p["ActiveForceLengthCurve/minimum_value"] > 0.1:
             notes.append(f"ActiveForceLengthCurve/minimum_value = {p['ActiveForceLengthCurve/minimum_value']:.6g} not "

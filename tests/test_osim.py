@@ -12,7 +12,7 @@ import pytest
 
 import hill_mj
 from hill_mj.cli import main
-from hill_mj.osim import OSIM_CLASSES, OSIM_DEFAULTS, from_osim, read_osim
+from hill_mj.osim import OSIM_CLASSES, OSIM_DEFAULTS, OSIM_OPTIONAL, from_osim, read_osim
 
 # Three independent sliders, a fixed tendon on each: joint qpos = tendon length (ref = the initial length).
 MJCF = """
@@ -377,14 +377,13 @@ def test_the_defaults_are_opensims():
         for prop, default in OSIM_DEFAULTS[cls].items():
             if "/" in prop:
                 curve, leaf = prop.split("/")
-                owner = getattr(m, f"get_{curve}")()
-                if default is None:  # an optional property OpenSim fits itself: empty by default
-                    assert owner.getPropertyByName(leaf).size() == 0, (cls, prop)
-                    continue
-                value = getattr(owner, f"get_{leaf}")()
+                value = getattr(getattr(m, f"get_{curve}")(), f"get_{leaf}")()
             else:
                 value = getattr(m, f"get_{prop}")()
             assert value == default, (cls, prop)
+        for prop in OSIM_OPTIONAL.get(cls, ()):  # optional properties OpenSim fits itself: empty by default
+            curve, leaf = prop.split("/")
+            assert getattr(m, f"get_{curve}")().getPropertyByName(leaf).size() == 0, (cls, prop)
 
 
 @pytest.mark.opensim
