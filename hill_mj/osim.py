@@ -95,12 +95,9 @@ OSIM_DEFAULTS = {
                                      **{f"{curve}/{prop}": value for curve, props in (
                                          ("ActiveForceLengthCurve", (("min_norm_active_fiber_length", 0.4441),
                                                                      ("max_norm_active_fiber_length", 1.8123),
-                                                                     ("shallow_ascending_slope", 0.8616),
-                                                                     ("minimum_value", 0.1))),
-                                         ("ForceVelocityCurve", (("concentric_slope_at_vmax", 0.0),
-                                                                 ("concentric_slope_near_vmax", 0.25),
+                                                                     ("shallow_ascending_slope", 0.8616))),
+                                         ("ForceVelocityCurve", (("concentric_slope_near_vmax", 0.25),
                                                                  ("isometric_slope", 5.0),
-                                                                 ("eccentric_slope_at_vmax", 0.0),
                                                                  ("eccentric_slope_near_vmax", 0.15),
                                                                  ("concentric_curviness", 0.6),
                                                                  ("eccentric_curviness", 0.9))),
@@ -115,14 +112,13 @@ OSIM_OPTIONAL = {"Millard2012EquilibriumMuscle": (
     "TendonForceLengthCurve/norm_force_at_toe_end", "TendonForceLengthCurve/curviness")}
 #: The Millard curve properties hill_mj keeps at OpenSim's defaults (hill_mj.curves.MILLARD_*): one that a
 #: file sets to another value is reported, not carried over, and so is any optional one (OSIM_OPTIONAL) a file
-#: gives. The damped model's forced values (the active curve's minimum_value 0,
-#: the force-velocity slopes at vmax 0) and the undamped one's (0.1 and the inverse curve's 0.5 x the near
-#: slopes) are OpenSim's own rules, which hill_mj applies too, so those two properties count as defaults.
+#: gives. Not read: the active curve's minimum_value and the force-velocity curve's slopes at vmax, which
+#: OpenSim 4.6 itself sets by the model (damped: 0 and 0; undamped: at least 0.1, and the inverse curve's 0.5 x the
+#: near slopes), as hill_mj's millard2012 family does.
 MILLARD_FIXED = tuple(p for p in OSIM_DEFAULTS["Millard2012EquilibriumMuscle"] if "/" in p and p not in (
     "TendonForceLengthCurve/strain_at_one_norm_force", "FiberForceLengthCurve/strain_at_one_norm_force",
     "ForceVelocityCurve/max_eccentric_velocity_force_multiplier", "ActiveForceLengthCurve/transition_norm_fiber_length",
-    "ForceVelocityCurve/concentric_slope_at_vmax", "ForceVelocityCurve/eccentric_slope_at_vmax",
-    "ActiveForceLengthCurve/minimum_value")) + OSIM_OPTIONAL["Millard2012EquilibriumMuscle"]
+)) + OSIM_OPTIONAL["Millard2012EquilibriumMuscle"]
 
 #: Properties that OpenSim 3.x files (e.g. opensim-models' gait2392_millard2012muscle.osim) give inside a Millard
 #: muscle's ``<MuscleFirstOrderActivationDynamicModel>``, and OpenSim 4 on the muscle itself.
@@ -279,9 +275,6 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
             if p[prop] != defaults.get(prop):
                 kept = "OpenSim's fitted value" if prop not in defaults else f"OpenSim's default {defaults[prop]:.6g}"
                 notes.append(f"{prop} = {p[prop]:.6g} not carried over (hill_mj's millard2012 curves keep {kept})")
-        if p["fiber_damping"] < 0.001 and p["ActiveForceLengthCurve/minimum_value"] > 0.1:
-            notes.append(f"ActiveForceLengthCurve/minimum_value = {p['ActiveForceLengthCurve/minimum_value']:.6g} not "
-                         f"carried over (the undamped model's is 0.1 in hill_mj)")
     if m.pennation_rad != 0.0 and m.osim_class == "DeGrooteFregly2016Muscle":
         notes.append(f"pennation {m.pennation_rad:.6g} rad: its angle is bounded at acos(0.1) "
                      f"(hill_mj.pennation), OpenSim's DeGroote muscle has no bound")

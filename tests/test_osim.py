@@ -92,7 +92,7 @@ def test_an_opensim_3_millard_muscle_nests_its_activation_properties(tmp_path):
     (gl,), _ = read_osim(path)
     assert (gl.properties["minimum_activation"], gl.properties["deactivation_time_constant"],
             gl.properties["activation_time_constant"]) == (0.0, 0.05, 0.01)
-    assert gl.given == {"minimum_activation", "deactivation_time_constant", "ActiveForceLengthCurve/minimum_value"}
+    assert gl.given == {"minimum_activation", "deactivation_time_constant"}  # (minimum_value: set by OpenSim's model)
 
 
 @pytest.mark.parametrize("text, message", [
