@@ -159,6 +159,8 @@ def _misread(read: OsimMuscle, muscle) -> dict:
     """The properties ``read_osim`` read differently from OpenSim's getters (relative 1e-12)."""
     out = {}
     for prop, value in read.properties.items():
+        if value is None:  # an optional curve property the file leaves empty: OpenSim fits it, nothing was read
+            continue
         try:
             theirs = _opensim_value(muscle, prop)
         except AttributeError:
