@@ -12,7 +12,19 @@ fibre shortens, so v_ce falls with x and the root is bracketed between
   or an MTU shortening faster than the unloaded fibre): the equilibrium is that state, force 0, the
   fibre as long as the MTU leaves beside the slack tendon (it does not move: any shorter fibre
   would do as well, and this one is loaded by the least stretch);
-* and a larger x found by doubling the SE stretch from P0 / alpha, up to the fibre's whole length.
+* and a larger x found by doubling the SE stretch from P0 / alpha, up to the shortest fibre
+  (:func:`shortest_fibre_projection_L0`).
+
+**Slack and near-slack poses** (OpenSim 4.6's Thelen2003Muscle, measured: its fibre stops at its
+minimum length, h / sin(acos(0.1)), 0 without pennation). Where the MTU is no longer than the tendon
+slack length plus the shortest fibre's projection, no taut tendon fits: the equilibrium is the slack
+state, tendon force 0 and the fibre at its shortest (at any activation). Where the MTU is a little
+longer, but the fibre at its shortest would still shorten (static or shortening MTU), the fibre stays
+there and the tendon carries what its stretch L - Lse0 - l_p,min gives. OpenSim's
+Millard2012EquilibriumMuscle stops its fibre at a longer minimum (also its active force-length curve's
+shortest, 0.4441 Lopt by default), and OpenSim's DeGrooteFregly2016Muscle has no equilibrium at a slack
+pose (equilibrateMuscles throws): for those classes the slack state here is hill_mj's convention, with
+the same tendon force, 0.
 
 Solving on the family's own law (Brent's method on a bracket of a monotone function) makes this
 family-agnostic: a new curve family needs nothing here, nor pennation (:mod:`hill_mj.pennation`: s and
@@ -33,14 +45,26 @@ from scipy.optimize import brentq
 
 from hill_mj.actuator import ce_velocity, velocity_law
 from hill_mj.model import ModelError, Muscle, selected_muscles, tendon_slots
+from hill_mj.pennation import PENNATION_COT_MAX
 
-__all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "EQUILIBRIUM_XTOL_L0"]
+__all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "shortest_fibre_projection_L0",
+           "EQUILIBRIUM_XTOL_L0"]
 
 #: Absolute tolerance of the equilibrium CE shortening, L0: an SE stress error of alpha times it
 #: (1e-10 P0 at a tendon strain of 0.04 on a slack length of 0.25 L0).
 EQUILIBRIUM_XTOL_L0 = 1e-12
 #: How many doublings of the SE stretch the bracket search tries (from P0 / alpha: up to 2^60 P0).
 _MAX_DOUBLINGS = 60
+
+
+def shortest_fibre_projection_L0(law: tuple) -> float:
+    """The shortest fibre's length along the tendon, L0, for a velocity law's constants
+    (:func:`hill_mj.actuator.velocity_law`): h cot(MAX_PENNATION_ANGLE_RAD) = 0.1005 h, h the fibre's
+    width (:mod:`hill_mj.pennation`; 0 without pennation). The fibre is then h / sin(acos(0.1)) long:
+    OpenSim's MuscleFixedWidthPennationModel minimum fibre length, where Thelen2003Muscle puts its fibre
+    when the MTU is too short for a taut tendon beside a longer one (measured against OpenSim 4.6 in
+    tests/test_slack.py; 0 without pennation there too)."""
+    return float(law[23]) * PENNATION_COT_MAX
 
 
 def equilibrium_shortening(model: mujoco.MjModel, mu: Muscle, length_L0: float, activation: float,
@@ -51,9 +75,10 @@ def equilibrium_shortening(model: mujoco.MjModel, mu: Muscle, length_L0: float, 
     v_ce(s) = -velocity_L0_s on the muscle's own velocity law (module docstring).
 
     Where the tendon is slack at equilibrium (see the module docstring) the SE is just taut,
-    s = L_ref - L, and carries nothing. Raises :class:`~hill_mj.model.ModelError` where no
-    equilibrium exists (the MTU lengthens faster than the fibre can at any force, or the fibre
-    would have to be shorter than nothing)."""
+    s = L_ref - L, and carries nothing; where the MTU is too short for that (a slack pose) the fibre is
+    at its shortest, s = Lce_ref - :func:`shortest_fibre_projection_L0`, the tendon slack (force 0).
+    Raises :class:`~hill_mj.model.ModelError` where no equilibrium exists (the MTU lengthens faster
+    than the fibre can at any force)."""
     owner = f"equilibrium of Hill muscle {mu.name!r}"
     if isinstance(activation, bool) or not isinstance(activation, (int, float)) or not 0.0 <= activation <= 1.0:
         raise ModelError(f"{owner}: activation = {activation!r} is not allowed: it must be in [0, 1]")
@@ -78,12 +103,13 @@ def balance_shortening(law: tuple, e_L0: float, lengthening_L0_s: float, activat
     def excess(x: float) -> float:
         return ce_velocity(law, e, lengthening, x, A) - target
 
-    taut, fibre = -e, lce_ref  # s = Lce_ref: a fibre of no length
-    if taut >= fibre:
-        raise ModelError(f"{owner}: the MTU is no longer than the tendon slack length (by {taut - fibre:.6g} L0), "
-                         f"so no fibre of positive length fits beside the tendon; no equilibrium exists")
+    taut, fibre = -e, lce_ref - shortest_fibre_projection_L0(law)  # s = fibre: the shortest fibre
+    if taut >= fibre:  # slack: the MTU no longer than the slack length plus the shortest fibre
+        return fibre
     if excess(taut) <= 0.0:
         return taut
+    if lengthening <= 0.0 and excess(fibre) > 0.0:  # the shortest fibre still shortens: it stays there
+        return fibre
     step = P0 / alpha  # the SE stretch at P0
     hi = taut + step
     for _ in range(_MAX_DOUBLINGS):

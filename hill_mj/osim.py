@@ -54,12 +54,12 @@ import dataclasses
 import math
 import os
 import re
-import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
 
 from hill_mj.model import ModelError
+from hill_mj.osim_xml import OsimXmlError, parse_osim_xml
 from hill_mj.params import ParameterError
 from hill_mj.pennation import MAX_PENNATION_ANGLE_RAD
 
@@ -226,10 +226,11 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
     :class:`~hill_mj.model.ModelError` naming the file for a file that cannot be read or parsed, a
     document with no Model, a property that is not a number, or a muscle name given twice."""
     try:
-        root = ET.parse(path).getroot()
+        with open(path, "rb") as f:
+            root = parse_osim_xml(f.read())  # as OpenSim reads it: OpenSim 3's A::B names, lax comments
     except OSError as exc:
         raise _fail(path, f"cannot read the OpenSim model: {exc.strerror or exc}") from None
-    except ET.ParseError as exc:
+    except OsimXmlError as exc:
         raise _fail(path, f"is not well-formed XML: {exc}") from None
     model = root if root.tag == "Model" else root.find("Model")
     if model is None:

@@ -124,8 +124,10 @@ def test_no_equilibrium_is_an_error_that_says_why():
     with pytest.raises(ModelError, match=r"Hill muscle 'm'.*lengthening at .* no equilibrium exists"):
         equilibrium_shortening(m, mu, 1.0, 1.0, 1.5 * b)
     assert equilibrium_shortening(m, mu, 1.0, 1.0, 0.5 * b) > 0  # slower: one exists
-    with pytest.raises(ModelError, match=r"no longer than the tendon slack length .* no equilibrium exists"):
-        equilibrium_shortening(m, mu, 0.9 * mu.params.Lse0_L0, 0.5)
+    # An MTU shorter than the tendon slack length: the slack state, the fibre at its shortest (no
+    # pennation: no length), whatever the activation (tests/test_slack.py checks it against OpenSim).
+    for a in (0.0, 0.5, 1.0):
+        assert equilibrium_shortening(m, mu, 0.9 * mu.params.Lse0_L0, a) == mu.ce_length_ref_L0
     for bad in (-0.1, 1.5, math.nan, True):
         with pytest.raises(ModelError, match=r"activation = .* must be in \[0, 1\]"):
             equilibrium_shortening(m, mu, 1.0, bad)
