@@ -69,6 +69,23 @@ def tendon_lengths_at_reset(spec: mujoco.MjSpec) -> dict[str, float]:
 MIN_SE_STRETCH_FRACTION = 1e-12
 
 
+def _reference_length_m(pose_m: float, optimal_m: float, slack_m: float, pennation_rad: float, max_force_N: float,
+                        tendon_strain: float | None, stiffness_N_m: float | None) -> float:
+    """The MTU length X, m, that attach_muscle normalises by: the tendon's length at the initial pose where
+    a taut tendon fits there with room to stretch to F0 (longer than the slack length by more than the
+    stretch at F0), else (a muscle slack, or nearly, at the initial pose) its nominal length, the slack
+    length plus the optimal fibre's length along the tendon, L_slack + L_opt cos(pennation). The stretch
+    at F0 (strain x L_slack, or F0 / stiffness) does not depend on X."""
+    given = stiffness_N_m if stiffness_N_m is not None else (
+        DEFAULT_TENDON_STRAIN if tendon_strain is None else tendon_strain)
+    if isinstance(given, bool) or not isinstance(given, (int, float)) or not 0.0 < given < math.inf:
+        return pose_m  # attach_muscle refuses the value itself, naming it
+    stretch_m = max_force_N / given if stiffness_N_m is not None else given * slack_m
+    if pose_m - slack_m > stretch_m:
+        return pose_m
+    return slack_m + optimal_m * math.cos(pennation_rad)
+
+
 def _value(owner: str, name: str, value, unit: str, *, allow_zero: bool = False) -> float:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and (
         value >= 0 if allow_zero else value > 0)
@@ -256,13 +273,8 @@ def attach_muscle(
             raise ModelError(f"{owner}: tendon {tendon!r} not in the model; its tendons are: "
                              f"{', '.join(repr(t) for t in lengths) or '(none)'}")
         tendon_length_m = lengths[tendon]
-    X = _value(owner, "tendon length at the initial pose", tendon_length_m, "m")
-    if X <= L_slack:
-        raise ModelError(
-            f"{owner}: tendon {tendon!r} is {X:.6g} m long at the initial pose, no longer than the tendon slack "
-            f"length {L_slack:.6g} m, so the muscle fibres would have no length; lengthen the tendon "
-            f"(move its sites or the initial pose) or shorten tendon_slack_length_m"
-        )
+    X_pose = _value(owner, "tendon length at the initial pose", tendon_length_m, "m")
+    X = _reference_length_m(X_pose, L_opt, L_slack, pennation, F0, tendon_strain, se_stiffness_N_m)
     F = F0 / P0
     Lse0 = L_slack / X
     if se_stiffness_N_m is not None:
@@ -281,8 +293,9 @@ def attach_muscle(
     if stretch_m >= X - L_slack:
         raise ParameterError(
             f"{owner}: at its maximal force {F0:.6g} N the tendon would stretch by {stretch_m:.6g} m, at least the "
-            f"whole fibre length at the initial pose ({X - L_slack:.6g} m = tendon length {X:.6g} m - slack "
-            f"length {L_slack:.6g} m); use a stiffer tendon (smaller tendon_strain) or a shorter slack length"
+            f"whole fibre length at the {'initial pose' if X == X_pose else 'reference length'} ({X - L_slack:.6g} m "
+            f"= tendon length {X:.6g} m - slack length {L_slack:.6g} m); use a stiffer tendon (smaller "
+            f"tendon_strain) or a shorter slack length"
         )
     mass = (units.MUSCLE_DENSITY_KG_M3 * area_mm2 * 1e-6 * L_opt if mass_kg is None
             else _value(owner, "mass_kg", mass_kg, "kg"))
@@ -297,7 +310,10 @@ def attach_muscle(
         params.Lce0_L0, L_opt / X, P0, alpha, passive, fibre_width_L0=fibre_width(L_opt / X, pennation))
     if (curves == "thelen2003" or nonlinear) and initial_activation is None:  # its rest: the balance at activation 0
         initial_activation = 0.0
-    start = {} if initial_activation is None else {"initial_activation": initial_activation, "initial_length_L0": 1.0}
+    if X != X_pose:  # slack at the initial pose: the reset state is the balance there (the slack state)
+        pull, initial_activation = 0.0, 0.0 if initial_activation is None else initial_activation
+    start = {} if initial_activation is None else {"initial_activation": initial_activation,
+                                                   "initial_length_L0": X_pose / X}
     add_muscle(spec, params, name=name, tendon=tendon, length_ref_L0=1.0 - pull / alpha, heat_model=heat_model,
                activation=activation, force_length_shape=FORCE_LENGTH_SHAPE if force_length else 0.0,
                optimal_length_L0=L_opt / X, eccentric_force_ratio=eccentric_force_ratio, force_scale_N=F,

@@ -318,8 +318,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
     Args:
         skip_unmatched: skip (and list in ``skipped``, with why) every muscle that cannot be put on the
             model: another OpenSim muscle class, no tendon of its name, several actuators on it, an
-            actuator of its name elsewhere, a gear other than 1, a tendon no longer than the slack
-            length at the initial pose, parameters attach_muscle refuses. Without it such muscles
+            actuator of its name elsewhere, a gear other than 1, parameters attach_muscle refuses. Without it such muscles
             raise one :class:`~hill_mj.model.ModelError` naming them (up to three) and why, before
             ``spec`` changes, except for a refusal of attach_muscle, which can come after earlier
             muscles were put on (it names its muscle).
@@ -331,7 +330,10 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
             (``"thelen2003"``); True: the linear tendon through the same strain at F0, as a Millard muscle
             always gets (hill_mj.add_muscle's ``tendon_curve``).
 
-    The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
+    A muscle slack at the initial pose (its tendon no longer than the slack length, or too little longer to
+    reach F0) is put on too: :func:`hill_mj.attach_muscle` then normalises it by its nominal length and
+    starts it in the slack state, tendon force 0 and the fibre at its shortest
+    (:mod:`hill_mj.equilibrium`), so that it is right wherever the MTU later lengthens.
     """
     from hill_mj.attach import attach_muscle
     from hill_mj.convert import _rebuild_keyframes
@@ -362,9 +364,6 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         elif on and original.actuator_gear[actuators.index(on[0]), 0] != 1.0:
             why = (f"actuator {on[0]!r} on tendon {tendon!r} has gear "
                    f"{original.actuator_gear[actuators.index(on[0]), 0]:g}; hill_mj needs gear 1")
-        elif lengths[tendon] <= m.tendon_slack_length_m:
-            why = (f"tendon {tendon!r} is {lengths[tendon]:.6g} m long at the initial pose, no longer than the "
-                   f"tendon slack length {m.tendon_slack_length_m:.6g} m, so the fibres would have no length")
         if why is None:
             plan.append((m, tendon, on[0] if on else None))
         else:

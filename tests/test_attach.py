@@ -154,7 +154,6 @@ BAD = [
     (dict(max_force_N=-3.0), ParameterError, r"attach_muscle\('sol'\): max_force_N = -3.0 N is not allowed"),
     (dict(pcsa_mm2=10.0), ParameterError, r"give exactly one of max_force_N and pcsa_mm2"),
     (dict(optimal_length_m=0.0), ParameterError, r"optimal_length_m = 0.0 m is not allowed"),
-    (dict(tendon_slack_length_m=0.3), ModelError, r"tendon 't' is 0.25 m long at the initial pose, no longer than the tendon slack length 0.3 m"),
     (dict(tendon="nope"), ModelError, r"tendon 'nope' not in the model; its tendons are: 't'"),
     (dict(tendon_strain=3.0), ParameterError, r"the tendon would stretch by .* at least the whole fibre length"),
     (dict(tendon_strain=0.04, se_stiffness_N_m=1e4), ParameterError, r"give at most one of tendon_strain and se_stiffness_N_m"),

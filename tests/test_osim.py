@@ -212,18 +212,22 @@ def test_no_activation_dynamics_and_a_rigid_tendon_are_mapped_or_reported(tmp_pa
     assert not any("activation_dynamics_smoothing" in n for n in mapped.notes)  # no dynamics to smooth
 
 
-def test_a_tendon_too_short_is_named_or_skipped(hand):
+def test_a_muscle_slack_at_the_initial_pose_is_put_on_in_its_slack_state(hand):
     short = mjcf({"dg": 0.14, "th": 0.32, "mi": 0.32})  # dg's tendon shorter than its slack length 0.15 m
     spec = mujoco.MjSpec.from_string(short)
-    with pytest.raises(hill_mj.ModelError, match="'dg': tendon 'dg' is 0.14 m long .*slack length 0.15 m"):
-        from_osim(hand, spec)
-    result = from_osim(hand, mujoco.MjSpec.from_string(short), skip_unmatched=True)
-    assert set(result.skipped) == {"dg", "rt"} and [m.name for m in result.mapped] == ["th", "mi"]
+    result = from_osim(hand, spec, skip_unmatched=True)
+    assert set(result.skipped) == {"rt"} and [m.name for m in result.mapped] == ["dg", "th", "mi"]
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    with hill_mj.installed():
+        mujoco.mj_forward(m, d)
+    assert hill_mj.muscle(m, "dg").force_N(d) == 0.0  # slack: no force (tests/test_slack.py: then stretched)
 
 
 def test_a_muscle_attach_muscle_refuses_is_named_or_skipped(tmp_path):
     path = tmp_path / "one.osim"  # at F0 the tendon stretches 0.04 x 0.15 m = 6 mm, more than the 5 mm of fibre
     path.write_text(osim_xml('<DeGrooteFregly2016Muscle name="dg"><tendon_slack_length>0.15</tendon_slack_length>'
+                             '<optimal_fiber_length>0.005</optimal_fiber_length>'
                              '<tendon_strain_at_one_norm_force>0.04</tendon_strain_at_one_norm_force>'
                              '</DeGrooteFregly2016Muscle>'))
     spec = mujoco.MjSpec.from_string(mjcf({"dg": 0.155}, actuators='<motor name="dg" tendon="dg"/>'))
