@@ -478,6 +478,13 @@ static mjtNum mujoco_frozen_root(const Law* k, const mjtNum fz[2], mjtNum s, mjt
   return s + dt * v;
 }
 
+/* hill_mj.actuator.stop_at_shortest: the step's end x, the fibre stopped at its shortest. */
+static mjtNum stop_at_shortest(const Law* k, mjtNum s, mjtNum x) {
+  const mjtNum shortest = k->lce_ref - k->width * PENNATION_COT_MAX;
+  if (x > shortest && x > s) return shortest > s ? shortest : s;
+  return x;
+}
+
 /* hill_mj.actuator.solve_backward_euler: the root x of x - s - dt v(x). */
 static mjtNum solve_backward_euler(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
   if (k->family == FAMILY_MUJOCO) {
@@ -678,7 +685,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
   }
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
   const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
-  const mjtNum x = implicit ? solve_backward_euler(&law, e, lengthening, s, A, dt) : s;
+  const mjtNum x = implicit ? stop_at_shortest(&law, s, solve_backward_euler(&law, e, lengthening, s, A, dt)) : s;
   mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
   dot[n - 1] = v;
   if (nonlinear) { /* the force slot: MuJoCo's force (act + dt act_dot, actearly) is P_T at the step's end */

@@ -48,7 +48,7 @@ from hill_mj.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROO
                             MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, degroote_velocity_scaled,
                             thelen_velocity_scaled)
 from hill_mj import plugin
-from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
+from hill_mj.pennation import PENNATION_COT_MAX, fibre_geometry as _fibre_geometry, fibre_width
 from hill_mj.model import TENDON_THELEN, tendon_slots
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
@@ -171,7 +171,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
     lengthening = velocity[i] * inv_x
     if implicit:
-        x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        x = stop_at_shortest(law, s, solve_backward_euler(law, e, lengthening, s, A, dt))
         v = (x - s) / dt
     else:
         x = s
@@ -352,6 +352,18 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         elif v > vcap:
             v = vcap
     return v
+
+
+def stop_at_shortest(law: tuple, s: float, x: float) -> float:
+    """The step's end state x, stopped where the fibre is at its shortest: a fibre shortening beyond
+    Lce_ref - h cot(acos(0.1)) (its projection at the pennation bound; no length without pennation,
+    :func:`hill_mj.equilibrium.shortest_fibre_projection_L0`) stays there, as OpenSim's Thelen2003Muscle
+    clamps its fibre at its minimum length, so that a slack MTU's active fibre does not shorten through
+    nothing and pull its tendon taut. A step that lengthens the fibre is left alone."""
+    shortest = law[5] - law[23] * PENNATION_COT_MAX
+    if x > shortest and x > s:
+        return shortest if shortest > s else s
+    return x
 
 
 def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: float, dt: float) -> float:

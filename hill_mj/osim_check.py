@@ -88,10 +88,10 @@ class MuscleCheck:
     the largest |hill_mj - OpenSim| tendon force over the poses and activations, F0, where (pose index,
     activation), the OpenSim and hill_mj forces there, N, how many comparisons failed (and the first
     reason), the parameters read differently from OpenSim's getters (name: (read, OpenSim's)), and
-    what hill_mj does not model of it (from_osim's notes). ``slack``: how many comparisons had the MTU
-    no longer than the tendon slack length, where hill_mj has no equilibrium (no fibre of positive length
-    fits) and is not compared; ``slack_force_N``: OpenSim's largest tendon force there (its fibre at its
-    minimum length)."""
+    what hill_mj does not model of it (from_osim's notes). ``slack``: how many of the comparisons (in the
+    largest gap too) had the MTU no longer than the tendon slack length, where hill_mj's equilibrium is
+    the slack state (:mod:`hill_mj.equilibrium`: force 0, the fibre at its shortest); ``slack_force_N``:
+    OpenSim's largest tendon force there, ``slack_gap_F0`` the largest gap there (NaN: none)."""
 
     name: str
     osim_class: str
@@ -107,6 +107,7 @@ class MuscleCheck:
     slack: int = 0
     slack_force_N: float = 0.0
     fibre_Lopt: float = math.nan  # OpenSim's fibre length at the largest gap, L_opt
+    slack_gap_F0: float = math.nan
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,10 +269,6 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
             fibres = dict(zip([n for n, _, _ in muscles], fibres))
             for name in mapped:
                 d.ctrl[table[name].actuator] = a
-                if lengths[name] <= by_name[name].tendon_slack_length_m:
-                    slack[name].append(f_os[name])
-                    why[name] = why[name] or "slack"
-                    continue
                 try:
                     equilibrate(mj, d, [name], activation=a)
                 except ModelError as exc:
@@ -279,14 +276,14 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
             with installed():
                 mujoco.mj_forward(mj, d)
             for name in mapped:
-                if why[name] == "slack":
-                    continue
                 if why[name] is not None:
                     failures[name].append(f"pose {p}, activation {a:g}: {why[name]}")
                     continue
                 f_mj = table[name].force_N(d)
                 gap = abs(f_mj - f_os[name]) / table[name].max_force_N
                 gaps[name].append((gap, p, a, f_os[name], f_mj, fibres[name]))
+                if lengths[name] <= by_name[name].tendon_slack_length_m:
+                    slack[name].append((gap, f_os[name]))
     out = []
     for name, cls, m in muscles:
         if name in mapped:
@@ -297,8 +294,9 @@ def check_model(osim_path, *, n_poses: int = 5, seed: int = 0, activations=ACTIV
                                    (best[3], best[4]) if best else (), len(failures[name]),
                                    failures[name][0] if failures[name] else None,
                                    _misread(by_name[name], m), mapped[name].notes, len(slack[name]),
-                                   max((f for f in slack[name] if math.isfinite(f)), default=0.0),
-                                   best[5] if best else math.nan))
+                                   max((r[1] for r in slack[name]), default=0.0),
+                                   best[5] if best else math.nan,
+                                   max((r[0] for r in slack[name]), default=math.nan)))
         else:
             if name in result.skipped:
                 why = result.skipped[name]
@@ -326,7 +324,7 @@ class ForwardCheck:
     gaps: dict
     peak_force_N: dict
     coordinates: dict  # coordinate name -> (lo, hi) of its motion (equal: held), rad or m
-    skipped: dict  # muscle name -> why it was not compared (its MTU goes slack on the trajectory)
+    skipped: dict  # muscle name -> why it was not compared (a DeGroote muscle slack at the start)
 
 
 def _trajectory(osim, model, state, duration_s: float, moving: bool, span: float = 0.5):
@@ -391,8 +389,9 @@ def forward_check(osim_path, *, moving: bool = True, excitation: float = 0.5, du
     :func:`bench_spec`, each slider at the same function's value and derivative at each step's start and
     its value at the end, ctrl = ``excitation``, started with :func:`hill_mj.equilibrate` at that
     activation, stepped at each of ``dts_s``; its force at a record time is that of the step's end state
-    (the force slot of a nonlinear tendon, the linear SE's stress otherwise). A muscle whose MTU comes
-    down to its tendon slack length is not compared (``skipped``: hill_mj has no fibre there)."""
+    (the force slot of a nonlinear tendon, the linear SE's stress otherwise). A muscle whose MTU goes
+    slack is compared there too (hill_mj's slack state, :mod:`hill_mj.equilibrium`), except a
+    DeGrooteFregly2016Muscle slack at the start (``skipped``: OpenSim finds no equilibrium there)."""
     if isinstance(excitation, bool) or not isinstance(excitation, (int, float)) or not 0.0 <= excitation <= 1.0:
         raise ModelError(f"forward_check: excitation = {excitation!r} is not allowed: it must be in [0, 1]")
     if isinstance(span, bool) or not isinstance(span, (int, float)) or not 0.0 < span <= 1.0:
@@ -417,9 +416,10 @@ def forward_check(osim_path, *, moving: bool = True, excitation: float = 0.5, du
     knots = np.linspace(0.0, duration_s, round(duration_s / KNOT_S) + 1) if moving else np.array([0.0])
     sampled = _sample_lengths(osim, source, state, functions, names, knots)
     slack_m = {m.name: m.tendon_slack_length_m for m in read}
-    skipped = {n: (f"its MTU comes down to {np.min(sampled[:, j]):.6g} m, no longer than its tendon slack length "
-                   f"{slack_m[n]:.6g} m: hill_mj has no fibre there") for j, n in enumerate(names)
-               if not np.min(sampled[:, j]) > slack_m[n]}
+    degroote = {m.name for m in read if m.osim_class == "DeGrooteFregly2016Muscle"}
+    skipped = {n: (f"its MTU starts at {sampled[0, j]:.6g} m, no longer than its tendon slack length "
+                   f"{slack_m[n]:.6g} m: OpenSim's DeGrooteFregly2016Muscle has no equilibrium to start from there")
+               for j, n in enumerate(names) if n in degroote and not sampled[0, j] > slack_m[n]}
     keep = [j for j, n in enumerate(names) if n not in skipped]
     names, sampled = [names[j] for j in keep], sampled[:, keep]
     length_functions = []
@@ -561,8 +561,8 @@ def format_check(check: ModelCheck) -> str:
             extra.append("read differently from OpenSim: " + ", ".join(
                 f"{k} {v[0]!r} (OpenSim {v[1]!r})" for k, v in m.misread.items()))
         if m.slack:
-            extra.append(f"{m.slack} comparison(s) with the MTU no longer than the tendon slack length not made "
-                         f"(OpenSim there: up to {m.slack_force_N:.3g} N)")
+            extra.append(f"{m.slack} comparison(s) with the MTU no longer than the tendon slack length, max "
+                         f"|dF|/F0 {_g(m.slack_gap_F0)} there (OpenSim up to {m.slack_force_N:.3g} N)")
         if m.failed:
             extra.append(f"{m.failed} comparison(s) failed, first: {m.failure}")
         lines.append(f"  {m.name:<16} {m.osim_class:<30} {m.family:<14} {_g(m.max_gap_F0):>10}  {where:<10} {forces}"
@@ -575,7 +575,7 @@ def format_check(check: ModelCheck) -> str:
                + (f"; max |dF|/F0 {_g(float(done.max()))} ({worst.name}), median {_g(float(np.median(done)))}; "
                   f"{within} of {len(done)} within {TARGET_F0:.0%} F0" if len(done) else "; nothing compared")
                + f"; {sum(m.failed for m in check.mapped)} comparison(s) failed, "
-               f"{sum(m.slack for m in check.mapped)} slack; "
+               f"{sum(m.slack for m in check.mapped)} at slack poses; "
                f"{sum(bool(m.misread) for m in check.mapped)} muscle(s) with parameters read differently from OpenSim")
     return "\n".join(lines + [summary])
 

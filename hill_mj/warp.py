@@ -850,6 +850,9 @@ def _hill_kernel(
     early = actuator_actearly[i]
     if early:
         x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        shortest = law.lce_ref - law.width * wp.static(PENNATION_COT_MAX)  # hill_mj.actuator.stop_at_shortest
+        if x > shortest and x > s:
+            x = wp.max(shortest, s)
         v = (x - s) / dt
     else:
         v = ce_velocity(law, e, lengthening, s, A)

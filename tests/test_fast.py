@@ -9,6 +9,7 @@ import hill_mj
 from hill_mj import actuator, energetics, fast
 from hill_mj.curves import DeGrooteCurves, MuJoCoCurves, ThelenCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
+from hill_mj.pennation import PENNATION_COT_MAX
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
 from conftest import slider_spec
 
@@ -270,3 +271,25 @@ def test_the_whole_run_comparison_sees_a_tiny_change(monkeypatch):
     py = _record(m, "python", lambda k: 0.5 + 0.5 * np.sin(0.03 * k), _swing, 400)
     with pytest.raises(pytest.fail.Exception, match=r"mujoco-fvmax1.4: compiled and Python differ first at step \d+"):
         _assert_same_bits(py, c, "mujoco-fvmax1.4")
+
+
+@pytest.mark.parametrize("feature", ["hill-implicit", "degroote2016", "thelen2003-pennated", "thelen2003-tendon"])
+def test_an_excited_muscle_whose_mtu_goes_shorter_than_its_slack_length_is_bit_for_bit(feature):
+    # Full excitation; the MTU shortens from 1 L0 to 0.9 Lse0 (slack: the fibre shortens onto its shortest
+    # and stops there, hill_mj.actuator.stop_at_shortest) and is stretched back, twice.
+    m = _feature_model(FEATURES[feature], "Euler")
+    mu = hill_mj.muscle(m, "m")
+    low = 0.9 * mu.params.Lse0_L0
+
+    def length(t):
+        w = 2 * np.pi / 0.2
+        return 1.0 - (1.0 - low) / 2 * (1 - np.cos(w * t)), -(1.0 - low) / 2 * w * np.sin(w * t)
+
+    runs = [_record(m, engine, lambda k: 1.0, length, 400) for engine in ("python", "compiled")]
+    _assert_same_bits(*runs, feature)
+    shortest = mu.ce_length_ref_L0 - mu.fibre_width_L0 * PENNATION_COT_MAX
+    assert np.max(runs[0][:, mu.ce_adr]) <= shortest  # never beyond it (before: a pennated fibre went on)
+    if mu.fibre_width_L0 > 0.0:
+        assert np.max(runs[0][:, mu.ce_adr]) == shortest  # it got there and stopped
+    force = -runs[0][:, 2 * m.na + mu.actuator]
+    assert np.count_nonzero(np.diff((force == 0.0).astype(int))) >= 3  # slack and taut again, more than once

@@ -14,6 +14,7 @@ import hill_mj
 from hill_mj.attach import attach_muscle
 from hill_mj.equilibrium import equilibrate
 from hill_mj.osim import from_osim
+from hill_mj.pennation import PENNATION_COT_MAX
 
 F0_N, L_OPT_M, SLACK_M = 1000.0, 0.1, 0.2
 #: MTU lengths, m: slack (shorter than the slack length), nearly slack (a taut tendon beside a fibre
@@ -256,3 +257,23 @@ def test_at_a_slack_pose_the_other_classes_give_no_force_as_opensim_or_no_state(
                 assert theirs is None, (L, a)
             else:
                 assert theirs[0] == 0.0 and theirs[1] > mine[2].fibre_length_m(mine[1])
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_an_active_fibre_in_a_slack_mtu_stays_at_its_shortest_and_pulls_nothing(family):
+    """MTU held at 0.199 m, shorter than its slack length, fully excited for 0.3 s: before, the fibre
+    shortened through its shortest (to negative lengths unpennated) and pulled its tendon taut."""
+    m, d, mu = attached(family, 0.30)
+    d.qpos[0] = 0.199
+    d.ctrl[mu.actuator] = 1.0
+    equilibrate(m, d, "m", activation=1.0 if mu.activation_adr >= 0 else None)
+    lengths, forces = [], []
+    with hill_mj.installed():
+        for _ in range(300):
+            d.qpos[0], d.qvel[0] = 0.199, 0.0
+            mujoco.mj_step(m, d)
+            forces.append(mu.force_N(d))
+            lengths.append(mu.ce_length_m(d))
+    assert max(forces) == 0.0
+    shortest_m = mu.fibre_width_L0 * mu.length_scale_m * PENNATION_COT_MAX  # along the tendon
+    assert np.allclose(lengths, shortest_m, rtol=0.0, atol=1e-12)
