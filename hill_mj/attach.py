@@ -16,6 +16,12 @@ initial muscle–tendon length"). The conversion to the normalised model (:mod:`
 The heat rate per mass k applies to the muscle's mass, by default its fibre volume × 1060 kg/m³
 (PCSA × L_opt × density); the normalised model's density is set to make its volume (PCSA × L0)
 weigh that mass.
+
+A muscle slack at the initial pose (its tendon no longer than the slack length plus the stretch at F0)
+is normalised by its nominal length instead, X = L_slack + L_opt cos(pennation), and its reset state is
+its equilibrium at the initial pose (:mod:`hill_mj.equilibrium`): slack, tendon force 0, the fibre at
+its shortest, so that it is the same muscle as one attached taut wherever the MTU later lengthens
+(tests/test_slack.py).
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ class AttachedMuscle:
     name: str
     params: HillParams
     force_scale_N: float  # N per mN/mm²
-    length_scale_m: float  # m per L0: the tendon length at the initial pose
+    length_scale_m: float  # m per L0: the tendon length at the initial pose (slack there: the nominal length)
     mass_kg: float
     max_force_N: float
 
