@@ -201,17 +201,32 @@ def _set_pose(model, state, pose: dict) -> None:
 
 def _opensim_equilibria(osim, model, state, muscles, activation: float):
     """Every muscle's equilibrium tendon force, N, at ``activation`` (NaN and why where it failed), and its
-    normalised fibre length there (l_M / L_opt)."""
+    normalised fibre length there (l_M / L_opt). Where the model's equilibrateMuscles throws (it stops at
+    the first muscle whose equilibrium OpenSim cannot find), each muscle is equilibrated on its own
+    (``computeInitialFiberEquilibrium``), so that one muscle's failure is that muscle's alone."""
     for _, _, m in muscles:
         m.setActivation(state, activation)
+    failed = {}
     try:
         model.equilibrateMuscles(state)
-        model.realizeDynamics(state)
-    except Exception as exc:  # OpenSim raises its own exception types through SWIG
-        return ([math.nan] * len(muscles), [f"OpenSim's equilibrateMuscles failed: {str(exc).strip()[:120]}"] * len(
-            muscles), [math.nan] * len(muscles))
+    except Exception:  # OpenSim raises its own exception types through SWIG
+        model.realizeVelocity(state)
+        for name, _, m in muscles:
+            try:
+                m.computeInitialFiberEquilibrium(state)
+            except Exception as exc:
+                text = " ".join(str(exc).split())
+                where = text.find("Solution error")
+                failed[name] = ("OpenSim's computeInitialFiberEquilibrium failed: "
+                                + (text[where:where + 110] if where >= 0 else text[:110]))
+    model.realizeDynamics(state)
     forces, why, fibres = [], [], []
-    for _, _, m in muscles:
+    for name, _, m in muscles:
+        if name in failed:
+            forces.append(math.nan)
+            why.append(failed[name])
+            fibres.append(math.nan)
+            continue
         a = m.getActivation(state)
         if not math.isclose(a, activation, abs_tol=1e-9) and not (
                 activation < 0.02 and hasattr(m, "get_minimum_activation") and a <= m.get_minimum_activation() + 1e-9):
