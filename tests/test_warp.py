@@ -256,6 +256,38 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
     assert np.all(cpu_dot[:, [mu.ce_adr for mu in hill_mj.muscles(m)]] != 0.0)  # the states are not at rest
 
 
+def test_a_fibre_at_its_shortest_stops_there_as_on_the_cpu():
+    """A slack MTU (0.9 Lse0), fully active fibres at and just short of their shortest: both engines stop
+    the step's end at the shortest (hill_mj.actuator.stop_at_shortest), act_dot (shortest - s) / dt, no force."""
+    from hill_mj.pennation import PENNATION_COT_MAX
+
+    spec = slider_spec(2, "Euler")
+    for i, options in enumerate([dict(curves="thelen2003", pennation_angle_rad=0.4),
+                                 dict(curves="degroote2016", pennation_angle_rad=0.2)]):
+        hill_mj.add_muscle(spec, hill_mj.preset("edl"), name=f"m{i}", tendon=f"mtu{i}", implicit=True,
+                           activation=hill_mj.Activation(), **options)
+    m = spec.compile()
+    table = hill_mj.muscles(m)
+    states = []
+    for gap in (0.0, 1e-4, 1e-3):  # the fibre at its shortest, and a little longer, L0
+        qpos, act = np.zeros(m.nq), np.zeros(m.na)
+        for mu in table:
+            qpos[mu.actuator] = 0.9 * mu.params.Lse0_L0
+            act[mu.ce_adr] = mu.ce_length_ref_L0 - mu.fibre_width_L0 * PENNATION_COT_MAX - gap
+            act[mu.activation_adr] = 1.0
+        states.append(dict(qpos=np.float32(qpos).astype(float), qvel=np.zeros(m.nv),
+                           act=np.float32(act).astype(float), ctrl=np.ones(m.nu)))
+    cpu_dot, cpu_force = _cpu_forward(m, states)
+    warp_dot, warp_force = _warp_forward(m, states)
+    for mu in table:
+        shortest = mu.ce_length_ref_L0 - mu.fibre_width_L0 * PENNATION_COT_MAX
+        # (a state rounded to float32 just beyond the shortest stays where it is: act_dot 0)
+        expected = np.array([max(shortest - st["act"][mu.ce_adr], 0.0) / m.opt.timestep for st in states])
+        np.testing.assert_allclose(cpu_dot[:, mu.ce_adr], expected, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(warp_dot[:, mu.ce_adr], expected, rtol=0, atol=8 * EPS32 / m.opt.timestep)
+        assert np.all(cpu_force[:, mu.actuator] == 0.0) and np.all(warp_force[:, mu.actuator] == 0.0)
+
+
 # --- the slider rig against the closed forms --------------------------------------------------------
 
 RIG_PRESETS = ("edl", "holmes2006", "soleus")
