@@ -52,7 +52,7 @@ from hill_mj.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MILLARD_FV
                             millard_active_knots, millard_curviness, millard_passive_knots, millard_segment,
                             millard_tendon_knots, millard_velocity_knots, MILLARD_FL_CURVINESS, MILLARD_FP_CURVINESS,
                             MILLARD_FT_CURVINESS, MILLARD_FV_CURVINESS_C, MILLARD_FV_CURVINESS_E)
-from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
+from hill_mj.pennation import PENNATION_COT_MAX, fibre_geometry as _fibre_geometry, fibre_width
 from hill_mj.model import TENDON_MILLARD, TENDON_THELEN, tendon_slots
 from hill_mj.model import FAMILY_MILLARD
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
@@ -176,7 +176,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
     lengthening = velocity[i] * inv_x
     if implicit:
-        x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        x = stop_at_shortest(law, s, solve_backward_euler(law, e, lengthening, s, A, dt))
         v = (x - s) / dt
     else:
         x = s
@@ -457,6 +457,23 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         elif v > vcap:
             v = vcap
     return v
+
+
+def stop_at_shortest(law: tuple, s: float, x: float) -> float:
+    """The step's end state x, stopped where the fibre is at its shortest: a fibre shortening beyond
+    Lce_ref - h cot(acos(0.1)) (its projection at the pennation bound; no length without pennation,
+    :func:`hill_mj.equilibrium.shortest_fibre_projection_L0`) stays there, as OpenSim's Thelen2003Muscle
+    clamps its fibre at its minimum length, so that a slack MTU's active fibre does not shorten through
+    nothing and pull its tendon taut; a millard2012 fibre stops at Millard's own shortest (min_norm_active_fiber_length
+    Lopt or the pennation bound, :func:`millard_constants`). A step that lengthens the fibre is left alone."""
+    if law[0] == FAMILY_MILLARD:  # OpenSim's Millard2012EquilibriumMuscle: its own shortest fibre (millard_constants)
+        lm = law[27][5] * law[6]
+        shortest = law[5] - math.sqrt(lm * lm - law[23] * law[23])
+    else:
+        shortest = law[5] - law[23] * PENNATION_COT_MAX
+    if x > shortest and x > s:
+        return shortest if shortest > s else s
+    return x
 
 
 def solve_backward_euler(law: tuple, e: float, lengthening: float, s: float, A: float, dt: float) -> float:

@@ -56,12 +56,12 @@ import dataclasses
 import math
 import os
 import re
-import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
 
 from hill_mj.model import ModelError
+from hill_mj.osim_xml import OsimXmlError, parse_osim_xml
 from hill_mj.params import ParameterError
 from hill_mj.pennation import MAX_PENNATION_ANGLE_RAD
 
@@ -260,10 +260,11 @@ def read_osim(path) -> tuple[list[OsimMuscle], dict[str, str]]:
     :class:`~hill_mj.model.ModelError` naming the file for a file that cannot be read or parsed, a
     document with no Model, a property that is not a number, or a muscle name given twice."""
     try:
-        root = ET.parse(path).getroot()
+        with open(path, "rb") as f:
+            root = parse_osim_xml(f.read())  # as OpenSim reads it: OpenSim 3's A::B names, lax comments
     except OSError as exc:
         raise _fail(path, f"cannot read the OpenSim model: {exc.strerror or exc}") from None
-    except ET.ParseError as exc:
+    except OsimXmlError as exc:
         raise _fail(path, f"is not well-formed XML: {exc}") from None
     model = root if root.tag == "Model" else root.find("Model")
     if model is None:
@@ -357,8 +358,7 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
     Args:
         skip_unmatched: skip (and list in ``skipped``, with why) every muscle that cannot be put on the
             model: another OpenSim muscle class, no tendon of its name, several actuators on it, an
-            actuator of its name elsewhere, a gear other than 1, a tendon no longer than the slack
-            length at the initial pose, parameters attach_muscle refuses. Without it such muscles
+            actuator of its name elsewhere, a gear other than 1, parameters attach_muscle refuses. Without it such muscles
             raise one :class:`~hill_mj.model.ModelError` naming them (up to three) and why, before
             ``spec`` changes, except for a refusal of attach_muscle, which can come after earlier
             muscles were put on (it names its muscle).
@@ -370,7 +370,10 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
             (``"thelen2003"``), a Millard2012EquilibriumMuscle Millard's (``"millard2012"``); True: the linear
             tendon through the same strain at F0 (hill_mj.add_muscle's ``tendon_curve``).
 
-    The model's initial pose must give each tendon a length beyond the muscle's tendon slack length.
+    A muscle slack at the initial pose (its tendon no longer than the slack length, or too little longer to
+    reach F0) is put on too: :func:`hill_mj.attach_muscle` then normalises it by its nominal length and
+    starts it in the slack state, tendon force 0 and the fibre at its shortest
+    (:mod:`hill_mj.equilibrium`), so that it is right wherever the MTU later lengthens.
     """
     from hill_mj.attach import attach_muscle
     from hill_mj.convert import _rebuild_keyframes
@@ -401,9 +404,6 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         elif on and original.actuator_gear[actuators.index(on[0]), 0] != 1.0:
             why = (f"actuator {on[0]!r} on tendon {tendon!r} has gear "
                    f"{original.actuator_gear[actuators.index(on[0]), 0]:g}; hill_mj needs gear 1")
-        elif lengths[tendon] <= m.tendon_slack_length_m:
-            why = (f"tendon {tendon!r} is {lengths[tendon]:.6g} m long at the initial pose, no longer than the "
-                   f"tendon slack length {m.tendon_slack_length_m:.6g} m, so the fibres would have no length")
         if why is None:
             plan.append((m, tendon, on[0] if on else None))
         else:

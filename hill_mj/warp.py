@@ -1101,6 +1101,12 @@ def _hill_kernel(
     early = actuator_actearly[i]
     if early:
         x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        shortest = law.lce_ref - law.width * wp.static(PENNATION_COT_MAX)  # hill_mj.actuator.stop_at_shortest
+        if law.family == wp.static(FAMILY_MILLARD):  # Millard's own shortest fibre
+            lm = law.shortest * law.lopt
+            shortest = law.lce_ref - wp.sqrt(lm * lm - law.width * law.width)
+        if x > shortest and x > s:
+            x = wp.max(shortest, s)
         v = (x - s) / dt
     else:
         v = ce_velocity(law, e, lengthening, s, A)
