@@ -120,9 +120,10 @@ typedef struct {
                            * e_T); 0: linear */
   /* the millard2012 family and Millard's tendon (hill_mj.actuator.millard_constants): the damped model or not, the
    * knots (x, y, dy/dx) of the active force-length, force-velocity (or its inverse's), passive and tendon curves, and
-   * the shortest fibre OpenSim lets shorten, Lopt; filled only for such a muscle */
+   * the shortest fibre OpenSim lets shorten, Lopt, and the CE shortening there, L0 (no step ends beyond it:
+   * hill_mj.actuator.shortening_limit); filled only for such a muscle */
   int damped;
-  mjtNum fl[6][3], fv[5][3], fp[3][3], ft[3][3], shortest;
+  mjtNum fl[6][3], fv[5][3], fp[3][3], ft[3][3], shortest, x_short;
 } Law;
 
 /* ---- hill_mj.bezier: quintic Bezier corner segments ---- */
@@ -785,6 +786,13 @@ static void millard_build(Law* k) {
     const mjtNum pennated = fibre_geometry(0.0, k->width, &cosa) / k->lopt;
     k->shortest = pennated > k->shortest ? pennated : k->shortest;
   }
+  { /* the CE shortening at that fibre: its projection sqrt(l^2 - h^2), at least h PENNATION_COT_MAX */
+    const mjtNum l_short = k->shortest * k->lopt;
+    mjtNum lp = k->width > 0.0 ? sqrt(l_short * l_short - k->width * k->width) : l_short;
+    const mjtNum bound = k->width * PENNATION_COT_MAX;
+    lp = lp > bound ? lp : bound;
+    k->x_short = k->lce_ref - lp;
+  }
 }
 
 /* A nonlinear tendon (hill_mj.model.TENDON_CURVES) has no bias and a force slot z last: act = [(A,) H, s, z]. */
@@ -912,7 +920,9 @@ static void hill(const mjModel* m, mjData* d, int i) {
   }
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
   const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
-  const mjtNum x = implicit ? solve_backward_euler(&law, e, lengthening, s, A, dt) : s;
+  mjtNum x = implicit ? solve_backward_euler(&law, e, lengthening, s, A, dt) : s;
+  /* no step ends beyond OpenSim's shortest fibre (the millard2012 family is implicit only) */
+  if (implicit && law.family == FAMILY_MILLARD && x > law.x_short) x = law.x_short;
   mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
   dot[n - 1] = v;
   if (nonlinear) { /* the force slot: MuJoCo's force (act + dt act_dot, actearly) is P_T at the step's end */

@@ -52,7 +52,7 @@ from hill_mj.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MILLARD_FV
                             millard_active_knots, millard_curviness, millard_passive_knots, millard_segment,
                             millard_tendon_knots, millard_velocity_knots, MILLARD_FL_CURVINESS, MILLARD_FP_CURVINESS,
                             MILLARD_FT_CURVINESS, MILLARD_FV_CURVINESS_C, MILLARD_FV_CURVINESS_E)
-from hill_mj.pennation import fibre_geometry as _fibre_geometry, fibre_width
+from hill_mj.pennation import PENNATION_COT_MAX, fibre_geometry as _fibre_geometry, fibre_width
 from hill_mj.model import TENDON_MILLARD, TENDON_THELEN, tendon_slots
 from hill_mj.model import FAMILY_MILLARD
 from hill_mj.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
@@ -177,10 +177,12 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
     lengthening = velocity[i] * inv_x
     if implicit:
         x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        if law[0] == FAMILY_MILLARD and x > law[27][6]:  # no step ends beyond OpenSim's shortest fibre
+            x = law[27][6]
         v = (x - s) / dt
     else:
         x = s
-        v = ce_velocity(law, e, lengthening, s, A)
+        v = ce_velocity(law, e, lengthening, s, A)  # (never a millard2012 fibre: that family is implicit only)
     dot[j_ce] = v
     if j_force >= 0:  # the force slot: MuJoCo's force (from act + dt act_dot, actearly) is P_T at the step's end
         dot[j_force] = (tendon_stress(law, e + x) - act[j_force]) / dt
@@ -222,12 +224,14 @@ def millard_constants(law: tuple) -> tuple:
     the same per call, ``millard_build``): (damped, the active force-length knots, the force-velocity knots
     (damped: slopes 0 at vmax; undamped: the ForceVelocityInverseCurve's, 0.5 x those near vmax), the
     passive knots, the tendon knots (None without Millard's tendon), the shortest fibre length OpenSim lets
-    shorten, Lopt: max(min_norm_active_fiber_length, the pennation bound h / sin(acos 0.1) / Lopt))."""
+    shorten, Lopt: max(min_norm_active_fiber_length, the pennation bound h / sin(acos 0.1) / Lopt), and the CE
+    shortening at that fibre, L0: Lce_ref - l_p with l_p = sqrt(l² - h²), at least h PENNATION_COT_MAX, its
+    projection (:func:`shortening_limit`; the families without a shortest fibre: inf))."""
     family, lopt, ecc, fpmax, lmin, lmax, width, tendon, kT = (law[0], law[6], law[8], law[11], law[12], law[13],
                                                                 law[23], law[24], law[26])
     tendon_knots = millard_tendon_knots(kT) if tendon == TENDON_MILLARD else None
     if family != FAMILY_MILLARD:
-        return (True, None, None, None, tendon_knots, 0.0)
+        return (True, None, None, None, tendon_knots, 0.0, math.inf)
     damped = lmin > 0.0
     fv = (millard_velocity_knots(ecc) if damped else
           millard_velocity_knots(ecc, 0.5 * MILLARD_FV_NEAR_C, 0.5 * MILLARD_FV_NEAR_E))
@@ -235,7 +239,21 @@ def millard_constants(law: tuple) -> tuple:
     if width > 0.0:
         pennated = _fibre_geometry(0.0, width)[0] / lopt  # the fibre at the angle's bound
         shortest = pennated if pennated > shortest else shortest
-    return (damped, millard_active_knots(lmax, damped), fv, millard_passive_knots(fpmax), tendon_knots, shortest)
+    l_short = shortest * lopt
+    lp = math.sqrt(l_short * l_short - width * width) if width > 0.0 else l_short
+    bound = width * PENNATION_COT_MAX
+    lp = lp if lp > bound else bound
+    return (damped, millard_active_knots(lmax, damped), fv, millard_passive_knots(fpmax), tendon_knots, shortest,
+            law[5] - lp)
+
+
+def shortening_limit(law: tuple) -> float:
+    """The largest CE shortening x, L0, a velocity law lets a fibre reach: for the millard2012 family that of
+    OpenSim's shortest fibre (millard_constants: its minimum_fiber_length, max(min_norm_active_fiber_length
+    Lopt, the pennation bound)), which OpenSim's Millard2012EquilibriumMuscle never goes below (clampFiberLength
+    on every fibre length it sets or reads; the equilibrium's Newton search stops there too): the update ends
+    no step beyond it and :func:`hill_mj.equilibrate` starts no fibre beyond it. inf for the other families."""
+    return law[27][6] if law[0] == FAMILY_MILLARD else math.inf
 
 
 #: The scaled curvinesses (bezier.corner's c) of Millard's curves: OpenSim's 0.1 + 0.8 × curviness.
@@ -385,7 +403,7 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MILLARD:  # gainprm[5], [7:10]: minimum activation, e_P, beta, transition (hill_mj.model)
-        damped, fl_knots, fv_knots, fp_knots, _, shortest = law[27]
+        damped, fl_knots, fv_knots, fp_knots, _, shortest, _ = law[27]
         if width > 0.0:  # pennated (hill_mj.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
             lm, cos = _fibre_geometry(lce_ref - x, width)
             xl = lm * inv_lopt

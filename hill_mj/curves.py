@@ -118,9 +118,15 @@ a = max(A, minimum_activation) (OpenSim's clampActivation), q = a FL(l), V the n
     The damped balance rises with V; the engines find the force-velocity segment holding the root from its
     knots' exact values and solve a x(u) + b y(u) = c in that segment's parameter u (a = beta, b = q:
     :func:`hill_mj.bezier.root`), with no nested solve for FV; beyond V = -1 and 1 FV is 0 and fmaxE. OpenSim
-    also stops a fibre at its shortest (min_norm_active_fiber_length Lopt, or the pennation bound) from
-    shortening further (isFiberStateClamped); the engines do the same. Backward Euler and pennation as the
-    other families. Per muscle: :class:`MillardCurves` (what OpenSim's example models vary); every other curve
+    never lets a fibre be shorter than its minimum_fiber_length, max(min_norm_active_fiber_length Lopt, the
+    pennation bound h / sin(acos 0.1)): it stops a fibre there from shortening further (isFiberStateClamped),
+    raises any fibre length it sets or reads to it (clampFiberLength), and its equilibrium stops there, the
+    tendon slack where the MTU is shorter than the slack length plus that fibre. The engines do the same: the
+    velocity is 0 there, no backward-Euler step ends beyond it, and :func:`hill_mj.equilibrate` starts no fibre
+    beyond it (:func:`hill_mj.actuator.shortening_limit`). (Before they did, a muscle that started there, its
+    fibre where the tendon is just taut, 0.18-0.43 Lopt, was pulled out by its damping alone and left OpenSim's
+    forward runs by up to 3.7 % F0 at any step: tests/test_millard_opensim.py.) Backward Euler and pennation as
+    the other families. Per muscle: :class:`MillardCurves` (what OpenSim's example models vary); every other curve
     property is OpenSim's default, the MILLARD_* constants below.
 
 Every family keeps a parallel elastic (passive) element: MuJoCo's FP with its ``fpmax`` and

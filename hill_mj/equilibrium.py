@@ -11,7 +11,9 @@ fibre shortens, so v_ce falls with x and the root is bracketed between
   take up the slack faster than the MTU gives it (a relaxed fibre not pulled by its passive element,
   or an MTU shortening faster than the unloaded fibre): the equilibrium is that state, force 0, the
   fibre as long as the MTU leaves beside the slack tendon (it does not move: any shorter fibre
-  would do as well, and this one is loaded by the least stretch);
+  would do as well, and this one is loaded by the least stretch), but no shorter than the law's shortest
+  fibre (:func:`hill_mj.actuator.shortening_limit`: a Millard fibre stops at OpenSim's minimum fibre length,
+  as OpenSim's equilibrium does, and the tendon beside it is slack);
 * and a larger x found by doubling the SE stretch from P0 / alpha, up to the fibre's whole length.
 
 Solving on the family's own law (Brent's method on a bracket of a monotone function) makes this
@@ -31,7 +33,7 @@ import mujoco
 import numpy as np
 from scipy.optimize import brentq
 
-from hill_mj.actuator import ce_velocity, velocity_law
+from hill_mj.actuator import ce_velocity, shortening_limit, velocity_law
 from hill_mj.model import ModelError, Muscle, selected_muscles, tendon_slots
 
 __all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "EQUILIBRIUM_XTOL_L0"]
@@ -82,8 +84,9 @@ def balance_shortening(law: tuple, e_L0: float, lengthening_L0_s: float, activat
     if taut >= fibre:
         raise ModelError(f"{owner}: the MTU is no longer than the tendon slack length (by {taut - fibre:.6g} L0), "
                          f"so no fibre of positive length fits beside the tendon; no equilibrium exists")
+    limit = shortening_limit(law)  # a Millard fibre starts no shorter than OpenSim's shortest (its tendon slack)
     if excess(taut) <= 0.0:
-        return taut
+        return min(taut, limit)
     step = P0 / alpha  # the SE stretch at P0
     hi = taut + step
     for _ in range(_MAX_DOUBLINGS):
@@ -100,7 +103,8 @@ def balance_shortening(law: tuple, e_L0: float, lengthening_L0_s: float, activat
         hi = taut + step
     else:  # pragma: no cover - the fibre bound ends the search first
         raise ModelError(f"{owner}: no equilibrium within {_MAX_DOUBLINGS} doublings of the tendon stretch")
-    return float(brentq(excess, taut, hi, xtol=EQUILIBRIUM_XTOL_L0, rtol=4 * np.finfo(float).eps, maxiter=200))
+    return min(float(brentq(excess, taut, hi, xtol=EQUILIBRIUM_XTOL_L0, rtol=4 * np.finfo(float).eps, maxiter=200)),
+               limit)
 
 
 def equilibrate(model: mujoco.MjModel, data: mujoco.MjData, muscles: list[str] | str | None = None, *,

@@ -183,6 +183,7 @@ class Law:
     damped: float  # millard2012: 1 for the damped model; its knots (mat173) and shortest fibre, Lopt
     knots: mat173
     shortest: float
+    x_short: float  # millard2012: the CE shortening at that fibre, L0 (hill_mj.actuator.shortening_limit)
 
 
 @wp.func
@@ -1049,6 +1050,7 @@ def _hill_kernel(
         law.kT = bp[2]
     law.damped = 0.0
     law.shortest = 0.0
+    law.x_short = 0.0
     if law.family == wp.static(FAMILY_MILLARD) or law.tendon == wp.static(_reference.TENDON_MILLARD):
         law.knots = _millard_knots(law.family, law.tendon, law.ecc, law.fpmax, law.lmin, law.lmax, law.kT)
         if law.lmin > 0.0:
@@ -1059,6 +1061,11 @@ def _hill_kernel(
             law.shortest = wp.static(MILLARD_FL_MIN_ACTIVE)
             if law.width > 0.0:
                 law.shortest = wp.max(law.shortest, _fibre_geometry(0.0, law.width)[0] / law.lopt)
+            l_short = law.shortest * law.lopt  # its projection, at least h PENNATION_COT_MAX
+            lp = l_short
+            if law.width > 0.0:
+                lp = wp.sqrt(l_short * l_short - law.width * law.width)
+            law.x_short = law.lce_ref - wp.max(lp, law.width * wp.static(PENNATION_COT_MAX))
 
     s = act[world, first + n - 1]
     A = float(1.0)
@@ -1101,9 +1108,11 @@ def _hill_kernel(
     early = actuator_actearly[i]
     if early:
         x = solve_backward_euler(law, e, lengthening, s, A, dt)
+        if law.family == wp.static(FAMILY_MILLARD) and x > law.x_short:  # no step ends beyond OpenSim's shortest fibre
+            x = law.x_short
         v = (x - s) / dt
     else:
-        v = ce_velocity(law, e, lengthening, s, A)
+        v = ce_velocity(law, e, lengthening, s, A)  # (never a millard2012 fibre: that family is implicit only)
     act_dot[world, first + n - 1] = v
     v_fibre = v  # heat models read the fibre's velocity v_M = v cos(alpha)
     if law.width > 0.0:

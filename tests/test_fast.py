@@ -284,3 +284,41 @@ def test_the_whole_run_comparison_sees_a_tiny_change(monkeypatch):
     py = _record(m, "python", lambda k: 0.5 + 0.5 * np.sin(0.03 * k), _swing, 400)
     with pytest.raises(pytest.fail.Exception, match=r"mujoco-fvmax1.4: compiled and Python differ first at step \d+"):
         _assert_same_bits(py, c, "mujoco-fvmax1.4")
+
+
+@pytest.mark.parametrize("feature", ["millard2012", "millard2012-tendon", "millard2012-undamped-tendon-umberger",
+                                     "millard2012-tendon-pennated-custom-bhargava"])
+def test_a_millard_fibre_set_shorter_than_opensims_shortest_is_bit_for_bit(feature):
+    # OpenSim's clampFiberLength (hill_mj.actuator.shortening_limit): no step ends with a Millard fibre shorter than
+    # OpenSim's shortest. A fibre set shorter beside a slack tendon is taken there by the first step and held;
+    # the MTU stretched 0.2 s later pulls it out again.
+    m = _feature_model(FEATURES[feature], "Euler")
+    mu = hill_mj.muscle(m, "m")
+    law = actuator.velocity_law(m.actuator_dynprm[0], m.actuator_gainprm[0], hill_mj.model.tendon_slots(m, 0))
+    shortest, along = law[27][5], mu.ce_length_ref_L0 - actuator.shortening_limit(law)  # along: its projection
+
+    def length(t):  # 0.6 of that projection beside the slack length: the tendon slack, then stretched
+        short = mu.params.Lse0_L0 + 0.6 * along
+        return (short, 0.0) if t < 0.2 else (short + 1.5 * (t - 0.2), 1.5)
+
+    runs, fibres = [], []
+    for engine in ("python", "compiled"):
+        d = mujoco.MjData(m)
+        d.qpos[0] = length(0.0)[0]
+        d.act[mu.ce_adr] = mu.ce_length_ref_L0 - 0.5 * along
+        out, fibre = [], []
+        with hill_mj.installed(engine, on_fault="ignore"):
+            for _ in range(400):
+                d.ctrl[:] = 0.5
+                d.qpos[0], d.qvel[0] = length(d.time)
+                mujoco.mj_step(m, d)
+                mujoco.mj_fwdPosition(m, d)
+                out.append(np.concatenate([d.act, d.act_dot, d.actuator_force]))
+                fibre.append(mu.fibre_length(d) / mu.optimal_length_L0)
+        runs.append(np.array(out))
+        fibres.append(np.array(fibre))
+    _assert_same_bits(*runs, feature)
+    fibre = fibres[0]
+    assert fibre[0] == pytest.approx(shortest, rel=1e-12) and np.min(fibre) >= shortest * (1.0 - 1e-12)
+    assert np.all(np.abs(fibre[:200] - shortest) <= 1e-12 * shortest)  # held there while the tendon is slack
+    assert fibre[-1] > shortest + 0.05  # and pulled out

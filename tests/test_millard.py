@@ -1,8 +1,9 @@
 """The millard2012 family in the engines without OpenSim: the velocity law against the force balance written with
-hill_mj.curves' own curves (damped and undamped, pennated), OpenSim's activation floor and shortest-fibre clamp,
-the backward-Euler residual, a held muscle's steady state and equilibrate against the balance in closed form, an
-isometric rise against scipy's solution of the same ODE, the numeric's round trip and bad input. (The curves
-themselves: tests/test_millard_curves.py; against OpenSim: tests/test_millard_opensim.py, test_osim.py.)"""
+hill_mj.curves' own curves (damped and undamped, pennated), OpenSim's activation floor and shortest-fibre clamp (the
+velocity, the equilibrium and the step), the backward-Euler residual, a held muscle's steady state and equilibrate
+against the balance in closed form, an isometric rise against scipy's solution of the same ODE, the numeric's round
+trip and bad input. (The curves themselves: tests/test_millard_curves.py; against OpenSim:
+tests/test_millard_opensim.py, test_osim.py.)"""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from hill_mj import actuator
 from hill_mj.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves, millard_force_length, millard_force_velocity,
                             millard_force_velocity_inverse, millard_passive, millard_tendon_force)
 from hill_mj.params import ParameterError
-from hill_mj.pennation import fibre_geometry
+from hill_mj.pennation import MIN_PENNATION_COS, fibre_geometry
 
 from conftest import slider_spec
 
@@ -94,6 +95,36 @@ def test_the_shortest_fibre_stops_shortening_as_opensims():
     x = mu.ce_length_ref_L0 - 0.99 * MILLARD_FL_MIN_ACTIVE * mu.optimal_length_L0
     assert actuator.ce_velocity(law, 0.0 - x, 0.0, x, 1.0) == 0.0  # slack tendon, relaxed fibre: would shorten
     assert actuator.ce_velocity(law, 0.05 - x, 0.0, x, 1.0) < 0.0  # pulled hard: it lengthens
+
+
+@pytest.mark.parametrize("curves", [CHANGED, UNDAMPED], ids=["damped", "undamped"])
+@pytest.mark.parametrize("pennation", [0.0, 0.35, 0.6])  # at 0.6 rad the pennation bound is the shortest fibre
+def test_no_equilibrium_or_step_leaves_a_fibre_shorter_than_opensims_shortest(curves, pennation):
+    # OpenSim's clampFiberLength: a Millard fibre is never shorter than its minimum_fiber_length, max(0.4441 Lopt,
+    # h / sin(acos 0.1)). An MTU shorter than the tendon slack length plus that fibre (along the tendon): the
+    # equilibrium is that fibre beside a slack tendon (force 0), not the fibre that just takes up the slack.
+    m, mu = _attached(curves, pennation=pennation)
+    law = _law(m)
+    h = mu.fibre_width_L0
+    shortest = max(MILLARD_FL_MIN_ACTIVE, h / math.sqrt(1.0 - MIN_PENNATION_COS**2) / mu.optimal_length_L0)
+    along = math.sqrt((shortest * mu.optimal_length_L0) ** 2 - h * h)
+    assert actuator.shortening_limit(law) == pytest.approx(mu.ce_length_ref_L0 - along, rel=1e-12)
+    d = mujoco.MjData(m)
+    for A in (1.0, 0.5, 0.0):
+        d.qpos[0] = mu.params.Lse0_L0 + 0.6 * along  # the SE just taut would leave 0.6 of that fibre's projection
+        d.ctrl[0] = A
+        hill_mj.equilibrate(m, d, activation=A)
+        mujoco.mj_fwdPosition(m, d)
+        assert mu.fibre_length(d) / mu.optimal_length_L0 == pytest.approx(shortest, rel=1e-12)
+        assert mu.se_length(d) < mu.params.Lse0_L0 and mu.tendon_stress(mu.se_length(d) - mu.params.Lse0_L0) == 0.0
+    # a fibre set shorter still (an MTU at rest a little longer): the first step ends at the shortest, then it stays
+    d.qpos[0] = mu.params.Lse0_L0 + 0.8 * along
+    d.act[mu.ce_adr] = mu.ce_length_ref_L0 - 0.5 * along
+    with hill_mj.installed():
+        for _ in range(5):
+            mujoco.mj_step(m, d)
+            mujoco.mj_fwdPosition(m, d)
+            assert mu.fibre_length(d) / mu.optimal_length_L0 == pytest.approx(shortest, rel=1e-12)
 
 
 @pytest.mark.parametrize("curves", [CHANGED, UNDAMPED], ids=["damped", "undamped"])

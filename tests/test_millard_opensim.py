@@ -19,6 +19,10 @@ reads it with ``from_osim`` (the millard2012 family and Millard's tendon, its de
   still at t = 0; so does hill_mj.equilibrate without ``moving``). Isometric: the same balance, within 1e-8 F0
   (measured 4.1e-10 F0, 2.7e-11 L_opt). The ramp: hill_mj's first-order step error (FORWARD_RAMP below:
   0.86 % F0 at 1 ms, 0.086 % at 0.1 ms).
+* The fibre at OpenSim's shortest (minimum_fiber_length, below which OpenSim never lets a Millard fibre go): from an
+  MTU too short for that fibre and the slack tendon together (damped, undamped, pennated at the pennation bound, and
+  from a fibre set shorter still), stretched and released on a cosine: OpenSim's forward run within 0.13-0.23 % F0
+  at 0.1 ms, first order in dt (CLAMP_GAP).
 """
 
 from __future__ import annotations
@@ -31,8 +35,9 @@ import pytest
 
 import hill_mj
 from hill_mj import actuator
-from hill_mj.curves import MILLARD_SPEED_LIMIT, MillardCurves
+from hill_mj.curves import MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves
 from hill_mj.osim import from_osim
+from hill_mj.pennation import MIN_PENNATION_COS
 from test_osim import _slider_model
 
 pytestmark = pytest.mark.opensim
@@ -51,8 +56,8 @@ def osim():
     return osim
 
 
-def millard(osim, name: str = "mi", damping: float = CURVES.fiber_damping):
-    muscle = osim.Millard2012EquilibriumMuscle(name, F0_N, L_OPT_M, SLACK_M, 0.0)
+def millard(osim, name: str = "mi", damping: float = CURVES.fiber_damping, pennation_rad: float = 0.0):
+    muscle = osim.Millard2012EquilibriumMuscle(name, F0_N, L_OPT_M, SLACK_M, pennation_rad)
     muscle.set_max_contraction_velocity(VMAX)
     muscle.set_fiber_damping(damping)
     muscle.set_minimum_activation(CURVES.minimum_activation)
@@ -66,6 +71,8 @@ def millard(osim, name: str = "mi", damping: float = CURVES.fiber_damping):
 
 
 def _hill(path, length_m: float, dt: float = 1e-3, damping: float = CURVES.fiber_damping):
+    """hill_mj's model of the .osim at ``path``: the slider's qpos0 (where from_osim sizes the muscle) at
+    ``length_m``, m."""
     spec = mujoco.MjSpec.from_string(FORWARD_MJCF.format(dt=dt, ref=length_m))
     result = from_osim(path, spec)
     mj = spec.compile()
@@ -140,20 +147,33 @@ def test_the_fibre_state_is_opensims(osim, tmp_path, damping):
 RECORD_S, DURATION_S = 0.002, 0.2
 
 
-def _forward(osim, path, L0: float, v: float, u: float, dt: float):
-    """OpenSim's and hill_mj's runs of the MTU at L0 + v t (m) at constant excitation u, both from
-    equilibrium: (OpenSim's tendon forces N, fibre lengths m, activations; hill_mj's forces, fibre
+def _forward(osim, path, L0: float, v: float, u: float, dt: float, *, rise_m: float = 0.0, duration_s: float = DURATION_S,
+             damping: float = CURVES.fiber_damping, pennation_rad: float = 0.0, fibre_m: float | None = None):
+    """OpenSim's and hill_mj's runs of the MTU at L0 + v t (m), or, with ``rise_m``, at
+    L0 + rise_m (1 - cos(2 pi t / duration_s)) / 2 (up and back down over the run), at constant excitation u,
+    both from equilibrium, or with ``fibre_m`` from that fibre length (OpenSim's setFiberLength, hill_mj's
+    act, no equilibrium): (OpenSim's tendon forces N, fibre lengths m, activations; hill_mj's forces, fibre
     lengths) on the RECORD_S grid."""
+    w = 2.0 * math.pi / duration_s
+
+    def length(t):
+        if rise_m:
+            return L0 + 0.5 * rise_m * (1.0 - math.cos(w * t)), 0.5 * rise_m * w * math.sin(w * t)
+        return L0 + v * t, v
+
     model = osim.Model()
     body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
     model.addBody(body)
     joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
     coordinate = joint.updCoordinate()
     coordinate.set_default_value(L0)
-    coordinate.setPrescribedFunction(osim.LinearFunction(v, L0) if v else osim.Constant(L0))
+    if rise_m:  # OpenSim's Sine: A sin(w t + phase) + offset
+        coordinate.setPrescribedFunction(osim.Sine(-0.5 * rise_m, w, 0.5 * math.pi, L0 + 0.5 * rise_m))
+    else:
+        coordinate.setPrescribedFunction(osim.LinearFunction(v, L0) if v else osim.Constant(L0))
     coordinate.set_prescribed(True)
     model.addJoint(joint)
-    muscle = millard(osim)
+    muscle = millard(osim, damping=damping, pennation_rad=pennation_rad)
     muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
     muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
     model.addForce(muscle)
@@ -167,12 +187,15 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float):
     state = model.initSystem()
     m = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(0))
     m.setActivation(state, u)
-    model.equilibrateMuscles(state)
+    if fibre_m is None:
+        model.equilibrateMuscles(state)
+    else:
+        m.setFiberLength(state, fibre_m)
     manager = osim.Manager(model)
     manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
     manager.setIntegratorAccuracy(1e-8)
     manager.initialize(state)
-    times = np.arange(0.0, DURATION_S + 1e-9, RECORD_S)
+    times = np.arange(0.0, duration_s + 1e-9, RECORD_S)
     theirs = []
     for t in times:
         if t > 0.0:
@@ -180,16 +203,21 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float):
         model.realizeDynamics(state)
         theirs.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state)))
 
-    mj, mu = _hill(path, L0, dt)
+    mj, mu = _hill(path, SLACK_M + L_OPT_M * math.cos(pennation_rad) if rise_m else L0, dt, damping)
     d = mujoco.MjData(mj)
 
     def clamp(t):
-        d.qpos[0], d.qvel[0] = L0 + v * t, v
+        d.qpos[0], d.qvel[0] = length(t)
         d.ctrl[mu.actuator] = u
 
     clamp(0.0)
     hill_mj.equilibrate(mj, d, activation=u)  # static, as OpenSim's equilibrateMuscles (its fibre still at t = 0)
-    every, n = round(RECORD_S / dt), round(DURATION_S / dt)
+    if fibre_m is not None:  # the fibre itself, along the tendon: s = Lce_ref - l_p
+        h = L_OPT_M * math.sin(pennation_rad)
+        d.act[mu.ce_adr] = mu.ce_length_ref_L0 - math.sqrt(fibre_m**2 - h**2) / mu.length_scale_m
+        mujoco.mj_fwdPosition(mj, d)
+        d.act[mu.force_adr] = mu.tendon_stress(mu.se_length(d) - mu.params.Lse0_L0)
+    every, n = round(RECORD_S / dt), round(duration_s / dt)
     ours = []
     with hill_mj.installed():
         for k in range(n + 1):
@@ -200,7 +228,7 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float):
                 break
             clamp(k * dt)
             mujoco.mj_step(mj, d)
-            d.qpos[0] = L0 + v * (k + 1) * dt
+            d.qpos[0] = length((k + 1) * dt)[0]
     theirs, ours = np.array(theirs), np.array(ours)
     return theirs[:, 0], theirs[:, 1], theirs[:, 2], ours[:, 0], ours[:, 1]
 
@@ -227,3 +255,55 @@ def test_a_forward_simulation_follows_opensims(osim, tmp_path, case, u):
             assert l_os[0] - l_os[-1] > 0.05 * L_OPT_M and l_mj[0] - l_mj[-1] > 0.05 * L_OPT_M  # it moved
         else:
             assert force < 1e-8 and fibre < 1e-8, (force, fibre)
+
+
+# --- the fibre at OpenSim's shortest (Millard2012EquilibriumMuscle's minimum_fiber_length) ---------------------------
+#
+# OpenSim never lets a Millard fibre be shorter than its minimum_fiber_length, max(min_norm_active_fiber_length Lopt,
+# the pennation bound h / sin(acos 0.1)) (clampFiberLength on every fibre length it sets or reads; its equilibrium
+# stops there too, "at its minimum fiber length"). Where the MTU is shorter than the tendon slack length plus that
+# fibre (along the tendon), OpenSim's fibre waits at that length beside a slack tendon until the MTU has taken up
+# the slack. Each case starts there (or from a fibre set shorter still, which OpenSim's setFiberLength raises to it)
+# and stretches the MTU by CLAMP_RISE_M on a cosine over 0.6 s, up and back down, at excitation 0.5: the tendon goes taut,
+# the fibre is pulled out and loaded, and the tendon goes slack again on the way back.
+
+CLAMP_DURATION_S, CLAMP_RISE_M = 0.6, 0.08
+#: The cases: (damping, pennation angle, rad, starting MTU length, m, fibre length set at the start, m or None).
+#: 0.23 m < 0.2 + 0.4441 x 0.09 = 0.240 m; pennated at 0.6 rad the pennation bound (0.5675 Lopt, 0.0051 m along the
+#: tendon) is the shortest fibre, and 0.203 m < 0.2051 m.
+CLAMP_CASES = {
+    "damped": (CURVES.fiber_damping, 0.0, 0.23, None),
+    "undamped": (0.0, 0.0, 0.23, None),
+    "pennated": (CURVES.fiber_damping, 0.6, 0.203, None),
+    "set-shorter": (CURVES.fiber_damping, 0.0, 0.23, 0.3 * L_OPT_M),
+}
+#: The largest gaps to OpenSim's tendon force, F0, at 1 ms / 0.1 ms, as measured (the bounds: these + 15 %, and
+#: 1 % F0 at 0.1 ms): damped 0.0128 / 0.00128, undamped 0.0225 / 0.00234, pennated 0.0112 / 0.00112, set-shorter
+#: 0.0128 / 0.00128, 9.6-10.0x per tenfold step: hill_mj's first-order step error. Before hill_mj kept its fibres
+#: at OpenSim's shortest (its equilibrium put the fibre where the tendon is just taut, 0.333 Lopt, pennated 0.003 m
+#: along the tendon against the bound's 0.0051 m; its update let a fibre set shorter stay there, pulled out by its damping alone) the gaps were
+#: 0.0164 / 0.0167, 0.0745 / 0.0746, 0.0280 / 0.0281 and 0.0407 / 0.0187 F0: a model difference, not shrinking with dt.
+CLAMP_GAP = {"damped": {1e-3: 0.0128, 1e-4: 0.00128}, "undamped": {1e-3: 0.0226, 1e-4: 0.00235},
+             "pennated": {1e-3: 0.0113, 1e-4: 0.00113}, "set-shorter": {1e-3: 0.0128, 1e-4: 0.00128}}
+
+
+@pytest.mark.parametrize("case", list(CLAMP_CASES))
+def test_a_fibre_at_opensims_shortest_follows_opensims_forward_run(osim, tmp_path, case):
+    damping, pennation, L0, fibre = CLAMP_CASES[case]
+    shortest = max(MILLARD_FL_MIN_ACTIVE * L_OPT_M, L_OPT_M * math.sin(pennation) / math.sqrt(1.0 - MIN_PENNATION_COS**2))
+    # a fibre set shorter: hill_mj's first record is the state as set (OpenSim's setFiberLength has already raised
+    # its fibre to the shortest); the first step takes it there
+    start = 0 if fibre is None else 1
+    gaps, fibres = {}, {}
+    for dt in (1e-3, 1e-4):
+        f_os, l_os, a_os, f_mj, l_mj = _forward(osim, tmp_path / "mi.osim", L0, 0.0, 0.5, dt, rise_m=CLAMP_RISE_M,
+                                                duration_s=CLAMP_DURATION_S, damping=damping, pennation_rad=pennation,
+                                                fibre_m=fibre)
+        gaps[dt] = np.max(np.abs(f_mj[start:] - f_os[start:])) / F0_N
+        fibres[dt] = (l_mj[start], np.min(l_mj[start:]))
+        assert l_os[0] == pytest.approx(shortest, rel=1e-9) and f_os[0] == 0.0  # OpenSim's: its shortest, slack
+        assert f_os.max() > 0.5 * F0_N and f_os[-1] == 0.0  # loaded, and slack again at the end
+    assert gaps[1e-4] < 0.01 and all(gaps[dt] < 1.15 * CLAMP_GAP[case][dt] for dt in gaps), gaps
+    assert 8.0 < gaps[1e-3] / gaps[1e-4] < 12.0, gaps  # first order in dt: the step's error, nothing else
+    for first, least in fibres.values():  # hill_mj's fibre starts at OpenSim's shortest and is never shorter
+        assert first == pytest.approx(shortest, rel=1e-9) and least > shortest * (1.0 - 1e-9), (first, least, shortest)

@@ -274,6 +274,37 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
     assert np.all(cpu_dot[:, [mu.ce_adr for mu in hill_mj.muscles(m)]] != 0.0)  # the states are not at rest
 
 
+def test_a_millard_fibre_set_shorter_than_opensims_shortest_ends_the_step_there(feature_model):
+    # OpenSim's clampFiberLength (hill_mj.actuator.shortening_limit): the Millard muscles' fibres set shorter than
+    # OpenSim's shortest, beside a slack tendon, end the step at the shortest, as in the CPU engines: s + dt v_ce is
+    # x_short within float32 (x_short and s rounded, 4 eps of the larger, and v's rounding times dt).
+    m = feature_model
+    table = [mu for mu in hill_mj.muscles(m) if mu.curves == "millard2012"]
+    assert len(table) == 2
+    states = _random_states(m, 4, seed=3)
+    limits = {}
+    for st in states:
+        for mu in table:
+            law = hill_mj.actuator.velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator],
+                                                hill_mj.model.tendon_slots(m, mu.actuator))
+            x_short = hill_mj.actuator.shortening_limit(law)
+            along = mu.ce_length_ref_L0 - x_short
+            st["qpos"][mu.actuator] = mu.params.Lse0_L0 + 0.6 * along  # the tendon slack beside the shortest fibre
+            st["act"][mu.ce_adr] = x_short + 0.5 * along  # the fibre's projection half of that: shorter
+            limits[mu.name] = x_short
+    states = [{k: np.float32(v).astype(float) for k, v in st.items()} for st in states]
+    cpu_dot, _ = _cpu_forward(m, states)
+    warp_dot, _ = _warp_forward(m, states)
+    dt = m.opt.timestep
+    for mu in table:
+        s = np.array([st["act"][mu.ce_adr] for st in states])
+        x_short = limits[mu.name]
+        np.testing.assert_allclose(s + dt * cpu_dot[:, mu.ce_adr], x_short, rtol=0, atol=1e-12, err_msg=mu.name)
+        tol = 4.0 * EPS32 * max(abs(x_short), np.abs(s).max())
+        np.testing.assert_allclose(s + dt * warp_dot[:, mu.ce_adr], x_short, rtol=0, atol=tol, err_msg=mu.name)
+        assert np.all(cpu_dot[:, mu.ce_adr] < 0.0)  # the fibre lengthened to get there
+
+
 # --- the slider rig against the closed forms --------------------------------------------------------
 
 RIG_PRESETS = ("edl", "holmes2006", "soleus")
