@@ -1,5 +1,7 @@
 """The compiled kernel: built by the install, bit for bit the Python reference, usable by rollout."""
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -7,9 +9,10 @@ from mujoco import rollout
 
 import hill_mj
 from hill_mj import actuator, energetics, fast
-from hill_mj.curves import DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
+from hill_mj.curves import MILLARD_FL_MIN_ACTIVE, DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
+from hill_mj.pennation import MIN_PENNATION_COS
 from conftest import slider_spec
 
 
@@ -289,13 +292,14 @@ def test_the_whole_run_comparison_sees_a_tiny_change(monkeypatch):
 @pytest.mark.parametrize("feature", ["millard2012", "millard2012-tendon", "millard2012-undamped-tendon-umberger",
                                      "millard2012-tendon-pennated-custom-bhargava"])
 def test_a_millard_fibre_set_shorter_than_opensims_shortest_is_bit_for_bit(feature):
-    # OpenSim's clampFiberLength (hill_mj.actuator.shortening_limit): no step ends with a Millard fibre shorter than
-    # OpenSim's shortest. A fibre set shorter beside a slack tendon is taken there by the first step and held;
-    # the MTU stretched 0.2 s later pulls it out again.
+    # OpenSim's clampFiberLength: no step ends with a Millard fibre shorter than OpenSim's shortest. A fibre set
+    # shorter beside a slack tendon is taken there by the first step and held; the MTU stretched 0.2 s later
+    # pulls it out again.
     m = _feature_model(FEATURES[feature], "Euler")
     mu = hill_mj.muscle(m, "m")
-    law = actuator.velocity_law(m.actuator_dynprm[0], m.actuator_gainprm[0], hill_mj.model.tendon_slots(m, 0))
-    shortest, along = law[27][5], mu.ce_length_ref_L0 - actuator.shortening_limit(law)  # along: its projection
+    h, lopt = mu.fibre_width_L0, mu.optimal_length_L0  # OpenSim's minimum_fiber_length, Lopt, and its projection, L0
+    shortest = max(MILLARD_FL_MIN_ACTIVE, h / math.sqrt(1.0 - MIN_PENNATION_COS**2) / lopt)
+    along = math.sqrt((shortest * lopt) ** 2 - h * h)
 
     def length(t):  # 0.6 of that projection beside the slack length: the tendon slack, then stretched
         short = mu.params.Lse0_L0 + 0.6 * along

@@ -34,7 +34,9 @@ import hill_mj
 from hill_mj import energetics, hill
 from hill_mj.compare import excitation_sequence
 from hill_mj.convert import convert_muscles
+from hill_mj.curves import MILLARD_FL_MIN_ACTIVE
 from hill_mj.models import mtu, realistic
+from hill_mj.pennation import MIN_PENNATION_COS
 
 from conftest import slider_spec
 
@@ -275,9 +277,9 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
 
 
 def test_a_millard_fibre_set_shorter_than_opensims_shortest_ends_the_step_there(feature_model):
-    # OpenSim's clampFiberLength (hill_mj.actuator.shortening_limit): the Millard muscles' fibres set shorter than
-    # OpenSim's shortest, beside a slack tendon, end the step at the shortest, as in the CPU engines: s + dt v_ce is
-    # x_short within float32 (x_short and s rounded, 4 eps of the larger, and v's rounding times dt).
+    # OpenSim's clampFiberLength: the Millard muscles' fibres set shorter than OpenSim's shortest, beside a slack
+    # tendon, end the step at the shortest, as in the CPU engines: s + dt v_ce is x_short within float32 (x_short
+    # and s rounded, 4 eps of the larger, and v's rounding times dt).
     m = feature_model
     table = [mu for mu in hill_mj.muscles(m) if mu.curves == "millard2012"]
     assert len(table) == 2
@@ -285,10 +287,10 @@ def test_a_millard_fibre_set_shorter_than_opensims_shortest_ends_the_step_there(
     limits = {}
     for st in states:
         for mu in table:
-            law = hill_mj.actuator.velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator],
-                                                hill_mj.model.tendon_slots(m, mu.actuator))
-            x_short = hill_mj.actuator.shortening_limit(law)
-            along = mu.ce_length_ref_L0 - x_short
+            h, lopt = mu.fibre_width_L0, mu.optimal_length_L0  # OpenSim's minimum_fiber_length and its projection
+            shortest = max(MILLARD_FL_MIN_ACTIVE, h / math.sqrt(1.0 - MIN_PENNATION_COS**2) / lopt)
+            along = math.sqrt((shortest * lopt) ** 2 - h * h)
+            x_short = mu.ce_length_ref_L0 - along
             st["qpos"][mu.actuator] = mu.params.Lse0_L0 + 0.6 * along  # the tendon slack beside the shortest fibre
             st["act"][mu.ce_adr] = x_short + 0.5 * along  # the fibre's projection half of that: shorter
             limits[mu.name] = x_short
