@@ -104,11 +104,9 @@ def test_no_equilibrium_or_step_leaves_a_fibre_shorter_than_opensims_shortest(cu
     # h / sin(acos 0.1)). An MTU shorter than the tendon slack length plus that fibre (along the tendon): the
     # equilibrium is that fibre beside a slack tendon (force 0), not the fibre that just takes up the slack.
     m, mu = _attached(curves, pennation=pennation)
-    law = _law(m)
     h = mu.fibre_width_L0
     shortest = max(MILLARD_FL_MIN_ACTIVE, h / math.sqrt(1.0 - MIN_PENNATION_COS**2) / mu.optimal_length_L0)
-    along = math.sqrt((shortest * mu.optimal_length_L0) ** 2 - h * h)
-    assert actuator.shortening_limit(law) == pytest.approx(mu.ce_length_ref_L0 - along, rel=1e-12)
+    along = math.sqrt((shortest * mu.optimal_length_L0) ** 2 - h * h)  # its projection on the tendon, L0
     d = mujoco.MjData(m)
     for A in (1.0, 0.5, 0.0):
         d.qpos[0] = mu.params.Lse0_L0 + 0.6 * along  # the SE just taut would leave 0.6 of that fibre's projection

@@ -246,9 +246,11 @@ def test_a_thelen_force_beyond_what_the_fibres_can_carry():
 def test_a_millard_force_beyond_what_the_fibres_can_carry():
     # Millard's damped fibre carries at most F0 (fmaxE + beta 1000) at the speed limit, plus its passive force,
     # which is at most 1 up to 1 + e_P and on its line of slope 2/e_P beyond (so 1 for a fibre shorter than that).
-    # The SE stretched by 100 L0 cannot relax within a step. (Without the family's own bound the check read
-    # Millard's slots as the hill family's: fmaxE plus MuJoCo's passive curve, 1.75 P0 here, below what the damped
-    # fibre carries when stretched fast.)
+    # The SE stretched by 100 L0 (the MTU, not the fibre: a fibre set shorter than OpenSim's shortest is raised to
+    # it within the step, as OpenSim's clampFiberLength) cannot relax within a step of 10 us: the fibre lengthens
+    # by at most MILLARD_SPEED_LIMIT vmax dt = 0.058 L0, staying short of 1 + e_P. (Without the family's own
+    # bound the check read Millard's slots as the hill family's: fmaxE plus MuJoCo's passive curve, 1.75 P0 here,
+    # below what the damped fibre carries when stretched fast.)
     from hill_mj.curves import MillardCurves
 
     p = hill_mj.HillParams.edl()
@@ -260,7 +262,8 @@ def test_a_millard_force_beyond_what_the_fibres_can_carry():
     with hill_mj.installed():
         assert caught_steps(m, d, 3) == []  # a working muscle: unreported
     mujoco.mj_resetData(m, d)
-    d.act[-1] = 100.0
+    d.qpos[0] += 100.0
+    m.opt.timestep = 1e-5
     with hill_mj.installed():
         (message,) = caught_steps(m, d, 1)
     bound = p.P0_mN_mm2 * ((1.4 + 0.1 * 1000.0 + 1.0) * 1.05 + 0.01)
