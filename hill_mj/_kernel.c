@@ -638,9 +638,9 @@ static mjtNum stop_at_shortest(const Law* k, mjtNum s, mjtNum x) {
   if (k->family == FAMILY_MILLARD) { /* Millard's own shortest fibre (millard_build) */
     const mjtNum lm = k->shortest * k->lopt;
     shortest = k->lce_ref - sqrt(lm * lm - k->width * k->width);
-  } else {
-    shortest = k->lce_ref - k->width * PENNATION_COT_MAX;
+    return x > shortest ? shortest : x; /* a fibre set shorter is raised there (OpenSim's clampFiberLength) */
   }
+  shortest = k->lce_ref - k->width * PENNATION_COT_MAX;
   if (x > shortest && x > s) return shortest > s ? shortest : s;
   return x;
 }

@@ -465,12 +465,14 @@ def stop_at_shortest(law: tuple, s: float, x: float) -> float:
     :func:`hill_mj.equilibrium.shortest_fibre_projection_L0`) stays there, as OpenSim's Thelen2003Muscle
     clamps its fibre at its minimum length, so that a slack MTU's active fibre does not shorten through
     nothing and pull its tendon taut; a millard2012 fibre stops at Millard's own shortest (min_norm_active_fiber_length
-    Lopt or the pennation bound, :func:`millard_constants`). A step that lengthens the fibre is left alone."""
+    Lopt or the pennation bound, :func:`millard_constants`), and a Millard fibre set shorter than that is
+    raised to it by the step, as OpenSim's clampFiberLength does. Otherwise a step that lengthens the fibre is
+    left alone."""
     if law[0] == FAMILY_MILLARD:  # OpenSim's Millard2012EquilibriumMuscle: its own shortest fibre (millard_constants)
         lm = law[27][5] * law[6]
         shortest = law[5] - math.sqrt(lm * lm - law[23] * law[23])
-    else:
-        shortest = law[5] - law[23] * PENNATION_COT_MAX
+        return shortest if x > shortest else x  # a fibre set shorter is raised there (OpenSim's clampFiberLength)
+    shortest = law[5] - law[23] * PENNATION_COT_MAX
     if x > shortest and x > s:
         return shortest if shortest > s else s
     return x

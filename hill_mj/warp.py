@@ -1102,10 +1102,11 @@ def _hill_kernel(
     if early:
         x = solve_backward_euler(law, e, lengthening, s, A, dt)
         shortest = law.lce_ref - law.width * wp.static(PENNATION_COT_MAX)  # hill_mj.actuator.stop_at_shortest
-        if law.family == wp.static(FAMILY_MILLARD):  # Millard's own shortest fibre
+        if law.family == wp.static(FAMILY_MILLARD):  # Millard's own shortest fibre; a fibre set shorter is raised there
             lm = law.shortest * law.lopt
             shortest = law.lce_ref - wp.sqrt(lm * lm - law.width * law.width)
-        if x > shortest and x > s:
+            x = wp.min(x, shortest)
+        elif x > shortest and x > s:
             x = wp.max(shortest, s)
         v = (x - s) / dt
     else:

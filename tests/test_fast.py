@@ -1,5 +1,7 @@
 """The compiled kernel: built by the install, bit for bit the Python reference, usable by rollout."""
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -7,10 +9,11 @@ from mujoco import rollout
 
 import hill_mj
 from hill_mj import actuator, energetics, fast
-from hill_mj.curves import DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
+from hill_mj.curves import MILLARD_FL_MIN_ACTIVE, DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
 from hill_mj.model import FORCE_LENGTH_SHAPE
 from hill_mj.pennation import PENNATION_COT_MAX
 from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
+from hill_mj.pennation import MIN_PENNATION_COS
 from conftest import slider_spec
 
 
@@ -307,3 +310,42 @@ def test_an_excited_muscle_whose_mtu_goes_shorter_than_its_slack_length_is_bit_f
         assert np.max(runs[0][:, mu.ce_adr]) == shortest  # it got there and stopped
     force = -runs[0][:, 2 * m.na + mu.actuator]
     assert np.count_nonzero(np.diff((force == 0.0).astype(int))) >= 3  # slack and taut again, more than once
+
+
+@pytest.mark.parametrize("feature", ["millard2012", "millard2012-tendon", "millard2012-undamped-tendon-umberger",
+                                     "millard2012-tendon-pennated-custom-bhargava"])
+def test_a_millard_fibre_set_shorter_than_opensims_shortest_is_bit_for_bit(feature):
+    # OpenSim's clampFiberLength: no step ends with a Millard fibre shorter than OpenSim's shortest. A fibre set
+    # shorter beside a slack tendon is taken there by the first step and held; the MTU stretched 0.2 s later
+    # pulls it out again.
+    m = _feature_model(FEATURES[feature], "Euler")
+    mu = hill_mj.muscle(m, "m")
+    h, lopt = mu.fibre_width_L0, mu.optimal_length_L0  # OpenSim's minimum_fiber_length, Lopt, and its projection, L0
+    shortest = max(MILLARD_FL_MIN_ACTIVE, h / math.sqrt(1.0 - MIN_PENNATION_COS**2) / lopt)
+    along = math.sqrt((shortest * lopt) ** 2 - h * h)
+
+    def length(t):  # 0.6 of that projection beside the slack length: the tendon slack, then stretched
+        short = mu.params.Lse0_L0 + 0.6 * along
+        return (short, 0.0) if t < 0.2 else (short + 1.5 * (t - 0.2), 1.5)
+
+    runs, fibres = [], []
+    for engine in ("python", "compiled"):
+        d = mujoco.MjData(m)
+        d.qpos[0] = length(0.0)[0]
+        d.act[mu.ce_adr] = mu.ce_length_ref_L0 - 0.5 * along
+        out, fibre = [], []
+        with hill_mj.installed(engine, on_fault="ignore"):
+            for _ in range(400):
+                d.ctrl[:] = 0.5
+                d.qpos[0], d.qvel[0] = length(d.time)
+                mujoco.mj_step(m, d)
+                mujoco.mj_fwdPosition(m, d)
+                out.append(np.concatenate([d.act, d.act_dot, d.actuator_force]))
+                fibre.append(mu.fibre_length(d) / mu.optimal_length_L0)
+        runs.append(np.array(out))
+        fibres.append(np.array(fibre))
+    _assert_same_bits(*runs, feature)
+    fibre = fibres[0]
+    assert fibre[0] == pytest.approx(shortest, rel=1e-12) and np.min(fibre) >= shortest * (1.0 - 1e-12)
+    assert np.all(np.abs(fibre[:200] - shortest) <= 1e-12 * shortest)  # held there while the tendon is slack
+    assert fibre[-1] > shortest + 0.05  # and pulled out

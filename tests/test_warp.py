@@ -34,7 +34,9 @@ import hill_mj
 from hill_mj import energetics, hill
 from hill_mj.compare import excitation_sequence
 from hill_mj.convert import convert_muscles
+from hill_mj.curves import MILLARD_FL_MIN_ACTIVE
 from hill_mj.models import mtu, realistic
+from hill_mj.pennation import MIN_PENNATION_COS
 
 from conftest import slider_spec
 
@@ -304,6 +306,37 @@ def test_a_fibre_at_its_shortest_stops_there_as_on_the_cpu():
         np.testing.assert_allclose(cpu_dot[:, mu.ce_adr], expected, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(warp_dot[:, mu.ce_adr], expected, rtol=0, atol=8 * EPS32 / m.opt.timestep)
         assert np.all(cpu_force[:, mu.actuator] == 0.0) and np.all(warp_force[:, mu.actuator] == 0.0)
+
+
+def test_a_millard_fibre_set_shorter_than_opensims_shortest_ends_the_step_there(feature_model):
+    # OpenSim's clampFiberLength: the Millard muscles' fibres set shorter than OpenSim's shortest, beside a slack
+    # tendon, end the step at the shortest, as in the CPU engines: s + dt v_ce is x_short within float32 (x_short
+    # and s rounded, 4 eps of the larger, and v's rounding times dt).
+    m = feature_model
+    table = [mu for mu in hill_mj.muscles(m) if mu.curves == "millard2012"]
+    assert len(table) == 2
+    states = _random_states(m, 4, seed=3)
+    limits = {}
+    for st in states:
+        for mu in table:
+            h, lopt = mu.fibre_width_L0, mu.optimal_length_L0  # OpenSim's minimum_fiber_length and its projection
+            shortest = max(MILLARD_FL_MIN_ACTIVE, h / math.sqrt(1.0 - MIN_PENNATION_COS**2) / lopt)
+            along = math.sqrt((shortest * lopt) ** 2 - h * h)
+            x_short = mu.ce_length_ref_L0 - along
+            st["qpos"][mu.actuator] = mu.params.Lse0_L0 + 0.6 * along  # the tendon slack beside the shortest fibre
+            st["act"][mu.ce_adr] = x_short + 0.5 * along  # the fibre's projection half of that: shorter
+            limits[mu.name] = x_short
+    states = [{k: np.float32(v).astype(float) for k, v in st.items()} for st in states]
+    cpu_dot, _ = _cpu_forward(m, states)
+    warp_dot, _ = _warp_forward(m, states)
+    dt = m.opt.timestep
+    for mu in table:
+        s = np.array([st["act"][mu.ce_adr] for st in states])
+        x_short = limits[mu.name]
+        np.testing.assert_allclose(s + dt * cpu_dot[:, mu.ce_adr], x_short, rtol=0, atol=1e-12, err_msg=mu.name)
+        tol = 4.0 * EPS32 * max(abs(x_short), np.abs(s).max())
+        np.testing.assert_allclose(s + dt * warp_dot[:, mu.ce_adr], x_short, rtol=0, atol=tol, err_msg=mu.name)
+        assert np.all(cpu_dot[:, mu.ce_adr] < 0.0)  # the fibre lengthened to get there
 
 
 # --- the slider rig against the closed forms --------------------------------------------------------
