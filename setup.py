@@ -1,4 +1,4 @@
-"""Builds hill_mj's compiled Hill update (hill_mj/_kernel.c) and marker plugin (hill_mj/_plugin.c) against MuJoCo's headers.
+"""Builds hill_mj's compiled Hill update (hill_mj/engine/_kernel.c) and marker plugin (hill_mj/engine/_plugin.c) against MuJoCo's headers.
 
 Everything else about the package is in pyproject.toml. Both extensions are optional: without the
 kernel hill_mj falls back to its pure-Python callback, without the plugin its models carry no marker.
@@ -21,15 +21,15 @@ class BuildWithMujocoHeaders(build_ext):
 setup(
     ext_modules=[
         Extension(
-            "hill_mj._kernel",
-            ["hill_mj/_kernel.c"],
+            "hill_mj.engine._kernel",
+            ["hill_mj/engine/_kernel.c"],
             extra_compile_args=["-O2", "-ffp-contract=off"],
             libraries=["m"],
             optional=True,
         ),
         Extension(
-            "hill_mj._plugin",
-            ["hill_mj/_plugin.c"],
+            "hill_mj.engine._plugin",
+            ["hill_mj/engine/_plugin.c"],
             extra_compile_args=["-O2", "-fexceptions"],
             libraries=["m"],
             optional=True,

@@ -27,7 +27,7 @@ import numpy as np
 from mujoco import rollout
 
 import hill_mj
-from hill_mj.convert import convert_muscles
+from hill_mj.limbs.convert import convert_muscles
 from hill_mj.models import realistic
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -78,7 +78,7 @@ def warp_seconds(m: mujoco.MjModel, nworld: int, steps: int) -> float:
     import mujoco_warp as mjw
     import warp as wp
 
-    from hill_mj import warp as hw
+    from hill_mj.engine import warp as hw
 
     if hill_mj.muscles(m):
         m_w, d_w = hw.put(m, nworld=nworld)

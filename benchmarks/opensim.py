@@ -42,8 +42,8 @@ import mujoco
 import numpy as np
 
 import hill_mj
-from hill_mj import fast
-from hill_mj.osim import from_osim
+from hill_mj.engine import fast
+from hill_mj.limbs.osim import from_osim
 
 F0_N, L_OPT_M, SLACK_M, E_T = 1000.0, 0.1, 0.2, 0.049
 L_MID_M = 1.03 * SLACK_M + 1.0 * L_OPT_M  # MTU length around which each sinusoid swings, m

@@ -12,7 +12,7 @@ much of the run had contacts (so that the comparison includes the constraint sol
 With ``--models``: for the models of models/realistic.py, the walker and any MJCF paths given, the
 converted / native step ratio at the model's own time step (interleaved, one run, median of the
 pairs) beside the stability figures at that step (max muscle force / F0 and chatter, at zero and
-random 0-0.5 excitations, hill_mj.compare): a speed figure counts only where the muscles are stable.
+random 0-0.5 excitations, hill_mj.limbs.compare): a speed figure counts only where the muscles are stable.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import mujoco
 import numpy as np
 
 import hill_mj
-from hill_mj import fast
-from hill_mj.model import INTEGRATORS
+from hill_mj.engine import fast
+from hill_mj.engine.model import INTEGRATORS
 from hill_mj.models import leg
 
 
@@ -54,7 +54,7 @@ def run(m: mujoco.MjModel, u: np.ndarray, ids: list[int]) -> tuple[float, float]
 
 def models_table(paths: list[str], repeats: int, seconds: float) -> None:
     """Step ratio and stability at each model's own time step."""
-    from hill_mj.compare import compare
+    from hill_mj.limbs.compare import compare
     from hill_mj.models import realistic
 
     paths = paths or [str(realistic.path(n)) for n in realistic.MODELS] + [str(leg.XML_PATH)]

@@ -20,7 +20,7 @@ import numpy as np
 from mujoco import rollout
 
 import hill_mj
-from hill_mj import fast
+from hill_mj.engine import fast
 
 sys.path.insert(0, str(Path(__file__).parent))
 from step_cost import rig  # noqa: E402

@@ -25,9 +25,9 @@ import time
 import mujoco
 
 import hill_mj
-from hill_mj import plugin
-from hill_mj import fast
-from hill_mj.model import INTEGRATORS
+from hill_mj.engine import plugin
+from hill_mj.engine import fast
+from hill_mj.engine.model import INTEGRATORS
 
 
 def rig(n: int, actuator: str, integrator: str) -> mujoco.MjModel:

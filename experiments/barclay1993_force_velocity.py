@@ -8,7 +8,8 @@ The same runs as ``hill-mj reproduce``; this script does only this protocol.
 import sys
 from pathlib import Path
 
-from hill_mj import plots, reproduce
+from hill_mj.outputs import plots
+from hill_mj import reproduce
 
 
 def main(out: Path, points: int) -> None:

@@ -6,7 +6,8 @@
 import sys
 from pathlib import Path
 
-from hill_mj import plots, reproduce
+from hill_mj.outputs import plots
+from hill_mj import reproduce
 
 
 def main(out: Path) -> None:

@@ -2,7 +2,7 @@
 P0, b and tendon) x 64 shortening velocities (2-90 % of each fibre's Vmax), one world each.
 
 Every world is the slider rig (Euler, 1 ms, the muscle's backward-Euler update) with its own muscle
-(``hill_mj.warp.put(..., variants=)``): isometric at the plateau, then shortening at its velocity
+(``hill_mj.engine.warp.put(..., variants=)``): isometric at the plateau, then shortening at its velocity
 until its force has settled (``steps_to_settle``; each world starts so that all end together), so
 that its force is the steady P(v) (the update's fixed point is exact: the CE shortens by v dt per
 step exactly when v_ce = v). Checked against Hill's closed form
@@ -29,10 +29,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hill_mj  # noqa: E402
-from hill_mj import hill  # noqa: E402
+from hill_mj.physics import hill  # noqa: E402
 from hill_mj._io import OutputError, atomic_open  # noqa: E402
 from hill_mj.models import mtu  # noqa: E402
-from hill_mj.plots import save_figure  # noqa: E402
+from hill_mj.outputs.plots import save_figure  # noqa: E402
 
 #: The relaxation is followed for this many e-folds of its (linearised) rate: exp(-16) = 1e-7 of the
 #: force's remaining gap; the CPU sample and the closed-form check measure what is left.
@@ -75,7 +75,7 @@ def run_warp(models: list[mujoco.MjModel], params: list[hill_mj.HillParams], v: 
     """Each world's steady force, mN/mm², on MuJoCo Warp, and the number of steps."""
     import mujoco_warp as mjw
 
-    from hill_mj import warp as hw
+    from hill_mj.engine import warp as hw
 
     m = models[0]
     dt = m.opt.timestep
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="4 fibres x 16 velocities instead of 16 x 64")
     args = parser.parse_args(argv)
     try:
-        import hill_mj.warp  # noqa: F401
+        import hill_mj.engine.warp  # noqa: F401
     except ImportError as exc:
         print(f"batch_sweep: {exc}", file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""Check a conversion of a model with MuJoCo muscles to hill_mj (hill_mj.compare).
+"""Check a conversion of a model with MuJoCo muscles to hill_mj (hill_mj.limbs.compare).
 
     python experiments/check_conversion.py MODEL.xml [MODEL2.xml ...] [--tendon-strain 0.001]
         [--curves mujoco|hill] [--seconds 1] [--seed 0] [--out DIR]
@@ -18,10 +18,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from hill_mj.compare import CONDITIONS, compare
-from hill_mj.convert import CURVES, DEFAULT_CURVES
-from hill_mj.model import ModelError
-from hill_mj.params import ParameterError
+from hill_mj.limbs.compare import CONDITIONS, compare
+from hill_mj.limbs.convert import CURVES, DEFAULT_CURVES
+from hill_mj.engine.model import ModelError
+from hill_mj.physics.params import ParameterError
 
 
 def report(c, out=sys.stdout) -> None:

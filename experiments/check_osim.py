@@ -1,4 +1,4 @@
-"""Check every muscle of OpenSim models against OpenSim itself (hill_mj.osim_check).
+"""Check every muscle of OpenSim models against OpenSim itself (hill_mj.limbs.osim_check).
 
     python experiments/check_osim.py MODEL.osim [MODEL.osim ...] [--poses 5] [--seed 0] [--forward]
 
@@ -14,8 +14,8 @@ import argparse
 import os
 import sys
 
-from hill_mj.model import ModelError
-from hill_mj.params import ParameterError
+from hill_mj.engine.model import ModelError
+from hill_mj.physics.params import ParameterError
 
 
 def main(argv=None, out=sys.stdout) -> int:
@@ -34,7 +34,7 @@ def main(argv=None, out=sys.stdout) -> int:
         parser.exit(2, f"check_osim.py: error: --poses = {args.poses} is not allowed: it must be 0 or more\n")
     if not 0.0 < args.span <= 1.0:
         parser.exit(2, f"check_osim.py: error: --span = {args.span} is not allowed: it must be in (0, 1]\n")
-    from hill_mj import osim_check
+    from hill_mj.limbs import osim_check
 
     try:
         osim_check.import_opensim()

@@ -26,9 +26,9 @@ import rerun as rr  # noqa: E402
 import hill_mj  # noqa: E402
 from hill_mj._io import atomic_path  # noqa: E402
 from hill_mj.models import elbow  # noqa: E402
-from hill_mj.layout import ANGLE_RESOLUTION_DEG  # noqa: E402
-from hill_mj.plots import finish, save_figure  # noqa: E402
-from hill_mj.recording import log_scene, tendon_path  # noqa: E402
+from hill_mj.outputs.layout import ANGLE_RESOLUTION_DEG  # noqa: E402
+from hill_mj.outputs.plots import finish, save_figure  # noqa: E402
+from hill_mj.outputs.recording import log_scene, tendon_path  # noqa: E402
 
 #: 3D poses and tendon paths are kept every this many steps (10 ms at 1 ms steps).
 SCENE_EVERY = 10

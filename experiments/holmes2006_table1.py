@@ -6,7 +6,8 @@
 import sys
 from pathlib import Path
 
-from hill_mj import report, reproduce
+from hill_mj.outputs import report
+from hill_mj import reproduce
 
 
 def main(out: Path) -> None:

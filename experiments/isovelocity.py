@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 import hill_mj
-from hill_mj.plots import plot_trace
-from hill_mj.recording import write_rrd
+from hill_mj.outputs.plots import plot_trace
+from hill_mj.outputs.recording import write_rrd
 
 
 def main(out: Path) -> None:

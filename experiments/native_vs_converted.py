@@ -1,6 +1,6 @@
 """The README's conversion figure: a model's joint angles with MuJoCo's muscles (native) and converted to
 hill_mj, with a nearly rigid tendon (strain 0.001 at F0) and with the default tendon (0.04), at zero
-and at random 0-0.5 excitations, each at the model's own time step (hill_mj.compare).
+and at random 0-0.5 excitations, each at the model's own time step (hill_mj.limbs.compare).
 
     python experiments/native_vs_converted.py [MODEL.xml] [--out docs/conversion] [--joints 3]
 
@@ -21,10 +21,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hill_mj.compare import CONDITIONS, compare  # noqa: E402
-from hill_mj.layout import ANGLE_RESOLUTION_DEG, noise_floor  # noqa: E402
+from hill_mj.limbs.compare import CONDITIONS, compare  # noqa: E402
+from hill_mj.outputs.layout import ANGLE_RESOLUTION_DEG, noise_floor  # noqa: E402
 from hill_mj.models import realistic  # noqa: E402
-from hill_mj.plots import save_figure  # noqa: E402
+from hill_mj.outputs.plots import save_figure  # noqa: E402
 
 STRAINS = (0.001, None)  # None: hill_mj's default tendon strain
 

@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     try:
         import mujoco_warp as mjw
 
-        import hill_mj.warp as hw
+        import hill_mj.engine.warp as hw
     except ImportError as exc:
         print(f"warp_vs_cpu: error: {exc}", file=sys.stderr)
         return 2

@@ -6,13 +6,14 @@ Quick start::
     trace = hill_mj.isometric(hill_mj.HillParams.soleus(), duration_s=2.0)
     trace.to_csv("soleus_isometric.csv")
 
-The pieces, bottom to top: :mod:`~hill_mj.units`, :mod:`~hill_mj.params`, :mod:`~hill_mj.hill`
-(closed forms), :mod:`~hill_mj.curves` (curve families), :mod:`~hill_mj.pennation`, :mod:`~hill_mj.energetics`;
-:mod:`~hill_mj.model` (MjSpec), :mod:`~hill_mj.actuator` (the callback), :mod:`~hill_mj.equilibrium`
-(equilibrium start), :mod:`~hill_mj.plugin`
-(the model marker and health check), :mod:`~hill_mj.clamps`; :mod:`~hill_mj.attach`,
-:mod:`~hill_mj.convert`, :mod:`~hill_mj.compare` (limb models); :mod:`~hill_mj.protocols`, :mod:`~hill_mj.workloop`;
-:mod:`~hill_mj.trace`, :mod:`~hill_mj.recording`; :mod:`~hill_mj.cli`, :mod:`~hill_mj.view`.
+The layers, bottom to top (README "Layout"; ``tests/test_layers.py`` keeps every import going down):
+:mod:`hill_mj.physics` (units, params, closed forms, curve families, pennation, heat models; no MuJoCo),
+:mod:`hill_mj.engine` (the parameter slots, the Python reference update, the C and Warp kernels, the marker
+plugin and health check, the equilibrium start), :mod:`hill_mj.outputs` (traces, figures, reports, fits),
+:mod:`hill_mj.protocols` (clamps and the rig's experiments, work loops), :mod:`hill_mj.limbs` (attach,
+convert, compare, OpenSim files), and the faces :mod:`~hill_mj.reproduce`, :mod:`~hill_mj.cli`,
+:mod:`~hill_mj.view`. Every module keeps its short name: ``hill_mj.curves`` is ``hill_mj.physics.curves``,
+``from hill_mj.model import add_muscle`` works as before.
 """
 
 import importlib
@@ -24,29 +25,90 @@ import sys
 # MuJoCo is imported, by hill_mj or by you, before or after hill_mj (see _register_with_mujoco).
 _LAZY = {
     "hill_mj._io": ("OutputError",),
-    "hill_mj.actuator": ("act_dyn", "forget", "install", "installed", "is_installed", "uninstall", "update"),
-    "hill_mj.attach": ("AttachedMuscle", "attach_muscle"),
-    "hill_mj.convert": ("convert_muscles", "load", "save"),
-    "hill_mj.clamps": ("ClampError", "ConstantVelocity", "Isometric", "LengthTrajectory", "Sinusoid"),
-    "hill_mj.curves": ("DeGrooteCurves", "MillardCurves", "MuJoCoCurves", "ThelenCurves"),
-    "hill_mj.equilibrium": ("equilibrate", "equilibrium_shortening"),
-    "hill_mj.model": ("ModelError", "Muscle", "add_muscle", "check_time_step", "muscle", "muscles", "relax",
+    "hill_mj.engine.actuator": ("act_dyn", "forget", "install", "installed", "is_installed", "uninstall", "update"),
+    "hill_mj.limbs.attach": ("AttachedMuscle", "attach_muscle"),
+    "hill_mj.limbs.convert": ("convert_muscles", "load", "save"),
+    "hill_mj.protocols.clamps": ("ClampError", "ConstantVelocity", "Isometric", "LengthTrajectory", "Sinusoid"),
+    "hill_mj.physics.curves": ("DeGrooteCurves", "MillardCurves", "MuJoCoCurves", "ThelenCurves"),
+    "hill_mj.engine.equilibrium": ("equilibrate", "equilibrium_shortening"),
+    "hill_mj.engine.model": ("ModelError", "Muscle", "add_muscle", "check_time_step", "muscle", "muscles", "relax",
                       "EXCITATION"),
-    "hill_mj.osim": ("from_osim", "read_osim"),
-    "hill_mj.params": ("ACTIVATION_PRESETS", "PRESETS", "Activation", "HillParams", "ParameterError", "preset"),
-    "hill_mj.protocols": ("NotSettledError", "ProtocolError", "Simulation", "SimulationError", "force_velocity",
+    "hill_mj.limbs.osim": ("from_osim", "read_osim"),
+    "hill_mj.physics.params": ("ACTIVATION_PRESETS", "PRESETS", "Activation", "HillParams", "ParameterError", "preset"),
+    "hill_mj.protocols.rig": ("NotSettledError", "ProtocolError", "Simulation", "SimulationError", "force_velocity",
                           "isometric", "isotonic", "isovelocity", "velocities_for_points"),
-    "hill_mj.trace": ("ForceVelocityCurve", "Trace"),
-    "hill_mj.workloop": ("WorkLoop", "work_loop"),
+    "hill_mj.outputs.trace": ("ForceVelocityCurve", "Trace"),
+    "hill_mj.protocols.workloop": ("WorkLoop", "work_loop"),
 }
-_SUBMODULES = ("curves", "energetics", "hill", "plugin", "units")
+#: Each module's home in the layer subpackages, by its short name (hill_mj.curves and every short name keep
+#: working; hill_mj.protocols is the subpackage, which gives the names of its rig module as the module did).
+_MOVED = {
+    "units": "physics.units",
+    "params": "physics.params",
+    "hill": "physics.hill",
+    "bezier": "physics.bezier",
+    "curves": "physics.curves",
+    "pennation": "physics.pennation",
+    "energetics": "physics.energetics",
+    "references": "physics.references",
+    "model": "engine.model",
+    "actuator": "engine.actuator",
+    "equilibrium": "engine.equilibrium",
+    "fast": "engine.fast",
+    "plugin": "engine.plugin",
+    "warp": "engine.warp",
+    "clamps": "protocols.clamps",
+    "workloop": "protocols.workloop",
+    "budget": "protocols.budget",
+    "attach": "limbs.attach",
+    "convert": "limbs.convert",
+    "compare": "limbs.compare",
+    "osim_xml": "limbs.osim_xml",
+    "osim": "limbs.osim",
+    "osim_check": "limbs.osim_check",
+    "trace": "outputs.trace",
+    "recording": "outputs.recording",
+    "plots": "outputs.plots",
+    "layout": "outputs.layout",
+    "report": "outputs.report",
+    "fit": "outputs.fit",
+}
 _WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+
+class _MovedModules:
+    """Import hook: a module's path from before the layer subpackages (``hill_mj.engine.model``) imports the
+    same module object as its path now (``hill_mj.engine.model``), so code written for it still works."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        old = fullname[len("hill_mj."):] if fullname.startswith("hill_mj.") else None
+        if old not in _MOVED:
+            return None
+        return importlib.util.spec_from_loader(fullname, _Alias(importlib.import_module(f"hill_mj.{_MOVED[old]}")))
+
+
+class _Alias:
+    def __init__(self, module):
+        self.module = module
+
+    def create_module(self, spec):
+        self.own_spec = self.module.__spec__
+        return self.module
+
+    def exec_module(self, module):
+        module.__spec__ = self.own_spec  # the import system set the old name's spec on it
+
+
+if not any(isinstance(f, _MovedModules) for f in sys.meta_path):
+    sys.meta_path.append(_MovedModules())
 
 
 def __getattr__(name: str):
     if name in _WHERE:
         value = getattr(importlib.import_module(_WHERE[name]), name)
-    elif name in _SUBMODULES or importlib.util.find_spec(f"hill_mj.{name}") is not None:
+    elif name in _MOVED:  # a module by its short name: hill_mj.physics.curves is hill_mj.physics.curves
+        value = importlib.import_module(f"hill_mj.{_MOVED[name]}")
+    elif importlib.util.find_spec(f"hill_mj.{name}") is not None:
         value = importlib.import_module(f"hill_mj.{name}")  # any submodule, as `import hill_mj` gave them
     else:
         raise AttributeError(f"module 'hill_mj' has no attribute {name!r}")
@@ -74,7 +136,7 @@ class _RegisterWithMuJoCo:
         def exec_then_register(module):
             del loader.exec_module  # back to the loader's own method
             loader.exec_module(module)
-            importlib.import_module("hill_mj.plugin")  # registers the plugin
+            importlib.import_module("hill_mj.engine.plugin")  # registers the plugin
 
         loader.exec_module = exec_then_register
         return spec
@@ -82,7 +144,7 @@ class _RegisterWithMuJoCo:
 
 def _register_with_mujoco() -> None:
     if "mujoco" in sys.modules:
-        importlib.import_module("hill_mj.plugin")
+        importlib.import_module("hill_mj.engine.plugin")
     elif not any(isinstance(f, _RegisterWithMuJoCo) for f in sys.meta_path):
         sys.meta_path.insert(0, _RegisterWithMuJoCo())
 

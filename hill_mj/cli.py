@@ -20,7 +20,8 @@ import numpy as np
 
 # Only modules that load neither MuJoCo nor SciPy nor matplotlib here, so that `hill-mj --help`
 # starts fast (tests/test_cli.py checks it); the others are imported where a command needs them.
-from hill_mj import budget, energetics, hill
+from hill_mj.protocols import budget
+from hill_mj.physics import energetics, hill
 from hill_mj._io import OutputError, OutputPlan, describe_os_error
 from hill_mj.defaults import (
     CURVES,
@@ -31,18 +32,18 @@ from hill_mj.defaults import (
     FV_MAX_FRACTION_OF_VMAX,
     INTEGRATOR_NAMES as INTEGRATORS,
 )
-from hill_mj.energetics import ENERGETICS, energetics_for
-from hill_mj.params import PRESETS, HillParams, load_params, preset, save_params
+from hill_mj.physics.energetics import ENERGETICS, energetics_for
+from hill_mj.physics.params import PRESETS, HillParams, load_params, preset, save_params
 from hill_mj.progress import Progress
-from hill_mj.trace import ForceVelocityCurve, Trace
+from hill_mj.outputs.trace import ForceVelocityCurve, Trace
 
 __all__ = ["main", "build_parser"]
 
 #: The library's errors that mean bad input or a failed run (exit code 2, one line): (module, name).
 _USER_ERRORS = (
-    ("hill_mj.params", "ParameterError"), ("hill_mj.protocols", "ProtocolError"), ("hill_mj.clamps", "ClampError"),
-    ("hill_mj.model", "ModelError"), ("hill_mj._io", "OutputError"), ("hill_mj.protocols", "SimulationError"),
-    ("hill_mj.fit", "FitError"), ("hill_mj.view", "ViewError"), ("hill_mj.budget", "RunTooLargeError"),
+    ("hill_mj.physics.params", "ParameterError"), ("hill_mj.protocols.rig", "ProtocolError"), ("hill_mj.protocols.clamps", "ClampError"),
+    ("hill_mj.engine.model", "ModelError"), ("hill_mj._io", "OutputError"), ("hill_mj.protocols.rig", "SimulationError"),
+    ("hill_mj.outputs.fit", "FitError"), ("hill_mj.view", "ViewError"), ("hill_mj.protocols.budget", "RunTooLargeError"),
 )
 #: Exit code after Ctrl-C (128 + SIGINT, as shells report it) and after SIGTERM (128 + SIGTERM).
 EXIT_INTERRUPTED = 130
@@ -375,8 +376,8 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
     import mujoco
 
-    from hill_mj.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, model_files, save, trial_run
-    from hill_mj.model import ModelError
+    from hill_mj.limbs.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, model_files, save, trial_run
+    from hill_mj.engine.model import ModelError
 
     if args.target is None and not args.in_place:
         raise OutputError("give the output file OUT.xml, or --in-place to replace IN.xml")
@@ -432,9 +433,9 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
 def _from_osim(args: argparse.Namespace, out: TextIO) -> None:
     import mujoco
 
-    from hill_mj.convert import model_files, save
-    from hill_mj.model import ModelError
-    from hill_mj.osim import from_osim
+    from hill_mj.limbs.convert import model_files, save
+    from hill_mj.engine.model import ModelError
+    from hill_mj.limbs.osim import from_osim
 
     plan = OutputPlan(inputs=[args.osim, *model_files(args.source)])
     target = plan.add(args.target, "model with the OpenSim muscles", suffixes=(".xml",))
@@ -474,7 +475,7 @@ _FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def _fit(args: argparse.Namespace, out: TextIO) -> None:
-    from hill_mj.fit import fit_hyperbola, read_force_velocity_csv
+    from hill_mj.outputs.fit import fit_hyperbola, read_force_velocity_csv
 
     plan = OutputPlan(inputs=[args.data])
     params_out = plan.add(args.params_out, "parameter file", suffixes=(".json",))
@@ -504,7 +505,7 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
                                                                   "intervals": fit.interval_method,
                                                                   "left_out_velocity_L0_s": fit.left_out_velocity_L0_s.tolist()})
         if plot:
-            from hill_mj.plots import plot_fit
+            from hill_mj.outputs.plots import plot_fit
 
             plot_fit(fit, staged(plot))
     for path in (params_out, plot):
@@ -513,8 +514,8 @@ def _fit(args: argparse.Namespace, out: TextIO) -> None:
 
 
 def _work_loop(args: argparse.Namespace, out: TextIO) -> None:
-    from hill_mj.params import ACTIVATION_PRESETS
-    from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, MAX_CYCLES, work_loop
+    from hill_mj.physics.params import ACTIVATION_PRESETS
+    from hill_mj.protocols.workloop import DEFAULT_PERIODIC_RTOL, MAX_CYCLES, work_loop
 
     plan = OutputPlan(inputs=[args.params_file])
     paths = {flag: plan.add(value, what, suffixes=suffixes) for flag, value, what, suffixes in (
@@ -565,11 +566,11 @@ def _work_loop(args: argparse.Namespace, out: TextIO) -> None:
         if "--trace-csv" in paths:
             result.trace.to_csv(staged(paths["--trace-csv"]))
         if "--rrd" in paths:
-            from hill_mj.recording import write_rrd
+            from hill_mj.outputs.recording import write_rrd
 
             write_rrd(staged(paths["--rrd"]), [result.trace])
         if "--plot" in paths:
-            from hill_mj.plots import plot_work_loop
+            from hill_mj.outputs.plots import plot_work_loop
 
             plot_work_loop(result, staged(paths["--plot"]))
     for path in paths.values():
@@ -592,7 +593,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
     if handler is not None:
         handler(args, out)
         return
-    from hill_mj.protocols import force_velocity, isometric, isovelocity, velocities_for_points
+    from hill_mj.protocols.rig import force_velocity, isometric, isovelocity, velocities_for_points
 
     plan = OutputPlan(inputs=[args.params_file])
     csv_path = plan.add(args.csv, "CSV", suffixes=(".csv",))
@@ -649,7 +650,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> None:
         if csv_path:
             result.to_csv(staged(csv_path))
         if rrd_path:
-            from hill_mj.recording import write_rrd  # rerun is only imported when a recording is asked for
+            from hill_mj.outputs.recording import write_rrd  # rerun is only imported when a recording is asked for
 
             write_rrd(staged(rrd_path), [result])
     for path in (csv_path, rrd_path):

@@ -1,7 +1,7 @@
 """Option names and defaults shared by the library and the command line, importable without MuJoCo.
 
 ``hill-mj --help`` builds its parser from these without loading MuJoCo, SciPy or matplotlib; the
-modules that use them (:mod:`~hill_mj.model`, :mod:`~hill_mj.protocols`, :mod:`~hill_mj.convert`)
+modules that use them (:mod:`~hill_mj.engine.model`, :mod:`~hill_mj.protocols.rig`, :mod:`~hill_mj.limbs.convert`)
 import them from here.
 """
 
@@ -12,10 +12,10 @@ __all__ = ["TAG", "INTEGRATOR_NAMES", "DEFAULT_DT_S", "DEFAULT_INTEGRATOR", "DEF
            "DEFAULT_CURVES"]
 
 #: Tag in dynprm[0] of a Hill actuator (6 significant digits, so that it survives MjSpec.to_xml;
-#: the layout number is in the decimals). Here, not in hill_mj.model, because hill_mj.plugin needs it
+#: the layout number is in the decimals). Here, not in hill_mj.engine.model, because hill_mj.engine.plugin needs it
 #: while MuJoCo is still being imported (hill_mj's import hook registers the plugin then).
 TAG = 1938.05
-#: Integrator names accepted across hill_mj (hill_mj.model.INTEGRATORS maps them to MuJoCo's).
+#: Integrator names accepted across hill_mj (hill_mj.engine.model.INTEGRATORS maps them to MuJoCo's).
 INTEGRATOR_NAMES = ("euler", "rk4", "implicit", "implicitfast")
 #: MuJoCo time step of the slider protocols, s.
 DEFAULT_DT_S = 0.001
@@ -27,7 +27,7 @@ DEFAULT_STEADY_RTOL = 1e-7
 MAX_ISOMETRIC_S = 60.0
 #: ``--points N`` spreads velocities over [0, 0.95 Vmax], the range of Barclay et al. (1993).
 FV_MAX_FRACTION_OF_VMAX = 0.95
-#: Curve families for the converted muscles (see hill_mj.convert's docstring).
+#: Curve families for the converted muscles (see hill_mj.limbs.convert's docstring).
 CURVES = ("mujoco", "hill")
 #: The default: the converted muscle is the native one plus a compliant tendon and heat.
 DEFAULT_CURVES = "mujoco"

@@ -4,7 +4,7 @@
 One function per protocol (:func:`run_force_velocity`, :func:`run_isometric`,
 :func:`run_holmes_table1`), one that derives every reported quantity from the simulated data
 (:func:`analyse`), and :func:`reproduce`, which does it all and writes the files. Nothing in the
-analysis uses the closed forms of :mod:`hill_mj.hill`; they appear only as references.
+analysis uses the closed forms of :mod:`hill_mj.physics.hill`; they appear only as references.
 """
 
 from __future__ import annotations
@@ -21,14 +21,15 @@ from typing import Callable, Mapping, TextIO
 
 import numpy as np
 
-from hill_mj import energetics, protocols
-from hill_mj import budget
+from hill_mj.physics import energetics
+from hill_mj.protocols import rig as protocols
+from hill_mj.protocols import budget
 from hill_mj._io import OutputError, pid_alive, remove_stale
-from hill_mj.fit import HyperbolaFit, fit_hyperbola
-from hill_mj.params import HillParams, preset
+from hill_mj.outputs.fit import HyperbolaFit, fit_hyperbola
+from hill_mj.physics.params import HillParams, preset
 from hill_mj.progress import Progress
-from hill_mj.references import HOLMES_2006_TABLE1
-from hill_mj.trace import ForceVelocityCurve, Trace
+from hill_mj.physics.references import HOLMES_2006_TABLE1
+from hill_mj.outputs.trace import ForceVelocityCurve, Trace
 
 __all__ = [
     "PAPER_FIBERS",
@@ -448,11 +449,11 @@ def reproduce(
     error, Ctrl-C or a kill at any moment leaves ``out_dir`` as it was or wholly new, never a mix.
     ``out_dir`` must hold nothing but an earlier reproduction's files (listed in its
     :data:`MANIFEST`), and none of ``inputs`` (files the caller read). Runs estimated beyond
-    :mod:`hill_mj.budget`'s limits are refused unless ``yes``. ``dated`` puts today's date in
+    :mod:`hill_mj.protocols.budget`'s limits are refused unless ``yes``. ``dated`` puts today's date in
     validation.md (off by default, so that the report is byte-identical from day to day).
-    ``steady_rtol`` is the force–velocity clamps' steady-state tolerance (see :mod:`hill_mj.protocols`).
+    ``steady_rtol`` is the force–velocity clamps' steady-state tolerance (see :mod:`hill_mj.protocols.rig`).
     """
-    from hill_mj import plots, report  # the output layer, imported where it is used
+    from hill_mj.outputs import plots, report  # the output layer, imported where it is used
 
     out = _prepare_output_dir(out_dir, inputs)
     stream = output or sys.stdout
@@ -486,7 +487,7 @@ def reproduce(
     try:
         os.chmod(staging, (out.stat().st_mode & 0o7777) if out.is_dir() else 0o777 & ~_umask())
         if record:
-            from hill_mj import recording
+            from hill_mj.outputs import recording
 
             # rerun encodes and writes the file in its own threads while the figures are drawn.
             t0 = time.perf_counter()

@@ -35,8 +35,8 @@ def _check_window_system() -> None:
 def view(path: str | os.PathLike) -> None:
     """Open ``path`` (MJCF) in ``mujoco.viewer.launch`` with hill_mj's update installed, until the window
     is closed; the ctrl sliders (Control panel) are the muscles' excitations."""
-    from hill_mj.actuator import installed
-    from hill_mj.convert import load
+    from hill_mj.engine.actuator import installed
+    from hill_mj.limbs.convert import load
 
     path = Path(path)
     if not path.is_file():

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import mujoco
 
-from hill_mj.attach import attach_muscle, tendon_lengths_at_reset
+from hill_mj.limbs.attach import attach_muscle, tendon_lengths_at_reset
 
 __all__ = ["XML_PATH", "JOINT", "FLEXOR", "EXTENSOR", "MUSCLES", "spec", "compile_model"]
 

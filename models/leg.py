@@ -11,7 +11,7 @@ from pathlib import Path
 
 import mujoco
 
-from hill_mj.convert import convert_muscles
+from hill_mj.limbs.convert import convert_muscles
 
 __all__ = ["XML_PATH", "MUSCLES", "OTHER_ACTUATORS", "native_spec", "hill_spec"]
 

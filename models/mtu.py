@@ -6,9 +6,9 @@ from pathlib import Path
 
 import mujoco
 
-from hill_mj.energetics import HeatModel
-from hill_mj.model import ECCENTRIC_FORCE_RATIO, INTEGRATORS, add_muscle
-from hill_mj.params import Activation, HillParams
+from hill_mj.physics.energetics import HeatModel
+from hill_mj.engine.model import ECCENTRIC_FORCE_RATIO, INTEGRATORS, add_muscle
+from hill_mj.physics.params import Activation, HillParams
 
 __all__ = ["XML_PATH", "JOINT", "TENDON", "MUSCLE", "REST_KEY", "CLAMP_ARMATURE", "spec", "compile_model"]
 
@@ -17,7 +17,7 @@ JOINT = "length"  # slide joint; qpos = MTU length in L0
 TENDON = "mtu"  # fixed tendon on JOINT; its length is the MTU length
 MUSCLE = "muscle"  # name of the Hill muscle the rig carries
 REST_KEY = "rest"  # keyframe: MTU at L0, CE at its initial length, no heat
-#: Armature of the slide joint in mtu.xml: the length-clamp motor's inertia. hill_mj.protocols
+#: Armature of the slide joint in mtu.xml: the length-clamp motor's inertia. hill_mj.protocols.rig
 #: engages it on the isotonic rig too while a clamp holds the length (the afterloaded hold).
 CLAMP_ARMATURE = float(mujoco.MjSpec.from_file(str(XML_PATH)).joint(JOINT).armature)
 
@@ -38,13 +38,13 @@ def spec(
     With ``load_mass`` the rig is turned for Hill's afterloaded (isotonic) experiment: the MTU
     hangs from the origin along -z with a mass of ``load_mass`` (model units: mN/mm² s²/L0) at its
     end, under gravity ``gravity_L0_s2`` (981 L0/s² is 9.81 m/s² for an MTU of L0 = 1 cm, the size
-    of a mouse soleus), and the clamp motor's armature is gone (hill_mj.protocols engages
+    of a mouse soleus), and the clamp motor's armature is gone (hill_mj.protocols.rig engages
     CLAMP_ARMATURE again while a clamp holds the length), so the muscle lifts a load of
     load_mass × gravity mN/mm².
 
     With ``activation`` the muscle has activation dynamics (its ctrl is the excitation) and, as a
-    muscle that can relax must, the lengthening branch of :func:`hill_mj.model.add_muscle`
-    (``eccentric_force_ratio`` = :data:`~hill_mj.model.ECCENTRIC_FORCE_RATIO`); without it (the
+    muscle that can relax must, the lengthening branch of :func:`hill_mj.engine.model.add_muscle`
+    (``eccentric_force_ratio`` = :data:`~hill_mj.engine.model.ECCENTRIC_FORCE_RATIO`); without it (the
     default) the muscle is maximally active throughout, with Hill's hyperbola for lengthening too.
     """
     if not (isinstance(timestep_s, (int, float)) and 0 < timestep_s < float("inf")):

@@ -1,6 +1,6 @@
 <!-- The muscle–tendon unit (MTU) rig: one end fixed, the other end on a slider.
 
-  Units are the Hill model's normalised ones (see hill_mj/units.py): one length unit is L0, the
+  Units are the Hill model's normalised ones (see hill_mj/physics/units.py): one length unit is L0, the
   MTU's initial length, and one force unit is 1 mN/mm² of muscle stress.
 
   The slide joint `length` has ref = 1, so its qpos IS the MTU length in L0 (1 at reset), and the

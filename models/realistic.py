@@ -6,7 +6,7 @@ rewrites the XML). Every muscle's ``lengthrange`` is measured here by sweeping t
 ranges (so compiling needs no lengthrange simulation), and its ``range`` is chosen to give the muscle
 a stated tendon fraction f (slack = f x its MTU length at the initial pose) and normalised fibre
 length x0 at the initial pose: L_opt = (1 - f) X / x0, r0 = (Lmin - f X) / L_opt,
-r1 = r0 + (Lmax - Lmin) / L_opt (MuJoCo's definitions, read back by :func:`hill_mj.convert.mujoco_muscles`).
+r1 = r0 + (Lmax - Lmin) / L_opt (MuJoCo's definitions, read back by :func:`hill_mj.limbs.convert.mujoco_muscles`).
 
 * ``hand.xml`` (:data:`HAND`): a fixed palm, four fingers of three hinges and a thumb of two, 24
   muscles (flexors wrapping over the finger joints, extensors, lumbricals) with short, stiff tendons

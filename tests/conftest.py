@@ -6,7 +6,7 @@ import mujoco
 import pytest
 
 import hill_mj
-from hill_mj import fast
+from hill_mj.engine import fast
 
 PRESET_NAMES = tuple(hill_mj.PRESETS)
 
@@ -97,5 +97,5 @@ def no_leftover_callback():
     leftover = mujoco.get_mjcb_act_dyn(), mujoco.get_mjcb_control()
     mujoco.set_mjcb_act_dyn(None)
     mujoco.set_mjcb_control(None)
-    hill_mj.actuator._installed.clear()
+    hill_mj.engine.actuator._installed.clear()
     assert leftover == (None, None), f"a test left (mjcb_act_dyn, mjcb_control) = {leftover!r} installed"

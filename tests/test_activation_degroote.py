@@ -10,8 +10,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hill_mj
-from hill_mj.actuator import activation_after, degroote_activation_after
-from hill_mj.params import DEGROOTE_ACTIVATION_SMOOTHING, Activation, ParameterError
+from hill_mj.engine.actuator import activation_after, degroote_activation_after
+from hill_mj.physics.params import DEGROOTE_ACTIVATION_SMOOTHING, Activation, ParameterError
 from conftest import slider_spec
 
 TAU_ACT_S, TAU_DEACT_S = 0.015, 0.06  # De Groote's (and OpenSim's) defaults
@@ -86,7 +86,7 @@ def test_the_step_never_passes_the_excitation_at_any_time_step(dt):
 
 def test_the_sharp_switch_is_mujocos_law_solved_exactly():
     # As b grows f = 1/2 tanh(b (u - A)) becomes +-1/2 and the law becomes MuJoCo's without smoothing, whose
-    # exact solution over a step is hill_mj.actuator.activation_after (a closed form and a Newton solve).
+    # exact solution over a step is hill_mj.engine.actuator.activation_after (a closed form and a Newton solve).
     worst = 0.0
     for a0, u in ((0.0, 1.0), (0.1, 0.6), (0.9, 0.0), (1.0, 0.3), (0.4, 0.45)):
         for dt in (1e-3, 2e-3):
@@ -238,7 +238,7 @@ def test_the_rate_is_opensims_derivative(b):
     import subprocess
     import sys
 
-    from hill_mj.actuator import degroote_activation_rate
+    from hill_mj.engine.actuator import degroote_activation_rate
 
     run = subprocess.run([sys.executable, "-c", OPENSIM_RATES, repr(b)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr

@@ -11,7 +11,8 @@ import pytest
 
 import hill_mj
 from conftest import one_muscle_model, slider_spec
-from hill_mj import actuator, energetics, hill
+from hill_mj.engine import actuator
+from hill_mj.physics import energetics, hill
 
 
 def _set_state(m, d, length_L0, ce_length_L0):
@@ -197,7 +198,7 @@ def test_uninstall_refuses_to_clobber_a_later_callback():
         hill_mj.uninstall()
     assert mujoco.get_mjcb_act_dyn() is later
     mujoco.set_mjcb_act_dyn(None)
-    hill_mj.actuator._installed.clear()
+    hill_mj.engine.actuator._installed.clear()
 
 
 def test_uninstall_without_install():

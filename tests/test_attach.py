@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import ModelError, ParameterError, hill
-from hill_mj.attach import attach_muscle
+from hill_mj import ModelError, ParameterError
+from hill_mj.physics import hill
+from hill_mj.limbs.attach import attach_muscle
 
 # A spatial tendon from a fixed site to a site on a slider, 0.25 m long at the initial pose.
 SPATIAL = """
@@ -300,7 +301,7 @@ def test_activation_smoothing_is_mujocos_own(engine):
 def test_a_tendon_too_stiff_to_resolve_is_refused_by_name():
     # An SE whose stretch at F0 is below MIN_SE_STRETCH_FRACTION of the tendon length has a force
     # that rounding decides: refused, naming the slack length and what to change.
-    from hill_mj.attach import MIN_SE_STRETCH_FRACTION
+    from hill_mj.limbs.attach import MIN_SE_STRETCH_FRACTION
 
     spec = mujoco.MjSpec.from_string(SPATIAL)
     with pytest.raises(hill_mj.ParameterError, match=r"tendon would stretch by only .*below MIN_SE_STRETCH_FRACTION.*"

@@ -1,12 +1,12 @@
-"""hill_mj.budget: run sizes estimated before a run, checked against the steps the runs take."""
+"""hill_mj.protocols.budget: run sizes estimated before a run, checked against the steps the runs take."""
 
 import math
 
 import numpy as np
 import pytest
 
-from hill_mj import budget, protocols
-from hill_mj.params import preset
+from hill_mj.protocols import budget, rig as protocols
+from hill_mj.physics.params import preset
 
 
 @pytest.mark.parametrize("fiber", ["soleus", "edl", "holmes2006"])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import hill
+from hill_mj.physics import hill
 from hill_mj.cli import main
 from test_recording import read_scalars
 
@@ -155,7 +155,7 @@ def test_fit_command_and_its_parameter_file_everywhere(tmp_path):
         value, se, lo, hi = values[name]
         assert lo <= true <= hi and se > 0
     assert (tmp_path / "fit.png").stat().st_size > 10000
-    fitted = hill_mj.params.load_params(tmp_path / "fit.json")
+    fitted = hill_mj.physics.params.load_params(tmp_path / "fit.json")
     # Every other command takes the file.
     code, out, err = run("isovelocity", "--params", str(tmp_path / "fit.json"), "--velocity", "1.0", "--quiet",
                          "--csv", str(tmp_path / "iv.csv"))
@@ -235,7 +235,7 @@ def test_shortening_heat_is_refitted_to_parameters_changed_by_set(tmp_path):
     code, out, err = run("isovelocity", "--fiber", "soleus", "--energetics", "shortening_heat", "--set", "b=0.4",
                          "--velocity", repr(v), "--csv", str(tmp_path / "iv.csv"))
     assert code == 0, err
-    c = hill_mj.energetics.barclay1993_shortening_heat("soleus", p).coefficient_mN_mm2
+    c = hill_mj.physics.energetics.barclay1993_shortening_heat("soleus", p).coefficient_mN_mm2
     assert f"note: shortening_heat: the coefficient is refitted to these soleus parameters" in out
     assert f"c = {c:.4g} mN/mm² (the soleus preset's: 51.1)" in out
     header, data = read_csv(tmp_path / "iv.csv")
@@ -243,8 +243,8 @@ def test_shortening_heat_is_refitted_to_parameters_changed_by_set(tmp_path):
     end = t > t[-1] - 0.05
     assert (np.polyfit(t[end], heat[end], 1)[0] + power[-1]) / p.k_mW_g == pytest.approx(5.21, rel=1e-5)
     # the preset's own coefficient would not: its ratio at this fibre's 0.95 Vmax is another
-    preset_c = hill_mj.energetics.barclay1993_shortening_heat("soleus")
-    assert abs(float(hill_mj.energetics.energy_rate_ratio(preset_c, p, v)) - 5.21) > 0.3
+    preset_c = hill_mj.physics.energetics.barclay1993_shortening_heat("soleus")
+    assert abs(float(hill_mj.physics.energetics.energy_rate_ratio(preset_c, p, v)) - 5.21) > 0.3
     code, out, err = run("isovelocity", "--fiber", "soleus", "--energetics", "shortening_heat", "--velocity", "0.5",
                          "--duration", "0.01")
     assert code == 0 and "refitted" not in out, err
@@ -406,7 +406,7 @@ def test_a_full_disk_gives_one_line_and_leaves_nothing(where, tmp_path, monkeypa
 
 
 def test_outputs_appear_all_or_none(tmp_path, monkeypatch):
-    from hill_mj import recording
+    from hill_mj.outputs import recording
 
     (tmp_path / "x.csv").write_text("an earlier result\n")
 
@@ -429,7 +429,7 @@ def test_outputs_appear_all_or_none(tmp_path, monkeypatch):
      "hill-mj isometric: internal error: ZeroDivisionError: float division by zero (a bug in hill_mj"),
 ])
 def test_every_failure_is_one_line_and_leaves_nothing(failure, code, message, tmp_path, monkeypatch):
-    from hill_mj import protocols
+    from hill_mj.protocols import rig as protocols
 
     def fail(*args, **kwargs):
         raise failure
@@ -453,7 +453,7 @@ def test_a_killed_run_exits_cleanly_and_leaves_nothing(sig, code, tmp_path):
                             # as at a terminal: a shell's background job would start with SIGINT ignored
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
-    while "hill_mj.protocols" not in _loaded_modules(proc) and time.monotonic() < deadline:
+    while "hill_mj.protocols.rig" not in _loaded_modules(proc) and time.monotonic() < deadline:
         time.sleep(0.2)  # until it simulates (imports done)
     time.sleep(0.5)
     proc.send_signal(getattr(signal, sig))
@@ -470,7 +470,7 @@ def _loaded_modules(proc):
         maps = open(f"/proc/{proc.pid}/maps").read()
     except OSError:
         return ""
-    return "hill_mj.protocols" if "libmujoco" in maps else ""
+    return "hill_mj.protocols.rig" if "libmujoco" in maps else ""
 
 
 HUGE = [

@@ -15,9 +15,9 @@ import hill_mj
 import hill_mj.models
 from hill_mj import ModelError
 from hill_mj.cli import main
-from hill_mj.convert import convert_muscles, mujoco_muscles
-from hill_mj.curves import MuJoCoCurves, mujoco_force_length, mujoco_passive
-from hill_mj.model import check_time_step, loop_rate_per_s, rest_shortening
+from hill_mj.limbs.convert import convert_muscles, mujoco_muscles
+from hill_mj.physics.curves import MuJoCoCurves, mujoco_force_length, mujoco_passive
+from hill_mj.engine.model import check_time_step, loop_rate_per_s, rest_shortening
 
 ARM = """
 <mujoco>
@@ -140,7 +140,7 @@ def test_keyframes_keep_ctrl_and_start_the_muscles_at_rest_in_their_pose():
         mujoco.mj_forward(m, d)
         for mu in hill_mj.muscles(m):
             # At rest in the keyframe's pose, not stretched from qpos0's: MuJoCo's passive force is
-            # kept, so "at rest" is the passive equilibrium (hill_mj.model.rest_shortening) — the
+            # kept, so "at rest" is the passive equilibrium (hill_mj.engine.model.rest_shortening) — the
             # tendon carries exactly what the passive element of the fibre, at its length in this
             # state, pulls — not a zero force.
             c = mu.mujoco_curves
@@ -389,7 +389,7 @@ def test_a_tendon_that_would_stretch_by_the_whole_fibre_gets_stiffer_with_a_warn
         (att,) = convert_muscles(spec, fiber="edl")
     stretch_m = att.params.P0_mN_mm2 / att.params.alpha_mN_mm2_per_L0 * att.length_scale_m
     assert att.length_scale_m == pytest.approx(X, rel=1e-9)
-    assert stretch_m == pytest.approx(hill_mj.convert.MAX_TENDON_STRETCH_FRACTION * (X - slack), rel=1e-9)
+    assert stretch_m == pytest.approx(hill_mj.limbs.convert.MAX_TENDON_STRETCH_FRACTION * (X - slack), rel=1e-9)
 
 
 def test_any_refused_muscle_is_skipped_or_named_whatever_the_cause():
@@ -422,13 +422,13 @@ def test_bad_curves_are_refused_by_name():
 def test_convert_refuses_to_write_a_model_its_check_says_will_diverge(tmp_path, monkeypatch):
     source = tmp_path / "arm.xml"
     source.write_text(ARM.replace('<muscle name="on_joint" joint="elbow" force="50" lengthrange="-1 1"/>', ""))
-    real = hill_mj.convert.check_time_step
+    real = hill_mj.limbs.convert.check_time_step
 
     def diverging(model):  # whatever the kernel, make the check report a diverging muscle
         return real(model) + ["Hill muscle 'biceps': its fibre-tendon loop relaxes in 0.1 ms, less than the time step "
                               "of 2 ms, so its force will overshoot and oscillate and diverge"]
 
-    monkeypatch.setattr(hill_mj.convert, "check_time_step", diverging)
+    monkeypatch.setattr(hill_mj.limbs.convert, "check_time_step", diverging)
     target = tmp_path / "hill.xml"
     err = io.StringIO()
     assert main(["convert", str(source), str(target), "--quiet"], output=io.StringIO(), errors=err) == 2
@@ -513,7 +513,7 @@ def test_a_muscle_without_a_positive_fibre_length_gets_optimal_fibres_on_the_ten
     # MuJoCo's lengthrange and range can define no optimal fibre length (L_opt = (Lmax - Lmin)/(r1 - r0)
     # not positive, or NaN); the conversion then puts optimal fibres on a tendon of tendon_fraction at
     # the initial pose, and says so, rather than leaving the muscle out.
-    from hill_mj.convert import MuscleData, _sizes
+    from hill_mj.limbs.convert import MuscleData, _sizes
 
     mu = MuscleData(optimal_length_m=float("nan"), tendon_slack_length_m=float("nan"), lengthrange=[0.3, 0.3],
                     range0=0.75, range1=0.75, passive_own=False, tausmooth=0.0, fvmax=1.2)
@@ -525,7 +525,7 @@ def test_a_muscle_without_a_positive_fibre_length_gets_optimal_fibres_on_the_ten
 def test_path_jumps_are_what_the_velocity_does_not_account_for():
     # A smooth path: the trapezoid rule's error, |L'''| dt^3 / 12 at most (here A w^3 dt^3 / 12).
     # A step of 5 mm between two samples: exactly 5 mm there and nothing elsewhere.
-    from hill_mj.convert import path_jumps
+    from hill_mj.limbs.convert import path_jumps
 
     dt, A, w = 0.002, 0.01, 20.0
     t = np.arange(0.0, 0.5, dt)
@@ -692,7 +692,7 @@ def test_a_saved_and_reloaded_model_gives_the_same_forces(make, tmp_path):
 
 
 def test_saved_numbers_are_written_in_their_shortest_exact_form(tmp_path):
-    from hill_mj.convert import to_xml
+    from hill_mj.limbs.convert import to_xml
 
     spec = mujoco.MjSpec.from_string('<mujoco><worldbody><body name="b"><joint/><geom name="g1" size="0.1" '
                                      'rgba="0.9 0.1 0.2 1"/></body></worldbody></mujoco>')

@@ -1,4 +1,4 @@
-"""MuJoCo's muscle curves in hill_mj.curves against MuJoCo's own mju_muscleGain / mju_muscleBias, the
+"""MuJoCo's muscle curves in hill_mj.physics.curves against MuJoCo's own mju_muscleGain / mju_muscleBias, the
 closed-form inverse of the force-velocity balance, the actuator's scalar copies of the curves, the
 MuJoCoCurves and add_muscle checks, and the backward-Euler root against brute-force bisection."""
 
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import actuator
-from hill_mj.curves import (MUJOCO_FIBER_DAMPING, MuJoCoCurves, mujoco_force_length, mujoco_force_velocity,
+from hill_mj.engine import actuator
+from hill_mj.physics.curves import (MUJOCO_FIBER_DAMPING, MuJoCoCurves, mujoco_force_length, mujoco_force_velocity,
                             mujoco_passive, mujoco_velocity)
-from hill_mj.params import ParameterError
+from hill_mj.physics.params import ParameterError
 
 from conftest import slider_spec
 
@@ -213,7 +213,7 @@ def _laws(family: str, dt: float) -> list[tuple]:
     m = spec.compile()
     rows = actuator._build(m, mujoco.MjData(m))
     laws = [rows[i][1][-1] for i in range(m.nu)]
-    assert all(law[0] == hill_mj.curves.FAMILY_CODES[family] for law in laws)
+    assert all(law[0] == hill_mj.physics.curves.FAMILY_CODES[family] for law in laws)
     return laws
 
 
@@ -305,7 +305,7 @@ def test_the_exact_root_is_a_fixed_point_of_the_frozen_root(dt):
 @pytest.mark.parametrize("fibre", [0.8, 0.9, 1.0, 1.2, 1.5, 2.0])
 def test_passive_rest_stress_balances_the_passive_element_and_the_tendon(fibre):
     # P = P0 fpmax FP((Lce - P/alpha)/Lopt + offset): the SE and the passive element in series at rest.
-    from hill_mj.curves import passive_rest_stress
+    from hill_mj.physics.curves import passive_rest_stress
 
     c = MuJoCoCurves(fpmax=1.3, lmax=1.6, length_offset=0.05)
     P0, alpha, lopt = 200.0, 5e3, 0.9

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import actuator
-from hill_mj.curves import (DEGROOTE_D2, DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_length, degroote_force_velocity,
+from hill_mj.engine import actuator
+from hill_mj.physics.curves import (DEGROOTE_D2, DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_length, degroote_force_velocity,
                             degroote_force_velocity_inverse, degroote_passive, degroote_tendon_force, degroote_velocity)
-from hill_mj.params import ParameterError
+from hill_mj.physics.params import ParameterError
 
 from conftest import slider_spec
 
@@ -52,7 +52,7 @@ def test_the_closed_forms_of_the_published_equations():
     np.testing.assert_allclose(degroote_passive(l + e0 * math.log(2) / 4.0, e0) + offset,
                                2.0 * (degroote_passive(l, e0) + offset), rtol=1e-12)
     # FL: the supplement's three Gaussian-like terms b1 exp(-(l - b2)² / (2 (b3 + b4 l)²)), its constants
-    # (b11 as OpenSim adjusted it), written out here independently of hill_mj.curves.
+    # (b11 as OpenSim adjusted it), written out here independently of hill_mj.physics.curves.
     np.testing.assert_allclose(degroote_force_length(l), _published_force_length(l), rtol=1e-14)
 
 
@@ -63,7 +63,7 @@ FL_TABLE = [(0.8150671134243542, 1.055033428970575, 0.162384573599574, 0.0633034
 
 
 def _published_force_length(l) -> list[float]:
-    """FL(l) = sum b1 exp(-(l - b2)² / (2 (b3 + b4 l)²)) over FL_TABLE, written out independently of hill_mj.curves."""
+    """FL(l) = sum b1 exp(-(l - b2)² / (2 (b3 + b4 l)²)) over FL_TABLE, written out independently of hill_mj.physics.curves."""
     return [sum(b1 * math.exp(-((x - b2) ** 2) / (2.0 * (b3 + b4 * x) ** 2)) for b1, b2, b3, b4 in FL_TABLE)
             for x in np.atleast_1d(l)]
 
@@ -165,7 +165,7 @@ def test_the_defaults_are_opensims():
 # --- the engines' scalar curves ---------------------------------------------------------------------
 
 def _law(curves: DeGrooteCurves, dt: float = 1e-3) -> tuple:
-    """The velocity-law constants of a degroote2016 muscle with ``curves`` (hill_mj.actuator._build's law)."""
+    """The velocity-law constants of a degroote2016 muscle with ``curves`` (hill_mj.engine.actuator._build's law)."""
     spec = slider_spec(1)
     spec.option.timestep = dt
     p = hill_mj.HillParams.edl()

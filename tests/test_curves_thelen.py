@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import actuator
-from hill_mj.curves import (THELEN_SPEED_LIMIT, ThelenCurves, thelen_force_length, thelen_force_velocity,
+from hill_mj.engine import actuator
+from hill_mj.physics.curves import (THELEN_SPEED_LIMIT, ThelenCurves, thelen_force_length, thelen_force_velocity,
                             thelen_passive, thelen_tendon_force, thelen_velocity)
-from hill_mj.params import ParameterError
+from hill_mj.physics.params import ParameterError
 
 from conftest import slider_spec
 
@@ -105,7 +105,7 @@ def test_the_velocity_law_inverts_the_force_velocity_curve(c, a, fl):
 
 
 def test_the_engines_scalar_law_is_the_curves():
-    # hill_mj.actuator.ce_velocity (what the engines compute, bit for bit) at a fibre length and SE stress
+    # hill_mj.engine.actuator.ce_velocity (what the engines compute, bit for bit) at a fibre length and SE stress
     # equals the curves': v = -vmax V(P/P0 - FP, a, FL).
     spec = slider_spec(1)
     hill_mj.add_muscle(spec, hill_mj.HillParams.edl(), name="m", tendon="mtu0", curves="thelen2003", implicit=True,
@@ -295,7 +295,7 @@ def test_the_velocity_beyond_the_extrapolation_edge_is_the_tangent_and_survives_
     # and slope the lengthening branch's derivative there, c q (Flen - 1) / (k (q Flen - f)²). A fibre whose force-length
     # factor has underflowed to 2.5e-270 (far off its optimum) carrying 115 F0 gets a huge velocity, not a
     # division by zero (the engines cap it).
-    from hill_mj.curves import thelen_velocity_scaled
+    from hill_mj.physics.curves import thelen_velocity_scaled
     Af, Flen, t = 0.25, 1.4, 0.95
     k = (2.0 + 2.0 / Af) / (Flen - 1.0)
     for q, c in ((1.0, 1.0), (0.37, 0.5), (2e-3, 0.3)):

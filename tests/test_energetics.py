@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hill_mj import energetics, hill
+from hill_mj.physics import energetics, hill
 
 
 def test_heat_plus_ce_power_is_total_energy_rate(params):
@@ -35,7 +35,7 @@ import math  # noqa: E402
 import mujoco  # noqa: E402
 
 import hill_mj  # noqa: E402
-from hill_mj.energetics import Hill1938, ShorteningHeat, Umberger2003  # noqa: E402
+from hill_mj.physics.energetics import Hill1938, ShorteningHeat, Umberger2003  # noqa: E402
 
 from conftest import at_states
 
@@ -184,7 +184,7 @@ def test_scalar_form_equals_the_vectorised_one(name, params):
 
 # --- Umberger 2003 with OpenSim's options: closed forms at the states where each one matters -------
 
-from hill_mj.energetics import UMBERGER_OPTIONS, bhargava_slow_twitch_fraction, umberger_heat_rate_W_kg  # noqa: E402
+from hill_mj.physics.energetics import UMBERGER_OPTIONS, bhargava_slow_twitch_fraction, umberger_heat_rate_W_kg  # noqa: E402
 
 ALL = sum(UMBERGER_OPTIONS.values())
 S, VMAX = 1.5, 10.0  # aerobic factor; fast-twitch Vmax, l_opt/s
@@ -298,8 +298,8 @@ def test_umberger_options_round_trip_and_bad_options():
 
 # --- the same in both engines, at muscle states where each option matters --------------------------
 
-from hill_mj import curves  # noqa: E402
-from hill_mj.params import ACTIVATION_PRESETS  # noqa: E402
+from hill_mj.physics import curves  # noqa: E402
+from hill_mj.physics.params import ACTIVATION_PRESETS  # noqa: E402
 
 #: name -> (add_muscle options, MTU length L0, CE shortening s L0, activation, excitation)
 STATES = {
@@ -318,7 +318,7 @@ def _heat_rates(engine):
 
 @pytest.mark.parametrize("name", list(STATES))
 def test_umberger_in_the_callback_against_its_equations(name):
-    """The heat rate both engines write equals the published equations (hill_mj.energetics) at the
+    """The heat rate both engines write equals the published equations (hill_mj.physics.energetics) at the
     fibre's own state: l = Lce/Lopt, its force-length factor, its CE stress and velocity, the
     activation and excitation; and differs from the model without OpenSim's options there."""
     m, p, d = _heat_rates("python")
@@ -459,9 +459,9 @@ def test_umberger_equals_opensims_probe(r, off):
 
 
 def test_the_callbacks_umberger_arithmetic_equals_the_equations_for_every_option_set():
-    """hill_mj.actuator.umberger_heat (what the C kernel mirrors bit for bit) against
+    """hill_mj.engine.actuator.umberger_heat (what the C kernel mirrors bit for bit) against
     umberger_heat_rate_W_kg at random states, for all 32 option sets."""
-    from hill_mj.actuator import umberger_constants, umberger_heat
+    from hill_mj.engine.actuator import umberger_constants, umberger_heat
 
     rng = np.random.default_rng(7)
     p = hill_mj.HillParams.soleus()

@@ -1,4 +1,4 @@
-"""Bhargava, Pandy & Anderson 2004 (hill_mj.energetics.Bhargava2004): closed forms at the states where
+"""Bhargava, Pandy & Anderson 2004 (hill_mj.physics.energetics.Bhargava2004): closed forms at the states where
 each option acts, the callback's arithmetic against the equations, and OpenSim 4's own
 Bhargava2004MuscleMetabolicsProbe on the same states (tests marked ``opensim``)."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj.energetics import (BHARGAVA_ALL_OPTIONS, BHARGAVA_DEFAULT_OPTIONS, BHARGAVA_OPTIONS, Bhargava2004,
+from hill_mj.physics.energetics import (BHARGAVA_ALL_OPTIONS, BHARGAVA_DEFAULT_OPTIONS, BHARGAVA_OPTIONS, Bhargava2004,
                                 bhargava_heat_rate_W_kg, bhargava_maintenance_length_dependence)
 
 from conftest import at_states, state_model
@@ -97,7 +97,7 @@ def test_options_round_trip_and_bad_options():
                      muscle_effort_scaling_factor=0.8)
     assert Bhargava2004.from_options(0.2, m.options, 0.8) == m
     assert Bhargava2004(0.2).options == BHARGAVA_DEFAULT_OPTIONS == 119  # OpenSim's defaults
-    assert hill_mj.energetics.from_numeric(3, m.numeric()) == m
+    assert hill_mj.physics.energetics.from_numeric(3, m.numeric()) == m
     with pytest.raises(hill_mj.ParameterError, match=r"Bhargava2004 options = 128.0: must be an integer in \[0, 127\]"):
         Bhargava2004.from_options(0.2, 128.0)
     with pytest.raises(hill_mj.ParameterError, match=r"Bhargava2004.slow_twitch_fraction = 1.5: must be in \[0, 1\]"):
@@ -230,14 +230,15 @@ def test_each_option_changes_opensims_heat_at_these_states():
 
 import mujoco  # noqa: E402
 
-from hill_mj import actuator, curves  # noqa: E402
-from hill_mj.curves import DeGrooteCurves, MuJoCoCurves  # noqa: E402
-from hill_mj.model import FORCE_LENGTH_SHAPE  # noqa: E402
-from hill_mj.params import ACTIVATION_PRESETS  # noqa: E402
+from hill_mj.engine import actuator  # noqa: E402
+from hill_mj.physics import curves
+from hill_mj.physics.curves import DeGrooteCurves, MuJoCoCurves  # noqa: E402
+from hill_mj.engine.model import FORCE_LENGTH_SHAPE  # noqa: E402
+from hill_mj.physics.params import ACTIVATION_PRESETS  # noqa: E402
 
 
 def test_the_callbacks_bhargava_arithmetic_equals_the_equations_for_every_option_set():
-    """hill_mj.actuator.bhargava_heat (what the C kernel mirrors bit for bit) against
+    """hill_mj.engine.actuator.bhargava_heat (what the C kernel mirrors bit for bit) against
     bhargava_heat_rate_W_kg at random states, for all 128 option sets."""
     rng = np.random.default_rng(11)
     p = hill_mj.HillParams.soleus()
@@ -302,7 +303,7 @@ def _heat_rates(engine):
 
 
 def _fibre(mu, p, length, x):
-    """(l, F_L, CE stress, passive stress) of the muscle at CE shortening x, from hill_mj.curves."""
+    """(l, F_L, CE stress, passive stress) of the muscle at CE shortening x, from hill_mj.physics.curves."""
     stress = p.alpha_mN_mm2_per_L0 * (length - mu.length_ref_L0 + x)
     l = (mu.ce_length_ref_L0 - x) / mu.optimal_length_L0
     if mu.curves == "mujoco":
@@ -311,8 +312,8 @@ def _fibre(mu, p, length, x):
         fl, passive = float(curves.mujoco_force_length(l, c.lmin, c.lmax)), p.P0_mN_mm2 * c.fpmax * float(curves.mujoco_passive(l, c.lmax))
     elif mu.curves == "degroote2016":
         c = mu.degroote_curves
-        if getattr(mu, "pennation_angle_rad", 0.0):  # the fibre's own length and stress (hill_mj.pennation)
-            from hill_mj.pennation import fibre_geometry, fibre_width
+        if getattr(mu, "pennation_angle_rad", 0.0):  # the fibre's own length and stress (hill_mj.physics.pennation)
+            from hill_mj.physics.pennation import fibre_geometry, fibre_width
 
             lm, cos = fibre_geometry(mu.ce_length_ref_L0 - x, fibre_width(mu.optimal_length_L0, mu.pennation_angle_rad))
             l, stress = lm / mu.optimal_length_L0, stress / cos
@@ -332,7 +333,7 @@ def _fibre(mu, p, length, x):
 @pytest.mark.parametrize("name", list(STATES))
 def test_bhargava_in_the_callback_against_its_equations(name):
     """The heat rate both engines write (bit for bit the same) equals the equations
-    (hill_mj.energetics) at the fibre's own state: l = Lce/Lopt, its force-length factor, its CE and
+    (hill_mj.physics.energetics) at the fibre's own state: l = Lce/Lopt, its force-length factor, its CE and
     passive stresses and velocity, the activation and excitation."""
     m, p, d = _heat_rates("python")
     _, _, d_c = _heat_rates("compiled")
@@ -343,7 +344,7 @@ def test_bhargava_in_the_callback_against_its_equations(name):
     x = s + m.opt.timestep * v if mu.implicit else s  # the state the velocity belongs to
     l, fl, stress, passive = _fibre(mu, p, length, x)
     if getattr(mu, "pennation_angle_rad", 0.0):  # the heat reads the fibre's velocity v_M = v cos(alpha)
-        from hill_mj.pennation import fibre_geometry, fibre_width
+        from hill_mj.physics.pennation import fibre_geometry, fibre_width
 
         v = v * fibre_geometry(mu.ce_length_ref_L0 - x, fibre_width(mu.optimal_length_L0, mu.pennation_angle_rad))[1]
     model = options["heat_model"]
@@ -397,7 +398,7 @@ def test_energy_balance_under_euler():
 
 
 def energetics_to_model(p, mW_g):
-    from hill_mj import units
+    from hill_mj.physics import units
 
     return units.mW_per_g_to_power_density(mW_g, p.density_kg_m3)
 
@@ -407,7 +408,7 @@ def test_the_heat_rate_column_integrates_to_the_heat_mujoco_integrated_in_a_work
     heat-rate column integrates to the heat in act (first order in dt)."""
     p = hill_mj.preset("edl")
     r = hill_mj.work_loop(p, frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4, activation=hill_mj.Activation(),
-                          phase=0.1, duty=0.4, heat_model=hill_mj.energetics.bhargava2004("edl"), dt_s=1e-4)
+                          phase=0.1, duty=0.4, heat_model=hill_mj.physics.energetics.bhargava2004("edl"), dt_s=1e-4)
     tr = r.trace
     integral = np.sum(0.5 * (tr.heat_rate_mW_g[1:] + tr.heat_rate_mW_g[:-1]) * np.diff(tr.time_s))
     assert integral == pytest.approx(tr.heat_mJ_g[-1], rel=1e-3)

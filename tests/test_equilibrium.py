@@ -8,10 +8,10 @@ import pytest
 
 import hill_mj
 from hill_mj import ModelError
-from hill_mj.curves import MuJoCoCurves, mujoco_force_length, mujoco_passive
-from hill_mj.equilibrium import balance_shortening, equilibrium_shortening
-from hill_mj.model import FORCE_LENGTH_SHAPE, rest_shortening
-from hill_mj.params import ACTIVATION_PRESETS
+from hill_mj.physics.curves import MuJoCoCurves, mujoco_force_length, mujoco_passive
+from hill_mj.engine.equilibrium import balance_shortening, equilibrium_shortening
+from hill_mj.engine.model import FORCE_LENGTH_SHAPE, rest_shortening
+from hill_mj.physics.params import ACTIVATION_PRESETS
 
 from conftest import slider_spec
 
@@ -353,7 +353,7 @@ def test_a_bad_activation_mode_is_refused():
 
 def test_balance_shortening_is_the_same_root_as_equilibrium_shortening():
     m, mu = _model("mujoco")
-    from hill_mj.actuator import velocity_law
+    from hill_mj.engine.actuator import velocity_law
 
     law = velocity_law(m.actuator_dynprm[mu.actuator], m.actuator_gainprm[mu.actuator])
     assert balance_shortening(law, 1.02 - mu.length_ref_L0, 0.0, 0.4) == equilibrium_shortening(m, mu, 1.02, 0.4)

@@ -8,12 +8,13 @@ import pytest
 from mujoco import rollout
 
 import hill_mj
-from hill_mj import actuator, energetics, fast
-from hill_mj.curves import MILLARD_FL_MIN_ACTIVE, DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
-from hill_mj.model import FORCE_LENGTH_SHAPE
-from hill_mj.pennation import PENNATION_COT_MAX
-from hill_mj.params import ACTIVATION_PRESETS, Activation, HillParams
-from hill_mj.pennation import MIN_PENNATION_COS
+from hill_mj.engine import actuator, fast
+from hill_mj.physics import energetics
+from hill_mj.physics.curves import MILLARD_FL_MIN_ACTIVE, DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves
+from hill_mj.engine.model import FORCE_LENGTH_SHAPE
+from hill_mj.physics.pennation import PENNATION_COT_MAX
+from hill_mj.physics.params import ACTIVATION_PRESETS, Activation, HillParams
+from hill_mj.physics.pennation import MIN_PENNATION_COS
 from conftest import slider_spec
 
 
@@ -147,7 +148,7 @@ FEATURES = {
                                  "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
                                                                    passive_fiber_strain_at_one_norm_force=0.4,
                                                                    active_force_width_scale=1.5, fiber_damping=0.01)},
-    # pennated (hill_mj.pennation): fibres at 0.4 rad, and damped at 0.3 rad with Umberger's heat (it reads
+    # pennated (hill_mj.physics.pennation): fibres at 0.4 rad, and damped at 0.3 rad with Umberger's heat (it reads
     # the fibre's length, stress and velocity, not their projections on the tendon)
     "degroote2016-pennated": {"curves": "degroote2016", "implicit": True, "pennation_angle_rad": 0.4},
     "degroote2016-pennated-damped-umberger": {
@@ -293,7 +294,7 @@ def test_the_whole_run_comparison_sees_a_tiny_change(monkeypatch):
 @pytest.mark.parametrize("feature", ["hill-implicit", "degroote2016", "thelen2003-pennated", "thelen2003-tendon"])
 def test_an_excited_muscle_whose_mtu_goes_shorter_than_its_slack_length_is_bit_for_bit(feature):
     # Full excitation; the MTU shortens from 1 L0 to 0.9 Lse0 (slack: the fibre shortens onto its shortest
-    # and stops there, hill_mj.actuator.stop_at_shortest) and is stretched back, twice.
+    # and stops there, hill_mj.engine.actuator.stop_at_shortest) and is stretched back, twice.
     m = _feature_model(FEATURES[feature], "Euler")
     mu = hill_mj.muscle(m, "m")
     low = 0.9 * mu.params.Lse0_L0

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import hill
-from hill_mj.fit import FitError, FitWarning, _hyperbola, fit_hyperbola
+from hill_mj.physics import hill
+from hill_mj.outputs.fit import FitError, FitWarning, _hyperbola, fit_hyperbola
 
 
 def test_recovers_exact_points(params):
@@ -129,14 +129,14 @@ def test_agrees_with_an_independent_least_squares_fit(params):
     ],
 )
 def test_data_that_cannot_be_fitted(v, P, sd, match):
-    from hill_mj.fit import check_data
+    from hill_mj.outputs.fit import check_data
 
     with pytest.raises(FitError, match=match):
         check_data(v, P, sd)
 
 
 def test_reading_data_files(tmp_path):
-    from hill_mj.fit import read_force_velocity_csv
+    from hill_mj.outputs.fit import read_force_velocity_csv
 
     good = tmp_path / "good.csv"
     good.write_text("# a comment line\nvelocity_L0_s,force_mN_mm2\n0,100\n0.5,50\n1.0,30\n")
@@ -156,7 +156,7 @@ def test_reading_data_files(tmp_path):
 def test_fitted_preset_round_trips_through_the_simulation(tmp_path):
     """Simulate force-velocity with a fitted preset, fit the simulated points again: same constants."""
     import hill_mj
-    from hill_mj.params import load_params, save_params
+    from hill_mj.physics.params import load_params, save_params
 
     p = hill_mj.HillParams.soleus()
     rng = np.random.default_rng(11)
@@ -309,7 +309,7 @@ def test_force_sd_that_contradicts_the_scatter_is_warned_of():
 
 
 def test_reading_a_file_with_a_byte_order_mark_and_refusing_one_not_utf8(tmp_path):
-    from hill_mj.fit import read_force_velocity_csv
+    from hill_mj.outputs.fit import read_force_velocity_csv
 
     path = tmp_path / "excel.csv"
     path.write_bytes("velocity_L0_s,force_mN_mm2,force_sd\r\n0,100,1\r\n0.5,50,1\r\n1.0,30,1\r\n".encode("utf-8-sig"))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hill_mj import hill
+from hill_mj.physics import hill
 
 
 def test_hyperbola_end_points(params):

@@ -12,8 +12,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hill_mj
-from hill_mj import actuator, hill
-from hill_mj.curves import DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves
+from hill_mj.engine import actuator
+from hill_mj.physics import hill
+from hill_mj.physics.curves import DEGROOTE_D1, DEGROOTE_D2, DEGROOTE_D3, MUJOCO_FIBER_DAMPING, DeGrooteCurves, MuJoCoCurves
 
 from conftest import slider_spec
 
@@ -126,8 +127,8 @@ def test_a_loop_ten_times_faster_than_the_step_is_stable_and_accurate(family, dt
     stiffness = stiffness_for_rate(family, 10.0 / dt)
     m = build(family, dt, stiffness)
     mu = hill_mj.muscle(m, "m")
-    assert hill_mj.model.loop_rate_per_s(mu) * dt == pytest.approx(10.0, rel=1e-6)
-    assert hill_mj.model.check_time_step(m) == []  # the implicit update needs no shorter step
+    assert hill_mj.engine.model.loop_rate_per_s(mu) * dt == pytest.approx(10.0, rel=1e-6)
+    assert hill_mj.engine.model.check_time_step(m) == []  # the implicit update needs no shorter step
     t, F = simulate(m, peak_vmax)
     t_ref, F_ref = reference(m, peak_vmax)
     ref = np.interp(t, t_ref, F_ref)
@@ -171,7 +172,7 @@ def test_the_explicit_update_diverges_where_the_implicit_one_does_not():
                           tendon_slack_length_m=SLACK_M, se_stiffness_N_m=stiffness_for_rate("hill", 10.0 / dt),
                           implicit=False)
     m = spec.compile()
-    assert hill_mj.model.check_time_step(m)  # and the check says so
+    assert hill_mj.engine.model.check_time_step(m)  # and the check says so
     t, F = simulate(m)
     assert not np.all(np.isfinite(F)) or np.abs(np.diff(F)).max() > 0.5 * F0_N
 
@@ -230,7 +231,7 @@ def simulate_native(m: mujoco.MjModel, peak_vmax: float) -> tuple[np.ndarray, np
 def native_reference(t: np.ndarray, peak_vmax: float) -> np.ndarray:
     """The native muscle's tension (N) in continuous time, activation at 1 (the transient starts
     at T_HOLD = 0.15 s, 7 activation time constants after the excitation)."""
-    from hill_mj.curves import mujoco_force_length, mujoco_force_velocity, mujoco_passive
+    from hill_mj.physics.curves import mujoco_force_length, mujoco_force_velocity, mujoco_passive
 
     L, Ldot = np.array([mtu_length_m(x, peak_vmax) for x in t]).T
     x = 1.0 + (L - 1.0) / OPT_M  # rigid tendon: the fibre takes every change of the MTU length

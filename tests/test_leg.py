@@ -9,7 +9,7 @@ import pytest
 
 import hill_mj
 from hill_mj.cli import main
-from hill_mj.compare import chatter_counts
+from hill_mj.limbs.compare import chatter_counts
 from hill_mj.models import elbow, leg
 
 
@@ -40,7 +40,7 @@ def test_conversion_keeps_every_actuator_in_place():
         for field in ("gainprm", "biasprm", "gear", "ctrlrange", "dyntype"):
             np.testing.assert_array_equal(getattr(converted, f"actuator_{field}")[i], getattr(native, f"actuator_{field}")[i])
     # The maximal forces are the <muscle> forces.
-    table = hill_mj.convert.mujoco_muscles(native)
+    table = hill_mj.limbs.convert.mujoco_muscles(native)
     for mu in hill_mj.muscles(converted):
         assert mu.params.P0_mN_mm2 * mu.force_scale_N == pytest.approx(table[mu.name]["max_force_N"], rel=1e-12)
 

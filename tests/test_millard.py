@@ -1,5 +1,5 @@
 """The millard2012 family in the engines without OpenSim: the velocity law against the force balance written with
-hill_mj.curves' own curves (damped and undamped, pennated), OpenSim's activation floor and shortest-fibre clamp (the
+hill_mj.physics.curves' own curves (damped and undamped, pennated), OpenSim's activation floor and shortest-fibre clamp (the
 velocity, the equilibrium and the step), the backward-Euler residual, a held muscle's steady state and equilibrate
 against the balance in closed form, an isometric rise against scipy's solution of the same ODE, the numeric's round
 trip and bad input. (The curves themselves: tests/test_millard_curves.py; against OpenSim:
@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import actuator
-from hill_mj.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves, millard_force_length, millard_force_velocity,
+from hill_mj.engine import actuator
+from hill_mj.physics.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves, millard_force_length, millard_force_velocity,
                             millard_force_velocity_inverse, millard_passive, millard_tendon_force)
-from hill_mj.params import ParameterError
-from hill_mj.pennation import MIN_PENNATION_COS, fibre_geometry
+from hill_mj.physics.params import ParameterError
+from hill_mj.physics.pennation import MIN_PENNATION_COS, fibre_geometry
 
 from conftest import slider_spec
 
@@ -42,7 +42,7 @@ def _attached(curves: MillardCurves = CHANGED, dt: float = 1e-3, pennation: floa
 
 
 def _law(m):
-    return actuator.velocity_law(m.actuator_dynprm[0], m.actuator_gainprm[0], hill_mj.model.tendon_slots(m, 0))
+    return actuator.velocity_law(m.actuator_dynprm[0], m.actuator_gainprm[0], hill_mj.engine.model.tendon_slots(m, 0))
 
 
 # --- the velocity law ---------------------------------------------------------------------------
@@ -53,7 +53,7 @@ def test_the_velocity_law_meets_millards_force_balance(curves, pennation):
     # At fibre lengths 0.6-1.5 Lopt, tendon stretches on the toe and the line, activations below and above the
     # minimum: the law's velocity V (lengthening, vmax) satisfies q FV(V) + beta V = P/(P0 cos) - FP(l) (damped,
     # Millard et al. 2013 eq. 8) or V = FVinv((P/(P0 cos) - FP)/q) (undamped, eq. 6), with q = max(A, a_min) FL(l),
-    # each curve evaluated by hill_mj.curves' own functions; the fibre's velocity along the tendon is V vmax / cos.
+    # each curve evaluated by hill_mj.physics.curves' own functions; the fibre's velocity along the tendon is V vmax / cos.
     m, mu = _attached(curves, pennation=pennation)
     law = _law(m)
     c, lopt, h = mu.millard_curves, mu.optimal_length_L0, mu.fibre_width_L0
@@ -195,7 +195,7 @@ def _isometric_rise(dt: float):
 
 def test_an_isometric_rise_follows_an_independent_solution_of_the_same_ode():
     # From rest to full activation at a fixed MTU length: hill_mj's backward-Euler runs against scipy's Radau on
-    # dl/dt = vmax Lopt V(l), V the root of FL(l) FV(V) + beta V = FT(L - l)/F0 - FP(l) (brentq on hill_mj.curves'
+    # dl/dt = vmax Lopt V(l), V the root of FL(l) FV(V) + beta V = FT(L - l)/F0 - FP(l) (brentq on hill_mj.physics.curves'
     # curves), first order in dt.
     from scipy.integrate import solve_ivp
     from scipy.optimize import brentq

@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from hill_mj import bezier
-from hill_mj.curves import (MILLARD_FL_MAX_ACTIVE, MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MILLARD_FV_NEAR_E,
+from hill_mj.physics import bezier
+from hill_mj.physics.curves import (MILLARD_FL_MAX_ACTIVE, MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MILLARD_FV_NEAR_E,
                             MillardCurves, millard_active_knots, millard_curve_value, millard_curviness,
                             millard_force_length, millard_force_velocity, millard_force_velocity_inverse,
                             millard_passive, millard_passive_knots, millard_segment, millard_tendon_force,
                             millard_tendon_knots, millard_velocity_knots)
-from hill_mj.params import ParameterError
+from hill_mj.physics.params import ParameterError
 
 #: Every curve and its knots, scaled curvinesses and parameters (defaults and changed ones).
 CURVES = {

@@ -9,7 +9,7 @@ reads it with ``from_osim`` (the millard2012 family and Millard's tendon, its de
 * The fibre state: at fibre lengths 0.5-1.6 L_opt, tendon strains 0.005-0.05 and activations 1, 0.5, 0.2 and
   0.01 (below the minimum), OpenSim's active and passive force-length multipliers, tendon force and normalised
   fibre velocity (its Newton solve of the damped balance, Millard et al. 2013 eq. 8; with fiber_damping 0, the
-  undamped model, its ForceVelocityInverseCurve, eq. 6) equal hill_mj's (hill_mj.actuator.ce_velocity on the same
+  undamped model, its ForceVelocityInverseCurve, eq. 6) equal hill_mj's (hill_mj.engine.actuator.ce_velocity on the same
   state) at 192 states: the curves within 3e-14, the velocity within 8.1e-10 damped (OpenSim's Newton stops at a
   force error of 1e-10 F0) and 2.1e-12 undamped (16 of its states beyond hill_mj's 1000 vmax cap, which holds).
 * Forward (OpenSim's Manager, RungeKuttaMerson at accuracy 1e-8; hill_mj's backward Euler at 1 ms and 0.1 ms, the MTU
@@ -34,10 +34,10 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import actuator
-from hill_mj.curves import MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves
-from hill_mj.osim import from_osim
-from hill_mj.pennation import MIN_PENNATION_COS
+from hill_mj.engine import actuator
+from hill_mj.physics.curves import MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves
+from hill_mj.limbs.osim import from_osim
+from hill_mj.physics.pennation import MIN_PENNATION_COS
 from test_osim import _slider_model
 
 pytestmark = pytest.mark.opensim
@@ -112,7 +112,7 @@ def test_the_fibre_state_is_opensims(osim, tmp_path, damping):
     m = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(0))
     assert m.getUseFiberDamping() == (damping > 0.0)
     mj, mu = _hill(path, 0.3, damping=damping)
-    law = actuator.velocity_law(mj.actuator_dynprm[0], mj.actuator_gainprm[0], hill_mj.model.tendon_slots(mj, 0))
+    law = actuator.velocity_law(mj.actuator_dynprm[0], mj.actuator_gainprm[0], hill_mj.engine.model.tendon_slots(mj, 0))
     vmax_L0 = mu.params.Vmax_L0_s
     worst, states, capped = dict.fromkeys(("FL", "FP", "tendon", "V"), 0.0), 0, 0
     for a in (1.0, 0.5, 0.2, 0.01):

@@ -7,7 +7,7 @@ import pytest
 import hill_mj
 from conftest import one_muscle_model, slider_spec
 from hill_mj import ModelError, ParameterError
-from hill_mj.model import NUMERIC_PREFIX, TAG
+from hill_mj.engine.model import NUMERIC_PREFIX, TAG
 
 
 def test_layout(params):
@@ -17,7 +17,7 @@ def test_layout(params):
     assert m.nu == 1 and m.actuator(mu.actuator).name == "m"  # one actuator per muscle
     assert m.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_USER and m.actuator_dynprm[0, 0] == TAG
     assert m.na == 2 and (mu.heat_adr, mu.ce_adr) == (0, 1) and mu.activation_adr == -1
-    assert tuple(m.actuator_forcerange[0]) == (-hill_mj.model.FORCE_LIMIT, 0.0)  # tension only
+    assert tuple(m.actuator_forcerange[0]) == (-hill_mj.engine.model.FORCE_LIMIT, 0.0)  # tension only
 
 
 def test_layout_with_activation(params):
@@ -141,7 +141,7 @@ def test_rig_model_has_rest_key(params):
 
 
 def test_relax_and_equilibrate_take_one_name_as_a_string():
-    # one muscle selection for both (hill_mj.model.selected_muscles): "m0" is the muscle m0, not the
+    # one muscle selection for both (hill_mj.engine.model.selected_muscles): "m0" is the muscle m0, not the
     # letters m and 0
     from conftest import slider_spec
 
@@ -153,7 +153,7 @@ def test_relax_and_equilibrate_take_one_name_as_a_string():
     d.qpos[:] = [0.97, 0.98]
     hill_mj.relax(m, d, "m0")
     mu0, mu1 = hill_mj.muscles(m)
-    assert d.act[mu0.ce_adr] == hill_mj.model.rest_shortening(mu0, mu0.length(d)) != 0.0
+    assert d.act[mu0.ce_adr] == hill_mj.engine.model.rest_shortening(mu0, mu0.length(d)) != 0.0
     assert d.act[mu1.ce_adr] == 0.0  # the other muscle left alone
     with pytest.raises(hill_mj.ModelError, match=r"equilibrate: no Hill muscle 'm9' in the model"):
         hill_mj.equilibrate(m, d, "m9")

@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj.curves import degroote_tendon_force
+from hill_mj.physics.curves import degroote_tendon_force
 
 pytestmark = pytest.mark.opensim
 
@@ -210,7 +210,7 @@ def reference(case: str, tendon: str, fibres0_m: list[float]):
     rest at q = 0 with the fibres ``fibres0_m``: rows as :func:`opensim_arm`'s."""
     from scipy.integrate import solve_ivp
 
-    from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
+    from hill_mj.physics.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
                                 degroote_tendon_force)
 
     names, u = list(MUSCLES), {n: CASES[case][n][0] for n in MUSCLES}
@@ -347,7 +347,7 @@ def test_the_arms_gap_is_the_tendon_curve(tmp_path, case):
     # the linear reference starts from hill_mj's own fibres: check them independently, at rest (v = 0, FV = 1)
     # on the line, F0 max(strain, 0)/e_T = F0 (A FL(l) + FP(l)) with A = u(0) (measured 5e-13 F0), so
     # neither side's start is only the other's
-    from hill_mj.curves import degroote_force_length, degroote_passive
+    from hill_mj.physics.curves import degroote_force_length, degroote_passive
     for name in MUSCLES:
         p, l = MUSCLES[name], mj_rows[0, FIBRE[name]] / MUSCLES[name]["L_opt"]
         strain = (_geometry(0.0, p)[0] - mj_rows[0, FIBRE[name]]) / p["slack"] - 1.0

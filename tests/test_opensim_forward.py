@@ -75,8 +75,8 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj.curves import degroote_tendon_force
-from hill_mj.osim import from_osim
+from hill_mj.physics.curves import degroote_tendon_force
+from hill_mj.limbs.osim import from_osim
 
 pytestmark = pytest.mark.opensim
 
@@ -432,10 +432,10 @@ def reference(name: str, fibre0_m: float, tendon: str):
     ``tendon`` "degroote" (De Groote's curve, OpenSim's) or "linear" (hill_mj's line through
     (e_T, F0)), from ``fibre0_m``: (times s, tendon forces N, fibre lengths m) on the RECORD_S grid.
     Pennated (``pen-`` cases): l cos = sqrt(l² - h²), h = L_opt sin(PENNATION_RAD), written out here,
-    not hill_mj.pennation's."""
+    not hill_mj.physics.pennation's."""
     from scipy.integrate import solve_ivp
 
-    from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
+    from hill_mj.physics.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
                                 degroote_tendon_force)
 
     length, excitation, duration = _case(name)
@@ -475,11 +475,11 @@ def reference(name: str, fibre0_m: float, tendon: str):
 def test_the_gap_is_the_tendon_curve(tmp_path, name):
     """The whole gap is the tendon: the muscle's ODE solved by scipy with De Groote's tendon curve
     reproduces OpenSim's forward simulation within 1e-7 F0 and 1e-8 L_opt (measured 1.2e-8 F0, 8e-10
-    L_opt: the same model, OpenSim's curves being hill_mj.curves'); with hill_mj's linear tendon it
+    L_opt: the same model, OpenSim's curves being hill_mj.physics.curves'); with hill_mj's linear tendon it
     reproduces hill_mj at 0.1 ms within 0.25 % F0 and 3e-4 L_opt (measured 0.19 % F0, 2e-4 L_opt; pennated
     1.4e-8 F0 and 6e-10 L_opt to OpenSim, 0.06 % F0 and 5e-5 L_opt to hill_mj:
     hill_mj's backward-Euler step error, 1.8 % F0 at 1 ms in the rise after a step). OpenSim's states also satisfy
-    hill_mj.curves.degroote_tendon_force to 1e-12 (its tendon force at its tendon length), and
+    hill_mj.physics.curves.degroote_tendon_force to 1e-12 (its tendon force at its tendon length), and
     OpenSim at accuracy 1e-8 is within 1e-6 F0 of itself at 1e-11 (measured 1.2e-8)."""
     osim = _opensim()
     t, f_os, l_os, _, L_os, _ = opensim_run(osim, name, tmp_path / "m.osim")
@@ -611,7 +611,7 @@ def activated_reference(name: str, fibre0_m: float, tendon: str):
     lengths m, activations) on the RECORD_S grid."""
     from scipy.integrate import solve_ivp
 
-    from hill_mj.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
+    from hill_mj.physics.curves import (degroote_force_length, degroote_force_velocity_inverse, degroote_passive,
                                 degroote_tendon_force)
 
     kind, moving = ACT_CASES[name]

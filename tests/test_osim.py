@@ -1,4 +1,4 @@
-"""hill_mj.osim: OpenSim muscles read from .osim files onto MuJoCo models (XML-only tests, then
+"""hill_mj.limbs.osim: OpenSim muscles read from .osim files onto MuJoCo models (XML-only tests, then
 tests against OpenSim itself, marked `opensim`, when it is installed)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 
 import hill_mj
 from hill_mj.cli import main
-from hill_mj.osim import OSIM_CLASSES, OSIM_DEFAULTS, OSIM_OPTIONAL, from_osim, read_osim
+from hill_mj.limbs.osim import OSIM_CLASSES, OSIM_DEFAULTS, OSIM_OPTIONAL, from_osim, read_osim
 
 # Three independent sliders, a fixed tendon on each: joint qpos = tendon length (ref = the initial length).
 MJCF = """

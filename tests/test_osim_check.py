@@ -1,4 +1,4 @@
-"""hill_mj.osim_check: every muscle of an .osim model against OpenSim on the slider bench. The bench and
+"""hill_mj.limbs.osim_check: every muscle of an .osim model against OpenSim on the slider bench. The bench and
 the script's refusals need no opensim; the comparisons (marked `opensim`) run on a small two-joint arm
 the test writes with the opensim API: Thelen and DeGroote muscles, pennated and not, with via points."""
 
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj.osim import OsimMuscle
-from hill_mj.osim_check import ACTIVATIONS, bench_spec
+from hill_mj.limbs.osim import OsimMuscle
+from hill_mj.limbs.osim_check import ACTIVATIONS, bench_spec
 
 SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "check_osim.py"
 
@@ -81,7 +81,7 @@ def test_the_script_refuses_bad_arguments_with_one_line(tmp_path, args, message)
     (lambda c: c.forward_check("m.osim", dts_s=(3e-4,)), "dts_s holds 0.0003, not allowed"),
 ])
 def test_bad_arguments_are_refused_naming_them_before_opensim_is_needed(call, message):
-    from hill_mj import osim_check
+    from hill_mj.limbs import osim_check
 
     with pytest.raises(hill_mj.ModelError, match=message):
         call(osim_check)
@@ -147,7 +147,7 @@ def two_joint_arm(osim, path: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def arm(tmp_path_factory):
-    from hill_mj.osim_check import import_opensim
+    from hill_mj.limbs.osim_check import import_opensim
 
     pytest.importorskip("opensim")
     return two_joint_arm(import_opensim(), tmp_path_factory.mktemp("arm") / "two_joint_arm.osim")
@@ -160,7 +160,7 @@ SAME_CURVES_F0 = 1e-6
 
 @pytest.mark.opensim
 def test_every_muscle_of_the_arm_is_opensims_at_every_pose_and_activation(arm):
-    from hill_mj.osim_check import check_model, format_check
+    from hill_mj.limbs.osim_check import check_model, format_check
 
     check = check_model(arm, n_poses=5, seed=1)
     assert [m.name for m in check.muscles] == ["flexor", "extensor", "brachialis", "anconeus"]
@@ -180,7 +180,7 @@ def test_the_linear_tendon_is_further_from_opensim_and_said_so(arm):
     """With hill_mj's linear tendon in place of each class's own the same comparison finds the tendons'
     difference (so the test above is no tautology): measured 0.72-3.0 % F0 on the arm (the linear tendon is
     stiffer than either toe below F0), and the report names the tendon where a muscle is beyond 2 % F0."""
-    from hill_mj.osim_check import check_model, format_check
+    from hill_mj.limbs.osim_check import check_model, format_check
 
     check = check_model(arm, n_poses=2, seed=1, linear_tendon=True)
     gaps = [m.max_gap_F0 for m in check.muscles]
@@ -198,7 +198,7 @@ MOVING_F0 = {1e-3: 0.01, 1e-4: 0.001}
 
 @pytest.mark.opensim
 def test_forward_runs_follow_opensims(arm):
-    from hill_mj.osim_check import forward_check, format_forward
+    from hill_mj.limbs.osim_check import forward_check, format_forward
 
     iso = forward_check(arm, moving=False, duration_s=0.2)
     assert set(iso.gaps) == {"flexor", "extensor", "brachialis", "anconeus"} and not iso.skipped

@@ -12,7 +12,7 @@ import sys
 import pytest
 
 import hill_mj
-from hill_mj.osim import OSIM_DEFAULTS, from_osim, read_osim
+from hill_mj.limbs.osim import OSIM_DEFAULTS, from_osim, read_osim
 
 #: A body on a slider (OpenSim 4 format), so that OpenSim can load the files with muscle paths.
 BODY = """<BodySet name="bodyset"><objects><Body name="b"><mass>1</mass><mass_center>0 0 0</mass_center>
@@ -111,7 +111,7 @@ def test_other_muscle_classes_are_listed_and_a_muscle_switched_off_is_said(write
                       "rigid": "RigidTendonMuscle", "rigid_component": "RigidTendonMuscle"}
     (off,) = found
     assert off.properties["appliesForce"] is False
-    from hill_mj.osim_check import bench_spec
+    from hill_mj.limbs.osim_check import bench_spec
 
     spec = bench_spec(found)
     with pytest.raises(hill_mj.ModelError, match="4 OpenSim muscle.*'schutte': OpenSim class Schutte1993Muscle_Dep"):
@@ -123,7 +123,7 @@ def test_other_muscle_classes_are_listed_and_a_muscle_switched_off_is_said(write
 
 def test_the_command_line_lists_each_muscle_it_cannot_map_on_one_line(write, tmp_path):
     from hill_mj.cli import main
-    from hill_mj.osim_check import bench_spec
+    from hill_mj.limbs.osim_check import bench_spec
     import io
 
     path = write(OTHERS)

@@ -1,4 +1,4 @@
-"""hill_mj.osim_xml: .osim files that strict XML refuses and OpenSim reads (OpenSim 3.x ``A::B`` element
+"""hill_mj.limbs.osim_xml: .osim files that strict XML refuses and OpenSim reads (OpenSim 3.x ``A::B`` element
 names, a commented-out block that holds a comment), written here; OpenSim's own reading of them is
 checked when opensim is installed (marked `opensim`)."""
 
@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from hill_mj.model import ModelError
-from hill_mj.osim import from_osim, read_osim
-from hill_mj.osim_xml import OsimXmlError, parse_osim_xml
+from hill_mj.engine.model import ModelError
+from hill_mj.limbs.osim import from_osim, read_osim
+from hill_mj.limbs.osim_xml import OsimXmlError, parse_osim_xml
 
 #: An OpenSim 3.x document (Version 30000, as the osim-rl gait models): a HuntCrossleyForce whose nested
 #: class is written by its C++ name, and a commented-out block whose inner comment ends it early.

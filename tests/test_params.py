@@ -81,7 +81,7 @@ def test_frozen():
 
 
 def test_parameter_file_round_trip(tmp_path):
-    from hill_mj.params import load_params, save_params
+    from hill_mj.physics.params import load_params, save_params
 
     p = HillParams.edl().replace(b=1.234567890123)
     path = save_params(p, tmp_path / "p.json", name="test", source="a test", extra={"note": 1})
@@ -97,7 +97,7 @@ def test_parameter_file_round_trip(tmp_path):
     ],
 )
 def test_bad_parameter_files(tmp_path, text, match):
-    from hill_mj.params import load_params
+    from hill_mj.physics.params import load_params
 
     path = tmp_path / "p.json"
     path.write_text(text)
@@ -108,7 +108,7 @@ def test_bad_parameter_files(tmp_path, text, match):
 def test_parameter_file_values_are_validated(tmp_path):
     import json
 
-    from hill_mj.params import load_params, save_params
+    from hill_mj.physics.params import load_params, save_params
 
     path = save_params(HillParams.soleus(), tmp_path / "p.json", name="x", source="y")
     doc = json.loads(path.read_text())

@@ -1,4 +1,4 @@
-"""Pennation (hill_mj.pennation): the constant-thickness geometry, and pennated De Groote and Thelen fibres
+"""Pennation (hill_mj.physics.pennation): the constant-thickness geometry, and pennated De Groote and Thelen fibres
 in the engines, against closed forms, an energy balance and an independent solver on the fibre length."""
 
 import dataclasses
@@ -10,14 +10,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hill_mj
-from hill_mj import actuator
-from hill_mj.actuator import ce_velocity, velocity_law
-from hill_mj.curves import (THELEN_SPEED_LIMIT, DeGrooteCurves, ThelenCurves, degroote_force_length,
+from hill_mj.engine import actuator
+from hill_mj.engine.actuator import ce_velocity, velocity_law
+from hill_mj.physics.curves import (THELEN_SPEED_LIMIT, DeGrooteCurves, ThelenCurves, degroote_force_length,
                             degroote_force_velocity, degroote_force_velocity_inverse, degroote_passive,
                             thelen_force_length, thelen_force_velocity, thelen_passive, thelen_velocity)
-from hill_mj.model import NUMERIC_FIELDS, NUMERIC_PREFIX, ModelError
-from hill_mj.params import ParameterError
-from hill_mj.pennation import (MAX_PENNATION_ANGLE_RAD, MIN_PENNATION_COS, fibre_geometry, fibre_length,
+from hill_mj.engine.model import NUMERIC_FIELDS, NUMERIC_PREFIX, ModelError
+from hill_mj.physics.params import ParameterError
+from hill_mj.physics.pennation import (MAX_PENNATION_ANGLE_RAD, MIN_PENNATION_COS, fibre_geometry, fibre_length,
                                fibre_width, pennation_angle, projected_length)
 from conftest import slider_spec
 
@@ -295,7 +295,7 @@ def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon
     m = pennated_model(alpha_opt)
     mu = hill_mj.muscle(m, "m")
     for L in (0.95, 1.05, 1.15):  # the fibre stretched: De Groote's passive curve pulls
-        s_rest = hill_mj.model.rest_shortening(mu, L)
+        s_rest = hill_mj.engine.model.rest_shortening(mu, L)
         s_eq = hill_mj.equilibrium_shortening(m, mu, L, 0.0)
         assert s_rest == pytest.approx(s_eq, abs=1e-11)
         l_p = mu.ce_length_ref_L0 - s_rest
@@ -319,7 +319,7 @@ def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon
 
 
 def test_the_health_check_bounds_a_pennated_fibre_by_its_own_length_not_its_projection():
-    """The health check (hill_mj/_plugin.c) bounds the tendon force by what the fibre can carry: its
+    """The health check (hill_mj/engine/_plugin.c) bounds the tendon force by what the fibre can carry: its
     plateau plus its passive force, at the fibre length l_M (longer than its projection l_p). A relaxed
     muscle held far stretched (the MTU 6 L0, fibre 2.17 Lopt, 42 P0 in the passive element along the
     tendon) is healthy; the passive force at l_p would bound it at 36 P0 and report a false fault."""
@@ -482,7 +482,7 @@ def test_the_power_through_a_thelen_tendon_is_the_fibres_over_a_whole_run():
 
 def test_a_moving_pennated_thelen_muscle_follows_an_independent_solver_on_the_fibre_length():
     """solve_ivp with the fibre length l_M as the state: l_p = sqrt(l_M² - h²), P = alpha_SE (L - l_p - Lse0),
-    Fm = P / cos(alpha) / P0 - FP(l_M) into OpenSim's calcdlceN (hill_mj.curves.thelen_velocity), dl_M/dt =
+    Fm = P / cos(alpha) / P0 - FP(l_M) into OpenSim's calcdlceN (hill_mj.physics.curves.thelen_velocity), dl_M/dt =
     V vmax. MuJoCo's backward-Euler run at 0.1 ms follows it within 0.1 % P0 (measured 0.024 % P0)."""
     alpha_opt, A = 0.44, 0.7
     m = thelen_model(alpha_opt, timestep=1e-4, activation=hill_mj.EXCITATION)
@@ -537,7 +537,7 @@ def test_a_relaxed_pennated_thelen_muscle_rests_at_its_minimum_activation_balanc
     m = thelen_model(alpha_opt)
     mu = hill_mj.muscle(m, "m")
     for L in (0.95, 1.05, 1.15):
-        s_rest = hill_mj.model.rest_shortening(mu, L)
+        s_rest = hill_mj.engine.model.rest_shortening(mu, L)
         l_p = mu.ce_length_ref_L0 - s_rest
         l_M = math.hypot(l_p, mu.fibre_width_L0)
         P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
@@ -562,7 +562,7 @@ def test_a_relaxed_pennated_thelen_muscle_rests_at_its_minimum_activation_balanc
 
 
 def test_the_health_check_bounds_a_pennated_thelen_fibre_by_its_own_length_not_its_projection():
-    """The Thelen bound (hill_mj/_plugin.c) is the active force at THELEN_SPEED_LIMIT (243 F0 for these
+    """The Thelen bound (hill_mj/engine/_plugin.c) is the active force at THELEN_SPEED_LIMIT (243 F0 for these
     curves) plus the passive force, at the fibre length l_M. A relaxed fibre with a steep passive
     curve (FmaxMuscleStrain 0.1) held at 1.22 Lopt on a stiff tendon (4000 P0 per L0), 0.5 rad pennate, pulls
     374 P0 along the tendon and is healthy; the passive force at l_p (1.12 Lopt) would bound it at 257 P0, a
@@ -610,4 +610,4 @@ def test_the_thelen_loop_rate_is_the_laws_slope_along_the_tendon(alpha_opt):
     assert ce_velocity(law, e, 0.0, x, 1.0) == pytest.approx(0.0, abs=1e-12)
     de = -1e-7 * EDL.P0_mN_mm2 / EDL.alpha_mN_mm2_per_L0  # the shortening side of the kink at Fm = q
     slope = ce_velocity(law, e + de, 0.0, x, 1.0) / de  # dv_p/de = alpha dv_p/dP
-    assert hill_mj.model.loop_rate_per_s(mu) == pytest.approx(-slope, rel=1e-5)
+    assert hill_mj.engine.model.loop_rate_per_s(mu) == pytest.approx(-slope, rel=1e-5)

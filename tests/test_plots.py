@@ -1,7 +1,7 @@
 """Every figure hill_mj and its experiments write, drawn from small real runs and inspected as drawn
 (display coordinates after ``fig.canvas.draw()``): no legend covers a plotted point or line, every
 line and marker is labelled in a legend or by an annotation, every axis label carries a unit, and
-no axis is zoomed into rounding noise. Also the helpers behind that (hill_mj.layout).
+no axis is zoomed into rounding noise. Also the helpers behind that (hill_mj.outputs.layout).
 
 The figures are caught where they are saved (``save_figure`` wrapped), so the tests exercise the
 same calls that ``hill-mj reproduce``, ``hill-mj fit --plot`` and the experiments make."""
@@ -21,8 +21,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 import hill_mj  # noqa: E402
-from hill_mj import layout, plots, reproduce  # noqa: E402
-from hill_mj.fit import fit_hyperbola  # noqa: E402
+from hill_mj.outputs import layout, plots  # noqa: E402
+from hill_mj import reproduce
+from hill_mj.outputs.fit import fit_hyperbola  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = re.compile(r"\[[^\]]+\]")  # "[mN/mm²]", "[s]", "[1]" for a ratio
@@ -45,7 +46,7 @@ def _catcher(figures, original):
 
 @pytest.fixture
 def caught(monkeypatch):
-    """{file name: Figure} of every figure saved through hill_mj.plots.save_figure while the test runs."""
+    """{file name: Figure} of every figure saved through hill_mj.outputs.plots.save_figure while the test runs."""
     figures = {}
     monkeypatch.setattr(plots, "save_figure", _catcher(figures, plots.save_figure))
     return figures
@@ -58,7 +59,7 @@ def _drawn(fig):
     return fig.canvas.get_renderer()
 
 
-# --- the checks, written independently of hill_mj.layout: dense samples, not clipped segments ----
+# --- the checks, written independently of hill_mj.outputs.layout: dense samples, not clipped segments ----
 
 
 def _samples(ax, renderer):
@@ -261,7 +262,7 @@ def test_the_locked_elbow_is_drawn_flat_not_as_a_step(elbow_runs, monkeypatch, t
 
 @pytest.fixture(scope="module")
 def arms_comparisons():
-    from hill_mj.compare import compare
+    from hill_mj.limbs.compare import compare
     from hill_mj.models import realistic
 
     with warnings.catch_warnings():

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import plugin
+from hill_mj.engine import plugin
 from conftest import slider_spec
 
 EXPLAINED = "load it with hill_mj.load(path), or step it inside `with hill_mj.installed():`"
@@ -203,7 +203,7 @@ def test_a_degroote_force_beyond_what_the_fibres_can_carry():
     # De Groote's FV grows without bound, so the bound is the force at the speed limit: F0 (FV(1000) +
     # beta 1000 + FP(l)), FP(l) = 0 for a fibre shortened below 0.2 Lopt. The SE stretched by 100 L0 cannot
     # relax within a step (the fibre lengthens by at most 1000 vmax dt).
-    from hill_mj.curves import DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_velocity
+    from hill_mj.physics.curves import DEGROOTE_SPEED_LIMIT, DeGrooteCurves, degroote_force_velocity
 
     p = hill_mj.HillParams.edl()
     lopt = 1.0 - p.Lse0_L0
@@ -224,7 +224,7 @@ def test_a_thelen_force_beyond_what_the_fibres_can_carry():
     # limit at full activation (the largest at any activation: it scales with a / (0.25 + 0.75 a)):
     # F0 (FV(1000) + FP(l)), FV the forward curve, FP = 0 for a fibre shorter than Lopt. The SE stretched
     # by 1e4 L0 cannot relax within a step; by 0.5 L0 (5 F0) the fibre yields within the bound, unreported.
-    from hill_mj.curves import THELEN_SPEED_LIMIT, ThelenCurves, thelen_force_velocity
+    from hill_mj.physics.curves import THELEN_SPEED_LIMIT, ThelenCurves, thelen_force_velocity
 
     p = hill_mj.HillParams.edl()
     lopt = 1.0 - p.Lse0_L0
@@ -251,7 +251,7 @@ def test_a_millard_force_beyond_what_the_fibres_can_carry():
     # by at most MILLARD_SPEED_LIMIT vmax dt = 0.058 L0, staying short of 1 + e_P. (Without the family's own
     # bound the check read Millard's slots as the hill family's: fmaxE plus MuJoCo's passive curve, 1.75 P0 here,
     # below what the damped fibre carries when stretched fast.)
-    from hill_mj.curves import MillardCurves
+    from hill_mj.physics.curves import MillardCurves
 
     p = hill_mj.HillParams.edl()
     lopt = 1.0 - p.Lse0_L0
@@ -281,7 +281,7 @@ def test_every_public_name_loads_first_in_a_fresh_interpreter():
     first = {}  # one name per module behind hill_mj's lazy names: the first access imports the module
     for name in hill_mj.__all__:
         first.setdefault(hill_mj._WHERE.get(name, "hill_mj"), name)
-    assert "hill_mj.model" in first
+    assert "hill_mj.engine.model" in first
     for module, name in first.items():
         run = subprocess.run([sys.executable, "-c", f"import hill_mj; hill_mj.{name}"], capture_output=True, text=True)
         assert run.returncode == 0, f"hill_mj.{name} ({module}): {run.stderr.strip().splitlines()[-1]}"

@@ -74,7 +74,8 @@ def test_advance_reports_the_simulated_time_and_what_is_left():
 
 
 def test_a_long_single_run_shows_its_progress_in_plain_lines(monkeypatch):
-    from hill_mj import budget, progress
+    from hill_mj.protocols import budget
+    from hill_mj import progress
     from hill_mj.cli import main
 
     monkeypatch.setattr(budget, "SECONDS_PER_STEP", 1.0)  # estimated as long: progress on

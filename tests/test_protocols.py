@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import NotSettledError, ProtocolError, SimulationError, energetics, hill
-from hill_mj.protocols import DEFAULT_STEADY_RTOL, ISOTONIC_STEADY_RTOL, remaining_error_bound
+from hill_mj import NotSettledError, ProtocolError, SimulationError
+from hill_mj.physics import energetics, hill
+from hill_mj.protocols.rig import DEFAULT_STEADY_RTOL, ISOTONIC_STEADY_RTOL, remaining_error_bound
 
 # Ten velocities from 0.05 to 0.95 Vmax. The steady force is read where the criterion of
-# hill_mj.protocols says it has settled (estimated remaining error < 1e-7 of P), so the
+# hill_mj.protocols.rig says it has settled (estimated remaining error < 1e-7 of P), so the
 # 1e-6 tolerance below leaves a factor of 10 for the estimate.
 FRACTIONS_OF_VMAX = np.linspace(0.05, 0.95, 10)
 STEADY_RTOL_IN_TESTS = 1e-6

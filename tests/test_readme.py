@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 import hill_mj
-from hill_mj import hill
+from hill_mj.physics import hill
 from hill_mj.cli import build_parser
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -73,7 +73,7 @@ def test_every_hill_mj_name_in_the_readme_exists():
     names = set(re.findall(r"(?<![\w/])hill_mj\.([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*)", README.read_text()))
     assert "check_time_step" in names
     try:
-        import mujoco_warp  # noqa: F401  (hill_mj.warp's names need the optional warp extra)
+        import mujoco_warp  # noqa: F401  (hill_mj.engine.warp's names need the optional warp extra)
     except ImportError:
         names = {n for n in names if n.split(".")[0] != "warp"}  # (CI installs it: checked there)
     for name in sorted(names):

@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from hill_mj.compare import CONDITIONS, chatter_counts, compare
-from hill_mj.convert import convert_muscles, mujoco_muscles
-from hill_mj.curves import MUJOCO_FIBER_DAMPING
+from hill_mj.limbs.compare import CONDITIONS, chatter_counts, compare
+from hill_mj.limbs.convert import convert_muscles, mujoco_muscles
+from hill_mj.physics.curves import MUJOCO_FIBER_DAMPING
 from hill_mj.models import leg, realistic
 
 MODELS = {name: realistic.path(name) for name in realistic.MODELS} | {"leg": leg.XML_PATH}
@@ -33,7 +33,7 @@ def test_the_models_are_what_they_claim():
 
 
 def test_the_hand_and_spine_have_fibre_tendon_loops_faster_than_their_step():
-    from hill_mj.model import loop_rate_per_s, muscles
+    from hill_mj.engine.model import loop_rate_per_s, muscles
 
     for name in ("hand", "spine"):
         spec = mujoco.MjSpec.from_file(str(MODELS[name]))

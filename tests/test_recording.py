@@ -10,7 +10,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 import hill_mj
-from hill_mj.recording import FORCE_VELOCITY_SERIES, TRACE_SERIES, write_rrd
+from hill_mj.outputs.recording import FORCE_VELOCITY_SERIES, TRACE_SERIES, write_rrd
 
 
 def read_scalars(path):

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import OutputError, hill, reproduce
+from hill_mj import OutputError, reproduce
+from hill_mj.physics import hill
 from hill_mj.cli import main
 from test_recording import read_scalars
 
@@ -119,7 +120,7 @@ def test_a_changed_parameter_changes_the_report(default_run, tmp_path):
     assert "b_L0_s changed from the preset" in (tmp_path / "b" / "validation.md").read_text()
     assert "runs.rrd" not in os.listdir(tmp_path / "b")
     # shortening_heat's coefficient is refitted to the changed soleus, which then keeps Barclay's ratio
-    from hill_mj import energetics
+    from hill_mj.physics import energetics
 
     c = energetics.barclay1993_shortening_heat("soleus", hill_mj.preset("soleus").replace(b=0.5)).coefficient_mN_mm2
     assert sol.energetics["shortening_heat"].heat_model == energetics.ShorteningHeat(c)
@@ -151,7 +152,7 @@ def test_read_only_directory(tmp_path, monkeypatch):
 
 
 def test_a_failure_while_writing_leaves_the_directory_as_it_was(tmp_path, monkeypatch):
-    from hill_mj import plots
+    from hill_mj.outputs import plots
 
     out = tmp_path / "out"
     out.mkdir()
@@ -197,7 +198,7 @@ def test_cli_reproduce(tmp_path):
 
 def test_energetics_in_the_report(default_run):
     """Every heat model's peak efficiency and 0.95 Vmax energy ratio, recomputed from closed forms."""
-    from hill_mj import energetics
+    from hill_mj.physics import energetics
 
     out, result, _, _ = default_run
     rows = rows_of(out)
@@ -248,7 +249,7 @@ def earlier_run(default_run, tmp_path):
 
 @pytest.mark.parametrize("failure", [KeyboardInterrupt, OSError(28, "No space left on device")])
 def test_an_interrupted_run_leaves_the_earlier_results_intact(earlier_run, monkeypatch, failure):
-    from hill_mj import report
+    from hill_mj.outputs import report
 
     before = _snapshot(earlier_run)
 
@@ -354,7 +355,7 @@ def test_cli_refuses_an_empty_out(tmp_path, monkeypatch):
     ({"dt_s": 1e-6}, "use fewer --points or a longer --dt; or pass --yes"),
 ])
 def test_huge_reproductions_are_refused_before_they_start(kwargs, message, tmp_path):
-    with pytest.raises(hill_mj.budget.RunTooLargeError) as info:
+    with pytest.raises(hill_mj.protocols.budget.RunTooLargeError) as info:
         reproduce.reproduce(tmp_path / "big", quiet=True, **{"points": 15, **kwargs})
     assert message in str(info.value)
     assert os.listdir(tmp_path) == []
@@ -362,13 +363,13 @@ def test_huge_reproductions_are_refused_before_they_start(kwargs, message, tmp_p
 
 def test_the_default_reproduction_is_within_the_limits():
     e = reproduce.estimate(reproduce.paper_params(), points=reproduce.DEFAULT_POINTS, dt_s=1e-3)
-    assert e.memory_bytes < hill_mj.budget.MAX_MEMORY_BYTES and e.time_s < hill_mj.budget.MAX_TIME_S
+    assert e.memory_bytes < hill_mj.protocols.budget.MAX_MEMORY_BYTES and e.time_s < hill_mj.protocols.budget.MAX_TIME_S
 
 
 def test_validation_md_is_the_same_on_another_day(default_run, tmp_path, monkeypatch):
     import datetime
 
-    from hill_mj import report
+    from hill_mj.outputs import report
 
     out, result, _, _ = default_run
     rows = report.validation_rows(result.fibers, result.holmes)

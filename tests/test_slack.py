@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj.attach import attach_muscle
-from hill_mj.curves import MILLARD_FL_MIN_ACTIVE
-from hill_mj.equilibrium import equilibrate
-from hill_mj.osim import from_osim
-from hill_mj.pennation import PENNATION_COT_MAX
+from hill_mj.limbs.attach import attach_muscle
+from hill_mj.physics.curves import MILLARD_FL_MIN_ACTIVE
+from hill_mj.engine.equilibrium import equilibrate
+from hill_mj.limbs.osim import from_osim
+from hill_mj.physics.pennation import PENNATION_COT_MAX
 
 F0_N, L_OPT_M, SLACK_M = 1000.0, 0.1, 0.2
 #: MTU lengths, m: slack (shorter than the slack length), nearly slack (a taut tendon beside a fibre
@@ -118,7 +118,7 @@ def test_a_muscle_attached_slack_then_stretched_runs_as_the_one_attached_taut(fa
 
 
 def test_the_slack_state_has_the_fibre_at_its_shortest_whatever_the_activation():
-    from hill_mj.pennation import PENNATION_COT_MAX, fibre_width
+    from hill_mj.physics.pennation import PENNATION_COT_MAX, fibre_width
 
     m, d, mu = attached("thelen2003", 0.30)
     h_m = fibre_width(L_OPT_M, 0.3)  # the fibre's width, m

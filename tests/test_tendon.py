@@ -3,7 +3,7 @@
 MuJoCo's force is -F z (gain -F, no bias); the backward-Euler update writes act_dot[z] = (P_T(e + x) - z)/dt,
 so that with actearly the force is P_T at the step's end, whatever z was. Checked here against closed forms
 (the equilibrium balance, the curve's two points), an independent solver (scipy's Radau on the same ODE,
-written out with hill_mj.curves' published curves, converging first order in dt), mj_forward's
+written out with hill_mj.physics.curves' published curves, converging first order in dt), mj_forward's
 idempotence, reset and the numeric's round trip; the engines against each other in tests/test_fast.py and
 tests/test_warp.py, and against OpenSim 4.6 in tests/test_opensim_forward.py.
 """
@@ -20,9 +20,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hill_mj
-from hill_mj.curves import (degroote_force_length, degroote_force_velocity, degroote_force_velocity_inverse,
+from hill_mj.physics.curves import (degroote_force_length, degroote_force_velocity, degroote_force_velocity_inverse,
                             degroote_passive, degroote_tendon_force, thelen_force_length, thelen_passive, thelen_tendon_force)
-from hill_mj.params import ParameterError
+from hill_mj.physics.params import ParameterError
 
 from conftest import slider_spec
 
@@ -43,14 +43,14 @@ def _model(dt: float = 1e-3, integrator: str = "Euler", **options) -> mujoco.MjM
 
 
 def _tendon_stress(stretch_L0: float) -> float:
-    """De Groote's tendon stress, mN/mm², at SE stretch Lse - Lse0 (L0), tension only (hill_mj.curves)."""
+    """De Groote's tendon stress, mN/mm², at SE stretch Lse - Lse0 (L0), tension only (hill_mj.physics.curves)."""
     return max(PARAMS.P0_mN_mm2 * float(degroote_tendon_force(1.0 + stretch_L0 / PARAMS.Lse0_L0, E_T)), 0.0)
 
 
 def _fibre_stress(mu, x: float, shortening_rate_L0_s: float, activation: float) -> float:
     """De Groote's fibre stress, mN/mm², P0 (A FL(l) FV(V) + FP(l)) at CE state x (l = (Lce_ref - x)/Lopt)
     shortening at ``shortening_rate_L0_s`` (V = -rate / Vmax, lengthening positive; no fibre damping), from
-    hill_mj.curves: what the backward-Euler step's end must balance against P_T."""
+    hill_mj.physics.curves: what the backward-Euler step's end must balance against P_T."""
     l_fibre = (mu.ce_length_ref_L0 - x) / LOPT
     V = -shortening_rate_L0_s / PARAMS.Vmax_L0_s
     return PARAMS.P0_mN_mm2 * (activation * float(degroote_force_length(l_fibre)) * float(degroote_force_velocity(V))
@@ -100,7 +100,7 @@ THELEN_PARAMS = dataclasses.replace(EDL, alpha_mN_mm2_per_L0=EDL.P0_mN_mm2 / (TH
 @pytest.mark.parametrize("activation", [0.0, 0.3, 1.0])
 @pytest.mark.parametrize("length", [0.97, 1.0, 1.03])
 def test_thelens_tendon_balances_the_fibre_at_equilibrium_in_closed_form(activation, length):
-    """tendon_curve="thelen2003" (toe and line, hill_mj.curves.thelen_tendon_force): at equilibrium
+    """tendon_curve="thelen2003" (toe and line, hill_mj.physics.curves.thelen_tendon_force): at equilibrium
     P_T = P0 (a FL(l) + FP(l)) with a = max(A, minimum_activation) (OpenSim's defaults), within 1e-9 P0; the
     force slot holds P_T, and the line meets (e_T, P0) as the linear tendon does."""
     spec = slider_spec(1)
@@ -210,7 +210,7 @@ def _hill_sine(dt: float, duration: float):
 
 
 def _radau_sine(mu, times: np.ndarray) -> np.ndarray:
-    """The same muscle's ODE by scipy (Radau, rtol 1e-11), written out with hill_mj.curves: the fibre
+    """The same muscle's ODE by scipy (Radau, rtol 1e-11), written out with hill_mj.physics.curves: the fibre
     length l (Lopt) with dl/dt = vmax FV^-1((P_T/P0 - FP(l)) / FL(l)) (lengthening positive, vmax in
     Lopt/s, no fibre damping), P_T De Groote's at the SE stretch L(t) - Lse0 - l Lopt, from the fibre
     length of the static equilibrium at t = 0 with the MTU moving (found here by brentq on the same
@@ -264,7 +264,7 @@ def test_the_numeric_round_trips_and_older_versions_load_as_linear():
     hill_mj.add_muscle(spec, PARAMS, name="m", tendon="mtu0", curves="degroote2016", implicit=True)
     numeric = spec.numeric("hill_mj/m")
     data = list(numeric.data)
-    assert data[0] == 8.0 and data[-1] == 0.0 and len(data) == 1 + len(hill_mj.model.NUMERIC_FIELDS)
+    assert data[0] == 8.0 and data[-1] == 0.0 and len(data) == 1 + len(hill_mj.engine.model.NUMERIC_FIELDS)
     numeric.data = [7.0, *data[1:-1]]
     mu = hill_mj.muscle(spec.compile(), "m")
     assert mu.tendon_curve == "linear" and mu.force_adr == -1

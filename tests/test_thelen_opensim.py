@@ -9,7 +9,7 @@ and saved as .osim; hill_mj reads it with ``from_osim``.
 * Curves: at fibre lengths 0.5-1.6 L_opt, tendon strains 0.005-0.05 and activations 1, 0.5, 0.2 and
   0.005 (below the minimum), OpenSim's active and passive force-length multipliers, tendon force,
   normalised fibre velocity (from its inverted force-velocity curve at that force state) and
-  force-velocity multiplier equal hill_mj.curves' to 1e-12 (measured: 3e-16, 3e-15, 1e-14, 4e-15 and
+  force-velocity multiplier equal hill_mj.physics.curves' to 1e-12 (measured: 3e-16, 3e-15, 1e-14, 4e-15 and
   2e-13).
 * Equilibrium (``equilibrateMuscles`` against ``hill_mj.equilibrate``) at fibres near 0.8-1.2 L_opt
   (MTU 1.03 slack + f L_opt) and activations 1, 0.5, 0.2: tendon force within 2 % F0 (measured
@@ -34,13 +34,13 @@ and saved as .osim; hill_mj reads it with ``from_osim``.
   within 0.03 L_opt (measured +0.0006 to +0.0167 L_opt, the largest at activation 0.5 as without
   pennation) and pennation angle within 0.02 rad (measured 0.0139 rad at most, hill_mj's smaller: its
   fibre is the longer). The same static balance with Thelen's tendon curve in place of hill_mj's line,
-  solved here with brentq on hill_mj.curves' Thelen curves and the constant-thickness geometry, gives
+  solved here with brentq on hill_mj.physics.curves' Thelen curves and the constant-thickness geometry, gives
   OpenSim's fibre length to 7.5e-11 L_opt and tendon force to 1.9e-9 F0: the tendon is all of the gap.
   Forward, the shortening ramp at 0.44 rad: within 0.58 % F0 (0.12 % at 0.1 ms), 0.008 L_opt and
   0.0037 rad.
 
 What limits the agreement is the tendon: hill_mj's is linear, through OpenSim's (FmaxTendonStrain,
-F0); Thelen's has an exponential toe up to 0.609 FmaxTendonStrain (hill_mj.curves.thelen_tendon_force)
+F0); Thelen's has an exponential toe up to 0.609 FmaxTendonStrain (hill_mj.physics.curves.thelen_tendon_force)
 and is stiffer beyond it. At F0 both stretch alike; below it the toe stretches more (at 0.5 F0 a
 strain of 0.0253 against the line's 0.0175: 1.6 mm, the 0.016 L_opt longer fibre of hill_mj at
 activation 0.5), so hill_mj's fibre is longer, and where FL or the passive curve slopes the force
@@ -57,9 +57,9 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj.curves import (ThelenCurves, thelen_force_length, thelen_force_velocity, thelen_passive,
+from hill_mj.physics.curves import (ThelenCurves, thelen_force_length, thelen_force_velocity, thelen_passive,
                             thelen_tendon_force, thelen_velocity)
-from hill_mj.osim import from_osim
+from hill_mj.limbs.osim import from_osim
 from scipy.optimize import brentq
 from test_osim import _slider_model, mjcf
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import hill_mj
-from hill_mj import OutputError, hill
-from hill_mj.trace import FORCE_VELOCITY_COLUMNS, TRACE_COLUMNS
+from hill_mj import OutputError
+from hill_mj.physics import hill
+from hill_mj.outputs.trace import FORCE_VELOCITY_COLUMNS, TRACE_COLUMNS
 
 
 @pytest.fixture(scope="module")

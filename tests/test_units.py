@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hill_mj import units
+from hill_mj.physics import units
 
 
 def test_power_density_to_mass_specific():

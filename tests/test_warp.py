@@ -1,4 +1,4 @@
-"""hill_mj.warp, the Hill update on MuJoCo Warp, run on whatever Warp device is present (CPU in CI).
+"""hill_mj.engine.warp, the Hill update on MuJoCo Warp, run on whatever Warp device is present (CPU in CI).
 
 The kernel against the CPU engines at random states for every curve family, heat model and update;
 the slider rig against the closed forms (isometric rise, isovelocity steady force and heat) with
@@ -24,19 +24,19 @@ import pytest
 try:
     import mujoco_warp as mjw
 
-    from hill_mj import warp as hw
+    from hill_mj.engine import warp as hw
 except ImportError as exc:  # the optional extra: CI installs it, so there its absence fails
     if os.environ.get("CI"):
         raise
     pytest.skip(f"hill_mj[warp] is not installed ({exc})", allow_module_level=True)
 
 import hill_mj
-from hill_mj import energetics, hill
-from hill_mj.compare import excitation_sequence
-from hill_mj.convert import convert_muscles
-from hill_mj.curves import MILLARD_FL_MIN_ACTIVE
+from hill_mj.physics import energetics, hill
+from hill_mj.limbs.compare import excitation_sequence
+from hill_mj.limbs.convert import convert_muscles
+from hill_mj.physics.curves import MILLARD_FL_MIN_ACTIVE
 from hill_mj.models import mtu, realistic
-from hill_mj.pennation import MIN_PENNATION_COS
+from hill_mj.physics.pennation import MIN_PENNATION_COS
 
 from conftest import slider_spec
 
@@ -102,7 +102,7 @@ FEATURES = {
              degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("soleus").Vmax_L0_s / 0.62,
                                                     passive_fiber_strain_at_one_norm_force=0.4,
                                                     active_force_width_scale=1.5, fiber_damping=0.01)), "soleus"),
-    # pennated (hill_mj.pennation): 0.4 rad; and 0.3 rad, damped, with Umberger's heat on the fibre velocity
+    # pennated (hill_mj.physics.pennation): 0.4 rad; and 0.3 rad, damped, with Umberger's heat on the fibre velocity
     "degroote2016_pennated": (dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(),
                                    pennation_angle_rad=0.4), "edl"),
     "degroote2016_pennated_damped_umberger": (
@@ -234,7 +234,7 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         largest = np.abs(cpu_force[:, mu.actuator]).max()
         if mu.tendon_curve == "degroote2016":  # the stretch's rounding times the largest stiffness here, kT/Lse0
             # (P + c3 P0), plus exp's float32 rounding of P (2 eps P); the least stiffness, at P = 0
-            kT = hill_mj.curves.degroote_tendon_stiffness(e_T)
+            kT = hill_mj.physics.curves.degroote_tendon_stiffness(e_T)
             force_tol = 4.0 * EPS32 * kT / p.Lse0_L0 * (largest + 0.2 * p.P0_mN_mm2) + 2.0 * EPS32 * largest
             least = 0.2 * p.P0_mN_mm2 * kT / p.Lse0_L0
         elif mu.tendon_curve == "thelen2003":  # the toe's stiffness rises to the line's, 0.67 P0 / ((e_T - e_toe) Lse0)
@@ -278,8 +278,8 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
 
 def test_a_fibre_at_its_shortest_stops_there_as_on_the_cpu():
     """A slack MTU (0.9 Lse0), fully active fibres at and just short of their shortest: both engines stop
-    the step's end at the shortest (hill_mj.actuator.stop_at_shortest), act_dot (shortest - s) / dt, no force."""
-    from hill_mj.pennation import PENNATION_COT_MAX
+    the step's end at the shortest (hill_mj.engine.actuator.stop_at_shortest), act_dot (shortest - s) / dt, no force."""
+    from hill_mj.physics.pennation import PENNATION_COT_MAX
 
     spec = slider_spec(2, "Euler")
     for i, options in enumerate([dict(curves="thelen2003", pennation_angle_rad=0.4),
@@ -464,7 +464,7 @@ def test_a_converted_limb_model_follows_cpu_mujoco_for_1_s():
                    reason="MuJoCo Warp <= 4.1.0 never integrates user-dyntype activations (README)")
 def test_upstream_integrates_user_dyntype_activations():
     """Without the workaround, one step of a Hill muscle on MuJoCo Warp must move its act as MuJoCo
-    does (act + dt act_dot). Known to fail (strict xfail) up to hill_mj.warp.USER_DYNTYPE_NOT_INTEGRATED:
+    does (act + dt act_dot). Known to fail (strict xfail) up to hill_mj.engine.warp.USER_DYNTYPE_NOT_INTEGRATED:
     act stays at rest. When a release integrates them, this passes there and the workaround is off."""
     m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
     m_w = hw.put_model(m)
@@ -484,7 +484,7 @@ PLUGIN_SIZING_BUG = tuple(int(x) for x in re.findall(r"\d+", mjw.__version__)[:3
                    reason="MuJoCo Warp <= 4.1.0 sizes its plugin arrays by nplugin but keeps only geom plugins (README)")
 def test_upstream_puts_a_model_with_a_model_level_plugin():
     """mujoco_warp.put_model itself on a Hill model, which carries hill_mj's marker (a model-level plugin
-    instance); hill_mj.warp.put_model works around its failure (README: "Thousands of worlds", 3.)."""
+    instance); hill_mj.engine.warp.put_model works around its failure (README: "Thousands of worlds", 3.)."""
     m = mtu.compile_model(hill_mj.HillParams.edl(), integrator="euler")
     if m.nplugin == 0:
         pytest.skip("hill_mj's marker plugin is not built here, so the model has no plugin instance")

@@ -10,9 +10,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hill_mj
-from hill_mj import NotSettledError, ProtocolError, energetics
+from hill_mj import NotSettledError, ProtocolError
+from hill_mj.physics import energetics
 from hill_mj.cli import main
-from hill_mj.workloop import DEFAULT_PERIODIC_RTOL, WORK_LOOP_COLUMNS, maxwell_net_work, stimulus_excitation, work_loop
+from hill_mj.protocols.workloop import DEFAULT_PERIODIC_RTOL, WORK_LOOP_COLUMNS, maxwell_net_work, stimulus_excitation, work_loop
 
 #: (fiber, frequency Hz, strain amplitude L0): slow and fast fibre, several frequencies and amplitudes.
 LOOPS = [("soleus", 10.0, 0.05), ("soleus", 2.0, 0.05), ("edl", 10.0, 0.05), ("edl", 5.0, 0.02)]
@@ -404,7 +405,7 @@ def test_the_heat_rate_column_integrates_to_the_heat_mujoco_integrated_under_umb
     # Umberger's activation term reads the excitation and its work term the CE stress: the trace's
     # heat-rate column must use the same state the callback used, so that its integral over a
     # stimulated loop is the heat in act (first order in dt: the excitation switches within a step).
-    from hill_mj import energetics
+    from hill_mj.physics import energetics
 
     p = hill_mj.preset("edl")
     r = hill_mj.work_loop(p, frequency_Hz=5.0, strain_amplitude_L0=0.02, cycles=4, activation=hill_mj.Activation(),
