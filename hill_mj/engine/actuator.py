@@ -44,7 +44,8 @@ from typing import Callable, Iterator
 
 import mujoco
 
-from hill_mj.physics.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3, DEGROOTE_D2, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
+from hill_mj.physics.curves import (DEGROOTE_ACTIVE_FL, DEGROOTE_C1, DEGROOTE_C2, DEGROOTE_C3, DEGROOTE_D1, DEGROOTE_D2,
+                            DEGROOTE_D3, DEGROOTE_D4, DEGROOTE_KPE, DEGROOTE_MIN_FIBER_LENGTH,
                             MUJOCO_FIBER_DAMPING, THELEN_SPEED_LIMIT, degroote_velocity_scaled,
                             thelen_velocity_scaled)
 from hill_mj.physics import bezier
@@ -54,7 +55,7 @@ from hill_mj.physics.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MI
                             millard_tendon_knots, millard_velocity_knots, MILLARD_FL_CURVINESS, MILLARD_FP_CURVINESS,
                             MILLARD_FT_CURVINESS, MILLARD_FV_CURVINESS_C, MILLARD_FV_CURVINESS_E)
 from hill_mj.physics.pennation import PENNATION_COT_MAX, fibre_geometry as _fibre_geometry, fibre_width
-from hill_mj.engine.model import TENDON_MILLARD, TENDON_THELEN, tendon_slots
+from hill_mj.engine.model import TENDON_MILLARD, TENDON_RIGID, TENDON_THELEN, tendon_slots
 from hill_mj.engine.model import FAMILY_MILLARD
 from hill_mj.engine.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
@@ -176,24 +177,32 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         A = u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
     e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
     lengthening = velocity[i] * inv_x
-    if implicit:
-        x = stop_at_shortest(law, s, solve_backward_euler(law, e, lengthening, s, A, dt))
-        v = (x - s) / dt
+    stress = None  # the tendon's stress where the SE stretch does not give it (a rigid tendon)
+    if law[24] == TENDON_RIGID:  # the fibre where the MTU puts it (SE stretch 0), moving with the MTU
+        x = -e
+        dot[j_ce] = (x - s) / dt
+        stress = rigid_stress(law, e, lengthening, A)
+        dot[j_force] = (stress - act[j_force]) / dt
+        v = -lengthening
     else:
-        x = s
-        v = ce_velocity(law, e, lengthening, s, A)
-    dot[j_ce] = v
-    if j_force >= 0:  # the force slot: MuJoCo's force (from act + dt act_dot, actearly) is P_T at the step's end
-        dot[j_force] = (tendon_stress(law, e + x) - act[j_force]) / dt
+        if implicit:
+            x = stop_at_shortest(law, s, solve_backward_euler(law, e, lengthening, s, A, dt))
+            v = (x - s) / dt
+        else:
+            x = s
+            v = ce_velocity(law, e, lengthening, s, A)
+        dot[j_ce] = v
+        if j_force >= 0:  # the force slot: MuJoCo's force (from act + dt act_dot, actearly) is P_T at the step's end
+            dot[j_force] = (tendon_stress(law, e + x) - act[j_force]) / dt
     width = law[23]
     if width > 0.0:  # heat models read the fibre's velocity v_M = v cos(alpha), not its projection's
         v = v * _fibre_geometry(law[5] - x, width)[1]
     if heat is None:
         rate = A * (h + c * v)
     elif type(heat) is tuple:  # Umberger 2003 at the state the velocity belongs to (x: the step's end if implicit)
-        rate = umberger_heat(heat, v, A, u, *fibre_state(law, e, x))
+        rate = umberger_heat(heat, v, A, u, *fibre_state(law, e, x, stress))
     elif type(heat) is BhargavaConstants:  # Bhargava 2004, at that state too
-        length, fl, stress = fibre_state(law, e, x)
+        length, fl, stress = fibre_state(law, e, x, stress)
         rate = bhargava_heat(heat, v, A, u, length, fl, stress, passive_stress(law, x, length))
     else:
         rate = heat(v, A)
@@ -230,7 +239,7 @@ def millard_constants(law: tuple) -> tuple:
     if family != FAMILY_MILLARD:
         return (True, None, None, None, tendon_knots, 0.0)
     damped = lmin > 0.0
-    fv = (millard_velocity_knots(ecc) if damped else
+    fv = (millard_velocity_knots(ecc) if damped or tendon == TENDON_RIGID else  # a rigid tendon's: the forward curve
           millard_velocity_knots(ecc, 0.5 * MILLARD_FV_NEAR_C, 0.5 * MILLARD_FV_NEAR_E))
     shortest = MILLARD_FL_MIN_ACTIVE
     if width > 0.0:
@@ -330,6 +339,83 @@ def _tendon_stress(law: tuple, stretch: float) -> float:
         z = law[26] * ((1.0 + stretch / law[25]) - DEGROOTE_C2)
         return law[1] * (DEGROOTE_C1 * math.exp(z) - DEGROOTE_C3) if z < TENDON_EXPONENT_MAX else math.inf
     return law[4] * stretch
+
+
+def shortest_projection(law: tuple) -> float:
+    """The shortest fibre's length along the tendon, L0 (:func:`hill_mj.engine.equilibrium.shortest_fibre_projection_L0`
+    has the rule and its sources): h cot(acos(0.1)), h the fibre's width (0 without pennation); Millard's own
+    shortest fibre (:func:`millard_constants`) for the millard2012 family."""
+    if law[0] == FAMILY_MILLARD:
+        lm = law[27][5] * law[6]
+        return math.sqrt(lm * lm - law[23] * law[23])
+    return law[23] * PENNATION_COT_MAX
+
+
+def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
+    """A rigid tendon's stress, mN/mm² (``tendon_curve="rigid"``, OpenSim's ``ignore_tendon_compliance``): the
+    fibre's force along the tendon with its projection where the MTU puts it, lce_ref + e = L - Lse0 (L0),
+    moving with the MTU (lengthening rate ``lengthening``, L0/s): P0 (q FV(V) + FP(l) + beta V) cos(alpha),
+    l = l_M / Lopt, V = lengthening cos(alpha) / vmax the fibre's normalised lengthening velocity
+    (:mod:`hill_mj.physics.pennation`: v_M = v_p cos(alpha)), q = A FL(l) (Thelen's and Millard's A at least
+    their minimum_activation), FV the family's force-velocity curve (the inverse of its velocity law:
+    hill_mj.physics.curves.degroote_force_velocity, thelen_force_velocity, millard_force_velocity), beta its
+    fiber_damping (0 for Thelen's); tension only, as the SE. An MTU no longer than the slack length plus the
+    shortest fibre's projection (:func:`shortest_projection`) leaves the tendon slack: 0."""
+    (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
+     vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law[:24]
+    projected = lce_ref + e
+    if projected <= shortest_projection(law):
+        return 0.0
+    if width > 0.0:
+        lm, cos = _fibre_geometry(projected, width)
+        xl = lm * inv_lopt
+    else:
+        xl, cos = projected * inv_lopt, 1.0
+    V = lengthening * cos / vmax
+    if family == FAMILY_MILLARD:  # gainprm[5], [7:10]: minimum activation, e_P, beta, transition
+        knots = law[27]
+        Am = A if A > tau_y else tau_y
+        f = (Am * _millard_value(knots[1], _C_FL, xl) * _millard_force_velocity(knots[2], V)
+             + _millard_value(knots[3], _C_FP, xl) + lmin * V)
+    elif family == FAMILY_THELEN:  # ecc, tau_y, lmax: Flen, t, minimum activation; i1, i3, y: 1/Af, k, t Flen
+        Am = A if A > lmax else lmax
+        xx = xl - 1.0
+        f = (Am * math.exp(-xx * xx / shape) * _thelen_force_velocity(V, 0.25 + 0.75 * Am, i1, i3, ecc, y)
+             + ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0))
+    else:  # degroote2016: lmax the fibre damping beta
+        f = (A * _degroote_force_length(xl, i3) * (DEGROOTE_D1 * math.asinh(DEGROOTE_D2 * V + DEGROOTE_D3) + DEGROOTE_D4)
+             + (math.exp(fa * (xl - 1.0)) - fc) * i1 + lmax * V)
+    P = P0 * f * cos
+    return P if P > 0.0 else 0.0
+
+
+def _thelen_force_velocity(V: float, c: float, inv_af: float, k: float, flen: float, top: float) -> float:
+    """hill_mj.physics.curves.thelen_force_velocity, one value, with the engines' constants (c = 0.25 + 0.75 a,
+    1/Af, k = (2 + 2/Af)/(Flen - 1), Flen, top = t Flen): the inverse of :func:`_thelen_velocity`."""
+    if V < -c:  # the tangent at FV = 0
+        return (V + c) / (c * (1.0 + inv_af))
+    if V <= 0.0:  # Hill's hyperbola, Af (c + V)/(c Af - V)
+        return (c + V) / (c - V * inv_af)
+    w = k * (flen - top)
+    V_t = c * (top - 1.0) / w  # the velocity at FV = t Flen
+    if V <= V_t:
+        return (c + k * flen * V) / (c + k * V)
+    return top + (V - V_t) / (c / w + c * (top - 1.0) / (w * (flen - top)))
+
+
+def _millard_force_velocity(fv: tuple, V: float) -> float:
+    """Millard's ForceVelocityCurve (hill_mj.physics.curves.millard_force_velocity), one value at V, its knots
+    ``fv``: curviness MILLARD_FV_CURVINESS_C on the concentric segments, _E on the eccentric ones; beyond
+    V = -1 and 1 its end tangents."""
+    if V < fv[0][0]:
+        return fv[0][1] + fv[0][2] * (V - fv[0][0])
+    if not V < fv[4][0]:
+        return fv[4][1] + fv[4][2] * (V - fv[4][0])
+    i = 0
+    while i < 3 and not V < fv[i + 1][0]:
+        i += 1
+    seg = millard_segment(fv, i, _C_FV_C if i < 2 else _C_FV_E)
+    return bezier.value(seg[4], seg[5], seg[6], seg[7], bezier.root(seg, 1.0, 0.0, V))
 
 
 def law_width(family: float, dynprm8: float, gainprm2: float, lopt: float) -> float:
@@ -774,15 +860,16 @@ def umberger_constants(options: float, r: float, S: float, to_model: float, lopt
     return (int(options), r, S, to_model, lopt, 100.0 / (vmax_opt / 2.5), 153.0 / vmax_opt)
 
 
-def fibre_state(law: tuple, e: float, x: float) -> tuple[float, float, float]:
+def fibre_state(law: tuple, e: float, x: float, stress: float | None = None) -> tuple[float, float, float]:
     """What the Umberger heat model reads of a fibre at CE shortening x (L0) and MTU length beyond
     L_ref e (L0): (l = Lce/Lopt, as the fibre's curves read it; the active force-length factor
     F_iso(l), 1 without one; the CE's stress, the SE stress less the passive element's, >= 0). With
     pennation (:mod:`hill_mj.physics.pennation`) l is the fibre's l_M / Lopt and the stress the fibre's,
-    P / cos(alpha) less the passive element's."""
+    P / cos(alpha) less the passive element's. ``stress``: the SE stress, mN/mm², where its stretch does not
+    give it (a rigid tendon's, :func:`rigid_stress`); None: P_T(e + x)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width, tendon, lse, kT) = law[:27]
-    P = _tendon_stress(law, e + x)
+    P = _tendon_stress(law, e + x) if stress is None else stress
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MILLARD:

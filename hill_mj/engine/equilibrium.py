@@ -43,11 +43,10 @@ import mujoco
 import numpy as np
 from scipy.optimize import brentq
 
-from hill_mj.engine.actuator import ce_velocity, velocity_law
-from hill_mj.engine.model import FAMILY_MILLARD, ModelError, Muscle, selected_muscles, tendon_slots
-from hill_mj.physics.pennation import PENNATION_COT_MAX
+from hill_mj.engine.actuator import ce_velocity, rigid_stress, shortest_projection, velocity_law
+from hill_mj.engine.model import TENDON_RIGID, ModelError, Muscle, selected_muscles, tendon_slots
 
-__all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "shortest_fibre_projection_L0",
+__all__ = ["equilibrium_shortening", "balance_shortening", "equilibrate", "shortest_fibre_projection_L0", "slot_stress",
            "EQUILIBRIUM_XTOL_L0"]
 
 #: Absolute tolerance of the equilibrium CE shortening, L0: an SE stress error of alpha times it
@@ -66,10 +65,7 @@ def shortest_fibre_projection_L0(law: tuple) -> float:
     tests/test_slack.py; 0 without pennation there too). A millard2012 fibre's shortest is Millard's own,
     min_norm_active_fiber_length Lopt or that bound (:func:`hill_mj.engine.actuator.millard_constants`), where
     OpenSim's Millard2012EquilibriumMuscle puts a slack muscle's fibre."""
-    if law[0] == FAMILY_MILLARD:
-        lm = law[27][5] * law[6]
-        return math.sqrt(lm * lm - law[23] * law[23])
-    return float(law[23]) * PENNATION_COT_MAX
+    return float(shortest_projection(law))
 
 
 def equilibrium_shortening(model: mujoco.MjModel, mu: Muscle, length_L0: float, activation: float,
@@ -109,6 +105,8 @@ def balance_shortening(law: tuple, e_L0: float, lengthening_L0_s: float, activat
         return ce_velocity(law, e, lengthening, x, A) - target
 
     taut, fibre = -e, lce_ref - shortest_fibre_projection_L0(law)  # s = fibre: the shortest fibre
+    if law[24] == TENDON_RIGID:  # the fibre where the MTU puts it, at any activation (slack below the slack length)
+        return taut
     if taut >= fibre:  # slack: the MTU no longer than the slack length plus the shortest fibre
         return fibre
     if excess(taut) <= 0.0:
@@ -132,6 +130,18 @@ def balance_shortening(law: tuple, e_L0: float, lengthening_L0_s: float, activat
     else:  # pragma: no cover - the fibre bound ends the search first
         raise ModelError(f"{owner}: no equilibrium within {_MAX_DOUBLINGS} doublings of the tendon stretch")
     return float(brentq(excess, taut, hi, xtol=EQUILIBRIUM_XTOL_L0, rtol=4 * np.finfo(float).eps, maxiter=200))
+
+
+def slot_stress(model: mujoco.MjModel, mu: Muscle, length_L0: float, s: float, activation: float,
+                lengthening_L0_s: float) -> float:
+    """What the force slot z of muscle ``mu`` (a nonlinear tendon) holds at MTU length ``length_L0`` (L0), CE
+    shortening ``s`` (L0), activation and MTU lengthening rate (L0/s), mN/mm²: the tendon's stress at its
+    stretch, or a rigid tendon's (:func:`hill_mj.engine.actuator.rigid_stress`, which reads the MTU, not s)."""
+    if mu.tendon_curve == "rigid":
+        law = velocity_law(model.actuator_dynprm[mu.actuator], model.actuator_gainprm[mu.actuator],
+                           tendon_slots(model, mu.actuator))
+        return rigid_stress(law, length_L0 - mu.length_ref_L0, lengthening_L0_s, activation)
+    return mu.tendon_stress(length_L0 - mu.length_ref_L0 + s)
 
 
 def equilibrate(model: mujoco.MjModel, data: mujoco.MjData, muscles: list[str] | str | None = None, *,
@@ -186,6 +196,7 @@ def equilibrate(model: mujoco.MjModel, data: mujoco.MjData, muscles: list[str] |
     for mu, A, s in states:
         data.act[mu.ce_adr] = s
         if mu.force_adr >= 0:  # the force slot of a nonlinear tendon: its stress at that state
-            data.act[mu.force_adr] = mu.tendon_stress(mu.length(data) - mu.length_ref_L0 + s)
+            lengthening = float(data.actuator_velocity[mu.actuator]) / mu.length_scale_m if moving else 0.0
+            data.act[mu.force_adr] = slot_stress(model, mu, mu.length(data), s, A, lengthening)
         if mu.activation_adr >= 0:
             data.act[mu.activation_adr] = A

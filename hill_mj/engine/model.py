@@ -163,7 +163,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
     "activation_smoothing",  # Activation.smoothing_width (the mujoco family's gainprm[5])
     "pennation_angle_rad",  # pennation angle at optimal fibre length, rad (hill_mj.physics.pennation; degroote2016's
     # and millard2012's dynprm[8], thelen2003's gainprm[2])
-    "tendon_curve",  # TENDON_CURVES code: 0 linear (MuJoCo's affine bias), 1-3 De Groote's, Thelen's, Millard's (the force slot)
+    "tendon_curve",  # TENDON_CURVES code: 0 linear (MuJoCo's affine bias), 1-3 De Groote's, Thelen's, Millard's, 4 rigid (the force slot)
 )
 #: The SE's force–strain curve, by name, and its code (biasprm[0] of a muscle with a nonlinear tendon):
 #: "linear", the line through (Lse0, 0) and (Lse0 (1 + P0 / (alpha Lse0)), P0) that MuJoCo's affine bias
@@ -173,11 +173,15 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: FmaxTendonStrain e_T = P0 / (alpha Lse0).
 #: "millard2012", Millard's TendonForceLengthCurve (hill_mj.physics.curves.millard_tendon_force: OpenSim's quintic Bézier
 #: toe to 2/3 F0, then its line) with its strain_at_one_norm_force e_T = P0 / (alpha Lse0).
-TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0, "millard2012": 3.0}
-TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN, TENDON_MILLARD = (
-    TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003", "millard2012"))
-#: The curve family each nonlinear tendon belongs to (add_muscle's ``curves``).
-_TENDON_FAMILIES = {"degroote2016": "degroote2016", "thelen2003": "thelen2003", "millard2012": "millard2012"}
+#: "rigid", OpenSim's ``ignore_tendon_compliance``: the tendon never stretches, the fibre's projection is the MTU
+#: length less the slack length and moves with the MTU, and z is the fibre's force along the tendon at the MTU's
+#: velocity (hill_mj.engine.actuator.rigid_stress), for every family with a nonlinear tendon.
+TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0, "millard2012": 3.0, "rigid": 4.0}
+TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN, TENDON_MILLARD, TENDON_RIGID = (
+    TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003", "millard2012", "rigid"))
+#: The curve families each nonlinear tendon belongs to (add_muscle's ``curves``).
+_TENDON_FAMILIES = {"degroote2016": ("degroote2016",), "thelen2003": ("thelen2003",), "millard2012": ("millard2012",),
+                    "rigid": ("degroote2016", "thelen2003", "millard2012")}
 #: Curve-family codes in gainprm[6] (hill_mj.physics.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 FAMILY_THELEN, FAMILY_MILLARD = FAMILY_CODES["thelen2003"], FAMILY_CODES["millard2012"]
@@ -479,9 +483,9 @@ def add_muscle(
     if not isinstance(tendon_curve, str) or tendon_curve not in TENDON_CURVES:
         raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r}: choose one of {', '.join(TENDON_CURVES)}")
     tendon_code = TENDON_CURVES[tendon_curve]
-    if tendon_code != TENDON_LINEAR and curves != _TENDON_FAMILIES[tendon_curve]:
+    if tendon_code != TENDON_LINEAR and curves not in _TENDON_FAMILIES[tendon_curve]:
         raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r} needs curves="
-                             f"{_TENDON_FAMILIES[tendon_curve]!r}, not curves={curves!r} (each nonlinear tendon belongs "
+                             f"{' or '.join(map(repr, _TENDON_FAMILIES[tendon_curve]))}, not curves={curves!r} (each nonlinear tendon belongs "
                              f"to its family; the hill and mujoco families keep the linear tendon: the mujoco family's "
                              f"closed-form backward-Euler root assumes it); use tendon_curve='linear'")
     pennation = check_pennation_angle(pennation_angle_rad, owner)
@@ -664,6 +668,10 @@ class Muscle:
         """The SE stress, mN/mm², at SE stretch ``stretch_L0`` = Lse - Lse0 (L0), tension only: alpha
         times it (linear) or P0 FT(1 + stretch / Lse0) (De Groote's, hill_mj.physics.curves.degroote_tendon_force)."""
         p = self.params
+        if self.tendon_curve == "rigid":
+            raise ModelError(f"Hill muscle {self.name!r}: a rigid tendon never stretches, its stress is the fibre's "
+                             f"force at the MTU's length, velocity and activation (its force slot, d.act[force_adr], "
+                             f"hill_mj.engine.actuator.rigid_stress), not a function of the stretch")
         if self.tendon_curve == "linear":
             P = p.alpha_mN_mm2_per_L0 * stretch_L0
         elif self.tendon_curve == "millard2012":
@@ -833,8 +841,8 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
         implicit = values["implicit"] == 1.0
         tendons = {code: name for name, code in TENDON_CURVES.items()}
         _check(values["tendon_curve"] in tendons and (
-            values["tendon_curve"] == TENDON_LINEAR or (implicit and FAMILY_CODES[_TENDON_FAMILIES[
-                tendons[values["tendon_curve"]]]] == family)), numeric_name,
+            values["tendon_curve"] == TENDON_LINEAR or (implicit and family in [
+                FAMILY_CODES[f] for f in _TENDON_FAMILIES[tendons[values["tendon_curve"]]]])), numeric_name,
                f"tendon_curve code {values['tendon_curve']!r} is not one of {TENDON_CURVES}, or is nonlinear for a "
                f"muscle not of its family ({_TENDON_FAMILIES}) with the backward-Euler update")
         tendon_code = values["tendon_curve"]
@@ -999,13 +1007,15 @@ def relax(model: mujoco.MjModel, data: mujoco.MjData, names: list[str] | str | N
     first (``mj_fwdPosition``). This rest is the equilibrium at activation 0; for one at any
     activation (or with the MTU moving), :func:`hill_mj.equilibrate`.
     """
+    from hill_mj.engine.equilibrium import slot_stress  # here: hill_mj.engine.equilibrium imports this module
+
     table = selected_muscles(model, names, "relax")
     mujoco.mj_fwdPosition(model, data)
     for mu in table:
         length = mu.length(data)
         data.act[mu.ce_adr] = s = rest_shortening(mu, length)
         if mu.force_adr >= 0:  # the force slot: the SE stress at that state
-            data.act[mu.force_adr] = mu.tendon_stress(length - mu.length_ref_L0 + s)
+            data.act[mu.force_adr] = slot_stress(model, mu, length, s, 0.0, 0.0)
         if mu.activation_adr >= 0:
             data.act[mu.activation_adr] = 0.0
 
@@ -1017,6 +1027,8 @@ def rest_shortening(mu: Muscle, length_L0: float) -> float:
     the root is unique; without a passive element it is s = L_ref - L (the SE just taut). A nonlinear
     tendon (``tendon_curve``) has its own stress, P_T(L - L_ref + s), on the left."""
     taut = mu.length_ref_L0 - length_L0
+    if mu.tendon_curve == "rigid":  # the fibre where the MTU puts it, at any activation
+        return taut
     if mu.tendon_curve == "degroote2016":  # the balance of the muscle's own law (with its tendon) at A = 0
         from hill_mj.engine.actuator import velocity_law  # here: hill_mj.engine.actuator imports this module
         from hill_mj.engine.equilibrium import balance_shortening
