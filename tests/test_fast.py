@@ -201,6 +201,22 @@ FEATURES = {
     "millard2012-undamped-tendon-umberger": {
         "curves": "millard2012", "implicit": True, "tendon_curve": "millard2012", "heat_model": energetics.Umberger2003(0.4),
         "millard_curves": MillardCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.7, fiber_damping=0.0)},
+    # the rigid tendon (OpenSim's ignore_tendon_compliance: the force slot holds the fibre's force along the tendon
+    # at the MTU's length and velocity) for each family: plain, pennated, damped, with the heat models that read the
+    # fibre's stress (which the rigid tendon's force gives, not a stretch)
+    "degroote2016-rigid": {"curves": "degroote2016", "implicit": True, "tendon_curve": "rigid"},
+    "degroote2016-rigid-pennated-damped-umberger": {
+        "curves": "degroote2016", "implicit": True, "tendon_curve": "rigid", "activation_update": "exact",
+        "pennation_angle_rad": 0.3, "optimal_length_L0": 0.62, "heat_model": energetics.Umberger2003(0.4),
+        "degroote_curves": DeGrooteCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.62,
+                                          passive_fiber_strain_at_one_norm_force=0.4, fiber_damping=0.01)},
+    "thelen2003-rigid-pennated-bhargava": {"curves": "thelen2003", "implicit": True, "tendon_curve": "rigid",
+                                           "pennation_angle_rad": 0.3, "heat_model": energetics.Bhargava2004(0.5)},
+    "millard2012-rigid": {"curves": "millard2012", "implicit": True, "tendon_curve": "rigid"},
+    "millard2012-rigid-pennated-undamped-umberger": {
+        "curves": "millard2012", "implicit": True, "tendon_curve": "rigid", "pennation_angle_rad": 0.3,
+        "heat_model": energetics.Umberger2003(0.4),
+        "millard_curves": MillardCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.7, fiber_damping=0.0)},
 }
 
 

@@ -90,6 +90,7 @@
 #define DG_C3 0.2
 #define TENDON_EXPONENT_MAX 700.0 /* hill_mj.engine.actuator.TENDON_EXPONENT_MAX */
 #define TENDON_THELEN 2.0 /* hill_mj.engine.model.TENDON_THELEN: biasprm[0:3] = (2, Lse0, e_T) */
+#define TENDON_RIGID 4.0  /* hill_mj.engine.model.TENDON_RIGID: biasprm[0:3] = (4, Lse0, e_T), the tendon never stretches */
 #define THELEN_E3 20.085536923187668 /* hill_mj.engine.actuator.THELEN_E3 = exp(3) */
 #define DG_MIN_FIBER_LENGTH 0.2
 #define DG_NEWTON_STEPS 60 /* hill_mj.physics.curves.DEGROOTE_NEWTON_STEPS */
@@ -354,8 +355,8 @@ static mjtNum thelen_velocity(mjtNum f, mjtNum q, mjtNum c, mjtNum inv_af, mjtNu
 #define UMBERGER_NEGATIVE_WORK 16
 
 /* The fibre at CE shortening x: out[0] = l = Lce/Lopt, out[1] = F_iso(l), out[2] = the CE stress >= 0. */
-static OUT_OF_LINE void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3]) {
-  mjtNum P = tendon_stress(k, e + x);
+static OUT_OF_LINE void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out[3], mjtNum stress, int given) {
+  mjtNum P = given ? stress : tendon_stress(k, e + x); /* given: a rigid tendon's stress (rigid_stress) */
   if (P < 0.0) P = 0.0;
   mjtNum length, fl = 1.0;
   if (k->family == FAMILY_MILLARD) {
@@ -645,6 +646,63 @@ static mjtNum stop_at_shortest(const Law* k, mjtNum s, mjtNum x) {
   return x;
 }
 
+/* hill_mj.engine.actuator.shortest_projection: the shortest fibre's length along the tendon, L0. */
+static mjtNum shortest_projection(const Law* k) {
+  if (k->family == FAMILY_MILLARD) {
+    const mjtNum lm = k->shortest * k->lopt;
+    return sqrt(lm * lm - k->width * k->width);
+  }
+  return k->width * PENNATION_COT_MAX;
+}
+
+/* hill_mj.engine.actuator._thelen_force_velocity: Thelen's FV at V, the inverse of thelen_velocity. */
+static mjtNum thelen_force_velocity(mjtNum V, mjtNum c, mjtNum inv_af, mjtNum k, mjtNum flen, mjtNum top) {
+  if (V < -c) return (V + c) / (c * (1.0 + inv_af));
+  if (V <= 0.0) return (c + V) / (c - V * inv_af);
+  const mjtNum w = k * (flen - top);
+  const mjtNum V_t = c * (top - 1.0) / w;
+  if (V <= V_t) return (c + k * flen * V) / (c + k * V);
+  return top + (V - V_t) / (c / w + c * (top - 1.0) / (w * (flen - top)));
+}
+
+/* hill_mj.engine.actuator._millard_force_velocity: Millard's ForceVelocityCurve at V. */
+static mjtNum millard_force_velocity(const mjtNum (*fv)[3], mjtNum V) {
+  if (V < fv[0][0]) return fv[0][1] + fv[0][2] * (V - fv[0][0]);
+  if (!(V < fv[4][0])) return fv[4][1] + fv[4][2] * (V - fv[4][0]);
+  int i = 0;
+  while (i < 3 && !(V < fv[i + 1][0])) i++;
+  mjtNum seg[8];
+  bz_corner(fv[i], fv[i + 1], i < 2 ? MI_C_FV_C : MI_C_FV_E, seg);
+  return bz_value(seg + 4, bz_root(seg, 1.0, 0.0, V));
+}
+
+/* hill_mj.engine.actuator.rigid_stress: a rigid tendon's stress, the fibre's force along the tendon with its
+ * projection lce_ref + e moving with the MTU (lengthening, L0/s); tension only, 0 where the tendon is slack. */
+static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthening, mjtNum A) {
+  const mjtNum projected = k->lce_ref + e;
+  if (projected <= shortest_projection(k)) return 0.0;
+  mjtNum xl, cosa = 1.0;
+  if (k->width > 0.0) xl = fibre_geometry(projected, k->width, &cosa) * k->inv_lopt;
+  else xl = projected * k->inv_lopt;
+  const mjtNum V = lengthening * cosa / k->vmax;
+  mjtNum f;
+  if (k->family == FAMILY_MILLARD) {
+    const mjtNum Am = A > k->tau_y ? A : k->tau_y;
+    f = Am * millard_value(k->fl, 5, MI_C_FL, xl) * millard_force_velocity(k->fv, V) +
+        millard_value(k->fp, 2, MI_C_FP, xl) + k->lmin * V;
+  } else if (k->family == FAMILY_THELEN) {
+    const mjtNum Am = A > k->lmax ? A : k->lmax;
+    const mjtNum xx = xl - 1.0;
+    f = Am * exp(-xx * xx / k->shape) * thelen_force_velocity(V, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) +
+        (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
+  } else {
+    f = A * degroote_force_length(xl, k->i3) * (DG_D1 * asinh(DG_D2 * V + DG_D3) + DG_D4) +
+        (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1 + k->lmax * V;
+  }
+  const mjtNum P = k->P0 * f * cosa;
+  return P > 0.0 ? P : 0.0;
+}
+
 /* The bracketed search of hill_mj.engine.actuator.solve_backward_euler (Illinois): other families, and MuJoCo's curves
  * where G does not contract. */
 static OUT_OF_LINE mjtNum solve_bracketed(const Law* k, mjtNum e, mjtNum lengthening, mjtNum s, mjtNum A, mjtNum dt) {
@@ -773,7 +831,8 @@ static void millard_build(Law* k) {
   }
   { /* the force-velocity curve: slopes 0 at vmax (damped), or the inverse curve's 0.5 x the near slopes */
     const mjtNum near_c = MI_FV_NEAR_C, near_e = MI_FV_NEAR_E, fmax_e = k->ecc;
-    const mjtNum slope_c = k->damped ? 0.0 : 0.5 * MI_FV_NEAR_C, slope_e = k->damped ? 0.0 : 0.5 * MI_FV_NEAR_E;
+    const int forward = k->damped || k->tendon == TENDON_RIGID; /* a rigid tendon's: the forward curve */
+    const mjtNum slope_c = forward ? 0.0 : 0.5 * MI_FV_NEAR_C, slope_e = forward ? 0.0 : 0.5 * MI_FV_NEAR_E;
     set3(k->fv[0], -1.0, 0.0, slope_c);
     set3(k->fv[1], -0.9, 0.0 + 0.5 * near_c * (-0.9 - -1.0) + 0.5 * slope_c * (-0.9 - -1.0), near_c);
     set3(k->fv[2], 0.0, 1.0, MI_FV_ISO);
@@ -925,12 +984,22 @@ static void hill(const mjModel* m, mjData* d, int i) {
   }
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;
   const mjtNum lengthening = d->actuator_velocity[i] * inv_x;
-  const mjtNum x = implicit ? stop_at_shortest(&law, s, solve_backward_euler(&law, e, lengthening, s, A, dt)) : s;
-  mjtNum v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
-  dot[n - 1] = v;
-  if (nonlinear) { /* the force slot: MuJoCo's force (act + dt act_dot, actearly) is P_T at the step's end */
-    const mjtNum P = tendon_stress(&law, e + x);
-    dot[n] = ((P > 0.0 ? P : 0.0) - act[n]) / dt;
+  const int rigid = law.tendon == TENDON_RIGID;
+  mjtNum x, v, stress = 0.0;
+  if (rigid) { /* the fibre where the MTU puts it (SE stretch 0), moving with the MTU */
+    x = -e;
+    dot[n - 1] = (x - s) / dt;
+    stress = rigid_stress(&law, e, lengthening, A);
+    dot[n] = (stress - act[n]) / dt;
+    v = -lengthening;
+  } else {
+    x = implicit ? stop_at_shortest(&law, s, solve_backward_euler(&law, e, lengthening, s, A, dt)) : s;
+    v = implicit ? (x - s) / dt : ce_velocity(&law, e, lengthening, s, A);
+    dot[n - 1] = v;
+    if (nonlinear) { /* the force slot: MuJoCo's force (act + dt act_dot, actearly) is P_T at the step's end */
+      const mjtNum P = tendon_stress(&law, e + x);
+      dot[n] = ((P > 0.0 ? P : 0.0) - act[n]) / dt;
+    }
   }
   if (law.width > 0.0) { /* heat models read the fibre's velocity v_M = v cos(alpha) */
     mjtNum cosa;
@@ -945,11 +1014,11 @@ static void hill(const mjModel* m, mjData* d, int i) {
     heat = A * (h + c * (1.0 + hp[3] * (v > 0.0 ? v : 0.0)) * v);
   } else if (code == HEAT_BHARGAVA) {
     mjtNum f[3];
-    fibre_state(&law, e, x, f); /* at the state v belongs to, as for Umberger's */
+    fibre_state(&law, e, x, f, stress, rigid); /* at the state v belongs to, as for Umberger's */
     heat = bhargava(hp, v, A, u, f, passive_stress(&law, x, f[0]), k[1]);
   } else {
     mjtNum f[3];
-    fibre_state(&law, e, x, f); /* at the state v belongs to: the step's end if implicit */
+    fibre_state(&law, e, x, f, stress, rigid); /* at the state v belongs to: the step's end if implicit */
     heat = umberger(hp, v, A, u, f, k[9], k[3] * k[1] / k[2]);
   }
   dot[n - 2] = heat > 0.0 ? heat : 0.0; /* no heat is absorbed */
