@@ -234,8 +234,13 @@ def test_no_activation_dynamics_and_a_rigid_tendon_are_mapped_or_reported(tmp_pa
     (mapped,) = from_osim(path, spec).mapped
     mu = hill_mj.muscle(spec.compile(), "dg")
     assert mu.activation is None and mu.activation_update == "excitation"  # A = u, as OpenSim without dynamics
-    assert any("ignore_tendon_compliance" in n for n in mapped.notes)
+    assert mu.tendon_curve == "rigid" and mu.force_adr >= 0  # OpenSim's rigid tendon, the force slot
+    assert not any("ignore_tendon_compliance" in n or "rigid" in n for n in mapped.notes)  # mapped, not a note
     assert not any("activation_dynamics_smoothing" in n for n in mapped.notes)  # no dynamics to smooth
+    spec = mujoco.MjSpec.from_string(mjcf({"dg": 0.32}))  # linear_tendon keeps the line, and says it was rigid
+    (mapped,) = from_osim(path, spec, linear_tendon=True).mapped
+    assert hill_mj.muscle(spec.compile(), "dg").tendon_curve == "linear"
+    assert any("rigid: ignore_tendon_compliance" in n for n in mapped.notes)
 
 
 def test_a_muscle_slack_at_the_initial_pose_is_put_on_in_its_slack_state(hand):

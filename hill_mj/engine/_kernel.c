@@ -684,7 +684,8 @@ static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthenin
   mjtNum xl, cosa = 1.0;
   if (k->width > 0.0) xl = fibre_geometry(projected, k->width, &cosa) * k->inv_lopt;
   else xl = projected * k->inv_lopt;
-  const mjtNum V = lengthening * cosa / k->vmax;
+  const mjtNum vm = lengthening * cosa; /* capped as every velocity law is (the health check's bound) */
+  const mjtNum V = (vm > k->vcap ? k->vcap : (vm < -k->vcap ? -k->vcap : vm)) / k->vmax;
   mjtNum f;
   if (k->family == FAMILY_MILLARD) {
     const mjtNum Am = A > k->tau_y ? A : k->tau_y;

@@ -356,7 +356,8 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
     fibre's force along the tendon with its projection where the MTU puts it, lce_ref + e = L - Lse0 (L0),
     moving with the MTU (lengthening rate ``lengthening``, L0/s): P0 (q FV(V) + FP(l) + beta V) cos(alpha),
     l = l_M / Lopt, V = lengthening cos(alpha) / vmax the fibre's normalised lengthening velocity
-    (:mod:`hill_mj.physics.pennation`: v_M = v_p cos(alpha)), q = A FL(l) (Thelen's and Millard's A at least
+    (:mod:`hill_mj.physics.pennation`: v_M = v_p cos(alpha); capped at the family's speed limit, v_cap, as its
+    velocity law is, so that the health check's bound holds), q = A FL(l) (Thelen's and Millard's A at least
     their minimum_activation), FV the family's force-velocity curve (the inverse of its velocity law:
     hill_mj.physics.curves.degroote_force_velocity, thelen_force_velocity, millard_force_velocity), beta its
     fiber_damping (0 for Thelen's); tension only, as the SE. An MTU no longer than the slack length plus the
@@ -371,7 +372,8 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
         xl = lm * inv_lopt
     else:
         xl, cos = projected * inv_lopt, 1.0
-    V = lengthening * cos / vmax
+    vm = lengthening * cos  # the fibre's lengthening rate, capped as every velocity law is (the health check's bound)
+    V = (vcap if vm > vcap else (-vcap if vm < -vcap else vm)) / vmax
     if family == FAMILY_MILLARD:  # gainprm[5], [7:10]: minimum activation, e_P, beta, transition
         knots = law[27]
         Am = A if A > tau_y else tau_y

@@ -43,10 +43,11 @@ family with its own curve parameters (:class:`hill_mj.physics.curves.ThelenCurve
 Millard2012EquilibriumMuscle the ``millard2012`` family (:class:`hill_mj.physics.curves.MillardCurves`: its damped
 or undamped model, OpenSim's Bézier curves with the parameters above; every other curve property at OpenSim's
 default, :data:`MILLARD_FIXED`, reported where a file sets it otherwise). Each gets its own tendon curve
-(``linear_tendon``: the line through the muscle's (strain at F0, F0)). What hill_mj does not
+(``linear_tendon``: the line through the muscle's (strain at F0, F0)); a muscle with ``ignore_tendon_compliance``
+the rigid tendon (``tendon_curve="rigid"``) unless ``linear_tendon``. What hill_mj does not
 model is reported per muscle, never dropped silently (pennation is carried over for all three classes,
-its angle bounded at acos(0.1), Thelen's and Millard's ``maximum_pennation_angle`` default): a rigid tendon
-(``ignore_tendon_compliance``), the linear tendon if asked for, Millard's curve properties beyond those
+its angle bounded at acos(0.1), Thelen's and Millard's ``maximum_pennation_angle`` default): the linear
+tendon if asked for, Millard's curve properties beyond those
 above, and that Thelen's and Millard's minimum activation acts in the curves only. MuJoCo actuators with no OpenSim muscle are left as they are (:attr:`OsimImport.untouched`).
 """
 
@@ -318,11 +319,11 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
         notes.append(f"maximum_pennation_angle {p['maximum_pennation_angle']:.6g} rad not carried over: hill_mj "
                      f"bounds the angle at acos(0.1) = {MAX_PENNATION_ANGLE_RAD:.6g} rad")
     if tendon_curve == "linear":
-        notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear)")
+        rigid = " (and rigid: ignore_tendon_compliance)" if p["ignore_tendon_compliance"] else ""
+        notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear"
+                     f"{rigid})")
     if not p.get("appliesForce", True):
         notes.append("appliesForce false (isDisabled) in the .osim: OpenSim's muscle pulls nothing, hill_mj's does")
-    if p["ignore_tendon_compliance"]:
-        notes.append("ignore_tendon_compliance (a rigid tendon) not modelled: hill_mj's tendon is compliant")
     if (m.osim_class == "Thelen2003Muscle" or (m.osim_class == "Millard2012EquilibriumMuscle"
                                                and p["minimum_activation"] > 0.0)) and not p["ignore_activation_dynamics"]:
         notes.append(f"minimum_activation {p['minimum_activation']:.6g} acts in the curves (as OpenSim's); hill_mj's "
@@ -368,7 +369,9 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
         linear_tendon: False (default): a DeGrooteFregly2016Muscle gets De Groote's tendon curve
             (``tendon_curve="degroote2016"``, OpenSim's own), a Thelen2003Muscle Thelen's
             (``"thelen2003"``), a Millard2012EquilibriumMuscle Millard's (``"millard2012"``); True: the linear
-            tendon through the same strain at F0 (hill_mj.add_muscle's ``tendon_curve``).
+            tendon through the same strain at F0 (hill_mj.add_muscle's ``tendon_curve``). A muscle with
+            ``ignore_tendon_compliance`` true gets the rigid tendon (``tendon_curve="rigid"``) unless
+            ``linear_tendon``.
 
     A muscle slack at the initial pose (its tendon no longer than the slack length, or too little longer to
     reach F0) is put on too: :func:`hill_mj.attach_muscle` then normalises it by its nominal length and
@@ -445,6 +448,8 @@ def from_osim(osim_path, spec, *, skip_unmatched: bool = False, initial_activati
                     fiber_damping=p["fiber_damping"])}
                 if not linear_tendon:
                     family["tendon_curve"] = "degroote2016"
+            if p["ignore_tendon_compliance"] and not linear_tendon:  # OpenSim's rigid tendon
+                family["tendon_curve"] = "rigid"
             activation = (EXCITATION if p["ignore_activation_dynamics"] else
                           Activation(p["activation_time_constant"], p["deactivation_time_constant"]))
             if m.osim_class == "DeGrooteFregly2016Muscle" and not p["ignore_activation_dynamics"]:  # its own law
