@@ -819,7 +819,7 @@ static void millard_build(Law* k) {
   k->damped = k->lmin > 0.0;
   { /* the active force-length curve, minimum_value 0 (damped) or 0.1 */
     const mjtNum x0 = MI_FL_MIN_ACTIVE, x1 = k->lmax, x2 = 1.0, x3 = MI_FL_MAX_ACTIVE, sl = MI_FL_SHALLOW_SLOPE;
-    const mjtNum ylow = k->damped ? 0.0 : 0.1;
+    const mjtNum ylow = k->damped || k->tendon == TENDON_RIGID ? 0.0 : 0.1; /* a rigid tendon's: 0 (OpenSim 4.6) */
     const mjtNum d = 0.05 * x2;
     const mjtNum xs = x2 - d;
     const mjtNum y1 = 1.0 - sl * (xs - x1);

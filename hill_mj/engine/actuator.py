@@ -245,7 +245,9 @@ def millard_constants(law: tuple) -> tuple:
     if width > 0.0:
         pennated = _fibre_geometry(0.0, width)[0] / lopt  # the fibre at the angle's bound
         shortest = pennated if pennated > shortest else shortest
-    return (damped, millard_active_knots(lmax, damped), fv, millard_passive_knots(fpmax), tendon_knots, shortest)
+    # (a rigid tendon's active curve has minimum_value 0 in OpenSim 4.6 undamped too: measured, tests/test_rigid.py)
+    return (damped, millard_active_knots(lmax, damped or tendon == TENDON_RIGID), fv, millard_passive_knots(fpmax),
+            tendon_knots, shortest)
 
 
 #: The scaled curvinesses (bezier.corner's c) of Millard's curves: OpenSim's 0.1 + 0.8 × curviness.
