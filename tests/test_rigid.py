@@ -186,8 +186,9 @@ def _osim_model(osim, cls: str, pennation: float, path, *, damping: float | None
     model.addBody(body)
     joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
     coordinate = joint.updCoordinate()
-    coordinate.setRangeMin(-10.0)
-    coordinate.setRangeMax(10.0)
+    coordinate.setRangeMin(SLACK_M + 0.5 * L_OPT_M)  # the poses check_osim draws: fibres 0.5-1.6 L_opt long
+    coordinate.setRangeMax(SLACK_M + 1.6 * L_OPT_M)
+    coordinate.set_clamped(False)  # the tests set lengths beyond it too
     coordinate.set_default_value(SLACK_M + L_OPT_M if length is None else length.calcValue(osim.Vector(1, 0.0)))
     if length is not None:
         coordinate.setPrescribedFunction(length)
@@ -356,7 +357,8 @@ def test_check_osim_runs_on_a_file_with_rigid_tendons(tmp_path):
     osim = _opensim()
     path = tmp_path / "rigid.osim"
     _osim_model(osim, "DeGrooteFregly2016Muscle", 0.3, path, dynamics=True)
-    done = subprocess.run([sys.executable, str(ROOT / "experiments" / "check_osim.py"), str(path), "--poses", "2"],
+    done = subprocess.run([sys.executable, str(ROOT / "experiments" / "check_osim.py"), str(path), "--poses", "3",
+                           "--forward", "--duration", "0.3"],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert "degroote2016" in done.stdout
+    assert "1 of 1 muscles mapped" in done.stdout and "1 of 1 within 2% F0" in done.stdout, done.stdout
