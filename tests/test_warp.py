@@ -184,6 +184,20 @@ FEATURES = {
                                                   passive_fiber_strain_at_one_norm_force=0.5,
                                                   max_eccentric_velocity_force_multiplier=1.8,
                                                   transition_norm_fiber_length=0.6259)), "soleus"),
+    # the rigid tendon (the force slot holds the fibre's force along the tendon at the MTU's length and velocity):
+    # De Groote's damped and pennated with Umberger's heat, Thelen's, Millard's undamped pennated with Bhargava's
+    "rigid_degroote_pennated_damped_umberger": (
+        dict(curves="degroote2016", implicit=True, activation=hill_mj.Activation(), tendon_curve="rigid",
+             pennation_angle_rad=0.3, heat_model=energetics.Umberger2003(0.4), optimal_length_L0=0.75,
+             degroote_curves=hill_mj.DeGrooteCurves(max_contraction_velocity=hill_mj.preset("edl").Vmax_L0_s / 0.75,
+                                                    fiber_damping=0.02)), "edl"),
+    "rigid_thelen": (dict(curves="thelen2003", implicit=True, activation=hill_mj.Activation(),
+                          tendon_curve="rigid"), "edl"),
+    "rigid_millard_undamped_pennated_bhargava": (
+        dict(curves="millard2012", implicit=True, activation=hill_mj.Activation(), tendon_curve="rigid",
+             pennation_angle_rad=0.3, heat_model=energetics.Bhargava2004(0.5), optimal_length_L0=0.75,
+             millard_curves=hill_mj.MillardCurves(max_contraction_velocity=hill_mj.preset("edl").Vmax_L0_s / 0.75,
+                                                  fiber_damping=0.0)), "edl"),
 }
 
 
@@ -245,6 +259,11 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
             # the Bézier root in float32 (u within 2 eps) adds its rounding of the strain: 4 eps of it more
             force_tol = 8.0 * EPS32 * 1.375 * p.P0_mN_mm2 / (e_T * p.Lse0_L0) + 2.0 * EPS32 * largest
             least = 0.0  # the toe starts at slope 0: the damped law bounds dv/dP instead (below)
+        elif mu.tendon_curve == "rigid":  # the fibre's force from L and dL/dt: float32's rounding of the curves
+            # (exp, log, the Bézier root) and of L times the fibre's stiffness: measured 1.2e-7-1.9e-7 of
+            # max(largest force, P0); asserted 2e-6
+            force_tol = 2e-6 * max(largest, p.P0_mN_mm2)
+            least = math.inf  # v_ce = (x - s)/dt does not read the force
         else:
             least = p.alpha_mN_mm2_per_L0
         np.testing.assert_allclose(-warp_force[:, mu.actuator], -cpu_force[:, mu.actuator], rtol=0, atol=force_tol,
@@ -255,9 +274,9 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
         # (x - s)/dt, so the roundings of x and s add 8 eps s / dt.
         v_cpu = cpu_dot[:, mu.ce_adr]
         stiffness = least  # the SE's least stiffness, stress per L0
-        slope = (1.0 / (stiffness * m.opt.timestep) if mu.implicit and stiffness > 0
+        slope = (0.0 if stiffness == math.inf else 1.0 / (stiffness * m.opt.timestep) if mu.implicit and stiffness > 0
                  else p.b_L0_s * (p.P0_mN_mm2 + p.a_mN_mm2) / p.a_mN_mm2**2)
-        if mu.curves == "millard2012":  # |dv/dP| <= vmax / (P0 beta cos²): the damping alone (FV' >= 0)
+        if mu.curves == "millard2012" and stiffness != math.inf:  # |dv/dP| <= vmax / (P0 beta cos²): the damping alone (FV' >= 0)
             slope = p.Vmax_L0_s / (p.P0_mN_mm2 * mu.millard_curves.fiber_damping * math.cos(mu.pennation_angle_rad) ** 2)
         s_max = np.abs([st["act"][mu.ce_adr] for st in states]).max()
         v_tol = slope * force_tol + 1e-5 * np.abs(v_cpu) + (8.0 * EPS32 * s_max / m.opt.timestep if mu.implicit else 0.0)
@@ -313,8 +332,8 @@ def test_a_millard_fibre_set_shorter_than_opensims_shortest_ends_the_step_there(
     # tendon, end the step at the shortest, as in the CPU engines: s + dt v_ce is x_short within float32 (x_short
     # and s rounded, 4 eps of the larger, and v's rounding times dt).
     m = feature_model
-    table = [mu for mu in hill_mj.muscles(m) if mu.curves == "millard2012"]
-    assert len(table) == 2
+    table = [mu for mu in hill_mj.muscles(m) if mu.curves == "millard2012" and mu.tendon_curve != "rigid"]
+    assert len(table) == 2  # (a rigid tendon's fibre is where the MTU puts it: tests/test_rigid.py)
     states = _random_states(m, 4, seed=3)
     limits = {}
     for st in states:

@@ -341,7 +341,7 @@ def _millard_knots(family: float, tendon: float, fmax_e: float, e_p: float, beta
         ylow = float(0.1)
         slope_c = wp.static(0.5 * MILLARD_FV_NEAR_C)
         slope_e = wp.static(0.5 * MILLARD_FV_NEAR_E)
-        if beta > 0.0:
+        if beta > 0.0 or tendon == wp.static(_reference.TENDON_RIGID):  # damped, or a rigid tendon's curves
             ylow = 0.0
             slope_c = 0.0
             slope_e = 0.0
@@ -771,10 +771,13 @@ def degroote_activation_after(u: float, a0: float, tau_act: float, tau_deact: fl
 
 
 @wp.func
-def _fibre_state(k: Law, e: float, x: float) -> wp.vec3:
+def _fibre_state(k: Law, e: float, x: float, stress: float, given: int) -> wp.vec3:
     """hill_mj.engine.actuator.fibre_state: (l = Lce/Lopt, the force-length factor F_iso(l), the CE stress
-    >= 0, mN/mm²) at CE shortening x, for Umberger's heat (_kernel.c fibre_state)."""
-    P = wp.max(_tendon_stress(k, e + x), 0.0)
+    >= 0, mN/mm²) at CE shortening x, for Umberger's heat (_kernel.c fibre_state); ``given``: the SE stress is
+    ``stress`` (a rigid tendon's), not P_T(e + x)."""
+    P = stress
+    if given == 0:
+        P = wp.max(_tendon_stress(k, e + x), 0.0)
     length = float(0.0)
     fl = float(1.0)
     if k.family == wp.static(FAMILY_MILLARD):
@@ -937,12 +940,85 @@ def _bhargava(options: int, r: float, effort: float, to_model: float, v: float, 
 
 
 @wp.func
-def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: float) -> float:
+def _thelen_force_velocity(V: float, c: float, inv_af: float, kk: float, flen: float, top: float) -> float:
+    """hill_mj.engine.actuator._thelen_force_velocity: Thelen's FV at V, the inverse of its velocity law."""
+    if V < -c:
+        return (V + c) / (c * (1.0 + inv_af))
+    if V <= 0.0:
+        return (c + V) / (c - V * inv_af)
+    w = kk * (flen - top)
+    V_t = c * (top - 1.0) / w
+    if V <= V_t:
+        return (c + kk * flen * V) / (c + kk * V)
+    return top + (V - V_t) / (c / w + c * (top - 1.0) / (w * (flen - top)))
+
+
+@wp.func
+def _millard_force_velocity(K: mat173, V: float) -> float:
+    """hill_mj.engine.actuator._millard_force_velocity: Millard's ForceVelocityCurve at V (the knots' rows 6-10)."""
+    o = wp.static(_MI_FV)
+    if V < K[o, 0]:
+        return K[o, 1] + K[o, 2] * (V - K[o, 0])
+    if not (V < K[o + 4, 0]):
+        return K[o + 4, 1] + K[o + 4, 2] * (V - K[o + 4, 0])
+    i = int(0)
+    while i < 3 and not (V < K[o + i + 1, 0]):
+        i = i + 1
+    c = wp.static(_MI_C_FV_C)
+    if i >= 2:
+        c = wp.static(_MI_C_FV_E)
+    g = _bz_corner(K, o + i, c)
+    return _bz_value(g[4], g[5], g[6], g[7], _bz_root(g, 1.0, 0.0, V))
+
+
+@wp.func
+def _rigid_stress(k: Law, e: float, lengthening: float, A: float) -> float:
+    """hill_mj.engine.actuator.rigid_stress: a rigid tendon's stress, the fibre's force along the tendon with its
+    projection lce_ref + e moving with the MTU; tension only, 0 where the tendon is slack."""
+    projected = k.lce_ref + e
+    shortest = k.width * wp.static(PENNATION_COT_MAX)  # hill_mj.engine.actuator.shortest_projection
+    if k.family == wp.static(FAMILY_MILLARD):
+        lm_min = k.shortest * k.lopt
+        shortest = wp.sqrt(lm_min * lm_min - k.width * k.width)
+    if projected <= shortest:
+        return 0.0
+    xl = projected * k.inv_lopt
+    cosa = float(1.0)
+    if k.width > 0.0:
+        geo = _fibre_geometry(projected, k.width)
+        xl = geo[0] * k.inv_lopt
+        cosa = geo[1]
+    V = wp.clamp(lengthening * cosa, -k.vcap, k.vcap) / k.vmax
+    f = float(0.0)
+    if k.family == wp.static(FAMILY_MILLARD):
+        Am = wp.max(A, k.tau_y)
+        f = (Am * _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), xl) * _millard_force_velocity(k.knots, V)
+             + _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), xl) + k.lmin * V)
+    elif k.family == wp.static(FAMILY_THELEN):
+        Am = wp.max(A, k.lmax)
+        xx = xl - 1.0
+        f = Am * wp.exp(-xx * xx / k.shape) * _thelen_force_velocity(V, 0.25 + 0.75 * Am, k.i1, k.i3, k.ecc, k.y)
+        if xl > 1.0:
+            f = f + (wp.exp(k.fa * xx) - 1.0) * k.fc
+    else:
+        t = wp.static(DEGROOTE_D2) * V + wp.static(DEGROOTE_D3)
+        sinh_inv = _asinh(wp.abs(t))  # asinh is odd
+        if t < 0.0:
+            sinh_inv = -sinh_inv
+        f = (A * _degroote_force_length(xl, k.i3) * (wp.static(DEGROOTE_D1) * sinh_inv + wp.static(DEGROOTE_D4))
+             + (wp.exp(k.fa * (xl - 1.0)) - k.fc) * k.i1 + k.lmax * V)
+    return wp.max(k.P0 * f * cosa, 0.0)
+
+
+@wp.func
+def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: float, stress: float,
+              given: int) -> float:
     """dH/dt >= 0, mN/mm²·L0/s, of the heat model in biasprm ``bp`` (code bp[5]; h, c in bp[3:5];
     Umberger's options, r, S, density/1000 in bp[3], bp[6:9]; Bhargava's options, r, effort factor,
     density/1000 in bp[3], bp[4], bp[6], bp[8]; see hill_mj.engine.model.kernel_constants) at
     CE shortening x (the step's end for the implicit update), its velocity v (L0/s), activation A
-    and excitation u: in _kernel.c's order of operations. The one place the Warp engine computes heat."""
+    and excitation u (``given``: the SE stress is ``stress``, a rigid tendon's): in _kernel.c's order of operations.
+    The one place the Warp engine computes heat."""
     code = bp[5]
     rate = float(0.0)
     if code == wp.static(HEAT_LINEAR):
@@ -950,10 +1026,11 @@ def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: floa
     elif code == wp.static(HEAT_VELOCITY_DEPENDENT):
         rate = A * (bp[3] + bp[4] * (1.0 + bp[6] * wp.max(v, 0.0)) * v)
     elif code == wp.static(HEAT_BHARGAVA):  # options, r, effort factor, density/1000 in bp[3], bp[4], bp[6], bp[8]
-        f = _fibre_state(k, e, x)
+        f = _fibre_state(k, e, x, stress, given)
         rate = _bhargava(int(bp[3]), bp[4], bp[6], bp[8], v, A, u, f, _passive_stress(k, x, f[0]), k.P0)
     else:
-        rate = _umberger(int(bp[3]), bp[6], bp[7], bp[8], v, A, u, _fibre_state(k, e, x), k.lopt, k.vmax)
+        rate = _umberger(int(bp[3]), bp[6], bp[7], bp[8], v, A, u, _fibre_state(k, e, x, stress, given), k.lopt,
+                           k.vmax)
     return wp.max(rate, 0.0)  # no heat is absorbed
 
 
@@ -1099,7 +1176,15 @@ def _hill_kernel(
     v = float(0.0)
     x = s
     early = actuator_actearly[i]
-    if early:
+    rigid = int(0)
+    stress = float(0.0)  # a rigid tendon's stress (the fibre's force along the tendon)
+    if law.tendon == wp.static(_reference.TENDON_RIGID):  # the fibre where the MTU puts it, moving with the MTU
+        rigid = 1
+        x = -e
+        stress = _rigid_stress(law, e, lengthening, A)
+        act_dot[world, first + n - 1] = (x - s) / dt
+        v = -lengthening
+    elif early:
         x = solve_backward_euler(law, e, lengthening, s, A, dt)
         shortest = law.lce_ref - law.width * wp.static(PENNATION_COT_MAX)  # hill_mj.engine.actuator.stop_at_shortest
         if law.family == wp.static(FAMILY_MILLARD):  # Millard's own shortest fibre; a fibre set shorter is raised there
@@ -1111,19 +1196,22 @@ def _hill_kernel(
         v = (x - s) / dt
     else:
         v = ce_velocity(law, e, lengthening, s, A)
-    act_dot[world, first + n - 1] = v
+    if rigid == 0:
+        act_dot[world, first + n - 1] = v
     v_fibre = v  # heat models read the fibre's velocity v_M = v cos(alpha)
     if law.width > 0.0:
         v_fibre = v * _fibre_geometry(law.lce_ref - x, law.width)[1]
-    act_dot[world, first + n - 2] = heat_rate(bp, law, e, x, v_fibre, A, u)
+    act_dot[world, first + n - 2] = heat_rate(bp, law, e, x, v_fibre, A, u, stress, rigid)
     # The SE force as MuJoCo computes it: fixed gain on act (on act + dt act_dot with actearly), affine bias.
     s_force = s
     if early:
-        s_force = s + dt * v
+        s_force = s + dt * v  # (unused with a rigid tendon: its force is the slot's)
     frc = float(0.0)
     if nonlinear == 1:  # the force slot z: gain -F on z + dt act_dot[z] = P_T at the step's end, no bias
         z = act[world, first + n]
-        z_dot = (wp.max(_tendon_stress(law, e + x), 0.0) - z) / dt
+        if rigid == 0:
+            stress = wp.max(_tendon_stress(law, e + x), 0.0)
+        z_dot = (stress - z) / dt
         act_dot[world, first + n] = z_dot
         z_force = z
         if early:
