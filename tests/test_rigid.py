@@ -362,3 +362,20 @@ def test_check_osim_runs_on_a_file_with_rigid_tendons(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert "1 of 1 muscles mapped" in done.stdout and "1 of 1 within 2% F0" in done.stdout, done.stdout
+
+
+@pytest.mark.parametrize("family", ["degroote2016", "thelen2003", "millard2012"])
+def test_the_health_checks_force_bound_holds_on_a_fast_wide_stretch(family):
+    """Fibres from 0.5 to 1.7 L_opt at up to 19 L_opt/s (1.9 vmax), the excitation switched on and off every
+    0.3 s: the health check (on_fault="raise") finds nothing, while the force goes well beyond F0."""
+    m, d, mu = _attach(family, 0.3)
+    w, peak = 2 * math.pi * 5.0, 0.0
+    with hill_mj.installed(on_fault="raise"):
+        for k in range(3000):
+            t = k * m.opt.timestep
+            d.qpos[0] = SLACK_M + L_OPT_M * (1.1 + 0.6 * math.sin(w * t))
+            d.qvel[0] = L_OPT_M * 0.6 * w * math.cos(w * t)
+            d.ctrl[0] = 1.0 if (k // 300) % 2 else 0.0
+            mujoco.mj_step(m, d)
+            peak = max(peak, mu.force(d) * mu.force_scale_N)
+    assert peak > 1.4 * F0_N  # measured 1.5-3.2 F0
