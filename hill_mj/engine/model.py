@@ -32,7 +32,10 @@ numeric:
     none (biasprm[0:3] = (tendon code, Lse0, kT) instead, :func:`tendon_slots`), so MuJoCo's force is -F z
     taken from act + dt act_dot (actearly), and the update writes act_dot[z] = (P_T(e + x) - z)/dt with x
     the backward-Euler CE state: the force is P_T at the step's end, whatever z was (a reset's 0 too), and
-    mj_forward stays idempotent. ``Muscle.force_adr`` is z's index (-1 for a linear tendon).
+    mj_forward stays idempotent. ``Muscle.force_adr`` is z's index (-1 for a linear tendon). A rigid tendon
+    (``tendon_curve="rigid"``, code 4, biasprm[0:3] = (4, Lse0, e_T)) is the same slot with another rule: x = -e
+    (the SE at its slack length), act_dot[s] = (x - s)/dt, act_dot[z] = (P_rigid - z)/dt with P_rigid the
+    fibre's force along the tendon at the MTU's velocity (:func:`hill_mj.engine.actuator.rigid_stress`).
 ``hill_mj/name`` (custom numeric)
     The parameters in the order of :data:`NUMERIC_FIELDS`: the muscle's own record, from which
     :func:`muscles` rebuilds it.
@@ -405,7 +408,10 @@ def add_muscle(
             exponential through the same two points, or "thelen2003" (only with curves="thelen2003"),
             Thelen's exponential toe and line through them, tension only: the actuator then has a force slot,
             act = [(A,) H, s, z], z the SE stress, MuJoCo's force -F z (gain -F, no bias), which the
-            backward-Euler update sets to P_T at the step's end (act_dot[z] = (P_T - z)/dt, actearly).
+            backward-Euler update sets to P_T at the step's end (act_dot[z] = (P_T - z)/dt, actearly); "rigid"
+            (with curves="degroote2016", "thelen2003" or "millard2012": OpenSim's ``ignore_tendon_compliance``), a
+            tendon that never stretches: the CE state is the fibre's projection where the MTU puts it and z the
+            fibre's force along the tendon at the MTU's velocity (:func:`hill_mj.engine.actuator.rigid_stress`).
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model

@@ -201,7 +201,8 @@ def attach_muscle(
         tendon_curve: the SE's force-strain curve, "linear" (default) or, for ``curves="degroote2016"``,
             "degroote2016": De Groote's exponential, for ``curves="thelen2003"``, "thelen2003": Thelen's toe
             and line, for ``curves="millard2012"``, "millard2012": Millard's Bézier toe and line, through the same
-            strain at F0 (:func:`hill_mj.add_muscle`).
+            strain at F0; for any of these three families "rigid", OpenSim's ``ignore_tendon_compliance``
+            (:func:`hill_mj.add_muscle`).
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
     the SE carries what the stretched passive element pulls (:func:`hill_mj.engine.model.rest_shortening`);
