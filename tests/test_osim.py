@@ -243,6 +243,16 @@ def test_no_activation_dynamics_and_a_rigid_tendon_are_mapped_or_reported(tmp_pa
     assert any("rigid: ignore_tendon_compliance" in n for n in mapped.notes)
 
 
+def test_a_rigid_thelen_muscle_is_mapped_and_says_opensim_has_none(tmp_path):
+    path = tmp_path / "thelen.osim"
+    path.write_text(osim_xml('<Thelen2003Muscle name="th"><ignore_tendon_compliance>true</ignore_tendon_compliance>'
+                             '</Thelen2003Muscle>'))
+    spec = mujoco.MjSpec.from_string(mjcf({"th": 0.32}))
+    (mapped,) = from_osim(path, spec).mapped
+    assert hill_mj.muscle(spec.compile(), "th").tendon_curve == "rigid"
+    assert any("Thelen2003Muscle does not implement" in n for n in mapped.notes)
+
+
 def test_a_muscle_slack_at_the_initial_pose_is_put_on_in_its_slack_state(hand):
     short = mjcf({"dg": 0.14, "th": 0.32, "mi": 0.32})  # dg's tendon shorter than its slack length 0.15 m
     spec = mujoco.MjSpec.from_string(short)

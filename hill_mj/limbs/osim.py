@@ -322,6 +322,9 @@ def _notes(m: OsimMuscle, tendon_curve: str = "linear") -> list[str]:
         rigid = " (and rigid: ignore_tendon_compliance)" if p["ignore_tendon_compliance"] else ""
         notes.append(f"tendon linear through strain {m.tendon_strain:.6g} at F0 (OpenSim's tendon curve is nonlinear"
                      f"{rigid})")
+    if tendon_curve == "rigid" and m.osim_class == "Thelen2003Muscle":
+        notes.append("ignore_tendon_compliance: hill_mj's rigid tendon, which OpenSim 4.6's Thelen2003Muscle does not "
+                     "implement (its initSystem refuses the flag): no OpenSim run to compare with")
     if not p.get("appliesForce", True):
         notes.append("appliesForce false (isDisabled) in the .osim: OpenSim's muscle pulls nothing, hill_mj's does")
     if (m.osim_class == "Thelen2003Muscle" or (m.osim_class == "Millard2012EquilibriumMuscle"
