@@ -103,6 +103,24 @@ if not any(isinstance(f, _MovedModules) for f in sys.meta_path):
     sys.meta_path.append(_MovedModules())
 
 
+def _layer_getattr(package: str, fallback: str | None = None):
+    """The PEP 562 ``__getattr__`` of a layer subpackage (``hill_mj.engine`` etc.): its modules imported on
+    first use, as ``import hill_mj`` gives the package's; with ``fallback``, any other public name is that
+    module's (``hill_mj.protocols.isometric`` is ``hill_mj.protocols.rig.isometric``, as before the folders)."""
+
+    def __getattr__(name: str):
+        module = sys.modules[package]
+        if not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}") is not None:
+            value = importlib.import_module(f"{package}.{name}")
+            setattr(module, name, value)
+            return value
+        if fallback is not None and not name.startswith("__"):
+            return getattr(importlib.import_module(f"{package}.{fallback}"), name)
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    return __getattr__
+
+
 def __getattr__(name: str):
     if name in _WHERE:
         value = getattr(importlib.import_module(_WHERE[name]), name)

@@ -3,14 +3,6 @@ the MuJoCo Warp kernel, the marker plugin and health check, the equilibrium star
 
 Modules: model, actuator, equilibrium, fast, plugin, warp."""
 
-import importlib as _importlib
+from hill_mj import _layer_getattr
 
-_MODULES = ('model', 'actuator', 'equilibrium', 'fast', 'plugin', 'warp')
-
-
-def __getattr__(name: str):
-    if name in _MODULES:
-        value = _importlib.import_module(f"{__name__}.{name}")
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = _layer_getattr(__name__)

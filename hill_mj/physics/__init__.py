@@ -2,14 +2,6 @@
 
 Modules: units, params, hill, bezier, curves, pennation, energetics, references."""
 
-import importlib as _importlib
+from hill_mj import _layer_getattr
 
-_MODULES = ('units', 'params', 'hill', 'bezier', 'curves', 'pennation', 'energetics', 'references')
-
-
-def __getattr__(name: str):
-    if name in _MODULES:
-        value = _importlib.import_module(f"{__name__}.{name}")
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = _layer_getattr(__name__)
