@@ -627,7 +627,10 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
     expected = native_F0
     for _ in range(50):
         expected = float(mujoco_force_length(x_native - strain * slack * expected / L_opt, 0.5, 1.6))
-    assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-3)
+    # within 1e-6 F0 (measured 1.7e-7 at both strains: the activation's last 2e-7 of its rise), below the
+    # tendon's share, native_F0 - expected (6.6e-4 F0 at strain 0.001, 0.028 at 0.04): a tolerance of 1e-3 F0
+    # passed a conversion with a 100x stiffer tendon at strain 0.001
+    assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-6)
     assert native_F0 - expected > 0.5 * strain  # the tendon's share is visible
 
 
