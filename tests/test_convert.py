@@ -465,7 +465,7 @@ def test_the_real_check_and_the_command_agree(tmp_path):
 @pytest.mark.parametrize("curves", ["mujoco", "hill"])
 def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
     # The biceps stretched beyond its optimal length at the initial pose (lengthrange chosen so that
-    # MuJoCo's normalised length there is about 1.45): MuJoCo's passive force pulls at zero excitation;
+    # MuJoCo's normalised length there is about 1.11): MuJoCo's passive force pulls at zero excitation;
     # the converted muscle, at rest, carries (nearly) the same force.
     text = ARM.replace('force="300" lengthrange="0.24 0.31"', 'force="300" lengthrange="0.16 0.26" range="0.75 1.05"')
     native = mujoco.MjSpec.from_string(text).compile()
@@ -473,14 +473,29 @@ def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
     mujoco.mj_forward(native, d)
     passive_N = -d.actuator_force[native.actuator("biceps").id]
     assert passive_N > 0.05 * 300  # a passive-force-dominated rest pose
+    bi = mujoco_muscles(native)["biceps"]
+    x_native = bi["range0"] + (d.actuator_length[bi["id"]] - bi["lengthrange"][0]) / bi["optimal_length_m"]
     spec = mujoco.MjSpec.from_string(text)
-    convert_muscles(spec, only=["biceps"], curves=curves, tendon_strain=0.001)
+    (att,) = convert_muscles(spec, only=["biceps"], curves=curves, tendon_strain=0.001)
     m = spec.compile()
     d = mujoco.MjData(m)
+    mu = hill_mj.muscle(m, "biceps")
     with hill_mj.installed():
         hill_mj.relax(m, d)
         mujoco.mj_forward(m, d)
-        assert hill_mj.muscle(m, "biceps").force_N(d) == pytest.approx(passive_N, rel=0.05)
+        assert mu.force_N(d) == pytest.approx(passive_N, rel=0.05)
+    # "Nearly" is the tendon's stretch (measured 0.07 % and 0.18 % below passive_N, mujoco and hill): at rest
+    # the SE's strain 0.001 x slack x F/F0 shortens the fibre from MuJoCo's normalised length, so F is MuJoCo's
+    # passive force there, F = F0 fpmax FP(x_native - 0.001 slack (F/F0) / L_opt), solved by iteration (the
+    # 5 % above also passed a conversion that dropped tendon_strain for the default 0.04: 2.6 % off, mujoco)
+    X = mu.length_scale_m
+    slack, L_opt = att.params.Lse0_L0 * X, mu.optimal_length_L0 * X
+    expected = passive_N
+    for _ in range(100):
+        expected = 300.0 * bi["fpmax"] * float(mujoco_passive(x_native - 0.001 * slack * expected / 300.0 / L_opt,
+                                                              bi["lmax"]))
+    assert mu.force_N(d) == pytest.approx(expected, rel=1e-9)
+    assert passive_N - expected > 1e-4 * passive_N  # the tendon's share is resolved
 
 
 def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):
