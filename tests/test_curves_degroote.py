@@ -313,6 +313,18 @@ def test_a_relaxed_muscle_rests_on_its_passive_curve(engine):
                 d.qpos[0], d.qvel[0] = length_m, 0.0
                 mujoco.mj_step(m, d)
         assert mu.force_N(d) == pytest.approx(mu.max_force_N * float(degroote_passive(l, 0.6)), rel=1e-7)
+        # Rest is a fixed point, so an engine that does nothing passes the line above: set off it, the fibre
+        # 2e-3 L0 longer (the SE less stretched, FP higher), the engine's fibre (damped, A = 0) goes back onto
+        # the passive curve within the 50 steps, where it was (the one rest at this length)
+        rest_s = float(d.act[mu.ce_adr])
+        d.act[mu.ce_adr] -= 2e-3
+        with hill_mj.installed(engine):
+            for _ in range(50):
+                d.qpos[0], d.qvel[0] = length_m, 0.0
+                mujoco.mj_step(m, d)
+        l = mu.ce_length(d) / mu.optimal_length_L0
+        assert mu.force_N(d) == pytest.approx(mu.max_force_N * float(degroote_passive(l, 0.6)), rel=1e-7)
+        assert d.act[mu.ce_adr] == pytest.approx(rest_s, rel=0, abs=1e-9)
 
 
 @pytest.mark.parametrize("eT", [0.033, 0.049, 0.1])
