@@ -466,12 +466,14 @@ def test_a_converted_limb_model_follows_cpu_mujoco_for_1_s():
             F0 = np.array([mu.max_force_N for mu in table])
             force = np.array([mu.force_N(d) for mu in table])
             heat = np.array([mu.heat_J(d) for mu in table])
-            # Measured: joints within 4e-6 rad, forces within 5e-5 F0, heat within 2e-5 of its total. The
-            # bounds: 25x that, far below the differences between worlds (the tendon strains change
-            # the joints by > 1e-2 rad) and far above float32's eps.
+            # Measured: joints within 4e-6 rad, forces within 5e-5 F0, heat within 2e-6 of each muscle's (5e-7
+            # of the largest). The bounds: 25x that for the joints and forces, 10x for the heat (2e-5 of each
+            # muscle's plus 1e-5 of the largest), far below the differences between worlds (the tendon strains
+            # change the joints by > 1e-2 rad) and far above float32's eps. (The heat's bound was 5e-4, 250x
+            # what it measures: it passed a Warp heat rate 5e-5 low, which the kernel test's 1e-4 passes too.)
             np.testing.assert_allclose(q_warp[w], d.qpos, rtol=0, atol=1e-4, err_msg=f"world {w}: joints, rad")
             np.testing.assert_array_less(np.abs(f_warp[w] - force) / F0, 1e-3, err_msg=f"world {w}: forces / F0")
-            np.testing.assert_allclose(h_warp[w], heat, rtol=5e-4, atol=5e-4 * heat.max(), err_msg=f"world {w}: heat, J")
+            np.testing.assert_allclose(h_warp[w], heat, rtol=2e-5, atol=1e-5 * heat.max(), err_msg=f"world {w}: heat, J")
             assert np.max(force / F0) > 0.1 and heat.max() > 0  # the muscles worked
     # The worlds differ (their excitations and tendons), so agreement is per world, not a broadcast.
     assert np.min(np.abs(q_warp[0] - q_warp[1]).max()) > 1e-2
