@@ -251,6 +251,15 @@ static mjtNum fibre_geometry(mjtNum projected, mjtNum width, mjtNum* cos_out) {
   return lm;
 }
 
+/* hill_mj.engine.actuator._fibre_length: l = l_M / Lopt of the fibre whose projection on the tendon is
+ * projected, and cos(alpha) in *cos_out: pennated (width > 0) the fibre's own (fibre_geometry), else the
+ * projection and cos = 1, by which the callers' P / cos and v / cos leave the unpennated values exact. */
+static mjtNum fibre_length(const Law* k, mjtNum projected, mjtNum* cos_out) {
+  if (k->width > 0.0) return fibre_geometry(projected, k->width, cos_out) * k->inv_lopt;
+  *cos_out = 1.0;
+  return projected * k->inv_lopt;
+}
+
 /* hill_mj.engine.actuator._mujoco_force_length, _mujoco_passive and _mujoco_velocity: MuJoCo's active and
  * passive force-length curves and the inverse of q FV(V) + beta V = f, in the same operation order. */
 static mjtNum mujoco_force_length(mjtNum x, const Law* k) {
@@ -360,13 +369,9 @@ static OUT_OF_LINE void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out
   if (P < 0.0) P = 0.0;
   mjtNum length, fl = 1.0;
   if (k->family == FAMILY_MILLARD) {
-    if (k->width > 0.0) { /* pennated: the fibre's length and stress (hill_mj.physics.pennation) */
-      mjtNum cosa;
-      length = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
-      P = P / cosa;
-    } else {
-      length = (k->lce_ref - x) * k->inv_lopt;
-    }
+    mjtNum cosa; /* the fibre's length and stress, F_M = P / cos (hill_mj.physics.pennation) */
+    length = fibre_length(k, k->lce_ref - x, &cosa);
+    P = P / cosa;
     fl = millard_value(k->fl, 5, MI_C_FL, length);
     P = P - k->P0 * millard_value(k->fp, 2, MI_C_FP, length);
   } else if (k->family == FAMILY_MUJOCO) {
@@ -374,23 +379,15 @@ static OUT_OF_LINE void fibre_state(const Law* k, mjtNum e, mjtNum x, mjtNum out
     fl = mujoco_force_length(length, k);
     P = P - k->P0 * k->fpmax * mujoco_passive(length, k);
   } else if (k->family == FAMILY_DEGROOTE) {
-    if (k->width > 0.0) { /* pennated: the fibre's length and stress (hill_mj.physics.pennation) */
-      mjtNum cosa;
-      length = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
-      P = P / cosa;
-    } else {
-      length = (k->lce_ref - x) * k->inv_lopt;
-    }
+    mjtNum cosa; /* the fibre's length and stress, F_M = P / cos (hill_mj.physics.pennation) */
+    length = fibre_length(k, k->lce_ref - x, &cosa);
+    P = P / cosa;
     fl = degroote_force_length(length, k->i3);
     P = P - k->P0 * ((exp(k->fa * (length - 1.0)) - k->fc) * k->i1);
   } else if (k->family == FAMILY_THELEN) {
-    if (k->width > 0.0) { /* pennated: the fibre's length and stress (hill_mj.physics.pennation) */
-      mjtNum cosa;
-      length = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
-      P = P / cosa;
-    } else {
-      length = (k->lce_ref - x) * k->inv_lopt;
-    }
+    mjtNum cosa; /* the fibre's length and stress, F_M = P / cos (hill_mj.physics.pennation) */
+    length = fibre_length(k, k->lce_ref - x, &cosa);
+    P = P / cosa;
     const mjtNum xx = length - 1.0;
     fl = exp(-xx * xx / k->shape);
     if (length > 1.0) P = P - k->P0 * ((exp(k->fa * xx) - 1.0) * k->fc);
@@ -516,9 +513,8 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
   if (P < 0.0) P = 0.0;
   mjtNum v;
   if (k->family == FAMILY_MILLARD) { /* tau_y, lmin: minimum activation, beta (hill_mj.engine.actuator.ce_velocity) */
-    mjtNum xl, cosa = 1.0;
-    if (k->width > 0.0) xl = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
-    else xl = (k->lce_ref - x) * k->inv_lopt;
+    mjtNum cosa;
+    const mjtNum xl = fibre_length(k, k->lce_ref - x, &cosa);
     const mjtNum Am = A > k->tau_y ? A : k->tau_y; /* OpenSim's clampActivation */
     const mjtNum q = Am * millard_value(k->fl, 5, MI_C_FL, xl);
     const mjtNum f = P / cosa * k->inv_P0 - millard_value(k->fp, 2, MI_C_FP, xl);
@@ -531,34 +527,19 @@ static mjtNum ce_velocity(const Law* k, mjtNum e, mjtNum lengthening, mjtNum x, 
     const mjtNum f = P * k->inv_P0 - k->fpmax * mujoco_passive(xl, k);
     v = -mujoco_velocity(f, q, k, MUJOCO_FIBER_DAMPING) * k->vmax;
   } else if (k->family == FAMILY_DEGROOTE) { /* fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2| */
-    if (k->width > 0.0) { /* pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos */
-      mjtNum cosa;
-      const mjtNum xl = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
-      const mjtNum q = A * degroote_force_length(xl, k->i3);
-      const mjtNum f = P / cosa * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
-      v = -degroote_velocity(f, q, k->y) * k->vmax / cosa;
-    } else {
-      const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
-      const mjtNum q = A * degroote_force_length(xl, k->i3);
-      const mjtNum f = P * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
-      v = -degroote_velocity(f, q, k->y) * k->vmax;
-    }
+    mjtNum cosa; /* the fibre's law at l_M, F_M = P / cos, v = v_M / cos (hill_mj.physics.pennation) */
+    const mjtNum xl = fibre_length(k, k->lce_ref - x, &cosa);
+    const mjtNum q = A * degroote_force_length(xl, k->i3);
+    const mjtNum f = P / cosa * k->inv_P0 - (exp(k->fa * (xl - 1.0)) - k->fc) * k->i1;
+    v = -degroote_velocity(f, q, k->y) * k->vmax / cosa;
   } else if (k->family == FAMILY_THELEN) { /* ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen */
     const mjtNum Am = A > k->lmax ? A : k->lmax; /* OpenSim's activation floor */
-    if (k->width > 0.0) { /* pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos */
-      mjtNum cosa;
-      const mjtNum xl = fibre_geometry(k->lce_ref - x, k->width, &cosa) * k->inv_lopt;
-      const mjtNum xx = xl - 1.0;
-      const mjtNum q = Am * exp(-xx * xx / k->shape);
-      const mjtNum f = P / cosa * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
-      v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax / cosa;
-    } else {
-      const mjtNum xl = (k->lce_ref - x) * k->inv_lopt;
-      const mjtNum xx = xl - 1.0;
-      const mjtNum q = Am * exp(-xx * xx / k->shape);
-      const mjtNum f = P * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
-      v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax;
-    }
+    mjtNum cosa; /* the fibre's law at l_M, F_M = P / cos, v = v_M / cos (hill_mj.physics.pennation) */
+    const mjtNum xl = fibre_length(k, k->lce_ref - x, &cosa);
+    const mjtNum xx = xl - 1.0;
+    const mjtNum q = Am * exp(-xx * xx / k->shape);
+    const mjtNum f = P / cosa * k->inv_P0 - (xl > 1.0 ? (exp(k->fa * xx) - 1.0) * k->fc : 0.0);
+    v = -thelen_velocity(f, q, 0.25 + 0.75 * Am, k->i1, k->i3, k->ecc, k->y) * k->vmax / cosa;
   } else {
     mjtNum q = A;
     if (k->shape > 0.0) {
@@ -681,9 +662,8 @@ static mjtNum millard_force_velocity(const mjtNum (*fv)[3], mjtNum V) {
 static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthening, mjtNum A) {
   const mjtNum projected = k->lce_ref + e;
   if (projected <= shortest_projection(k)) return 0.0;
-  mjtNum xl, cosa = 1.0;
-  if (k->width > 0.0) xl = fibre_geometry(projected, k->width, &cosa) * k->inv_lopt;
-  else xl = projected * k->inv_lopt;
+  mjtNum cosa;
+  const mjtNum xl = fibre_length(k, projected, &cosa);
   const mjtNum vm = lengthening * cosa; /* capped as every velocity law is (the health check's bound) */
   const mjtNum V = (vm > k->vcap ? k->vcap : (vm < -k->vcap ? -k->vcap : vm)) / k->vmax;
   mjtNum f;

@@ -343,6 +343,17 @@ def _tendon_stress(law: tuple, stretch: float) -> float:
     return law[4] * stretch
 
 
+def _fibre_length(projected: float, width: float, inv_lopt: float) -> tuple[float, float]:
+    """(l = l_M / Lopt, cos(alpha)) of the fibre whose projection on the tendon is ``projected``, L0
+    (``_kernel.c``'s fibre_length): pennated (width h > 0) the fibre's own length and angle
+    (:func:`hill_mj.physics.pennation.fibre_geometry`), else the projection and cos = 1, by which the
+    callers' P / cos and v / cos leave the unpennated values exact."""
+    if width > 0.0:
+        lm, cos = _fibre_geometry(projected, width)
+        return lm * inv_lopt, cos
+    return projected * inv_lopt, 1.0
+
+
 def shortest_projection(law: tuple) -> float:
     """The shortest fibre's length along the tendon, L0 (:func:`hill_mj.engine.equilibrium.shortest_fibre_projection_L0`
     has the rule and its sources): h cot(acos(0.1)), h the fibre's width (0 without pennation); Millard's own
@@ -369,11 +380,7 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
     projected = lce_ref + e
     if projected <= shortest_projection(law):
         return 0.0
-    if width > 0.0:
-        lm, cos = _fibre_geometry(projected, width)
-        xl = lm * inv_lopt
-    else:
-        xl, cos = projected * inv_lopt, 1.0
+    xl, cos = _fibre_length(projected, width, inv_lopt)
     vm = lengthening * cos  # the fibre's lengthening rate, capped as every velocity law is (the health check's bound)
     V = (vcap if vm > vcap else (-vcap if vm < -vcap else vm)) / vmax
     if family == FAMILY_MILLARD:  # gainprm[5], [7:10]: minimum activation, e_P, beta, transition
@@ -477,11 +484,7 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         P = 0.0
     if family == FAMILY_MILLARD:  # gainprm[5], [7:10]: minimum activation, e_P, beta, transition (hill_mj.engine.model)
         damped, fl_knots, fv_knots, fp_knots, _, shortest = law[27]
-        if width > 0.0:  # pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
-            lm, cos = _fibre_geometry(lce_ref - x, width)
-            xl = lm * inv_lopt
-        else:
-            xl, cos = (lce_ref - x) * inv_lopt, 1.0
+        xl, cos = _fibre_length(lce_ref - x, width, inv_lopt)  # the fibre's law at l_M, F_M = P / cos, v = v_M / cos
         Am = A if A > tau_y else tau_y  # OpenSim's clampActivation: [minimum_activation, 1]
         q = Am * _millard_value(fl_knots, _C_FL, xl)
         f = P / cos * inv_P0 - _millard_value(fp_knots, _C_FP, xl)
@@ -495,32 +498,17 @@ def ce_velocity(law: tuple, e: float, lengthening: float, x: float, A: float) ->
         f = P * inv_P0 - fpmax * _mujoco_passive(xl, fc, i3)
         v = -_mujoco_velocity(f, q, ecc, MUJOCO_FIBER_DAMPING, y, inv_y) * vmax
     elif family == FAMILY_DEGROOTE:  # fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2|
-        if width > 0.0:  # pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
-            lm, cos = _fibre_geometry(lce_ref - x, width)
-            xl = lm * inv_lopt
-            q = A * _degroote_force_length(xl, i3)
-            f = P / cos * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
-            v = -_degroote_velocity(f, q, y) * vmax / cos
-        else:
-            xl = (lce_ref - x) * inv_lopt
-            q = A * _degroote_force_length(xl, i3)
-            f = P * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
-            v = -_degroote_velocity(f, q, y) * vmax
+        xl, cos = _fibre_length(lce_ref - x, width, inv_lopt)  # the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+        q = A * _degroote_force_length(xl, i3)
+        f = P / cos * inv_P0 - (math.exp(fa * (xl - 1.0)) - fc) * i1
+        v = -_degroote_velocity(f, q, y) * vmax / cos
     elif family == FAMILY_THELEN:  # ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen
         Am = A if A > lmax else lmax  # OpenSim's activation floor
-        if width > 0.0:  # pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
-            lm, cos = _fibre_geometry(lce_ref - x, width)
-            xl = lm * inv_lopt
-            xx = xl - 1.0
-            q = Am * math.exp(-xx * xx / shape)
-            f = P / cos * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
-            v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax / cos
-        else:
-            xl = (lce_ref - x) * inv_lopt
-            xx = xl - 1.0
-            q = Am * math.exp(-xx * xx / shape)
-            f = P * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
-            v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax
+        xl, cos = _fibre_length(lce_ref - x, width, inv_lopt)  # the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+        xx = xl - 1.0
+        q = Am * math.exp(-xx * xx / shape)
+        f = P / cos * inv_P0 - ((math.exp(fa * xx) - 1.0) * fc if xl > 1.0 else 0.0)
+        v = -_thelen_velocity(f, q, 0.25 + 0.75 * Am, i1, i3, ecc, y) * vmax / cos
     else:
         q = A  # force capacity: activation times the force-length factor
         if shape > 0.0:
@@ -877,12 +865,8 @@ def fibre_state(law: tuple, e: float, x: float, stress: float | None = None) -> 
     if P < 0.0:
         P = 0.0
     if family == FAMILY_MILLARD:
-        if width > 0.0:  # pennated: the fibre's length and stress (F_M = P / cos), hill_mj.physics.pennation
-            lm, cos = _fibre_geometry(lce_ref - x, width)
-            length = lm * inv_lopt
-            P = P / cos
-        else:
-            length = (lce_ref - x) * inv_lopt
+        length, cos = _fibre_length(lce_ref - x, width, inv_lopt)  # the fibre's length and stress, F_M = P / cos
+        P = P / cos
         fl = _millard_value(law[27][1], _C_FL, length)
         P = P - P0 * _millard_value(law[27][3], _C_FP, length)
     elif family == FAMILY_MUJOCO:  # (shape holds the curves' length_offset)
@@ -890,21 +874,13 @@ def fibre_state(law: tuple, e: float, x: float, stress: float | None = None) -> 
         fl = _mujoco_force_length(length, lmin, lmax, fa, fc, i1, i3)
         P = P - P0 * fpmax * _mujoco_passive(length, fc, i3)
     elif family == FAMILY_DEGROOTE:
-        if width > 0.0:  # pennated: the fibre's length and stress (F_M = P / cos), hill_mj.physics.pennation
-            lm, cos = _fibre_geometry(lce_ref - x, width)
-            length = lm * inv_lopt
-            P = P / cos
-        else:
-            length = (lce_ref - x) * inv_lopt
+        length, cos = _fibre_length(lce_ref - x, width, inv_lopt)  # the fibre's length and stress, F_M = P / cos
+        P = P / cos
         fl = _degroote_force_length(length, i3)
         P = P - P0 * ((math.exp(fa * (length - 1.0)) - fc) * i1)
     elif family == FAMILY_THELEN:
-        if width > 0.0:  # pennated: the fibre's length and stress (F_M = P / cos), hill_mj.physics.pennation
-            lm, cos = _fibre_geometry(lce_ref - x, width)
-            length = lm * inv_lopt
-            P = P / cos
-        else:
-            length = (lce_ref - x) * inv_lopt
+        length, cos = _fibre_length(lce_ref - x, width, inv_lopt)  # the fibre's length and stress, F_M = P / cos
+        P = P / cos
         xx = length - 1.0
         fl = math.exp(-xx * xx / shape)
         if length > 1.0:
