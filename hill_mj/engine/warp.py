@@ -406,6 +406,16 @@ def _fibre_geometry(projected: float, width: float) -> wp.vec2:
 
 
 @wp.func
+def _fibre_length(k: Law, projected: float) -> wp.vec2:
+    """hill_mj.engine.actuator._fibre_length: (l = l_M / Lopt, cos alpha) of the fibre whose projection on the
+    tendon is ``projected``: pennated (k.width > 0) the fibre's own, else the projection and cos = 1."""
+    if k.width > 0.0:
+        geo = _fibre_geometry(projected, k.width)
+        return wp.vec2(geo[0] * k.inv_lopt, geo[1])
+    return wp.vec2(projected * k.inv_lopt, 1.0)
+
+
+@wp.func
 def _clip01(x: float) -> float:
     return wp.min(wp.max(x, 0.0), 1.0)
 
@@ -554,12 +564,9 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
     P = wp.max(_tendon_stress(k, e + x), 0.0)
     v = float(0.0)
     if k.family == wp.static(FAMILY_MILLARD):  # tau_y, lmin: minimum activation, beta (hill_mj.engine.actuator.ce_velocity)
-        xm = (k.lce_ref - x) * k.inv_lopt
-        cosm = float(1.0)
-        if k.width > 0.0:
-            geom = _fibre_geometry(k.lce_ref - x, k.width)
-            xm = geom[0] * k.inv_lopt
-            cosm = geom[1]
+        geom = _fibre_length(k, k.lce_ref - x)
+        xm = geom[0]
+        cosm = geom[1]
         qm = wp.max(A, k.tau_y) * _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), xm)
         fm = P / cosm * k.inv_P0 - _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), xm)
         V = float(0.0)
@@ -576,22 +583,16 @@ def ce_velocity(k: Law, e: float, lengthening: float, x: float, A: float) -> flo
         f = P * k.inv_P0 - k.fpmax * _passive(xl, k)
         v = -_mujoco_velocity(f, q, k, wp.static(MUJOCO_FIBER_DAMPING)) * k.vmax
     elif k.family == wp.static(FAMILY_DEGROOTE):  # fa, fc, i1, i3, y: kPE/e0, offset, 1/(e^kPE - offset), 1/w, beta/|d2|
-        xd = (k.lce_ref - x) * k.inv_lopt
-        cosa = float(1.0)
-        if k.width > 0.0:  # pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
-            geo = _fibre_geometry(k.lce_ref - x, k.width)
-            xd = geo[0] * k.inv_lopt
-            cosa = geo[1]
+        geo = _fibre_length(k, k.lce_ref - x)  # the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+        xd = geo[0]
+        cosa = geo[1]
         qd = A * _degroote_force_length(xd, k.i3)
         fd = P / cosa * k.inv_P0 - (wp.exp(k.fa * (xd - 1.0)) - k.fc) * k.i1
         v = -_degroote_velocity(fd, qd, k.y) * k.vmax / cosa
     elif k.family == wp.static(FAMILY_THELEN):  # ecc, tau_y, lmax: Flen, t, minimum activation; fa, fc, i1, i3, y: kPE/e0, 1/(e^kPE - 1), 1/Af, k, t Flen
-        xt = (k.lce_ref - x) * k.inv_lopt
-        cost = float(1.0)
-        if k.width > 0.0:  # pennated (hill_mj.physics.pennation): the fibre's law at l_M, F_M = P / cos, v = v_M / cos
-            geot = _fibre_geometry(k.lce_ref - x, k.width)
-            xt = geot[0] * k.inv_lopt
-            cost = geot[1]
+        geot = _fibre_length(k, k.lce_ref - x)  # the fibre's law at l_M, F_M = P / cos, v = v_M / cos
+        xt = geot[0]
+        cost = geot[1]
         Am = wp.max(A, k.lmax)  # OpenSim's activation floor
         xx = xt - 1.0
         qt = Am * wp.exp(-xx * xx / k.shape)
@@ -781,11 +782,9 @@ def _fibre_state(k: Law, e: float, x: float, stress: float, given: int) -> wp.ve
     length = float(0.0)
     fl = float(1.0)
     if k.family == wp.static(FAMILY_MILLARD):
-        length = (k.lce_ref - x) * k.inv_lopt
-        if k.width > 0.0:  # pennated: the fibre's length and stress (hill_mj.physics.pennation)
-            geo = _fibre_geometry(k.lce_ref - x, k.width)
-            length = geo[0] * k.inv_lopt
-            P = P / geo[1]
+        geo = _fibre_length(k, k.lce_ref - x)  # the fibre's length and stress, F_M = P / cos
+        length = geo[0]
+        P = P / geo[1]
         fl = _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), length)
         P = P - k.P0 * _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), length)
     elif k.family == wp.static(FAMILY_MUJOCO):
@@ -793,19 +792,15 @@ def _fibre_state(k: Law, e: float, x: float, stress: float, given: int) -> wp.ve
         fl = _force_length(length, k)
         P = P - k.P0 * k.fpmax * _passive(length, k)
     elif k.family == wp.static(FAMILY_DEGROOTE):
-        length = (k.lce_ref - x) * k.inv_lopt
-        if k.width > 0.0:  # pennated: the fibre's length and stress (hill_mj.physics.pennation)
-            geo = _fibre_geometry(k.lce_ref - x, k.width)
-            length = geo[0] * k.inv_lopt
-            P = P / geo[1]
+        geo = _fibre_length(k, k.lce_ref - x)  # the fibre's length and stress, F_M = P / cos
+        length = geo[0]
+        P = P / geo[1]
         fl = _degroote_force_length(length, k.i3)
         P = P - k.P0 * ((wp.exp(k.fa * (length - 1.0)) - k.fc) * k.i1)
     elif k.family == wp.static(FAMILY_THELEN):
-        length = (k.lce_ref - x) * k.inv_lopt
-        if k.width > 0.0:  # pennated: the fibre's length and stress (hill_mj.physics.pennation)
-            geo = _fibre_geometry(k.lce_ref - x, k.width)
-            length = geo[0] * k.inv_lopt
-            P = P / geo[1]
+        geo = _fibre_length(k, k.lce_ref - x)  # the fibre's length and stress, F_M = P / cos
+        length = geo[0]
+        P = P / geo[1]
         xx = length - 1.0
         fl = wp.exp(-xx * xx / k.shape)
         if length > 1.0:
@@ -982,12 +977,9 @@ def _rigid_stress(k: Law, e: float, lengthening: float, A: float) -> float:
         shortest = wp.sqrt(lm_min * lm_min - k.width * k.width)
     if projected <= shortest:
         return 0.0
-    xl = projected * k.inv_lopt
-    cosa = float(1.0)
-    if k.width > 0.0:
-        geo = _fibre_geometry(projected, k.width)
-        xl = geo[0] * k.inv_lopt
-        cosa = geo[1]
+    geo = _fibre_length(k, projected)
+    xl = geo[0]
+    cosa = geo[1]
     V = wp.clamp(lengthening * cosa, -k.vcap, k.vcap) / k.vmax
     f = float(0.0)
     if k.family == wp.static(FAMILY_MILLARD):
