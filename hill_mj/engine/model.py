@@ -299,6 +299,19 @@ def _positive(name: str, value: object, unit: str, owner: str) -> float:
     return float(value)
 
 
+def check_curves_argument(owner: str, option: str, value: object, cls: type, label: str,
+                          family: str | None, curves: str) -> None:
+    """The checks of a curve-family argument ``option`` (mujoco_curves, degroote_curves, ...): None, or a
+    ``cls`` (called ``label`` in the message; TypeError otherwise) given with ``curves == family``
+    (ParameterError otherwise; no such check where family is None)."""
+    if value is None:
+        return
+    if not isinstance(value, cls):
+        raise TypeError(f"{owner}: {option} must be a {label} or None, got {type(value).__name__}")
+    if family is not None and curves != family:
+        raise ParameterError(f"{owner}: {option} belongs to curves={family!r}, not curves={curves!r}")
+
+
 def add_muscle(
     spec: mujoco.MjSpec,
     params: HillParams,
@@ -446,24 +459,11 @@ def add_muscle(
         raise ParameterError(f"{owner}: eccentric_force_ratio = {eccentric_force_ratio!r}: must be 0 (off) or above 1")
     if curves not in FAMILY_CODES:
         raise ParameterError(f"{owner}: curves = {curves!r}: choose one of {', '.join(FAMILY_CODES)}")
-    if degroote_curves is not None and not isinstance(degroote_curves, DeGrooteCurves):
-        raise TypeError(f"{owner}: degroote_curves must be a hill_mj.physics.curves.DeGrooteCurves or None, "
-                        f"got {type(degroote_curves).__name__}")
-    if degroote_curves is not None and curves != "degroote2016":
-        raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
-    if thelen_curves is not None and not isinstance(thelen_curves, ThelenCurves):
-        raise TypeError(f"{owner}: thelen_curves must be a hill_mj.physics.curves.ThelenCurves or None, "
-                        f"got {type(thelen_curves).__name__}")
-    if thelen_curves is not None and curves != "thelen2003":
-        raise ParameterError(f"{owner}: thelen_curves belongs to curves='thelen2003', not curves={curves!r}")
-    if millard_curves is not None and not isinstance(millard_curves, MillardCurves):
-        raise TypeError(f"{owner}: millard_curves must be a hill_mj.physics.curves.MillardCurves or None, "
-                        f"got {type(millard_curves).__name__}")
-    if millard_curves is not None and curves != "millard2012":
-        raise ParameterError(f"{owner}: millard_curves belongs to curves='millard2012', not curves={curves!r}")
-    if mujoco_curves is not None and not isinstance(mujoco_curves, MuJoCoCurves):
-        raise TypeError(f"{owner}: mujoco_curves must be a hill_mj.physics.curves.MuJoCoCurves or None, "
-                        f"got {type(mujoco_curves).__name__}")
+    for option, value, cls, family in (("degroote_curves", degroote_curves, DeGrooteCurves, "degroote2016"),
+                                       ("thelen_curves", thelen_curves, ThelenCurves, "thelen2003"),
+                                       ("millard_curves", millard_curves, MillardCurves, "millard2012"),
+                                       ("mujoco_curves", mujoco_curves, MuJoCoCurves, None)):
+        check_curves_argument(owner, option, value, cls, f"hill_mj.physics.curves.{cls.__name__}", family, curves)
     if not isinstance(implicit, bool):
         raise TypeError(f"{owner}: implicit must be True or False, got {implicit!r}")
     degroote_law = activation is not None and activation.law == "degroote2016"

@@ -34,7 +34,8 @@ import mujoco
 from hill_mj.physics import units
 from hill_mj.physics.curves import DeGrooteCurves, MillardCurves, MuJoCoCurves, ThelenCurves, passive_rest_stress
 from hill_mj.physics.energetics import HeatModel
-from hill_mj.engine.model import ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle
+from hill_mj.engine.model import (ECCENTRIC_FORCE_RATIO, EXCITATION, FORCE_LENGTH_SHAPE, ModelError, add_muscle,
+                                  check_curves_argument)
 from hill_mj.physics.params import ACTIVATION_PRESETS, Activation, HillParams, ParameterError, preset
 from hill_mj.physics.pennation import PENNATION_FAMILIES, check_pennation_angle, fibre_width
 
@@ -227,11 +228,8 @@ def attach_muscle(
     else:
         F0 = float(units.stress_to_force_N(P0, _value(owner, "pcsa_mm2", pcsa_mm2, "mm²")))
     area_mm2 = float(units.force_N_to_stress(F0, 1.0)) / P0  # F0 / P0 in mm²
-    if thelen_curves is not None and not isinstance(thelen_curves, ThelenCurves):
-        raise TypeError(f"{owner}: thelen_curves must be a hill_mj.ThelenCurves or None, "
-                        f"got {type(thelen_curves).__name__}")
-    if thelen_curves is not None and curves != "thelen2003":
-        raise ParameterError(f"{owner}: thelen_curves belongs to curves='thelen2003', not curves={curves!r}")
+    check_curves_argument(owner, "thelen_curves", thelen_curves, ThelenCurves, "hill_mj.ThelenCurves", "thelen2003",
+                          curves)
     if curves == "thelen2003":
         thelen_curves = ThelenCurves() if thelen_curves is None else thelen_curves
         for option, value, off in (("a_rel", a_rel, None), ("b_per_s", b_per_s, None),
@@ -253,16 +251,10 @@ def attach_muscle(
                                  f"speed from mujoco_curves.vmax_Lopt_s")
         b_per_s = mujoco_curves.vmax_Lopt_s * a_rel  # so that Vmax = b / a_rel = vmax
         force_length, eccentric_force_ratio = False, 0.0
-    if degroote_curves is not None and not isinstance(degroote_curves, DeGrooteCurves):
-        raise TypeError(f"{owner}: degroote_curves must be a hill_mj.DeGrooteCurves or None, "
-                        f"got {type(degroote_curves).__name__}")
-    if degroote_curves is not None and curves != "degroote2016":
-        raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
-    if millard_curves is not None and not isinstance(millard_curves, MillardCurves):
-        raise TypeError(f"{owner}: millard_curves must be a hill_mj.physics.curves.MillardCurves or None, "
-                        f"got {type(millard_curves).__name__}")
-    if millard_curves is not None and curves != "millard2012":
-        raise ParameterError(f"{owner}: millard_curves belongs to curves='millard2012', not curves={curves!r}")
+    check_curves_argument(owner, "degroote_curves", degroote_curves, DeGrooteCurves, "hill_mj.DeGrooteCurves",
+                          "degroote2016", curves)
+    check_curves_argument(owner, "millard_curves", millard_curves, MillardCurves,
+                          "hill_mj.physics.curves.MillardCurves", "millard2012", curves)
     if curves == "millard2012":
         millard_curves = MillardCurves() if millard_curves is None else millard_curves
         for option, value, off in (("b_per_s", b_per_s, None), ("mujoco_curves", mujoco_curves, None),
