@@ -188,6 +188,13 @@ _TENDON_FAMILIES = {"degroote2016": ("degroote2016",), "thelen2003": ("thelen200
 #: Curve-family codes in gainprm[6] (hill_mj.physics.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 FAMILY_THELEN, FAMILY_MILLARD = FAMILY_CODES["thelen2003"], FAMILY_CODES["millard2012"]
+#: The families that need implicit=True (the stiffness that rules the explicit update out) and take their
+#: curves from their own argument, not from the hill family's options or mujoco_curves (add_muscle's checks).
+_IMPLICIT_FAMILIES = {
+    "degroote2016": ("a relaxed fibre's damping alone sets its speed", "degroote_curves"),
+    "thelen2003": ("a fibre at the minimum activation yields on a steep line", "thelen_curves"),
+    "millard2012": ("a relaxed damped fibre's damping alone sets its speed", "millard_curves"),
+}
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
 #: exact solution of the same ODE over the step (excitation held), accurate at any time step; for De
 #: Groote's law (Activation(law="degroote2016")) its own update, "log-rk4"
@@ -507,27 +514,14 @@ def add_muscle(
             raise ParameterError(f"{owner}: force_length_shape and eccentric_force_ratio belong to the 'hill' family; "
                                  f"the 'mujoco' family takes its curves from mujoco_curves")
         mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
-    if family == FAMILY_DEGROOTE:
+    if curves in _IMPLICIT_FAMILIES:
+        stiff, own = _IMPLICIT_FAMILIES[curves]
         if not implicit:
-            raise ParameterError(f"{owner}: curves = 'degroote2016' needs implicit=True (a relaxed fibre's damping "
-                                 f"alone sets its speed, too stiff for an explicit update)")
+            raise ParameterError(f"{owner}: curves = {curves!r} needs implicit=True ({stiff}, too stiff for an "
+                                 f"explicit update)")
         if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
             raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
-                                 f"to curves='degroote2016'; it takes its curves from degroote_curves")
-    if family == FAMILY_THELEN:
-        if not implicit:
-            raise ParameterError(f"{owner}: curves = 'thelen2003' needs implicit=True (a fibre at the minimum "
-                                 f"activation yields on a steep line, too stiff for an explicit update)")
-        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
-            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
-                                 f"to curves='thelen2003'; it takes its curves from thelen_curves")
-    if family == FAMILY_MILLARD:
-        if not implicit:
-            raise ParameterError(f"{owner}: curves = 'millard2012' needs implicit=True (a relaxed damped fibre's "
-                                 f"damping alone sets its speed, too stiff for an explicit update)")
-        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
-            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
-                                 f"to curves='millard2012'; it takes its curves from millard_curves")
+                                 f"to curves={curves!r}; it takes its curves from {own}")
     offset = mujoco_curves.length_offset if family == FAMILY_MUJOCO else 0.0
     if family == FAMILY_HILL and mujoco_curves is not None and mujoco_curves.length_offset:
         raise ParameterError(f"{owner}: mujoco_curves.length_offset belongs to the 'mujoco' curves")
