@@ -319,6 +319,16 @@ def check_curves_argument(owner: str, option: str, value: object, cls: type, lab
         raise ParameterError(f"{owner}: {option} belongs to curves={family!r}, not curves={curves!r}")
 
 
+def _check_curves_vmax(owner: str, option: str, value, params: HillParams, vmax_lopt: float) -> None:
+    """add_muscle's check that a given curve-family argument ``option`` (None: not given) has params' Vmax,
+    ``vmax_lopt`` in Lopt/s, as its max_contraction_velocity (the De Groote and Millard families)."""
+    if value is not None and not math.isclose(value.max_contraction_velocity, vmax_lopt, rel_tol=1e-9):
+        raise ParameterError(
+            f"{owner}: {option}.max_contraction_velocity = {value.max_contraction_velocity!r} "
+            f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
+            f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+
+
 def add_muscle(
     spec: mujoco.MjSpec,
     params: HillParams,
@@ -537,12 +547,7 @@ def add_muscle(
         "initial_length_L0", initial_length_L0, "L0", owner)
     if family == FAMILY_DEGROOTE:
         vmax_lopt = params.Vmax_L0_s / lopt
-        if degroote_curves is not None and not math.isclose(degroote_curves.max_contraction_velocity, vmax_lopt,
-                                                            rel_tol=1e-9):
-            raise ParameterError(
-                f"{owner}: degroote_curves.max_contraction_velocity = {degroote_curves.max_contraction_velocity!r} "
-                f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
-                f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+        _check_curves_vmax(owner, "degroote_curves", degroote_curves, params, vmax_lopt)
         c = degroote_curves or DeGrooteCurves(max_contraction_velocity=vmax_lopt)
         curve = (family, c.passive_fiber_strain_at_one_norm_force, c.active_force_width_scale, c.fiber_damping, 0.0)
     elif family == FAMILY_THELEN:
@@ -562,12 +567,7 @@ def add_muscle(
         curve = (family, c.FmaxMuscleStrain, c.KshapePassive, c.minimum_activation, c.fv_linear_extrap_threshold)
     elif family == FAMILY_MILLARD:
         vmax_lopt = params.Vmax_L0_s / lopt
-        if millard_curves is not None and not math.isclose(millard_curves.max_contraction_velocity, vmax_lopt,
-                                                           rel_tol=1e-9):
-            raise ParameterError(
-                f"{owner}: millard_curves.max_contraction_velocity = {millard_curves.max_contraction_velocity!r} "
-                f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
-                f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+        _check_curves_vmax(owner, "millard_curves", millard_curves, params, vmax_lopt)
         c = millard_curves or MillardCurves(max_contraction_velocity=vmax_lopt)
         eccentric_force_ratio = c.max_eccentric_velocity_force_multiplier  # gainprm[1]
         # gainprm[7:10] = e_P, beta, transition; gainprm[5] = minimum_activation (kernel_constants' fvmax)
