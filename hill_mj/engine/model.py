@@ -188,6 +188,13 @@ _TENDON_FAMILIES = {"degroote2016": ("degroote2016",), "thelen2003": ("thelen200
 #: Curve-family codes in gainprm[6] (hill_mj.physics.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 FAMILY_THELEN, FAMILY_MILLARD = FAMILY_CODES["thelen2003"], FAMILY_CODES["millard2012"]
+#: The families that need implicit=True (the stiffness that rules the explicit update out) and take their
+#: curves from their own argument, not from the hill family's options or mujoco_curves (add_muscle's checks).
+_IMPLICIT_FAMILIES = {
+    "degroote2016": ("a relaxed fibre's damping alone sets its speed", "degroote_curves"),
+    "thelen2003": ("a fibre at the minimum activation yields on a steep line", "thelen_curves"),
+    "millard2012": ("a relaxed damped fibre's damping alone sets its speed", "millard_curves"),
+}
 #: How the activation is integrated (biasprm[9]): MuJoCo's Euler step, as for its own muscles, or the
 #: exact solution of the same ODE over the step (excitation held), accurate at any time step; for De
 #: Groote's law (Activation(law="degroote2016")) its own update, "log-rk4"
@@ -297,6 +304,29 @@ def _positive(name: str, value: object, unit: str, owner: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
         raise ParameterError(f"{owner}: {name} = {value!r} {unit} is not allowed: it must be positive and finite")
     return float(value)
+
+
+def check_curves_argument(owner: str, option: str, value: object, cls: type, label: str,
+                          family: str | None, curves: str) -> None:
+    """The checks of a curve-family argument ``option`` (mujoco_curves, degroote_curves, ...): None, or a
+    ``cls`` (called ``label`` in the message; TypeError otherwise) given with ``curves == family``
+    (ParameterError otherwise; no such check where family is None)."""
+    if value is None:
+        return
+    if not isinstance(value, cls):
+        raise TypeError(f"{owner}: {option} must be a {label} or None, got {type(value).__name__}")
+    if family is not None and curves != family:
+        raise ParameterError(f"{owner}: {option} belongs to curves={family!r}, not curves={curves!r}")
+
+
+def _check_curves_vmax(owner: str, option: str, value, params: HillParams, vmax_lopt: float) -> None:
+    """add_muscle's check that a given curve-family argument ``option`` (None: not given) has params' Vmax,
+    ``vmax_lopt`` in Lopt/s, as its max_contraction_velocity (the De Groote and Millard families)."""
+    if value is not None and not math.isclose(value.max_contraction_velocity, vmax_lopt, rel_tol=1e-9):
+        raise ParameterError(
+            f"{owner}: {option}.max_contraction_velocity = {value.max_contraction_velocity!r} "
+            f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
+            f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
 
 
 def add_muscle(
@@ -446,24 +476,11 @@ def add_muscle(
         raise ParameterError(f"{owner}: eccentric_force_ratio = {eccentric_force_ratio!r}: must be 0 (off) or above 1")
     if curves not in FAMILY_CODES:
         raise ParameterError(f"{owner}: curves = {curves!r}: choose one of {', '.join(FAMILY_CODES)}")
-    if degroote_curves is not None and not isinstance(degroote_curves, DeGrooteCurves):
-        raise TypeError(f"{owner}: degroote_curves must be a hill_mj.physics.curves.DeGrooteCurves or None, "
-                        f"got {type(degroote_curves).__name__}")
-    if degroote_curves is not None and curves != "degroote2016":
-        raise ParameterError(f"{owner}: degroote_curves belongs to curves='degroote2016', not curves={curves!r}")
-    if thelen_curves is not None and not isinstance(thelen_curves, ThelenCurves):
-        raise TypeError(f"{owner}: thelen_curves must be a hill_mj.physics.curves.ThelenCurves or None, "
-                        f"got {type(thelen_curves).__name__}")
-    if thelen_curves is not None and curves != "thelen2003":
-        raise ParameterError(f"{owner}: thelen_curves belongs to curves='thelen2003', not curves={curves!r}")
-    if millard_curves is not None and not isinstance(millard_curves, MillardCurves):
-        raise TypeError(f"{owner}: millard_curves must be a hill_mj.physics.curves.MillardCurves or None, "
-                        f"got {type(millard_curves).__name__}")
-    if millard_curves is not None and curves != "millard2012":
-        raise ParameterError(f"{owner}: millard_curves belongs to curves='millard2012', not curves={curves!r}")
-    if mujoco_curves is not None and not isinstance(mujoco_curves, MuJoCoCurves):
-        raise TypeError(f"{owner}: mujoco_curves must be a hill_mj.physics.curves.MuJoCoCurves or None, "
-                        f"got {type(mujoco_curves).__name__}")
+    for option, value, cls, family in (("degroote_curves", degroote_curves, DeGrooteCurves, "degroote2016"),
+                                       ("thelen_curves", thelen_curves, ThelenCurves, "thelen2003"),
+                                       ("millard_curves", millard_curves, MillardCurves, "millard2012"),
+                                       ("mujoco_curves", mujoco_curves, MuJoCoCurves, None)):
+        check_curves_argument(owner, option, value, cls, f"hill_mj.physics.curves.{cls.__name__}", family, curves)
     if not isinstance(implicit, bool):
         raise TypeError(f"{owner}: implicit must be True or False, got {implicit!r}")
     degroote_law = activation is not None and activation.law == "degroote2016"
@@ -507,27 +524,14 @@ def add_muscle(
             raise ParameterError(f"{owner}: force_length_shape and eccentric_force_ratio belong to the 'hill' family; "
                                  f"the 'mujoco' family takes its curves from mujoco_curves")
         mujoco_curves = MuJoCoCurves() if mujoco_curves is None else mujoco_curves
-    if family == FAMILY_DEGROOTE:
+    if curves in _IMPLICIT_FAMILIES:
+        stiff, own = _IMPLICIT_FAMILIES[curves]
         if not implicit:
-            raise ParameterError(f"{owner}: curves = 'degroote2016' needs implicit=True (a relaxed fibre's damping "
-                                 f"alone sets its speed, too stiff for an explicit update)")
+            raise ParameterError(f"{owner}: curves = {curves!r} needs implicit=True ({stiff}, too stiff for an "
+                                 f"explicit update)")
         if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
             raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
-                                 f"to curves='degroote2016'; it takes its curves from degroote_curves")
-    if family == FAMILY_THELEN:
-        if not implicit:
-            raise ParameterError(f"{owner}: curves = 'thelen2003' needs implicit=True (a fibre at the minimum "
-                                 f"activation yields on a steep line, too stiff for an explicit update)")
-        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
-            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
-                                 f"to curves='thelen2003'; it takes its curves from thelen_curves")
-    if family == FAMILY_MILLARD:
-        if not implicit:
-            raise ParameterError(f"{owner}: curves = 'millard2012' needs implicit=True (a relaxed damped fibre's "
-                                 f"damping alone sets its speed, too stiff for an explicit update)")
-        if force_length_shape or eccentric_force_ratio or mujoco_curves is not None:
-            raise ParameterError(f"{owner}: force_length_shape, eccentric_force_ratio and mujoco_curves do not apply "
-                                 f"to curves='millard2012'; it takes its curves from millard_curves")
+                                 f"to curves={curves!r}; it takes its curves from {own}")
     offset = mujoco_curves.length_offset if family == FAMILY_MUJOCO else 0.0
     if family == FAMILY_HILL and mujoco_curves is not None and mujoco_curves.length_offset:
         raise ParameterError(f"{owner}: mujoco_curves.length_offset belongs to the 'mujoco' curves")
@@ -543,12 +547,7 @@ def add_muscle(
         "initial_length_L0", initial_length_L0, "L0", owner)
     if family == FAMILY_DEGROOTE:
         vmax_lopt = params.Vmax_L0_s / lopt
-        if degroote_curves is not None and not math.isclose(degroote_curves.max_contraction_velocity, vmax_lopt,
-                                                            rel_tol=1e-9):
-            raise ParameterError(
-                f"{owner}: degroote_curves.max_contraction_velocity = {degroote_curves.max_contraction_velocity!r} "
-                f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
-                f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+        _check_curves_vmax(owner, "degroote_curves", degroote_curves, params, vmax_lopt)
         c = degroote_curves or DeGrooteCurves(max_contraction_velocity=vmax_lopt)
         curve = (family, c.passive_fiber_strain_at_one_norm_force, c.active_force_width_scale, c.fiber_damping, 0.0)
     elif family == FAMILY_THELEN:
@@ -568,12 +567,7 @@ def add_muscle(
         curve = (family, c.FmaxMuscleStrain, c.KshapePassive, c.minimum_activation, c.fv_linear_extrap_threshold)
     elif family == FAMILY_MILLARD:
         vmax_lopt = params.Vmax_L0_s / lopt
-        if millard_curves is not None and not math.isclose(millard_curves.max_contraction_velocity, vmax_lopt,
-                                                           rel_tol=1e-9):
-            raise ParameterError(
-                f"{owner}: millard_curves.max_contraction_velocity = {millard_curves.max_contraction_velocity!r} "
-                f"Lopt/s differs from params' Vmax = b P0 / a = {params.Vmax_L0_s!r} L0/s = {vmax_lopt!r} Lopt/s; "
-                f"set b_L0_s = max_contraction_velocity × Lopt × a / P0 (attach_muscle does)")
+        _check_curves_vmax(owner, "millard_curves", millard_curves, params, vmax_lopt)
         c = millard_curves or MillardCurves(max_contraction_velocity=vmax_lopt)
         eccentric_force_ratio = c.max_eccentric_velocity_force_multiplier  # gainprm[1]
         # gainprm[7:10] = e_P, beta, transition; gainprm[5] = minimum_activation (kernel_constants' fvmax)
