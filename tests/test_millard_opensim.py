@@ -38,6 +38,7 @@ from hill_mj.engine import actuator
 from hill_mj.physics.curves import MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, MillardCurves
 from hill_mj.limbs.osim import from_osim
 from hill_mj.physics.pennation import MIN_PENNATION_COS
+from _opensim import attach, manager_rows, prescribed_slider
 from test_osim import _slider_model
 
 pytestmark = pytest.mark.opensim
@@ -161,29 +162,12 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float, *, rise_m: fl
             return L0 + 0.5 * rise_m * (1.0 - math.cos(w * t)), 0.5 * rise_m * w * math.sin(w * t)
         return L0 + v * t, v
 
-    model = osim.Model()
-    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    coordinate = joint.updCoordinate()
-    coordinate.set_default_value(L0)
     if rise_m:  # OpenSim's Sine: A sin(w t + phase) + offset
-        coordinate.setPrescribedFunction(osim.Sine(-0.5 * rise_m, w, 0.5 * math.pi, L0 + 0.5 * rise_m))
+        prescribed = osim.Sine(-0.5 * rise_m, w, 0.5 * math.pi, L0 + 0.5 * rise_m)
     else:
-        coordinate.setPrescribedFunction(osim.LinearFunction(v, L0) if v else osim.Constant(L0))
-    coordinate.set_prescribed(True)
-    model.addJoint(joint)
-    muscle = millard(osim, damping=damping, pennation_rad=pennation_rad)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
-    controller = osim.PrescribedController()
-    controller.setName("u")
-    controller.addActuator(muscle)
-    controller.prescribeControlForActuator("mi", osim.Constant(u))
-    model.addController(controller)
-    model.finalizeConnections()
-    model.printToXML(str(path))
+        prescribed = osim.LinearFunction(v, L0) if v else osim.Constant(L0)
+    model, body = prescribed_slider(osim, prescribed, L0)
+    attach(osim, model, body, millard(osim, damping=damping, pennation_rad=pennation_rad), path, osim.Constant(u))
     state = model.initSystem()
     m = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(0))
     m.setActivation(state, u)
@@ -191,17 +175,8 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float, *, rise_m: fl
         model.equilibrateMuscles(state)
     else:
         m.setFiberLength(state, fibre_m)
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(1e-8)
-    manager.initialize(state)
-    times = np.arange(0.0, duration_s + 1e-9, RECORD_S)
-    theirs = []
-    for t in times:
-        if t > 0.0:
-            state = manager.integrate(float(t))
-        model.realizeDynamics(state)
-        theirs.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state)))
+    theirs = manager_rows(osim, model, state, lambda s: (m.getTendonForce(s), m.getFiberLength(s), m.getActivation(s)),
+                          np.arange(0.0, duration_s + 1e-9, RECORD_S), 1e-8)
 
     mj, mu = _hill(path, SLACK_M + L_OPT_M * math.cos(pennation_rad) if rise_m else L0, dt, damping)
     d = mujoco.MjData(mj)

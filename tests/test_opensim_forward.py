@@ -77,6 +77,7 @@ import pytest
 import hill_mj
 from hill_mj.physics.curves import degroote_tendon_force
 from hill_mj.limbs.osim import from_osim
+from _opensim import attach, manager_rows, prescribed_slider
 
 pytestmark = pytest.mark.opensim
 
@@ -174,15 +175,7 @@ def _osim_slider_run(osim, path, length, excitation, duration: float, configure,
     Function ``length``, excited by the Function ``excitation``, saved to ``path``, started with
     equilibrateMuscles and run by the Manager (RungeKuttaMerson, OSIM_ACCURACY): ``row(muscle, state)`` at
     every RECORD_S up to ``duration``, as an array."""
-    model = osim.Model()
-    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    coordinate = joint.updCoordinate()
-    coordinate.set_default_value(length.calcValue(osim.Vector(1, 0.0)))
-    coordinate.setPrescribedFunction(length)
-    coordinate.set_prescribed(True)
-    model.addJoint(joint)
+    model, body = prescribed_slider(osim, length, length.calcValue(osim.Vector(1, 0.0)))
     muscle = osim.DeGrooteFregly2016Muscle()
     muscle.setName("m")
     muscle.set_max_isometric_force(F0_N)
@@ -190,30 +183,12 @@ def _osim_slider_run(osim, path, length, excitation, duration: float, configure,
     muscle.set_tendon_slack_length(SLACK_M)
     muscle.set_tendon_strain_at_one_norm_force(E_T)
     configure(muscle)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
-    controller = osim.PrescribedController()
-    controller.setName("u")
-    controller.addActuator(muscle)
-    controller.prescribeControlForActuator("m", excitation)
-    model.addController(controller)
-    model.finalizeConnections()
-    model.printToXML(str(path))
+    attach(osim, model, body, muscle, path, excitation)
     state = model.initSystem()
     model.equilibrateMuscles(state)
     m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(OSIM_ACCURACY)
-    manager.initialize(state)
-    rows = []
-    for t in np.arange(0.0, duration + 1e-9, RECORD_S):
-        if t > 0.0:
-            state = manager.integrate(float(t))
-        model.realizeDynamics(state)
-        rows.append(row(m, state))
-    return np.array(rows)
+    times = np.arange(0.0, duration + 1e-9, RECORD_S)
+    return np.array(manager_rows(osim, model, state, lambda s: row(m, s), times, OSIM_ACCURACY))
 
 
 def opensim_run(osim, name: str, path):

@@ -33,6 +33,7 @@ from hill_mj.physics import curves
 from hill_mj.physics.params import Activation, HillParams, ParameterError
 from hill_mj.engine.actuator import rigid_stress, velocity_law
 from hill_mj.engine.model import tendon_slots
+from _opensim import attach, manager_rows
 
 F0_N, L_OPT_M, SLACK_M = 1000.0, 0.1, 0.2
 ROOT = Path(__file__).resolve().parents[1]
@@ -206,17 +207,7 @@ def _osim_model(osim, cls: str, pennation: float, path, *, damping: float | None
         muscle.set_default_activation(excitation.calcValue(osim.Vector(1, 0.0)))
     if damping is not None:
         muscle.set_fiber_damping(damping)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
-    if excitation is not None:
-        controller = osim.PrescribedController()
-        controller.setName("u")
-        controller.addActuator(muscle)
-        controller.prescribeControlForActuator("m", excitation)
-        model.addController(controller)
-    model.finalizeConnections()
-    model.printToXML(str(path))
+    attach(osim, model, body, muscle, path, excitation)
     return model
 
 
@@ -285,18 +276,10 @@ def _forward(osim, cls: str, tmp_path, dynamics: bool, dt: float, pennation: flo
     state = model.initSystem()
     model.equilibrateMuscles(state)
     muscle = model.getMuscles().get(0)
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(1e-8)
-    manager.initialize(state)
     every = round(0.002 / dt)
     grid = np.arange(0, round(T / dt) + 1, every) * dt
-    os_rows = []
-    for t in grid:
-        if t > 0.0:
-            state = manager.integrate(float(t))
-        model.realizeDynamics(state)
-        os_rows.append((muscle.getTendonForce(state), muscle.getActivation(state)))
+    os_rows = manager_rows(osim, model, state, lambda s: (muscle.getTendonForce(s), muscle.getActivation(s)), grid,
+                           1e-8)
     spec = _slider(dt=dt)
     from_osim(path, spec)
     m = spec.compile()

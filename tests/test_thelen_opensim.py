@@ -61,6 +61,7 @@ from hill_mj.physics.curves import (ThelenCurves, thelen_force_length, thelen_fo
                             thelen_tendon_force, thelen_velocity)
 from hill_mj.limbs.osim import from_osim
 from scipy.optimize import brentq
+from _opensim import attach, manager_rows, prescribed_slider
 from test_osim import _slider_model, mjcf
 
 pytestmark = pytest.mark.opensim
@@ -244,43 +245,17 @@ def _forward(osim, path, L0: float, v: float, u: float, dt: float, pennation: fl
     """OpenSim's and hill_mj's runs of the MTU at L0 + v t (m) at constant excitation u, both from
     equilibrium: (OpenSim's tendon forces N, fibre lengths m, activations, pennation angles rad; hill_mj's
     forces, fibre lengths, pennation angles) on the RECORD_S grid."""
-    model = osim.Model()
-    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    coordinate = joint.updCoordinate()
-    coordinate.set_default_value(L0)
-    coordinate.setPrescribedFunction(osim.LinearFunction(v, L0) if v else osim.Constant(L0))
-    coordinate.set_prescribed(True)
-    model.addJoint(joint)
+    model, body = prescribed_slider(osim, osim.LinearFunction(v, L0) if v else osim.Constant(L0), L0)
     muscle = thelen(osim, "m")
     muscle.set_pennation_angle_at_optimal(pennation)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
-    controller = osim.PrescribedController()
-    controller.setName("u")
-    controller.addActuator(muscle)
-    controller.prescribeControlForActuator("m", osim.Constant(u))
-    model.addController(controller)
-    model.finalizeConnections()
-    model.printToXML(str(path))
+    attach(osim, model, body, muscle, path, osim.Constant(u))
     state = model.initSystem()
     m = osim.Thelen2003Muscle.safeDownCast(model.getMuscles().get(0))
     m.setActivation(state, max(u, 0.01))  # OpenSim's excitation and activation never go below 0.01
     model.equilibrateMuscles(state)
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(1e-8)
-    manager.initialize(state)
-    times = np.arange(0.0, DURATION_S + 1e-9, RECORD_S)
-    theirs = []
-    for t in times:
-        if t > 0.0:
-            state = manager.integrate(float(t))
-        model.realizeDynamics(state)
-        theirs.append((m.getTendonForce(state), m.getFiberLength(state), m.getActivation(state),
-                       m.getPennationAngle(state)))
+    theirs = manager_rows(osim, model, state, lambda s: (m.getTendonForce(s), m.getFiberLength(s), m.getActivation(s),
+                                                         m.getPennationAngle(s)),
+                          np.arange(0.0, DURATION_S + 1e-9, RECORD_S), 1e-8)
 
     spec = mujoco.MjSpec.from_string(FORWARD_MJCF.format(dt=dt, ref=L0))
     from_osim(path, spec, linear_tendon=tendon == "linear")  # (Thelen's tendon: the force slot's F z)

@@ -1,0 +1,51 @@
+"""The OpenSim slider bench several test files share: a muscle between the ground and a body on a prescribed
+SliderJoint, excited by a PrescribedController, and the Manager's run of it on a fixed grid."""
+
+from __future__ import annotations
+
+
+def prescribed_slider(osim, length, default: float):
+    """A Model with body "b" (1 kg) on SliderJoint "q" from the ground, its coordinate at ``default`` and
+    prescribed by the Function ``length``: (model, body)."""
+    model = osim.Model()
+    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+    model.addBody(body)
+    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    coordinate = joint.updCoordinate()
+    coordinate.set_default_value(default)
+    coordinate.setPrescribedFunction(length)
+    coordinate.set_prescribed(True)
+    model.addJoint(joint)
+    return model, body
+
+
+def attach(osim, model, body, muscle, path, excitation=None) -> None:
+    """``muscle`` from the ground's origin to ``body``'s, excited by the Function ``excitation`` (a
+    PrescribedController "u") if given; the connections finalized and the model saved to ``path``."""
+    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
+    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+    model.addForce(muscle)
+    if excitation is not None:
+        controller = osim.PrescribedController()
+        controller.setName("u")
+        controller.addActuator(muscle)
+        controller.prescribeControlForActuator(muscle.getName(), excitation)
+        model.addController(controller)
+    model.finalizeConnections()
+    model.printToXML(str(path))
+
+
+def manager_rows(osim, model, state, row, times, accuracy: float) -> list:
+    """The Manager's run from ``state`` (RungeKuttaMerson at ``accuracy``): ``row(state)`` after
+    realizeDynamics at each of ``times`` (s, from 0)."""
+    manager = osim.Manager(model)
+    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
+    manager.setIntegratorAccuracy(accuracy)
+    manager.initialize(state)
+    rows = []
+    for t in times:
+        if t > 0.0:
+            state = manager.integrate(float(t))
+        model.realizeDynamics(state)
+        rows.append(row(state))
+    return rows
