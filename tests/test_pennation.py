@@ -119,15 +119,11 @@ def test_the_velocity_law_gives_the_projection_the_fibre_velocity_over_cos_alpha
         assert ce_velocity(law, e, 0.0, x, A) == pytest.approx(v_M / cos, rel=1e-9, abs=1e-12 * vmax)
 
 
-def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
-    """Energy: along two stretch-shorten cycles, the work the tendon does on the fibre's projection,
-    sum P dl_p, equals the work of the fibre force of De Groote's law along the fibre, sum F_M dl_M
-    (F_T v_p = F_M v_M): it fails if the tendon carried F_M rather than F_M cos(alpha), or if the fibre
-    moved as its projection does. Measured: 1.2e-5 of sum |P dl_p| (the steps' first-order error)."""
-    dt = 1e-4
-    m = pennated_model(0.45, timestep=dt, activation=hill_mj.EXCITATION)
+def _two_stretch_shorten_cycles(m: mujoco.MjModel, dt: float):
+    """Muscle "m" of ``m`` from equilibrium at excitation 0.8 through two 0.2 s cycles of the MTU at
+    1 + 0.05 sin(w t), stepped by ``dt`` with the compiled engine: per step (the tendon stress, the change of the
+    fibre's projection, the change of the fibre length, the fibre length, the fibre velocity), as arrays."""
     mu = hill_mj.muscle(m, "m")
-    curves = mu.degroote_curves
     d = mujoco.MjData(m)
     d.ctrl[0] = 0.8
     hill_mj.equilibrate(m, d, activation=0.8)
@@ -144,7 +140,19 @@ def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
             mujoco.mj_step(m, d)  # its force: the step's end state's (actearly), as the fibre velocity
             rows.append((mu.force(d), mu.ce_length(d) - lp0, mu.fibre_length(d) - lm0, mu.fibre_length(d),
                          mu.fibre_velocity(d)))
-    P, dlp, dlm, lm, vm = (np.array(c) for c in zip(*rows))
+    return tuple(np.array(c) for c in zip(*rows))
+
+
+def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
+    """Energy: along two stretch-shorten cycles, the work the tendon does on the fibre's projection,
+    sum P dl_p, equals the work of the fibre force of De Groote's law along the fibre, sum F_M dl_M
+    (F_T v_p = F_M v_M): it fails if the tendon carried F_M rather than F_M cos(alpha), or if the fibre
+    moved as its projection does. Measured: 1.2e-5 of sum |P dl_p| (the steps' first-order error)."""
+    dt = 1e-4
+    m = pennated_model(0.45, timestep=dt, activation=hill_mj.EXCITATION)
+    mu = hill_mj.muscle(m, "m")
+    curves = mu.degroote_curves
+    P, dlp, dlm, lm, vm = _two_stretch_shorten_cycles(m, dt)
     F_M = np.array([EDL.P0_mN_mm2 * fibre_law_force(l / LOPT, -v / EDL.Vmax_L0_s, 0.8, curves) for l, v in zip(lm, vm)])
     on_projection = np.sum(P * dlp)
     along_fibre = np.sum(F_M * dlm)
@@ -454,23 +462,7 @@ def test_the_power_through_a_thelen_tendon_is_the_fibres_over_a_whole_run():
     m = thelen_model(0.44, timestep=dt, activation=hill_mj.EXCITATION)
     mu = hill_mj.muscle(m, "m")
     curves = mu.thelen_curves
-    d = mujoco.MjData(m)
-    d.ctrl[0] = 0.8
-    hill_mj.equilibrate(m, d, activation=0.8)
-    w = 2 * np.pi / 0.2
-
-    def length(t):
-        return 1.0 + 0.05 * np.sin(w * t), 0.05 * w * np.cos(w * t)
-
-    rows = []
-    with hill_mj.installed("compiled"):
-        for _ in range(2000):  # two cycles
-            d.qpos[0], d.qvel[0] = length(d.time + dt)
-            lp0, lm0 = mu.ce_length(d), mu.fibre_length(d)
-            mujoco.mj_step(m, d)
-            rows.append((mu.force(d), mu.ce_length(d) - lp0, mu.fibre_length(d) - lm0, mu.fibre_length(d),
-                         mu.fibre_velocity(d)))
-    P, dlp, dlm, lm, vm = (np.array(c) for c in zip(*rows))
+    P, dlp, dlm, lm, vm = _two_stretch_shorten_cycles(m, dt)
     F_M = np.array([EDL.P0_mN_mm2 * thelen_fibre_force(l / LOPT, -v / EDL.Vmax_L0_s, 0.8, curves)
                     for l, v in zip(lm, vm)])
     on_projection, along_fibre, scale = np.sum(P * dlp), np.sum(F_M * dlm), np.sum(np.abs(P * dlp))
