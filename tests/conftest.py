@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 import pytest
 
 import hill_mj
@@ -67,6 +68,28 @@ def one_muscle_model(params: hill_mj.HillParams, integrator: str = "Euler") -> m
     spec = slider_spec(1, integrator)
     hill_mj.add_muscle(spec, params, name="m", tendon="mtu0")
     return spec.compile()
+
+
+def isometric_rise(m: mujoco.MjModel, mu, dt: float):
+    """The slider MTU of ``m`` held at length 1, muscle ``mu`` (excitation-driven) from rest to full excitation,
+    stepped by ``dt`` for 0.1 s: (the initial fibre length m, times s and tendon forces N
+    every 2 ms)."""
+    d = mujoco.MjData(m)
+    d.ctrl[0] = 0.0
+    hill_mj.relax(m, d)
+    l0 = mu.ce_length_m(d)
+    d.ctrl[0] = 1.0
+    every = round(0.002 / dt)
+    times, forces = [], []
+    with hill_mj.installed():
+        for k in range(round(0.1 / dt)):
+            mujoco.mj_step(m, d)
+            d.qpos[0], d.qvel[0] = 1.0, 0.0
+            if (k + 1) % every == 0:
+                mujoco.mj_fwdPosition(m, d)
+                times.append((k + 1) * dt)
+                forces.append(mu.force_N(d))
+    return l0, np.array(times), np.array(forces)
 
 
 @pytest.fixture(params=PRESET_NAMES)

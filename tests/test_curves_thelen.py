@@ -18,7 +18,7 @@ from hill_mj.physics.curves import (THELEN_SPEED_LIMIT, ThelenCurves, thelen_for
                             thelen_passive, thelen_tendon_force, thelen_velocity)
 from hill_mj.physics.params import ParameterError
 
-from conftest import slider_spec
+from conftest import isometric_rise, slider_spec
 
 DEFAULTS = ThelenCurves()
 CHANGED = ThelenCurves(max_contraction_velocity=8.0, FmaxMuscleStrain=0.45, KshapeActive=0.35, KshapePassive=4.0,
@@ -243,22 +243,7 @@ def _isometric_rise(dt: float):
     """hill_mj's run from rest to full activation at a fixed MTU length, the backward-Euler update at
     ``dt``: (the initial fibre length m, times s and tendon forces N every 2 ms for 0.1 s), and the muscle."""
     m, mu = _attached(dt=dt, activation=hill_mj.EXCITATION)
-    d = mujoco.MjData(m)
-    d.ctrl[0] = 0.0
-    hill_mj.relax(m, d)
-    l0 = mu.ce_length_m(d)
-    d.ctrl[0] = 1.0
-    every = round(0.002 / dt)
-    times, forces = [], []
-    with hill_mj.installed():
-        for k in range(round(0.1 / dt)):
-            mujoco.mj_step(m, d)
-            d.qpos[0], d.qvel[0] = 1.0, 0.0
-            if (k + 1) % every == 0:
-                mujoco.mj_fwdPosition(m, d)
-                times.append((k + 1) * dt)
-                forces.append(mu.force_N(d))
-    return l0, np.array(times), np.array(forces), mu
+    return (*isometric_rise(m, mu, dt), mu)
 
 
 def test_an_isometric_rise_follows_an_independent_solution_of_the_same_ode():

@@ -21,7 +21,7 @@ from hill_mj.physics.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_SPEED_LIMIT, 
 from hill_mj.physics.params import ParameterError
 from hill_mj.physics.pennation import MIN_PENNATION_COS, fibre_geometry
 
-from conftest import slider_spec
+from conftest import isometric_rise, slider_spec
 
 EDL = hill_mj.HillParams.edl()
 CHANGED = MillardCurves(max_contraction_velocity=8.0, fiber_damping=0.05, minimum_activation=0.02,
@@ -175,22 +175,7 @@ def test_a_held_muscle_settles_on_the_force_balance_and_equilibrate_puts_it_ther
 
 def _isometric_rise(dt: float):
     m, mu = _attached(dt=dt, activation=hill_mj.EXCITATION)
-    d = mujoco.MjData(m)
-    d.ctrl[0] = 0.0
-    hill_mj.relax(m, d)
-    l0 = mu.ce_length_m(d)
-    d.ctrl[0] = 1.0
-    every = round(0.002 / dt)
-    times, forces = [], []
-    with hill_mj.installed():
-        for k in range(round(0.1 / dt)):
-            mujoco.mj_step(m, d)
-            d.qpos[0], d.qvel[0] = 1.0, 0.0
-            if (k + 1) % every == 0:
-                mujoco.mj_fwdPosition(m, d)
-                times.append((k + 1) * dt)
-                forces.append(mu.force_N(d))
-    return l0, np.array(times), np.array(forces), mu
+    return (*isometric_rise(m, mu, dt), mu)
 
 
 def test_an_isometric_rise_follows_an_independent_solution_of_the_same_ode():
