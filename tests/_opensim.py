@@ -1,5 +1,6 @@
-"""The OpenSim slider bench several test files share: a muscle between the ground and a body on a prescribed
-SliderJoint, excited by a PrescribedController, and the Manager's run of it on a fixed grid."""
+"""The OpenSim benches several test files share: a muscle between the ground and a body on a prescribed
+SliderJoint, excited by a PrescribedController, and the Manager's run of it on a fixed grid; the rigid-tendon
+Millard muscle on a free slider that the metabolics probes read, and the state put to it."""
 
 from __future__ import annotations
 
@@ -49,3 +50,36 @@ def manager_rows(osim, model, state, row, times, accuracy: float) -> list:
         model.realizeDynamics(state)
         rows.append(row(state))
     return rows
+
+
+def block_muscle(osim, max_force_N: float, optimal_m: float, vmax: float):
+    """A Model with body "block" (1 kg) on a free SliderJoint "slide", and a Millard2012EquilibriumMuscle "m"
+    (``max_force_N``, ``optimal_m``, tendon slack 0.2 m, no pennation) with a rigid tendon, max contraction velocity
+    ``vmax`` and minimum activation 0 (Millard's default floor, 0.01, keeps a relaxed muscle above 1 W/kg) from the
+    ground to the block: (model, joint, muscle)."""
+    model = osim.Model()
+    body = osim.Body("block", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
+    model.addBody(body)
+    joint = osim.SliderJoint("slide", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    model.addJoint(joint)
+    muscle = osim.Millard2012EquilibriumMuscle("m", max_force_N, optimal_m, 0.2, 0.0)
+    muscle.set_ignore_tendon_compliance(True)
+    muscle.set_max_contraction_velocity(vmax)
+    muscle.set_minimum_activation(0.0)
+    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
+    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
+    model.addForce(muscle)
+    return model, joint, muscle
+
+
+def put_state(model, coordinate, muscle, s, length: float, speed: float, activation: float, control: float) -> None:
+    """State ``s`` at that coordinate value and speed, muscle activation and control (actuator 0), realized
+    to Dynamics."""
+    coordinate.setValue(s, length)
+    coordinate.setSpeedValue(s, speed)
+    muscle.setActivation(s, activation)
+    model.realizeVelocity(s)
+    controls = model.updControls(s)
+    controls.set(0, control)
+    model.setControls(s, controls)
+    model.realizeDynamics(s)

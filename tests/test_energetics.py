@@ -37,6 +37,7 @@ import mujoco  # noqa: E402
 import hill_mj  # noqa: E402
 from hill_mj.physics.energetics import Hill1938, ShorteningHeat, Umberger2003  # noqa: E402
 
+from _opensim import block_muscle, put_state
 from conftest import at_states
 
 MODELS = {
@@ -389,18 +390,7 @@ OPENSIM_MASS_KG, OPENSIM_VMAX = 0.7, 10.0
 def _opensim_probe(osim, r, off):
     """A one-muscle OpenSim model (Millard 2012 fibre, rigid tendon) with an Umberger2010 probe of
     only the muscle heat (basal and work rates off): its output is AM + SH in W."""
-    model = osim.Model()
-    body = osim.Body("block", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("slide", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    model.addJoint(joint)
-    muscle = osim.Millard2012EquilibriumMuscle("m", 1000.0, 0.1, 0.2, 0.0)
-    muscle.set_ignore_tendon_compliance(True)
-    muscle.set_max_contraction_velocity(OPENSIM_VMAX)
-    muscle.set_minimum_activation(0.0)  # Millard's default floor, 0.01, keeps a relaxed muscle above 1 W/kg
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
+    model, joint, muscle = block_muscle(osim, 1000.0, 0.1, OPENSIM_VMAX)
     probe = osim.Umberger2010MuscleMetabolicsProbe(True, True, False, False)
     probe.setName("umberger")
     for option in OPENSIM_OPTIONS:  # OpenSim's property names, and its defaults unless switched off
@@ -416,14 +406,7 @@ def _opensim_and_hill_mj(osim, r, off, fl_dependence=True):
     model, muscle, coordinate, probe, s = _opensim_probe(osim, r, off)
     rows = []
     for length, speed, a, u in OPENSIM_STATES:
-        coordinate.setValue(s, length)
-        coordinate.setSpeedValue(s, speed)
-        muscle.setActivation(s, a)
-        model.realizeVelocity(s)
-        controls = model.updControls(s)
-        controls.set(0, u)
-        model.setControls(s, controls)
-        model.realizeDynamics(s)
+        put_state(model, coordinate, muscle, s, length, speed, a, u)
         lopt = muscle.getOptimalFiberLength()
         v = -muscle.getFiberVelocity(s)  # OpenSim: lengthening positive; hill_mj: shortening positive
         options = sum(bit for o, bit in UMBERGER_OPTIONS.items() if o not in off)

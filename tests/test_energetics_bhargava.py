@@ -11,6 +11,7 @@ import hill_mj
 from hill_mj.physics.energetics import (BHARGAVA_ALL_OPTIONS, BHARGAVA_DEFAULT_OPTIONS, BHARGAVA_OPTIONS, Bhargava2004,
                                 bhargava_heat_rate_W_kg, bhargava_maintenance_length_dependence)
 
+from _opensim import block_muscle, put_state
 from conftest import at_states, state_model
 
 FORCE_DEPENDENT = BHARGAVA_OPTIONS["use_force_dependent_shortening_prop_constant"]
@@ -126,18 +127,7 @@ RATES = ("activation_rate_on", "maintenance_rate_on", "shortening_rate_on")
 def _opensim_probe(osim, r, options, effort=1.0):
     """A one-muscle OpenSim model (Millard 2012 fibre, rigid tendon) with a Bhargava2004 probe whose
     basal and mechanical-work rates are off: its output is the muscle's heat rate in W."""
-    model = osim.Model()
-    body = osim.Body("block", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("slide", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    model.addJoint(joint)
-    muscle = osim.Millard2012EquilibriumMuscle("m", OPENSIM_F0_N, OPENSIM_LOPT_M, 0.2, 0.0)
-    muscle.set_ignore_tendon_compliance(True)
-    muscle.set_max_contraction_velocity(OPENSIM_VMAX)
-    muscle.set_minimum_activation(0.0)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
+    model, joint, muscle = block_muscle(osim, OPENSIM_F0_N, OPENSIM_LOPT_M, OPENSIM_VMAX)
     on = {name: bool(options & bit) for name, bit in BHARGAVA_OPTIONS.items()}
     probe = osim.Bhargava2004MuscleMetabolicsProbe(*(on[name] for name in RATES), False, False)
     probe.setName("bhargava")
@@ -157,14 +147,7 @@ def _opensim_and_hill_mj(osim, r, options, effort=1.0):
     per_kg = OPENSIM_LOPT_M / OPENSIM_MASS_KG  # F -> F Lopt / m
     rows = []
     for length, speed, a, u in OPENSIM_STATES:
-        coordinate.setValue(s, length)
-        coordinate.setSpeedValue(s, speed)
-        muscle.setActivation(s, a)
-        model.realizeVelocity(s)
-        controls = model.updControls(s)
-        controls.set(0, u)
-        model.setControls(s, controls)
-        model.realizeDynamics(s)
+        put_state(model, coordinate, muscle, s, length, speed, a, u)
         lopt = muscle.getOptimalFiberLength()
         v = -muscle.getFiberVelocity(s) / lopt  # OpenSim: lengthening positive; hill_mj: shortening positive
         ours = bhargava_heat_rate_W_kg(
@@ -450,18 +433,7 @@ def _opensim_smoothed(osim, r, options):
     """OpenSim 4.6's Bhargava2004SmoothedMuscleMetabolics (use_smoothing off, its default) on the same
     one-muscle model and states: the muscle's heat rate, W/kg, from its total less the basal and
     mechanical-work rates it reports (the class has no switches for the three heat rates)."""
-    model = osim.Model()
-    body = osim.Body("block", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("slide", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    model.addJoint(joint)
-    muscle = osim.Millard2012EquilibriumMuscle("m", OPENSIM_F0_N, OPENSIM_LOPT_M, 0.2, 0.0)
-    muscle.set_ignore_tendon_compliance(True)
-    muscle.set_max_contraction_velocity(OPENSIM_VMAX)
-    muscle.set_minimum_activation(0.0)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
+    model, joint, muscle = block_muscle(osim, OPENSIM_F0_N, OPENSIM_LOPT_M, OPENSIM_VMAX)
     metabolics = osim.Bhargava2004SmoothedMuscleMetabolics()
     metabolics.setName("metabolics")
     assert not metabolics.get_use_smoothing()
@@ -478,14 +450,7 @@ def _opensim_smoothed(osim, r, options):
     coordinate, basal_W = joint.getCoordinate(), metabolics.get_basal_coefficient() * 1.0  # body mass 1 kg
     heat = []
     for length, speed, a, u in OPENSIM_STATES:
-        coordinate.setValue(s, length)
-        coordinate.setSpeedValue(s, speed)
-        muscle.setActivation(s, a)
-        model.realizeVelocity(s)
-        controls = model.updControls(s)
-        controls.set(0, u)
-        model.setControls(s, controls)
-        model.realizeDynamics(s)
+        put_state(model, coordinate, muscle, s, length, speed, a, u)
         total = metabolics.getTotalMetabolicRate(s) - basal_W - metabolics.getTotalMechanicalWorkRate(s)
         heat.append(total / OPENSIM_MASS_KG)
     return np.array(heat)
