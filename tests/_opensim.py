@@ -83,3 +83,14 @@ def put_state(model, coordinate, muscle, s, length: float, speed: float, activat
     controls.set(0, control)
     model.setControls(s, controls)
     model.realizeDynamics(s)
+
+
+def equilibrium(model, cls, activation: float):
+    """A new state of ``model`` with its first muscle (safeDownCast to ``cls``) at ``activation``, from
+    equilibrateMuscles, realized to Dynamics: (state, muscle)."""
+    state = model.initSystem()
+    muscle = cls.safeDownCast(model.getMuscles().get(0))
+    muscle.setActivation(state, activation)
+    model.equilibrateMuscles(state)
+    model.realizeDynamics(state)
+    return state, muscle

@@ -14,6 +14,8 @@ import hill_mj
 from hill_mj.cli import main
 from hill_mj.limbs.osim import OSIM_CLASSES, OSIM_DEFAULTS, OSIM_OPTIONAL, from_osim, read_osim
 
+from _opensim import equilibrium
+
 # Three independent sliders, a fixed tendon on each: joint qpos = tendon length (ref = the initial length).
 MJCF = """
 <mujoco>
@@ -474,11 +476,7 @@ def test_isometric_force_equals_opensims_equilibrium_for_the_degroote_muscle(tmp
         path = tmp_path / "dg.osim"
         model = _slider_model(osim, [(muscle.clone(), L)])
         model.printToXML(str(path))
-        state = model.initSystem()
-        m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
-        m.setActivation(state, activation)
-        model.equilibrateMuscles(state)
-        model.realizeDynamics(state)
+        state, m = equilibrium(model, osim.DeGrooteFregly2016Muscle, activation)
 
         spec = mujoco.MjSpec.from_string(mjcf({"dg": L}))
         from_osim(path, spec, linear_tendon=tendon == "linear")
@@ -523,11 +521,7 @@ def test_a_millard_muscles_equilibrium_is_opensims(tmp_path, pennation, damping)
             path = tmp_path / "mi.osim"
             model = _slider_model(osim, [(muscle.clone(), L)])
             model.printToXML(str(path))
-            state = model.initSystem()
-            m = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(0))
-            m.setActivation(state, activation)
-            model.equilibrateMuscles(state)
-            model.realizeDynamics(state)
+            state, m = equilibrium(model, osim.Millard2012EquilibriumMuscle, activation)
             spec = mujoco.MjSpec.from_string(mjcf({"mi": L}))
             result = from_osim(path, spec)
             mj = spec.compile()
@@ -581,11 +575,7 @@ def test_a_pennated_degroote_muscles_equilibrium_is_opensims(tmp_path, pennation
         assert mu.tendon_curve == tendon
         assert mu.pennation_angle_rad == pennation and "bounded at acos(0.1)" in " ".join(result.mapped[0].notes)
         for activation in (1.0, 0.5):
-            state = model.initSystem()
-            m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
-            m.setActivation(state, activation)
-            model.equilibrateMuscles(state)
-            model.realizeDynamics(state)
+            state, m = equilibrium(model, osim.DeGrooteFregly2016Muscle, activation)
             d = mujoco.MjData(mj)
             d.ctrl[:] = activation
             hill_mj.equilibrate(mj, d, activation=activation)

@@ -61,7 +61,7 @@ from hill_mj.physics.curves import (ThelenCurves, thelen_force_length, thelen_fo
                             thelen_tendon_force, thelen_velocity)
 from hill_mj.limbs.osim import from_osim
 from scipy.optimize import brentq
-from _opensim import attach, manager_rows, prescribed_slider
+from _opensim import attach, equilibrium, manager_rows, prescribed_slider
 from test_osim import _slider_model, mjcf
 
 pytestmark = pytest.mark.opensim
@@ -151,11 +151,7 @@ def test_the_equilibrium_tendon_force_is_opensims_within_2_percent_of_F0(osim, t
         path = tmp_path / "th.osim"
         model = _slider_model(osim, [(thelen(osim), L)])
         model.printToXML(str(path))
-        state = model.initSystem()
-        m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
-        m.setActivation(state, activation)
-        model.equilibrateMuscles(state)
-        model.realizeDynamics(state)
+        state, m = equilibrium(model, osim.Muscle, activation)
         mj, mu = _hill_muscle(path, L, tendon)
         d = mujoco.MjData(mj)
         d.ctrl[:] = activation
@@ -384,11 +380,7 @@ def test_a_pennated_muscles_equilibrium_is_opensims(osim, tmp_path, pennation):
         mj, mu = _hill_muscle(path, L)
         assert mu.pennation_angle_rad == pennation
         for activation in (1.0, 0.5):
-            state = model.initSystem()
-            m = osim.Muscle.safeDownCast(model.getMuscles().get(0))
-            m.setActivation(state, activation)
-            model.equilibrateMuscles(state)
-            model.realizeDynamics(state)
+            state, m = equilibrium(model, osim.Muscle, activation)
             d = mujoco.MjData(mj)
             d.ctrl[:] = activation
             hill_mj.equilibrate(mj, d, activation=activation)
