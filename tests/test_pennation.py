@@ -295,6 +295,22 @@ def test_heat_reads_the_fibre_velocity_not_the_projection():
     assert d.act_dot[mu.heat_adr] != pytest.approx(A * (h + c * v_p), rel=1e-3)
 
 
+def _attached_at_rest(curves: str, alpha_opt: float):
+    """attach_muscle's pennated ``curves`` muscle (500 N, L_opt 0.12 m, tendon slack 0.15 m) on a 0.3 m spatial
+    tendon, in its initial pose after one compiled mj_forward: (model, muscle, data)."""
+    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
+                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
+                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
+    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
+                          tendon_slack_length_m=0.15, curves=curves, pennation_angle_rad=alpha_opt)
+    m = spec.compile()
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    with hill_mj.installed("compiled"):
+        mujoco.mj_forward(m, d)
+    return m, mu, d
+
+
 @pytest.mark.parametrize("alpha_opt", ANGLES)
 def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon_balances(alpha_opt):
     """relax (rest_shortening: the passive element's pull times cos(alpha) against the SE, solved by
@@ -310,16 +326,7 @@ def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon
         l_M = math.hypot(l_p, mu.fibre_width_L0)
         P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
         assert P == pytest.approx(EDL.P0_mN_mm2 * float(degroote_passive(l_M / LOPT)) * l_p / l_M, rel=1e-9)
-    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
-                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
-                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
-    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
-                          tendon_slack_length_m=0.15, curves="degroote2016", pennation_angle_rad=alpha_opt)
-    m = spec.compile()
-    mu = hill_mj.muscle(m, "m")
-    d = mujoco.MjData(m)
-    with hill_mj.installed("compiled"):
-        mujoco.mj_forward(m, d)
+    m, mu, d = _attached_at_rest("degroote2016", alpha_opt)
     assert mu.pennation_angle_rad == alpha_opt
     assert mu.ce_length_m(d) == pytest.approx(0.3 - 0.15 - mu.force_N(d) / (500.0 / (0.049 * 0.15)), rel=1e-12)
     assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest: relaxed (A = 0 at reset), its passive pull balanced
@@ -535,16 +542,7 @@ def test_a_relaxed_pennated_thelen_muscle_rests_at_its_minimum_activation_balanc
         P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
         assert P == pytest.approx(EDL.P0_mN_mm2 * thelen_fibre_force(l_M / LOPT, 0.0, 0.0, mu.thelen_curves)
                                   * l_p / l_M, rel=1e-9)
-    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
-                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
-                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
-    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
-                          tendon_slack_length_m=0.15, curves="thelen2003", pennation_angle_rad=alpha_opt)
-    m = spec.compile()
-    mu = hill_mj.muscle(m, "m")
-    d = mujoco.MjData(m)
-    with hill_mj.installed("compiled"):
-        mujoco.mj_forward(m, d)
+    m, mu, d = _attached_at_rest("thelen2003", alpha_opt)
     assert mu.pennation_angle_rad == alpha_opt
     assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest at activation 0 (A = 0 at reset)
     l_M = mu.fibre_length_m(d) / 0.12
