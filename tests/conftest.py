@@ -92,6 +92,15 @@ def isometric_rise(m: mujoco.MjModel, mu, dt: float):
     return l0, np.array(times), np.array(forces)
 
 
+@pytest.fixture(scope="module")
+def osim():
+    """The opensim module, quiet (warnings only, no opensim.log); the test skipped without it."""
+    osim = pytest.importorskip("opensim")
+    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
+    osim.Logger.setLevelString("warn")
+    return osim
+
+
 @pytest.fixture(params=PRESET_NAMES)
 def preset_name(request) -> str:
     return request.param

@@ -49,14 +49,6 @@ CURVES = MillardCurves(max_contraction_velocity=VMAX, fiber_damping=0.05, minimu
                        max_eccentric_velocity_force_multiplier=1.6, transition_norm_fiber_length=0.6259)
 
 
-@pytest.fixture(scope="module")
-def osim():
-    osim = pytest.importorskip("opensim")
-    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
-    osim.Logger.setLevelString("warn")
-    return osim
-
-
 def millard(osim, name: str = "mi", damping: float = CURVES.fiber_damping, pennation_rad: float = 0.0):
     muscle = osim.Millard2012EquilibriumMuscle(name, F0_N, L_OPT_M, SLACK_M, pennation_rad)
     muscle.set_max_contraction_velocity(VMAX)

@@ -73,14 +73,6 @@ SETTINGS = {"max_contraction_velocity": 9.0, "FmaxTendonStrain": 0.035, "FmaxMus
 CURVES = ThelenCurves(**SETTINGS)
 
 
-@pytest.fixture(scope="module")
-def osim():
-    osim = pytest.importorskip("opensim")
-    osim.Logger.removeFileSink()  # OpenSim would write opensim.log into the working directory
-    osim.Logger.setLevelString("warn")
-    return osim
-
-
 def thelen(osim, name: str = "th"):
     muscle = osim.Thelen2003Muscle(name, F0_N, L_OPT_M, SLACK_M, 0.0)
     for prop, value in SETTINGS.items():
