@@ -213,6 +213,15 @@ MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
   <tendon><fixed name="m"><joint joint="q" coef="1"/></fixed></tendon></mujoco>"""
 
 
+def _hill_slider(path, dt: float, ref: float, linear_tendon: bool):
+    """The muscle of ``path`` read with from_osim (``linear_tendon``) onto the MJCF slider (timestep ``dt``, the
+    joint's ref ``ref``): (model, data, muscle "m")."""
+    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=ref))
+    from_osim(path, spec, linear_tendon=linear_tendon)
+    m = spec.compile()
+    return m, mujoco.MjData(m), hill_mj.muscle(m, "m")
+
+
 def hill_run(name: str, path, dt: float, tendon: str = "linear"):
     """hill_mj's run of case ``name``: the muscle read from ``path`` with from_osim onto a MuJoCo
     slider whose tendon ``m`` (length = qpos) follows L(t), started with hill_mj.equilibrate at
@@ -223,11 +232,7 @@ def hill_run(name: str, path, dt: float, tendon: str = "linear"):
     from the SE length) or "degroote2016" (from_osim's default for this class: De Groote's curve, the force
     that of the muscle's force slot, F z, z = P_T at the step's end)."""
     length, excitation, duration = _case(name)
-    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
-    from_osim(path, spec, linear_tendon=tendon == "linear")
-    m = spec.compile()
-    d = mujoco.MjData(m)
-    mu = hill_mj.muscle(m, "m")
+    m, d, mu = _hill_slider(path, dt, length(0.0)[0], tendon == "linear")
     assert mu.follows_excitation  # ignore_activation_dynamics read as A = u
     assert mu.tendon_curve == tendon
 
@@ -548,11 +553,7 @@ def hill_run_activated(name: str, path, dt: float, linear_tendon: bool = True):
     kind, moving = ACT_CASES[name]
     u, _ = _act_excitation(kind)
     length, _ = _act_length(moving)
-    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
-    from_osim(path, spec, linear_tendon=linear_tendon)
-    m = spec.compile()
-    d = mujoco.MjData(m)
-    mu = hill_mj.muscle(m, "m")
+    m, d, mu = _hill_slider(path, dt, length(0.0)[0], linear_tendon)
     assert mu.activation == hill_mj.Activation.degroote2016() and mu.activation_update == "log-rk4"
     d.qpos[0], d.qvel[0] = length(0.0)
     d.act[mu.activation_adr] = d.ctrl[mu.actuator] = u(0.0)
