@@ -60,11 +60,12 @@ def test_the_angle_is_bounded_at_acos_0_1_and_no_pennation_is_the_identity():
 
 # --- a pennated muscle on the slider rig -------------------------------------------------------------
 
-def pennated_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001, **options):
+def pennated_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001,
+                   curves: str = "degroote2016", **options):
     spec = slider_spec(1, integrator)
     spec.option.timestep = timestep
     options.setdefault("activation", hill_mj.Activation())
-    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True,
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves=curves, implicit=True,
                        pennation_angle_rad=alpha_opt, **options)
     return spec.compile()
 
@@ -372,12 +373,7 @@ def test_umbergers_heat_reads_the_fibres_length_and_stress():
 # --- pennated Thelen fibres (the thelen2003 family: the angle in gainprm[2]) ---------------------------
 
 def thelen_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001, **options):
-    spec = slider_spec(1, integrator)
-    spec.option.timestep = timestep
-    options.setdefault("activation", hill_mj.Activation())
-    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="thelen2003", implicit=True,
-                       pennation_angle_rad=alpha_opt, **options)
-    return spec.compile()
+    return pennated_model(alpha_opt, integrator=integrator, timestep=timestep, curves="thelen2003", **options)
 
 
 def thelen_fibre_force(l_M: float, V: float, A: float, curves: ThelenCurves) -> float:
