@@ -77,6 +77,7 @@ import pytest
 import hill_mj
 from hill_mj.physics.curves import degroote_tendon_force
 from hill_mj.limbs.osim import from_osim
+from _opensim import attach, manager_rows, prescribed_slider
 
 pytestmark = pytest.mark.opensim
 
@@ -174,15 +175,7 @@ def _osim_slider_run(osim, path, length, excitation, duration: float, configure,
     Function ``length``, excited by the Function ``excitation``, saved to ``path``, started with
     equilibrateMuscles and run by the Manager (RungeKuttaMerson, OSIM_ACCURACY): ``row(muscle, state)`` at
     every RECORD_S up to ``duration``, as an array."""
-    model = osim.Model()
-    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3))
-    model.addBody(body)
-    joint = osim.SliderJoint("q", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
-    coordinate = joint.updCoordinate()
-    coordinate.set_default_value(length.calcValue(osim.Vector(1, 0.0)))
-    coordinate.setPrescribedFunction(length)
-    coordinate.set_prescribed(True)
-    model.addJoint(joint)
+    model, body = prescribed_slider(osim, length, length.calcValue(osim.Vector(1, 0.0)))
     muscle = osim.DeGrooteFregly2016Muscle()
     muscle.setName("m")
     muscle.set_max_isometric_force(F0_N)
@@ -190,30 +183,12 @@ def _osim_slider_run(osim, path, length, excitation, duration: float, configure,
     muscle.set_tendon_slack_length(SLACK_M)
     muscle.set_tendon_strain_at_one_norm_force(E_T)
     configure(muscle)
-    muscle.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
-    muscle.addNewPathPoint("insertion", body, osim.Vec3(0))
-    model.addForce(muscle)
-    controller = osim.PrescribedController()
-    controller.setName("u")
-    controller.addActuator(muscle)
-    controller.prescribeControlForActuator("m", excitation)
-    model.addController(controller)
-    model.finalizeConnections()
-    model.printToXML(str(path))
+    attach(osim, model, body, muscle, path, excitation)
     state = model.initSystem()
     model.equilibrateMuscles(state)
     m = osim.DeGrooteFregly2016Muscle.safeDownCast(model.getMuscles().get(0))
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
-    manager.setIntegratorAccuracy(OSIM_ACCURACY)
-    manager.initialize(state)
-    rows = []
-    for t in np.arange(0.0, duration + 1e-9, RECORD_S):
-        if t > 0.0:
-            state = manager.integrate(float(t))
-        model.realizeDynamics(state)
-        rows.append(row(m, state))
-    return np.array(rows)
+    times = np.arange(0.0, duration + 1e-9, RECORD_S)
+    return np.array(manager_rows(osim, model, state, lambda s: row(m, s), times, OSIM_ACCURACY))
 
 
 def opensim_run(osim, name: str, path):
@@ -238,6 +213,15 @@ MJCF = """<mujoco><option timestep="{dt}" gravity="0 0 0"/>
   <tendon><fixed name="m"><joint joint="q" coef="1"/></fixed></tendon></mujoco>"""
 
 
+def _hill_slider(path, dt: float, ref: float, linear_tendon: bool):
+    """The muscle of ``path`` read with from_osim (``linear_tendon``) onto the MJCF slider (timestep ``dt``, the
+    joint's ref ``ref``): (model, data, muscle "m")."""
+    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=ref))
+    from_osim(path, spec, linear_tendon=linear_tendon)
+    m = spec.compile()
+    return m, mujoco.MjData(m), hill_mj.muscle(m, "m")
+
+
 def hill_run(name: str, path, dt: float, tendon: str = "linear"):
     """hill_mj's run of case ``name``: the muscle read from ``path`` with from_osim onto a MuJoCo
     slider whose tendon ``m`` (length = qpos) follows L(t), started with hill_mj.equilibrate at
@@ -248,11 +232,7 @@ def hill_run(name: str, path, dt: float, tendon: str = "linear"):
     from the SE length) or "degroote2016" (from_osim's default for this class: De Groote's curve, the force
     that of the muscle's force slot, F z, z = P_T at the step's end)."""
     length, excitation, duration = _case(name)
-    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
-    from_osim(path, spec, linear_tendon=tendon == "linear")
-    m = spec.compile()
-    d = mujoco.MjData(m)
-    mu = hill_mj.muscle(m, "m")
+    m, d, mu = _hill_slider(path, dt, length(0.0)[0], tendon == "linear")
     assert mu.follows_excitation  # ignore_activation_dynamics read as A = u
     assert mu.tendon_curve == tendon
 
@@ -573,11 +553,7 @@ def hill_run_activated(name: str, path, dt: float, linear_tendon: bool = True):
     kind, moving = ACT_CASES[name]
     u, _ = _act_excitation(kind)
     length, _ = _act_length(moving)
-    spec = mujoco.MjSpec.from_string(MJCF.format(dt=dt, ref=length(0.0)[0]))
-    from_osim(path, spec, linear_tendon=linear_tendon)
-    m = spec.compile()
-    d = mujoco.MjData(m)
-    mu = hill_mj.muscle(m, "m")
+    m, d, mu = _hill_slider(path, dt, length(0.0)[0], linear_tendon)
     assert mu.activation == hill_mj.Activation.degroote2016() and mu.activation_update == "log-rk4"
     d.qpos[0], d.qvel[0] = length(0.0)
     d.act[mu.activation_adr] = d.ctrl[mu.actuator] = u(0.0)

@@ -60,11 +60,12 @@ def test_the_angle_is_bounded_at_acos_0_1_and_no_pennation_is_the_identity():
 
 # --- a pennated muscle on the slider rig -------------------------------------------------------------
 
-def pennated_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001, **options):
+def pennated_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001,
+                   curves: str = "degroote2016", **options):
     spec = slider_spec(1, integrator)
     spec.option.timestep = timestep
     options.setdefault("activation", hill_mj.Activation())
-    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="degroote2016", implicit=True,
+    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves=curves, implicit=True,
                        pennation_angle_rad=alpha_opt, **options)
     return spec.compile()
 
@@ -119,15 +120,11 @@ def test_the_velocity_law_gives_the_projection_the_fibre_velocity_over_cos_alpha
         assert ce_velocity(law, e, 0.0, x, A) == pytest.approx(v_M / cos, rel=1e-9, abs=1e-12 * vmax)
 
 
-def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
-    """Energy: along two stretch-shorten cycles, the work the tendon does on the fibre's projection,
-    sum P dl_p, equals the work of the fibre force of De Groote's law along the fibre, sum F_M dl_M
-    (F_T v_p = F_M v_M): it fails if the tendon carried F_M rather than F_M cos(alpha), or if the fibre
-    moved as its projection does. Measured: 1.2e-5 of sum |P dl_p| (the steps' first-order error)."""
-    dt = 1e-4
-    m = pennated_model(0.45, timestep=dt, activation=hill_mj.EXCITATION)
+def _two_stretch_shorten_cycles(m: mujoco.MjModel, dt: float):
+    """Muscle "m" of ``m`` from equilibrium at excitation 0.8 through two 0.2 s cycles of the MTU at
+    1 + 0.05 sin(w t), stepped by ``dt`` with the compiled engine: per step (the tendon stress, the change of the
+    fibre's projection, the change of the fibre length, the fibre length, the fibre velocity), as arrays."""
     mu = hill_mj.muscle(m, "m")
-    curves = mu.degroote_curves
     d = mujoco.MjData(m)
     d.ctrl[0] = 0.8
     hill_mj.equilibrate(m, d, activation=0.8)
@@ -144,7 +141,19 @@ def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
             mujoco.mj_step(m, d)  # its force: the step's end state's (actearly), as the fibre velocity
             rows.append((mu.force(d), mu.ce_length(d) - lp0, mu.fibre_length(d) - lm0, mu.fibre_length(d),
                          mu.fibre_velocity(d)))
-    P, dlp, dlm, lm, vm = (np.array(c) for c in zip(*rows))
+    return tuple(np.array(c) for c in zip(*rows))
+
+
+def test_the_power_through_the_tendon_is_the_fibres_over_a_whole_run():
+    """Energy: along two stretch-shorten cycles, the work the tendon does on the fibre's projection,
+    sum P dl_p, equals the work of the fibre force of De Groote's law along the fibre, sum F_M dl_M
+    (F_T v_p = F_M v_M): it fails if the tendon carried F_M rather than F_M cos(alpha), or if the fibre
+    moved as its projection does. Measured: 1.2e-5 of sum |P dl_p| (the steps' first-order error)."""
+    dt = 1e-4
+    m = pennated_model(0.45, timestep=dt, activation=hill_mj.EXCITATION)
+    mu = hill_mj.muscle(m, "m")
+    curves = mu.degroote_curves
+    P, dlp, dlm, lm, vm = _two_stretch_shorten_cycles(m, dt)
     F_M = np.array([EDL.P0_mN_mm2 * fibre_law_force(l / LOPT, -v / EDL.Vmax_L0_s, 0.8, curves) for l, v in zip(lm, vm)])
     on_projection = np.sum(P * dlp)
     along_fibre = np.sum(F_M * dlm)
@@ -287,6 +296,22 @@ def test_heat_reads_the_fibre_velocity_not_the_projection():
     assert d.act_dot[mu.heat_adr] != pytest.approx(A * (h + c * v_p), rel=1e-3)
 
 
+def _attached_at_rest(curves: str, alpha_opt: float):
+    """attach_muscle's pennated ``curves`` muscle (500 N, L_opt 0.12 m, tendon slack 0.15 m) on a 0.3 m spatial
+    tendon, in its initial pose after one compiled mj_forward: (model, muscle, data)."""
+    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
+                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
+                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
+    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
+                          tendon_slack_length_m=0.15, curves=curves, pennation_angle_rad=alpha_opt)
+    m = spec.compile()
+    mu = hill_mj.muscle(m, "m")
+    d = mujoco.MjData(m)
+    with hill_mj.installed("compiled"):
+        mujoco.mj_forward(m, d)
+    return m, mu, d
+
+
 @pytest.mark.parametrize("alpha_opt", ANGLES)
 def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon_balances(alpha_opt):
     """relax (rest_shortening: the passive element's pull times cos(alpha) against the SE, solved by
@@ -302,16 +327,7 @@ def test_a_relaxed_pennated_muscle_rests_where_its_passive_pull_along_the_tendon
         l_M = math.hypot(l_p, mu.fibre_width_L0)
         P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
         assert P == pytest.approx(EDL.P0_mN_mm2 * float(degroote_passive(l_M / LOPT)) * l_p / l_M, rel=1e-9)
-    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
-                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
-                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
-    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
-                          tendon_slack_length_m=0.15, curves="degroote2016", pennation_angle_rad=alpha_opt)
-    m = spec.compile()
-    mu = hill_mj.muscle(m, "m")
-    d = mujoco.MjData(m)
-    with hill_mj.installed("compiled"):
-        mujoco.mj_forward(m, d)
+    m, mu, d = _attached_at_rest("degroote2016", alpha_opt)
     assert mu.pennation_angle_rad == alpha_opt
     assert mu.ce_length_m(d) == pytest.approx(0.3 - 0.15 - mu.force_N(d) / (500.0 / (0.049 * 0.15)), rel=1e-12)
     assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest: relaxed (A = 0 at reset), its passive pull balanced
@@ -357,12 +373,7 @@ def test_umbergers_heat_reads_the_fibres_length_and_stress():
 # --- pennated Thelen fibres (the thelen2003 family: the angle in gainprm[2]) ---------------------------
 
 def thelen_model(alpha_opt: float, *, integrator: str = "Euler", timestep: float = 0.001, **options):
-    spec = slider_spec(1, integrator)
-    spec.option.timestep = timestep
-    options.setdefault("activation", hill_mj.Activation())
-    hill_mj.add_muscle(spec, EDL, name="m", tendon="mtu0", curves="thelen2003", implicit=True,
-                       pennation_angle_rad=alpha_opt, **options)
-    return spec.compile()
+    return pennated_model(alpha_opt, integrator=integrator, timestep=timestep, curves="thelen2003", **options)
 
 
 def thelen_fibre_force(l_M: float, V: float, A: float, curves: ThelenCurves) -> float:
@@ -454,23 +465,7 @@ def test_the_power_through_a_thelen_tendon_is_the_fibres_over_a_whole_run():
     m = thelen_model(0.44, timestep=dt, activation=hill_mj.EXCITATION)
     mu = hill_mj.muscle(m, "m")
     curves = mu.thelen_curves
-    d = mujoco.MjData(m)
-    d.ctrl[0] = 0.8
-    hill_mj.equilibrate(m, d, activation=0.8)
-    w = 2 * np.pi / 0.2
-
-    def length(t):
-        return 1.0 + 0.05 * np.sin(w * t), 0.05 * w * np.cos(w * t)
-
-    rows = []
-    with hill_mj.installed("compiled"):
-        for _ in range(2000):  # two cycles
-            d.qpos[0], d.qvel[0] = length(d.time + dt)
-            lp0, lm0 = mu.ce_length(d), mu.fibre_length(d)
-            mujoco.mj_step(m, d)
-            rows.append((mu.force(d), mu.ce_length(d) - lp0, mu.fibre_length(d) - lm0, mu.fibre_length(d),
-                         mu.fibre_velocity(d)))
-    P, dlp, dlm, lm, vm = (np.array(c) for c in zip(*rows))
+    P, dlp, dlm, lm, vm = _two_stretch_shorten_cycles(m, dt)
     F_M = np.array([EDL.P0_mN_mm2 * thelen_fibre_force(l / LOPT, -v / EDL.Vmax_L0_s, 0.8, curves)
                     for l, v in zip(lm, vm)])
     on_projection, along_fibre, scale = np.sum(P * dlp), np.sum(F_M * dlm), np.sum(np.abs(P * dlp))
@@ -543,16 +538,7 @@ def test_a_relaxed_pennated_thelen_muscle_rests_at_its_minimum_activation_balanc
         P = EDL.alpha_mN_mm2_per_L0 * (L - mu.length_ref_L0 + s_rest)
         assert P == pytest.approx(EDL.P0_mN_mm2 * thelen_fibre_force(l_M / LOPT, 0.0, 0.0, mu.thelen_curves)
                                   * l_p / l_M, rel=1e-9)
-    spec = mujoco.MjSpec.from_string("<mujoco><worldbody><site name='a'/><body pos='0.3 0 0'><joint type='slide'/>"
-                                     "<geom size='0.01' mass='1'/><site name='b'/></body></worldbody><tendon>"
-                                     "<spatial name='t'><site site='a'/><site site='b'/></spatial></tendon></mujoco>")
-    hill_mj.attach_muscle(spec, name="m", tendon="t", max_force_N=500.0, optimal_length_m=0.12,
-                          tendon_slack_length_m=0.15, curves="thelen2003", pennation_angle_rad=alpha_opt)
-    m = spec.compile()
-    mu = hill_mj.muscle(m, "m")
-    d = mujoco.MjData(m)
-    with hill_mj.installed("compiled"):
-        mujoco.mj_forward(m, d)
+    m, mu, d = _attached_at_rest("thelen2003", alpha_opt)
     assert mu.pennation_angle_rad == alpha_opt
     assert abs(d.act_dot[mu.ce_adr]) < 1e-9  # at rest at activation 0 (A = 0 at reset)
     l_M = mu.fibre_length_m(d) / 0.12
