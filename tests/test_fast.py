@@ -217,6 +217,13 @@ FEATURES = {
         "curves": "millard2012", "implicit": True, "tendon_curve": "rigid", "pennation_angle_rad": 0.3,
         "heat_model": energetics.Umberger2003(0.4),
         "millard_curves": MillardCurves(max_contraction_velocity=HillParams.edl().Vmax_L0_s / 0.7, fiber_damping=0.0)},
+    # MuJoCo's curves with the rigid tendon (MuJoCo's own muscle on the fibre, plus the fibre damping): lengthening
+    # on FV's curved piece (fvmax 1.4), and on its flat one (fvmax 1) with a length offset on the passive curve and
+    # Bhargava's heat (it reads the rigid tendon's stress)
+    "mujoco-rigid": {"curves": "mujoco", "implicit": True, "tendon_curve": "rigid", "mujoco_curves": MuJoCoCurves(fvmax=1.4)},
+    "mujoco-rigid-offset-fvmax1.0-bhargava": {
+        "curves": "mujoco", "implicit": True, "tendon_curve": "rigid", "optimal_length_L0": 0.6,
+        "mujoco_curves": MuJoCoCurves(fvmax=1.0, length_offset=0.15), "heat_model": energetics.Bhargava2004(0.5)},
 }
 
 

@@ -162,7 +162,7 @@ def test_under_euler_and_rk4_the_fibre_follows_the_mtu_and_the_force_its_state(f
 def test_bad_rigid_tendon_requests_are_refused_naming_the_parameter():
     spec = _slider()
     with pytest.raises(ParameterError, match="tendon_curve = 'rigid' needs curves='degroote2016' or 'thelen2003' "
-                                             "or 'millard2012', not curves='hill'"):
+                                             "or 'millard2012' or 'mujoco', not curves='hill'"):
         hill_mj.add_muscle(spec, HillParams.edl(), name="x", tendon="m", implicit=True, tendon_curve="rigid")
     m, d, mu = _attach("degroote2016")
     with pytest.raises(hill_mj.ModelError, match="rigid tendon never stretches"):

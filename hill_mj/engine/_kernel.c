@@ -300,6 +300,14 @@ static mjtNum mujoco_velocity(mjtNum f, mjtNum q, const Law* k, mjtNum beta) {
   return (f - q * fvmax) / beta;
 }
 
+/* hill_mj.engine.actuator._mujoco_force_velocity: MuJoCo's force-velocity curve at V (mju_muscleGain's FV), y = fvmax - 1. */
+static mjtNum mujoco_force_velocity(mjtNum V, mjtNum fvmax, mjtNum y) {
+  if (V <= -1.0) return 0.0;
+  if (V <= 0.0) return (V + 1.0) * (V + 1.0);
+  if (V <= y) return fvmax - (y - V) * (y - V) / y;
+  return fvmax;
+}
+
 /* hill_mj.engine.actuator._degroote_force_length: De Groote's active force-length curve, 1/width given. */
 static mjtNum degroote_force_length(mjtNum x, mjtNum inv_width) {
   const mjtNum y = (x - 1.0) * inv_width + 1.0;
@@ -658,7 +666,8 @@ static mjtNum millard_force_velocity(const mjtNum (*fv)[3], mjtNum V) {
 }
 
 /* hill_mj.engine.actuator.rigid_stress: a rigid tendon's stress, the fibre's force along the tendon with its
- * projection lce_ref + e moving with the MTU (lengthening, L0/s); tension only, 0 where the tendon is slack. */
+ * projection lce_ref + e moving with the MTU (lengthening, L0/s); tension only, 0 where the tendon is slack (for MuJoCo's
+ * curves, MuJoCo's own muscle on the fibre plus the family's fibre damping). */
 static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthening, mjtNum A) {
   const mjtNum projected = k->lce_ref + e;
   if (projected <= shortest_projection(k)) return 0.0;
@@ -671,6 +680,10 @@ static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthenin
     const mjtNum Am = A > k->tau_y ? A : k->tau_y;
     f = Am * millard_value(k->fl, 5, MI_C_FL, xl) * millard_force_velocity(k->fv, V) +
         millard_value(k->fp, 2, MI_C_FP, xl) + k->lmin * V;
+  } else if (k->family == FAMILY_MUJOCO) { /* shape: the curves' length_offset; ecc: fvmax; MuJoCo's muscle + damping */
+    const mjtNum xm = xl + k->shape;
+    f = A * mujoco_force_length(xm, k) * mujoco_force_velocity(V, k->ecc, k->y) + k->fpmax * mujoco_passive(xm, k) +
+        MUJOCO_FIBER_DAMPING * V;
   } else if (k->family == FAMILY_THELEN) {
     const mjtNum Am = A > k->lmax ? A : k->lmax;
     const mjtNum xx = xl - 1.0;

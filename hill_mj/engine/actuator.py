@@ -372,9 +372,17 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
     (:mod:`hill_mj.physics.pennation`: v_M = v_p cos(alpha); capped at the family's speed limit, v_cap, as its
     velocity law is, so that the health check's bound holds), q = A FL(l) (Thelen's and Millard's A at least
     their minimum_activation), FV the family's force-velocity curve (the inverse of its velocity law:
-    hill_mj.physics.curves.degroote_force_velocity, thelen_force_velocity, millard_force_velocity), beta its
-    fiber_damping (0 for Thelen's); tension only, as the SE. An MTU no longer than the slack length plus the
-    shortest fibre's projection (:func:`shortest_projection`) leaves the tendon slack: 0."""
+    hill_mj.physics.curves.degroote_force_velocity, thelen_force_velocity, millard_force_velocity,
+    mujoco_force_velocity), beta its fiber_damping (0 for Thelen's); tension only, as the SE. An MTU no longer
+    than the slack length plus the shortest fibre's projection (:func:`shortest_projection`) leaves the tendon
+    slack: 0.
+
+    For the mujoco family (no pennation, cos = 1) this is MuJoCo's own muscle on the fibre:
+    P0 (A FL(l) FV(V) + fpmax FP(l) + beta V) with MuJoCo's FL, FV, FP (``mju_muscleGain``, ``mju_muscleBias``),
+    l = (L - Lse0)/Lopt + length_offset (the length the family's velocity law reads) and beta
+    MUJOCO_FIBER_DAMPING, the damping of the family's compliant update: a rigid tendon is that update's limit as
+    the tendon strain goes to 0 (its balance P = P0 (A FL FV + fpmax FP + beta V) with the fibre moving with the
+    MTU), so it differs from MuJoCo's muscle by beta V P0 alone (1e-4 F0 per vmax)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law[:24]
     projected = lce_ref + e
@@ -388,6 +396,10 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
         Am = A if A > tau_y else tau_y
         f = (Am * _millard_value(knots[1], _C_FL, xl) * _millard_force_velocity(knots[2], V)
              + _millard_value(knots[3], _C_FP, xl) + lmin * V)
+    elif family == FAMILY_MUJOCO:  # shape: the curves' length_offset; ecc: fvmax; y = fvmax - 1
+        xl = xl + shape
+        f = (A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3) * _mujoco_force_velocity(V, ecc, y)
+             + fpmax * _mujoco_passive(xl, fc, i3) + MUJOCO_FIBER_DAMPING * V)
     elif family == FAMILY_THELEN:  # ecc, tau_y, lmax: Flen, t, minimum activation; i1, i3, y: 1/Af, k, t Flen
         Am = A if A > lmax else lmax
         xx = xl - 1.0
@@ -781,6 +793,19 @@ def _mujoco_passive(x: float, fc: float, i3: float) -> float:
         t = (x - 1.0) * i3
         return 0.5 * t * t
     return 0.5 + (x - fc) * i3
+
+
+def _mujoco_force_velocity(V: float, fvmax: float, y: float) -> float:
+    """MuJoCo's force-velocity curve (hill_mj.physics.curves.mujoco_force_velocity, mju_muscleGain's FV), one value at
+    the normalised lengthening velocity V, with y = fvmax - 1: 0 up to V = -1, (V + 1)² up to 0,
+    fvmax - (y - V)²/y up to y, fvmax beyond (fvmax = 1: flat from V = 0)."""
+    if V <= -1.0:
+        return 0.0
+    if V <= 0.0:
+        return (V + 1.0) * (V + 1.0)
+    if V <= y:
+        return fvmax - (y - V) * (y - V) / y
+    return fvmax
 
 
 def _mujoco_velocity(f: float, q: float, fvmax: float, beta: float, y: float, inv_y: float) -> float:

@@ -178,13 +178,14 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: toe to 2/3 F0, then its line) with its strain_at_one_norm_force e_T = P0 / (alpha Lse0).
 #: "rigid", OpenSim's ``ignore_tendon_compliance``: the tendon never stretches, the fibre's projection is the MTU
 #: length less the slack length and moves with the MTU, and z is the fibre's force along the tendon at the MTU's
-#: velocity (hill_mj.engine.actuator.rigid_stress), for every family with a nonlinear tendon.
+#: velocity (hill_mj.engine.actuator.rigid_stress), for every family with a nonlinear tendon and the mujoco family (MuJoCo's
+#: own muscle on the fibre: the limit of its compliant update as the tendon strain goes to 0).
 TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0, "millard2012": 3.0, "rigid": 4.0}
 TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN, TENDON_MILLARD, TENDON_RIGID = (
     TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003", "millard2012", "rigid"))
 #: The curve families each nonlinear tendon belongs to (add_muscle's ``curves``).
 _TENDON_FAMILIES = {"degroote2016": ("degroote2016",), "thelen2003": ("thelen2003",), "millard2012": ("millard2012",),
-                    "rigid": ("degroote2016", "thelen2003", "millard2012")}
+                    "rigid": ("degroote2016", "thelen2003", "millard2012", "mujoco")}
 #: Curve-family codes in gainprm[6] (hill_mj.physics.curves.FAMILY_CODES).
 FAMILY_HILL, FAMILY_MUJOCO, FAMILY_DEGROOTE = FAMILY_CODES["hill"], FAMILY_CODES["mujoco"], FAMILY_CODES["degroote2016"]
 FAMILY_THELEN, FAMILY_MILLARD = FAMILY_CODES["thelen2003"], FAMILY_CODES["millard2012"]
@@ -439,9 +440,10 @@ def add_muscle(
             Thelen's exponential toe and line through them, tension only: the actuator then has a force slot,
             act = [(A,) H, s, z], z the SE stress, MuJoCo's force -F z (gain -F, no bias), which the
             backward-Euler update sets to P_T at the step's end (act_dot[z] = (P_T - z)/dt, actearly); "rigid"
-            (with curves="degroote2016", "thelen2003" or "millard2012": OpenSim's ``ignore_tendon_compliance``), a
-            tendon that never stretches: the CE state is the fibre's projection where the MTU puts it and z the
-            fibre's force along the tendon at the MTU's velocity (:func:`hill_mj.engine.actuator.rigid_stress`).
+            (with curves="degroote2016", "thelen2003" or "millard2012": OpenSim's ``ignore_tendon_compliance``; with
+            curves="mujoco": MuJoCo's own muscle on the fibre, plus the family's fibre damping), a tendon that never
+            stretches: the CE state is the fibre's projection where the MTU puts it and z the fibre's force along
+            the tendon at the MTU's velocity (:func:`hill_mj.engine.actuator.rigid_stress`).
     """
     owner = f"add_muscle({name!r})"
     heat_model = Hill1938() if heat_model is None else heat_model
@@ -509,8 +511,8 @@ def add_muscle(
     if tendon_code != TENDON_LINEAR and curves not in _TENDON_FAMILIES[tendon_curve]:
         raise ParameterError(f"{owner}: tendon_curve = {tendon_curve!r} needs curves="
                              f"{' or '.join(map(repr, _TENDON_FAMILIES[tendon_curve]))}, not curves={curves!r} (each nonlinear tendon belongs "
-                             f"to its family; the hill and mujoco families keep the linear tendon: the mujoco family's "
-                             f"closed-form backward-Euler root assumes it); use tendon_curve='linear'")
+                             f"to its family; the hill family keeps the linear tendon, the mujoco family the linear one, which its closed-form "
+                             f"backward-Euler root assumes, or the rigid one); use tendon_curve='linear'")
     pennation = check_pennation_angle(pennation_angle_rad, owner)
     if pennation != 0.0 and curves not in PENNATION_FAMILIES:
         raise ParameterError(f"{owner}: pennation_angle_rad = {pennation_angle_rad!r} rad needs curves="

@@ -480,6 +480,18 @@ def _mujoco_velocity(f: float, q: float, k: Law, beta: float) -> float:
     return (f - q * k.ecc) / beta
 
 
+@wp.func
+def _mujoco_force_velocity(V: float, k: Law) -> float:
+    """hill_mj.engine.actuator._mujoco_force_velocity: MuJoCo's force-velocity curve at V (k.ecc = fvmax, k.y = fvmax - 1)."""
+    if V <= -1.0:
+        return 0.0
+    if V <= 0.0:
+        return (V + 1.0) * (V + 1.0)
+    if V <= k.y:
+        return k.ecc - (k.y - V) * (k.y - V) / k.y
+    return k.ecc
+
+
 (_B11, _B21, _B31, _B41), (_B12, _B22, _B32, _B42), (_B13, _B23, _B33, _B43) = DEGROOTE_ACTIVE_FL
 
 
@@ -969,7 +981,8 @@ def _millard_force_velocity(K: mat173, V: float) -> float:
 @wp.func
 def _rigid_stress(k: Law, e: float, lengthening: float, A: float) -> float:
     """hill_mj.engine.actuator.rigid_stress: a rigid tendon's stress, the fibre's force along the tendon with its
-    projection lce_ref + e moving with the MTU; tension only, 0 where the tendon is slack."""
+    projection lce_ref + e moving with the MTU; tension only, 0 where the tendon is slack (MuJoCo's curves: MuJoCo's own
+    muscle on the fibre plus the family's fibre damping)."""
     projected = k.lce_ref + e
     shortest = k.width * wp.static(PENNATION_COT_MAX)  # hill_mj.engine.actuator.shortest_projection
     if k.family == wp.static(FAMILY_MILLARD):
@@ -986,6 +999,10 @@ def _rigid_stress(k: Law, e: float, lengthening: float, A: float) -> float:
         Am = wp.max(A, k.tau_y)
         f = (Am * _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), xl) * _millard_force_velocity(k.knots, V)
              + _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), xl) + k.lmin * V)
+    elif k.family == wp.static(FAMILY_MUJOCO):  # shape: the curves' length_offset; MuJoCo's muscle plus the damping
+        xm = xl + k.shape
+        f = (A * _force_length(xm, k) * _mujoco_force_velocity(V, k) + k.fpmax * _passive(xm, k)
+             + wp.static(MUJOCO_FIBER_DAMPING) * V)
     elif k.family == wp.static(FAMILY_THELEN):
         Am = wp.max(A, k.lmax)
         xx = xl - 1.0
