@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("models", nargs="+", metavar="MODEL.xml")
     parser.add_argument("--tendon-strain", type=float, default=None, metavar="STRAIN",
-                        help="tendon strain at F0 (default: hill_mj's, 0.04)")
+                        help="tendon strain at F0 (default: hill_mj's, 0.04; 0: a rigid tendon, MuJoCo's own muscle plus heat)")
     parser.add_argument("--curves", choices=CURVES, default=DEFAULT_CURVES)
     parser.add_argument("--fiber", default="edl")
     parser.add_argument("--seconds", type=float, default=1.0, metavar="S", help="run length, s (default: %(default)s)")

@@ -226,7 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="NAME,...", help="convert only these muscles")
     p.add_argument("--force-length", action="store_true", help="add the Gaussian force-length relation")
     p.add_argument("--tendon-strain", type=float, default=None, metavar="STRAIN",
-                   help="tendon strain at the maximal force (default: 0.04, Thelen 2003)")
+                   help="tendon strain at the maximal force (default: 0.04, Thelen 2003); 0: a rigid tendon, with "
+                        "--curves mujoco: MuJoCo's own muscle plus heat, no fibre-tendon loop")
     p.add_argument("--tendon-fraction", type=float, default=None, metavar="F",
                    help="tendon slack length / tendon length at the initial pose, for muscles whose MuJoCo "
                         "lengthrange and range leave no tendon (default: 0.5)")
@@ -421,7 +422,10 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
         for a in conversion:
             out.write(f"  {a.name:<16} F0 {a.max_force_N:9.4g} N  L0 {a.length_scale_m:8.4g} m  "
                       f"slack {a.params.Lse0_L0 * a.length_scale_m:8.4g} m  mass {a.mass_kg * 1e3:8.4g} g\n")
-        if conversion.curves == "mujoco":
+        if conversion.curves == "mujoco" and conversion.tendon_curve == "rigid":
+            out.write("note: the Hill muscles keep MuJoCo's force-length, force-velocity and passive (fpmax) curves "
+                      "with a rigid tendon (--tendon-strain 0): MuJoCo's own muscle plus heat\n")
+        elif conversion.curves == "mujoco":
             out.write("note: the Hill muscles keep MuJoCo's force-length, force-velocity and passive (fpmax) curves, "
                       "with a compliant tendon and heat\n")
         else:

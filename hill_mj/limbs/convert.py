@@ -21,7 +21,10 @@ Curves (``curves=``): ``"mujoco"`` (default) keeps MuJoCo's own active force–l
 force–velocity and passive curves (its ``gainprm`` lmin, lmax, vmax, fpmax, fvmax, read by
 :func:`mujoco_muscles`), so the converted muscle is the native one plus a compliant tendon and
 heat; ``"hill"`` uses Hill's hyperbola (optional Gaussian force–length, lengthening branch) and
-keeps MuJoCo's passive element (fpmax, lmax). Either way the passive force is kept.
+keeps MuJoCo's passive element (fpmax, lmax). Either way the passive force is kept. With MuJoCo's
+curves, ``tendon_strain=0`` gives a rigid tendon instead of a compliant one: each muscle is then the
+native one plus heat (and the family's fibre damping, 1e-4 F0 per vmax), with no fibre–tendon loop;
+Hill's hyperbola has no rigid-tendon form here, so ``curves="hill"`` with strain 0 is refused.
 
 Every muscle that cannot be converted as asked is converted with a stated fallback or, with
 ``skip_unconvertible``, left as a MuJoCo muscle; one RuntimeWarning line per muscle says which and
@@ -135,6 +138,11 @@ MIN_TENDON_SLACK_FRACTION = 1e-6
 #: models: 0-6 % of their muscles, those with tendons 10-30x longer than their fibres).
 MAX_TENDON_STRETCH_FRACTION = 0.25
 
+#: The strain at F0 a converted rigid tendon (``tendon_strain=0``) records in its parameters (its numeric and
+#: biasprm[2], the e_T of hill_mj.engine.model.TENDON_CURVES, as from_osim records OpenSim's for its rigid tendons):
+#: Thelen's 0.04, like the default compliant tendon; it sizes nothing, since a rigid tendon never stretches.
+RIGID_NOMINAL_STRAIN = DEFAULT_TENDON_STRAIN
+
 
 def _mujoco_curves(mu: MuscleData, length_offset: float = 0.0) -> MuJoCoCurves:
     """The native muscle's curve parameters as :class:`hill_mj.physics.curves.MuJoCoCurves`."""
@@ -150,15 +158,18 @@ class Conversion(list):
     * ``skipped``: name → why it is still a MuJoCo muscle (only with ``skip_unconvertible``);
     * ``fallbacks``: name → the fallback it was converted with, and why;
     * ``time_step_problems``: :func:`hill_mj.check_time_step`'s messages for the converted model;
-    * ``curves``: the curve family the muscles got.
+    * ``curves``: the curve family the muscles got;
+    * ``tendon_curve``: their tendon, "linear" (compliant) or "rigid" (``tendon_strain=0``).
     """
 
-    def __init__(self, attached=(), *, skipped=None, fallbacks=None, time_step_problems=(), curves=DEFAULT_CURVES):
+    def __init__(self, attached=(), *, skipped=None, fallbacks=None, time_step_problems=(), curves=DEFAULT_CURVES,
+                 tendon_curve="linear"):
         super().__init__(attached)
         self.skipped: dict[str, str] = dict(skipped or {})
         self.fallbacks: dict[str, str] = dict(fallbacks or {})
         self.time_step_problems: list[str] = list(time_step_problems)
         self.curves = curves
+        self.tendon_curve = tendon_curve
 
     @property
     def diverging(self) -> list[str]:
@@ -180,7 +191,9 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
            curves: str) -> tuple[float, float, float, float, list[str], MuscleData]:
     """Optimal fibre length, tendon slack length (m), tendon strain at F0, the curves' length_offset,
     the fallbacks taken (one phrase each) and the muscle's parameters as used (a passive force with a
-    curve of its own gets an effective fpmax) for a muscle whose tendon is X m long at the initial pose."""
+    curve of its own gets an effective fpmax) for a muscle whose tendon is X m long at the initial pose.
+    ``strain`` 0 asks for a rigid tendon: the strain returned is then :data:`RIGID_NOMINAL_STRAIN` (within
+    :data:`MAX_TENDON_STRETCH_FRACTION`), which a rigid tendon never applies (hill_mj.engine.actuator.rigid_stress)."""
     L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
     notes, offset = [], 0.0
     if not 0 < L_opt < math.inf:
@@ -216,7 +229,9 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
             L_opt = (X - new_slack) / x_used
         slack = new_slack
     fibre = X - slack
-    if strain * slack > MAX_TENDON_STRETCH_FRACTION * fibre:
+    if strain == 0.0:  # a rigid tendon: no stretch, so no stiffness to cap and nothing to say
+        strain = min(RIGID_NOMINAL_STRAIN, MAX_TENDON_STRETCH_FRACTION * fibre / slack)
+    elif strain * slack > MAX_TENDON_STRETCH_FRACTION * fibre:
         stiffer = MAX_TENDON_STRETCH_FRACTION * fibre / slack
         notes.append(f"its tendon (slack {slack:.4g} m) at strain {strain:g} would stretch by {strain * slack:.4g} m at F0, "
                      f"{strain * slack / fibre:.2g} x the fibre length {fibre:.4g} m at the initial pose: tendon strain "
@@ -267,7 +282,10 @@ def convert_muscles(
             family has MuJoCo's own).
         tendon_strain: the SE's strain at the maximal force (default
             :data:`hill_mj.limbs.attach.DEFAULT_TENDON_STRAIN`), capped per muscle by
-            :data:`MAX_TENDON_STRETCH_FRACTION`.
+            :data:`MAX_TENDON_STRETCH_FRACTION`; 0 (with ``curves="mujoco"``): a rigid tendon
+            (``tendon_curve="rigid"``), so that each muscle is exactly MuJoCo's own, at the fibre length and
+            velocity the MTU gives it, plus heat and the family's fibre damping (1e-4 F0 per vmax): no
+            fibre–tendon loop, no lag (:func:`hill_mj.engine.actuator.rigid_stress`).
         tendon_fraction: for muscles whose MuJoCo parameters leave no tendon (see
             :data:`DEFAULT_TENDON_FRACTION`), the tendon slack length as a fraction of the tendon's
             length at the initial pose.
@@ -301,8 +319,15 @@ def convert_muscles(
     if initial_activation is not None and (isinstance(initial_activation, bool) or not isinstance(
             initial_activation, (int, float)) or not 0 <= initial_activation <= 1):
         raise ParameterError(f"convert_muscles: initial_activation = {initial_activation!r}: must be None or in [0, 1]")
-    if tendon_strain is not None and not (isinstance(tendon_strain, (int, float)) and 0 < tendon_strain < math.inf):
-        raise ParameterError(f"convert_muscles: tendon_strain = {tendon_strain!r}: must be positive and finite")
+    if tendon_strain is not None and (isinstance(tendon_strain, bool) or not isinstance(tendon_strain, (int, float))
+                                      or not 0 <= tendon_strain < math.inf):
+        raise ParameterError(f"convert_muscles: tendon_strain = {tendon_strain!r}: must be >= 0 and finite "
+                             f"(0: a rigid tendon)")
+    rigid = tendon_strain == 0
+    if rigid and curves != "mujoco":
+        raise ParameterError(f"convert_muscles: tendon_strain = 0 (a rigid tendon) needs curves='mujoco', not "
+                             f"curves={curves!r}: Hill's hyperbola has no rigid-tendon form in hill_mj; use "
+                             f"curves='mujoco' (MuJoCo's own muscle plus heat) or a small positive strain such as 0.001")
     try:
         original = spec.compile()  # MuJoCo computes the lengthranges
     except ValueError as exc:
@@ -337,7 +362,7 @@ def convert_muscles(
                 force_length=force_length,
                 tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu, offset),
                 activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
-                initial_activation=initial_activation,
+                initial_activation=initial_activation, tendon_curve="rigid" if rigid else "linear",
             ))
         except (ParameterError, ModelError) as exc:
             if not skip_unconvertible:
@@ -358,7 +383,7 @@ def convert_muscles(
     for problem in problems:
         warnings.warn(f"convert_muscles: {problem}", RuntimeWarning, stacklevel=2)
     return Conversion(attached, skipped={n: reasons[n] for n in table if n in reasons}, fallbacks=fallbacks,
-                      time_step_problems=problems, curves=curves)
+                      time_step_problems=problems, curves=curves, tendon_curve="rigid" if rigid else "linear")
 
 
 #: How long :func:`trial_run` steps a converted model, s, at each of its excitations.
