@@ -198,6 +198,14 @@ FEATURES = {
              pennation_angle_rad=0.3, heat_model=energetics.Bhargava2004(0.5), optimal_length_L0=0.75,
              millard_curves=hill_mj.MillardCurves(max_contraction_velocity=hill_mj.preset("edl").Vmax_L0_s / 0.75,
                                                   fiber_damping=0.0)), "edl"),
+    # MuJoCo's curves with the rigid tendon (MuJoCo's own muscle on the fibre, plus the fibre damping), with a length
+    # offset on the passive curve and Bhargava's heat; and with the activation's smoothing
+    "rigid_mujoco_offset_bhargava": (
+        dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(), tendon_curve="rigid", optimal_length_L0=0.6,
+             mujoco_curves=hill_mj.MuJoCoCurves(fvmax=1.4, length_offset=0.1), heat_model=energetics.Bhargava2004(0.5)),
+        "edl"),
+    "rigid_mujoco_smoothing": (dict(curves="mujoco", implicit=True, activation=hill_mj.Activation(0.01, 0.04, 0.1),
+                                    tendon_curve="rigid"), "edl"),
 }
 
 
@@ -260,7 +268,8 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
             force_tol = 8.0 * EPS32 * 1.375 * p.P0_mN_mm2 / (e_T * p.Lse0_L0) + 2.0 * EPS32 * largest
             least = 0.0  # the toe starts at slope 0: the damped law bounds dv/dP instead (below)
         elif mu.tendon_curve == "rigid":  # the fibre's force from L and dL/dt: float32's rounding of the curves
-            # (exp, log, the Bézier root) and of L times the fibre's stiffness: measured 1.2e-7-1.9e-7 of
+            # (exp, log, the Bézier root) and of L times the fibre's stiffness: measured 0.9e-7-3.1e-7 (MuJoCo's curves
+            # 1.0e-7-2.6e-7) of
             # max(largest force, P0); asserted 2e-6
             force_tol = 2e-6 * max(largest, p.P0_mN_mm2)
             least = math.inf  # v_ce = (x - s)/dt does not read the force
