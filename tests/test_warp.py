@@ -268,9 +268,8 @@ def test_the_kernel_matches_the_c_kernel_for_every_feature(feature_model):
             force_tol = 8.0 * EPS32 * 1.375 * p.P0_mN_mm2 / (e_T * p.Lse0_L0) + 2.0 * EPS32 * largest
             least = 0.0  # the toe starts at slope 0: the damped law bounds dv/dP instead (below)
         elif mu.tendon_curve == "rigid":  # the fibre's force from L and dL/dt: float32's rounding of the curves
-            # (exp, log, the Bézier root) and of L times the fibre's stiffness: measured 0.9e-7-3.1e-7 (MuJoCo's curves
-            # 1.0e-7-2.6e-7) of
-            # max(largest force, P0); asserted 2e-6
+            # (exp, log, the Bézier root) and of L times the fibre's stiffness: measured 0.9e-7-3.1e-7 of
+            # max(largest force, P0) (MuJoCo's curves 1.0e-7-2.6e-7); asserted 2e-6
             force_tol = 2e-6 * max(largest, p.P0_mN_mm2)
             least = math.inf  # v_ce = (x - s)/dt does not read the force
         else:
