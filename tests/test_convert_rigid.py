@@ -26,27 +26,32 @@ from hill_mj.models import realistic
 from hill_mj.physics.curves import MUJOCO_FIBER_DAMPING
 from hill_mj.physics.params import ParameterError
 
-#: Three native muscles on sliders (the slider's qpos is the MTU length, m): MuJoCo's defaults with a lengthrange
-#: that leaves no tendon (slack Lmin - r0 L_opt = 0: the conversion's fallback, a tendon of half the MTU and a
-#: length_offset of 0.5); custom curves (lmin, lmax, vmax, fpmax, fvmax, range); a force from scale / acc0 with
-#: fvmax 1 (MuJoCo's flat lengthening curve).
+#: Four native muscles on sliders (the slider's qpos is the MTU length, m): MuJoCo's defaults with a lengthrange
+#: that leaves no tendon (slack Lmin - r0 L_opt = 0: the conversion's fallback, a rigid tendon of half the shortest
+#: MTU, Lmin / 2, and a length_offset of 0.375); custom curves (lmin, lmax, vmax, fpmax, fvmax, range); a force from scale / acc0 with
+#: fvmax 1 (MuJoCo's flat lengthening curve); MuJoCo's defaults again, with a negative slack (-0.05 m) and the initial
+#: pose long (x = 1.23): its fallback tendon, 0.1 m, is half the shortest MTU, not half the initial pose's (0.18 m),
+#: or its fibre would have no length left at native lengths from x = 0.69 down to lmin = 0.5, where MuJoCo's has force.
 NATIVE = """<mujoco>
   <option timestep="0.002" gravity="0 0 0" integrator="Euler"/>
   <worldbody>
     <body name="b0"><joint name="q0" type="slide" axis="1 0 0" armature="1e5" ref="0.3333333333333333"/><geom size="0.01" mass="0.2"/></body>
     <body name="b1" pos="0 0.1 0"><joint name="q1" type="slide" axis="1 0 0" armature="1e5" ref="0.34"/><geom size="0.01" mass="0.2"/></body>
     <body name="b2" pos="0 0.2 0"><joint name="q2" type="slide" axis="1 0 0" armature="1e5" ref="0.44"/><geom size="0.01" mass="0.2"/></body>
+    <body name="b3" pos="0 0.3 0"><joint name="q3" type="slide" axis="1 0 0" armature="1e5" ref="0.36"/><geom size="0.01" mass="0.2"/></body>
   </worldbody>
   <tendon>
     <fixed name="t0"><joint joint="q0" coef="1"/></fixed>
     <fixed name="t1"><joint joint="q1" coef="1"/></fixed>
     <fixed name="t2"><joint joint="q2" coef="1"/></fixed>
+    <fixed name="t3"><joint joint="q3" coef="1"/></fixed>
   </tendon>
   <actuator>
     <muscle name="m0" tendon="t0" force="1000" lengthrange="0.25 0.35"/>
     <muscle name="m1" tendon="t1" force="500" range="0.6 1.3" lengthrange="0.3 0.37" lmin="0.4" lmax="1.8" vmax="3"
             fpmax="0.8" fvmax="1.6"/>
     <muscle name="m2" tendon="t2" scale="0.003" range="0.8 1.1" lengthrange="0.4 0.46" fvmax="1" fpmax="2"/>
+    <muscle name="m3" tendon="t3" force="800" lengthrange="0.2 0.3"/>
   </actuator>
 </mujoco>"""
 
@@ -69,12 +74,13 @@ def test_the_rigid_muscles_force_is_mujocos_own_plus_the_damping_at_random_state
     spec = mujoco.MjSpec.from_string(NATIVE)
     native = spec.compile()
     conversion = _convert(spec, tendon_strain=0)
-    assert conversion.tendon_curve == "rigid" and list(conversion.fallbacks) == ["m0"]  # m0: no tendon, an offset
+    assert conversion.tendon_curve == "rigid" and list(conversion.fallbacks) == ["m0", "m3"]  # no tendon: an offset
     m = spec.compile()
     d = mujoco.MjData(m)
     table = {mu.name: mu for mu in hill_mj.muscles(m)}
     assert all(mu.tendon_curve == "rigid" and mu.curves == "mujoco" for mu in table.values())
-    assert table["m0"].mujoco_curves.length_offset == pytest.approx(0.5, rel=1e-9)
+    assert table["m0"].mujoco_curves.length_offset == pytest.approx(0.375, rel=1e-9)  # (Lmin / 2) / L_opt
+    assert table["m3"].mujoco_curves.length_offset == pytest.approx(0.45, rel=1e-9)  # (Lmin / 2 + 0.05 m) / L_opt
     rng = np.random.default_rng(7)
     worst, pieces, fast, loaded, slack_states = 0.0, set(), 0, 0, 0
     for i in range(native.nu):
@@ -85,7 +91,7 @@ def test_the_rigid_muscles_force_is_mujocos_own_plus_the_damping_at_random_state
         L0 = (lr[1] - lr[0]) / (r1 - r0)  # MuJoCo's optimal fibre length, m
         F0 = mu.max_force_N
         for _ in range(300):
-            x = rng.uniform(lmin - 0.2, lmax + 0.3)  # MuJoCo's normalised length: below lmin to beyond lmax
+            x = rng.uniform(lmin - 0.3, lmax + 0.3)  # MuJoCo's normalised length: below lmin to beyond lmax
             V = rng.uniform(-2.5, 2.5)  # normalised lengthening velocity: beyond -1 (FV = 0) and beyond fvmax - 1
             A = rng.uniform(0.0, 1.0)
             length, velocity = lr[0] + (x - r0) * L0, V * vmax * L0
@@ -98,8 +104,8 @@ def test_the_rigid_muscles_force_is_mujocos_own_plus_the_damping_at_random_state
             # the brief's bound: within the damping's 1e-4 F0 |V| plus rounding
             assert abs(got - want) <= 1e-4 * F0 * abs(V) + 1e-12 * F0, (mu.name, x, V, A, got, want)
             # and exactly: MuJoCo's force plus beta V F0, tension only (MuJoCo's muscle never pushes: FL, FV, FP >= 0);
-            # 0 where the MTU is no longer than the converted tendon's slack length (m0's fallback tendon, x <= 0.5,
-            # where the native FL and FP are 0 too: x < lmin)
+            # 0 where the MTU is no longer than the converted tendon's slack length (the fallback tendons of m0 and
+            # m3, x <= 0.375 and 0.45, where the native FL and FP are 0 too: x < lmin)
             slack = length <= mu.params.Lse0_L0 * mu.length_scale_m
             exact = 0.0 if slack else max(want + MUJOCO_FIBER_DAMPING * V * F0, 0.0)
             assert got == pytest.approx(exact, rel=0, abs=1e-12 * F0)
@@ -137,7 +143,7 @@ def test_the_health_checks_bound_holds_for_a_rigid_muscle_at_its_speed_limit():
     assert forces[0] == pytest.approx(1.0 + MUJOCO_FIBER_DAMPING * 1000.0, rel=1e-12)  # above 1.06: the damping counts
     passive = g[7] * (1.5 + 0.4 / (0.5 * (g[5] - 1.0)))  # fpmax FP(lmax + 0.4), MuJoCo's line beyond (1 + lmax)/2
     assert forces[1] == pytest.approx(passive + MUJOCO_FIBER_DAMPING * 1000.0, rel=1e-12)
-    # m0 has the length offset 0.5: its passive force at the native x = 2.2 is what the bound reads there
+    # m0 has the length offset 0.375: its passive force at the native x = 2.2 is what the bound reads there
     mu0 = table["m0"]
     lr0, g0 = native.actuator_lengthrange[0], native.actuator_gainprm[0]
     L00 = (lr0[1] - lr0[0]) / (g0[1] - g0[0])
@@ -264,7 +270,7 @@ def test_the_command_writes_a_rigid_model_that_hill_mj_load_runs(tmp_path):
         m = hill_mj.load(target)
     try:
         table = hill_mj.muscles(m)
-        assert [mu.tendon_curve for mu in table] == ["rigid"] * 3
+        assert [mu.tendon_curve for mu in table] == ["rigid"] * 4
         d = mujoco.MjData(m)
         d.ctrl[:] = 1.0
         for _ in range(100):

@@ -207,14 +207,20 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
         L_opt, slack = X - new_slack, new_slack
     elif not MIN_TENDON_SLACK_FRACTION * X < slack < X:
         what = "no tendon" if slack < X else "no fibre"
-        new_slack = tendon_fraction * X
+        shortest = mu["lengthrange"][0]
+        # A rigid tendon's slack length sets no stiffness, only where the fibre has no length left: a fraction of
+        # the shortest MTU MuJoCo's lengthrange gives (not of the initial pose's, which may be twice as long), so that
+        # the fibre keeps a length, and the force MuJoCo's, wherever the model moves the MTU.
+        rigid = strain == 0.0 and 0.0 < shortest < X
+        new_slack = tendon_fraction * (shortest if rigid else X)
         if curves == "mujoco":
             # Keep MuJoCo's optimal length and let the curves see the native fibre length:
             # x = Lce / L_opt + offset with offset = (new slack - native slack) / L_opt.
             offset = (new_slack - slack) / L_opt
+            of = f"the shortest MTU length of MuJoCo's lengthrange, {shortest:.4g} m" if rigid else "the tendon length"
             notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
-                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x the "
-                         f"tendon length ({new_slack:.4g} m), and MuJoCo's curves read the fibre length plus "
+                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x "
+                         f"{of} ({new_slack:.4g} m), and MuJoCo's curves read the fibre length plus "
                          f"{offset:.4g} L_opt, so they see the native normalised lengths (tendon_fraction)")
         else:
             # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
