@@ -295,3 +295,22 @@ def test_the_command_refuses_a_bad_strain_with_exit_2_and_writes_nothing(tmp_pat
     assert message in err.getvalue() and "Traceback" not in err.getvalue()
     assert len(err.getvalue().strip().splitlines()) == 1
     assert not target.exists()
+
+
+def test_check_conversion_runs_with_a_rigid_tendon(tmp_path):
+    """experiments/check_conversion.py --tendon-strain 0 (hill_mj.limbs.compare): the report, CSVs and figure."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "experiments" / "check_conversion.py"
+    done = subprocess.run([sys.executable, str(script), str(realistic.path("hand")), "--tendon-strain", "0",
+                           "--seconds", "0.2", "--repeats", "1", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "tendon strain 0: converted 24 (0 with a fallback), skipped 0" in done.stdout, done.stdout
+    rows = [line.split() for line in done.stdout.splitlines() if line.strip().startswith(("zero", "random"))]
+    converted = [float(r[-1]) for r in rows if r[1] == "converted"]  # max joint difference, % of range
+    assert len(converted) == 2 and max(converted) < 0.1  # (1e-3 of range; the damping's alone)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hand_strain0_joints.csv", "hand_strain0_joints.png",
+                                                            "hand_strain0_summary.csv"]
