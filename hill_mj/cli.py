@@ -229,8 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tendon strain at the maximal force (default: 0.04, Thelen 2003); 0: a rigid tendon, with "
                         "--curves mujoco: MuJoCo's own muscle plus heat, no fibre-tendon loop")
     p.add_argument("--tendon-fraction", type=float, default=None, metavar="F",
-                   help="tendon slack length / tendon length at the initial pose, for muscles whose MuJoCo "
-                        "lengthrange and range leave no tendon (default: 0.5)")
+                   help="tendon slack length / the tendon's shortest length (the shorter of its length at the "
+                        "initial pose and MuJoCo's lengthrange[0]), for muscles whose MuJoCo lengthrange and "
+                        "range leave no tendon (default: 0.5)")
     p.add_argument("--initial-activation", type=float, default=None, metavar="A",
                    help="start each muscle in equilibrium at activation A in [0, 1] at the initial pose (its fibre "
                         "and tendon forces balanced; set act and ctrl to A after a reset); default: at rest")

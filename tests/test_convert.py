@@ -165,12 +165,13 @@ def test_muscles_that_leave_no_tendon_get_the_tendon_fraction(curves):
     native = mujoco_muscles(native_model)["biceps"]
     assert native["tendon_slack_length_m"] < 0
     with pytest.warns(RuntimeWarning, match=r"'biceps' converted with a fallback: MuJoCo's lengthrange and range leave no "
-                                            r"tendon .* tendon slack length (of )?0.4 x the tendon length"):
+                                            r"tendon .* tendon slack length (of )?0.4 x the tendon's shortest length"):
         conversion = convert_muscles(spec, only=["biceps"], tendon_fraction=0.4, curves=curves, tendon_strain=0.001)
     (att,) = conversion
     assert "tendon_fraction" in conversion.fallbacks["biceps"]
     X = att.length_scale_m
-    assert att.params.Lse0_L0 == pytest.approx(0.4, rel=1e-12)  # slack 0.4 X, fibres 0.6 X
+    slack = 0.4 * min(X, 0.1)  # 0.4 x the tendon's shortest length, here lengthrange[0] = 0.1 m < X
+    assert att.params.Lse0_L0 * X == pytest.approx(slack, rel=1e-12)
     # The native muscle's normalised fibre length at the initial pose, MuJoCo's r0 + (X - Lmin) / L_opt.
     L_opt = native["optimal_length_m"]
     x_native = 0.75 + (X - 0.1) / L_opt
@@ -182,11 +183,11 @@ def test_muscles_that_leave_no_tendon_get_the_tendon_fraction(curves):
         # MuJoCo's optimal length is kept; the curves read Lce / L_opt + offset with offset
         # (new slack - native slack) / L_opt, so they see the native normalised length.
         assert mu.optimal_length_L0 * X == pytest.approx(L_opt, rel=1e-12)
-        assert offset == pytest.approx((0.4 * X - native["tendon_slack_length_m"]) / L_opt, rel=1e-12)
-        assert 0.6 / mu.optimal_length_L0 + offset == pytest.approx(x_native, rel=1e-9)
+        assert offset == pytest.approx((slack - native["tendon_slack_length_m"]) / L_opt, rel=1e-12)
+        assert (1 - slack / X) / mu.optimal_length_L0 + offset == pytest.approx(x_native, rel=1e-9)
     else:  # the hill family: no offset, L_opt scaled so the fibres start at the native normalised length
         assert offset == 0.0
-        assert 0.6 / mu.optimal_length_L0 == pytest.approx(x_native, rel=1e-9)
+        assert (1 - slack / X) / mu.optimal_length_L0 == pytest.approx(x_native, rel=1e-9)
     # Physically, at rest at zero excitation (with a nearly rigid tendon, strain 0.001): the
     # converted muscle pulls the native muscle's passive force, at the native normalised length.
     # With the mujoco curves this holds in any pose (the same L_opt maps tendon length changes to
@@ -616,7 +617,7 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
     # SE (1e20 times stiffer than the fibre) cancels to no force at all; the conversion treats it as no
     # tendon, says so, and the muscle pulls what the native one does (0.92 F0 after 0.4 s at full
     # excitation, held isometric) but for its compliant tendon: with the fallback's slack length
-    # (0.5 x the 0.3 m tendon), the SE stretch strain x slack x F/F0 shortens the fibre from MuJoCo's
+    # (0.5 x the tendon's shortest length, lengthrange[0] = 0.25 m), the SE stretch strain x slack x F/F0 shortens the fibre from MuJoCo's
     # normalised 0.9, so F/F0 = FL(0.9 - strain slack (F/F0) / L_opt), solved here by iteration.
     text = """<mujoco><option timestep="0.002" gravity="0 0 0"/><worldbody><body>
       <joint name="j" type="slide" axis="0 0 1" range="-0.5 0.5" armature="1e9"/><geom size="0.01" mass="1"/>
@@ -637,7 +638,7 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
             mujoco.mj_step(m, d)
             mujoco.mj_step(native, dn)
     native_F0 = -dn.actuator_force[0] / 100.0
-    x_native, L_opt, slack = 0.75 + (0.3 - 0.25) / (1 / 3), 1 / 3, 0.5 * 0.3
+    x_native, L_opt, slack = 0.75 + (0.3 - 0.25) / (1 / 3), 1 / 3, 0.5 * 0.25  # 0.5 x lengthrange[0] (< 0.3 m)
     assert native_F0 == pytest.approx(float(mujoco_force_length(x_native, 0.5, 1.6)), abs=1e-3)
     expected = native_F0
     for _ in range(50):
@@ -647,6 +648,48 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
     # passed a conversion with a 100x stiffer tendon at strain 0.001
     assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-6)
     assert native_F0 - expected > 0.5 * strain  # the tendon's share is visible
+
+
+@pytest.mark.parametrize("strain", [0.04, 0.001])
+def test_a_no_tendon_muscle_pulls_as_the_native_one_where_it_is_shorter_than_the_tendon_fraction(strain):
+    # lengthrange [0.1, 0.35] m with MuJoCo's default range: L_opt = 0.25 / 0.3 m and no tendon (slack
+    # 0.1 - 0.75 L_opt < 0). The MTU is 0.3 m at the initial pose and is then shortened to 0.12 m, inside
+    # the lengthrange, where the native muscle pulls FL(0.75 + 0.02 / L_opt) = 0.59 F0 at full excitation.
+    # A slack length of tendon_fraction x 0.3 m (0.15 m, the rule before) left that tendon slack, with no
+    # force at all (as MyoSuite's Ps_L2_TP_l, 0 against 0.5 F0 for 180 ms); 0.5 x lengthrange[0] (0.05 m)
+    # leaves the fibre 0.07 m, and the force is the native one but for the tendon's stretch, solved here
+    # by iteration of F/F0 = FL(x_native - strain slack (F/F0) / L_opt).
+    text = """<mujoco><option timestep="0.002" gravity="0 0 0"/><worldbody><body>
+      <joint name="j" type="slide" axis="0 0 1" range="-0.5 0.5" armature="1e9"/><geom size="0.01" mass="1"/>
+      <site name="s"/></body><site name="o" pos="0 0 0.3"/></worldbody>
+      <tendon><spatial name="t"><site site="o"/><site site="s"/></spatial></tendon>
+      <actuator><muscle name="m" tendon="t" force="100" lengthrange="0.1 0.35"/></actuator></mujoco>"""
+    native = mujoco.MjModel.from_xml_string(text)
+    assert mujoco_muscles(native)["m"]["tendon_slack_length_m"] < 0
+    spec = mujoco.MjSpec.from_string(text)
+    with pytest.warns(RuntimeWarning, match=r"'m' converted with a fallback: MuJoCo's lengthrange and range leave no tendon"):
+        convert_muscles(spec, tendon_strain=strain)
+    m = spec.compile()
+    L_opt, slack = 0.25 / 0.3, 0.5 * 0.1
+    assert hill_mj.muscle(m, "m").params.Lse0_L0 * 0.3 == pytest.approx(slack, rel=1e-12)
+    d, dn = mujoco.MjData(m), mujoco.MjData(native)
+    d.qpos[0] = dn.qpos[0] = 0.18  # the MTU 0.12 m long
+    with hill_mj.installed():
+        hill_mj.relax(m, d)
+        for _ in range(300):
+            d.ctrl[0] = dn.ctrl[0] = 1.0
+            mujoco.mj_step(m, d)
+            mujoco.mj_step(native, dn)
+    assert dn.actuator_length[0] == pytest.approx(0.12, abs=1e-5)  # held (armature 1e9 kg m^2)
+    assert d.actuator_length[0] == pytest.approx(dn.actuator_length[0], abs=1e-7)
+    x_native = 0.75 + (dn.actuator_length[0] - 0.1) / L_opt
+    native_F0 = -dn.actuator_force[0] / 100.0
+    assert native_F0 == pytest.approx(float(mujoco_force_length(x_native, 0.5, 1.6)), abs=1e-4)
+    expected = native_F0
+    for _ in range(50):
+        expected = float(mujoco_force_length(x_native - strain * slack * expected / L_opt, 0.5, 1.6))
+    assert hill_mj.muscle(m, "m").force_N(d) / 100.0 == pytest.approx(expected, abs=1e-5)
+    assert native_F0 > 0.5
 
 
 def test_only_takes_one_name_as_a_string():

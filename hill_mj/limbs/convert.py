@@ -32,7 +32,8 @@ why (:class:`Conversion` records them):
 
 * no tendon left by MuJoCo's lengthrange and range (slack <= :data:`MIN_TENDON_SLACK_FRACTION` x
   the tendon's length, or >= it):
-  tendon slack = ``tendon_fraction`` x the tendon's length at the initial pose; with MuJoCo's curves
+  tendon slack = ``tendon_fraction`` x the tendon's shortest length (the shorter of its length at the
+  initial pose and MuJoCo's lengthrange[0], so that it is never slack where the native muscle pulls); with MuJoCo's curves
   the optimal length is kept and the curves read the fibre length plus a ``length_offset``, so they
   see the native normalised lengths (with Hill's curves, an optimal length that puts the fibres at
   the native normalised length at the initial pose);
@@ -118,7 +119,8 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
 #: When a MuJoCo muscle's lengthrange and range leave no tendon (slack length <= 0: its optimal fibre
 #: length, as MuJoCo defines it, is longer than the whole MTU, as with MuJoCo's default range and a
 #: wide lengthrange; or slack >= the tendon's length), the converted muscle gets a tendon slack
-#: length of this fraction of the tendon's length at the initial pose, and fibres spanning the rest.
+#: length of this fraction of the tendon's shortest length (the shorter of its length at the initial
+#: pose and MuJoCo's lengthrange[0]), and fibres spanning the rest.
 DEFAULT_TENDON_FRACTION = 0.5
 
 #: A tendon slack length below this fraction of the tendon's length at the initial pose counts as no
@@ -207,20 +209,19 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
         L_opt, slack = X - new_slack, new_slack
     elif not MIN_TENDON_SLACK_FRACTION * X < slack < X:
         what = "no tendon" if slack < X else "no fibre"
-        shortest = mu["lengthrange"][0]
-        # A rigid tendon's slack length sets no stiffness, only where the fibre has no length left: a fraction of
-        # the shortest MTU MuJoCo's lengthrange gives (not of the initial pose's, which may be twice as long), so that
-        # the fibre keeps a length, and the force MuJoCo's, wherever the model moves the MTU.
-        rigid = strain == 0.0 and 0.0 < shortest < X
-        new_slack = tendon_fraction * (shortest if rigid else X)
+        # The tendon takes tendon_fraction of the MTU at its shortest, the shorter of its length at the
+        # initial pose and MuJoCo's lengthrange[0], so that it is never slack where MuJoCo's muscle pulls:
+        # with tendon_fraction x X alone, a muscle that shortens below that (MyoSuite's Ps_L2_TP_l, lengthrange
+        # from 0.38 X) pulled nothing while the native one pulled 0.5 F0.
+        shortest = min(X, mu["lengthrange"][0]) if mu["lengthrange"][0] > 0 else X
+        new_slack = tendon_fraction * shortest
         if curves == "mujoco":
             # Keep MuJoCo's optimal length and let the curves see the native fibre length:
             # x = Lce / L_opt + offset with offset = (new slack - native slack) / L_opt.
             offset = (new_slack - slack) / L_opt
-            of = f"the shortest MTU length of MuJoCo's lengthrange, {shortest:.4g} m" if rigid else "the tendon length"
             notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
-                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x "
-                         f"{of} ({new_slack:.4g} m), and MuJoCo's curves read the fibre length plus "
+                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x the "
+                         f"tendon's shortest length, min(initial, lengthrange[0]) ({new_slack:.4g} m), and MuJoCo's curves read the fibre length plus "
                          f"{offset:.4g} L_opt, so they see the native normalised lengths (tendon_fraction)")
         else:
             # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
@@ -228,7 +229,7 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
             x_used = x if 0 < x < math.inf and mu["lmin"] < x < mu["lmax"] else 1.0
             notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
                          f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): tendon slack length {tendon_fraction:g} x the "
-                         f"tendon length ({new_slack:.4g} m) and L_opt {X - new_slack:.4g} m / {x_used:.4g} = "
+                         f"tendon's shortest length, min(initial, lengthrange[0]) ({new_slack:.4g} m) and L_opt {X - new_slack:.4g} m / {x_used:.4g} = "
                          f"{(X - new_slack) / x_used:.4g} m, so the fibres start at "
                          f"{'the native normalised length' if x_used == x else 'their optimal length'} "
                          f"{x_used:.4g} (tendon_fraction)")
