@@ -314,3 +314,42 @@ def test_check_conversion_runs_with_a_rigid_tendon(tmp_path):
     assert len(converted) == 2 and max(converted) < 0.1  # (1e-3 of range; the damping's alone)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hand_strain0_joints.csv", "hand_strain0_joints.png",
                                                             "hand_strain0_summary.csv"]
+
+
+def test_a_rigid_muscle_follows_a_jumping_path_at_once_and_the_trial_run_says_nothing(tmp_path):
+    """The pendulum of test_convert's path-jump test (its path shortens by 0.34 m within one step at 0.176 s): the
+    compliant conversion's fibre takes the jump up at a finite speed (the trial run names it); a rigid one is where
+    the path puts it at every step, so its force on the native trajectory is MuJoCo's plus the damping throughout,
+    and the trial run has nothing to say."""
+    from test_convert import JUMPING_PATH
+
+    source = tmp_path / "jump.xml"
+    source.write_text(JUMPING_PATH)
+    errors = io.StringIO()
+    assert main(["convert", str(source), str(tmp_path / "out.xml"), "--tendon-strain", "0", "--quiet"],
+                output=io.StringIO(), errors=errors) == 0
+    assert "jumps by" not in errors.getvalue()
+    native = mujoco.MjModel.from_xml_path(str(source))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        m = hill_mj.load(tmp_path / "out.xml", install=False)
+    mu = hill_mj.muscle(m, "m")
+    dn, d = mujoco.MjData(native), mujoco.MjData(m)
+    g = native.actuator_gainprm[0]
+    L0 = (native.actuator_lengthrange[0, 1] - native.actuator_lengthrange[0, 0]) / (g[1] - g[0])
+    worst, jumped = 0.0, 0.0
+    with hill_mj.installed(on_fault="raise"):
+        for k in range(150):
+            dn.ctrl[0] = 0.8
+            mujoco.mj_step(native, dn)
+            mujoco.mj_forward(native, dn)  # the native force at the state the step ended in
+            d.qpos[:], d.qvel[:], d.act[mu.activation_adr] = dn.qpos, dn.qvel, dn.act[0]  # the native state
+            mujoco.mj_forward(m, d)
+            V = dn.actuator_velocity[0] / (g[6] * L0)
+            gap = abs(mu.force_N(d) + dn.actuator_force[0]) - MUJOCO_FIBER_DAMPING * abs(V) * mu.max_force_N
+            worst = max(worst, gap / mu.max_force_N)
+            if k:
+                jumped = max(jumped, abs(dn.actuator_length[0] - previous))
+            previous = dn.actuator_length[0]
+    assert jumped > 0.3  # the path jumped within the run
+    assert worst < 1e-12

@@ -421,7 +421,8 @@ def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: in
     what the fibres can carry, sustained chatter), empty if none. Other actuators keep ctrl 0.
 
     A muscle path that jumps (:data:`PATH_JUMP_FRACTION`) is not a fault of the conversion but
-    makes the converted muscle differ from the native one there: it gets one RuntimeWarning."""
+    makes the converted muscle differ from the native one there: it gets one RuntimeWarning (not a muscle
+    with a rigid tendon, whose fibre is where the path puts it at every step, as MuJoCo's)."""
     from hill_mj.limbs.compare import excitation_sequence  # (hill_mj.limbs.compare imports this module)
 
     table = muscles(model)
@@ -454,7 +455,7 @@ def trial_run(model: mujoco.MjModel, *, seconds: float = TRIAL_SECONDS, seed: in
     problems += [str(w.message) for w in caught if str(w.message).startswith("hill_mj: Hill muscle")]
     for mu, size, t in zip(table, jump_m, jump_s):
         L_opt = mu.length_scale_m * (mu.optimal_length_L0 or 1.0)
-        if size > PATH_JUMP_FRACTION * L_opt:
+        if size > PATH_JUMP_FRACTION * L_opt and mu.tendon_curve != "rigid":  # (a rigid tendon's fibre follows at once)
             warnings.warn(f"trial run: the path of muscle {mu.name!r} jumps by {size * 1e3:.3g} mm "
                           f"({size / L_opt:.2g} L_opt) within one step at t = {t:.4g} s: a discontinuity of the "
                           f"model's tendon geometry (e.g. a wrapping surface switching sides); MuJoCo's muscle "
