@@ -1,11 +1,11 @@
 """Converting with ``tendon_strain=0``: rigid tendons with MuJoCo's curves, MuJoCo's own muscle plus heat.
 
 A MuJoCo muscle converted with strain 0 gets ``tendon_curve="rigid"`` (hill_mj.engine.actuator.rigid_stress): its
-fibre is where the MTU puts it, and its force is MuJoCo's muscle at that fibre's normalised length and velocity plus
-the family's fibre damping, beta = MUJOCO_FIBER_DAMPING (1e-4 F0 per vmax). Checked here against MuJoCo itself
+fibre is where the MTU puts it, and its force is MuJoCo's muscle at that fibre's normalised length and velocity,
+without the compliant update's fibre damping (MUJOCO_FIBER_DAMPING). Checked here against MuJoCo itself
 (``mju_muscleGain``/``mju_muscleBias`` with the native actuator's lengthrange, acc0, gainprm and biasprm) at random
-states, and over whole runs of a converted fixed-base model against the native one; with the damping set to 0 in
-the Python reference the two are the same to rounding, so the damping is the only difference.
+states, and over whole runs of a converted fixed-base model against the native one, which it follows to rounding in
+both engines.
 """
 
 from __future__ import annotations
@@ -20,10 +20,8 @@ import pytest
 
 import hill_mj
 from hill_mj.cli import main
-from hill_mj.engine import actuator
 from hill_mj.limbs.compare import excitation_sequence
 from hill_mj.models import realistic
-from hill_mj.physics.curves import MUJOCO_FIBER_DAMPING
 from hill_mj.physics.params import ParameterError
 
 #: Four native muscles on sliders (the slider's qpos is the MTU length, m): MuJoCo's defaults with a lengthrange
@@ -70,7 +68,7 @@ def _native_force_N(native: mujoco.MjModel, i: int, length_m: float, velocity_m_
     return -(gain * act + bias)
 
 
-def test_the_rigid_muscles_force_is_mujocos_own_plus_the_damping_at_random_states():
+def test_the_rigid_muscles_force_is_mujocos_own_at_random_states():
     spec = mujoco.MjSpec.from_string(NATIVE)
     native = spec.compile()
     conversion = _convert(spec, tendon_strain=0)
@@ -101,14 +99,12 @@ def test_the_rigid_muscles_force_is_mujocos_own_plus_the_damping_at_random_state
                 mujoco.mj_forward(m, d)
             got = mu.force_N(d)
             want = _native_force_N(native, i, length, velocity, A)
-            # the brief's bound: within the damping's 1e-4 F0 |V| plus rounding
-            assert abs(got - want) <= 1e-4 * F0 * abs(V) + 1e-12 * F0, (mu.name, x, V, A, got, want)
-            # and exactly: MuJoCo's force plus beta V F0, tension only (MuJoCo's muscle never pushes: FL, FV, FP >= 0);
-            # 0 where the MTU is no longer than the converted tendon's slack length (the fallback tendons of m0 and
-            # m3, x <= 0.375 and 0.45, where the native FL and FP are 0 too: x < lmin)
+            # MuJoCo's force (never a push: FL, FV, FP >= 0), and 0 where the MTU is no longer than the converted
+            # tendon's slack length (the fallback tendons of m0 and m3, x <= 0.375 and 0.45, where the native FL
+            # and FP are 0 too: x < lmin)
             slack = length <= mu.params.Lse0_L0 * mu.length_scale_m
-            exact = 0.0 if slack else max(want + MUJOCO_FIBER_DAMPING * V * F0, 0.0)
-            assert got == pytest.approx(exact, rel=0, abs=1e-12 * F0)
+            assert not slack or want == 0.0
+            assert got == pytest.approx(want, rel=0, abs=1e-12 * F0), (mu.name, x, V, A, got, want)
             slack_states += slack
             worst = max(worst, abs(got - want) / F0)
             pieces.add(int(np.searchsorted([lmin, 0.5 * (lmin + 1), 1.0, 0.5 * (1 + lmax), lmax], x)))
@@ -116,13 +112,13 @@ def test_the_rigid_muscles_force_is_mujocos_own_plus_the_damping_at_random_state
             loaded += want > 0.5 * F0
     assert pieces == set(range(6))  # every piece of FL (and beyond it on both sides)
     assert fast > 100 and loaded > 100 and slack_states > 10
-    assert 0.5e-4 < worst <= 2.5e-4  # the damping, beta |V| at |V| <= 2.5 (measured 2.5e-4)
+    assert worst <= 1e-12
 
 
 def test_the_health_checks_bound_holds_for_a_rigid_muscle_at_its_speed_limit():
-    """A rigid muscle with fvmax 1 at its optimal length, fully active, stretched at 2000 vmax (capped at 1000): its
-    force is F0 (1 + beta 1000) = 1.1 F0, beyond a bound without the damping (1.05 F0 + 0.01 F0); and stretched
-    beyond lmax with a length offset, where the passive force dominates. on_fault="raise" finds nothing."""
+    """A rigid muscle with fvmax 1 at its optimal length, fully active, stretched at 2000 vmax: its force is F0 (FV
+    = fvmax = 1 on the lengthening side); stretched beyond lmax, where the passive force dominates, and with a length
+    offset (m0), where the bound must read the offset. on_fault="raise" finds nothing."""
     spec = mujoco.MjSpec.from_string(NATIVE)
     _convert(spec, tendon_strain=0)
     m = spec.compile()
@@ -140,9 +136,9 @@ def test_the_health_checks_bound_holds_for_a_rigid_muscle_at_its_speed_limit():
             d.act[mu.activation_adr] = d.ctrl[mu.actuator] = 1.0
             mujoco.mj_step(m, d)  # the plugin checks the force against its bound after the step
             forces.append(mu.force_N(d) / mu.max_force_N)
-    assert forces[0] == pytest.approx(1.0 + MUJOCO_FIBER_DAMPING * 1000.0, rel=1e-12)  # above 1.06: the damping counts
+    assert forces[0] == pytest.approx(1.0, rel=1e-12)
     passive = g[7] * (1.5 + 0.4 / (0.5 * (g[5] - 1.0)))  # fpmax FP(lmax + 0.4), MuJoCo's line beyond (1 + lmax)/2
-    assert forces[1] == pytest.approx(passive + MUJOCO_FIBER_DAMPING * 1000.0, rel=1e-12)
+    assert forces[1] == pytest.approx(passive, rel=1e-12)
     # m0 has the length offset 0.375: its passive force at the native x = 2.2 is what the bound reads there
     mu0 = table["m0"]
     lr0, g0 = native.actuator_lengthrange[0], native.actuator_gainprm[0]
@@ -201,21 +197,20 @@ def test_a_converted_hand_follows_the_native_joint_trajectories_for_1_s():
     off = np.max(np.abs(q_rigid[:, adr] - q_native[:, adr]), axis=0) / span
     off_compliant = np.max(np.abs(q_compliant[:, adr] - q_native[:, adr]), axis=0) / span
     assert np.max(np.ptp(q_native[:, adr], axis=0) / span) > 0.2  # the excitations move the fingers
-    assert np.max(off) < 1e-3  # measured 3.9e-4 (the fibre damping's 1e-4 F0 per vmax)
-    assert np.max(off_compliant) > 5 * np.max(off)  # a nearly rigid compliant tendon lags (measured 3e-3, 8x)
+    assert np.max(off) < 1e-11  # the native joints to rounding, over 1 s
+    assert np.max(off_compliant) > 1e-3  # a nearly rigid compliant tendon lags (measured 3e-3)
     ids = [mu.actuator for mu in hill_mj.muscles(rigid)]
     F0 = np.array([mu.max_force_N for mu in hill_mj.muscles(rigid)])
-    assert np.max(np.abs(f_rigid[:, ids] - f_native[:, ids]) / F0) < 2e-3  # measured 1.0e-3
+    assert np.max(np.abs(f_rigid[:, ids] - f_native[:, ids]) / F0) < 1e-11
 
 
-def test_without_the_damping_the_converted_hand_is_the_native_one(monkeypatch):
-    """The fibre damping is the only difference: with it 0 in the Python reference, the rigid conversion's joints
-    and forces are the native model's to rounding over a whole run (the activation integrated as MuJoCo does)."""
+def test_the_python_reference_gives_the_native_hand_too():
+    """The rigid conversion's joints and forces under the Python reference are the native model's to rounding over
+    a whole run (the activation integrated as MuJoCo does)."""
     native, rigid = _hand(0)
     u = np.clip(_excitations(native, 0.4), 0.0, 1.0)
     adr, span = _ranges(native)
     q_native, f_native = _run(native, u)
-    monkeypatch.setattr(actuator, "MUJOCO_FIBER_DAMPING", 0.0)
     q_rigid, f_rigid = _run(rigid, u, "python")
     ids = [mu.actuator for mu in hill_mj.muscles(rigid)]
     F0 = np.array([mu.max_force_N for mu in hill_mj.muscles(rigid)])
@@ -311,7 +306,7 @@ def test_check_conversion_runs_with_a_rigid_tendon(tmp_path):
     assert "tendon strain 0: converted 24 (0 with a fallback), skipped 0" in done.stdout, done.stdout
     rows = [line.split() for line in done.stdout.splitlines() if line.strip().startswith(("zero", "random"))]
     converted = [float(r[-1]) for r in rows if r[1] == "converted"]  # max joint difference, % of range
-    assert len(converted) == 2 and max(converted) < 0.1  # (1e-3 of range; the damping's alone)
+    assert len(converted) == 2 and max(converted) < 1e-6  # the native joints to rounding
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hand_strain0_joints.csv", "hand_strain0_joints.png",
                                                             "hand_strain0_summary.csv"]
 
@@ -319,8 +314,8 @@ def test_check_conversion_runs_with_a_rigid_tendon(tmp_path):
 def test_a_rigid_muscle_follows_a_jumping_path_at_once_and_the_trial_run_says_nothing(tmp_path):
     """The pendulum of test_convert's path-jump test (its path shortens by 0.34 m within one step at 0.176 s): the
     compliant conversion's fibre takes the jump up at a finite speed (the trial run names it); a rigid one is where
-    the path puts it at every step, so its force on the native trajectory is MuJoCo's plus the damping throughout,
-    and the trial run has nothing to say."""
+    the path puts it at every step, so its force on the native trajectory is MuJoCo's throughout, and the trial run
+    has nothing to say."""
     from test_convert import JUMPING_PATH
 
     source = tmp_path / "jump.xml"
@@ -335,8 +330,6 @@ def test_a_rigid_muscle_follows_a_jumping_path_at_once_and_the_trial_run_says_no
         m = hill_mj.load(tmp_path / "out.xml", install=False)
     mu = hill_mj.muscle(m, "m")
     dn, d = mujoco.MjData(native), mujoco.MjData(m)
-    g = native.actuator_gainprm[0]
-    L0 = (native.actuator_lengthrange[0, 1] - native.actuator_lengthrange[0, 0]) / (g[1] - g[0])
     worst, jumped = 0.0, 0.0
     with hill_mj.installed(on_fault="raise"):
         for k in range(150):
@@ -345,8 +338,7 @@ def test_a_rigid_muscle_follows_a_jumping_path_at_once_and_the_trial_run_says_no
             mujoco.mj_forward(native, dn)  # the native force at the state the step ended in
             d.qpos[:], d.qvel[:], d.act[mu.activation_adr] = dn.qpos, dn.qvel, dn.act[0]  # the native state
             mujoco.mj_forward(m, d)
-            V = dn.actuator_velocity[0] / (g[6] * L0)
-            gap = abs(mu.force_N(d) + dn.actuator_force[0]) - MUJOCO_FIBER_DAMPING * abs(V) * mu.max_force_N
+            gap = abs(mu.force_N(d) + dn.actuator_force[0])
             worst = max(worst, gap / mu.max_force_N)
             if k:
                 jumped = max(jumped, abs(dn.actuator_length[0] - previous))

@@ -680,10 +680,9 @@ static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthenin
     const mjtNum Am = A > k->tau_y ? A : k->tau_y;
     f = Am * millard_value(k->fl, 5, MI_C_FL, xl) * millard_force_velocity(k->fv, V) +
         millard_value(k->fp, 2, MI_C_FP, xl) + k->lmin * V;
-  } else if (k->family == FAMILY_MUJOCO) { /* shape: the curves' length_offset; ecc: fvmax; MuJoCo's muscle + damping */
+  } else if (k->family == FAMILY_MUJOCO) { /* shape: the curves' length_offset; ecc: fvmax; MuJoCo's muscle, no damping */
     const mjtNum xm = xl + k->shape;
-    f = A * mujoco_force_length(xm, k) * mujoco_force_velocity(V, k->ecc, k->y) + k->fpmax * mujoco_passive(xm, k) +
-        MUJOCO_FIBER_DAMPING * V;
+    f = A * mujoco_force_length(xm, k) * mujoco_force_velocity(V, k->ecc, k->y) + k->fpmax * mujoco_passive(xm, k);
   } else if (k->family == FAMILY_THELEN) {
     const mjtNum Am = A > k->lmax ? A : k->lmax;
     const mjtNum xx = xl - 1.0;

@@ -377,12 +377,13 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
     than the slack length plus the shortest fibre's projection (:func:`shortest_projection`) leaves the tendon
     slack: 0.
 
-    For the mujoco family (no pennation, cos = 1) this is MuJoCo's own muscle on the fibre:
-    P0 (A FL(l) FV(V) + fpmax FP(l) + beta V) with MuJoCo's FL, FV, FP (``mju_muscleGain``, ``mju_muscleBias``),
-    l = (L - Lse0)/Lopt + length_offset (the length the family's velocity law reads) and beta
-    MUJOCO_FIBER_DAMPING, the damping of the family's compliant update: a rigid tendon is that update's limit as
-    the tendon strain goes to 0 (its balance P = P0 (A FL FV + fpmax FP + beta V) with the fibre moving with the
-    MTU), so it differs from MuJoCo's muscle by beta V P0 alone (1e-4 F0 per vmax)."""
+    For the mujoco family (no pennation, cos = 1) this is MuJoCo's own muscle on the fibre, exactly:
+    P0 (A FL(l) FV(V) + fpmax FP(l)) with MuJoCo's FL, FV, FP (``mju_muscleGain``, ``mju_muscleBias``) and
+    l = (L - Lse0)/Lopt + length_offset (the length the family's velocity law reads). Without the fibre damping
+    (MUJOCO_FIBER_DAMPING) of the family's compliant update: there it makes the fibre's velocity defined where
+    A FL = 0; a rigid fibre's velocity is the MTU's, so there is nothing to define, and without it the rigid muscle
+    is MuJoCo's step for step (tests/test_convert_rigid.py). So it is the compliant update's limit as the strain
+    goes to 0 with that damping left out (1e-4 F0 per vmax)."""
     (family, P0, a, b, alpha, lce_ref, lopt, shape, ecc, vcap, tau_y, fpmax, lmin, lmax,
      vmax, inv_lopt, inv_P0, fa, fc, i1, i3, y, inv_y, width) = law[:24]
     projected = lce_ref + e
@@ -399,7 +400,7 @@ def rigid_stress(law: tuple, e: float, lengthening: float, A: float) -> float:
     elif family == FAMILY_MUJOCO:  # shape: the curves' length_offset; ecc: fvmax; y = fvmax - 1
         xl = xl + shape
         f = (A * _mujoco_force_length(xl, lmin, lmax, fa, fc, i1, i3) * _mujoco_force_velocity(V, ecc, y)
-             + fpmax * _mujoco_passive(xl, fc, i3) + MUJOCO_FIBER_DAMPING * V)
+             + fpmax * _mujoco_passive(xl, fc, i3))
     elif family == FAMILY_THELEN:  # ecc, tau_y, lmax: Flen, t, minimum activation; i1, i3, y: 1/Af, k, t Flen
         Am = A if A > lmax else lmax
         xx = xl - 1.0

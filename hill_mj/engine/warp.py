@@ -999,10 +999,9 @@ def _rigid_stress(k: Law, e: float, lengthening: float, A: float) -> float:
         Am = wp.max(A, k.tau_y)
         f = (Am * _millard_value(k.knots, wp.static(_MI_FL), 5, wp.static(_MI_C_FL), xl) * _millard_force_velocity(k.knots, V)
              + _millard_value(k.knots, wp.static(_MI_FP), 2, wp.static(_MI_C_FP), xl) + k.lmin * V)
-    elif k.family == wp.static(FAMILY_MUJOCO):  # shape: the curves' length_offset; MuJoCo's muscle plus the damping
+    elif k.family == wp.static(FAMILY_MUJOCO):  # shape: the curves' length_offset; MuJoCo's muscle, no damping
         xm = xl + k.shape
-        f = (A * _force_length(xm, k) * _mujoco_force_velocity(V, k) + k.fpmax * _passive(xm, k)
-             + wp.static(MUJOCO_FIBER_DAMPING) * V)
+        f = A * _force_length(xm, k) * _mujoco_force_velocity(V, k) + k.fpmax * _passive(xm, k)
     elif k.family == wp.static(FAMILY_THELEN):
         Am = wp.max(A, k.lmax)
         xx = xl - 1.0

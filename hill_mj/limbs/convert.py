@@ -23,7 +23,7 @@ force–velocity and passive curves (its ``gainprm`` lmin, lmax, vmax, fpmax, fv
 heat; ``"hill"`` uses Hill's hyperbola (optional Gaussian force–length, lengthening branch) and
 keeps MuJoCo's passive element (fpmax, lmax). Either way the passive force is kept. With MuJoCo's
 curves, ``tendon_strain=0`` gives a rigid tendon instead of a compliant one: each muscle is then the
-native one plus heat (and the family's fibre damping, 1e-4 F0 per vmax), with no fibre–tendon loop;
+native one plus heat, step for step under Euler, with no fibre–tendon loop;
 Hill's hyperbola has no rigid-tendon form here, so ``curves="hill"`` with strain 0 is refused.
 
 Every muscle that cannot be converted as asked is converted with a stated fallback or, with
@@ -291,7 +291,7 @@ def convert_muscles(
             :data:`hill_mj.limbs.attach.DEFAULT_TENDON_STRAIN`), capped per muscle by
             :data:`MAX_TENDON_STRETCH_FRACTION`; 0 (with ``curves="mujoco"``): a rigid tendon
             (``tendon_curve="rigid"``), so that each muscle is exactly MuJoCo's own, at the fibre length and
-            velocity the MTU gives it, plus heat and the family's fibre damping (1e-4 F0 per vmax): no
+            velocity the MTU gives it, plus heat (without the compliant update's fibre damping): no
             fibre–tendon loop, no lag (:func:`hill_mj.engine.actuator.rigid_stress`).
         tendon_fraction: for muscles whose MuJoCo parameters leave no tendon (see
             :data:`DEFAULT_TENDON_FRACTION`), the tendon slack length as a fraction of the tendon's
