@@ -103,7 +103,7 @@ def test_converted_forces_equal_a_hand_built_hill_muscle():
         d = mujoco.MjData(m)
         mu = hill_mj.muscle(m, "biceps")
         # the same muscle record, apart from where its actuator and state sit in the model
-        records.append(dataclasses.replace(mu, actuator=0, ce_adr=0, heat_adr=0, activation_adr=0))
+        records.append(dataclasses.replace(mu, actuator=0, ce_adr=0, heat_adr=0, activation_adr=0, ctrl_adr=0))
         with hill_mj.installed():
             for k in range(400):
                 d.ctrl[m.actuator("biceps").id] = 0.5 + 0.5 * np.sin(0.02 * k)

@@ -335,6 +335,37 @@ def test_a_fibre_at_its_shortest_stops_there_as_on_the_cpu():
         assert np.all(cpu_force[:, mu.actuator] == 0.0) and np.all(warp_force[:, mu.actuator] == 0.0)
 
 
+def test_the_excitation_is_clamped_to_the_ctrlrange_as_on_the_cpu():
+    """Muscles with ctrlrange [0.2, 0.6] (hill_mj.engine.actuator.excitation), MuJoCo's activation law and one whose
+    activation follows its excitation, at ctrl -0.5 ... 1.5, with clamping on and off (mjDSBL_CLAMPCTRL): the
+    activation rate on MuJoCo Warp is the C kernel's, within float32."""
+    spec = slider_spec(2, "Euler")
+    hill_mj.add_muscle(spec, hill_mj.preset("edl"), name="m0", tendon="mtu0", implicit=True, curves="mujoco",
+                       activation=hill_mj.Activation())
+    hill_mj.add_muscle(spec, hill_mj.preset("edl"), name="m1", tendon="mtu1", implicit=True, curves="mujoco",
+                       activation=hill_mj.EXCITATION)
+    for name in ("m0", "m1"):
+        spec.actuator(name).ctrlrange = [0.2, 0.6]
+    for clamp in (True, False):
+        m = spec.compile()
+        if not clamp:
+            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL
+        table = hill_mj.muscles(m)
+        states = []
+        for u in (-0.5, 0.1, 0.4, 0.9, 1.5):
+            qpos = np.array([mu.params.Lse0_L0 + mu.ce_length_ref_L0 for mu in table])
+            states.append(dict(qpos=np.float32(qpos).astype(float), qvel=np.zeros(m.nv), act=np.zeros(m.na),
+                               ctrl=np.full(m.nu, u)))
+        cpu_dot, cpu_force = _cpu_forward(m, states)
+        warp_dot, warp_force = _warp_forward(m, states)
+        a = table[0].activation_adr
+        want = [min(max(u, 0.2), 0.6) if clamp else min(max(u, 0.0), 1.0) for u in (-0.5, 0.1, 0.4, 0.9, 1.5)]
+        tau = 0.5 * table[0].activation.tau_act_s  # from A = 0: tau_act (0.5 + 1.5 A)
+        np.testing.assert_allclose(cpu_dot[:, a], np.array(want) / tau, rtol=1e-12)
+        np.testing.assert_allclose(warp_dot[:, a], cpu_dot[:, a], rtol=4 * EPS32)
+        np.testing.assert_allclose(warp_force, cpu_force, rtol=1e-5, atol=1e-6 * np.max(np.abs(cpu_force)))
+
+
 def test_a_millard_fibre_set_shorter_than_opensims_shortest_ends_the_step_there(feature_model):
     # OpenSim's clampFiberLength: the Millard muscles' fibres set shorter than OpenSim's shortest, beside a slack
     # tendon, end the step at the shortest, as in the CPU engines: s + dt v_ce is x_short within float32 (x_short

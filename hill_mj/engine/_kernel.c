@@ -111,6 +111,21 @@ static mjfAct previous = NULL; /* a compiled callback installed before ours, for
 
 static mjtNum clip01(mjtNum x) { return x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x); }
 
+/* hill_mj.engine.actuator.excitation: actuator i's excitation as MuJoCo's own muscle sees it, its ctrl (at its
+ * ctrl address) clamped to its ctrlrange where it is ctrllimited (unless clamping is disabled), then to [0, 1]. */
+static mjtNum excitation(const mjModel* m, const mjData* d, int i) {
+#if mjVERSION_HEADER >= 4001000
+  mjtNum u = d->ctrl[m->actuator_ctrladr[i]];
+#else
+  mjtNum u = d->ctrl[i];
+#endif
+  if (m->actuator_ctrllimited[i] && !(m->opt.disableflags & mjDSBL_CLAMPCTRL)) {
+    const mjtNum lo = m->actuator_ctrlrange[2 * i], hi = m->actuator_ctrlrange[2 * i + 1];
+    u = u < lo ? lo : (u > hi ? hi : u);
+  }
+  return clip01(u);
+}
+
 /* The constants of one muscle's velocity law (hill_mj.engine.actuator._build's `law`): the slots, then
  * hill_mj.engine.actuator.curve_constants. */
 typedef struct {
@@ -950,7 +965,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
   const mjtNum s = act[n - 1];
   mjtNum A = 1.0, u = 1.0;
   if (n == 3) {
-    u = clip01(d->ctrl[i]);
+    u = excitation(m, d, i);
     const mjtNum Ac = clip01(act[0]), du = u - act[0];
     if (hp[6] < 0.0) { /* De Groote's law (biasprm[9] = -b), its log-RK4 step */
       dot[0] = (degroote_activation_after(u, act[0], g[3], g[4], -hp[6], dt) - act[0]) / dt;
@@ -972,7 +987,7 @@ static void hill(const mjModel* m, mjData* d, int i) {
     }
     A = Ac;
   } else if (hp[6] == ACTIVATION_EXCITATION) { /* no activation dynamics: A = u */
-    u = clip01(d->ctrl[i]);
+    u = excitation(m, d, i);
     A = u;
   }
   const mjtNum e = d->actuator_length[i] * inv_x - l_ref;

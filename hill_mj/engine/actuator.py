@@ -113,11 +113,26 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         law = velocity_law(m.actuator_dynprm[i], m.actuator_gainprm[i], tendon_slots(m, i))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
-                    mu.force_adr, law))
+                    mu.force_adr, _ctrl_address(m, i), law))
     _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
     return rows
+
+
+def _ctrl_address(m: mujoco.MjModel, i: int) -> int:
+    """Actuator i's first ctrl index (MuJoCo >= 4.1 gives actuators any number of controls; before, ctrl[i])."""
+    return int(m.actuator_ctrladr[i]) if hasattr(m, "actuator_ctrladr") else i
+
+
+def excitation(m: mujoco.MjModel, ctrl, i: int, adr: int) -> float:
+    """Actuator i's excitation as MuJoCo's own muscle sees it (mj_fwdActuation, mju_muscleDynamics): ctrl[adr]
+    clamped to the actuator's ctrlrange where it is ctrllimited (unless mjDSBL_CLAMPCTRL), then to [0, 1]."""
+    u = ctrl[adr]
+    if m.actuator_ctrllimited[i] and not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL:
+        lo, hi = m.actuator_ctrlrange[i]
+        u = lo if u < lo else (hi if u > hi else u)
+    return 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
 
 
 def forget_id(key: int) -> None:
@@ -149,12 +164,11 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
         rate = h + c * v
         dot[j_heat] = rate if rate > 0.0 else 0.0  # no heat is absorbed
         return 1.0
-    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, j_force, law = row[1]
+    ctrl, velocity, j_act, tau_act, tau_deact, smoothing, heat, implicit, exact_activation, j_force, j_ctrl, law = row[1]
     A = u = 1.0
     dt = m.opt.timestep
     if j_act >= 0:  # MuJoCo's muscle activation dynamics (mju_muscleDynamics, no smoothing)
-        u = ctrl[i]
-        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        u = excitation(m, ctrl, i, j_ctrl)
         a_raw = act[j_act]
         A = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
         du = u - a_raw
@@ -173,8 +187,7 @@ def act_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int, _cache: dict = _cache, 
                 da = (activation_after(u, a_raw, tau_act, tau_deact, dt) - a_raw) / dt
             dot[j_act] = da
     elif exact_activation == ACTIVATION_EXCITATION:  # no activation dynamics: A = u
-        u = ctrl[i]
-        A = u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        A = u = excitation(m, ctrl, i, j_ctrl)
     e = length[i] * inv_x - l_ref  # MTU length beyond L_ref, L0: the SE stretch is e + s
     lengthening = velocity[i] * inv_x
     stress = None  # the tendon's stress where the SE stretch does not give it (a rigid tendon)

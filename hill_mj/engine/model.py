@@ -614,8 +614,12 @@ def add_muscle(
     act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
     act.actearly = implicit
     if activation is not None or follows:
+        # A replaced actuator keeps a ctrlrange of its own (MuJoCo's muscle sees its ctrl clamped to it, as the
+        # Hill update does: hill_mj.engine.actuator.excitation); otherwise excitations are limited to [0, 1].
+        own_range = replace and act.ctrllimited != mujoco.mjtLimited.mjLIMITED_FALSE and act.ctrlrange[0] < act.ctrlrange[1]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.ctrlrange = [0.0, 1.0]
+        if not own_range:
+            act.ctrlrange = [0.0, 1.0]
 
     record = [getattr(params, f.name) for f in dataclasses.fields(HillParams)] + [
         length_ref_L0, heat_model.code, *heat_model.numeric(),
@@ -665,6 +669,8 @@ class Muscle:
     tendon_curve: str = "linear"  # the SE's force-strain curve (TENDON_CURVES)
     force_adr: int = -1  # index in d.act of the SE stress z (the force slot) of a nonlinear tendon, else -1
     millard_curves: MillardCurves | None = None  # the millard2012 family's curves
+    ctrl_adr: int = -1  # index in d.ctrl of the excitation (MuJoCo >= 4.1: actuator_ctrladr), -1: d.ctrl[actuator]
+    ctrl_range: tuple[float, float] | None = None  # the ctrlrange the excitation is clamped to, if ctrllimited
 
     def tendon_stress(self, stretch_L0: float) -> float:
         """The SE stress, mN/mm², at SE stretch ``stretch_L0`` = Lse - Lse0 (L0), tension only: alpha
@@ -749,11 +755,20 @@ class Muscle:
         """Whether the activation is the excitation, A = u (``activation=EXCITATION``: no dynamics)."""
         return self.activation_update == EXCITATION
 
+    def excitation(self, d: mujoco.MjData) -> float:
+        """The excitation u in [0, 1] as the Hill update reads it (:func:`hill_mj.engine.actuator.excitation`): the
+        actuator's ctrl clamped to its ctrlrange (if ctrllimited, and clamping was enabled when the model was read),
+        then to [0, 1]."""
+        u = float(d.ctrl[self.actuator if self.ctrl_adr < 0 else self.ctrl_adr])
+        if self.ctrl_range is not None:
+            u = min(max(u, self.ctrl_range[0]), self.ctrl_range[1])
+        return min(max(u, 0.0), 1.0)
+
     def activation_level(self, d: mujoco.MjData) -> float:
         """Activation A in [0, 1] (1 for a muscle without activation dynamics; the clipped ctrl for
         one whose activation follows its excitation)."""
         if self.follows_excitation:
-            return min(max(float(d.ctrl[self.actuator]), 0.0), 1.0)
+            return self.excitation(d)
         return 1.0 if self.activation_adr < 0 else float(d.act[self.activation_adr])
 
     def force_N(self, d: mujoco.MjData) -> float:
@@ -952,6 +967,10 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 tendon_curve=tendons[tendon_code],
                 force_adr=first + actdim - 1 if nonlinear else -1,
                 millard_curves=millard_curves,
+                ctrl_adr=int(model.actuator_ctrladr[k]) if hasattr(model, "actuator_ctrladr") else k,
+                ctrl_range=(tuple(float(x) for x in model.actuator_ctrlrange[k])
+                            if model.actuator_ctrllimited[k]
+                            and not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL else None),
             )
         )
     return tuple(found)

@@ -1042,12 +1042,25 @@ def heat_rate(bp: vec10, k: Law, e: float, x: float, v: float, A: float, u: floa
     return wp.max(rate, 0.0)  # no heat is absorbed
 
 
+@wp.func
+def _excitation(u: float, limited: bool, ctrlrange: wp.vec2, disableflags: int):
+    # hill_mj.engine.actuator.excitation: ctrl clamped to its ctrlrange where ctrllimited (unless mjDSBL_CLAMPCTRL),
+    # then to [0, 1]
+    v = u
+    if limited and (disableflags & wp.static(int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL))) == 0:
+        v = wp.clamp(u, ctrlrange[0], ctrlrange[1])
+    return _clip01(v)
+
+
 @wp.kernel
 def _hill_kernel(
     hill: wp.array(dtype=int),
     tendon_flag: wp.array(dtype=int),
     timestep: wp.array(dtype=float),
     actuator_ctrladr: wp.array(dtype=int),
+    actuator_ctrllimited: wp.array(dtype=bool),
+    actuator_ctrlrange: wp.array2d(dtype=wp.vec2),
+    disableflags: int,
     actuator_actadr: wp.array(dtype=int),
     actuator_actnum: wp.array(dtype=int),
     actuator_actearly: wp.array(dtype=bool),
@@ -1150,7 +1163,7 @@ def _hill_kernel(
     u = float(1.0)  # the excitation (1 without activation dynamics, as the C kernel's)
     if n == 3:  # activation dynamics: MuJoCo's law, or De Groote's (biasprm[9] < 0)
         a_raw = act[world, first]
-        u = _clip01(ctrl[world, actuator_ctrladr[i]])
+        u = _excitation(ctrl[world, actuator_ctrladr[i]], actuator_ctrllimited[i], actuator_ctrlrange[world % actuator_ctrlrange.shape[0], i], disableflags)
         Ac = _clip01(a_raw)
         du = u - a_raw
         tau = float(0.0)
@@ -1176,7 +1189,7 @@ def _hill_kernel(
         act_dot[world, first] = da
         A = Ac
     elif bp[9] == wp.static(ACTIVATION_EXCITATION):  # no activation dynamics: A = u
-        u = _clip01(ctrl[world, actuator_ctrladr[i]])
+        u = _excitation(ctrl[world, actuator_ctrladr[i]], actuator_ctrllimited[i], actuator_ctrlrange[world % actuator_ctrlrange.shape[0], i], disableflags)
         A = u
     L = actuator_length[world, i]
     e = L * k[7] - k[5]
@@ -1254,7 +1267,8 @@ class _Callback:
         wp.launch(
             _hill_kernel,
             dim=(d.nworld, self.hill.shape[0]),
-            inputs=[self.hill, self.tendon, m.opt.timestep, m.actuator_ctrladr, m.actuator_actadr, m.actuator_actnum,
+            inputs=[self.hill, self.tendon, m.opt.timestep, m.actuator_ctrladr, m.actuator_ctrllimited,
+                    m.actuator_ctrlrange, int(m.opt.disableflags), m.actuator_actadr, m.actuator_actnum,
                     m.actuator_actearly, m.actuator_dynprm, m.actuator_gainprm, m.actuator_biasprm,
                     m.actuator_forcerange, d.act, d.ctrl, d.actuator_length, d.actuator_velocity],
             outputs=[d.act_dot, d.actuator_force],
@@ -1418,7 +1432,8 @@ def activations(model: mujoco.MjModel, d_warp) -> np.ndarray:
     act = d_warp.act.numpy()
     ctrl = d_warp.ctrl.numpy()
     return np.stack([act[:, mu.activation_adr].astype(float) if mu.activation_adr >= 0
-                     else np.clip(ctrl[:, mu.actuator].astype(float), 0.0, 1.0) if mu.follows_excitation
+                     else np.clip(np.clip(ctrl[:, mu.ctrl_adr].astype(float), *(mu.ctrl_range or (-np.inf, np.inf))), 0.0, 1.0)
+                     if mu.follows_excitation
                      else np.ones(act.shape[0]) for mu in table], axis=1)
 
 
