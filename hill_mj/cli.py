@@ -229,9 +229,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tendon strain at the maximal force (default: 0.04, Thelen 2003); 0: a rigid tendon, with "
                         "--curves mujoco: MuJoCo's own muscle plus heat, no fibre-tendon loop")
     p.add_argument("--tendon-fraction", type=float, default=None, metavar="F",
-                   help="tendon slack length / the tendon's shortest length (the shorter of its length at the "
-                        "initial pose and MuJoCo's lengthrange[0]), for muscles whose MuJoCo lengthrange and "
-                        "range leave no tendon (default: 0.5)")
+                   help="for muscles whose MuJoCo lengthrange and range leave no tendon: a compliant tendon of "
+                        "slack length F x the tendon's shortest length (the shorter of its length at the initial "
+                        "pose and MuJoCo's lengthrange[0]); default: a rigid tendon with --curves mujoco (the "
+                        "native muscle has none), F = 0.5 with --curves hill")
     p.add_argument("--initial-activation", type=float, default=None, metavar="A",
                    help="start each muscle in equilibrium at activation A in [0, 1] at the initial pose (its fibre "
                         "and tendon forces balanced; set act and ctrl to A after a reset); default: at rest")
@@ -378,7 +379,7 @@ def _reproduce(args: argparse.Namespace, out: TextIO) -> None:
 def _convert(args: argparse.Namespace, out: TextIO) -> None:
     import mujoco
 
-    from hill_mj.limbs.convert import DEFAULT_TENDON_FRACTION, TRIAL_SECONDS, convert_muscles, model_files, save, trial_run
+    from hill_mj.limbs.convert import TRIAL_SECONDS, convert_muscles, model_files, save, trial_run
     from hill_mj.engine.model import ModelError
 
     if args.target is None and not args.in_place:
@@ -392,11 +393,10 @@ def _convert(args: argparse.Namespace, out: TextIO) -> None:
         spec = mujoco.MjSpec.from_file(args.source)
     except ValueError as exc:
         raise ModelError(f"cannot read the model {args.source!r}: {exc}") from None
-    fraction = DEFAULT_TENDON_FRACTION if args.tendon_fraction is None else args.tendon_fraction
     # Warnings (one line per muscle skipped or converted with a fallback, time-step problems) go to
     # stderr through main()'s handler, with or without --quiet.
     conversion = convert_muscles(spec, fiber=args.fiber, only=args.only, force_length=args.force_length,
-                                 tendon_strain=args.tendon_strain, tendon_fraction=fraction,
+                                 tendon_strain=args.tendon_strain, tendon_fraction=args.tendon_fraction,
                                  skip_unconvertible=args.skip_unconvertible, curves=args.curves,
                                  initial_activation=args.initial_activation)
     if not conversion:

@@ -477,10 +477,13 @@ def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
     bi = mujoco_muscles(native)["biceps"]
     x_native = bi["range0"] + (d.actuator_length[bi["id"]] - bi["lengthrange"][0]) / bi["optimal_length_m"]
     spec = mujoco.MjSpec.from_string(text)
-    (att,) = convert_muscles(spec, only=["biceps"], curves=curves, tendon_strain=0.001)
+    # (no tendon left by MuJoCo's ranges: a compliant one of tendon_fraction, as asked; by default, with MuJoCo's
+    # curves, a rigid one: test_a_no_tendon_muscle_gets_a_rigid_tendon_by_default)
+    (att,) = convert_muscles(spec, only=["biceps"], curves=curves, tendon_strain=0.001, tendon_fraction=0.5)
     m = spec.compile()
     d = mujoco.MjData(m)
     mu = hill_mj.muscle(m, "biceps")
+    assert mu.tendon_curve == "linear"
     with hill_mj.installed():
         hill_mj.relax(m, d)
         mujoco.mj_forward(m, d)
@@ -497,6 +500,40 @@ def test_conversion_keeps_mujocos_passive_force_at_rest(curves):
                                                               bi["lmax"]))
     assert mu.force_N(d) == pytest.approx(expected, rel=1e-9)
     assert passive_N - expected > 1e-4 * passive_N  # the tendon's share is resolved
+
+
+@pytest.mark.parametrize("strain", [None, 0.001])
+def test_a_no_tendon_muscle_gets_a_rigid_tendon_by_default(strain):
+    # The same biceps, whose MuJoCo ranges leave no tendon, converted with the defaults and MuJoCo's curves: a rigid
+    # tendon (the native muscle has none), whatever the strain asked for the others, so that it is MuJoCo's own
+    # muscle: over 0.4 s of a varying excitation its force is the native one to rounding, while the triceps (a
+    # tendon left) gets the compliant tendon asked for. With Hill's curves (no rigid form) it gets the compliant
+    # fallback of DEFAULT_TENDON_FRACTION.
+    text = ARM.replace('force="300" lengthrange="0.24 0.31"', 'force="300" lengthrange="0.16 0.26" range="0.75 1.05"')
+    spec = mujoco.MjSpec.from_string(text)
+    with pytest.warns(RuntimeWarning, match=r"'biceps' converted with a fallback: .* leave no tendon .* a rigid "
+                                            r"tendon, as the native muscle has none .* give tendon_fraction"):
+        conversion = convert_muscles(spec, only=["biceps", "triceps"], tendon_strain=strain)
+    assert "triceps" not in conversion.fallbacks
+    m, native = spec.compile(), mujoco.MjSpec.from_string(text).compile()
+    table = {mu.name: mu for mu in hill_mj.muscles(m)}
+    assert table["biceps"].tendon_curve == "rigid" and table["triceps"].tendon_curve == "linear"
+    d, dn = mujoco.MjData(m), mujoco.MjData(native)
+    i, j = m.actuator("biceps").id, native.actuator("biceps").id
+    worst = 0.0
+    with hill_mj.installed(on_fault="raise"):
+        for k in range(200):
+            d.qpos[:] = dn.qpos[:] = 0.3 + 0.5 * np.sin(0.03 * k)  # the same pose for both, moving
+            d.qvel[:] = dn.qvel[:] = 0.015 * np.cos(0.03 * k) / m.opt.timestep
+            d.ctrl[i] = dn.ctrl[j] = 0.5 + 0.5 * np.sin(0.05 * k)
+            mujoco.mj_step(m, d)
+            mujoco.mj_step(native, dn)
+            worst = max(worst, abs(d.actuator_force[i] - dn.actuator_force[j]) / 300.0)
+    assert worst < 1e-12 and -dn.actuator_force[j] > 0.1 * 300.0
+    hill_spec = mujoco.MjSpec.from_string(text)
+    with pytest.warns(RuntimeWarning, match=r"tendon slack length 0.5 x the tendon's shortest length"):
+        convert_muscles(hill_spec, only=["biceps"], curves="hill", tendon_strain=strain)
+    assert hill_mj.muscle(hill_spec.compile(), "biceps").tendon_curve == "linear"
 
 
 def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):
@@ -533,7 +570,8 @@ def test_a_muscle_without_a_positive_fibre_length_gets_optimal_fibres_on_the_ten
 
     mu = MuscleData(optimal_length_m=float("nan"), tendon_slack_length_m=float("nan"), lengthrange=[0.3, 0.3],
                     range0=0.75, range1=0.75, passive_own=False, tausmooth=0.0, fvmax=1.2)
-    L_opt, slack, strain, offset, notes, _ = _sizes(mu, 0.4, 0.5, 0.04, "mujoco")
+    L_opt, slack, strain, offset, notes, _, rigid = _sizes(mu, 0.4, 0.5, 0.04, "mujoco")
+    assert not rigid
     assert (L_opt, slack, offset) == (0.2, 0.2, 0.0) and strain == 0.04
     assert len(notes) == 1 and "no positive optimal fibre length" in notes[0] and "tendon_fraction" in notes[0]
 
@@ -576,7 +614,9 @@ JUMPING_PATH = """
 def test_the_trial_run_names_a_muscle_whose_path_jumps(tmp_path):
     # A pendulum swings a sphere that the muscle's path wraps, with a side site; at about 1.3 rad
     # (t = 0.176 s) MuJoCo's wrapping switches and the path shortens by 0.34 m within one step. The
-    # conversion still succeeds (exit 0), and says once which muscle's path jumps, by how much and when.
+    # conversion still succeeds (exit 0), and says once which muscle's path jumps, by how much and when. (Its
+    # MuJoCo ranges leave no tendon: a compliant one asked for, --tendon-fraction; the default rigid tendon
+    # follows the jump at once, test_convert_rigid.py.)
     source = tmp_path / "jump.xml"
     source.write_text(JUMPING_PATH)
     native = mujoco.MjModel.from_xml_path(str(source))
@@ -590,8 +630,8 @@ def test_the_trial_run_names_a_muscle_whose_path_jumps(tmp_path):
     assert jump_m > 0.3  # the model's own path jumps, once
     assert np.sort(steps)[-2] < 0.01 * jump_m
     errors = io.StringIO()
-    assert main(["convert", str(source), str(tmp_path / "out.xml"), "--quiet"], output=io.StringIO(),
-                errors=errors) == 0
+    assert main(["convert", str(source), str(tmp_path / "out.xml"), "--quiet", "--tendon-fraction", "0.5"],
+                output=io.StringIO(), errors=errors) == 0
     lines = [ln for ln in errors.getvalue().splitlines() if "jumps by" in ln]
     assert len(lines) == 1 and "'m'" in lines[0]
     size = re.search(r"jumps by ([0-9.]+) mm \(([0-9.]+) L_opt\) within one step at t = ([0-9.]+) s", lines[0])
@@ -628,7 +668,7 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
     assert abs(mujoco_muscles(native)["m"]["tendon_slack_length_m"]) < 1e-12
     spec = mujoco.MjSpec.from_string(text)
     with pytest.warns(RuntimeWarning, match=r"'m' converted with a fallback: MuJoCo's lengthrange and range leave no tendon"):
-        conversion = convert_muscles(spec, tendon_strain=strain)
+        conversion = convert_muscles(spec, tendon_strain=strain, tendon_fraction=0.5)
     assert "tendon_fraction" in conversion.fallbacks["m"]
     m = spec.compile()
     d, dn = mujoco.MjData(m), mujoco.MjData(native)
@@ -668,7 +708,7 @@ def test_a_no_tendon_muscle_pulls_as_the_native_one_where_it_is_shorter_than_the
     assert mujoco_muscles(native)["m"]["tendon_slack_length_m"] < 0
     spec = mujoco.MjSpec.from_string(text)
     with pytest.warns(RuntimeWarning, match=r"'m' converted with a fallback: MuJoCo's lengthrange and range leave no tendon"):
-        convert_muscles(spec, tendon_strain=strain)
+        convert_muscles(spec, tendon_strain=strain, tendon_fraction=0.5)
     m = spec.compile()
     L_opt, slack = 0.25 / 0.3, 0.5 * 0.1
     assert hill_mj.muscle(m, "m").params.Lse0_L0 * 0.3 == pytest.approx(slack, rel=1e-12)

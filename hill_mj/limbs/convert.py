@@ -189,15 +189,20 @@ def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | No
     return None
 
 
-def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
-           curves: str) -> tuple[float, float, float, float, list[str], MuscleData]:
+def _sizes(mu: MuscleData, X: float, tendon_fraction: float | None, strain: float,
+           curves: str) -> tuple[float, float, float, float, list[str], MuscleData, bool]:
     """Optimal fibre length, tendon slack length (m), tendon strain at F0, the curves' length_offset,
-    the fallbacks taken (one phrase each) and the muscle's parameters as used (a passive force with a
-    curve of its own gets an effective fpmax) for a muscle whose tendon is X m long at the initial pose.
+    the fallbacks taken (one phrase each), the muscle's parameters as used (a passive force with a
+    curve of its own gets an effective fpmax) and whether its tendon is rigid, for a muscle whose tendon is
+    X m long at the initial pose. ``tendon_fraction`` None: a muscle whose MuJoCo ranges leave no tendon gets a
+    rigid one with MuJoCo's curves (the native muscle has none), a compliant one of DEFAULT_TENDON_FRACTION with
+    Hill's.
     ``strain`` 0 asks for a rigid tendon: the strain returned is then :data:`RIGID_NOMINAL_STRAIN` (within
     :data:`MAX_TENDON_STRETCH_FRACTION`), which a rigid tendon never applies (hill_mj.engine.actuator.rigid_stress)."""
     L_opt, slack = mu["optimal_length_m"], mu["tendon_slack_length_m"]
     notes, offset = [], 0.0
+    given = tendon_fraction is not None
+    tendon_fraction = tendon_fraction if given else DEFAULT_TENDON_FRACTION
     if not 0 < L_opt < math.inf:
         # MuJoCo's lengthrange and range define no fibre (an empty lengthrange, a muscle that never
         # changes length): fibres of optimal length at the initial pose, on a tendon of tendon_fraction.
@@ -219,10 +224,20 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
             # Keep MuJoCo's optimal length and let the curves see the native fibre length:
             # x = Lce / L_opt + offset with offset = (new slack - native slack) / L_opt.
             offset = (new_slack - slack) / L_opt
-            notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
-                         f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x the "
-                         f"tendon's shortest length, min(initial, lengthrange[0]) ({new_slack:.4g} m), and MuJoCo's curves read the fibre length plus "
-                         f"{offset:.4g} L_opt, so they see the native normalised lengths (tendon_fraction)")
+            if given:
+                notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
+                             f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a tendon slack length of {tendon_fraction:g} x "
+                             f"the tendon's shortest length, min(initial, lengthrange[0]) ({new_slack:.4g} m), and "
+                             f"MuJoCo's curves read the fibre length plus {offset:.4g} L_opt, so they see the native "
+                             f"normalised lengths (tendon_fraction)")
+            else:  # the native muscle has no tendon: a rigid one, MuJoCo's own muscle plus heat
+                strain = 0.0
+                notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
+                             f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a rigid tendon, as the native muscle has none "
+                             f"(MuJoCo's own muscle plus heat), of slack length {tendon_fraction:g} x the tendon's "
+                             f"shortest length, min(initial, lengthrange[0]) ({new_slack:.4g} m), MuJoCo's curves "
+                             f"reading the fibre length plus {offset:.4g} L_opt; give tendon_fraction "
+                             f"(--tendon-fraction) for a compliant tendon of that fraction instead")
         else:
             # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
             x = (X - slack) / L_opt
@@ -236,7 +251,8 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
             L_opt = (X - new_slack) / x_used
         slack = new_slack
     fibre = X - slack
-    if strain == 0.0:  # a rigid tendon: no stretch, so no stiffness to cap and nothing to say
+    rigid = strain == 0.0
+    if rigid:  # a rigid tendon: no stretch, so no stiffness to cap and nothing to say
         strain = min(RIGID_NOMINAL_STRAIN, MAX_TENDON_STRETCH_FRACTION * fibre / slack)
     elif strain * slack > MAX_TENDON_STRETCH_FRACTION * fibre:
         stiffer = MAX_TENDON_STRETCH_FRACTION * fibre / slack
@@ -265,7 +281,7 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float, strain: float,
     if mu["fvmax"] < 1.0:
         notes.append(f"MuJoCo's fvmax {mu['fvmax']:g} is below 1 (a force that drops when the fibre starts to "
                      f"lengthen): fvmax 1 instead")
-    return L_opt, slack, strain, offset, notes, mu
+    return L_opt, slack, strain, offset, notes, mu, rigid
 
 
 def convert_muscles(
@@ -275,7 +291,7 @@ def convert_muscles(
     only: Iterable[str] | str | None = None,
     force_length: bool = False,
     tendon_strain: float | None = None,
-    tendon_fraction: float = DEFAULT_TENDON_FRACTION,
+    tendon_fraction: float | None = None,
     skip_unconvertible: bool = False,
     curves: str = DEFAULT_CURVES,
     initial_activation: float | None = None,
@@ -294,8 +310,11 @@ def convert_muscles(
             velocity the MTU gives it, plus heat (without the compliant update's fibre damping): no
             fibre–tendon loop, no lag (:func:`hill_mj.engine.actuator.rigid_stress`).
         tendon_fraction: for muscles whose MuJoCo parameters leave no tendon (see
-            :data:`DEFAULT_TENDON_FRACTION`), the tendon slack length as a fraction of the tendon's
-            length at the initial pose.
+            :data:`DEFAULT_TENDON_FRACTION`): None (default) gives them a rigid tendon with MuJoCo's curves (the
+            native muscle has none: MuJoCo's own muscle plus heat) and a compliant one of slack
+            DEFAULT_TENDON_FRACTION x the tendon's shortest length with Hill's; a number in (0, 1) gives them a
+            compliant tendon of slack that fraction of the tendon's shortest length (the shorter of its length
+            at the initial pose and MuJoCo's lengthrange[0]).
         skip_unconvertible: leave every muscle that cannot be converted, whatever the cause (on a
             joint or site, gear not 1, refused by attach_muscle), as a MuJoCo muscle, with a
             RuntimeWarning naming it and the cause, instead of raising.
@@ -321,8 +340,10 @@ def convert_muscles(
     if curves not in CURVES:
         raise ParameterError(f"convert_muscles: curves = {curves!r} is not allowed: use one of "
                              f"{', '.join(repr(c) for c in CURVES)}")
-    if not (isinstance(tendon_fraction, (int, float)) and 0 < tendon_fraction < 1):
-        raise ParameterError(f"convert_muscles: tendon_fraction = {tendon_fraction!r}: must be between 0 and 1")
+    if tendon_fraction is not None and (isinstance(tendon_fraction, bool) or not isinstance(tendon_fraction, (int, float))
+                                        or not 0 < tendon_fraction < 1):
+        raise ParameterError(f"convert_muscles: tendon_fraction = {tendon_fraction!r}: must be None (a rigid tendon "
+                             f"where MuJoCo's ranges leave none, with curves='mujoco') or between 0 and 1")
     if initial_activation is not None and (isinstance(initial_activation, bool) or not isinstance(
             initial_activation, (int, float)) or not 0 <= initial_activation <= 1):
         raise ParameterError(f"convert_muscles: initial_activation = {initial_activation!r}: must be None or in [0, 1]")
@@ -360,7 +381,7 @@ def convert_muscles(
     for n in names:
         mu = table[n]
         X = lengths[mu["tendon"]]
-        L_opt, slack, strain_n, offset, notes, mu = _sizes(mu, X, tendon_fraction, strain, curves)
+        L_opt, slack, strain_n, offset, notes, mu, rigid_n = _sizes(mu, X, tendon_fraction, strain, curves)
         try:
             attached.append(attach_muscle(
                 spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
@@ -369,7 +390,7 @@ def convert_muscles(
                 force_length=force_length,
                 tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu, offset),
                 activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
-                initial_activation=initial_activation, tendon_curve="rigid" if rigid else "linear",
+                initial_activation=initial_activation, tendon_curve="rigid" if rigid_n else "linear",
             ))
         except (ParameterError, ModelError) as exc:
             if not skip_unconvertible:
