@@ -192,7 +192,10 @@ static void advance(const mjModel* m, mjData* d, int instance) {
     mjtNum sum = act[0] + act[1]; /* n is 2, 3 or 4 (is_hill) */
     if (n > 2) sum += act[2];
     if (n > 3) sum += act[3];
-    if (!isfinite(sum)) not_finite(m, d, i, act, n, s + 3);
+    /* a report only where it can still say something: raising, or this muscle not warned about yet (its
+     * message is formatted only then; a native model that chatters would otherwise format one every step) */
+    const int report_due = mode == RAISE || s[3] == 0.0;
+    if (!isfinite(sum) && report_due) not_finite(m, d, i, act, n, s + 3);
     const mjtNum* k = m->actuator_dynprm + i * mjNDYN;
     const mjtNum* g = m->actuator_gainprm + i * mjNGAIN;
     /* F0 = P0_gain / alpha; a nonlinear tendon's gain is -F (its force -F z), so alpha is taken as 1 there */
@@ -200,12 +203,12 @@ static void advance(const mjModel* m, mjData* d, int instance) {
     const mjtNum force = -d->actuator_force[i];
     const mjtNum plateau = g[1];
     const mjtNum quick = (plateau > 1.0 ? plateau : 1.0) * BOUND_MARGIN + BOUND_SLACK; /* the bound without passive */
-    if (plateau != 0.0 && force * alpha > quick * P0_gain) beyond_quick_bound(m, d, i, act, force, P0_gain / alpha, s + 3);
+    if (plateau != 0.0 && force * alpha > quick * P0_gain && report_due) beyond_quick_bound(m, d, i, act, force, P0_gain / alpha, s + 3);
     const mjtNum change = force - s[0];
     s[2] = (fabs(change) * alpha > CHATTER_FRACTION * P0_gain && change * s[1] < 0.0) ? s[2] + 1.0 : 0.0;
     s[0] = force;
     s[1] = change;
-    if (s[2] >= CHATTER_STEPS) chatter(m, d, i, change, CHATTER_FRACTION * P0_gain / alpha, s + 3);
+    if (s[2] >= CHATTER_STEPS && report_due) chatter(m, d, i, change, CHATTER_FRACTION * P0_gain / alpha, s + 3);
   }
 }
 
