@@ -12,7 +12,8 @@ much of the run had contacts (so that the comparison includes the constraint sol
 With ``--models``: for the models of models/realistic.py, the walker and any MJCF paths given, the
 converted / native step ratio at the model's own time step (interleaved, one run, median of the
 pairs) beside the stability figures at that step (max muscle force / F0 and chatter, at zero and
-random 0-0.5 excitations, hill_mj.limbs.compare): a speed figure counts only where the muscles are stable.
+random 0-0.5 excitations, hill_mj.limbs.compare): a speed figure counts only where the muscles are stable
+(finite, no force above both 2 F0 and the native model's own maximum, no chatter beyond the native model's).
 """
 
 from __future__ import annotations
@@ -68,9 +69,21 @@ def models_table(paths: list[str], repeats: int, seconds: float) -> None:
         print(f"{c.name[:28]:<28} {len(c.muscles):>7} {c.timestep_s * 1e3:>6g} {len(c.converted):>5} {len(c.skipped):>5} "
               f"{c.step_ratio:>6.3f} {z.max_force_F0:>12.3g} {r.max_force_F0:>12.3g} {z.chatter:>12d} {r.chatter:>12d} "
               f"{str(z.finite and r.finite):>6}")
-        stable = z.finite and r.finite and max(z.max_force_F0, r.max_force_F0) <= 2 and z.chatter == r.chatter == 0
-        if not stable:
-            print(f"{'':<28} the step ratio does not count: the converted muscles are not stable at this step")
+        # Stable: finite, no force beyond 2 F0 or beyond the native model's own (MyoSuite's torso and full-body models
+        # rest at up to 5.2 F0 on MuJoCo's passive force, and their conversions a little below), and no chatter
+        # beyond the native model's
+        why = []
+        for label, run in (("zero", z), ("random", r)):
+            native_run = c.native[label]
+            if not run.finite:
+                why.append(f"{label}: not finite")
+            elif run.max_force_F0 > max(2.0, native_run.max_force_F0 + 0.01):
+                why.append(f"{label}: {run.max_force_F0:.3g} F0, above 2 F0 and the native {native_run.max_force_F0:.3g} F0")
+            if run.chatter > native_run.chatter:
+                why.append(f"{label}: chatter {run.chatter} against the native {native_run.chatter}")
+        if why:
+            print(f"{'':<28} the step ratio does not count, the converted muscles are not stable at this step: "
+                  f"{'; '.join(why)}")
 
 
 def main() -> None:
