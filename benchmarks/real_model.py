@@ -13,7 +13,8 @@ With ``--models``: for the models of models/realistic.py, the walker and any MJC
 converted / native step ratio at the model's own time step (interleaved, one run, median of the
 pairs) beside the stability figures at that step (max muscle force / F0 and chatter, at zero and
 random 0-0.5 excitations, hill_mj.limbs.compare): a speed figure counts only where the muscles are stable
-(finite, no force above both 2 F0 and the native model's own maximum, no chatter beyond the native model's).
+(finite, no force above both 2 F0 and 1.05 x the native model's own maximum, chatter within 5 reversals of the
+native model's).
 """
 
 from __future__ import annotations
@@ -53,6 +54,10 @@ def run(m: mujoco.MjModel, u: np.ndarray, ids: list[int]) -> tuple[float, float]
     return seconds, contact / len(u)
 
 
+#: How many more step-to-step force reversals (> 0.05 F0) than the native model's a stable conversion may have in 1 s.
+CHATTER_MARGIN = 5
+
+
 def models_table(paths: list[str], repeats: int, seconds: float) -> None:
     """Step ratio and stability at each model's own time step."""
     from hill_mj.limbs.compare import compare
@@ -69,17 +74,18 @@ def models_table(paths: list[str], repeats: int, seconds: float) -> None:
         print(f"{c.name[:28]:<28} {len(c.muscles):>7} {c.timestep_s * 1e3:>6g} {len(c.converted):>5} {len(c.skipped):>5} "
               f"{c.step_ratio:>6.3f} {z.max_force_F0:>12.3g} {r.max_force_F0:>12.3g} {z.chatter:>12d} {r.chatter:>12d} "
               f"{str(z.finite and r.finite):>6}")
-        # Stable: finite, no force beyond 2 F0 or beyond the native model's own (MyoSuite's torso and full-body models
-        # rest at up to 5.2 F0 on MuJoCo's passive force, and their conversions a little below), and no chatter
-        # beyond the native model's
+        # Stable: finite, no force beyond both 2 F0 and 1.05 x the native model's own maximum (MyoSuite's torso and
+        # full-body models rest at up to 5.2 F0 on MuJoCo's passive force, and so do their conversions, moving a
+        # little differently), and chatter within CHATTER_MARGIN reversals of the native model's (an unstable update
+        # chatters every step: hundreds of reversals a second)
         why = []
         for label, run in (("zero", z), ("random", r)):
             native_run = c.native[label]
             if not run.finite:
                 why.append(f"{label}: not finite")
-            elif run.max_force_F0 > max(2.0, native_run.max_force_F0 + 0.01):
-                why.append(f"{label}: {run.max_force_F0:.3g} F0, above 2 F0 and the native {native_run.max_force_F0:.3g} F0")
-            if run.chatter > native_run.chatter:
+            elif run.max_force_F0 > max(2.0, 1.05 * native_run.max_force_F0):
+                why.append(f"{label}: {run.max_force_F0:.3g} F0, above 2 F0 and 1.05 x the native {native_run.max_force_F0:.3g} F0")
+            if run.chatter > native_run.chatter + CHATTER_MARGIN:
                 why.append(f"{label}: chatter {run.chatter} against the native {native_run.chatter}")
         if why:
             print(f"{'':<28} the step ratio does not count, the converted muscles are not stable at this step: "
