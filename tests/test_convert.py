@@ -650,6 +650,14 @@ def test_the_trial_run_names_a_muscle_whose_path_jumps(tmp_path):
     assert "jumps by" not in errors.getvalue()
 
 
+#: One MuJoCo muscle (100 N) on a held slider whose MTU is 0.3 m long at the initial pose, its lengthrange given.
+SLIDER_MUSCLE = """<mujoco><option timestep="0.002" gravity="0 0 0"/><worldbody><body>
+  <joint name="j" type="slide" axis="0 0 1" range="-0.5 0.5" armature="1e9"/><geom size="0.01" mass="1"/>
+  <site name="s"/></body><site name="o" pos="0 0 0.3"/></worldbody>
+  <tendon><spatial name="t"><site site="o"/><site site="s"/></spatial></tendon>
+  <actuator><muscle name="m" tendon="t" force="100" lengthrange="{lengthrange}"/></actuator></mujoco>"""
+
+
 @pytest.mark.parametrize("strain", [0.04, 0.001])
 def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strain):
     # lengthrange [0.25, 0.35] m with MuJoCo's default range [0.75, 1.05]: L_opt = 1/3 m and the
@@ -659,11 +667,7 @@ def test_a_slack_length_of_zero_up_to_rounding_gets_the_no_tendon_fallback(strai
     # excitation, held isometric) but for its compliant tendon: with the fallback's slack length
     # (0.5 x the tendon's shortest length, lengthrange[0] = 0.25 m), the SE stretch strain x slack x F/F0 shortens the fibre from MuJoCo's
     # normalised 0.9, so F/F0 = FL(0.9 - strain slack (F/F0) / L_opt), solved here by iteration.
-    text = """<mujoco><option timestep="0.002" gravity="0 0 0"/><worldbody><body>
-      <joint name="j" type="slide" axis="0 0 1" range="-0.5 0.5" armature="1e9"/><geom size="0.01" mass="1"/>
-      <site name="s"/></body><site name="o" pos="0 0 0.3"/></worldbody>
-      <tendon><spatial name="t"><site site="o"/><site site="s"/></spatial></tendon>
-      <actuator><muscle name="m" tendon="t" force="100" lengthrange="0.25 0.35"/></actuator></mujoco>"""
+    text = SLIDER_MUSCLE.format(lengthrange="0.25 0.35")
     native = mujoco.MjModel.from_xml_string(text)
     assert abs(mujoco_muscles(native)["m"]["tendon_slack_length_m"]) < 1e-12
     spec = mujoco.MjSpec.from_string(text)
@@ -699,11 +703,7 @@ def test_a_no_tendon_muscle_pulls_as_the_native_one_where_it_is_shorter_than_the
     # force at all (as MyoSuite's Ps_L2_TP_l, 0 against 0.5 F0 for 180 ms); 0.5 x lengthrange[0] (0.05 m)
     # leaves the fibre 0.07 m, and the force is the native one but for the tendon's stretch, solved here
     # by iteration of F/F0 = FL(x_native - strain slack (F/F0) / L_opt).
-    text = """<mujoco><option timestep="0.002" gravity="0 0 0"/><worldbody><body>
-      <joint name="j" type="slide" axis="0 0 1" range="-0.5 0.5" armature="1e9"/><geom size="0.01" mass="1"/>
-      <site name="s"/></body><site name="o" pos="0 0 0.3"/></worldbody>
-      <tendon><spatial name="t"><site site="o"/><site site="s"/></spatial></tendon>
-      <actuator><muscle name="m" tendon="t" force="100" lengthrange="0.1 0.35"/></actuator></mujoco>"""
+    text = SLIDER_MUSCLE.format(lengthrange="0.1 0.35")
     native = mujoco.MjModel.from_xml_string(text)
     assert mujoco_muscles(native)["m"]["tendon_slack_length_m"] < 0
     spec = mujoco.MjSpec.from_string(text)
