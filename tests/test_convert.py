@@ -536,6 +536,52 @@ def test_a_no_tendon_muscle_gets_a_rigid_tendon_by_default(strain):
     assert hill_mj.muscle(hill_spec.compile(), "biceps").tendon_curve == "linear"
 
 
+UNNAMED_FREE_SLIDER = """<mujoco><worldbody><body><joint type="slide" axis="1 0 0"/><geom type="sphere" size=".1"/>
+  <site name="site"/></body><site name="siteworld" pos="1 0 0"/></worldbody>
+  <tendon><spatial name="spatial"><site site="site"/><site site="siteworld"/></spatial></tendon>
+  <actuator><muscle tendon="spatial" lengthrange="0 1"/><muscle tendon="spatial" lengthrange="0 1" force="50"/>
+  </actuator></mujoco>"""
+
+
+def test_unnamed_muscles_are_named_and_a_rigid_fibre_spans_the_mtu():
+    # MuJoCo Warp's test muscle (test_data/actuation/muscle.xml), twice: unnamed, on a free slider, lengthrange
+    # [0, 1] m with MuJoCo's default range, so no tendon (slack -2.5 m) and a force-length curve that pulls at any
+    # length down to 0. The conversion names them (hill_mj keeps each muscle's parameters under its name) and, by
+    # default, gives them rigid tendons of 1e-3 of their 1 m MTU: under random excitations the slider runs to MTU
+    # lengths below 0.5 m, where a rigid tendon of half the shortest length (0.5 m: lengthrange[0] is 0) left the
+    # fibre no length and no force while the native muscle pulled 39 N; here the force is the native one throughout.
+    spec = mujoco.MjSpec.from_string(UNNAMED_FREE_SLIDER)
+    with pytest.warns(RuntimeWarning, match=r"'muscle0' converted with a fallback: unnamed in the model \(actuator 0\): "
+                                            r"named 'muscle0'"):
+        conversion = convert_muscles(spec)
+    assert [a.name for a in conversion] == ["muscle0", "muscle1"]
+    m, native = spec.compile(), mujoco.MjModel.from_xml_string(UNNAMED_FREE_SLIDER)
+    assert [mu.tendon_curve for mu in hill_mj.muscles(m)] == ["rigid", "rigid"]
+    d, dn = mujoco.MjData(m), mujoco.MjData(native)
+    u = np.random.default_rng(2).uniform(0.0, 1.0, (600, 2))
+    shortest, worst, pulled = 1.0, 0.0, 0.0
+    with hill_mj.installed(on_fault="raise"):
+        for k in range(600):
+            d.ctrl[:] = dn.ctrl[:] = u[k // 25 * 25]
+            mujoco.mj_step(m, d)
+            mujoco.mj_step(native, dn)
+            if dn.actuator_length[0] < 2e-3:  # the sphere at the site (MuJoCo's muscle pulls there too; a
+                break                         # fibre spanning 0.999 of the MTU has no length left below 1 mm)
+            worst = max(worst, np.max(np.abs(d.actuator_force - dn.actuator_force)))
+            shortest = min(shortest, dn.actuator_length[0])
+            if dn.actuator_length[0] < 0.45:
+                pulled = max(pulled, -dn.actuator_force[0])
+    assert shortest < 0.1 and pulled > 100.0  # below half the shortest MTU of the lengthrange, the native pulls
+    assert worst < 1e-9 * 200  # N (F0 = scale / acc0 = 200 / 0.24 = 838 N and 50 N)
+    # the names are the conversion's only: a refused conversion leaves the spec as it was
+    text = UNNAMED_FREE_SLIDER.replace('<joint type="slide"', '<joint name="j" type="slide"').replace(
+        "</actuator>", '<muscle name="on_joint" joint="j" lengthrange="-1 1"/></actuator>')
+    spec = mujoco.MjSpec.from_string(text)
+    with pytest.raises(ModelError, match="'on_joint' acts on a joint"):
+        convert_muscles(spec)
+    assert [a.name for a in spec.actuators] == ["", "", "on_joint"]
+
+
 def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):
     # The spine under implicitfast with light joints (armature 0.001) and a nearly rigid tendon relies on
     # MuJoCo's implicit damping of its own muscles, which hill_mj's cannot have: converted, it chatters

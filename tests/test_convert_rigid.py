@@ -25,11 +25,12 @@ from hill_mj.models import realistic
 from hill_mj.physics.params import ParameterError
 
 #: Four native muscles on sliders (the slider's qpos is the MTU length, m): MuJoCo's defaults with a lengthrange
-#: that leaves no tendon (slack Lmin - r0 L_opt = 0: the conversion's fallback, a rigid tendon of half the shortest
-#: MTU, Lmin / 2, and a length_offset of 0.375); custom curves (lmin, lmax, vmax, fpmax, fvmax, range); a force from scale / acc0 with
-#: fvmax 1 (MuJoCo's flat lengthening curve); MuJoCo's defaults again, with a negative slack (-0.05 m) and the initial
-#: pose long (x = 1.23): its fallback tendon, 0.1 m, is half the shortest MTU, not half the initial pose's (0.18 m),
-#: or its fibre would have no length left at native lengths from x = 0.69 down to lmin = 0.5, where MuJoCo's has force.
+#: that leaves no tendon (slack Lmin - r0 L_opt = 0: the conversion's fallback, a rigid tendon of RIGID_SLACK_FRACTION
+#: of the initial MTU, so that the fibre spans the MTU, and a length_offset of 1e-3); custom curves (lmin, lmax, vmax,
+#: fpmax, fvmax, range); a force from scale / acc0 with fvmax 1 (MuJoCo's flat lengthening curve); MuJoCo's defaults
+#: again, with a negative slack (-0.05 m) and the initial pose long (x = 1.23): a tendon of half its shortest MTU
+#: (0.1 m) would leave its fibre no length below x = 0.45, and one of half the initial pose's (0.18 m) none from
+#: x = 0.69 down to lmin = 0.5, where MuJoCo's muscle has force.
 NATIVE = """<mujoco>
   <option timestep="0.002" gravity="0 0 0" integrator="Euler"/>
   <worldbody>
@@ -77,8 +78,8 @@ def test_the_rigid_muscles_force_is_mujocos_own_at_random_states():
     d = mujoco.MjData(m)
     table = {mu.name: mu for mu in hill_mj.muscles(m)}
     assert all(mu.tendon_curve == "rigid" and mu.curves == "mujoco" for mu in table.values())
-    assert table["m0"].mujoco_curves.length_offset == pytest.approx(0.375, rel=1e-9)  # (Lmin / 2) / L_opt
-    assert table["m3"].mujoco_curves.length_offset == pytest.approx(0.45, rel=1e-9)  # (Lmin / 2 + 0.05 m) / L_opt
+    assert table["m0"].mujoco_curves.length_offset == pytest.approx(1e-3, rel=1e-9)  # 1e-3 X / L_opt, X = L_opt
+    assert table["m3"].mujoco_curves.length_offset == pytest.approx((0.36e-3 + 0.05) / (0.1 / 0.3), rel=1e-9)
     rng = np.random.default_rng(7)
     worst, pieces, fast, loaded, slack_states = 0.0, set(), 0, 0, 0
     for i in range(native.nu):
@@ -99,9 +100,8 @@ def test_the_rigid_muscles_force_is_mujocos_own_at_random_states():
                 mujoco.mj_forward(m, d)
             got = mu.force_N(d)
             want = _native_force_N(native, i, length, velocity, A)
-            # MuJoCo's force (never a push: FL, FV, FP >= 0), and 0 where the MTU is no longer than the converted
-            # tendon's slack length (the fallback tendons of m0 and m3, x <= 0.375 and 0.45, where the native FL
-            # and FP are 0 too: x < lmin)
+            # MuJoCo's force (never a push: FL, FV, FP >= 0); a fibre with no length left would pull 0 (the rigid
+            # fallback tendons of m0 and m3 are 1e-3 of their MTUs, far shorter than any length drawn here)
             slack = length <= mu.params.Lse0_L0 * mu.length_scale_m
             assert not slack or want == 0.0
             assert got == pytest.approx(want, rel=0, abs=1e-12 * F0), (mu.name, x, V, A, got, want)
@@ -111,7 +111,7 @@ def test_the_rigid_muscles_force_is_mujocos_own_at_random_states():
             fast += abs(V) > 1.0
             loaded += want > 0.5 * F0
     assert pieces == set(range(6))  # every piece of FL (and beyond it on both sides)
-    assert fast > 100 and loaded > 100 and slack_states > 10
+    assert fast > 100 and loaded > 100 and slack_states == 0
     assert worst <= 1e-12
 
 
@@ -139,7 +139,7 @@ def test_the_health_checks_bound_holds_for_a_rigid_muscle_at_its_speed_limit():
     assert forces[0] == pytest.approx(1.0, rel=1e-12)
     passive = g[7] * (1.5 + 0.4 / (0.5 * (g[5] - 1.0)))  # fpmax FP(lmax + 0.4), MuJoCo's line beyond (1 + lmax)/2
     assert forces[1] == pytest.approx(passive, rel=1e-12)
-    # m0 has the length offset 0.375: its passive force at the native x = 2.2 is what the bound reads there
+    # m0 has a length offset (1e-3): its passive force at the native x = 2.2 is what the bound reads there
     mu0 = table["m0"]
     lr0, g0 = native.actuator_lengthrange[0], native.actuator_gainprm[0]
     L00 = (lr0[1] - lr0[0]) / (g0[1] - g0[0])

@@ -31,13 +31,15 @@ Every muscle that cannot be converted as asked is converted with a stated fallba
 why (:class:`Conversion` records them):
 
 * no tendon left by MuJoCo's lengthrange and range (slack <= :data:`MIN_TENDON_SLACK_FRACTION` x
-  the tendon's length, or >= it):
-  tendon slack = ``tendon_fraction`` x the tendon's shortest length (the shorter of its length at the
-  initial pose and MuJoCo's lengthrange[0], so that it is never slack where the native muscle pulls); with MuJoCo's curves
-  the optimal length is kept and the curves read the fibre length plus a ``length_offset``, so they
-  see the native normalised lengths (with Hill's curves, an optimal length that puts the fibres at
-  the native normalised length at the initial pose);
+  the tendon's length, or >= it): with MuJoCo's curves and no ``tendon_fraction``, a rigid tendon, as the
+  native muscle has none (slack :data:`RIGID_SLACK_FRACTION` x the tendon's length: the fibre spans the MTU);
+  otherwise a compliant tendon of slack ``tendon_fraction`` x the tendon's shortest length (the shorter of its
+  length at the initial pose and MuJoCo's lengthrange[0], so that it is never slack where the native muscle
+  pulls); with MuJoCo's curves the optimal length is kept and the curves read the fibre length plus a
+  ``length_offset``, so they see the native normalised lengths (with Hill's curves, an optimal length that
+  puts the fibres at the native normalised length at the initial pose);
 * no positive optimal fibre length at all: optimal fibres at the initial pose on that tendon;
+* an unnamed muscle: named ``muscle<k>`` (k its actuator index), so that its parameters have a name;
 * a tendon that would stretch at F0 by more than :data:`MAX_TENDON_STRETCH_FRACTION` of the
   fibre length at the initial pose (attach_muscle refuses a stretch of the whole fibre length):
   a stiffer tendon, stretching by exactly that fraction at F0;
@@ -145,6 +147,13 @@ MAX_TENDON_STRETCH_FRACTION = 0.25
 #: Thelen's 0.04, like the default compliant tendon; it sizes nothing, since a rigid tendon never stretches.
 RIGID_NOMINAL_STRAIN = DEFAULT_TENDON_STRAIN
 
+#: A muscle whose MuJoCo ranges leave no tendon, converted with a rigid tendon (the default with MuJoCo's curves),
+#: gets a slack length of this fraction of its length at the initial pose: its fibre spans the MTU, as the native
+#: muscle's does, down to an MTU this short (MuJoCo's force-length curve can pull at any length, its lengthrange
+#: need not bound the motion: a free slider with lengthrange [0, 1] m pulls 39 N at 0.49 m, where a slack length of
+#: half the shortest length, 0.5 m, left the rigid fibre no length and no force).
+RIGID_SLACK_FRACTION = 1e-3
+
 
 def _mujoco_curves(mu: MuscleData, length_offset: float = 0.0) -> MuJoCoCurves:
     """The native muscle's curve parameters as :class:`hill_mj.physics.curves.MuJoCoCurves`."""
@@ -177,6 +186,23 @@ class Conversion(list):
     def diverging(self) -> list[str]:
         """The time-step problems that say the muscle's force will diverge (not only overshoot)."""
         return [p for p in self.time_step_problems if "diverge" in p]
+
+
+def _name_unnamed_muscles(spec: mujoco.MjSpec) -> dict[str, tuple[int, object]]:
+    """Give each unnamed MuJoCo muscle of ``spec`` a name, ``muscle<k>`` (k its actuator index; a suffix if that is
+    taken), so that its Hill parameters can be found by name (the ``hill_mj/NAME`` numeric). Returns name -> (index, actuator)."""
+    taken = {a.name for a in spec.actuators if a.name}
+    named = {}
+    for k, act in enumerate(spec.actuators):
+        if act.name or act.gaintype != mujoco.mjtGain.mjGAIN_MUSCLE:
+            continue
+        name, extra = f"muscle{k}", 1
+        while name in taken:
+            name, extra = f"muscle{k}_{extra}", extra + 1
+        act.name = name
+        taken.add(name)
+        named[name] = (k, act)
+    return named
 
 
 def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | None:
@@ -219,7 +245,7 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float | None, strain: floa
         # with tendon_fraction x X alone, a muscle that shortens below that (MyoSuite's Ps_L2_TP_l, lengthrange
         # from 0.38 X) pulled nothing while the native one pulled 0.5 F0.
         shortest = min(X, mu["lengthrange"][0]) if mu["lengthrange"][0] > 0 else X
-        new_slack = tendon_fraction * shortest
+        new_slack = tendon_fraction * shortest if given or curves != "mujoco" else RIGID_SLACK_FRACTION * X
         if curves == "mujoco":
             # Keep MuJoCo's optimal length and let the curves see the native fibre length:
             # x = Lce / L_opt + offset with offset = (new slack - native slack) / L_opt.
@@ -234,10 +260,10 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float | None, strain: floa
                 strain = 0.0
                 notes.append(f"MuJoCo's lengthrange and range leave {what} at the initial pose (slack {slack:.4g} m, "
                              f"L_opt {L_opt:.4g} m, tendon {X:.4g} m): a rigid tendon, as the native muscle has none "
-                             f"(MuJoCo's own muscle plus heat), of slack length {tendon_fraction:g} x the tendon's "
-                             f"shortest length, min(initial, lengthrange[0]) ({new_slack:.4g} m), MuJoCo's curves "
-                             f"reading the fibre length plus {offset:.4g} L_opt; give tendon_fraction "
-                             f"(--tendon-fraction) for a compliant tendon of that fraction instead")
+                             f"(MuJoCo's own muscle plus heat), of slack length {RIGID_SLACK_FRACTION:g} x the tendon "
+                             f"length ({new_slack:.4g} m: the fibre spans the MTU), MuJoCo's curves reading the fibre "
+                             f"length plus {offset:.4g} L_opt; give tendon_fraction (--tendon-fraction) for a compliant "
+                             f"tendon of that fraction of the tendon's shortest length instead")
         else:
             # The native muscle's normalised fibre length at the initial pose (MuJoCo: r0 + (L - Lmin) / L_opt).
             x = (X - slack) / L_opt
@@ -356,21 +382,27 @@ def convert_muscles(
         raise ParameterError(f"convert_muscles: tendon_strain = 0 (a rigid tendon) needs curves='mujoco', not "
                              f"curves={curves!r}: Hill's hyperbola has no rigid-tendon form in hill_mj; use "
                              f"curves='mujoco' (MuJoCo's own muscle plus heat) or a small positive strain such as 0.001")
+    unnamed = _name_unnamed_muscles(spec) if only is None else {}
     try:
-        original = spec.compile()  # MuJoCo computes the lengthranges
-    except ValueError as exc:
-        raise ModelError(f"convert_muscles: the model does not compile: {exc}") from None
-    table = mujoco_muscles(original)
-    names = list(table) if only is None else [only] if isinstance(only, str) else list(only)
-    unknown = [n for n in names if n not in table]
-    if unknown:
-        raise ModelError(f"convert_muscles: {', '.join(repr(n) for n in unknown)} not a MuJoCo muscle of the model; "
-                         f"its muscles are: {', '.join(repr(n) for n in table) or '(none)'}")
-    advice = ("leave it out (only=... / hill-mj convert --only) or skip every such muscle "
-              "(skip_unconvertible=True / --skip-unconvertible)")
-    reasons = {n: r for n in names if (r := _unconvertible(original, table[n], n)) is not None}
-    if reasons and not skip_unconvertible:
-        raise ModelError(f"convert_muscles: {next(iter(reasons.values()))}; {advice}")
+        try:
+            original = spec.compile()  # MuJoCo computes the lengthranges
+        except ValueError as exc:
+            raise ModelError(f"convert_muscles: the model does not compile: {exc}") from None
+        table = mujoco_muscles(original)
+        names = list(table) if only is None else [only] if isinstance(only, str) else list(only)
+        unknown = [n for n in names if n not in table]
+        if unknown:
+            raise ModelError(f"convert_muscles: {', '.join(repr(n) for n in unknown)} not a MuJoCo muscle of the model; "
+                             f"its muscles are: {', '.join(repr(n) for n in table) or '(none)'}")
+        advice = ("leave it out (only=... / hill-mj convert --only) or skip every such muscle "
+                  "(skip_unconvertible=True / --skip-unconvertible)")
+        reasons = {n: r for n in names if (r := _unconvertible(original, table[n], n)) is not None}
+        if reasons and not skip_unconvertible:
+            raise ModelError(f"convert_muscles: {next(iter(reasons.values()))}; {advice}")
+    except (ModelError, ParameterError):
+        for _, act in unnamed.values():  # the spec as it was
+            act.name = ""
+        raise
     names = [n for n in names if n not in reasons]
     lengths = tendon_lengths_at_reset(spec)
     old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
@@ -397,6 +429,9 @@ def convert_muscles(
                 raise ModelError(f"convert_muscles: muscle {n!r} cannot be converted: {exc}; {advice}") from None
             reasons[n] = f"muscle {n!r}: {exc}"
             continue
+        if n in unnamed:
+            notes.insert(0, f"unnamed in the model (actuator {unnamed[n][0]}): named {n!r}, so that its Hill "
+                            f"parameters have a name (numeric hill_mj/{n})")
         if notes:
             fallbacks[n] = "; ".join(notes)
             warnings.warn(f"convert_muscles: muscle {n!r} converted with a fallback: {fallbacks[n]}",
