@@ -582,6 +582,64 @@ def test_unnamed_muscles_are_named_and_a_rigid_fibre_spans_the_mtu():
     assert [a.name for a in spec.actuators] == ["", "", "on_joint"]
 
 
+#: MuJoCo muscles written in every way a third-party file may: a <general> one with MuJoCo's muscle gain, bias and
+#: dynamics, one with tausmooth, an unnamed one without ctrllimited and without a lengthrange (MuJoCo computes it at
+#: compile by simulating the model), a motor, and a muscle with gear 2 that hill_mj cannot take.
+ODD_MUSCLES = """<mujoco>
+  <option timestep="0.002"/>
+  <worldbody>
+    <body name="arm"><joint name="hinge" type="hinge" axis="0 1 0" range="-90 90"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1"/>
+      <site name="a" pos="0.1 0 0.03"/><site name="b" pos="0.1 0 -0.03"/></body>
+    <site name="oa" pos="-0.1 0 0.05"/><site name="ob" pos="-0.1 0 -0.05"/>
+  </worldbody>
+  <tendon>
+    <spatial name="ta"><site site="oa"/><site site="a"/></spatial>
+    <spatial name="tb"><site site="ob"/><site site="b"/></spatial>
+  </tendon>
+  <actuator>
+    <general name="gen" tendon="ta" dyntype="muscle" gaintype="muscle" biastype="muscle" dynprm="0.01 0.04 0.1"
+             gainprm="0.75 1.05 100 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 100 200 0.5 1.6 1.5 1.3 1.2"
+             lengthrange="0.18 0.26" ctrllimited="true" ctrlrange="0 1"/>
+    <muscle name="smooth" tendon="tb" force="80" tausmooth="0.2" lengthrange="0.18 0.26"/>
+    <muscle tendon="tb" force="30" ctrllimited="false"/>
+    <motor name="m" joint="hinge" gear="1"/>
+    <muscle name="geared" tendon="ta" gear="2" force="10"/>
+  </actuator>
+</mujoco>"""
+
+
+def test_odd_muscles_convert_and_with_a_rigid_tendon_are_mujocos_own(tmp_path):
+    # The muscle left as MuJoCo's (gear 2) had no lengthrange in the file: MuJoCo computed it by simulating the
+    # model, and compiling the converted model did it again with Hill muscles in it, which refuse to step without
+    # hill_mj's update ("internal error" from hill-mj convert). Its computed lengthrange is now written into the
+    # spec; the three others convert (the unnamed one named), and with rigid tendons the run is the native one.
+    source, target = tmp_path / "odd.xml", tmp_path / "out.xml"
+    source.write_text(ODD_MUSCLES)
+    errors = io.StringIO()
+    assert main(["convert", str(source), str(target), "--tendon-strain", "0", "--skip-unconvertible", "--quiet"],
+                output=io.StringIO(), errors=errors) == 0, errors.getvalue()
+    assert "left as a MuJoCo muscle: muscle 'geared' has gear 2" in errors.getvalue()
+    native = mujoco.MjModel.from_xml_string(ODD_MUSCLES)
+    m = hill_mj.load(target, install=False)
+    assert [mu.name for mu in hill_mj.muscles(m)] == ["gen", "smooth", "muscle2"]
+    geared = m.actuator("geared").id
+    np.testing.assert_array_equal(m.actuator_lengthrange[geared], native.actuator_lengthrange[geared])
+    d, dn = mujoco.MjData(m), mujoco.MjData(native)
+    u = np.random.default_rng(5).uniform(0.0, 1.0, (20, native.nu)).repeat(25, axis=0)
+    u[:, 3] = 0.05 * (u[:, 3] - 0.5)  # the motor, N m
+    swing = 0.0
+    with hill_mj.installed(on_fault="raise"):
+        for k in range(len(u)):
+            d.ctrl[:] = dn.ctrl[:] = u[k]
+            mujoco.mj_step(m, d)
+            mujoco.mj_step(native, dn)
+            swing = max(swing, abs(dn.qpos[0]))
+    assert abs(d.qpos[0] - dn.qpos[0]) < 1e-12 * np.ptp(native.jnt_range[0])
+    np.testing.assert_allclose(d.actuator_force, dn.actuator_force, rtol=0, atol=1e-9)
+    assert swing > 0.1 and np.max(np.abs(dn.actuator_force[:3])) > 1.0  # rad; N: the arm swings, the muscles pull
+
+
 def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):
     # The spine under implicitfast with light joints (armature 0.001) and a nearly rigid tendon relies on
     # MuJoCo's implicit damping of its own muscles, which hill_mj's cannot have: converted, it chatters

@@ -404,6 +404,13 @@ def convert_muscles(
             act.name = ""
         raise
     names = [n for n in names if n not in reasons]
+    # The MuJoCo muscles that stay (skipped, or not asked for) keep the lengthranges MuJoCo computed for them:
+    # written into the spec, so that later compiles do not compute them again by simulating the model, now with
+    # Hill muscles in it (which, without hill_mj's update installed, refuse to step: a model converted with a
+    # muscle left that had no lengthrange in its file did not compile).
+    for i in range(original.nu):
+        if original.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_MUSCLE and original.actuator(i).name not in names:
+            spec.actuators[i].lengthrange = [float(x) for x in original.actuator_lengthrange[i]]
     lengths = tendon_lengths_at_reset(spec)
     old_act = {original.actuator(i).name: (int(original.actuator_actadr[i]), int(original.actuator_actnum[i]))
                for i in range(original.nu)}
