@@ -584,7 +584,8 @@ def test_unnamed_muscles_are_named_and_a_rigid_fibre_spans_the_mtu():
 
 #: MuJoCo muscles written in every way a third-party file may: a <general> one with MuJoCo's muscle gain, bias and
 #: dynamics, one with tausmooth, an unnamed one without ctrllimited and without a lengthrange (MuJoCo computes it at
-#: compile by simulating the model), a motor, and a muscle with gear 2 that hill_mj cannot take.
+#: compile by simulating the model), a motor, a muscle with gear 2 that hill_mj cannot take, and one with no
+#: activation dynamics (dyntype none: MuJoCo's muscle force follows the ctrl; hill_mj's activation=EXCITATION).
 ODD_MUSCLES = """<mujoco>
   <option timestep="0.002"/>
   <worldbody>
@@ -605,6 +606,8 @@ ODD_MUSCLES = """<mujoco>
     <muscle tendon="tb" force="30" ctrllimited="false"/>
     <motor name="m" joint="hinge" gear="1"/>
     <muscle name="geared" tendon="ta" gear="2" force="10"/>
+    <general name="nodyn" tendon="tb" dyntype="none" gaintype="muscle" biastype="muscle" lengthrange="0.18 0.26"
+             gainprm="0.75 1.05 20 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 20 200 0.5 1.6 1.5 1.3 1.2"/>
   </actuator>
 </mujoco>"""
 
@@ -622,22 +625,23 @@ def test_odd_muscles_convert_and_with_a_rigid_tendon_are_mujocos_own(tmp_path):
     assert "left as a MuJoCo muscle: muscle 'geared' has gear 2" in errors.getvalue()
     native = mujoco.MjModel.from_xml_string(ODD_MUSCLES)
     m = hill_mj.load(target, install=False)
-    assert [mu.name for mu in hill_mj.muscles(m)] == ["gen", "smooth", "muscle2"]
+    assert [mu.name for mu in hill_mj.muscles(m)] == ["gen", "smooth", "muscle2", "nodyn"]
+    assert hill_mj.muscle(m, "nodyn").follows_excitation
     geared = m.actuator("geared").id
     np.testing.assert_array_equal(m.actuator_lengthrange[geared], native.actuator_lengthrange[geared])
     d, dn = mujoco.MjData(m), mujoco.MjData(native)
     u = np.random.default_rng(5).uniform(0.0, 1.0, (20, native.nu)).repeat(25, axis=0)
     u[:, 3] = 0.05 * (u[:, 3] - 0.5)  # the motor, N m
-    swing = 0.0
+    swing, pulled = 0.0, np.zeros(native.nu)
     with hill_mj.installed(on_fault="raise"):
         for k in range(len(u)):
             d.ctrl[:] = dn.ctrl[:] = u[k]
             mujoco.mj_step(m, d)
             mujoco.mj_step(native, dn)
-            swing = max(swing, abs(dn.qpos[0]))
+            swing, pulled = max(swing, abs(dn.qpos[0])), np.maximum(pulled, np.abs(dn.actuator_force))
     assert abs(d.qpos[0] - dn.qpos[0]) < 1e-12 * np.ptp(native.jnt_range[0])
     np.testing.assert_allclose(d.actuator_force, dn.actuator_force, rtol=0, atol=1e-9)
-    assert swing > 0.1 and np.max(np.abs(dn.actuator_force[:3])) > 1.0  # rad; N: the arm swings, the muscles pull
+    assert swing > 0.1 and np.all(pulled[[0, 1, 2, 5]] > 0.1)  # rad; N: the arm swings, every converted muscle pulls
 
 
 def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):

@@ -74,7 +74,7 @@ from hill_mj.physics.curves import MuJoCoCurves, mujoco_passive
 from hill_mj.defaults import CURVES, DEFAULT_CURVES  # the curve families and the default
 from hill_mj.limbs.attach import DEFAULT_TENDON_STRAIN, attach_muscle, tendon_lengths_at_reset
 from hill_mj.engine.equilibrium import equilibrate
-from hill_mj.engine.model import NUMERIC_PREFIX, ModelError, check_time_step, muscles
+from hill_mj.engine.model import EXCITATION, NUMERIC_PREFIX, ModelError, check_time_step, muscles
 from hill_mj.physics.params import Activation, ParameterError
 
 __all__ = ["mujoco_muscles", "convert_muscles", "save", "load", "MuscleData", "Conversion", "CURVES",
@@ -108,6 +108,9 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
             tendon_slack_length_m=float(lmin - r0 * L_opt), tau_act_s=float(model.actuator_dynprm[i, 0]),
             tau_deact_s=float(model.actuator_dynprm[i, 1]), tausmooth=float(model.actuator_dynprm[i, 2]),
             gear=float(model.actuator_gear[i, 0]),
+            dynamics=("muscle" if model.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_MUSCLE else
+                      "none" if model.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_NONE else
+                      mujoco.mjtDyn(model.actuator_dyntype[i]).name),  # MuJoCo's muscle activation, or the ctrl itself
             range0=float(r0), range1=float(r1), lmin=float(g[4]), lmax=float(g[5]), vmax_Lopt_s=float(g[6]),
             fpmax=float(g[7]) if model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_MUSCLE else 0.0, fvmax=float(g[8]),
             biasprm=[float(x) for x in model.actuator_biasprm[i, :9]], lengthrange=[float(lmin), float(lmax)],
@@ -212,6 +215,9 @@ def _unconvertible(model: mujoco.MjModel, mu: MuscleData, name: str) -> str | No
                 f"series-elastic element")
     if mu["gear"] != 1.0:
         return f"muscle {name!r} has gear {mu['gear']:g}; hill_mj needs gear 1 on the tendon"
+    if mu["dynamics"] not in ("muscle", "none"):
+        return (f"muscle {name!r} has MuJoCo's muscle gain with dyntype {mu['dynamics']}; hill_mj takes MuJoCo's muscle "
+                f"activation (dyntype muscle) or none (the activation is the ctrl)")
     return None
 
 
@@ -425,7 +431,8 @@ def convert_muscles(
             attached.append(attach_muscle(
                 spec, name=n, tendon=mu["tendon"], fiber=fiber, max_force_N=mu["max_force_N"],
                 optimal_length_m=L_opt, tendon_slack_length_m=slack, tendon_strain=strain_n,
-                activation=Activation(mu["tau_act_s"], mu["tau_deact_s"], mu["tausmooth"] if curves == "mujoco" else 0.0),
+                activation=(EXCITATION if mu["dynamics"] == "none" else  # dyntype none: the force follows the ctrl
+                            Activation(mu["tau_act_s"], mu["tau_deact_s"], mu["tausmooth"] if curves == "mujoco" else 0.0)),
                 force_length=force_length,
                 tendon_length_m=X, replace=True, curves=curves, mujoco_curves=_mujoco_curves(mu, offset),
                 activation_update="euler",  # MuJoCo's own activation step, as the native muscle has
