@@ -583,7 +583,7 @@ def test_unnamed_muscles_are_named_and_a_rigid_fibre_spans_the_mtu():
 
 
 #: MuJoCo muscles written in every way a third-party file may: a <general> one with MuJoCo's muscle gain, bias and
-#: dynamics, one with tausmooth, an unnamed one without ctrllimited and without a lengthrange (MuJoCo computes it at
+#: dynamics and a forcerange of its own (-25 N, a quarter of its F0), one with tausmooth, an unnamed one without ctrllimited and without a lengthrange (MuJoCo computes it at
 #: compile by simulating the model), a motor, a muscle with gear 2 that hill_mj cannot take, and one with no
 #: activation dynamics (dyntype none: MuJoCo's muscle force follows the ctrl; hill_mj's activation=EXCITATION).
 ODD_MUSCLES = """<mujoco>
@@ -601,7 +601,7 @@ ODD_MUSCLES = """<mujoco>
   <actuator>
     <general name="gen" tendon="ta" dyntype="muscle" gaintype="muscle" biastype="muscle" dynprm="0.01 0.04 0.1"
              gainprm="0.75 1.05 100 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 100 200 0.5 1.6 1.5 1.3 1.2"
-             lengthrange="0.18 0.26" ctrllimited="true" ctrlrange="0 1"/>
+             lengthrange="0.18 0.26" ctrllimited="true" ctrlrange="0 1" forcelimited="true" forcerange="-25 0"/>
     <muscle name="smooth" tendon="tb" force="80" tausmooth="0.2" lengthrange="0.18 0.26"/>
     <muscle tendon="tb" force="30" ctrllimited="false"/>
     <motor name="m" joint="hinge" gear="1"/>
@@ -642,6 +642,20 @@ def test_odd_muscles_convert_and_with_a_rigid_tendon_are_mujocos_own(tmp_path):
     assert abs(d.qpos[0] - dn.qpos[0]) < 1e-12 * np.ptp(native.jnt_range[0])
     np.testing.assert_allclose(d.actuator_force, dn.actuator_force, rtol=0, atol=1e-9)
     assert swing > 0.1 and np.all(pulled[[0, 1, 2, 5]] > 0.1)  # rad; N: the arm swings, every converted muscle pulls
+    assert pulled[0] == 25.0  # at its own forcerange's limit, as the native one
+
+
+def test_what_a_conversion_does_not_model_is_said_per_muscle():
+    text = ODD_MUSCLES.replace('<general name="gen"', '<general name="gen" actearly="true" actlimited="true" actrange="0 0.5"')
+    spec = mujoco.MjSpec.from_string(text)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        conversion = convert_muscles(spec, skip_unconvertible=True)
+    note = conversion.fallbacks["gen"]
+    assert "actearly (its force from the activation at the step's end) is not modelled" in note
+    assert "actrange [0, 0.5] is not modelled" in note
+    assert any("'gen' converted with a fallback" in str(w.message) and "actrange" in str(w.message) for w in caught)
+    assert "actearly" not in conversion.fallbacks["smooth"]
 
 
 def test_convert_refuses_a_model_that_fails_its_trial_run(tmp_path):

@@ -609,8 +609,13 @@ def add_muscle(
         act.biastype = mujoco.mjtBias.mjBIAS_NONE
     act.actdim = (3 if activation is not None else 2) + (tendon_code != TENDON_LINEAR)
     act.dynprm, act.gainprm, act.biasprm = dynprm, gainprm, biasprm
+    # A muscle pulls (force <= 0), at most FORCE_LIMIT; a replaced actuator's own forcerange, if it had one, narrows
+    # that (MuJoCo clamps its muscle's force to it, after gain and bias, as it clamps this one's)
+    low, high = -FORCE_LIMIT, 0.0
+    if replace and act.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE and act.forcerange[0] < act.forcerange[1]:
+        low, high = max(low, float(act.forcerange[0])), min(high, float(act.forcerange[1]))
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    act.forcerange = [-FORCE_LIMIT, 0.0]
+    act.forcerange = [low, high]
     act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
     act.actearly = implicit
     if activation is not None or follows:

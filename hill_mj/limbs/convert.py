@@ -111,6 +111,8 @@ def mujoco_muscles(model: mujoco.MjModel) -> dict[str, MuscleData]:
             dynamics=("muscle" if model.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_MUSCLE else
                       "none" if model.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_NONE else
                       mujoco.mjtDyn(model.actuator_dyntype[i]).name),  # MuJoCo's muscle activation, or the ctrl itself
+            actearly=bool(model.actuator_actearly[i]),
+            actrange=([float(x) for x in model.actuator_actrange[i]] if model.actuator_actlimited[i] else None),
             range0=float(r0), range1=float(r1), lmin=float(g[4]), lmax=float(g[5]), vmax_Lopt_s=float(g[6]),
             fpmax=float(g[7]) if model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_MUSCLE else 0.0, fvmax=float(g[8]),
             biasprm=[float(x) for x in model.actuator_biasprm[i, :9]], lengthrange=[float(lmin), float(lmax)],
@@ -310,6 +312,12 @@ def _sizes(mu: MuscleData, X: float, tendon_fraction: float | None, strain: floa
     if mu["tausmooth"] > 0.0 and curves != "mujoco":
         notes.append(f"MuJoCo's activation smoothing tausmooth = {mu['tausmooth']:g} is not modelled: the activation "
                      f"time constant switches between activating and deactivating at u = A")
+    if mu.get("actearly"):
+        notes.append("MuJoCo's actearly (its force from the activation at the step's end) is not modelled: the Hill "
+                     "force reads the activation at the step's start, as MuJoCo's muscle does without actearly")
+    if mu.get("actrange") is not None and not (mu["actrange"][0] <= 0.0 and mu["actrange"][1] >= 1.0):
+        notes.append(f"MuJoCo's actrange [{mu['actrange'][0]:g}, {mu['actrange'][1]:g}] is not modelled: the activation "
+                     f"keeps to [0, 1], where MuJoCo's muscle would have stopped at the range")
     if mu["fvmax"] < 1.0:
         notes.append(f"MuJoCo's fvmax {mu['fvmax']:g} is below 1 (a force that drops when the fibre starts to "
                      f"lengthen): fvmax 1 instead")
