@@ -682,7 +682,7 @@ static mjtNum millard_force_velocity(const mjtNum (*fv)[3], mjtNum V) {
 
 /* hill_mj.engine.actuator.rigid_stress: a rigid tendon's stress, the fibre's force along the tendon with its
  * projection lce_ref + e moving with the MTU (lengthening, L0/s); tension only, 0 where the tendon is slack (for MuJoCo's
- * curves, MuJoCo's own muscle on the fibre plus the family's fibre damping). */
+ * curves, MuJoCo's own muscle on the fibre, without the compliant update's fibre damping). */
 static OUT_OF_LINE mjtNum rigid_stress(const Law* k, mjtNum e, mjtNum lengthening, mjtNum A) {
   const mjtNum projected = k->lce_ref + e;
   if (projected <= shortest_projection(k)) return 0.0;

@@ -55,7 +55,7 @@ from hill_mj.physics.curves import (MILLARD_FL_MIN_ACTIVE, MILLARD_FV_NEAR_C, MI
                             millard_tendon_knots, millard_velocity_knots, MILLARD_FL_CURVINESS, MILLARD_FP_CURVINESS,
                             MILLARD_FT_CURVINESS, MILLARD_FV_CURVINESS_C, MILLARD_FV_CURVINESS_E)
 from hill_mj.physics.pennation import PENNATION_COT_MAX, fibre_geometry as _fibre_geometry, fibre_width
-from hill_mj.engine.model import TENDON_MILLARD, TENDON_RIGID, TENDON_THELEN, tendon_slots
+from hill_mj.engine.model import TENDON_MILLARD, TENDON_RIGID, TENDON_THELEN, clamp_excitation, ctrl_clamp_range, tendon_slots
 from hill_mj.engine.model import FAMILY_MILLARD
 from hill_mj.engine.model import ACTIVATION_EXACT, ACTIVATION_EXCITATION, FAMILY_DEGROOTE, FAMILY_HILL, FAMILY_MUJOCO, FAMILY_THELEN, HEAT_BHARGAVA, HEAT_LINEAR, HEAT_UMBERGER, HEAT_VELOCITY_DEPENDENT, muscles
 
@@ -113,26 +113,18 @@ def _build(m: mujoco.MjModel, d: mujoco.MjData) -> list:
         law = velocity_law(m.actuator_dynprm[i], m.actuator_gainprm[i], tendon_slots(m, i))
         rows[i] = ((plain, length, act, dot, mu.ce_adr, mu.heat_adr, alpha, l_ref, inv_x, P0, a, b, h, c),
                    (ctrl, velocity, mu.activation_adr, tau_act, tau_deact, smoothing, heat, implicit, exact_activation,
-                    mu.force_adr, _ctrl_address(m, i), law))
+                    mu.force_adr, mu.ctrl_adr, law))
     _cache[id(d)] = rows
     # Dropped when d dies, before its id can be reused by another MjData.
     weakref.finalize(d, forget_id, id(d))
     return rows
 
 
-def _ctrl_address(m: mujoco.MjModel, i: int) -> int:
-    """Actuator i's first ctrl index (MuJoCo >= 4.1 gives actuators any number of controls; before, ctrl[i])."""
-    return int(m.actuator_ctrladr[i]) if hasattr(m, "actuator_ctrladr") else i
-
-
 def excitation(m: mujoco.MjModel, ctrl, i: int, adr: int) -> float:
     """Actuator i's excitation as MuJoCo's own muscle sees it (mj_fwdActuation, mju_muscleDynamics): ctrl[adr]
-    clamped to the actuator's ctrlrange where it is ctrllimited (unless mjDSBL_CLAMPCTRL), then to [0, 1]."""
-    u = ctrl[adr]
-    if m.actuator_ctrllimited[i] and not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL:
-        lo, hi = m.actuator_ctrlrange[i]
-        u = lo if u < lo else (hi if u > hi else u)
-    return 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+    clamped to the actuator's ctrlrange where it is ctrllimited (unless mjDSBL_CLAMPCTRL, read at each call),
+    then to [0, 1] (hill_mj.engine.model.clamp_excitation)."""
+    return clamp_excitation(ctrl[adr], ctrl_clamp_range(m, i))
 
 
 def forget_id(key: int) -> None:

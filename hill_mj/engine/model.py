@@ -179,7 +179,7 @@ NUMERIC_FIELDS = tuple(f.name for f in dataclasses.fields(HillParams)) + (
 #: "rigid", OpenSim's ``ignore_tendon_compliance``: the tendon never stretches, the fibre's projection is the MTU
 #: length less the slack length and moves with the MTU, and z is the fibre's force along the tendon at the MTU's
 #: velocity (hill_mj.engine.actuator.rigid_stress), for every family with a nonlinear tendon and the mujoco family (MuJoCo's
-#: own muscle on the fibre: the limit of its compliant update as the tendon strain goes to 0).
+#: own muscle on the fibre: the limit of its compliant update as the tendon strain goes to 0, without its fibre damping).
 TENDON_CURVES = {"linear": 0.0, "degroote2016": 1.0, "thelen2003": 2.0, "millard2012": 3.0, "rigid": 4.0}
 TENDON_LINEAR, TENDON_DEGROOTE, TENDON_THELEN, TENDON_MILLARD, TENDON_RIGID = (
     TENDON_CURVES[c] for c in ("linear", "degroote2016", "thelen2003", "millard2012", "rigid"))
@@ -441,7 +441,7 @@ def add_muscle(
             act = [(A,) H, s, z], z the SE stress, MuJoCo's force -F z (gain -F, no bias), which the
             backward-Euler update sets to P_T at the step's end (act_dot[z] = (P_T - z)/dt, actearly); "rigid"
             (with curves="degroote2016", "thelen2003" or "millard2012": OpenSim's ``ignore_tendon_compliance``; with
-            curves="mujoco": MuJoCo's own muscle on the fibre, plus the family's fibre damping), a tendon that never
+            curves="mujoco": MuJoCo's own muscle on the fibre, without the compliant update's fibre damping), a tendon that never
             stretches: the CE state is the fibre's projection where the MTU puts it and z the fibre's force along
             the tendon at the MTU's velocity (:func:`hill_mj.engine.actuator.rigid_stress`).
     """
@@ -764,10 +764,7 @@ class Muscle:
         """The excitation u in [0, 1] as the Hill update reads it (:func:`hill_mj.engine.actuator.excitation`): the
         actuator's ctrl clamped to its ctrlrange (if ctrllimited, and clamping was enabled when the model was read),
         then to [0, 1]."""
-        u = float(d.ctrl[self.actuator if self.ctrl_adr < 0 else self.ctrl_adr])
-        if self.ctrl_range is not None:
-            u = min(max(u, self.ctrl_range[0]), self.ctrl_range[1])
-        return min(max(u, 0.0), 1.0)
+        return clamp_excitation(float(d.ctrl[self.actuator if self.ctrl_adr < 0 else self.ctrl_adr]), self.ctrl_range)
 
     def activation_level(self, d: mujoco.MjData) -> float:
         """Activation A in [0, 1] (1 for a muscle without activation dynamics; the clipped ctrl for
@@ -799,6 +796,24 @@ class Muscle:
     def heat_J(self, d: mujoco.MjData) -> float:
         """Heat produced since reset, J."""
         return self.heat(d) * self.force_scale_N * self.length_scale_m
+
+
+def ctrl_clamp_range(model: mujoco.MjModel, i: int) -> tuple[float, float] | None:
+    """The range MuJoCo clamps actuator i's ctrl to (mj_fwdActuation): its ctrlrange if ctrllimited and clamping
+    is enabled (no mjDSBL_CLAMPCTRL), else None."""
+    if model.actuator_ctrllimited[i] and not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL:
+        lo, hi = model.actuator_ctrlrange[i]
+        return float(lo), float(hi)
+    return None
+
+
+def clamp_excitation(u: float, ctrl_range: tuple[float, float] | None) -> float:
+    """A Hill muscle's excitation from its ctrl u, as MuJoCo's muscle sees it: clamped to ``ctrl_range`` (None:
+    not at all), then to [0, 1] (mju_muscleDynamics)."""
+    if ctrl_range is not None:
+        lo, hi = ctrl_range
+        u = lo if u < lo else (hi if u > hi else u)
+    return 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
 
 
 def _check(condition: bool, numeric_name: str, what: str) -> None:
@@ -973,9 +988,7 @@ def muscles(model: mujoco.MjModel) -> tuple[Muscle, ...]:
                 force_adr=first + actdim - 1 if nonlinear else -1,
                 millard_curves=millard_curves,
                 ctrl_adr=int(model.actuator_ctrladr[k]) if hasattr(model, "actuator_ctrladr") else k,
-                ctrl_range=(tuple(float(x) for x in model.actuator_ctrlrange[k])
-                            if model.actuator_ctrllimited[k]
-                            and not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL else None),
+                ctrl_range=ctrl_clamp_range(model, k),
             )
         )
     return tuple(found)

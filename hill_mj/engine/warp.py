@@ -982,7 +982,7 @@ def _millard_force_velocity(K: mat173, V: float) -> float:
 def _rigid_stress(k: Law, e: float, lengthening: float, A: float) -> float:
     """hill_mj.engine.actuator.rigid_stress: a rigid tendon's stress, the fibre's force along the tendon with its
     projection lce_ref + e moving with the MTU; tension only, 0 where the tendon is slack (MuJoCo's curves: MuJoCo's own
-    muscle on the fibre plus the family's fibre damping)."""
+    muscle on the fibre, without the compliant update's fibre damping)."""
     projected = k.lce_ref + e
     shortest = k.width * wp.static(PENNATION_COT_MAX)  # hill_mj.engine.actuator.shortest_projection
     if k.family == wp.static(FAMILY_MILLARD):

@@ -204,7 +204,7 @@ def attach_muscle(
             and line, for ``curves="millard2012"``, "millard2012": Millard's Bézier toe and line, through the same
             strain at F0; for any of these three families "rigid", OpenSim's ``ignore_tendon_compliance``
             (:func:`hill_mj.add_muscle`), and for ``curves="mujoco"`` "rigid", MuJoCo's own muscle on the fibre
-            plus the family's fibre damping (what :func:`hill_mj.convert_muscles` gives with ``tendon_strain=0``;
+            (without the compliant update's fibre damping) (what :func:`hill_mj.convert_muscles` gives with ``tendon_strain=0``;
             the tendon's strain at F0 is then recorded, never applied).
 
     With a passive element the muscle's reference state (the model's initial pose) is its rest:
